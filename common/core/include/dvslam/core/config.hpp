@@ -1,0 +1,154 @@
+#pragma once
+/// YAML configuration into plain *Options structs (yaml-cpp).
+///
+/// Usage, in an Options struct:
+///   void load(core::ConfigNode& n) {        // reads keys, keeps defaults for missing ones
+///     n.get("gamma", gamma, core::Range{0.0, 1.0, /*hi_open=*/true});
+///     n.get("pinv", pinv, {"basic", "covariance"});
+///   }
+/// then `node.finish()` rejects any key nobody read. Every error is a core::ConfigError naming the
+/// file, the full dotted key and the reason (unknown key, wrong type, out of range).
+#include <yaml-cpp/yaml.h>
+
+#include <limits>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "dvslam/core/error.hpp"
+
+namespace dvslam::core {
+
+/// Closed interval [lo, hi] (or half-open at either end) for numeric values.
+struct Range {
+  double lo{-std::numeric_limits<double>::infinity()};
+  double hi{std::numeric_limits<double>::infinity()};
+  bool hi_open{false};
+  bool lo_open{false};
+};
+
+class ConfigNode {
+ public:
+  /// Parse a YAML file; throws ConfigError (key "<file>") if it cannot be read or parsed.
+  static ConfigNode load_file(const std::string& path);
+  /// Parse YAML text; `name` is used in error messages in place of a file name.
+  static ConfigNode from_string(const std::string& text, const std::string& name = "<string>");
+  /// An empty mapping (all defaults).
+  static ConfigNode empty(const std::string& name = "<defaults>");
+
+  bool has(const std::string& key) const;
+  /// A child mapping; if absent, an empty child (all defaults). Throws if present and not a map.
+  ConfigNode child(const std::string& key);
+  /// The keys present at this level.
+  std::vector<std::string> keys() const;
+
+  /// Read `key` into `out` if present (wrong type → ConfigError); leave the default otherwise.
+  template <class T>
+  bool get(const std::string& key, T& out);
+  template <class T>
+  bool get(const std::string& key, T& out, const Range& range);
+  /// Strings restricted to a set of choices.
+  bool get(const std::string& key, std::string& out, const std::set<std::string>& choices);
+  /// Like get, but a missing key is an error.
+  template <class T>
+  void require(const std::string& key, T& out);
+
+  /// Throws ConfigError for every key at this level or below that nothing read.
+  void finish() const;
+
+  /// A ConfigError for `key` of this node with `reason` (for validate() methods).
+  [[noreturn]] void fail(const std::string& key, const std::string& reason) const;
+  const std::string& file() const { return state_->file; }
+  std::string path(const std::string& key) const { return prefix_.empty() ? key : prefix_ + "." + key; }
+  const YAML::Node& yaml() const { return node_; }
+
+ private:
+  struct State {
+    std::string file;
+    std::set<std::string> used;  // full dotted paths read
+  };
+  ConfigNode(YAML::Node node, std::shared_ptr<State> state, std::string prefix)
+      : node_(std::move(node)), state_(std::move(state)), prefix_(std::move(prefix)) {}
+  void mark(const std::string& key) const { state_->used.insert(path(key)); }
+  void check_unused(const YAML::Node& n, const std::string& prefix) const;
+  template <class T>
+  T convert(const std::string& key, const YAML::Node& v) const;
+
+  YAML::Node node_;
+  std::shared_ptr<State> state_;
+  std::string prefix_;
+};
+
+/// Throws ConfigError(file, key, reason) unless `ok`.
+inline void config_check(bool ok, const std::string& file, const std::string& key, const std::string& reason) {
+  if (!ok) throw ConfigError(file, key, reason);
+}
+
+// ---- template implementation ----
+template <class T>
+T ConfigNode::convert(const std::string& key, const YAML::Node& v) const {
+  try {
+    if constexpr (std::is_same_v<T, bool>) {
+      if (!v.IsScalar()) throw YAML::Exception(YAML::Mark::null_mark(), "not a scalar");
+      return v.as<bool>();
+    } else if constexpr (std::is_integral_v<T>) {
+      if (!v.IsScalar()) throw YAML::Exception(YAML::Mark::null_mark(), "not a scalar");
+      const std::string s = v.Scalar();
+      if (s.find_first_of(".eE") != std::string::npos && s.find("0x") == std::string::npos)
+        throw YAML::Exception(YAML::Mark::null_mark(), "not an integer");
+      return v.as<T>();
+    } else if constexpr (std::is_floating_point_v<T>) {
+      if (!v.IsScalar()) throw YAML::Exception(YAML::Mark::null_mark(), "not a scalar");
+      return v.as<T>();
+    } else if constexpr (std::is_same_v<T, std::string>) {
+      if (!v.IsScalar()) throw YAML::Exception(YAML::Mark::null_mark(), "not a scalar");
+      return v.as<std::string>();
+    } else {
+      if (!v.IsSequence()) throw YAML::Exception(YAML::Mark::null_mark(), "not a sequence");
+      return v.as<T>();
+    }
+  } catch (const YAML::Exception&) {
+    std::string want;
+    if constexpr (std::is_same_v<T, bool>) want = "a boolean";
+    else if constexpr (std::is_integral_v<T>) want = "an integer";
+    else if constexpr (std::is_floating_point_v<T>) want = "a number";
+    else if constexpr (std::is_same_v<T, std::string>) want = "a string";
+    else want = "a list";
+    std::string got = v.IsScalar() ? "'" + v.Scalar() + "'" : (v.IsSequence() ? "a list" : (v.IsMap() ? "a mapping" : "null"));
+    fail(key, "wrong type: expected " + want + ", got " + got);
+  }
+}
+
+template <class T>
+bool ConfigNode::get(const std::string& key, T& out) {
+  if (!has(key)) return false;
+  mark(key);
+  out = convert<T>(key, node_[key]);
+  return true;
+}
+
+template <class T>
+bool ConfigNode::get(const std::string& key, T& out, const Range& r) {
+  T tmp = out;
+  if (!get(key, tmp)) return false;
+  const double x = static_cast<double>(tmp);
+  const bool lo_ok = r.lo_open ? x > r.lo : x >= r.lo;
+  const bool hi_ok = r.hi_open ? x < r.hi : x <= r.hi;
+  if (!(lo_ok && hi_ok) || x != x) {
+    fail(key, "value " + node_[key].Scalar() + " out of range " + (r.lo_open ? "(" : "[") + std::to_string(r.lo) + ", " +
+                  std::to_string(r.hi) + (r.hi_open ? ")" : "]"));
+  }
+  out = tmp;
+  return true;
+}
+
+template <class T>
+void ConfigNode::require(const std::string& key, T& out) {
+  if (!has(key)) fail(key, "missing required key");
+  get(key, out);
+}
+
+}  // namespace dvslam::core

@@ -1,0 +1,75 @@
+#include "dvslam/core/config.hpp"
+
+#include <fstream>
+#include <sstream>
+
+namespace dvslam::core {
+
+ConfigNode ConfigNode::load_file(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError(path, "<file>", "cannot open file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return from_string(ss.str(), path);
+}
+
+ConfigNode ConfigNode::from_string(const std::string& text, const std::string& name) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(name, "<file>", std::string("YAML parse error: ") + e.what());
+  }
+  if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
+  if (!root.IsMap()) throw ConfigError(name, "<root>", "top level must be a mapping");
+  return ConfigNode(root, std::make_shared<State>(State{name, {}}), "");
+}
+
+ConfigNode ConfigNode::empty(const std::string& name) { return from_string("{}", name); }
+
+bool ConfigNode::has(const std::string& key) const { return node_.IsMap() && node_[key].IsDefined() && !node_[key].IsNull(); }
+
+ConfigNode ConfigNode::child(const std::string& key) {
+  if (!has(key)) return ConfigNode(YAML::Node(YAML::NodeType::Map), state_, path(key));
+  mark(key);
+  YAML::Node c = node_[key];
+  if (!c.IsMap()) fail(key, "wrong type: expected a mapping");
+  return ConfigNode(c, state_, path(key));
+}
+
+std::vector<std::string> ConfigNode::keys() const {
+  std::vector<std::string> out;
+  if (!node_.IsMap()) return out;
+  for (const auto& kv : node_) out.push_back(kv.first.as<std::string>());
+  return out;
+}
+
+bool ConfigNode::get(const std::string& key, std::string& out, const std::set<std::string>& choices) {
+  std::string tmp = out;
+  if (!get(key, tmp)) return false;
+  if (!choices.count(tmp)) {
+    std::string list;
+    for (const auto& c : choices) list += (list.empty() ? "" : ", ") + c;
+    fail(key, "invalid value '" + tmp + "' (expected one of: " + list + ")");
+  }
+  out = tmp;
+  return true;
+}
+
+void ConfigNode::check_unused(const YAML::Node& n, const std::string& prefix) const {
+  if (!n.IsMap()) return;
+  for (const auto& kv : n) {
+    const std::string k = kv.first.as<std::string>();
+    const std::string full = prefix.empty() ? k : prefix + "." + k;
+    if (!state_->used.count(full)) throw ConfigError(state_->file, full, "unknown key");
+    if (kv.second.IsMap()) check_unused(kv.second, full);
+  }
+}
+
+void ConfigNode::finish() const { check_unused(node_, prefix_); }
+
+void ConfigNode::fail(const std::string& key, const std::string& reason) const {
+  throw ConfigError(state_->file, path(key), reason);
+}
+
+}  // namespace dvslam::core

@@ -1,0 +1,1 @@
+# common/estimation — see DESIGN.md. (Targets are added by the issue that implements this module.)

@@ -1,0 +1,4 @@
+dvslam_library(persist
+  SOURCES src/file.cpp
+  PUBLIC dvslam::core
+  PRIVATE dvslam::proto)

@@ -1,0 +1,1 @@
+# common/sim — see DESIGN.md. (Targets are added by the issue that implements this module.)

@@ -1,0 +1,1 @@
+# common/transport — the only library that includes generated DDS types

@@ -1,0 +1,1 @@
+# common/vision — see DESIGN.md. (Targets are added by the issue that implements this module.)

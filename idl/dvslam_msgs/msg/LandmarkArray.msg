@@ -1,0 +1,4 @@
+# An estimator's map.
+std_msgs/Header header          # frame_id = "map"
+string filter                   # ekf | eif | seif | svsf | asvsf (instance name)
+Landmark[] landmarks

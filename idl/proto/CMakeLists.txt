@@ -1,0 +1,5 @@
+# Persisted schemas. Each file belongs to the module that writes it.
+dvslam_protobuf(dvslam_proto
+  PROTOS
+    ${CMAKE_CURRENT_SOURCE_DIR}/envelope.proto)
+add_library(dvslam::proto ALIAS dvslam_proto)

@@ -1,0 +1,1 @@
+# services (added with the services issue)

@@ -1,0 +1,1 @@
+# accuracy tests (label: accuracy)

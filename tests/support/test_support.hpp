@@ -1,0 +1,31 @@
+#pragma once
+/// Helpers shared by the test suites: locating the repository, the build and the shared real data.
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <unistd.h>
+
+namespace dvslam::test {
+
+inline std::string source_dir() { return DVSLAM_SOURCE_DIR; }
+inline std::string binary_dir() { return DVSLAM_BINARY_DIR; }
+inline std::string bin(const std::string& name) { return std::string(DVSLAM_BINARY_DIR) + "/bin/" + name; }
+
+/// The shared recorded data (../shared/data beside the repository, or $DVSLAM_DATA_DIR).
+inline std::string data_dir() {
+  if (const char* env = std::getenv("DVSLAM_DATA_DIR")) return env;
+  return (std::filesystem::path(DVSLAM_SOURCE_DIR) / ".." / "shared" / "data").lexically_normal().string();
+}
+
+/// A path inside the shared data; tests fail (not skip) when it is missing, since CI has the data.
+inline std::string data_path(const std::string& rel) { return data_dir() + "/" + rel; }
+
+/// A fresh scratch directory for one test.
+inline std::string scratch_dir(const std::string& name) {
+  const auto p = std::filesystem::temp_directory_path() / ("dvslam-test-" + name + "-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(p);
+  std::filesystem::create_directories(p);
+  return p.string();
+}
+
+}  // namespace dvslam::test

@@ -1,0 +1,10 @@
+# One folder per library; each registers its gtest binaries with dvslam_gtest(... LABELS unit).
+add_subdirectory(core)
+add_subdirectory(persist)
+add_subdirectory(transport)
+add_subdirectory(eval)
+add_subdirectory(datasets)
+add_subdirectory(estimation)
+add_subdirectory(sim)
+add_subdirectory(vision)
+add_subdirectory(place)

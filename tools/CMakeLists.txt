@@ -1,0 +1,1 @@
+# offline tools; one folder per tool
