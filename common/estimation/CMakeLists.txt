@@ -1,1 +1,6 @@
-# common/estimation — see DESIGN.md. (Targets are added by the issue that implements this module.)
+dvslam_library(estimation
+  SOURCES
+    src/chi2.cpp
+    src/measurement_models.cpp
+    src/motion_model.cpp
+  PUBLIC dvslam::core Eigen3::Eigen)

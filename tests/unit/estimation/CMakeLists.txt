@@ -1,1 +1,3 @@
-# unit tests of common/estimation
+dvslam_gtest(test_estimation_models
+  SOURCES test_models.cpp test_chi2.cpp
+  LIBS dvslam::estimation)

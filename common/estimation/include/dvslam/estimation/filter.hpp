@@ -1,0 +1,83 @@
+#pragma once
+/// The one interface every SLAM filter implements (EKF, SVSF, ASVSF — covariance form; EIF, SEIF —
+/// information form). A step is: predict(control) for each odometry interval, then update(observations)
+/// with the observations of one frame, processed sequentially one landmark at a time (§5).
+///
+/// Landmark identity: an observation with landmark_id ≠ 0 updates that landmark if the filter has it,
+/// and initializes it (appending it to the state, §6) otherwise. landmark_id == 0 asks the filter to
+/// associate by Mahalanobis nearest neighbour with a χ² gate (§5.1); unmatched ones become new
+/// landmarks with ids drawn from `FilterOptions::auto_id_base` upwards. Landmarks are never silently
+/// dropped from the map (§6 [choice]).
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dvslam/core/pose2.hpp"
+#include "dvslam/estimation/measurement_models.hpp"
+#include "dvslam/estimation/motion_model.hpp"
+#include "dvslam/estimation/types.hpp"
+
+namespace dvslam::estimation {
+
+/// Options common to every filter.
+struct FilterOptions {
+  MotionModelOptions motion;
+  /// χ² probability of the association gate for id-less observations (§5.1: 0.999).
+  double association_gate_probability{0.999};
+  /// Gate known-id updates too (reject an observation whose innovation is beyond the gate). Off by
+  /// default: with known ids (oracle / tracks) every observation is used, as in the paper.
+  bool gate_known_ids{false};
+  /// First id given to landmarks created from id-less observations.
+  std::uint64_t auto_id_base{1ull << 62};
+};
+
+/// The predicted measurement of an observation if it were of a given landmark.
+struct Innovation {
+  VecX6 e;            ///< z − h(μ) (angles wrapped)
+  MatX6 S;            ///< H P Hᵀ + R (SEIF: with the Markov-blanket marginal of the landmark)
+  double mahalanobis2{0.0};  ///< eᵀ S⁻¹ e
+};
+
+class SlamFilter {
+ public:
+  virtual ~SlamFilter() = default;
+
+  /// "ekf", "svsf", "asvsf", "eif" or "seif".
+  virtual std::string kind() const = 0;
+
+  /// Start from pose r0 with covariance P0 and an empty map.
+  virtual void initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) = 0;
+
+  /// Motion update with one odometry interval (§2, §5).
+  virtual void predict(const Control& u) = 0;
+
+  /// Measurement update with the observations of one time step (sequential, §5).
+  virtual UpdateReport update(const std::vector<Observation>& observations) = 0;
+
+  /// Current robot pose estimate and its 3×3 covariance (x, y, θ).
+  virtual core::Pose2 pose() const = 0;
+  virtual Eigen::Matrix3d pose_covariance() const = 0;
+
+  virtual std::size_t num_landmarks() const = 0;
+  virtual bool has_landmark(std::uint64_t id) const = 0;
+  /// The ids of all landmarks, in state order.
+  virtual std::vector<std::uint64_t> landmark_ids() const = 0;
+  /// One landmark's estimate (mean + marginal covariance).
+  virtual std::optional<LandmarkEstimate> landmark(std::uint64_t id) const = 0;
+  /// The whole map (SEIF: runs an exact mean recovery first).
+  virtual std::vector<LandmarkEstimate> landmarks() const = 0;
+
+  /// The innovation of `obs` against landmark `id` without changing the state (gating, association).
+  virtual std::optional<Innovation> innovation(const Observation& obs, std::uint64_t id) const = 0;
+
+  /// Complete state for checkpoints; restore() reproduces the filter exactly.
+  virtual FilterSnapshot snapshot() const = 0;
+  virtual void restore(const FilterSnapshot& snapshot) = 0;
+
+  /// The measurement model the filter was built with.
+  virtual const MeasurementModel& model() const = 0;
+};
+
+}  // namespace dvslam::estimation

@@ -1,0 +1,70 @@
+#pragma once
+/// Measurement models of one landmark observation (ALGORITHMS.md §3): the stereo 3D point in the
+/// robot frame (§3.1) and planar range-bearing (§3.3). The monocular inverse-depth pixel model (§4.2)
+/// implements the same interface. Each model provides the prediction ẑ = h(r, m) with its Jacobians,
+/// the residual (wrapping angles) and the inverse used to initialize a new landmark.
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "dvslam/core/pose2.hpp"
+#include "dvslam/estimation/types.hpp"
+
+namespace dvslam::estimation {
+
+/// A new landmark from the inverse observation model: m = g(r, z), with Jacobians so that the filter
+/// can augment its covariance: P_mm = G_r P_rr G_rᵀ + G_z R G_zᵀ + P_extra, P_m· = G_r P_r· (§3.1).
+struct LandmarkInit {
+  VecX6 m;        ///< landmark mean (d)
+  MatX3 G_r;      ///< ∂g/∂r (d×3)
+  MatX6 G_z;      ///< ∂g/∂z (d×dim z)
+  MatX6 P_extra;  ///< prior covariance of directions the measurement does not observe (d×d; inverse depth ρ)
+};
+
+class MeasurementModel {
+ public:
+  virtual ~MeasurementModel() = default;
+  virtual std::string name() const = 0;
+  virtual LandmarkKind landmark_kind() const = 0;
+  int landmark_dim() const { return estimation::landmark_dim(landmark_kind()); }
+  virtual int z_dim() const = 0;
+
+  /// ẑ = h(r, m). J_z_r: ∂h/∂r (z×3), J_z_m: ∂h/∂m (z×d). Empty when m cannot be observed from r (e.g.
+  /// behind the camera, at the robot's position).
+  virtual std::optional<VecX6> predict(const core::Pose2& r, const VecX6& m, MatX3* J_z_r = nullptr,
+                                       MatX6* J_z_m = nullptr) const = 0;
+
+  /// The innovation z − ẑ, with angular components wrapped to (-π, π].
+  virtual VecX6 residual(const VecX6& z, const VecX6& z_hat) const { return z - z_hat; }
+
+  /// Initialize a landmark from one observation. Empty when it is degenerate.
+  virtual std::optional<LandmarkInit> initialize(const core::Pose2& r, const Observation& obs) const = 0;
+};
+
+/// §3.1: z = R(θ)ᵀ (m − p), p = (x, y, 0); 3D point landmarks in W, measurement in B (m).
+class StereoPointModel final : public MeasurementModel {
+ public:
+  std::string name() const override { return "stereo_point"; }
+  LandmarkKind landmark_kind() const override { return LandmarkKind::kPoint3; }
+  int z_dim() const override { return 3; }
+  std::optional<VecX6> predict(const core::Pose2& r, const VecX6& m, MatX3* J_z_r, MatX6* J_z_m) const override;
+  std::optional<LandmarkInit> initialize(const core::Pose2& r, const Observation& obs) const override;
+};
+
+/// §3.3: z = (√q, atan2(δy, δx) − θ), δ = (mx − x, my − y); planar point landmarks (PR table 10.1).
+class RangeBearingModel final : public MeasurementModel {
+ public:
+  /// Observations closer than this (m) are rejected as degenerate.
+  explicit RangeBearingModel(double min_range = 1e-3) : min_range_(min_range) {}
+  std::string name() const override { return "range_bearing"; }
+  LandmarkKind landmark_kind() const override { return LandmarkKind::kPoint2; }
+  int z_dim() const override { return 2; }
+  std::optional<VecX6> predict(const core::Pose2& r, const VecX6& m, MatX3* J_z_r, MatX6* J_z_m) const override;
+  VecX6 residual(const VecX6& z, const VecX6& z_hat) const override;
+  std::optional<LandmarkInit> initialize(const core::Pose2& r, const Observation& obs) const override;
+
+ private:
+  double min_range_;
+};
+
+}  // namespace dvslam::estimation

@@ -1,0 +1,35 @@
+#pragma once
+/// Unicycle motion model of a planar robot (ALGORITHMS.md §2, the paper's eq. 8).
+#include <Eigen/Core>
+
+#include "dvslam/core/pose2.hpp"
+#include "dvslam/estimation/types.hpp"
+
+namespace dvslam::estimation {
+
+struct MotionModelOptions {
+  /// false: Euler form x += T v cos θ (the paper's eq. 8, default); true: exact arc (PR table 5.3).
+  bool exact_arc{false};
+  /// Diagonal floor added to Q (m², m², rad²) so that a standing robot keeps a non-singular Q.
+  double q_floor_xy{1e-10};
+  double q_floor_theta{1e-10};
+};
+
+class UnicycleModel {
+ public:
+  explicit UnicycleModel(MotionModelOptions options = {}) : opt_(options) {}
+
+  /// r_k+1 = f(r_k, u). Optional Jacobians: F_r = ∂f/∂r (3×3), F_u = ∂f/∂(v, ω) (3×2).
+  core::Pose2 predict(const core::Pose2& r, const Control& u, Eigen::Matrix3d* F_r = nullptr,
+                      Eigen::Matrix<double, 3, 2>* F_u = nullptr) const;
+
+  /// Process noise in state space: Q = F_u M F_uᵀ + floor (§2).
+  Eigen::Matrix3d process_noise(const Eigen::Matrix<double, 3, 2>& F_u, const Eigen::Matrix2d& M) const;
+
+  const MotionModelOptions& options() const { return opt_; }
+
+ private:
+  MotionModelOptions opt_;
+};
+
+}  // namespace dvslam::estimation
