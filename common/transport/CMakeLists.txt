@@ -1,1 +1,12 @@
-# common/transport — the only library that includes generated DDS types
+# common/transport — the only library that includes the generated DDS types (DESIGN.md dependency rule).
+dvslam_embed_text(${CMAKE_CURRENT_BINARY_DIR}/builtin_qos.cpp dvslam::transport kBuiltinQosXml
+  ${PROJECT_SOURCE_DIR}/deploy/qos.xml)
+dvslam_library(transport
+  SOURCES
+    src/counters.cpp
+    src/participant.cpp
+    src/pubsub.cpp
+    src/status_reporter.cpp
+    src/wire.cpp
+    ${CMAKE_CURRENT_BINARY_DIR}/builtin_qos.cpp
+  PUBLIC dvslam::core dvslam::wire_types fastrtps fastcdr Threads::Threads)

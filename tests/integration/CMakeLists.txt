@@ -1,1 +1,17 @@
-# integration tests (label: integration)
+# Integration tests: several processes on one host over DDS (label: integration).
+add_executable(transport_peer transport_peer.cpp)
+target_link_libraries(transport_peer PRIVATE dvslam::build_options dvslam::test_support dvslam::transport CLI11::CLI11)
+set_target_properties(transport_peer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+
+dvslam_gtest(test_transport_two_process
+  SOURCES test_transport_two_process.cpp
+  LIBS dvslam::transport
+  LABELS integration
+  TIMEOUT 120)
+add_dependencies(test_transport_two_process transport_peer)
+
+dvslam_gtest(test_status_reporter
+  SOURCES test_status_reporter.cpp
+  LIBS dvslam::transport
+  LABELS integration
+  TIMEOUT 60)

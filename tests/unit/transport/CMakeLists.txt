@@ -1,1 +1,3 @@
-# unit tests of common/transport
+dvslam_gtest(test_transport_wire
+  SOURCES test_wire.cpp
+  LIBS dvslam::transport)

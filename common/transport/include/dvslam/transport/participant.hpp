@@ -1,0 +1,88 @@
+#pragma once
+/// A DDS domain participant created from a Fast DDS XML profile (deploy/qos.xml), with the topics,
+/// types, publisher and subscriber it owns (RAII: everything is deleted in the destructor).
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+#include <map>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+
+#include "dvslam/core/config.hpp"
+
+namespace dvslam::transport {
+
+/// Construction / configuration failures of the transport layer.
+class TransportError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct ParticipantOptions {
+  /// DDS domain id; default from $DVSLAM_DOMAIN_ID, else $ROS_DOMAIN_ID, else 0.
+  int domain_id{-1};
+  /// Fast DDS XML profiles file; empty: $DVSLAM_QOS_FILE, else the copy of deploy/qos.xml built in.
+  std::string qos_file;
+  /// Participant profile in the XML (dvslam_local | dvslam_loopback | dvslam_lan | dvslam_udp | ...).
+  /// Empty: $DVSLAM_TRANSPORT_PROFILE, else "dvslam_local".
+  std::string profile;
+  /// Participant name (shows in discovery tools); usually the service instance name.
+  std::string name{"dvslam"};
+  /// "ip:port" (or "id@ip:port") of a Fast DDS Discovery Server: the participant becomes its CLIENT.
+  /// Empty: $DVSLAM_DISCOVERY_SERVER, else multicast/initial-peers discovery from the profile.
+  std::string discovery_server;
+  /// DDS Security: a folder with identity_ca.pem, permissions_ca.pem, governance.p7s,
+  /// <name>_cert.pem, <name>_key.pem, <name>_permissions.p7s (see deploy/security). Empty:
+  /// $DVSLAM_SECURITY_DIR, else no security.
+  std::string security_dir;
+  /// Identity used for the security files (defaults to name).
+  std::string security_identity;
+
+  /// Read the `transport:` section of a service config.
+  void load(core::ConfigNode& n);
+  /// Fill unset fields from the environment and defaults; throws TransportError when invalid.
+  ParticipantOptions resolved() const;
+};
+
+class Participant {
+ public:
+  explicit Participant(const ParticipantOptions& options);
+  ~Participant();
+  Participant(const Participant&) = delete;
+  Participant& operator=(const Participant&) = delete;
+
+  eprosima::fastdds::dds::DomainParticipant* dds() { return participant_; }
+  eprosima::fastdds::dds::Publisher* publisher() { return publisher_; }
+  eprosima::fastdds::dds::Subscriber* subscriber() { return subscriber_; }
+  const ParticipantOptions& options() const { return opt_; }
+
+  /// The topic `name` of type `type` (registered on first use); shared between endpoints.
+  eprosima::fastdds::dds::Topic* acquire_topic(const std::string& name, eprosima::fastdds::dds::TypeSupport type);
+  void release_topic(eprosima::fastdds::dds::Topic* topic);
+
+  /// QoS of the "<stream>_writer" / "<stream>_reader" profiles; throws TransportError if missing.
+  eprosima::fastdds::dds::DataWriterQos writer_qos(const std::string& stream) const;
+  eprosima::fastdds::dds::DataReaderQos reader_qos(const std::string& stream) const;
+
+ private:
+  ParticipantOptions opt_;
+  eprosima::fastdds::dds::DomainParticipant* participant_{nullptr};
+  eprosima::fastdds::dds::Publisher* publisher_{nullptr};
+  eprosima::fastdds::dds::Subscriber* subscriber_{nullptr};
+  std::mutex mutex_;
+  std::map<std::string, std::pair<eprosima::fastdds::dds::Topic*, int>> topics_;
+};
+
+/// Load an XML profiles file (or the built-in one for an empty path) into the process-wide factory,
+/// once per path. Throws TransportError when Fast DDS rejects it.
+void load_profiles(const std::string& qos_file);
+
+/// The built-in copy of deploy/qos.xml.
+const char* builtin_qos_xml();
+
+}  // namespace dvslam::transport

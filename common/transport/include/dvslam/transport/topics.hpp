@@ -1,0 +1,37 @@
+#pragma once
+/// Topic names, in one place (DESIGN.md "Services and topics"). ROS 2 wire convention: "rt/" + the ROS
+/// name, so a ROS 2 machine on the same domain sees e.g. /dvslam/odom.
+#include <string>
+
+namespace dvslam::transport::topics {
+
+inline constexpr const char* kLeftImage = "rt/dvslam/camera/left/image_raw";
+inline constexpr const char* kRightImage = "rt/dvslam/camera/right/image_raw";
+inline constexpr const char* kLeftCameraInfo = "rt/dvslam/camera/left/camera_info";
+inline constexpr const char* kRightCameraInfo = "rt/dvslam/camera/right/camera_info";
+inline constexpr const char* kOdometry = "rt/dvslam/odom";
+inline constexpr const char* kFeatures = "rt/dvslam/features";
+inline constexpr const char* kPlaceMatch = "rt/dvslam/place/match";
+inline constexpr const char* kGroundTruth = "rt/dvslam/ground_truth/pose";
+inline constexpr const char* kStatus = "rt/dvslam/status";
+
+/// Per estimator instance (several run side by side): rt/dvslam/<instance>/{pose,map,diagnostics}.
+inline std::string estimator_pose(const std::string& instance) { return "rt/dvslam/" + instance + "/pose"; }
+inline std::string estimator_map(const std::string& instance) { return "rt/dvslam/" + instance + "/map"; }
+inline std::string estimator_diagnostics(const std::string& instance) { return "rt/dvslam/" + instance + "/diagnostics"; }
+
+/// QoS profile names in deploy/qos.xml: "<stream>_writer" / "<stream>_reader".
+namespace qos {
+inline constexpr const char* kImage = "image";            ///< BEST_EFFORT, KEEP_LAST 2
+inline constexpr const char* kCameraInfo = "camera_info";  ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1
+inline constexpr const char* kOdometry = "odometry";      ///< RELIABLE, KEEP_LAST 200
+inline constexpr const char* kFeatures = "features";      ///< RELIABLE, KEEP_LAST 50
+inline constexpr const char* kPose = "pose";              ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 10
+inline constexpr const char* kMap = "map";                ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1
+inline constexpr const char* kDiagnostics = "diagnostics";  ///< RELIABLE, KEEP_LAST 50
+inline constexpr const char* kPlaceMatch = "place_match";   ///< RELIABLE, KEEP_LAST 20
+inline constexpr const char* kGroundTruth = "ground_truth";  ///< RELIABLE, KEEP_LAST 200
+inline constexpr const char* kStatus = "status";            ///< RELIABLE, KEEP_LAST 1, liveliness lease
+}  // namespace qos
+
+}  // namespace dvslam::transport::topics

@@ -1,0 +1,208 @@
+#include "dvslam/transport/participant.hpp"
+
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
+#include <fastdds/rtps/attributes/ServerAttributes.h>
+#include <fastdds/rtps/common/Locator.h>
+#include <fastrtps/utils/IPLocator.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <set>
+#include <sstream>
+
+#include "dvslam/core/log.hpp"
+
+namespace dvslam::transport {
+
+extern const char* const kBuiltinQosXml;  // generated from deploy/qos.xml
+const char* builtin_qos_xml() { return kBuiltinQosXml; }
+
+namespace dds = eprosima::fastdds::dds;
+namespace rtps = eprosima::fastrtps::rtps;
+
+namespace {
+
+std::string env_or(const char* name, const std::string& fallback) {
+  const char* v = std::getenv(name);
+  return (v && *v) ? std::string(v) : fallback;
+}
+
+std::mutex g_profiles_mutex;
+std::set<std::string> g_loaded_profiles;
+
+/// "ip:port" or "id@ip:port" → RemoteServerAttributes for a Fast DDS Discovery Server.
+rtps::RemoteServerAttributes parse_server(const std::string& spec) {
+  int id = 0;
+  std::string rest = spec;
+  if (const auto at = spec.find('@'); at != std::string::npos) {
+    id = std::stoi(spec.substr(0, at));
+    rest = spec.substr(at + 1);
+  }
+  const auto colon = rest.rfind(':');
+  const std::string ip = colon == std::string::npos ? rest : rest.substr(0, colon);
+  const int port = colon == std::string::npos ? 11811 : std::stoi(rest.substr(colon + 1));
+  if (!rtps::IPLocator::isIPv4(ip)) throw TransportError("discovery server '" + spec + "': '" + ip + "' is not an IPv4 address");
+  if (port <= 0 || port > 65535) throw TransportError("discovery server '" + spec + "': bad port");
+  rtps::RemoteServerAttributes server;
+  if (!rtps::get_server_client_default_guidPrefix(id, server.guidPrefix))
+    throw TransportError("discovery server '" + spec + "': id " + std::to_string(id) + " out of range");
+  rtps::Locator_t loc;
+  rtps::IPLocator::setIPv4(loc, ip);
+  loc.port = static_cast<uint32_t>(port);
+  server.metatrafficUnicastLocatorList.push_back(loc);
+  return server;
+}
+
+void add_security(dds::DomainParticipantQos& qos, const std::string& dir, const std::string& identity) {
+  namespace fs = std::filesystem;
+  auto file = [&](const std::string& name) {
+    const fs::path p = fs::absolute(fs::path(dir) / name);
+    if (!fs::exists(p)) throw TransportError("security: missing file " + p.string());
+    return "file://" + p.string();
+  };
+  auto& props = qos.properties().properties();
+  props.emplace_back("dds.sec.auth.plugin", "builtin.PKI-DH");
+  props.emplace_back("dds.sec.auth.builtin.PKI-DH.identity_ca", file("identity_ca.pem"));
+  props.emplace_back("dds.sec.auth.builtin.PKI-DH.identity_certificate", file(identity + "_cert.pem"));
+  props.emplace_back("dds.sec.auth.builtin.PKI-DH.private_key", file(identity + "_key.pem"));
+  props.emplace_back("dds.sec.access.plugin", "builtin.Access-Permissions");
+  props.emplace_back("dds.sec.access.builtin.Access-Permissions.permissions_ca", file("permissions_ca.pem"));
+  props.emplace_back("dds.sec.access.builtin.Access-Permissions.governance", file("governance.p7s"));
+  props.emplace_back("dds.sec.access.builtin.Access-Permissions.permissions", file(identity + "_permissions.p7s"));
+  props.emplace_back("dds.sec.crypto.plugin", "builtin.AES-GCM-GMAC");
+}
+
+}  // namespace
+
+void ParticipantOptions::load(core::ConfigNode& n) {
+  n.get("domain_id", domain_id, core::Range{-1, 232});
+  n.get("qos_file", qos_file);
+  n.get("profile", profile);
+  n.get("name", name);
+  n.get("discovery_server", discovery_server);
+  n.get("security_dir", security_dir);
+  n.get("security_identity", security_identity);
+}
+
+ParticipantOptions ParticipantOptions::resolved() const {
+  ParticipantOptions o = *this;
+  if (o.domain_id < 0) {
+    const std::string d = env_or("DVSLAM_DOMAIN_ID", env_or("ROS_DOMAIN_ID", "0"));
+    try {
+      o.domain_id = std::stoi(d);
+    } catch (...) {
+      throw TransportError("DVSLAM_DOMAIN_ID / ROS_DOMAIN_ID '" + d + "' is not a number");
+    }
+  }
+  if (o.domain_id < 0 || o.domain_id > 232) throw TransportError("domain id " + std::to_string(o.domain_id) + " out of [0, 232]");
+  if (o.qos_file.empty()) o.qos_file = env_or("DVSLAM_QOS_FILE", "");
+  if (o.profile.empty()) o.profile = env_or("DVSLAM_TRANSPORT_PROFILE", "dvslam_local");
+  if (o.discovery_server.empty()) o.discovery_server = env_or("DVSLAM_DISCOVERY_SERVER", "");
+  if (o.security_dir.empty()) o.security_dir = env_or("DVSLAM_SECURITY_DIR", "");
+  if (o.security_identity.empty()) o.security_identity = o.name;
+  return o;
+}
+
+void load_profiles(const std::string& qos_file) {
+  std::lock_guard<std::mutex> lock(g_profiles_mutex);
+  const std::string key = qos_file.empty() ? "<builtin>" : qos_file;
+  if (g_loaded_profiles.count(key)) return;
+  auto* factory = dds::DomainParticipantFactory::get_instance();
+  ReturnCode_t rc;
+  if (qos_file.empty()) {
+    const std::string xml = builtin_qos_xml();
+    rc = factory->load_XML_profiles_string(xml.c_str(), xml.size());
+  } else {
+    if (!std::filesystem::exists(qos_file)) throw TransportError("QoS profiles file '" + qos_file + "' does not exist");
+    rc = factory->load_XML_profiles_file(qos_file);
+  }
+  if (rc != ReturnCode_t::RETCODE_OK) throw TransportError("Fast DDS rejected the QoS profiles " + key);
+  g_loaded_profiles.insert(key);
+}
+
+Participant::Participant(const ParticipantOptions& options) : opt_(options.resolved()) {
+  load_profiles(opt_.qos_file);
+  auto* factory = dds::DomainParticipantFactory::get_instance();
+  dds::DomainParticipantQos qos;
+  if (factory->get_participant_qos_from_profile(opt_.profile, qos) != ReturnCode_t::RETCODE_OK)
+    throw TransportError("participant profile '" + opt_.profile + "' not found in the QoS profiles");
+  qos.name(opt_.name);
+  if (!opt_.discovery_server.empty()) {
+    auto& dc = qos.wire_protocol().builtin.discovery_config;
+    dc.discoveryProtocol = rtps::DiscoveryProtocol_t::CLIENT;
+    std::stringstream ss(opt_.discovery_server);
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+      if (!item.empty()) dc.m_DiscoveryServers.push_back(parse_server(item));
+    }
+    // Initial peers of the profile are not used by a client; the server does the discovery.
+    qos.wire_protocol().builtin.initialPeersList.clear();
+  }
+  if (!opt_.security_dir.empty()) add_security(qos, opt_.security_dir, opt_.security_identity);
+  participant_ = factory->create_participant(opt_.domain_id, qos);
+  if (!participant_) {
+    throw TransportError("cannot create DDS participant '" + opt_.name + "' (domain " + std::to_string(opt_.domain_id) +
+                         ", profile " + opt_.profile + (opt_.security_dir.empty() ? "" : ", security " + opt_.security_dir) + ")");
+  }
+  publisher_ = participant_->create_publisher(dds::PUBLISHER_QOS_DEFAULT);
+  subscriber_ = participant_->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT);
+  if (!publisher_ || !subscriber_) {
+    participant_->delete_contained_entities();
+    factory->delete_participant(participant_);
+    throw TransportError("cannot create DDS publisher/subscriber");
+  }
+  core::logger("transport")->debug("participant '{}' on domain {} with profile {}{}", opt_.name, opt_.domain_id, opt_.profile,
+                                   opt_.discovery_server.empty() ? "" : " (discovery server " + opt_.discovery_server + ")");
+}
+
+Participant::~Participant() {
+  if (participant_) {
+    participant_->delete_contained_entities();
+    dds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+  }
+}
+
+dds::Topic* Participant::acquire_topic(const std::string& name, dds::TypeSupport type) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (auto it = topics_.find(name); it != topics_.end()) {
+    if (it->second.first->get_type_name() != type.get_type_name())
+      throw TransportError("topic '" + name + "' already exists with type " + it->second.first->get_type_name());
+    ++it->second.second;
+    return it->second.first;
+  }
+  if (participant_->find_type(type.get_type_name()).empty() && type.register_type(participant_) != ReturnCode_t::RETCODE_OK)
+    throw TransportError("cannot register type " + type.get_type_name());
+  dds::Topic* topic = participant_->create_topic(name, type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
+  if (!topic) throw TransportError("cannot create topic '" + name + "' of type " + type.get_type_name());
+  topics_[name] = {topic, 1};
+  return topic;
+}
+
+void Participant::release_topic(dds::Topic* topic) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (auto it = topics_.begin(); it != topics_.end(); ++it) {
+    if (it->second.first != topic) continue;
+    if (--it->second.second == 0) {
+      participant_->delete_topic(topic);
+      topics_.erase(it);
+    }
+    return;
+  }
+}
+
+dds::DataWriterQos Participant::writer_qos(const std::string& stream) const {
+  dds::DataWriterQos qos;
+  if (publisher_->get_datawriter_qos_from_profile(stream + "_writer", qos) != ReturnCode_t::RETCODE_OK)
+    throw TransportError("data writer profile '" + stream + "_writer' not found in the QoS profiles");
+  return qos;
+}
+
+dds::DataReaderQos Participant::reader_qos(const std::string& stream) const {
+  dds::DataReaderQos qos;
+  if (subscriber_->get_datareader_qos_from_profile(stream + "_reader", qos) != ReturnCode_t::RETCODE_OK)
+    throw TransportError("data reader profile '" + stream + "_reader' not found in the QoS profiles");
+  return qos;
+}
+
+}  // namespace dvslam::transport

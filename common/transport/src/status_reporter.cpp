@@ -1,0 +1,96 @@
+#include "dvslam/transport/status_reporter.hpp"
+
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <fstream>
+
+#include "dvslam/transport/topics.hpp"
+
+namespace dvslam::transport {
+
+double process_cpu_seconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+double process_rss_mb() {
+  std::ifstream in("/proc/self/statm");
+  long pages_total = 0, pages_rss = 0;
+  in >> pages_total >> pages_rss;
+  return static_cast<double>(pages_rss) * static_cast<double>(sysconf(_SC_PAGESIZE)) / (1024.0 * 1024.0);
+}
+
+std::string host_name() {
+  char buf[256] = {0};
+  if (gethostname(buf, sizeof(buf) - 1) != 0) return "unknown";
+  return buf;
+}
+
+StatusReporter::StatusReporter(Participant& participant, std::string service, std::shared_ptr<ServiceCounters> counters,
+                               double period_s)
+    : service_(std::move(service)),
+      counters_(counters ? std::move(counters) : std::make_shared<ServiceCounters>()),
+      publisher_(participant, topics::kStatus, topics::qos::kStatus),
+      period_s_(period_s) {
+  thread_ = std::thread([this] { run(); });
+}
+
+StatusReporter::~StatusReporter() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void StatusReporter::set_state(core::ServiceStatus::State state, const std::string& message) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    state_ = state;
+    if (!message.empty()) message_ = message;
+  }
+  publish_now();
+}
+
+core::ServiceStatus StatusReporter::current() const {
+  const auto snap = counters_->snapshot();
+  core::ServiceStatus s;
+  s.stamp_ns = core::wall_now_ns();
+  s.service = service_;
+  s.host = host_name();
+  s.pid = static_cast<std::int32_t>(::getpid());
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    s.state = state_;
+    s.message = message_;
+  }
+  s.received = snap.received;
+  s.processed = snap.processed;
+  s.dropped = snap.dropped;
+  s.rejected = snap.rejected;
+  s.rate_in_hz = snap.rate_in_hz;
+  s.rate_out_hz = snap.rate_out_hz;
+  s.latency_ms_p50 = snap.latency_ms_p50;
+  s.latency_ms_p99 = snap.latency_ms_p99;
+  s.cpu_s = process_cpu_seconds();
+  s.rss_mb = process_rss_mb();
+  s.counters = snap.counters;
+  return s;
+}
+
+void StatusReporter::publish_now() { publisher_.publish(current()); }
+
+void StatusReporter::run() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  while (!stop_) {
+    lock.unlock();
+    publish_now();
+    lock.lock();
+    cv_.wait_for(lock, std::chrono::duration<double>(period_s_), [&] { return stop_; });
+  }
+}
+
+}  // namespace dvslam::transport

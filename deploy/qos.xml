@@ -1,0 +1,231 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  dvslam Fast DDS 2.9 profiles. QoS lives here, not in code (DESIGN.md "QoS").
+  Participant profiles (choose one per service with `transport.profile`):
+    dvslam_local     all services on one host: shared memory + UDP on 127.0.0.1 only (the default)
+    dvslam_loopback  UDP on 127.0.0.1 only (tests: "over loopback")
+    dvslam_lan       every interface, multicast discovery (robot + backend on a LAN)
+    dvslam_udp       every interface, UDP only (no shared memory; used across network namespaces)
+  A Discovery Server (`fastdds discovery`) is selected at run time with transport.discovery_server or
+  DVSLAM_DISCOVERY_SERVER=ip:port on top of dvslam_lan / dvslam_udp.
+  Endpoint profiles: <stream>_writer / <stream>_reader for each stream of transport/topics.hpp.
+-->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>dvslam_udp_loopback</transport_id>
+        <type>UDPv4</type>
+        <interfaceWhiteList>
+          <address>127.0.0.1</address>
+        </interfaceWhiteList>
+        <maxInitialPeersRange>64</maxInitialPeersRange>
+        <sendBufferSize>4194304</sendBufferSize>
+        <receiveBufferSize>4194304</receiveBufferSize>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>dvslam_udp_all</transport_id>
+        <type>UDPv4</type>
+        <maxInitialPeersRange>64</maxInitialPeersRange>
+        <sendBufferSize>4194304</sendBufferSize>
+        <receiveBufferSize>4194304</receiveBufferSize>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>dvslam_shm</transport_id>
+        <type>SHM</type>
+        <segment_size>16777216</segment_size>
+        <port_queue_capacity>512</port_queue_capacity>
+      </transport_descriptor>
+    </transport_descriptors>
+
+    <participant profile_name="dvslam_local">
+      <rtps>
+        <name>dvslam</name>
+        <builtin>
+          <initialPeersList>
+            <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+          </initialPeersList>
+        </builtin>
+        <userTransports>
+          <transport_id>dvslam_shm</transport_id>
+          <transport_id>dvslam_udp_loopback</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
+
+    <participant profile_name="dvslam_loopback">
+      <rtps>
+        <name>dvslam</name>
+        <builtin>
+          <initialPeersList>
+            <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+          </initialPeersList>
+        </builtin>
+        <userTransports>
+          <transport_id>dvslam_udp_loopback</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
+
+    <participant profile_name="dvslam_lan">
+      <rtps>
+        <name>dvslam</name>
+        <userTransports>
+          <transport_id>dvslam_shm</transport_id>
+          <transport_id>dvslam_udp_all</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
+
+    <participant profile_name="dvslam_udp">
+      <rtps>
+        <name>dvslam</name>
+        <userTransports>
+          <transport_id>dvslam_udp_all</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
+
+    <!-- images: latest frames matter, old ones do not (BEST_EFFORT KEEP_LAST 2) -->
+    <data_writer profile_name="image_writer">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>2</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>BEST_EFFORT</kind></reliability>
+        <publishMode><kind>ASYNCHRONOUS</kind></publishMode>
+      </qos>
+    </data_writer>
+    <data_reader profile_name="image_reader">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>2</depth></historyQos></topic>
+      <qos><reliability><kind>BEST_EFFORT</kind></reliability></qos>
+    </data_reader>
+
+    <!-- camera info: latched for late joiners -->
+    <data_writer profile_name="camera_info_writer">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+    </data_writer>
+    <data_reader profile_name="camera_info_reader">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+    </data_reader>
+
+    <!-- odometry: every sample (dead-reckoned, sequence numbered); deep history bridges short outages -->
+    <data_writer profile_name="odometry_writer">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>1000</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+    </data_writer>
+    <data_reader profile_name="odometry_reader">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>1000</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+      </qos>
+    </data_reader>
+
+    <!-- features: reliable, a deep enough queue for a slow estimator -->
+    <data_writer profile_name="features_writer">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>50</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <publishMode><kind>ASYNCHRONOUS</kind></publishMode>
+      </qos>
+    </data_writer>
+    <data_reader profile_name="features_reader">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>50</depth></historyQos></topic>
+      <qos><reliability><kind>RELIABLE</kind></reliability></qos>
+    </data_reader>
+
+    <!-- estimator outputs: a late subscriber gets the latest state -->
+    <data_writer profile_name="pose_writer">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>10</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+    </data_writer>
+    <data_reader profile_name="pose_reader">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+    </data_reader>
+    <data_writer profile_name="map_writer">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+        <publishMode><kind>ASYNCHRONOUS</kind></publishMode>
+      </qos>
+    </data_writer>
+    <data_reader profile_name="map_reader">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+    </data_reader>
+    <data_writer profile_name="diagnostics_writer">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>50</depth></historyQos></topic>
+      <qos><reliability><kind>RELIABLE</kind></reliability></qos>
+    </data_writer>
+    <data_reader profile_name="diagnostics_reader">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>200</depth></historyQos></topic>
+      <qos><reliability><kind>RELIABLE</kind></reliability></qos>
+    </data_reader>
+
+    <data_writer profile_name="place_match_writer">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>20</depth></historyQos></topic>
+      <qos><reliability><kind>RELIABLE</kind></reliability></qos>
+    </data_writer>
+    <data_reader profile_name="place_match_reader">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>20</depth></historyQos></topic>
+      <qos><reliability><kind>RELIABLE</kind></reliability></qos>
+    </data_reader>
+
+    <data_writer profile_name="ground_truth_writer">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>500</depth></historyQos></topic>
+      <qos><reliability><kind>RELIABLE</kind></reliability></qos>
+    </data_writer>
+    <data_reader profile_name="ground_truth_reader">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>500</depth></historyQos></topic>
+      <qos><reliability><kind>RELIABLE</kind></reliability></qos>
+    </data_reader>
+
+    <!-- status: 1 Hz heartbeat with a liveliness lease, so a dead service is noticed within 3 s -->
+    <data_writer profile_name="status_writer">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <liveliness>
+          <kind>AUTOMATIC</kind>
+          <lease_duration><sec>3</sec></lease_duration>
+          <announcement_period><sec>1</sec></announcement_period>
+        </liveliness>
+      </qos>
+    </data_writer>
+    <data_reader profile_name="status_reader">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>50</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <liveliness>
+          <kind>AUTOMATIC</kind>
+          <lease_duration><sec>3</sec></lease_duration>
+        </liveliness>
+      </qos>
+    </data_reader>
+  </profiles>
+</dds>
