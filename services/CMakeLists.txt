@@ -1,1 +1,4 @@
-# services (added with the services issue)
+# Services: each is a small library (its logic, testable in-process) + a main.cpp of a few lines.
+add_subdirectory(common)
+add_subdirectory(launcher)
+add_subdirectory(odometry_bridge)

@@ -15,3 +15,13 @@ dvslam_gtest(test_status_reporter
   LIBS dvslam::transport
   LABELS integration
   TIMEOUT 60)
+
+add_executable(fake_service fake_service.cpp)
+target_link_libraries(fake_service PRIVATE dvslam::build_options)
+set_target_properties(fake_service PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+dvslam_gtest(test_launcher
+  SOURCES test_launcher.cpp
+  LIBS dvslam::launcher
+  LABELS integration
+  TIMEOUT 60)
+add_dependencies(test_launcher fake_service)

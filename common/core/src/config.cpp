@@ -1,6 +1,7 @@
 #include "dvslam/core/config.hpp"
 
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 namespace dvslam::core {
@@ -22,7 +23,7 @@ ConfigNode ConfigNode::from_string(const std::string& text, const std::string& n
   }
   if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
   if (!root.IsMap()) throw ConfigError(name, "<root>", "top level must be a mapping");
-  return ConfigNode(root, std::make_shared<State>(State{name, {}}), "");
+  return ConfigNode(root, std::make_shared<State>(State{name, {}, {}}), "");
 }
 
 ConfigNode ConfigNode::empty(const std::string& name) { return from_string("{}", name); }
@@ -67,6 +68,33 @@ void ConfigNode::check_unused(const YAML::Node& n, const std::string& prefix) co
 }
 
 void ConfigNode::finish() const { check_unused(node_, prefix_); }
+
+void ConfigNode::consume(const std::string& key) const {
+  if (!has(key)) return;
+  std::function<void(const YAML::Node&, const std::string&)> mark_all = [&](const YAML::Node& n, const std::string& p) {
+    state_->used.insert(p);
+    if (n.IsMap())
+      for (const auto& kv : n) mark_all(kv.second, p + "." + kv.first.as<std::string>());
+  };
+  mark_all(node_[key], path(key));
+}
+
+void ConfigNode::record(const std::string& key, const std::string& value) const {
+  const std::string full = path(key);
+  for (auto& [k, v] : state_->effective) {
+    if (k == full) {
+      v = value;
+      return;
+    }
+  }
+  state_->effective.emplace_back(full, value);
+}
+
+std::string ConfigNode::effective() const {
+  std::string out;
+  for (const auto& [k, v] : state_->effective) out += k + ": " + v + "\n";
+  return out;
+}
 
 void ConfigNode::fail(const std::string& key, const std::string& reason) const {
   throw ConfigError(state_->file, path(key), reason);

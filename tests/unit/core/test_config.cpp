@@ -62,7 +62,7 @@ TEST(Config, WrongTypeIsReported) {
 }
 
 TEST(Config, OutOfRangeAndChoices) {
-  EXPECT_NE(error_of("filter:\n  gamma: 1.0\n").find("key 'filter.gamma': value 1.0 out of range [0.000000, 1.000000)"),
+  EXPECT_NE(error_of("filter:\n  gamma: 1.0\n").find("key 'filter.gamma': value 1.0 out of range [0, 1)"),
             std::string::npos);
   EXPECT_NE(error_of("filter:\n  max_active: 0\n").find("out of range"), std::string::npos);
   EXPECT_EQ(error_of("filter:\n  pinv: magic\n"),
@@ -86,4 +86,15 @@ TEST(Config, RequireMissingKey) {
     EXPECT_EQ(e.key(), "b");
     EXPECT_EQ(e.reason(), "missing required key");
   }
+}
+
+TEST(Config, EffectiveValuesListDefaultsAndFileValues) {
+  auto root = ConfigNode::from_string("filter:\n  gamma: 0.25\n", "e.yaml");
+  FilterOptions o;
+  auto c = root.child("filter");
+  o.load(c);
+  const std::string eff = root.effective();
+  EXPECT_NE(eff.find("filter.gamma: 0.25\n"), std::string::npos) << eff;
+  EXPECT_NE(eff.find("filter.max_active: 15  (default)\n"), std::string::npos) << eff;
+  EXPECT_NE(eff.find("filter.psi: [0.1, 0.1, 0.1]  (default)\n"), std::string::npos) << eff;
 }

@@ -15,6 +15,8 @@
 #include <memory>
 #include <optional>
 #include <set>
+#include <sstream>
+#include <type_traits>
 #include <string>
 #include <vector>
 
@@ -56,8 +58,15 @@ class ConfigNode {
   template <class T>
   void require(const std::string& key, T& out);
 
+  /// Mark `key` (and everything below it) as read, for values the caller parses itself from yaml().
+  void consume(const std::string& key) const;
+
   /// Throws ConfigError for every key at this level or below that nothing read.
   void finish() const;
+
+  /// Every key that was asked for, with its effective value (from the file or the default), as
+  /// "dotted.key: value" lines in the order they were read — logged by services at start.
+  std::string effective() const;
 
   /// A ConfigError for `key` of this node with `reason` (for validate() methods).
   [[noreturn]] void fail(const std::string& key, const std::string& reason) const;
@@ -69,7 +78,11 @@ class ConfigNode {
   struct State {
     std::string file;
     std::set<std::string> used;  // full dotted paths read
+    std::vector<std::pair<std::string, std::string>> effective;  // path → value, in read order
   };
+  void record(const std::string& key, const std::string& value) const;
+  template <class T>
+  static std::string to_text(const T& v);
   ConfigNode(YAML::Node node, std::shared_ptr<State> state, std::string prefix)
       : node_(std::move(node)), state_(std::move(state)), prefix_(std::move(prefix)) {}
   void mark(const std::string& key) const { state_->used.insert(path(key)); }
@@ -123,10 +136,31 @@ T ConfigNode::convert(const std::string& key, const YAML::Node& v) const {
 }
 
 template <class T>
+std::string ConfigNode::to_text(const T& v) {
+  if constexpr (std::is_same_v<T, bool>) {
+    return v ? "true" : "false";
+  } else if constexpr (std::is_arithmetic_v<T>) {
+    std::ostringstream ss;
+    ss << v;
+    return ss.str();
+  } else if constexpr (std::is_same_v<T, std::string>) {
+    return v.empty() ? "\"\"" : v;
+  } else {
+    std::string s = "[";
+    for (const auto& x : v) s += (s.size() > 1 ? ", " : "") + to_text(x);
+    return s + "]";
+  }
+}
+
+template <class T>
 bool ConfigNode::get(const std::string& key, T& out) {
-  if (!has(key)) return false;
+  if (!has(key)) {
+    record(key, to_text(out) + "  (default)");
+    return false;
+  }
   mark(key);
   out = convert<T>(key, node_[key]);
+  record(key, to_text(out));
   return true;
 }
 
@@ -138,8 +172,8 @@ bool ConfigNode::get(const std::string& key, T& out, const Range& r) {
   const bool lo_ok = r.lo_open ? x > r.lo : x >= r.lo;
   const bool hi_ok = r.hi_open ? x < r.hi : x <= r.hi;
   if (!(lo_ok && hi_ok) || x != x) {
-    fail(key, "value " + node_[key].Scalar() + " out of range " + (r.lo_open ? "(" : "[") + std::to_string(r.lo) + ", " +
-                  std::to_string(r.hi) + (r.hi_open ? ")" : "]"));
+    fail(key, "value " + node_[key].Scalar() + " out of range " + (r.lo_open ? "(" : "[") + to_text(r.lo) + ", " +
+                  to_text(r.hi) + (r.hi_open ? ")" : "]"));
   }
   out = tmp;
   return true;

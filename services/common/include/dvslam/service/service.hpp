@@ -1,0 +1,75 @@
+#pragma once
+/// What every service's main() shares: command line (--config, --name, --log-level, --print-config,
+/// --help), YAML config with a `service:` and a `transport:` section plus the service's own section,
+/// SIGINT/SIGTERM handling, the DDS participant, the status reporter, clean shutdown and exit codes
+/// (0 clean, 1 runtime failure, 2 bad configuration, 3 transport failure).
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "dvslam/core/config.hpp"
+#include "dvslam/core/log.hpp"
+#include "dvslam/transport/counters.hpp"
+#include "dvslam/transport/participant.hpp"
+#include "dvslam/transport/status_reporter.hpp"
+
+namespace dvslam::service {
+
+/// Set by SIGINT/SIGTERM (or by the service itself when its input is exhausted).
+class StopToken {
+ public:
+  bool stop_requested() const { return stop_.load(); }
+  void request_stop() {
+    stop_ = true;
+    std::lock_guard<std::mutex> lock(m_);
+    cv_.notify_all();
+  }
+  /// Sleep up to `d`; returns true if a stop was requested meanwhile.
+  template <class Rep, class Period>
+  bool wait_for(std::chrono::duration<Rep, Period> d) {
+    std::unique_lock<std::mutex> lock(m_);
+    return cv_.wait_for(lock, d, [&] { return stop_.load(); });
+  }
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::mutex m_;
+  std::condition_variable cv_;
+};
+
+/// Everything a service gets from the framework.
+struct Context {
+  std::string name;  ///< instance name (e.g. "estimator-ekf")
+  transport::Participant& participant;
+  std::shared_ptr<transport::ServiceCounters> counters;
+  transport::StatusReporter& status;
+  StopToken& stop;
+  std::shared_ptr<spdlog::logger> log;
+};
+
+/// A service: constructed from its config section (validate there: throw core::ConfigError), then
+/// run() until ctx.stop is requested or its work is done. run() returns the process exit code.
+class Service {
+ public:
+  virtual ~Service() = default;
+  virtual int run(Context& ctx) = 0;
+};
+
+struct ServiceInfo {
+  std::string kind;         ///< e.g. "odometry_bridge": the config section and the default name
+  std::string description;  ///< one line for --help
+  /// Build the service from its config section (the node is `<kind>:` of the file). May read other
+  /// top-level sections through `root`.
+  std::function<std::unique_ptr<Service>(core::ConfigNode& section, core::ConfigNode& root, Context& ctx)> make;
+  /// Extra text for --help (config keys, examples).
+  std::string help_epilog;
+};
+
+/// The whole main(): returns the process exit code.
+int run_main(int argc, char** argv, const ServiceInfo& info);
+
+}  // namespace dvslam::service

@@ -1,0 +1,130 @@
+#include "dvslam/service/service.hpp"
+
+#include <CLI/CLI.hpp>
+#include <csignal>
+#include <iostream>
+#include <pthread.h>
+#include <thread>
+
+namespace dvslam::service {
+namespace {
+
+/// Blocks SIGINT/SIGTERM in every thread (call before any thread is created) and waits for them on a
+/// dedicated thread, turning them into a stop request.
+class SignalWatcher {
+ public:
+  explicit SignalWatcher(StopToken& stop) : stop_(stop) {
+    sigemptyset(&set_);
+    sigaddset(&set_, SIGINT);
+    sigaddset(&set_, SIGTERM);
+    sigaddset(&set_, SIGUSR1);  // used to wake the watcher at shutdown
+    pthread_sigmask(SIG_BLOCK, &set_, nullptr);
+    thread_ = std::thread([this] {
+      for (;;) {
+        int sig = 0;
+        if (sigwait(&set_, &sig) != 0) continue;
+        if (sig == SIGUSR1 && done_) return;
+        if (sig == SIGINT || sig == SIGTERM) {
+          core::logger("service")->info("received {}, stopping", sig == SIGINT ? "SIGINT" : "SIGTERM");
+          stop_.request_stop();
+        }
+      }
+    });
+  }
+  ~SignalWatcher() {
+    done_ = true;
+    pthread_kill(thread_.native_handle(), SIGUSR1);
+    thread_.join();
+  }
+
+ private:
+  StopToken& stop_;
+  sigset_t set_{};
+  std::atomic<bool> done_{false};
+  std::thread thread_;
+};
+
+}  // namespace
+
+int run_main(int argc, char** argv, const ServiceInfo& info) {
+  CLI::App app{"dvslam " + info.kind + ": " + info.description};
+  std::string config_file, name, log_level;
+  bool print_config = false;
+  app.add_option("-c,--config", config_file, "YAML config file (sections: service, transport, " + info.kind + ")")
+      ->check(CLI::ExistingFile);
+  app.add_option("-n,--name", name, "instance name (default: service.name from the config, else " + info.kind + ")");
+  app.add_option("-l,--log-level", log_level, "trace|debug|info|warn|error|critical|off (overrides service.log_level)");
+  app.add_flag("--print-config", print_config, "print the effective configuration and exit");
+  if (!info.help_epilog.empty()) app.footer(info.help_epilog);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+
+  StopToken stop;
+  SignalWatcher signals(stop);
+  std::shared_ptr<spdlog::logger> log;
+  try {
+    core::ConfigNode root = config_file.empty() ? core::ConfigNode::empty("<defaults>") : core::ConfigNode::load_file(config_file);
+    auto svc = root.child("service");
+    std::string cfg_name = info.kind, cfg_level = "info";
+    svc.get("name", cfg_name);
+    svc.get("log_level", cfg_level, {"trace", "debug", "info", "warn", "error", "critical", "off"});
+    if (name.empty()) name = cfg_name;
+    if (!log_level.empty()) cfg_level = log_level;
+    core::set_log_level(cfg_level);
+    core::set_log_pattern_tag(name);
+    log = core::logger(info.kind);
+
+    auto tnode = root.child("transport");
+    transport::ParticipantOptions popt;
+    popt.name = name;
+    popt.load(tnode);
+    auto section = root.child(info.kind);
+
+    // The participant comes first so that services can create their endpoints when constructed.
+    std::unique_ptr<transport::Participant> participant;
+    try {
+      participant = std::make_unique<transport::Participant>(popt);
+    } catch (const transport::TransportError& e) {
+      std::cerr << info.kind << ": transport error: " << e.what() << "\n";
+      return 3;
+    }
+    auto counters = std::make_shared<transport::ServiceCounters>();
+    transport::StatusReporter status(*participant, name, counters);
+    Context ctx{name, *participant, counters, status, stop, log};
+    std::unique_ptr<Service> service = info.make(section, root, ctx);
+    root.finish();
+    if (print_config) {
+      std::cout << root.effective();
+      return 0;
+    }
+    log->info("starting {} ({}), pid {}, config {}", name, info.kind, ::getpid(), config_file.empty() ? "<defaults>" : config_file);
+    log->info("effective configuration:\n{}", root.effective());
+    status.set_state(core::ServiceStatus::State::kRunning, "running");
+    int rc = 0;
+    try {
+      rc = service->run(ctx);
+    } catch (const std::exception& e) {
+      log->critical("fatal: {}", e.what());
+      status.set_state(core::ServiceStatus::State::kError, e.what());
+      rc = 1;
+    }
+    status.set_state(core::ServiceStatus::State::kStopping, rc == 0 ? "stopped" : "failed");
+    service.reset();
+    log->info("{} stopped (exit code {})", name, rc);
+    return rc;
+  } catch (const core::ConfigError& e) {
+    std::cerr << info.kind << ": configuration error: " << e.what() << "\n";
+    return 2;
+  } catch (const transport::TransportError& e) {
+    std::cerr << info.kind << ": transport error: " << e.what() << "\n";
+    return 3;
+  } catch (const std::exception& e) {
+    std::cerr << info.kind << ": error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace dvslam::service

@@ -1,0 +1,68 @@
+#pragma once
+/// Deployment files (deploy/*.yaml): which services one host starts, with which configs, and how the
+/// launcher supervises them.
+///
+///   deployment:
+///     name: local
+///     transport: {profile: dvslam_local, domain_id: 0, discovery_server: ""}   # exported to children
+///     startup_delay_s: 2      # common source epoch = launch time + this (sources start in step)
+///     stop_timeout_s: 10
+///   services:
+///     - name: estimator-ekf            # instance name (also --name of the child)
+///       program: dvslam-estimator      # looked up beside dvslam-launch, then in PATH
+///       config: configs/estimator_ekf.yaml   # relative to the deployment file
+///       args: []
+///       env: {KEY: value}
+///       restart: on-failure            # never | on-failure | always
+///       max_restarts: 10
+///       role: worker                   # worker | source: the run ends when every source exited cleanly
+///   evaluator:
+///     enabled: true
+///     estimators: [ekf, seif, asvsf]
+///     drain_s: 5
+#include <map>
+#include <string>
+#include <vector>
+
+#include "dvslam/core/config.hpp"
+
+namespace dvslam::launcher {
+
+struct ServiceSpec {
+  std::string name;
+  std::string program;
+  std::string config;  ///< absolute after load()
+  std::vector<std::string> args;
+  std::map<std::string, std::string> env;
+  std::string restart{"on-failure"};
+  int max_restarts{10};
+  std::string role{"worker"};
+  double start_delay_s{0.0};
+};
+
+struct EvaluatorSpec {
+  bool enabled{false};
+  std::vector<std::string> estimators;
+  std::string camera_service{"camera"};      ///< its status "processed" = frames published
+  std::string frontend_service{"frontend"};  ///< its status "processed" = frames processed
+  double drain_s{5.0};
+  double progress_period_s{10.0};
+};
+
+struct Deployment {
+  std::string name{"deployment"};
+  std::string file;
+  std::string transport_profile;
+  int domain_id{-1};
+  std::string discovery_server;
+  std::string security_dir;
+  double startup_delay_s{2.0};
+  double stop_timeout_s{10.0};
+  std::vector<ServiceSpec> services;
+  EvaluatorSpec evaluator;
+
+  /// Parse a deployment file; throws core::ConfigError naming the file and key.
+  static Deployment load(const std::string& path);
+};
+
+}  // namespace dvslam::launcher

@@ -1,0 +1,71 @@
+#pragma once
+/// Live evaluation of a running deployment: subscribes to the ground truth, every estimator's pose,
+/// diagnostics and map, and the services' status; at the end computes per-estimator RMSE against the
+/// ground truth (poses matched by stamp), capture → pose latency, and writes the run's outputs.
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "dvslam/core/messages.hpp"
+#include "dvslam/transport/pubsub.hpp"
+
+namespace dvslam::launcher {
+
+struct EstimatorResult {
+  std::string filter;
+  double rmse_position{0};  ///< m, over poses matched to ground truth by stamp
+  double rmse_theta{0};     ///< rad
+  std::size_t poses{0};     ///< poses received
+  std::size_t matched{0};   ///< of which had a ground-truth pose with the same stamp
+  double latency_ms_p50{0}, latency_ms_p99{0};
+  std::size_t landmarks{0};  ///< size of the last map received
+  double final_error_m{0};
+};
+
+struct RunSummary {
+  std::vector<EstimatorResult> estimators;
+  std::uint64_t frames_published{0}, frames_processed{0};
+  std::size_t ground_truth_poses{0};
+  double latency_ms_p50{0}, latency_ms_p99{0};
+};
+
+class Evaluator {
+ public:
+  Evaluator(transport::Participant& participant, std::vector<std::string> estimators, std::string camera_service,
+            std::string frontend_service);
+  /// One line of progress ("ekf 120 poses, rmse 0.031 m | ...").
+  std::string progress() const;
+  RunSummary summarize() const;
+  /// Write trajectory CSVs (groundtruth.csv, poses_<filter>.csv, map_<filter>.csv) into `dir`.
+  void write_csvs(const std::string& dir) const;
+  /// Ground truth and estimated trajectories (for plots).
+  std::vector<core::PoseWithCovarianceStamped> ground_truth() const;
+  std::vector<core::PoseWithCovarianceStamped> poses(const std::string& filter) const;
+  std::vector<core::Landmark> map(const std::string& filter) const;
+  std::map<std::string, core::ServiceStatus> statuses() const;
+
+ private:
+  struct PerFilter {
+    std::vector<core::PoseWithCovarianceStamped> poses;
+    std::map<core::TimeNs, core::TimeNs> pose_rx_wall;   // stamp → reception wall time
+    std::map<core::TimeNs, core::TimeNs> capture_wall;   // stamp → capture wall time (diagnostics)
+    core::LandmarkArray map;
+    std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> pose_sub;
+    std::unique_ptr<transport::Subscriber<core::EstimatorDiagnostics>> diag_sub;
+    std::unique_ptr<transport::Subscriber<core::LandmarkArray>> map_sub;
+  };
+  EstimatorResult evaluate(const std::string& name, const PerFilter& f) const;
+
+  mutable std::mutex mutex_;
+  std::vector<std::string> names_;
+  std::string camera_service_, frontend_service_;
+  std::map<core::TimeNs, core::PoseWithCovarianceStamped> gt_;
+  std::map<std::string, core::ServiceStatus> status_;
+  std::map<std::string, std::unique_ptr<PerFilter>> filters_;
+  std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> gt_sub_;
+  std::unique_ptr<transport::Subscriber<core::ServiceStatus>> status_sub_;
+};
+
+}  // namespace dvslam::launcher

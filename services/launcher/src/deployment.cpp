@@ -1,0 +1,68 @@
+#include "dvslam/launcher/deployment.hpp"
+
+#include <filesystem>
+#include <set>
+
+namespace dvslam::launcher {
+
+Deployment Deployment::load(const std::string& path) {
+  namespace fs = std::filesystem;
+  auto root = core::ConfigNode::load_file(path);
+  Deployment d;
+  d.file = fs::absolute(path).string();
+  const fs::path base = fs::absolute(path).parent_path();
+  auto dep = root.child("deployment");
+  dep.get("name", d.name);
+  dep.get("startup_delay_s", d.startup_delay_s, core::Range{0, 600});
+  dep.get("stop_timeout_s", d.stop_timeout_s, core::Range{0.1, 600});
+  auto tr = dep.child("transport");
+  tr.get("profile", d.transport_profile);
+  tr.get("domain_id", d.domain_id, core::Range{-1, 232});
+  tr.get("discovery_server", d.discovery_server);
+  tr.get("security_dir", d.security_dir);
+  if (!d.security_dir.empty() && fs::path(d.security_dir).is_relative()) d.security_dir = (base / d.security_dir).string();
+
+  if (!root.has("services") || !root.yaml()["services"].IsSequence()) root.fail("services", "expected a list of services");
+  // Lists of mappings are read through a per-entry ConfigNode so that unknown keys are still caught.
+  const YAML::Node list = root.yaml()["services"];
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const std::string where = "services[" + std::to_string(i) + "]";
+    if (!list[i].IsMap()) root.fail(where, "expected a mapping");
+    YAML::Emitter em;
+    em << list[i];
+    auto entry = core::ConfigNode::from_string(em.c_str(), path + " " + where);
+    ServiceSpec s;
+    entry.require("name", s.name);
+    entry.require("program", s.program);
+    entry.get("config", s.config);
+    entry.get("args", s.args);
+    if (entry.has("env")) {
+      const YAML::Node env = entry.yaml()["env"];
+      if (!env.IsMap()) entry.fail("env", "expected a mapping");
+      for (const auto& kv : env) s.env[kv.first.as<std::string>()] = kv.second.as<std::string>();
+      entry.consume("env");
+    }
+    entry.get("restart", s.restart, {"never", "on-failure", "always"});
+    entry.get("max_restarts", s.max_restarts, core::Range{0, 1000000});
+    entry.get("role", s.role, {"worker", "source"});
+    entry.get("start_delay_s", s.start_delay_s, core::Range{0, 600});
+    entry.finish();
+    if (!names.insert(s.name).second) root.fail(where + ".name", "duplicate service name '" + s.name + "'");
+    if (!s.config.empty() && fs::path(s.config).is_relative()) s.config = (base / s.config).lexically_normal().string();
+    if (!s.config.empty() && !fs::exists(s.config)) root.fail(where + ".config", "file '" + s.config + "' does not exist");
+    d.services.push_back(s);
+  }
+  root.consume("services");
+  auto ev = root.child("evaluator");
+  ev.get("enabled", d.evaluator.enabled);
+  ev.get("estimators", d.evaluator.estimators);
+  ev.get("drain_s", d.evaluator.drain_s, core::Range{0, 600});
+  ev.get("camera_service", d.evaluator.camera_service);
+  ev.get("frontend_service", d.evaluator.frontend_service);
+  ev.get("progress_period_s", d.evaluator.progress_period_s, core::Range{0.5, 3600});
+  root.finish();
+  return d;
+}
+
+}  // namespace dvslam::launcher

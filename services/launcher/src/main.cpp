@@ -1,0 +1,119 @@
+// dvslam-launch: runs a deployment file (deploy/*.yaml) — starts its services, supervises them,
+// optionally evaluates the run live, and stops everything on SIGINT/SIGTERM or when the sources end.
+#include <CLI/CLI.hpp>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "dvslam/core/log.hpp"
+#include "dvslam/launcher/evaluator.hpp"
+#include "dvslam/launcher/report.hpp"
+#include "dvslam/launcher/supervisor.hpp"
+
+namespace {
+volatile std::sig_atomic_t g_stop = 0;
+void on_signal(int) { g_stop = 1; }
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace dvslam;
+  CLI::App app{"dvslam-launch: start, supervise and evaluate the services of a deployment file"};
+  std::string file, out_dir, log_level = "info";
+  std::vector<std::string> only;
+  double duration_s = 0, timeout_s = 0;
+  bool no_eval = false, demo = false;
+  app.add_option("deployment", file, "deployment file, e.g. deploy/local.yaml")->required()->check(CLI::ExistingFile);
+  app.add_option("-o,--out", out_dir, "output folder for logs, summary.json, CSVs and plots (default out/<deployment>)");
+  app.add_option("--only", only, "start only these services (names)")->delimiter(',');
+  app.add_option("--duration", duration_s, "stop after this many seconds (0: when the sources end, or on SIGINT)");
+  app.add_option("--timeout", timeout_s, "fail (exit 4) if the run has not ended after this many seconds");
+  app.add_flag("--no-evaluator", no_eval, "do not evaluate even if the deployment enables it");
+  app.add_flag("--demo", demo, "print the summary table at the end (used by ./dvslam demo)");
+  app.add_option("-l,--log-level", log_level, "launcher log level");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    core::set_log_level(log_level);
+    launcher::Deployment dep = launcher::Deployment::load(file);
+    if (out_dir.empty()) out_dir = "out/" + dep.name;
+    std::filesystem::create_directories(out_dir);
+    std::signal(SIGINT, on_signal);
+    std::signal(SIGTERM, on_signal);
+    std::signal(SIGPIPE, SIG_IGN);
+
+    launcher::Supervisor::Options sopt;
+    sopt.log_dir = out_dir + "/logs";
+    sopt.only = only;
+    launcher::Supervisor sup(dep, sopt);
+
+    std::unique_ptr<transport::Participant> participant;
+    std::unique_ptr<launcher::Evaluator> evaluator;
+    if (dep.evaluator.enabled && !no_eval) {
+      transport::ParticipantOptions po;
+      po.name = "launcher-evaluator";
+      po.profile = dep.transport_profile;
+      po.domain_id = dep.domain_id;
+      po.discovery_server = dep.discovery_server;
+      po.security_dir = dep.security_dir;
+      if (!po.security_dir.empty()) po.security_identity = "evaluator";
+      participant = std::make_unique<transport::Participant>(po);
+      evaluator = std::make_unique<launcher::Evaluator>(*participant, dep.evaluator.estimators, dep.evaluator.camera_service,
+                                                        dep.evaluator.frontend_service);
+    }
+
+    std::cout << "[launcher] deployment '" << dep.name << "' (" << dep.services.size() << " services) from " << file
+              << "; output in " << out_dir << std::endl;
+    sup.start();
+    const auto t0 = std::chrono::steady_clock::now();
+    auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(dep.evaluator.progress_period_s));
+    auto next_progress = t0 + period;
+    std::optional<std::chrono::steady_clock::time_point> drain_until;
+    int rc = 0;
+    while (!g_stop) {
+      const bool alive = sup.poll(100);
+      const auto now = std::chrono::steady_clock::now();
+      const double elapsed = std::chrono::duration<double>(now - t0).count();
+      if (evaluator && now >= next_progress) {
+        std::cout << "[launcher] " << std::fixed << std::setprecision(0) << elapsed << " s: " << evaluator->progress() << std::endl;
+        next_progress = now + period;
+      }
+      if (!drain_until && sup.sources_done()) {
+        std::cout << "[launcher] sources finished; draining for " << dep.evaluator.drain_s << " s" << std::endl;
+        drain_until = now + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(dep.evaluator.drain_s));
+      }
+      if (drain_until && now >= *drain_until) break;
+      if (duration_s > 0 && elapsed >= duration_s) break;
+      if (timeout_s > 0 && elapsed >= timeout_s) {
+        std::cout << "[launcher] timeout after " << timeout_s << " s" << std::endl;
+        rc = 4;
+        break;
+      }
+      if (!alive) break;
+    }
+    std::cout << "[launcher] stopping all services" << std::endl;
+    const bool clean = sup.stop_all();
+    const auto reports = sup.reports();
+    for (const auto& r : reports)
+      std::cout << "[launcher] " << r.name << ": exit " << r.last_exit_code << ", restarts " << r.restarts << ", cpu "
+                << std::setprecision(2) << r.cpu_s << " s, max rss " << r.max_rss_mb << " MB" << std::endl;
+    if (evaluator) {
+      const auto summary = evaluator->summarize();
+      launcher::write_run_outputs(out_dir, summary, reports, *evaluator);
+      if (demo) std::cout << launcher::summary_table(summary, reports);
+      std::cout << "[launcher] wrote " << out_dir << "/summary.json" << std::endl;
+    }
+    evaluator.reset();
+    participant.reset();
+    if (rc == 0 && !clean) rc = 1;
+    return rc;
+  } catch (const core::ConfigError& e) {
+    std::cerr << "dvslam-launch: configuration error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "dvslam-launch: " << e.what() << "\n";
+    return 1;
+  }
+}

@@ -1,0 +1,270 @@
+#include "dvslam/odometry_bridge/odometry_bridge.hpp"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "dvslam/core/se3.hpp"
+#include "dvslam/service/source_clock.hpp"
+#include "dvslam/transport/pubsub.hpp"
+#include "dvslam/transport/topics.hpp"
+
+namespace dvslam::odometry_bridge {
+
+void Options::load(core::ConfigNode& n) {
+  n.get("source", source, {"synthetic", "csv", "mrclam", "udp"});
+  n.get("file", file);
+  n.get("world", world);
+  n.get("seconds", seconds, core::Range{0, 1e7});
+  n.get("seed", seed);
+  n.get("udp_bind", udp_bind);
+  n.get("udp_port", udp_port, core::Range{1, 65535});
+  n.get("rate", rate, core::Range{-1, 1000});
+  n.get("start_delay_s", start_delay_s, core::Range{0, 3600});
+  n.get("sigma_v", sigma_v, core::Range{0, 10});
+  n.get("sigma_w", sigma_w, core::Range{0, 10});
+  n.get("exact_arc", exact_arc);
+  n.get("max_gap_s", max_gap_s, core::Range{0, 3600, false, true});
+  n.get("frame_id", frame_id);
+  n.get("child_frame_id", child_frame_id);
+  if ((source == "csv" || source == "mrclam") && file.empty()) n.fail("file", "source '" + source + "' needs a file");
+}
+
+// ---------------------------------------------------------------- dead reckoning
+DeadReckoner::DeadReckoner(const Options& opt, const core::Pose2& start)
+    : opt_(opt), model_(estimation::MotionModelOptions{opt.exact_arc, 0.0, 0.0}), pose_(start) {}
+
+core::Odometry DeadReckoner::add(const VelocitySample& s) {
+  if (last_) {
+    estimation::Control u;
+    u.v = last_->v;
+    u.w = last_->w;
+    u.dt = core::to_seconds(s.t_ns - last_->t_ns);
+    u.M = Eigen::Vector2d(opt_.sigma_v * opt_.sigma_v, opt_.sigma_w * opt_.sigma_w).asDiagonal();
+    Eigen::Matrix3d F_r;
+    Eigen::Matrix<double, 3, 2> F_u;
+    pose_ = model_.predict(pose_, u, &F_r, &F_u);
+    P_ = F_r * P_ * F_r.transpose() + model_.process_noise(F_u, u.M);
+  }
+  last_ = s;
+  core::Odometry m;
+  m.header.stamp_ns = s.t_ns;
+  m.header.frame_id = opt_.frame_id;
+  m.child_frame_id = opt_.child_frame_id;
+  m.position = Eigen::Vector3d(pose_.x, pose_.y, 0.0);
+  m.orientation = core::yaw_quaternion(pose_.theta);
+  // Planar covariance in (x, y, yaw); the unobserved z / roll / pitch get a large variance (ROS habit).
+  m.pose_covariance.setZero();
+  const int idx[3] = {0, 1, 5};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) m.pose_covariance(idx[i], idx[j]) = P_(i, j);
+  m.pose_covariance(2, 2) = m.pose_covariance(3, 3) = m.pose_covariance(4, 4) = 1e6;
+  m.linear = Eigen::Vector3d(s.v, 0, 0);
+  m.angular = Eigen::Vector3d(0, 0, s.w);
+  m.twist_covariance.setZero();
+  m.twist_covariance(0, 0) = opt_.sigma_v * opt_.sigma_v;
+  m.twist_covariance(5, 5) = opt_.sigma_w * opt_.sigma_w;
+  for (int i : {1, 2, 3, 4}) m.twist_covariance(i, i) = 1e6;
+  return m;
+}
+
+// ---------------------------------------------------------------- parsing
+core::Result<VelocitySample> parse_velocity_line(const std::string& line) {
+  std::string s = line;
+  for (char& c : s)
+    if (c == ',' || c == '\t' || c == '\r') c = ' ';
+  std::istringstream in(s);
+  std::string ts, vs, ws, extra;
+  if (!(in >> ts >> vs >> ws)) return core::make_error("parse", "expected 't_ns v w', got '" + line.substr(0, 80) + "'");
+  if (in >> extra) return core::make_error("parse", "trailing text in '" + line.substr(0, 80) + "'");
+  char* end = nullptr;
+  errno = 0;
+  const long long t = std::strtoll(ts.c_str(), &end, 10);
+  if (*end != '\0' || errno != 0) return core::make_error("parse", "bad stamp '" + ts.substr(0, 40) + "' (int64 ns expected)");
+  const double v = std::strtod(vs.c_str(), &end);
+  if (*end != '\0') return core::make_error("parse", "bad v '" + vs.substr(0, 40) + "'");
+  const double w = std::strtod(ws.c_str(), &end);
+  if (*end != '\0') return core::make_error("parse", "bad w '" + ws.substr(0, 40) + "'");
+  if (!std::isfinite(v) || !std::isfinite(w)) return core::make_error("nan", "non-finite velocity in '" + line.substr(0, 80) + "'");
+  if (t < 0) return core::make_error("bad_stamp", "negative stamp");
+  return VelocitySample{t, v, w};
+}
+
+namespace {
+
+/// Replays a whole file, paced by a SourceClock relative to its first stamp.
+class FileSource final : public VelocitySource {
+ public:
+  FileSource(std::vector<VelocitySample> samples, const Options& opt)
+      : samples_(std::move(samples)), clock_(opt.rate, opt.start_delay_s) {}
+  std::optional<VelocitySample> next(service::StopToken& stop) override {
+    if (i_ >= samples_.size()) return std::nullopt;
+    const auto& s = samples_[i_];
+    if (!clock_.wait_until(s.t_ns - samples_.front().t_ns, stop)) return std::nullopt;
+    ++i_;
+    return s;
+  }
+
+ private:
+  std::vector<VelocitySample> samples_;
+  service::SourceClock clock_;
+  std::size_t i_{0};
+};
+
+std::vector<VelocitySample> read_csv(const std::string& path, transport::ServiceCounters& counters) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot open odometry file '" + path + "'");
+  std::vector<VelocitySample> out;
+  std::string line;
+  int lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (line.empty() || line[0] == '#' || (lineno == 1 && line.find("t_ns") != std::string::npos)) continue;
+    auto r = parse_velocity_line(line);
+    if (!r) {
+      counters.rejected(r.error().kind);
+      core::logger("odometry_bridge")->warn("{}:{}: {}", path, lineno, r.error().detail);
+      continue;
+    }
+    if (!out.empty() && r->t_ns <= out.back().t_ns) {
+      counters.rejected("out_of_order");
+      continue;
+    }
+    out.push_back(*r);
+  }
+  if (out.empty()) throw std::runtime_error("odometry file '" + path + "' holds no valid samples");
+  return out;
+}
+
+/// MRCLAM Robot<N>_Odometry.dat: '#' header lines, then `time[s] v w`.
+std::vector<VelocitySample> read_mrclam(const std::string& path, transport::ServiceCounters& counters) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot open MRCLAM odometry file '" + path + "'");
+  std::vector<VelocitySample> out;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream ss(line);
+    double t = 0, v = 0, w = 0;
+    if (!(ss >> t >> v >> w) || !std::isfinite(t) || !std::isfinite(v) || !std::isfinite(w)) {
+      counters.rejected("parse");
+      continue;
+    }
+    const auto t_ns = static_cast<core::TimeNs>(std::llround(t * 1e9));
+    if (!out.empty() && t_ns <= out.back().t_ns) {
+      counters.rejected("out_of_order");
+      continue;
+    }
+    out.push_back({t_ns, v, w});
+  }
+  if (out.empty()) throw std::runtime_error("MRCLAM odometry file '" + path + "' holds no samples");
+  return out;
+}
+
+/// Receives the line protocol on a UDP socket.
+class UdpSource final : public VelocitySource {
+ public:
+  UdpSource(const Options& opt, transport::ServiceCounters& counters) : counters_(counters) {
+    fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    if (fd_ < 0) throw std::runtime_error("udp: cannot create socket");
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(static_cast<uint16_t>(opt.udp_port));
+    if (::inet_pton(AF_INET, opt.udp_bind.c_str(), &addr.sin_addr) != 1) {
+      ::close(fd_);
+      throw std::runtime_error("udp: bad bind address '" + opt.udp_bind + "'");
+    }
+    if (::bind(fd_, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
+      ::close(fd_);
+      throw std::runtime_error("udp: cannot bind " + opt.udp_bind + ":" + std::to_string(opt.udp_port));
+    }
+    core::logger("odometry_bridge")->info("listening for 't_ns v w' datagrams on udp {}:{}", opt.udp_bind, opt.udp_port);
+  }
+  ~UdpSource() override { ::close(fd_); }
+
+  std::optional<VelocitySample> next(service::StopToken& stop) override {
+    while (!stop.stop_requested()) {
+      if (!pending_.empty()) {
+        auto s = pending_.front();
+        pending_.erase(pending_.begin());
+        return s;
+      }
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 100) <= 0) continue;
+      char buf[65536];
+      const ssize_t n = ::recv(fd_, buf, sizeof(buf) - 1, 0);
+      if (n <= 0) continue;
+      std::istringstream lines(std::string(buf, static_cast<std::size_t>(n)));
+      std::string line;
+      while (std::getline(lines, line)) {
+        if (line.empty() || line == "\r") continue;
+        counters_.received();
+        auto r = parse_velocity_line(line);
+        if (!r) {
+          counters_.rejected(r.error().kind);
+          continue;
+        }
+        if (last_ && r->t_ns <= *last_) {
+          counters_.rejected(r->t_ns == *last_ ? "duplicate" : "out_of_order");
+          continue;
+        }
+        last_ = r->t_ns;
+        pending_.push_back(*r);
+      }
+    }
+    return std::nullopt;
+  }
+
+ private:
+  transport::ServiceCounters& counters_;
+  int fd_{-1};
+  std::vector<VelocitySample> pending_;
+  std::optional<core::TimeNs> last_;
+};
+
+}  // namespace
+
+std::unique_ptr<VelocitySource> make_source(const Options& opt, transport::ServiceCounters& counters) {
+  if (opt.source == "csv") return std::make_unique<FileSource>(read_csv(opt.file, counters), opt);
+  if (opt.source == "mrclam") return std::make_unique<FileSource>(read_mrclam(opt.file, counters), opt);
+  if (opt.source == "udp") return std::make_unique<UdpSource>(opt, counters);
+  throw std::runtime_error("odometry source '" + opt.source + "' is not available in this build");
+}
+
+// ---------------------------------------------------------------- service
+OdometryBridge::OdometryBridge(const Options& opt, service::Context&) : opt_(opt) {}
+
+int OdometryBridge::run(service::Context& ctx) {
+  transport::Publisher<core::Odometry> pub(ctx.participant, transport::topics::kOdometry, transport::topics::qos::kOdometry);
+  auto source = make_source(opt_, *ctx.counters);
+  DeadReckoner reckoner(opt_);
+  std::optional<core::TimeNs> last;
+  std::uint64_t published = 0;
+  while (auto s = source->next(ctx.stop)) {
+    if (opt_.source != "udp") ctx.counters->received();
+    if (last && core::to_seconds(s->t_ns - *last) > opt_.max_gap_s) ctx.counters->dropped("gap");
+    last = s->t_ns;
+    if (pub.publish(reckoner.add(*s))) {
+      ctx.counters->processed();
+      ++published;
+    } else {
+      ctx.counters->dropped("publish_failed");
+    }
+    if (published % 1000 == 1) ctx.log->debug("published {} odometry samples", published);
+  }
+  ctx.log->info("published {} odometry samples; final dead-reckoned pose ({:.3f}, {:.3f}, {:.3f})", published,
+                reckoner.pose().x, reckoner.pose().y, reckoner.pose().theta);
+  // Give reliable readers a moment to receive the last samples before the writer goes away.
+  for (int i = 0; i < 20 && !ctx.stop.stop_requested() && pub.matched() > 0; ++i) ctx.stop.wait_for(std::chrono::milliseconds(50));
+  return 0;
+}
+
+}  // namespace dvslam::odometry_bridge

@@ -1,0 +1,128 @@
+// The launcher's supervisor: starts services, prefixes their output, ends a run when the sources
+// finish, restarts a crashed service with back-off, escalates to SIGKILL, reports exit codes.
+#include <gtest/gtest.h>
+
+#include <csignal>
+#include <fstream>
+#include <sstream>
+
+#include "dvslam/launcher/deployment.hpp"
+#include "dvslam/launcher/supervisor.hpp"
+#include "test_support.hpp"
+
+using namespace dvslam;
+using namespace dvslam::launcher;
+
+namespace {
+std::string write_deployment(const std::string& dir, const std::string& body) {
+  const std::string path = dir + "/deploy.yaml";
+  std::ofstream(path) << body;
+  return path;
+}
+const std::string kFake = test::binary_dir() + "/tests/fake_service";
+
+ServiceReport report_of(const Supervisor& s, const std::string& name) {
+  for (const auto& r : s.reports())
+    if (r.name == name) return r;
+  return {};
+}
+}  // namespace
+
+TEST(Launcher, SourceEndsRunWorkersStopCleanly) {
+  const auto dir = test::scratch_dir("launcher1");
+  const auto path = write_deployment(dir, "deployment: {name: t, stop_timeout_s: 5}\nservices:\n"
+                                          "  - {name: cam, program: " + kFake + ", role: source, env: {FAKE_MODE: source}}\n"
+                                          "  - {name: est, program: " + kFake + ", env: {FAKE_MODE: worker}}\n");
+  std::ostringstream out;
+  Supervisor::Options o;
+  o.out = &out;
+  o.log_dir = dir + "/logs";
+  Supervisor s(Deployment::load(path), o);
+  s.start();
+  for (int i = 0; i < 100 && !s.sources_done(); ++i) s.poll(50);
+  ASSERT_TRUE(s.sources_done()) << out.str();
+  EXPECT_TRUE(s.stop_all()) << out.str();
+  EXPECT_EQ(report_of(s, "cam").last_exit_code, 0);
+  EXPECT_EQ(report_of(s, "est").last_exit_code, 0);
+  EXPECT_EQ(report_of(s, "est").restarts, 0);
+  const std::string log = out.str();
+  EXPECT_NE(log.find("[cam] hello from cam mode source"), std::string::npos) << log;
+  EXPECT_NE(log.find("[cam] frame 2"), std::string::npos);
+  EXPECT_NE(log.find("[cam] epoch set"), std::string::npos);  // stderr is collected too, with the common epoch
+  EXPECT_NE(log.find("[est] est stopping cleanly"), std::string::npos) << log;
+  std::ifstream f(dir + "/logs/est.log");
+  std::string first;
+  std::getline(f, first);
+  EXPECT_EQ(first, "hello from est mode worker restart 0");
+}
+
+TEST(Launcher, RestartsACrashedServiceWithBackoff) {
+  const auto dir = test::scratch_dir("launcher2");
+  const auto path = write_deployment(dir, "deployment: {name: t}\nservices:\n"
+                                          "  - {name: est, program: " + kFake + ", env: {FAKE_MODE: crash_once}}\n");
+  std::ostringstream out;
+  Supervisor::Options o;
+  o.out = &out;
+  Supervisor s(Deployment::load(path), o);
+  s.start();
+  for (int i = 0; i < 60 && report_of(s, "est").restarts == 0; ++i) s.poll(50);
+  for (int i = 0; i < 40 && !report_of(s, "est").running; ++i) s.poll(50);  // back-off 0.5 s then restart
+  const auto r = report_of(s, "est");
+  EXPECT_EQ(r.restarts, 1) << out.str();
+  EXPECT_TRUE(r.running) << out.str();
+  ASSERT_EQ(r.exit_codes.size(), 1u);
+  EXPECT_EQ(r.exit_codes[0], 128 + SIGABRT);
+  EXPECT_TRUE(s.stop_all());
+  EXPECT_NE(out.str().find("hello from est mode crash_once restart 1"), std::string::npos) << out.str();
+}
+
+TEST(Launcher, KillsAServiceThatIgnoresSigterm) {
+  const auto dir = test::scratch_dir("launcher3");
+  const auto path = write_deployment(dir, "deployment: {name: t, stop_timeout_s: 0.5}\nservices:\n"
+                                          "  - {name: mule, program: " + kFake + ", env: {FAKE_MODE: stubborn}, restart: never}\n");
+  std::ostringstream out;
+  Supervisor::Options o;
+  o.out = &out;
+  Supervisor s(Deployment::load(path), o);
+  s.start();
+  for (int i = 0; i < 10; ++i) s.poll(30);
+  EXPECT_FALSE(s.stop_all());
+  EXPECT_EQ(report_of(s, "mule").last_exit_code, 128 + SIGKILL);
+  EXPECT_NE(out.str().find("SIGKILL"), std::string::npos);
+}
+
+TEST(Launcher, SignalServiceKillsOneProcessAndItComesBack) {
+  const auto dir = test::scratch_dir("launcher4");
+  const auto path = write_deployment(dir, "deployment: {name: t}\nservices:\n"
+                                          "  - {name: est, program: " + kFake + ", env: {FAKE_MODE: worker}}\n");
+  std::ostringstream out;
+  Supervisor::Options o;
+  o.out = &out;
+  Supervisor s(Deployment::load(path), o);
+  s.start();
+  for (int i = 0; i < 10; ++i) s.poll(30);
+  const pid_t first = report_of(s, "est").pid;
+  ASSERT_TRUE(s.signal_service("est", SIGKILL));
+  for (int i = 0; i < 60 && !(report_of(s, "est").running && report_of(s, "est").pid != first); ++i) s.poll(50);
+  EXPECT_NE(report_of(s, "est").pid, first);
+  EXPECT_EQ(report_of(s, "est").restarts, 1);
+  EXPECT_TRUE(s.stop_all());
+}
+
+TEST(Launcher, DeploymentErrorsNameFileAndKey) {
+  const auto dir = test::scratch_dir("launcher5");
+  auto err = [&](const std::string& body) {
+    try {
+      Deployment::load(write_deployment(dir, body));
+    } catch (const core::ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(err("services:\n  - {name: a}\n").find("key 'program': missing required key"), std::string::npos);
+  EXPECT_NE(err("services:\n  - {name: a, program: x, restrat: never}\n").find("key 'restrat': unknown key"), std::string::npos);
+  EXPECT_NE(err("services:\n  - {name: a, program: x, config: nope.yaml}\n").find("does not exist"), std::string::npos);
+  EXPECT_NE(err("services:\n  - {name: a, program: x}\n  - {name: a, program: y}\n").find("duplicate service name"),
+            std::string::npos);
+  EXPECT_NE(err("services: 3\n").find("expected a list"), std::string::npos);
+}
