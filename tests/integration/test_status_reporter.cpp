@@ -8,12 +8,13 @@
 
 #include "dvslam/transport/status_reporter.hpp"
 #include "dvslam/transport/topics.hpp"
+#include "test_support.hpp"
 
 using namespace dvslam;
 using namespace dvslam::transport;
 
 TEST(StatusReporter, PublishesCountersAndLiveliness) {
-  const int domain = 100 + static_cast<int>((::getpid() + 37) % 100);
+  const int domain = test::unique_domain();
   ParticipantOptions po;
   po.domain_id = domain;
   po.profile = "dvslam_loopback";

@@ -72,7 +72,7 @@ struct Collector {
 }  // namespace
 
 TEST(TransportTwoProcess, EveryWireTypeArrivesIntactAndInvalidSamplesAreRejected) {
-  const int domain = 100 + static_cast<int>(::getpid() % 100);
+  const int domain = test::unique_domain();
   const int n = 5;
   const unsigned seed = 20261213;
   ParticipantOptions po;

@@ -18,7 +18,7 @@ using namespace dvslam;
 using namespace dvslam::transport;
 
 TEST(InteropCyclone, CycloneDecodesOurPoseAndOdometry) {
-  const int domain = 100 + static_cast<int>((::getpid() + 71) % 100);
+  const int domain = test::unique_domain();
   const int n = 5;
   ParticipantOptions po;
   po.domain_id = domain;

@@ -3,6 +3,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 namespace dvslam::test {
@@ -19,6 +21,22 @@ inline std::string data_dir() {
 
 /// A path inside the shared data; tests fail (not skip) when it is missing, since CI has the data.
 inline std::string data_path(const std::string& rel) { return data_dir() + "/" + rel; }
+
+/// A DDS domain id no other test process on this machine holds (100..199): each call locks one
+/// /tmp/dvslam-test-domain-<id>.lock for the lifetime of the process, so parallel ctest runs never
+/// see each other's samples.
+inline int unique_domain() {
+  const int start = static_cast<int>(::getpid() % 100);
+  for (int k = 0; k < 100; ++k) {
+    const int id = 100 + (start + k) % 100;
+    const std::string path = "/tmp/dvslam-test-domain-" + std::to_string(id) + ".lock";
+    const int fd = ::open(path.c_str(), O_CREAT | O_RDWR | O_CLOEXEC, 0666);
+    if (fd < 0) continue;
+    if (::flock(fd, LOCK_EX | LOCK_NB) == 0) return id;  // fd intentionally kept open: the lock lives with us
+    ::close(fd);
+  }
+  return 100 + start;
+}
 
 /// A fresh scratch directory for one test.
 inline std::string scratch_dir(const std::string& name) {

@@ -100,7 +100,7 @@ ParticipantOptions ParticipantOptions::resolved() const {
   if (o.profile.empty()) o.profile = env_or("DVSLAM_TRANSPORT_PROFILE", "dvslam_local");
   if (o.discovery_server.empty()) o.discovery_server = env_or("DVSLAM_DISCOVERY_SERVER", "");
   if (o.security_dir.empty()) o.security_dir = env_or("DVSLAM_SECURITY_DIR", "");
-  if (o.security_identity.empty()) o.security_identity = o.name;
+  if (o.security_identity.empty()) o.security_identity = env_or("DVSLAM_SECURITY_IDENTITY", o.name);
   return o;
 }
 

@@ -47,6 +47,14 @@ Deployment Deployment::load(const std::string& path) {
     entry.get("max_restarts", s.max_restarts, core::Range{0, 1000000});
     entry.get("role", s.role, {"worker", "source"});
     entry.get("start_delay_s", s.start_delay_s, core::Range{0, 600});
+    entry.get("security_identity", s.security_identity);
+    if (s.security_identity.empty()) {
+      std::string id = fs::path(s.program).filename().string();
+      if (id.rfind("dvslam-", 0) == 0) id = id.substr(7);
+      for (char& ch : id)
+        if (ch == '-') ch = '_';
+      s.security_identity = id;
+    }
     entry.finish();
     if (!names.insert(s.name).second) root.fail(where + ".name", "duplicate service name '" + s.name + "'");
     if (!s.config.empty() && fs::path(s.config).is_relative()) s.config = (base / s.config).lexically_normal().string();

@@ -40,7 +40,7 @@ struct ParticipantOptions {
   /// <name>_cert.pem, <name>_key.pem, <name>_permissions.p7s (see deploy/security). Empty:
   /// $DVSLAM_SECURITY_DIR, else no security.
   std::string security_dir;
-  /// Identity used for the security files (defaults to name).
+  /// Identity used for the security files: $DVSLAM_SECURITY_IDENTITY, else the name.
   std::string security_identity;
 
   /// Read the `transport:` section of a service config.

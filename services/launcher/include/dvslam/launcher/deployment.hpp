@@ -38,6 +38,9 @@ struct ServiceSpec {
   int max_restarts{10};
   std::string role{"worker"};
   double start_delay_s{0.0};
+  /// DDS Security identity (deploy/security): default derived from the program, e.g.
+  /// dvslam-estimator → estimator, dvslam-camera-capture → camera_capture.
+  std::string security_identity;
 };
 
 struct EvaluatorSpec {
