@@ -8,3 +8,11 @@ dvslam_gtest(test_security
   TIMEOUT 180
   RUN_SERIAL)
 add_dependencies(test_security secure_peer)
+
+# Shell-driven system tests (network namespaces; root).
+function(dvslam_system_script name script)
+  add_test(NAME ${name} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/${script})
+  set_tests_properties(${name} PROPERTIES LABELS system RUN_SERIAL TRUE TIMEOUT 600 SKIP_RETURN_CODE 77
+    ENVIRONMENT "DVSLAM_BINARY_DIR=${PROJECT_BINARY_DIR};DVSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endfunction()
+dvslam_system_script(system.netns_discovery test_netns_discovery.sh)

@@ -1,0 +1,68 @@
+#!/usr/bin/env bash
+# Network namespaces for system tests: two hosts, "robot" and "backend", joined by a veth pair with
+# private addresses this script assigns (10.<a>.<b>.1 robot, .2 backend; /24). Nothing outside the
+# namespaces is touched or reached. Source it, then:
+#   netns_setup <tag>      creates ${NS_ROBOT}, ${NS_BACKEND}, veth ${VETH_R}/${VETH_B}; exports ROBOT_IP, BACKEND_IP
+#   netns_cleanup          deletes them (installed as an EXIT trap by netns_setup)
+#   in_robot CMD...        run CMD in the robot namespace; in_backend likewise
+#   link_down / link_up    take the robot's end of the link down / up (a partition)
+#   link_netem ARGS...     tc netem on both ends (e.g. "loss 10% delay 50ms"); link_netem_clear
+set -euo pipefail
+
+netns_setup() {
+  local tag="$1"
+  [[ $(id -u) -eq 0 ]] || { echo "netns_lib: system tests need root (ip netns)" >&2; exit 77; }
+  command -v ip >/dev/null || { echo "netns_lib: iproute2 missing" >&2; exit 1; }
+  local n=$(( ($$ + RANDOM) % 200 + 20 ))
+  NS_ROBOT="dvr${tag}${n}"
+  NS_BACKEND="dvb${tag}${n}"
+  VETH_R="vr${tag}${n}"
+  VETH_B="vb${tag}${n}"
+  local a=$(( 100 + n % 100 )) b=$(( n % 250 ))
+  ROBOT_IP="10.${a}.${b}.1"
+  BACKEND_IP="10.${a}.${b}.2"
+  export NS_ROBOT NS_BACKEND VETH_R VETH_B ROBOT_IP BACKEND_IP
+  trap netns_cleanup EXIT
+  ip netns add "$NS_ROBOT"
+  ip netns add "$NS_BACKEND"
+  ip link add "$VETH_R" type veth peer name "$VETH_B"
+  ip link set "$VETH_R" netns "$NS_ROBOT"
+  ip link set "$VETH_B" netns "$NS_BACKEND"
+  ip -n "$NS_ROBOT" addr add "$ROBOT_IP/24" dev "$VETH_R"
+  ip -n "$NS_BACKEND" addr add "$BACKEND_IP/24" dev "$VETH_B"
+  for ns in "$NS_ROBOT" "$NS_BACKEND"; do ip -n "$ns" link set lo up; done
+  ip -n "$NS_ROBOT" link set "$VETH_R" up multicast on
+  ip -n "$NS_BACKEND" link set "$VETH_B" up multicast on
+  # Multicast discovery needs a route for 224.0.0.0/4 on the link (DESIGN.md "Facts verified").
+  ip -n "$NS_ROBOT" route add 224.0.0.0/4 dev "$VETH_R"
+  ip -n "$NS_BACKEND" route add 224.0.0.0/4 dev "$VETH_B"
+  echo "[netns] robot $NS_ROBOT ($ROBOT_IP) <-> backend $NS_BACKEND ($BACKEND_IP)" >&2
+}
+
+netns_cleanup() {
+  local ns
+  for ns in "${NS_ROBOT:-}" "${NS_BACKEND:-}"; do
+    [[ -n "$ns" ]] || continue
+    # Kill whatever is left running inside, then delete the namespace (the veth goes with it).
+    ip netns pids "$ns" 2>/dev/null | xargs -r kill -9 2>/dev/null || true
+    ip netns del "$ns" 2>/dev/null || true
+  done
+  # Shared-memory segments left by the processes we killed (only unused ones are removed).
+  fastdds shm clean >/dev/null 2>&1 || true
+}
+
+in_robot() { ip netns exec "$NS_ROBOT" "$@"; }
+in_backend() { ip netns exec "$NS_BACKEND" "$@"; }
+link_down() { ip -n "$NS_ROBOT" link set "$VETH_R" down; }
+link_up() {
+  ip -n "$NS_ROBOT" link set "$VETH_R" up
+  ip -n "$NS_ROBOT" route replace 224.0.0.0/4 dev "$VETH_R"
+}
+link_netem() {
+  ip netns exec "$NS_ROBOT" tc qdisc replace dev "$VETH_R" root netem "$@"
+  ip netns exec "$NS_BACKEND" tc qdisc replace dev "$VETH_B" root netem "$@"
+}
+link_netem_clear() {
+  ip netns exec "$NS_ROBOT" tc qdisc del dev "$VETH_R" root 2>/dev/null || true
+  ip netns exec "$NS_BACKEND" tc qdisc del dev "$VETH_B" root 2>/dev/null || true
+}
