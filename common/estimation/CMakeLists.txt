@@ -3,4 +3,5 @@ dvslam_library(estimation
     src/chi2.cpp
     src/measurement_models.cpp
     src/motion_model.cpp
+    src/slam_pipeline.cpp
   PUBLIC dvslam::core Eigen3::Eigen)

@@ -1,0 +1,149 @@
+#pragma once
+/// The visual SLAM pipeline around one filter: what the estimator service does, usable in-process
+/// by offline tools and tests with the same calls.
+///
+/// - Odometry (nav_msgs/Odometry from odometry_bridge: a dead-reckoned pose with a time stamp) is
+///   turned into controls by differencing consecutive dead-reckoned poses (§2): u = (Δx/T, Δθ/T) over
+///   T = t_k − t_k−1 in the previous sample's frame. A lost sample therefore loses no motion — the next
+///   one's difference contains it — and a frame is predicted exactly to its stamp by splitting the
+///   odometry interval that contains it.
+/// - A frame (dvslam_msgs/FeatureFrame) is processed once odometry reaches its stamp (or, after
+///   `max_odometry_wait_ns` of waiting, by extrapolating the last velocity); its stereo points become
+///   §3.1 observations, identified by the front-end's track ids (through the loop-closure aliases).
+/// - A place match (dvslam_msgs/PlaceMatch) makes the matched new tracks observations of the old
+///   landmarks they re-observe (thesis ch. 3.4): an ordinary update, which is what collapses the
+///   uncertainty at a loop closure.
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "dvslam/core/config.hpp"
+#include "dvslam/core/messages.hpp"
+#include "dvslam/estimation/filter.hpp"
+
+namespace dvslam::estimation {
+
+struct SlamPipelineOptions {
+  /// How long (ns of the caller's clock, usually wall time) a frame may wait for odometry covering its
+  /// stamp before it is processed with the last velocity extrapolated.
+  core::TimeNs max_odometry_wait_ns{300'000'000};
+  /// Floor on the variances of v and ω taken from the odometry twist covariance (m²/s², rad²/s²).
+  double min_sigma_v{0.01};
+  double min_sigma_w{0.01};
+  /// Scale applied to the odometry twist covariance (≥ 1 makes the filter trust odometry less).
+  double odometry_noise_scale{1.0};
+  /// A new track becomes a landmark once it has been seen in this many frames.
+  std::uint32_t min_track_length{2};
+  /// At most this many observations per frame: known landmarks first, then new ones (longest tracks).
+  std::size_t max_observations{60};
+  /// At most this many new landmarks per frame.
+  std::size_t max_new_landmarks{20};
+  /// Ignore features labelled dynamic by the front-end (§8).
+  bool skip_dynamic{true};
+  /// Ignore points beyond this range (m, in the robot frame).
+  double max_range_m{15.0};
+  /// Multiply the front-end's point covariances by this (model mismatch margin) and add a floor (m²).
+  double measurement_cov_scale{1.0};
+  double measurement_cov_floor{1e-6};
+
+  void load(core::ConfigNode& n);
+};
+
+/// What processing one frame produced.
+struct FrameResult {
+  core::TimeNs stamp_ns{0};
+  std::uint64_t frame_index{0};
+  core::TimeNs capture_wall_ns{0};
+  core::Pose2 pose;
+  Eigen::Matrix3d P_rr{Eigen::Matrix3d::Zero()};
+  UpdateReport report;
+  double step_time_us{0};        ///< predict + update time of this frame (µs)
+  bool extrapolated{false};      ///< odometry did not reach the stamp: last velocity extrapolated
+  std::size_t candidates{0};     ///< usable features before the per-frame limits
+  std::size_t loop_observations{0};  ///< observations of re-associated (place-match) landmarks
+};
+
+/// Counters of the pipeline (mirrored on the status topic by the service).
+struct PipelineCounters {
+  std::uint64_t frames{0}, odometry{0}, odometry_out_of_order{0}, odometry_gaps{0}, extrapolated{0};
+  std::uint64_t frames_out_of_order{0}, place_matches{0}, aliases{0};
+};
+
+class SlamPipeline {
+ public:
+  SlamPipeline(std::unique_ptr<SlamFilter> filter, SlamPipelineOptions options = {});
+
+  /// Start at r0 (world frame) with covariance P0. The first odometry sample received afterwards
+  /// anchors the odometry frame (no motion is assumed before it).
+  void initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0);
+  bool initialized() const { return initialized_; }
+
+  /// Add an odometry sample. Samples older than the last consumed one are ignored (counted).
+  void add_odometry(const core::Odometry& odom);
+  /// Queue a frame; `now_ns` is the caller's clock for the odometry wait. Returns the frames that
+  /// could be processed (in stamp order).
+  std::vector<FrameResult> add_frame(core::FeatureFrame frame, core::TimeNs now_ns);
+  /// Process queued frames that are ready or waited too long.
+  std::vector<FrameResult> poll(core::TimeNs now_ns);
+  /// Process every queued frame now (end of a run), extrapolating where needed.
+  std::vector<FrameResult> flush();
+  /// Register a verified place match (track ids → old landmark ids); returns the new aliases.
+  std::size_t add_place_match(const core::PlaceMatch& match);
+
+  const SlamFilter& filter() const { return *filter_; }
+  SlamFilter& filter() { return *filter_; }
+  const PipelineCounters& counters() const { return counters_; }
+  std::size_t queued_frames() const { return frames_.size(); }
+  /// Landmark id that a track's observations update (the track id itself unless aliased).
+  std::uint64_t landmark_of(std::uint64_t track_id) const;
+  /// Stamp of the last odometry sample consumed (0 before any).
+  core::TimeNs last_odometry_stamp() const { return odom_cursor_ ? odom_cursor_->stamp_ns : 0; }
+
+  /// Pipeline state (not the filter's) for checkpoints.
+  struct State {
+    bool initialized{false};
+    bool has_cursor{false};
+    core::TimeNs cursor_stamp_ns{0};
+    core::Pose2 cursor_pose;  ///< dead-reckoned odometry pose at the cursor (odom frame)
+    double last_v{0}, last_w{0};
+    core::TimeNs last_frame_stamp_ns{0};
+    std::vector<std::pair<std::uint64_t, std::uint64_t>> aliases;        ///< track → landmark
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> pending_tracks;  ///< track → frames seen
+  };
+  State state() const;
+  void restore(const State& s);
+
+ private:
+  struct OdomSample {
+    core::TimeNs stamp_ns;
+    core::Pose2 pose;  ///< dead-reckoned, odom frame
+    Eigen::Matrix2d M;
+  };
+  bool ready(const core::FeatureFrame& f) const;
+  FrameResult process(const core::FeatureFrame& f, bool extrapolate);
+  void predict_to(core::TimeNs t, bool extrapolate, bool& extrapolated);
+  std::vector<Observation> observations(const core::FeatureFrame& f, std::size_t& candidates, std::size_t& loops);
+
+  std::unique_ptr<SlamFilter> filter_;
+  SlamPipelineOptions opt_;
+  bool initialized_{false};
+  std::optional<OdomSample> odom_cursor_;   ///< where the filter's prediction stands in odometry
+  std::deque<OdomSample> odom_;             ///< received, not yet consumed (sorted)
+  double last_v_{0}, last_w_{0};
+  double nominal_dt_{0};  ///< typical odometry interval (s), learned from the stream
+  Eigen::Matrix2d last_M_{Eigen::Matrix2d::Identity() * 1e-4};
+  struct Pending {
+    core::FeatureFrame frame;
+    core::TimeNs queued_ns;
+  };
+  std::deque<Pending> frames_;
+  core::TimeNs last_frame_stamp_ns_{0};
+  std::map<std::uint64_t, std::uint64_t> alias_;     ///< track id → landmark id
+  std::map<std::uint64_t, std::uint32_t> pending_;   ///< track id → frames seen, before it is a landmark
+  PipelineCounters counters_;
+};
+
+}  // namespace dvslam::estimation

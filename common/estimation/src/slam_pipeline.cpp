@@ -1,0 +1,316 @@
+#include "dvslam/estimation/slam_pipeline.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace dvslam::estimation {
+
+void SlamPipelineOptions::load(core::ConfigNode& n) {
+  double wait_s = static_cast<double>(max_odometry_wait_ns) * 1e-9;
+  n.get("max_odometry_wait_s", wait_s, core::Range{0, 60});
+  max_odometry_wait_ns = static_cast<core::TimeNs>(wait_s * 1e9);
+  n.get("min_sigma_v", min_sigma_v, core::Range{0, 10});
+  n.get("min_sigma_w", min_sigma_w, core::Range{0, 10});
+  n.get("odometry_noise_scale", odometry_noise_scale, core::Range{0.01, 1000});
+  n.get("min_track_length", min_track_length, core::Range{1, 1000});
+  n.get("max_observations", max_observations, core::Range{1, 100000});
+  n.get("max_new_landmarks", max_new_landmarks, core::Range{0, 100000});
+  n.get("skip_dynamic", skip_dynamic);
+  n.get("max_range_m", max_range_m, core::Range{0, 1e6, false, true});
+  n.get("measurement_cov_scale", measurement_cov_scale, core::Range{0.01, 1e6});
+  n.get("measurement_cov_floor", measurement_cov_floor, core::Range{0, 100});
+}
+
+SlamPipeline::SlamPipeline(std::unique_ptr<SlamFilter> filter, SlamPipelineOptions options)
+    : filter_(std::move(filter)), opt_(options) {
+  if (!filter_) throw std::invalid_argument("SlamPipeline: null filter");
+}
+
+void SlamPipeline::initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) {
+  filter_->initialize(r0, P0);
+  initialized_ = true;
+  odom_cursor_.reset();
+  odom_.clear();
+  frames_.clear();
+  alias_.clear();
+  pending_.clear();
+  last_frame_stamp_ns_ = 0;
+}
+
+void SlamPipeline::add_odometry(const core::Odometry& odom) {
+  OdomSample s;
+  s.stamp_ns = odom.header.stamp_ns;
+  s.pose = odom.pose2();
+  const double sv = std::max(opt_.min_sigma_v, std::sqrt(std::max(0.0, odom.twist_covariance(0, 0))));
+  const double sw = std::max(opt_.min_sigma_w, std::sqrt(std::max(0.0, odom.twist_covariance(5, 5))));
+  s.M = Eigen::Vector2d(sv * sv, sw * sw).asDiagonal();
+  s.M *= opt_.odometry_noise_scale;
+  ++counters_.odometry;
+  if (!odom_cursor_) {
+    odom_cursor_ = s;  // anchors the odometry frame: no motion before the first sample
+    last_M_ = s.M;
+    return;
+  }
+  const core::TimeNs newest = odom_.empty() ? odom_cursor_->stamp_ns : odom_.back().stamp_ns;
+  if (s.stamp_ns <= odom_cursor_->stamp_ns) {
+    ++counters_.odometry_out_of_order;
+    return;
+  }
+  if (s.stamp_ns > newest) {
+    odom_.push_back(s);
+  } else {
+    // Late but newer than what was consumed: insert in order (duplicates dropped).
+    auto it = std::lower_bound(odom_.begin(), odom_.end(), s.stamp_ns,
+                               [](const OdomSample& a, core::TimeNs t) { return a.stamp_ns < t; });
+    if (it != odom_.end() && it->stamp_ns == s.stamp_ns) {
+      ++counters_.odometry_out_of_order;
+      return;
+    }
+    odom_.insert(it, s);
+  }
+}
+
+bool SlamPipeline::ready(const core::FeatureFrame& f) const {
+  if (!odom_cursor_) return false;
+  if (odom_cursor_->stamp_ns >= f.header.stamp_ns) return true;
+  return !odom_.empty() && odom_.back().stamp_ns >= f.header.stamp_ns;
+}
+
+namespace {
+/// Unicycle (Euler, §2) step of an odometry-frame pose: the bridge's own integration.
+core::Pose2 advance(const core::Pose2& p, double v, double w, double T) {
+  return {p.x + T * v * std::cos(p.theta), p.y + T * v * std::sin(p.theta), p.theta + T * w};
+}
+}  // namespace
+
+void SlamPipeline::predict_to(core::TimeNs t, bool extrapolate, bool& extrapolated) {
+  extrapolated = false;
+  if (!odom_cursor_) return;
+  // One control per nominal odometry period: a long interval (lost samples, extrapolation) is
+  // sub-stepped, so the Euler integration follows the arc and Q grows linearly with its length
+  // (a random walk), as it would have with every sample received.
+  auto apply = [&](double v, double w, double T, const Eigen::Matrix2d& M) {
+    if (T <= 0) return;
+    const double step = nominal_dt_ > 0 ? nominal_dt_ : T;
+    const int n = T > 1.5 * step ? std::clamp(static_cast<int>(std::ceil(T / step - 1e-6)), 1, 10000) : 1;
+    Control u;
+    u.v = v;
+    u.w = w;
+    u.dt = T / n;
+    u.M = M;
+    for (int i = 0; i < n; ++i) filter_->predict(u);
+  };
+  auto segment_velocity = [&](const OdomSample& a, const OdomSample& b, double& v, double& w) {
+    const double T = core::to_seconds(b.stamp_ns - a.stamp_ns);
+    const core::Pose2 d = core::Pose2::between(a.pose, b.pose);
+    // Arc length from the chord of a constant-curvature motion: |Δ| / sinc(Δθ/2).
+    const double half = 0.5 * d.theta;
+    const double sinc = std::abs(half) < 1e-6 ? 1.0 - half * half / 6.0 : std::sin(half) / half;
+    const double arc = std::hypot(d.x, d.y) / std::max(sinc, 1e-3);
+    v = (d.x >= 0 ? arc : -arc) / T;
+    w = d.theta / T;
+    return T;
+  };
+  // Whole odometry intervals up to t.
+  while (!odom_.empty() && odom_.front().stamp_ns <= t) {
+    const OdomSample b = odom_.front();
+    odom_.pop_front();
+    double v = 0, w = 0;
+    const double T = segment_velocity(*odom_cursor_, b, v, w);
+    if (nominal_dt_ > 0 && T > 3.0 * nominal_dt_) ++counters_.odometry_gaps;
+    if (nominal_dt_ <= 0) {
+      nominal_dt_ = T;
+    } else if (T > 0.5 * nominal_dt_ && T < 1.5 * nominal_dt_) {
+      nominal_dt_ = 0.9 * nominal_dt_ + 0.1 * T;
+    }
+    apply(v, w, T, b.M);
+    last_v_ = v;
+    last_w_ = w;
+    last_M_ = b.M;
+    odom_cursor_ = b;
+  }
+  if (odom_cursor_->stamp_ns >= t) return;
+  const double T = core::to_seconds(t - odom_cursor_->stamp_ns);
+  if (!odom_.empty()) {
+    // Split the interval that contains t.
+    double v = 0, w = 0;
+    segment_velocity(*odom_cursor_, odom_.front(), v, w);
+    apply(v, w, T, odom_.front().M);
+    odom_cursor_ = OdomSample{t, advance(odom_cursor_->pose, v, w, T), odom_.front().M};
+    return;
+  }
+  if (!extrapolate) return;
+  // No odometry reaches t: extrapolate the last velocity (the next real sample corrects it, since its
+  // dead-reckoned pose is differenced against this extrapolated cursor).
+  apply(last_v_, last_w_, T, last_M_ * 4.0);
+  odom_cursor_ = OdomSample{t, advance(odom_cursor_->pose, last_v_, last_w_, T), last_M_};
+  extrapolated = true;
+}
+
+std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f, std::size_t& candidates, std::size_t& loops) {
+  struct Cand {
+    const core::Feature* feat;
+    std::uint64_t id;
+    bool known;
+    bool loop;
+  };
+  std::vector<Cand> known, fresh;
+  for (const auto& feat : f.features) {
+    if (!feat.has_point || feat.track_id == 0) continue;
+    if (opt_.skip_dynamic && feat.dynamic) continue;
+    if (!feat.point_B.allFinite() || feat.point_B.norm() > opt_.max_range_m) continue;
+    const std::uint64_t id = landmark_of(feat.track_id);
+    const bool loop = id != feat.track_id;
+    if (filter_->has_landmark(id)) {
+      known.push_back({&feat, id, true, loop});
+      continue;
+    }
+    if (loop) continue;  // aliased to a landmark this filter does not have
+    auto& seen = pending_[feat.track_id];
+    seen = std::max<std::uint32_t>(seen + 1, feat.track_length);
+    if (seen >= opt_.min_track_length) fresh.push_back({&feat, id, false, false});
+  }
+  candidates = known.size() + fresh.size();
+  // Known landmarks first (they correct the pose), loop closures before the rest; then new landmarks
+  // from the longest tracks.
+  std::stable_sort(known.begin(), known.end(), [](const Cand& a, const Cand& b) {
+    if (a.loop != b.loop) return a.loop;
+    return a.feat->track_length > b.feat->track_length;
+  });
+  std::stable_sort(fresh.begin(), fresh.end(), [](const Cand& a, const Cand& b) {
+    if (a.feat->track_length != b.feat->track_length) return a.feat->track_length > b.feat->track_length;
+    return a.feat->response > b.feat->response;
+  });
+  std::vector<Observation> out;
+  loops = 0;
+  auto push = [&](const Cand& c) {
+    Observation o;
+    o.landmark_id = c.id;
+    o.z = c.feat->point_B;
+    o.R = c.feat->cov_B * opt_.measurement_cov_scale + Eigen::Matrix3d::Identity() * opt_.measurement_cov_floor;
+    out.push_back(o);
+    loops += c.loop;
+  };
+  for (const auto& c : known) {
+    if (out.size() >= opt_.max_observations) break;
+    push(c);
+  }
+  std::size_t added = 0;
+  for (const auto& c : fresh) {
+    if (out.size() >= opt_.max_observations || added >= opt_.max_new_landmarks) break;
+    push(c);
+    pending_.erase(c.feat->track_id);
+    ++added;
+  }
+  // Bound the pending table: forget tracks that never became landmarks.
+  if (pending_.size() > 20000) pending_.clear();
+  return out;
+}
+
+FrameResult SlamPipeline::process(const core::FeatureFrame& f, bool extrapolate) {
+  const auto t0 = std::chrono::steady_clock::now();
+  FrameResult r;
+  r.stamp_ns = f.header.stamp_ns;
+  r.frame_index = f.frame_index;
+  r.capture_wall_ns = f.capture_wall_ns;
+  predict_to(f.header.stamp_ns, extrapolate, r.extrapolated);
+  if (r.extrapolated) ++counters_.extrapolated;
+  auto obs = observations(f, r.candidates, r.loop_observations);
+  r.report = filter_->update(obs);
+  r.pose = filter_->pose();
+  r.P_rr = filter_->pose_covariance();
+  r.step_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  last_frame_stamp_ns_ = f.header.stamp_ns;
+  ++counters_.frames;
+  return r;
+}
+
+std::vector<FrameResult> SlamPipeline::add_frame(core::FeatureFrame frame, core::TimeNs now_ns) {
+  const core::TimeNs newest_queued = frames_.empty() ? last_frame_stamp_ns_ : frames_.back().frame.header.stamp_ns;
+  if (frame.header.stamp_ns <= newest_queued) {
+    ++counters_.frames_out_of_order;
+    return poll(now_ns);
+  }
+  frames_.push_back({std::move(frame), now_ns});
+  return poll(now_ns);
+}
+
+std::vector<FrameResult> SlamPipeline::poll(core::TimeNs now_ns) {
+  std::vector<FrameResult> out;
+  if (!initialized_) return out;
+  while (!frames_.empty()) {
+    const auto& p = frames_.front();
+    const bool waited = now_ns - p.queued_ns >= opt_.max_odometry_wait_ns;
+    if (!ready(p.frame) && !(waited && odom_cursor_)) break;
+    out.push_back(process(p.frame, true));
+    frames_.pop_front();
+  }
+  return out;
+}
+
+std::vector<FrameResult> SlamPipeline::flush() {
+  std::vector<FrameResult> out;
+  if (!initialized_) return out;
+  while (!frames_.empty()) {
+    if (odom_cursor_) out.push_back(process(frames_.front().frame, true));
+    frames_.pop_front();
+  }
+  return out;
+}
+
+std::size_t SlamPipeline::add_place_match(const core::PlaceMatch& match) {
+  ++counters_.place_matches;
+  std::size_t added = 0;
+  for (const auto& c : match.correspondences) {
+    if (c.track_id == 0 || c.track_id == c.landmark_id) continue;
+    // Chains collapse: the old landmark may itself be an alias of an older one.
+    const std::uint64_t target = landmark_of(c.landmark_id);
+    if (!filter_->has_landmark(target)) continue;
+    auto [it, inserted] = alias_.emplace(c.track_id, target);
+    if (!inserted) {
+      if (it->second == target) continue;
+      it->second = target;
+    }
+    pending_.erase(c.track_id);
+    ++added;
+  }
+  counters_.aliases += added;
+  return added;
+}
+
+std::uint64_t SlamPipeline::landmark_of(std::uint64_t track_id) const {
+  auto it = alias_.find(track_id);
+  return it == alias_.end() ? track_id : it->second;
+}
+
+SlamPipeline::State SlamPipeline::state() const {
+  State s;
+  s.initialized = initialized_;
+  s.has_cursor = odom_cursor_.has_value();
+  if (odom_cursor_) {
+    s.cursor_stamp_ns = odom_cursor_->stamp_ns;
+    s.cursor_pose = odom_cursor_->pose;
+  }
+  s.last_v = last_v_;
+  s.last_w = last_w_;
+  s.last_frame_stamp_ns = last_frame_stamp_ns_;
+  s.aliases.assign(alias_.begin(), alias_.end());
+  s.pending_tracks.assign(pending_.begin(), pending_.end());
+  return s;
+}
+
+void SlamPipeline::restore(const State& s) {
+  initialized_ = s.initialized;
+  odom_.clear();
+  frames_.clear();
+  odom_cursor_.reset();
+  if (s.has_cursor) odom_cursor_ = OdomSample{s.cursor_stamp_ns, s.cursor_pose, last_M_};
+  last_v_ = s.last_v;
+  last_w_ = s.last_w;
+  last_frame_stamp_ns_ = s.last_frame_stamp_ns;
+  alias_ = {s.aliases.begin(), s.aliases.end()};
+  pending_ = {s.pending_tracks.begin(), s.pending_tracks.end()};
+}
+
+}  // namespace dvslam::estimation

@@ -1,0 +1,209 @@
+// The SLAM pipeline's bookkeeping, with a recording filter: odometry differences become controls
+// that integrate to the dead-reckoned motion (also across lost samples and split at frame stamps),
+// frames wait for odometry, features become observations under the per-frame limits, and place
+// matches alias new tracks to old landmarks.
+#include <gtest/gtest.h>
+
+#include <set>
+
+#include "dvslam/estimation/slam_pipeline.hpp"
+
+using namespace dvslam;
+using namespace dvslam::estimation;
+
+namespace {
+
+/// Integrates the controls exactly as the odometry bridge does; records updates.
+class RecordingFilter final : public SlamFilter {
+ public:
+  std::string kind() const override { return "recording"; }
+  void initialize(const core::Pose2& r0, const Eigen::Matrix3d&) override { pose_ = r0; }
+  void predict(const Control& u) override {
+    pose_ = {pose_.x + u.dt * u.v * std::cos(pose_.theta), pose_.y + u.dt * u.v * std::sin(pose_.theta), pose_.theta + u.dt * u.w};
+    controls.push_back(u);
+  }
+  UpdateReport update(const std::vector<Observation>& obs) override {
+    UpdateReport r;
+    for (const auto& o : obs) {
+      if (ids.insert(o.landmark_id).second) ++r.new_landmarks;
+      else ++r.updates;
+      r.associated_ids.push_back(o.landmark_id);
+    }
+    updates.push_back(obs);
+    return r;
+  }
+  core::Pose2 pose() const override { return pose_; }
+  Eigen::Matrix3d pose_covariance() const override { return Eigen::Matrix3d::Identity(); }
+  std::size_t num_landmarks() const override { return ids.size(); }
+  bool has_landmark(std::uint64_t id) const override { return ids.count(id) > 0; }
+  std::vector<std::uint64_t> landmark_ids() const override { return {ids.begin(), ids.end()}; }
+  std::optional<LandmarkEstimate> landmark(std::uint64_t) const override { return std::nullopt; }
+  std::vector<LandmarkEstimate> landmarks() const override { return {}; }
+  std::optional<Innovation> innovation(const Observation&, std::uint64_t) const override { return std::nullopt; }
+  FilterSnapshot snapshot() const override { return {}; }
+  void restore(const FilterSnapshot&) override {}
+  const MeasurementModel& model() const override { return model_; }
+
+  core::Pose2 pose_;
+  std::vector<Control> controls;
+  std::vector<std::vector<Observation>> updates;
+  std::set<std::uint64_t> ids;
+  StereoPointModel model_;
+};
+
+/// Dead-reckoned odometry of a robot driving v = 0.5 m/s, ω = 0.2 rad/s, sampled every 10 ms.
+core::Odometry odom_at(core::TimeNs t) {
+  const double s = core::to_seconds(t);
+  // Euler integration with 10 ms steps from 0: exact for the sample times used here.
+  core::Pose2 p;
+  const int n = static_cast<int>(std::llround(s / 0.01));
+  for (int i = 0; i < n; ++i) p = {p.x + 0.01 * 0.5 * std::cos(p.theta), p.y + 0.01 * 0.5 * std::sin(p.theta), p.theta + 0.01 * 0.2};
+  core::Odometry o;
+  o.header.stamp_ns = t;
+  o.position = {p.x, p.y, 0};
+  o.orientation = core::yaw_quaternion(p.theta);
+  o.linear.x() = 0.5;
+  o.angular.z() = 0.2;
+  o.twist_covariance(0, 0) = 0.02 * 0.02;
+  o.twist_covariance(5, 5) = 0.02 * 0.02;
+  return o;
+}
+
+core::FeatureFrame frame_at(core::TimeNs t, std::uint64_t index, std::vector<std::pair<std::uint64_t, std::uint32_t>> tracks) {
+  core::FeatureFrame f;
+  f.header.stamp_ns = t;
+  f.frame_index = index;
+  for (auto [id, len] : tracks) {
+    core::Feature feat;
+    feat.has_point = true;
+    feat.point_B = Eigen::Vector3d(2.0, 0.1 * static_cast<double>(id % 10), 0.5);
+    feat.cov_B = Eigen::Matrix3d::Identity() * 1e-4;
+    feat.track_id = id;
+    feat.track_length = len;
+    f.features.push_back(feat);
+  }
+  return f;
+}
+
+constexpr core::TimeNs kMs = 1'000'000;
+
+}  // namespace
+
+TEST(SlamPipeline, ControlsIntegrateToTheDeadReckonedMotionAcrossGapsAndSplits) {
+  auto filt = std::make_unique<RecordingFilter>();
+  auto* f = filt.get();
+  SlamPipeline p(std::move(filt));
+  p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
+  for (core::TimeNs t = 0; t <= 2000 * kMs; t += 10 * kMs) {
+    if (t > 500 * kMs && t < 900 * kMs) continue;  // 0.4 s of lost samples
+    p.add_odometry(odom_at(t));
+  }
+  // A frame between samples (1234.5 ms) is predicted exactly to its stamp.
+  auto res = p.add_frame(frame_at(1234 * kMs + 500'000, 1, {}), 0);
+  ASSERT_EQ(res.size(), 1u);
+  core::Pose2 truth;
+  {
+    const auto a = odom_at(1230 * kMs).pose2();
+    truth = {a.x + 0.0045 * 0.5 * std::cos(a.theta), a.y + 0.0045 * 0.5 * std::sin(a.theta), a.theta + 0.0045 * 0.2};
+  }
+  EXPECT_NEAR(res[0].pose.x, truth.x, 1e-6);
+  EXPECT_NEAR(res[0].pose.y, truth.y, 1e-6);
+  EXPECT_NEAR(res[0].pose.theta, truth.theta, 1e-9);
+  EXPECT_EQ(p.counters().odometry_gaps, 1u);
+  // The 0.4 s interval was sub-stepped at the nominal 10 ms period (Q then grows with T, not T²).
+  double max_T = 0;
+  for (const auto& u : f->controls) max_T = std::max(max_T, u.dt);
+  EXPECT_LT(max_T, 0.0101);
+  EXPECT_EQ(f->controls.size(), 50u + 33u + 40u + 1u);  // 0-500, 900-1230, the gap in 40 steps, the split
+  // The rest of the stream continues from the split point without losing motion.
+  auto res2 = p.add_frame(frame_at(2000 * kMs, 2, {}), 0);
+  ASSERT_EQ(res2.size(), 1u);
+  const auto end = odom_at(2000 * kMs).pose2();
+  // Splitting the 10 ms step at the frame stamp adds a lateral term v·T·ω·T' ≈ 2.5 µm.
+  EXPECT_NEAR(res2[0].pose.x, end.x, 1e-5);
+  EXPECT_NEAR(res2[0].pose.y, end.y, 1e-5);
+  EXPECT_NEAR(res2[0].pose.theta, end.theta, 1e-9);
+}
+
+TEST(SlamPipeline, FramesWaitForOdometryThenExtrapolate) {
+  auto filt = std::make_unique<RecordingFilter>();
+  SlamPipeline::State st;
+  SlamPipelineOptions opt;
+  opt.max_odometry_wait_ns = 100 * kMs;
+  SlamPipeline p(std::move(filt), opt);
+  p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity());
+  for (core::TimeNs t = 0; t <= 100 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+  EXPECT_TRUE(p.add_frame(frame_at(150 * kMs, 1, {}), /*now*/ 0).empty());  // odometry not there yet
+  EXPECT_EQ(p.queued_frames(), 1u);
+  p.add_odometry(odom_at(110 * kMs));
+  EXPECT_TRUE(p.poll(50 * kMs).empty());  // still waiting
+  auto r = p.poll(120 * kMs);             // waited long enough: extrapolated
+  ASSERT_EQ(r.size(), 1u);
+  EXPECT_TRUE(r[0].extrapolated);
+  EXPECT_NEAR(r[0].pose.x, odom_at(150 * kMs).pose2().x, 1e-3);  // constant velocity: close
+  // Late odometry then corrects the extrapolation through the difference of dead-reckoned poses.
+  for (core::TimeNs t = 120 * kMs; t <= 300 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+  auto r2 = p.add_frame(frame_at(300 * kMs, 2, {}), 200 * kMs);
+  ASSERT_EQ(r2.size(), 1u);
+  EXPECT_FALSE(r2[0].extrapolated);
+  // A unicycle cannot step sideways, so the extrapolation's tiny lateral error (µm) is not undone.
+  EXPECT_NEAR(r2[0].pose.x, odom_at(300 * kMs).pose2().x, 1e-5);
+  EXPECT_NEAR(r2[0].pose.theta, odom_at(300 * kMs).pose2().theta, 1e-9);
+  // An older frame is dropped and counted.
+  p.add_frame(frame_at(250 * kMs, 3, {}), 300 * kMs);
+  EXPECT_EQ(p.counters().frames_out_of_order, 1u);
+  EXPECT_EQ(p.counters().extrapolated, 1u);
+}
+
+TEST(SlamPipeline, TrackLengthLimitsAndPlaceMatchAliases) {
+  auto filt = std::make_unique<RecordingFilter>();
+  auto* f = filt.get();
+  SlamPipelineOptions opt;
+  opt.min_track_length = 2;
+  opt.max_new_landmarks = 3;
+  opt.max_observations = 5;
+  SlamPipeline p(std::move(filt), opt);
+  p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity());
+  for (core::TimeNs t = 0; t <= 1000 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+  // Frame 1: five new tracks seen once → none is a landmark yet.
+  auto r1 = p.add_frame(frame_at(100 * kMs, 1, {{1, 1}, {2, 1}, {3, 1}, {4, 1}, {5, 1}}), 0);
+  ASSERT_EQ(r1.size(), 1u);
+  EXPECT_TRUE(f->updates.back().empty());
+  EXPECT_EQ(r1[0].candidates, 0u);
+  // Frame 2: seen twice → at most 3 new landmarks this frame (longest tracks first).
+  auto r2 = p.add_frame(frame_at(200 * kMs, 2, {{1, 2}, {2, 2}, {3, 2}, {4, 5}, {5, 2}}), 0);
+  ASSERT_EQ(f->updates.back().size(), 3u);
+  EXPECT_EQ(f->updates.back()[0].landmark_id, 4u);  // the longest track
+  // Frame 3: the 3 landmarks are updated first, then new ones up to the total of 5.
+  p.add_frame(frame_at(300 * kMs, 3, {{1, 3}, {2, 3}, {3, 3}, {4, 6}, {5, 3}, {6, 9}}), 0);
+  EXPECT_EQ(f->updates.back().size(), 5u);
+  // A place match: new track 100 re-observes old landmark 4 → its observations update landmark 4.
+  core::PlaceMatch m;
+  core::Correspondence c;
+  c.track_id = 100;
+  c.landmark_id = 4;
+  m.correspondences.push_back(c);
+  c.track_id = 101;
+  c.landmark_id = 999;  // unknown landmark: ignored
+  m.correspondences.push_back(c);
+  EXPECT_EQ(p.add_place_match(m), 1u);
+  EXPECT_EQ(p.landmark_of(100), 4u);
+  auto r4 = p.add_frame(frame_at(400 * kMs, 4, {{100, 1}}), 0);
+  ASSERT_EQ(r4.size(), 1u);
+  ASSERT_EQ(f->updates.back().size(), 1u);
+  EXPECT_EQ(f->updates.back()[0].landmark_id, 4u);
+  EXPECT_EQ(r4[0].loop_observations, 1u);
+  // Dynamic features and far points are skipped.
+  auto fr = frame_at(500 * kMs, 5, {{4, 7}, {7, 1}});
+  fr.features[0].dynamic = true;
+  fr.features[1].point_B = Eigen::Vector3d(40, 0, 0);
+  p.add_frame(fr, 0);
+  EXPECT_TRUE(f->updates.back().empty());
+  // The pipeline state round-trips (checkpoints).
+  const auto st = p.state();
+  auto filt2 = std::make_unique<RecordingFilter>();
+  SlamPipeline q(std::move(filt2), opt);
+  q.restore(st);
+  EXPECT_EQ(q.landmark_of(100), 4u);
+  EXPECT_EQ(q.last_odometry_stamp(), p.last_odometry_stamp());
+}
