@@ -19,13 +19,17 @@ namespace {
 constexpr char kMagic[8] = {'D', 'V', 'S', 'L', 'A', 'M', 'F', '1'};
 constexpr std::uint64_t kMaxEnvelope = 4ull << 30;  // 4 GiB: anything larger is corrupt
 
-std::array<std::uint32_t, 256> make_table() {
-  std::array<std::uint32_t, 256> t{};
+/// Slicing-by-8 tables for CRC-32C (reflected polynomial 0x82F63B78): table[0] is the classic
+/// byte table, table[k][b] the CRC of byte b followed by k zero bytes.
+std::array<std::array<std::uint32_t, 256>, 8> make_tables() {
+  std::array<std::array<std::uint32_t, 256>, 8> t{};
   for (std::uint32_t i = 0; i < 256; ++i) {
     std::uint32_t c = i;
     for (int k = 0; k < 8; ++k) c = (c & 1) ? (0x82F63B78u ^ (c >> 1)) : (c >> 1);
-    t[i] = c;
+    t[0][i] = c;
   }
+  for (std::uint32_t i = 0; i < 256; ++i)
+    for (int k = 1; k < 8; ++k) t[k][i] = (t[k - 1][i] >> 8) ^ t[0][t[k - 1][i] & 0xff];
   return t;
 }
 
@@ -53,10 +57,19 @@ core::Error io_error(const std::string& what, const std::string& path) {
 }  // namespace
 
 std::uint32_t crc32c(const void* data, std::size_t size, std::uint32_t seed) {
-  static const auto table = make_table();
+  static const auto t = make_tables();
   const auto* p = static_cast<const unsigned char*>(data);
   std::uint32_t c = ~seed;
-  for (std::size_t i = 0; i < size; ++i) c = table[(c ^ p[i]) & 0xff] ^ (c >> 8);
+  // 8 bytes per step (slicing-by-8), then the tail byte by byte.
+  while (size >= 8) {
+    const std::uint32_t lo = c ^ (static_cast<std::uint32_t>(p[0]) | static_cast<std::uint32_t>(p[1]) << 8 |
+                                  static_cast<std::uint32_t>(p[2]) << 16 | static_cast<std::uint32_t>(p[3]) << 24);
+    c = t[7][lo & 0xff] ^ t[6][(lo >> 8) & 0xff] ^ t[5][(lo >> 16) & 0xff] ^ t[4][lo >> 24] ^ t[3][p[4]] ^ t[2][p[5]] ^
+        t[1][p[6]] ^ t[0][p[7]];
+    p += 8;
+    size -= 8;
+  }
+  while (size--) c = t[0][(c ^ *p++) & 0xff] ^ (c >> 8);
   return ~c;
 }
 

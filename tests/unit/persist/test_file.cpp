@@ -24,6 +24,26 @@ TEST(Crc32c, KnownVector) {
   EXPECT_EQ(persist::crc32c("123456789", 9), 0xE3069283u);
 }
 
+TEST(Crc32c, SlicedMatchesBytewiseOnEveryLengthAndSplit) {
+  // Reference: the plain bytewise CRC-32C.
+  auto reference = [](const std::string& s) {
+    std::uint32_t c = ~0u;
+    for (unsigned char b : s) {
+      c ^= b;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? (0x82F63B78u ^ (c >> 1)) : (c >> 1);
+    }
+    return ~c;
+  };
+  std::string s;
+  for (int i = 0; i < 300; ++i) {
+    EXPECT_EQ(persist::crc32c(s.data(), s.size()), reference(s)) << "length " << i;
+    // Incremental use over a split gives the same result.
+    const std::size_t cut = s.size() / 3;
+    EXPECT_EQ(persist::crc32c(s.data() + cut, s.size() - cut, persist::crc32c(s.data(), cut)), reference(s));
+    s.push_back(static_cast<char>(i * 37 + 11));
+  }
+}
+
 TEST(PersistFile, RoundTrip) {
   const auto dir = test::scratch_dir("persist");
   const std::string path = dir + "/a.bin";
