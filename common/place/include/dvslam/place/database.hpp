@@ -1,0 +1,144 @@
+#pragma once
+/// Keyframe database for place recognition (ALGORITHMS.md §9; Nistér & Stewénius 2006, Gálvez-López &
+/// Tardós 2012 "DBoW2"): TF-IDF bag-of-words vectors over a vocabulary tree, an inverted file
+/// (word → keyframes holding it), top-k scoring with the L1 score, normalization by the score of the
+/// query against the newest keyframe, grouping of candidates into islands of neighbouring keyframes,
+/// temporal consistency over consecutive queries, a minimum keyframe / time / travelled-distance gap so
+/// recent frames are never reported, and geometric verification (verification.hpp) of the best
+/// candidates. A reported loop is a verified core::PlaceMatch.
+///
+/// Not thread-safe: one owner (a service or a tool) calls it.
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dvslam/core/config.hpp"
+#include "dvslam/core/error.hpp"
+#include "dvslam/core/messages.hpp"
+#include "dvslam/core/pose2.hpp"
+#include "dvslam/place/features.hpp"
+#include "dvslam/place/verification.hpp"
+#include "dvslam/place/vocabulary.hpp"
+
+namespace dvslam::place {
+
+struct PlaceDatabaseOptions {
+  int direct_index_level{2};            ///< tree level of the direct index (0 = root: brute-force matching)
+  int max_candidates{10};               ///< best-scoring keyframes kept from the inverted file
+  double min_score{0.005};              ///< raw L1 score below which a keyframe is no candidate
+  std::string normalization{"previous"};///< "previous": η = s(q, c) / s(q, newest keyframe) (DBoW2); "none": η = s
+  double min_normalized_score{0.3};     ///< α: candidates need η ≥ α
+  double min_previous_score{0.005};     ///< "previous": a query scoring below this against the newest
+                                        ///< keyframe is uninformative (no loop reported)
+  int min_keyframe_gap{20};             ///< candidates must be at least this many keyframes older than the query
+  double min_time_gap_s{5.0};           ///< s, and at least this much older (by stamp)
+  double min_travel_m{0.0};             ///< m, and the robot must have travelled this far since (path length
+                                        ///< along the keyframe poses; 0 = off; needs poses)
+  int island_gap{3};                    ///< candidates at most this many keyframes apart form one island
+  int temporal_consistency{2};          ///< consecutive queries whose best islands agree before a loop is verified (1 = off)
+  int consistency_gap{3};               ///< keyframes by which consecutive best islands may be apart and still agree
+  int verify_candidates{3};             ///< best keyframes of the best island tried by geometric verification
+  VerificationOptions verification;     ///< child "verification"
+
+  /// Keys as the member names (+ child "verification"). Throws core::ConfigError.
+  void load(core::ConfigNode& n);
+};
+
+/// A keyframe scored by the inverted file.
+struct PlaceCandidate {
+  std::size_t entry{0};          ///< position in the database (0 = first keyframe added)
+  std::uint64_t frame_index{0};  ///< the keyframe's FeatureFrame::frame_index
+  double score{0};               ///< L1 score s ∈ [0, 1]
+  double normalized{0};          ///< η
+};
+
+/// Everything a query found out (the service turns `outcome` into counters).
+struct QueryResult {
+  std::optional<core::PlaceMatch> match;  ///< set only when verified
+  /// "match", "empty_database", "no_features", "uninformative", "no_candidate", "inconsistent",
+  /// "verification_failed"
+  std::string outcome;
+  std::vector<PlaceCandidate> candidates;  ///< best first (after gap filtering)
+  double previous_score{0};                ///< s(q, newest keyframe)
+  int consistency{0};                      ///< consecutive agreeing queries, this one included
+  std::size_t island_first{0}, island_last{0};  ///< entries of the best island (if any)
+  std::vector<VerificationResult> verifications;  ///< one per candidate tried
+};
+
+class PlaceDatabase {
+ public:
+  PlaceDatabase(std::shared_ptr<const Vocabulary> vocabulary, PlaceDatabaseOptions options);
+
+  /// Add a keyframe. `T_W_B` is the robot pose estimate at that frame, if known (used by the distance gap and
+  /// stored). `landmark_ids`: one per frame feature (the estimator's landmark), else track ids are used.
+  /// Returns the entry id. Errors: "no_features" (nothing usable in the frame).
+  core::Result<std::size_t> add_keyframe(const core::FeatureFrame& frame, const std::optional<core::Pose2>& T_W_B = std::nullopt,
+                                         const std::vector<std::uint64_t>& landmark_ids = {});
+
+  /// Look for a verified loop closure with an older keyframe; nullopt if none.
+  std::optional<core::PlaceMatch> query(const core::FeatureFrame& frame, const std::optional<core::Pose2>& T_W_B = std::nullopt);
+  /// The same with the diagnostics.
+  QueryResult query_detailed(const core::FeatureFrame& frame, const std::optional<core::Pose2>& T_W_B = std::nullopt);
+
+  /// Top-k keyframes by raw L1 score through the inverted file, no gaps, no normalization (retrieval only).
+  std::vector<PlaceCandidate> score_top_k(const BowVector& v, std::size_t k) const;
+  /// The same by comparing `v` with every keyframe's vector (the baseline without an inverted file).
+  std::vector<PlaceCandidate> score_top_k_brute_force(const BowVector& v, std::size_t k) const;
+
+  std::size_t size() const { return entries_.size(); }
+  const Vocabulary& vocabulary() const { return *vocabulary_; }
+  const PlaceDatabaseOptions& options() const { return options_; }
+  /// The stored features and bag-of-words vector of an entry.
+  const FeatureSet& features(std::size_t entry) const { return entries_.at(entry).features; }
+  const BowVector& bow(std::size_t entry) const { return entries_.at(entry).bow; }
+  std::uint64_t frame_index(std::size_t entry) const { return entries_.at(entry).frame_index; }
+  /// Forget the temporal-consistency history (e.g. after the estimator relocalized).
+  void reset_consistency() { consistency_ = {}; }
+
+  /// Save as a persist file of kind "place-database" (atomic, checksummed; records the vocabulary's
+  /// fingerprint and the temporal-consistency state, so a loaded copy answers queries identically).
+  core::Status save(const std::string& path) const;
+  /// Load a database saved with the same vocabulary. Errors: persist errors, "invalid", "vocabulary_mismatch".
+  static core::Result<PlaceDatabase> load(const std::string& path, std::shared_ptr<const Vocabulary> vocabulary,
+                                          PlaceDatabaseOptions options);
+
+  static constexpr const char* kFileKind = "place-database";
+  static constexpr std::uint32_t kFileVersion = 1;
+
+ private:
+  struct Entry {
+    std::uint64_t frame_index{0};
+    core::TimeNs stamp_ns{0};
+    std::string camera_id;
+    std::optional<core::Pose2> pose;
+    double path_length{0};  // m
+    FeatureSet features;
+    std::vector<WordId> words;
+    std::vector<NodeId> nodes;  // at options_.direct_index_level (as saved)
+    BowVector bow;
+    DirectIndex index;
+  };
+  struct Consistency {
+    bool valid{false};
+    std::size_t first{0}, last{0};
+    int count{0};
+  };
+  void insert(Entry e);
+  /// Number of leading entries old enough (gaps) for a query at `stamp` with travelled distance `path`.
+  std::size_t eligible_entries(core::TimeNs stamp_ns, double path_length) const;
+  double path_length_at(const std::optional<core::Pose2>& T_W_B) const;
+  core::PlaceMatch make_match(const core::FeatureFrame& frame, const FeatureSet& q, const Entry& kf, double score,
+                              const VerificationResult& v) const;
+
+  std::shared_ptr<const Vocabulary> vocabulary_;
+  PlaceDatabaseOptions options_;
+  int index_level_{2};
+  std::vector<Entry> entries_;
+  std::vector<std::vector<std::pair<std::uint32_t, float>>> inverted_;  // word → (entry, weight)
+  Consistency consistency_;
+  std::uint64_t queries_{0};
+  mutable std::vector<double> acc_;  // scratch accumulator per entry
+};
+
+}  // namespace dvslam::place

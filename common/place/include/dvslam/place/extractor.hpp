@@ -1,0 +1,47 @@
+#pragma once
+/// Pluggable descriptor sources for training and tests: a function from an 8-bit grayscale image to
+/// keypoints + 64-D float descriptors. Until the project's SURF (common/vision) is available, the stand-in
+/// is OpenCV's KAZE with extended = false, whose descriptor is 64-D float, unit-norm and built like
+/// SURF's (M-SURF: Σdx, Σdy, Σ|dx|, Σ|dy| over 4×4 sub-regions) on a nonlinear scale space. A vocabulary
+/// records its descriptor type, so a KAZE tree is never mistaken for a SURF one.
+#include <functional>
+#include <opencv2/core.hpp>
+#include <opencv2/features2d.hpp>
+#include <string>
+#include <vector>
+
+#include "dvslam/core/error.hpp"
+#include "dvslam/core/messages.hpp"
+
+namespace dvslam::place {
+
+struct ExtractedFeatures {
+  std::vector<cv::KeyPoint> keypoints;       ///< pixel coordinates (px), size = scale (px), response
+  std::vector<core::Descriptor> descriptors; ///< unit-norm 64-D
+};
+
+/// Image (CV_8UC1) → features. Must not throw on valid 8-bit input; an empty image gives no features.
+using DescriptorExtractor = std::function<ExtractedFeatures(const cv::Mat& gray)>;
+
+struct KazeOptions {
+  float threshold{0.001f};  ///< detector response threshold (OpenCV's default)
+  int max_features{1000};   ///< strongest kept (0 = all)
+  int octaves{4};
+};
+
+/// KAZE (extended = false, upright = true: a ground robot does not roll, like U-SURF) → 64-D float.
+DescriptorExtractor make_kaze_extractor(const KazeOptions& options = {});
+
+/// By name: "kaze" (phase 1; "surf" comes with common/vision). Errors: "unknown_detector".
+core::Result<DescriptorExtractor> make_extractor(const std::string& name, int max_features);
+/// The descriptor_type string a vocabulary trained with extractor `name` records ("kaze" → "kaze64").
+std::string descriptor_type_of(const std::string& extractor_name);
+
+/// Image files (.png .jpg .jpeg .pgm .ppm .bmp .tif .tiff) under each directory (recursively) or given
+/// directly, sorted by path within each argument. Errors: "io" for a path that does not exist.
+core::Result<std::vector<std::string>> list_images(const std::vector<std::string>& paths);
+
+/// A FeatureFrame of 2D features (no 3D points) from extracted features, for retrieval-only use.
+core::FeatureFrame to_feature_frame(const ExtractedFeatures& f, std::uint64_t frame_index, core::TimeNs stamp_ns);
+
+}  // namespace dvslam::place
