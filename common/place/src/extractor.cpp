@@ -7,12 +7,10 @@
 
 namespace dvslam::place {
 
-DescriptorExtractor make_kaze_extractor(const KazeOptions& options) {
-  return [options](const cv::Mat& gray) {
+namespace {
+
+ExtractedFeatures run(const cv::Ptr<cv::Feature2D>& kaze, const cv::Mat& gray, const KazeOptions& options) {
     ExtractedFeatures out;
-    if (gray.empty() || gray.type() != CV_8UC1) return out;
-    // Created per call: cv::KAZE keeps per-image state, and this keeps the extractor reentrant.
-    auto kaze = cv::KAZE::create(/*extended=*/false, /*upright=*/true, options.threshold, options.octaves);
     std::vector<cv::KeyPoint> kps;
     kaze->detect(gray, kps);
     if (options.max_features > 0 && static_cast<int>(kps.size()) > options.max_features) {
@@ -34,6 +32,22 @@ DescriptorExtractor make_kaze_extractor(const KazeOptions& options) {
       out.descriptors.push_back(d);
     }
     return out;
+}
+
+}  // namespace
+
+DescriptorExtractor make_kaze_extractor(const KazeOptions& options) {
+  return [options](const cv::Mat& gray) {
+    if (gray.empty() || gray.type() != CV_8UC1) return ExtractedFeatures{};
+    // Created per call: the detector keeps per-image state, and this keeps the extractor reentrant.
+    return run(cv::KAZE::create(/*extended=*/false, /*upright=*/true, options.threshold, options.octaves), gray, options);
+  };
+}
+
+DescriptorExtractor make_akaze_msurf_extractor(const KazeOptions& options) {
+  return [options](const cv::Mat& gray) {
+    if (gray.empty() || gray.type() != CV_8UC1) return ExtractedFeatures{};
+    return run(cv::AKAZE::create(cv::AKAZE::DESCRIPTOR_KAZE_UPRIGHT, 0, 3, options.threshold, options.octaves), gray, options);
   };
 }
 
@@ -43,10 +57,19 @@ core::Result<DescriptorExtractor> make_extractor(const std::string& name, int ma
     o.max_features = max_features;
     return make_kaze_extractor(o);
   }
-  return core::make_error("unknown_detector", "unknown detector '" + name + "' (available: kaze; surf arrives with common/vision)");
+  if (name == "akaze") {
+    KazeOptions o;
+    o.max_features = max_features;
+    return make_akaze_msurf_extractor(o);
+  }
+  return core::make_error("unknown_detector",
+                          "unknown detector '" + name + "' (available: kaze, akaze; surf arrives with common/vision)");
 }
 
-std::string descriptor_type_of(const std::string& extractor_name) { return extractor_name + "64"; }
+std::string descriptor_type_of(const std::string& extractor_name) {
+  if (extractor_name == "akaze") return "msurf64";
+  return extractor_name + "64";
+}
 
 core::Result<std::vector<std::string>> list_images(const std::vector<std::string>& paths) {
   namespace fs = std::filesystem;

@@ -1,1 +1,2 @@
 # unit tests of common/place
+dvslam_gtest(test_place_vocabulary SOURCES test_vocabulary.cpp LIBS dvslam::place dvslam::persist opencv_imgcodecs opencv_imgproc)

@@ -30,11 +30,17 @@ struct KazeOptions {
 };
 
 /// KAZE (extended = false, upright = true: a ground robot does not roll, like U-SURF) → 64-D float.
+/// About 1 s per 752×480 frame on this machine.
 DescriptorExtractor make_kaze_extractor(const KazeOptions& options = {});
 
-/// By name: "kaze" (phase 1; "surf" comes with common/vision). Errors: "unknown_detector".
+/// AKAZE's detector (fast explicit diffusion) with the same upright 64-D float M-SURF descriptor
+/// (cv::AKAZE::DESCRIPTOR_KAZE_UPRIGHT): 5-10× faster than KAZE, used by the tests and the benchmark.
+DescriptorExtractor make_akaze_msurf_extractor(const KazeOptions& options = {});
+
+/// By name: "kaze", "akaze" (phase 1; "surf" comes with common/vision). Errors: "unknown_detector".
 core::Result<DescriptorExtractor> make_extractor(const std::string& name, int max_features);
-/// The descriptor_type string a vocabulary trained with extractor `name` records ("kaze" → "kaze64").
+/// The descriptor_type string a vocabulary trained with extractor `name` records ("kaze" → "kaze64",
+/// "akaze" → "msurf64": both give M-SURF descriptors, on different detectors; "surf" → "surf64").
 std::string descriptor_type_of(const std::string& extractor_name);
 
 /// Image files (.png .jpg .jpeg .pgm .ppm .bmp .tif .tiff) under each directory (recursively) or given
