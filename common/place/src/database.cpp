@@ -24,6 +24,8 @@ void PlaceDatabaseOptions::load(core::ConfigNode& n) {
   n.get("temporal_consistency", temporal_consistency, core::Range{1, 1000});
   n.get("consistency_gap", consistency_gap, core::Range{0, 1e6});
   n.get("verify_candidates", verify_candidates, core::Range{1, 1000});
+  n.get("max_match_distance_m", max_match_distance_m, core::Range{0.0, 1e6});
+  n.get("max_match_yaw_rad", max_match_yaw_rad, core::Range{0.0, 3.2});
   auto v = n.child("verification");
   verification.load(v);
 }
@@ -200,6 +202,14 @@ QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const
     const Entry& kf = entries_[c.entry];
     const auto matches = match_features(q, nodes, kf.features, kf.index, options_.verification);
     VerificationResult ver = verify_matches(q, kf.features, matches, options_.verification);
+    if (ver.ok) {
+      const core::Pose2 rel = core::to_pose2(ver.T_kf_query);
+      if ((options_.max_match_distance_m > 0 && std::hypot(rel.x, rel.y) > options_.max_match_distance_m) ||
+          (options_.max_match_yaw_rad > 0 && std::abs(rel.theta) > options_.max_match_yaw_rad)) {
+        ver.ok = false;
+        ver.reason = "too_far";
+      }
+    }
     if (ver.ok) {
       r.match = make_match(frame, q, kf, c.score, ver);
       r.verifications.push_back(std::move(ver));

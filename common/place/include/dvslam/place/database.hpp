@@ -39,6 +39,9 @@ struct PlaceDatabaseOptions {
   int temporal_consistency{2};          ///< consecutive queries whose best islands agree before a loop is verified (1 = off)
   int consistency_gap{3};               ///< keyframes by which consecutive best islands may be apart and still agree
   int verify_candidates{3};             ///< best keyframes of the best island tried by geometric verification
+  double max_match_distance_m{0.0};     ///< m, report only verified matches whose relative pose moves less than
+                                        ///< this in the plane (0 = any): e.g. 1 m for the "revisit" definition
+  double max_match_yaw_rad{0.0};        ///< rad, and turns less than this (0 = any)
   VerificationOptions verification;     ///< child "verification"
 
   /// Keys as the member names (+ child "verification"). Throws core::ConfigError.
