@@ -2,3 +2,4 @@
 dvslam_gtest(test_place_vocabulary SOURCES test_vocabulary.cpp LIBS dvslam::place dvslam::persist opencv_imgcodecs opencv_imgproc)
 dvslam_gtest(test_place_verification SOURCES test_verification.cpp LIBS dvslam::place)
 dvslam_gtest(test_place_database SOURCES test_database.cpp LIBS dvslam::place)
+dvslam_gtest(test_place_landmark_store SOURCES test_landmark_store.cpp LIBS dvslam::place)
