@@ -224,10 +224,18 @@ core::Result<nlohmann::json> run_bench(const BenchOptions& o) {
   if (auto s2 = db.save(dpath); !s2) return s2.error();
   const double save_ms = ms_since(t0);
   t0 = Clock::now();
+  auto raw = persist::read_file_verified(dpath, PlaceDatabase::kFileKind, PlaceDatabase::kFileVersion);
+  const double dread_ms = ms_since(t0);
+  if (!raw) return raw.error();
+  t0 = Clock::now();
   auto l = PlaceDatabase::load(dpath, vp, dbo);
   const double dload_ms = ms_since(t0);
   if (!l) return l.error();
-  out["database_file"] = {{"bytes", std::filesystem::file_size(dpath)}, {"save_ms", save_ms}, {"load_ms", dload_ms}};
+  out["database_file"] = {{"bytes", std::filesystem::file_size(dpath)},
+                          {"save_ms", save_ms},
+                          {"load_ms", dload_ms},
+                          {"baseline_read_verify_ms", dread_ms},
+                          {"load_over_read_verify", dload_ms / dread_ms}};
   std::filesystem::remove(vpath);
   std::filesystem::remove(dpath);
   return out;

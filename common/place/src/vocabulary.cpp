@@ -6,6 +6,7 @@
 #include <deque>
 #include <limits>
 #include <numeric>
+#include <cstring>
 #include <random>
 
 #include "dvslam/persist/file.hpp"
@@ -114,6 +115,23 @@ void kmeans(const std::vector<const float*>& X, const std::vector<std::uint32_t>
   }
   for (int& a : assign) a = remap[static_cast<std::size_t>(a)];
   centers = std::move(kept);
+}
+
+// 64-bit multiply-xorshift hash over 8-byte words (tail byte-wise); deterministic across runs/hosts.
+std::uint64_t fast_hash(const void* data, std::size_t n, std::uint64_t h) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  constexpr std::uint64_t kMul = 0xff51afd7ed558ccdull;
+  std::size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    std::uint64_t w;
+    std::memcpy(&w, p + i, 8);
+    h = (h ^ w) * kMul;
+    h ^= h >> 31;
+  }
+  for (; i < n; ++i) h = (h ^ p[i]) * kMul;
+  h ^= n;
+  h ^= h >> 33;
+  return h;
 }
 
 }  // namespace
@@ -269,11 +287,14 @@ std::string Vocabulary::finalize() {
     if (!std::isfinite(c)) return "a centroid is not finite";
   for (float w : idf_)
     if (!std::isfinite(w) || w < 0) return "an IDF weight is negative or not finite";
-  std::uint32_t crc = persist::crc32c(num_children_.data(), num_children_.size());
-  crc = persist::crc32c(centroids_.data(), centroids_.size() * sizeof(float), crc);
-  crc = persist::crc32c(idf_.data(), idf_.size() * sizeof(float), crc);
+  // The file itself is CRC-checked by persist; the fingerprint only identifies the tree, so a fast
+  // word-wise hash suffices (a byte-wise CRC over 28 MB of centroids would add ~1/3 to the load time).
+  std::uint64_t h = fast_hash(num_children_.data(), num_children_.size(), 0x9E3779B97F4A7C15ull);
+  h = fast_hash(centroids_.data(), centroids_.size() * sizeof(float), h);
+  h = fast_hash(idf_.data(), idf_.size() * sizeof(float), h);
   const std::uint32_t kl[2] = {static_cast<std::uint32_t>(k_), static_cast<std::uint32_t>(L_)};
-  fingerprint_ = persist::crc32c(kl, sizeof(kl), crc);
+  h = fast_hash(kl, sizeof(kl), h);
+  fingerprint_ = static_cast<std::uint32_t>(h ^ (h >> 32));
   return {};
 }
 

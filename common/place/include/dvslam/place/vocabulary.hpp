@@ -85,7 +85,7 @@ class Vocabulary {
   const std::string& descriptor_type() const { return descriptor_type_; }
   std::uint64_t training_descriptors() const { return training_descriptors_; }
   std::uint32_t training_images() const { return training_images_; }
-  /// CRC-32C of the tree structure, centroids and weights: a database records it to refuse a different tree.
+  /// A 32-bit hash of the tree structure, centroids and weights: a database records it to refuse another tree.
   std::uint32_t fingerprint() const { return fingerprint_; }
 
   /// Save as a persist file of kind "vocabulary" (compact binary, atomic, checksummed).
