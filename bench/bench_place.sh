@@ -2,7 +2,7 @@
 # Place recognition (common/place, ALGORITHMS.md §9): query time with 1,000 keyframes in the database
 # (~400 descriptors each), vocabulary (k = 10, L = 5) load time, each with a baseline measured in the same
 # run (brute-force BoW scoring against every keyframe; reading + verifying the file without building the
-# tree). Descriptors: AKAZE-detected 64-D float M-SURF (KAZE) descriptors of the real EuRoC and KITTI
+# tree; a full-size 100k-leaf tree is timed too). Descriptors: AKAZE-detected 64-D float M-SURF (KAZE) descriptors of the real EuRoC and KITTI
 # frames in shared/data, the stand-in until the project's SURF exists. Writes $DVSLAM_OUT_DIR/bench/place.json.
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -17,5 +17,5 @@ done
 mkdir -p "$OUT"
 "$BIN" bench \
   --images "$DATA/euroc_v101_micro/mav0/cam0/data" "$DATA/euroc_v101_micro/mav0/cam1/data" "$DATA/kitti_snippets" \
-  --detector akaze --keyframes 1000 --features 400 --queries 200 --k 10 --levels 5 \
+  --detector akaze --keyframes 1000 --features 400 --queries 200 --k 10 --levels 5 --full-tree-descriptors 1000000 \
   --out "$OUT/place.json"

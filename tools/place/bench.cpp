@@ -17,7 +17,11 @@ using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
 nlohmann::json summary(const std::vector<double>& v) {
-  return {{"p50", core::median(v)}, {"p99", core::percentile(v, 0.99)}, {"mean", core::mean(v)}, {"n", v.size()}};
+  return {{"p50", core::median(v)},
+          {"p99", core::percentile(v, 0.99)},
+          {"min", core::percentile(v, 0.0)},
+          {"mean", core::mean(v)},
+          {"n", v.size()}};
 }
 
 Descriptor perturb(const Descriptor& d, float sigma, std::mt19937_64& rng) {
@@ -135,6 +139,57 @@ core::Result<nlohmann::json> run_bench(const BenchOptions& o) {
                        {"load_over_read_verify", core::median(load_ms) / core::median(read_ms)}};
   auto vp = std::make_shared<const Vocabulary>(std::move(vocab).value());
 
+  // 2b. The load-time bound needs a full-size tree (k = 10, L = 5: up to 100k leaves), which ~100k real
+  // descriptors do not fill: train one on synthetic SURF-like descriptors (2 Lloyd iterations; only its
+  // size matters here) and time its load the same way.
+  if (o.full_tree_descriptors > 0) {
+    std::mt19937_64 g(o.seed + 1);
+    std::normal_distribution<float> N(0.f, 1.f);
+    std::vector<std::vector<Descriptor>> synth(1000);
+    for (int i = 0; i < o.full_tree_descriptors; ++i) {
+      Descriptor d;
+      float s = 0;
+      for (auto& x : d) {
+        x = std::abs(N(g));
+        s += x * x;
+      }
+      for (auto& x : d) x /= std::sqrt(s);
+      synth[static_cast<std::size_t>(i) % synth.size()].push_back(d);
+    }
+    VocabularyOptions fo = vo;
+    fo.iterations = 2;
+    fo.descriptor_type = "synthetic64";
+    t0 = Clock::now();
+    auto full = Vocabulary::train(synth, fo, [](std::size_t nodes, std::size_t) {
+      if (nodes % 20000 == 0) std::fprintf(stderr, "[bench] full tree: %zu nodes\n", nodes);
+    });
+    if (!full) return full.error();
+    const double ftrain_s = ms_since(t0) / 1000;
+    synth.clear();
+    const std::string fpath = o.work_dir + "/bench_full_vocab.pb";
+    if (auto s = full->save(fpath); !s) return s.error();
+    std::vector<double> fl, fr;
+    for (int r = 0; r < 5; ++r) {
+      t0 = Clock::now();
+      auto raw = persist::read_file_verified(fpath, Vocabulary::kFileKind, Vocabulary::kFileVersion);
+      fr.push_back(ms_since(t0));
+      if (!raw) return raw.error();
+      t0 = Clock::now();
+      auto l = Vocabulary::load(fpath);
+      fl.push_back(ms_since(t0));
+      if (!l) return l.error();
+    }
+    out["vocabulary_full_tree"] = {{"training_descriptors", o.full_tree_descriptors},
+                                   {"words", full->num_words()},
+                                   {"nodes", full->num_nodes()},
+                                   {"train_s", ftrain_s},
+                                   {"file_bytes", std::filesystem::file_size(fpath)},
+                                   {"load_ms", summary(fl)},
+                                   {"baseline_read_verify_ms", summary(fr)},
+                                   {"load_over_read_verify", core::median(fl) / core::median(fr)}};
+    std::filesystem::remove(fpath);
+  }
+
   // 3. Database of N keyframes (views of the real images' features).
   std::mt19937_64 rng(o.seed);
   std::uniform_real_distribution<double> U(0, 1);
@@ -170,7 +225,7 @@ core::Result<nlohmann::json> run_bench(const BenchOptions& o) {
   // 4. Queries: a new view of a random source image. Timed separately: quantization (BoW vector), the
   // inverted-file top-k, the full verified query, and the baseline scoring against every keyframe.
   std::vector<double> bow_ms, ifile_ms, brute_ms, full_ms, verify_ms;
-  int verified = 0, right_source = 0, retrieval_right = 0;
+  int verified = 0, right_source = 0, retrieval_right = 0, retrieval_top10 = 0;
   std::uniform_int_distribution<std::size_t> pick(0, per_image.size() - 1);
   for (int q = 0; q < o.queries; ++q) {
     const std::size_t s = pick(rng);
@@ -190,6 +245,11 @@ core::Result<nlohmann::json> run_bench(const BenchOptions& o) {
     if (!top.empty() && !topb.empty() && top[0].entry != topb[0].entry)
       return core::make_error("internal", "inverted file and brute force disagree");
     if (!top.empty() && source_of[top[0].entry] == s) ++retrieval_right;
+    for (const auto& c : top)
+      if (source_of[c.entry] == s) {
+        ++retrieval_top10;
+        break;
+      }
     t0 = Clock::now();
     const QueryResult r = db.query_detailed(f);
     full_ms.push_back(ms_since(t0));
@@ -213,6 +273,11 @@ core::Result<nlohmann::json> run_bench(const BenchOptions& o) {
       {"brute_force_over_inverted_file", p50_brute / p50_if},
       {"full_query_over_bow_transform", p50_full / core::median(bow_ms)},
       {"retrieval_top1_same_source", static_cast<double>(retrieval_right) / o.queries},
+      {"retrieval_top10_same_source", static_cast<double>(retrieval_top10) / o.queries},
+      {"retrieval_note", "the 190 EuRoC frames are near-duplicates of one static scene, so the top keyframe is often "
+                         "a view of another EuRoC frame; verification then fails (its synthetic 3D points differ) and "
+                         "only same-source matches verify. The inverted-file lists are long for the same reason: "
+                         "a pessimistic case (a robot in one room for 1,000 keyframes)."},
       {"verified", verified},
       {"verified_same_source", right_source},
       {"note", "full_query = quantize + inverted file + gaps/islands + descriptor matching + RANSAC 3D-3D, "

@@ -270,6 +270,9 @@ int main(int argc, char** argv) {
   bench->add_option("--queries", bo.queries, "timed queries")->capture_default_str()->check(CLI::Range(1, 1000000));
   bench->add_option("--k", bo.branching, "vocabulary branching")->capture_default_str()->check(CLI::Range(2, 255));
   bench->add_option("--levels", bo.levels, "vocabulary depth")->capture_default_str()->check(CLI::Range(1, 16));
+  bench->add_option("--full-tree-descriptors", bo.full_tree_descriptors,
+                    "also time loading a full k^L tree trained on this many synthetic descriptors (0 = skip)")
+      ->capture_default_str();
   bench->add_option("--work-dir", bo.work_dir, "directory for the temporary files")->capture_default_str();
 
   CLI11_PARSE(app, argc, argv);

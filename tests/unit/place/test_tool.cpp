@@ -1,0 +1,78 @@
+// dvslam-place end to end: train on a few real images, inspect the file, query, clear errors.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "test_support.hpp"
+
+namespace {
+
+struct ToolRun {
+  int code{0};
+  std::string out;
+};
+
+ToolRun run(const std::string& args) {
+  const std::string cmd = dvslam::test::bin("dvslam-place") + " " + args + " 2>/dev/null";
+  ToolRun r;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return {-1, ""};
+  std::array<char, 4096> buf{};
+  std::size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+  const int status = ::pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+TEST(PlaceTool, TrainInfoQueryAndErrors) {
+  const std::string dir = dvslam::test::scratch_dir("place_tool");
+  const std::string img = dvslam::test::data_path("kitti_snippets/seq00_slambook2");
+  const ToolRun t = run("train --images " + img + "/000001.png " + img + "/000002.png " + img + "/000003.png " + img +
+                    "/000004.png --detector akaze --max-features 300 --k 5 --levels 3 --out " + dir + "/v.pb");
+  ASSERT_EQ(t.code, 0) << t.out;
+  const auto tj = nlohmann::json::parse(t.out);
+  EXPECT_EQ(tj["images"], 4);
+  EXPECT_EQ(tj["descriptor_type"], "msurf64");
+  EXPECT_GT(tj["words"].get<int>(), 20);
+  EXPECT_LE(tj["words"].get<int>(), 125);
+
+  const ToolRun i = run("info " + dir + "/v.pb");
+  ASSERT_EQ(i.code, 0) << i.out;
+  const auto ij = nlohmann::json::parse(i.out);
+  EXPECT_EQ(ij["kind"], "vocabulary");
+  EXPECT_EQ(ij["words"], tj["words"]);
+  EXPECT_EQ(ij["fingerprint"], tj["fingerprint"]);
+
+  // query the same frames in sequence; 000005 is most like 000004, its neighbour
+  const ToolRun q = run("query --vocab " + dir + "/v.pb --detector akaze --max-features 300 --gap 1 --images " + img +
+                    "/000001.png " + img + "/000002.png " + img + "/000004.png " + img + "/000005.png --save-db " + dir + "/db.pb");
+  ASSERT_EQ(q.code, 0) << q.out;
+  const auto qj = nlohmann::json::parse(q.out);
+  ASSERT_EQ(qj["results"].size(), 4u);
+  const auto& last = qj["results"][3]["best"];
+  ASSERT_FALSE(last.empty());
+  EXPECT_NE(last[0]["image"].get<std::string>().find("000004.png"), std::string::npos);
+  const ToolRun di = run("info " + dir + "/db.pb --vocab " + dir + "/v.pb");
+  ASSERT_EQ(di.code, 0) << di.out;
+  EXPECT_EQ(nlohmann::json::parse(di.out)["keyframes"], 4);
+
+  // clear errors, non-zero exit codes
+  EXPECT_NE(run("query --vocab " + dir + "/v.pb --detector kaze --images " + img).code, 0);  // wrong descriptor type
+  EXPECT_NE(run("info " + dir + "/missing.pb").code, 0);
+  {
+    std::ofstream(dir + "/junk.pb") << "not a dvslam file";
+  }
+  EXPECT_NE(run("info " + dir + "/junk.pb").code, 0);
+  EXPECT_NE(run("train --images /nonexistent --out " + dir + "/x.pb").code, 0);
+  EXPECT_NE(run("train --images " + img + " --out " + dir + "/x.pb --detector sift").code, 0);
+  EXPECT_EQ(run("--help").code, 0);
+  EXPECT_EQ(run("train --help").code, 0);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
