@@ -40,8 +40,8 @@ Descriptor perturb(const Descriptor& d, float sigma, std::mt19937_64& rng) {
 // observation would be, with 3D points (fixed per source feature) seen from a slightly different planar
 // pose. The descriptors' statistics (and so the word distribution and inverted-file lengths) are those
 // of real images; the geometry is synthetic because the images have no depth.
-core::FeatureFrame make_view(const std::vector<Descriptor>& desc, const std::vector<Eigen::Vector3d>& points, int n_features,
-                             std::uint64_t index, std::mt19937_64& rng) {
+core::FeatureFrame make_view(const std::vector<Descriptor>& desc, const std::vector<Eigen::Vector3d>& points,
+                             int n_features, std::uint64_t index, std::mt19937_64& rng) {
   std::uniform_real_distribution<double> U(-1, 1);
   std::normal_distribution<double> N(0, 0.01);
   std::vector<std::size_t> idx(desc.size());
@@ -92,7 +92,8 @@ core::Result<nlohmann::json> run_bench(const BenchOptions& o) {
     if (f.descriptors.size() < 50) continue;
     total += f.descriptors.size();
     per_image.push_back(std::move(f.descriptors));
-    if ((i + 1) % 20 == 0) std::fprintf(stderr, "[bench] extracted %zu/%zu images, %zu descriptors\n", i + 1, files->size(), total);
+    if ((i + 1) % 20 == 0)
+      std::fprintf(stderr, "[bench] extracted %zu/%zu images, %zu descriptors\n", i + 1, files->size(), total);
   }
   if (per_image.size() < 2) return core::make_error("io", "fewer than 2 usable images");
   out["images"] = per_image.size();
@@ -264,24 +265,25 @@ core::Result<nlohmann::json> run_bench(const BenchOptions& o) {
                      {"features", kf_features},
                      {"features_per_keyframe", static_cast<double>(kf_features) / static_cast<double>(db.size())},
                      {"add_keyframe_ms", summary(add_ms)}};
-  out["query"] = {
-      {"queries", o.queries},
-      {"full_query_ms", summary(full_ms)},
-      {"bow_transform_ms", summary(bow_ms)},
-      {"inverted_file_top10_ms", summary(ifile_ms)},
-      {"baseline_brute_force_top10_ms", summary(brute_ms)},
-      {"brute_force_over_inverted_file", p50_brute / p50_if},
-      {"full_query_over_bow_transform", p50_full / core::median(bow_ms)},
-      {"retrieval_top1_same_source", static_cast<double>(retrieval_right) / o.queries},
-      {"retrieval_top10_same_source", static_cast<double>(retrieval_top10) / o.queries},
-      {"retrieval_note", "the 190 EuRoC frames are near-duplicates of one static scene, so the top keyframe is often "
-                         "a view of another EuRoC frame; verification then fails (its synthetic 3D points differ) and "
-                         "only same-source matches verify. The inverted-file lists are long for the same reason: "
-                         "a pessimistic case (a robot in one room for 1,000 keyframes)."},
-      {"verified", verified},
-      {"verified_same_source", right_source},
-      {"note", "full_query = quantize + inverted file + gaps/islands + descriptor matching + RANSAC 3D-3D, "
-               "temporal consistency 1, normalization none"}};
+  out["query"] = {{"queries", o.queries},
+                  {"full_query_ms", summary(full_ms)},
+                  {"bow_transform_ms", summary(bow_ms)},
+                  {"inverted_file_top10_ms", summary(ifile_ms)},
+                  {"baseline_brute_force_top10_ms", summary(brute_ms)},
+                  {"brute_force_over_inverted_file", p50_brute / p50_if},
+                  {"full_query_over_bow_transform", p50_full / core::median(bow_ms)},
+                  {"retrieval_top1_same_source", static_cast<double>(retrieval_right) / o.queries},
+                  {"retrieval_top10_same_source", static_cast<double>(retrieval_top10) / o.queries},
+                  {"retrieval_note",
+                   "the 190 EuRoC frames are near-duplicates of one static scene, so the top keyframe is often "
+                   "a view of another EuRoC frame; verification then fails (its synthetic 3D points differ) and "
+                   "only same-source matches verify. The inverted-file lists are long for the same reason: "
+                   "a pessimistic case (a robot in one room for 1,000 keyframes)."},
+                  {"verified", verified},
+                  {"verified_same_source", right_source},
+                  {"note",
+                   "full_query = quantize + inverted file + gaps/islands + descriptor matching + RANSAC 3D-3D, "
+                   "temporal consistency 1, normalization none"}};
 
   // 5. Database file: save / load time and size.
   const std::string dpath = o.work_dir + "/bench_db.pb";

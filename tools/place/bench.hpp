@@ -21,7 +21,7 @@ struct BenchOptions {
   int iterations{10};
   std::uint64_t seed{1};
   int full_tree_descriptors{0};  // > 0: also time loading a k^L-leaf tree trained on this many synthetic descriptors
-  std::string work_dir;  // where the vocabulary and database files are written (temporary)
+  std::string work_dir;          // where the vocabulary and database files are written (temporary)
 };
 
 core::Result<nlohmann::json> run_bench(const BenchOptions& o);

@@ -4,6 +4,7 @@
 //   query  --vocab vocab.pb --images DIR... [--top 5 --gap 20]     (image retrieval, unverified: no depth)
 //   bench  --images DIR... --out place.json [--keyframes 1000]
 // JSON results on stdout (or --out), progress on stderr.
+#include <unistd.h>
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cstdio>
@@ -12,7 +13,6 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
-#include <unistd.h>
 
 #include "bench.hpp"
 #include "dvslam/core/stats.hpp"
@@ -62,7 +62,8 @@ int cmd_train(const TrainArgs& a) {
   if (a.max_images > 0 && static_cast<int>(files->size()) > a.max_images) {
     // an even subsample over the sequence, not its first frames
     std::vector<std::string> sub;
-    for (int i = 0; i < a.max_images; ++i) sub.push_back((*files)[static_cast<std::size_t>(i) * files->size() / static_cast<std::size_t>(a.max_images)]);
+    for (int i = 0; i < a.max_images; ++i)
+      sub.push_back((*files)[static_cast<std::size_t>(i) * files->size() / static_cast<std::size_t>(a.max_images)]);
     *files = sub;
   }
   auto ex = place::make_extractor(a.detector, a.max_features);
@@ -80,7 +81,8 @@ int cmd_train(const TrainArgs& a) {
     auto f = (*ex)(im);
     total += f.descriptors.size();
     per_image.push_back(std::move(f.descriptors));
-    std::fprintf(stderr, "\r[train] %s: %zu/%zu images, %zu descriptors", a.detector.c_str(), i + 1, files->size(), total);
+    std::fprintf(stderr, "\r[train] %s: %zu/%zu images, %zu descriptors", a.detector.c_str(), i + 1, files->size(),
+                 total);
   }
   std::fprintf(stderr, "\n");
   const double extract_s = ms_since(t0) / 1000;
@@ -117,16 +119,20 @@ int cmd_train(const TrainArgs& a) {
 int cmd_info(const std::string& path, const std::string& vocab_path) {
   persist::FileInfo info;
   nlohmann::json j;
-  for (const std::string kind : {place::Vocabulary::kFileKind, place::PlaceDatabase::kFileKind,
-                                 place::LandmarkDescriptorStore::kFileKind}) {
+  for (const std::string kind :
+       {place::Vocabulary::kFileKind, place::PlaceDatabase::kFileKind, place::LandmarkDescriptorStore::kFileKind}) {
     auto t0 = Clock::now();
     auto payload = persist::read_file_verified(path, kind, 1, &info);
     if (!payload) {
       if (payload.error().kind == "wrong_kind") continue;
       return fail(payload.error());
     }
-    j = {{"file", path}, {"kind", info.kind}, {"schema_version", info.schema_version}, {"writer", info.writer},
-         {"written_wall_ns", info.written_wall_ns}, {"file_bytes", info.file_size}};
+    j = {{"file", path},
+         {"kind", info.kind},
+         {"schema_version", info.schema_version},
+         {"writer", info.writer},
+         {"written_wall_ns", info.written_wall_ns},
+         {"file_bytes", info.file_size}};
     if (kind == place::Vocabulary::kFileKind) {
       auto v = place::Vocabulary::deserialize(*payload, path);
       if (!v) return fail(v.error());
@@ -209,25 +215,28 @@ int cmd_query(const QueryArgs& a) {
       if (static_cast<int>(best.size()) >= a.top) break;
     }
     results.push_back({{"image", (*files)[i]}, {"features", frame.features.size()}, {"best", best}});
-    if (auto r = db.add_keyframe(frame); !r) std::fprintf(stderr, "dvslam-place: %s: %s\n", (*files)[i].c_str(), r.error().detail.c_str());
+    if (auto r = db.add_keyframe(frame); !r)
+      std::fprintf(stderr, "dvslam-place: %s: %s\n", (*files)[i].c_str(), r.error().detail.c_str());
     std::fprintf(stderr, "\r[query] %zu/%zu", i + 1, files->size());
   }
   std::fprintf(stderr, "\n");
   if (!a.save_db.empty()) {
     if (auto s = db.save(a.save_db); !s) return fail(s.error());
   }
-  return emit({{"vocabulary", a.vocab},
-               {"note", "retrieval only (L1 score through the inverted file); images carry no depth, so no verification"},
-               {"query_ms_p50", core::median(query_ms)},
-               {"results", results}},
-              "-");
+  return emit(
+      {{"vocabulary", a.vocab},
+       {"note", "retrieval only (L1 score through the inverted file); images carry no depth, so no verification"},
+       {"query_ms_p50", core::median(query_ms)},
+       {"results", results}},
+      "-");
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"dvslam-place: train, inspect, query and benchmark the place-recognition vocabulary and database "
-               "(ALGORITHMS.md §9). Descriptors: KAZE-family 64-D float M-SURF (stand-in for our SURF)."};
+  CLI::App app{
+      "dvslam-place: train, inspect, query and benchmark the place-recognition vocabulary and database "
+      "(ALGORITHMS.md §9). Descriptors: KAZE-family 64-D float M-SURF (stand-in for our SURF)."};
   app.require_subcommand(1);
 
   TrainArgs ta;
@@ -236,12 +245,21 @@ int main(int argc, char** argv) {
   train->add_option("--out", ta.out, "output vocabulary file")->required();
   train->add_option("--k", ta.k, "branching factor")->capture_default_str()->check(CLI::Range(2, 255));
   train->add_option("--levels", ta.levels, "depth L")->capture_default_str()->check(CLI::Range(1, 16));
-  train->add_option("--iterations", ta.iterations, "Lloyd iterations per node")->capture_default_str()->check(CLI::Range(1, 1000));
+  train->add_option("--iterations", ta.iterations, "Lloyd iterations per node")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
   train->add_option("--seed", ta.seed, "k-means++ seed")->capture_default_str();
-  train->add_option("--detector", ta.detector, "descriptor source: kaze (cv::KAZE, ~1 s/frame) or akaze (AKAZE detector, same M-SURF descriptor, faster)")
-      ->capture_default_str()->check(CLI::IsMember({"kaze", "akaze"}));
-  train->add_option("--max-features", ta.max_features, "strongest features kept per image")->capture_default_str()->check(CLI::Range(1, 100000));
-  train->add_option("--max-images", ta.max_images, "use at most this many images, evenly spread (0 = all)")->capture_default_str();
+  train
+      ->add_option(
+          "--detector", ta.detector,
+          "descriptor source: kaze (cv::KAZE, ~1 s/frame) or akaze (AKAZE detector, same M-SURF descriptor, faster)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"kaze", "akaze"}));
+  train->add_option("--max-features", ta.max_features, "strongest features kept per image")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100000));
+  train->add_option("--max-images", ta.max_images, "use at most this many images, evenly spread (0 = all)")
+      ->capture_default_str();
 
   std::string info_path, info_vocab;
   auto* info = app.add_subcommand("info", "describe a vocabulary, place database or landmark store file (verifies it)");
@@ -252,7 +270,9 @@ int main(int argc, char** argv) {
   auto* query = app.add_subcommand("query", "image retrieval over a sequence: each image against the earlier ones");
   query->add_option("--vocab", qa.vocab, "vocabulary file")->required();
   query->add_option("--images", qa.images, "image directories or files, in sequence order")->required();
-  query->add_option("--detector", qa.detector, "descriptor source (must match the vocabulary)")->capture_default_str()->check(CLI::IsMember({"kaze", "akaze"}));
+  query->add_option("--detector", qa.detector, "descriptor source (must match the vocabulary)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"kaze", "akaze"}));
   query->add_option("--max-features", qa.max_features, "strongest features kept per image")->capture_default_str();
   query->add_option("--top", qa.top, "results per image")->capture_default_str();
   query->add_option("--gap", qa.gap, "the last N images are never reported")->capture_default_str();
@@ -260,18 +280,27 @@ int main(int argc, char** argv) {
 
   place::tool::BenchOptions bo;
   std::string bench_out;
-  bo.work_dir = (std::filesystem::temp_directory_path() / ("dvslam-place-bench-" + std::to_string(::getpid()))).string();
-  auto* bench = app.add_subcommand("bench", "benchmark: query time with N keyframes, vocabulary load time, against baselines");
+  bo.work_dir =
+      (std::filesystem::temp_directory_path() / ("dvslam-place-bench-" + std::to_string(::getpid()))).string();
+  auto* bench =
+      app.add_subcommand("bench", "benchmark: query time with N keyframes, vocabulary load time, against baselines");
   bench->add_option("--images", bo.images, "real image directories (descriptor source)")->required();
   bench->add_option("--out", bench_out, "JSON output file (default: stdout)");
-  bench->add_option("--detector", bo.detector, "descriptor source")->capture_default_str()->check(CLI::IsMember({"kaze", "akaze"}));
-  bench->add_option("--keyframes", bo.keyframes, "keyframes in the database")->capture_default_str()->check(CLI::Range(1, 1000000));
-  bench->add_option("--features", bo.features_per_keyframe, "features per keyframe")->capture_default_str()->check(CLI::Range(10, 100000));
+  bench->add_option("--detector", bo.detector, "descriptor source")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"kaze", "akaze"}));
+  bench->add_option("--keyframes", bo.keyframes, "keyframes in the database")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000000));
+  bench->add_option("--features", bo.features_per_keyframe, "features per keyframe")
+      ->capture_default_str()
+      ->check(CLI::Range(10, 100000));
   bench->add_option("--queries", bo.queries, "timed queries")->capture_default_str()->check(CLI::Range(1, 1000000));
   bench->add_option("--k", bo.branching, "vocabulary branching")->capture_default_str()->check(CLI::Range(2, 255));
   bench->add_option("--levels", bo.levels, "vocabulary depth")->capture_default_str()->check(CLI::Range(1, 16));
-  bench->add_option("--full-tree-descriptors", bo.full_tree_descriptors,
-                    "also time loading a full k^L tree trained on this many synthetic descriptors (0 = skip)")
+  bench
+      ->add_option("--full-tree-descriptors", bo.full_tree_descriptors,
+                   "also time loading a full k^L tree trained on this many synthetic descriptors (0 = skip)")
       ->capture_default_str();
   bench->add_option("--work-dir", bo.work_dir, "directory for the temporary files")->capture_default_str();
 

@@ -54,11 +54,12 @@ void PlaceDatabase::insert(Entry e) {
   entries_.push_back(std::move(e));
 }
 
-core::Result<std::size_t> PlaceDatabase::add_keyframe(const core::FeatureFrame& frame, const std::optional<core::Pose2>& T_W_B,
+core::Result<std::size_t> PlaceDatabase::add_keyframe(const core::FeatureFrame& frame,
+                                                      const std::optional<core::Pose2>& T_W_B,
                                                       const std::vector<std::uint64_t>& landmark_ids) {
   if (!landmark_ids.empty() && landmark_ids.size() != frame.features.size())
-    return core::make_error("size_mismatch", "landmark_ids has " + std::to_string(landmark_ids.size()) + " entries for " +
-                                                 std::to_string(frame.features.size()) + " features");
+    return core::make_error("size_mismatch", "landmark_ids has " + std::to_string(landmark_ids.size()) +
+                                                 " entries for " + std::to_string(frame.features.size()) + " features");
   Entry e;
   e.features = FeatureSet::from_frame(frame, landmark_ids);
   if (e.features.size() == 0)
@@ -113,7 +114,8 @@ std::vector<PlaceCandidate> PlaceDatabase::score_top_k_brute_force(const BowVect
   return out;
 }
 
-std::optional<core::PlaceMatch> PlaceDatabase::query(const core::FeatureFrame& frame, const std::optional<core::Pose2>& T_W_B) {
+std::optional<core::PlaceMatch> PlaceDatabase::query(const core::FeatureFrame& frame,
+                                                     const std::optional<core::Pose2>& T_W_B) {
   return query_detailed(frame, T_W_B).match;
 }
 
@@ -165,7 +167,8 @@ QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const
   for (std::size_t i = 0; i < by_entry.size();) {
     std::size_t j = i;
     double sum = by_entry[i].score, top = by_entry[i].score;
-    while (j + 1 < by_entry.size() && by_entry[j + 1].entry - by_entry[j].entry <= static_cast<std::size_t>(options_.island_gap)) {
+    while (j + 1 < by_entry.size() &&
+           by_entry[j + 1].entry - by_entry[j].entry <= static_cast<std::size_t>(options_.island_gap)) {
       ++j;
       sum += by_entry[j].score;
       top = std::max(top, by_entry[j].score);
@@ -183,7 +186,8 @@ QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const
 
   // Temporal consistency: this island must agree with the previous query's best island.
   const auto gap = static_cast<std::size_t>(options_.consistency_gap);
-  const bool agrees = consistency_.valid && best_first <= consistency_.last + gap && consistency_.first <= best_last + gap;
+  const bool agrees =
+      consistency_.valid && best_first <= consistency_.last + gap && consistency_.first <= best_last + gap;
   consistency_.count = agrees ? consistency_.count + 1 : 1;
   consistency_.valid = true;
   consistency_.first = best_first;
@@ -222,8 +226,8 @@ QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const
   return r;
 }
 
-core::PlaceMatch PlaceDatabase::make_match(const core::FeatureFrame& frame, const FeatureSet& q, const Entry& kf, double score,
-                                           const VerificationResult& v) const {
+core::PlaceMatch PlaceDatabase::make_match(const core::FeatureFrame& frame, const FeatureSet& q, const Entry& kf,
+                                           double score, const VerificationResult& v) const {
   core::PlaceMatch m;
   m.header = frame.header;
   m.query_frame_index = frame.frame_index;
@@ -309,9 +313,10 @@ core::Result<PlaceDatabase> PlaceDatabase::load(const std::string& path, std::sh
   if (!msg) return msg.error();
   const pb::PlaceDatabase& m = *msg;
   if (m.vocabulary_fingerprint() != vocabulary->fingerprint())
-    return core::make_error("vocabulary_mismatch", path + ": the database was built with another vocabulary (fingerprint " +
-                                                       std::to_string(m.vocabulary_fingerprint()) + ", given " +
-                                                       std::to_string(vocabulary->fingerprint()) + ")");
+    return core::make_error("vocabulary_mismatch",
+                            path + ": the database was built with another vocabulary (fingerprint " +
+                                std::to_string(m.vocabulary_fingerprint()) + ", given " +
+                                std::to_string(vocabulary->fingerprint()) + ")");
   PlaceDatabase db(vocabulary, std::move(options));
   const bool same_level = m.direct_index_level() == static_cast<std::uint32_t>(db.index_level_);
   auto bad = [&](std::size_t i, const std::string& why) {

@@ -10,28 +10,29 @@ namespace dvslam::place {
 namespace {
 
 ExtractedFeatures run(const cv::Ptr<cv::Feature2D>& kaze, const cv::Mat& gray, const KazeOptions& options) {
-    ExtractedFeatures out;
-    std::vector<cv::KeyPoint> kps;
-    kaze->detect(gray, kps);
-    if (options.max_features > 0 && static_cast<int>(kps.size()) > options.max_features) {
-      std::stable_sort(kps.begin(), kps.end(), [](const cv::KeyPoint& a, const cv::KeyPoint& b) { return a.response > b.response; });
-      kps.resize(static_cast<std::size_t>(options.max_features));
-    }
-    cv::Mat desc;
-    kaze->compute(gray, kps, desc);
-    if (desc.empty() || desc.cols != 64 || desc.type() != CV_32F) return out;
-    for (int r = 0; r < desc.rows; ++r) {
-      core::Descriptor d;
-      const float* p = desc.ptr<float>(r);
-      double n2 = 0;
-      for (int i = 0; i < 64; ++i) n2 += static_cast<double>(p[i]) * p[i];
-      if (!(n2 > 0) || !std::isfinite(n2)) continue;
-      const float inv = static_cast<float>(1.0 / std::sqrt(n2));
-      for (int i = 0; i < 64; ++i) d[static_cast<std::size_t>(i)] = p[i] * inv;
-      out.keypoints.push_back(kps[static_cast<std::size_t>(r)]);
-      out.descriptors.push_back(d);
-    }
-    return out;
+  ExtractedFeatures out;
+  std::vector<cv::KeyPoint> kps;
+  kaze->detect(gray, kps);
+  if (options.max_features > 0 && static_cast<int>(kps.size()) > options.max_features) {
+    std::stable_sort(kps.begin(), kps.end(),
+                     [](const cv::KeyPoint& a, const cv::KeyPoint& b) { return a.response > b.response; });
+    kps.resize(static_cast<std::size_t>(options.max_features));
+  }
+  cv::Mat desc;
+  kaze->compute(gray, kps, desc);
+  if (desc.empty() || desc.cols != 64 || desc.type() != CV_32F) return out;
+  for (int r = 0; r < desc.rows; ++r) {
+    core::Descriptor d;
+    const float* p = desc.ptr<float>(r);
+    double n2 = 0;
+    for (int i = 0; i < 64; ++i) n2 += static_cast<double>(p[i]) * p[i];
+    if (!(n2 > 0) || !std::isfinite(n2)) continue;
+    const float inv = static_cast<float>(1.0 / std::sqrt(n2));
+    for (int i = 0; i < 64; ++i) d[static_cast<std::size_t>(i)] = p[i] * inv;
+    out.keypoints.push_back(kps[static_cast<std::size_t>(r)]);
+    out.descriptors.push_back(d);
+  }
+  return out;
 }
 
 }  // namespace
@@ -40,14 +41,16 @@ DescriptorExtractor make_kaze_extractor(const KazeOptions& options) {
   return [options](const cv::Mat& gray) {
     if (gray.empty() || gray.type() != CV_8UC1) return ExtractedFeatures{};
     // Created per call: the detector keeps per-image state, and this keeps the extractor reentrant.
-    return run(cv::KAZE::create(/*extended=*/false, /*upright=*/true, options.threshold, options.octaves), gray, options);
+    return run(cv::KAZE::create(/*extended=*/false, /*upright=*/true, options.threshold, options.octaves), gray,
+               options);
   };
 }
 
 DescriptorExtractor make_akaze_msurf_extractor(const KazeOptions& options) {
   return [options](const cv::Mat& gray) {
     if (gray.empty() || gray.type() != CV_8UC1) return ExtractedFeatures{};
-    return run(cv::AKAZE::create(cv::AKAZE::DESCRIPTOR_KAZE_UPRIGHT, 0, 3, options.threshold, options.octaves), gray, options);
+    return run(cv::AKAZE::create(cv::AKAZE::DESCRIPTOR_KAZE_UPRIGHT, 0, 3, options.threshold, options.octaves), gray,
+               options);
   };
 }
 

@@ -37,7 +37,8 @@ FeatureSet FeatureSet::from_frame(const core::FeatureFrame& frame, const std::ve
   for (std::size_t i = 0; i < frame.features.size(); ++i) {
     const core::Feature& f = frame.features[i];
     if (f.dynamic) continue;
-    const bool finite_desc = std::all_of(f.descriptor.begin(), f.descriptor.end(), [](float x) { return std::isfinite(x); });
+    const bool finite_desc =
+        std::all_of(f.descriptor.begin(), f.descriptor.end(), [](float x) { return std::isfinite(x); });
     const bool finite_px = std::isfinite(f.u) && std::isfinite(f.v);
     const bool point_ok = !f.has_point || (f.point_B.allFinite() && f.cov_B.allFinite());
     if (!finite_desc || !finite_px || !point_ok) {

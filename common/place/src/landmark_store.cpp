@@ -18,9 +18,11 @@ void LandmarkStoreOptions::load(core::ConfigNode& n) {
   n.get("index_level", index_level, core::Range{0, 16});
 }
 
-LandmarkDescriptorStore::LandmarkDescriptorStore(std::shared_ptr<const Vocabulary> vocabulary, LandmarkStoreOptions options)
+LandmarkDescriptorStore::LandmarkDescriptorStore(std::shared_ptr<const Vocabulary> vocabulary,
+                                                 LandmarkStoreOptions options)
     : vocabulary_(std::move(vocabulary)), options_(options) {
-  if (options_.max_views < 1 || options_.max_views > 255) throw std::invalid_argument("LandmarkDescriptorStore: max_views in [1, 255]");
+  if (options_.max_views < 1 || options_.max_views > 255)
+    throw std::invalid_argument("LandmarkDescriptorStore: max_views in [1, 255]");
   if (!vocabulary_) options_.index_level = 0;
   if (vocabulary_ && options_.index_level > vocabulary_->levels())
     throw std::invalid_argument("LandmarkDescriptorStore: index_level beyond the vocabulary's levels");
@@ -123,11 +125,13 @@ std::vector<LandmarkMatch> LandmarkDescriptorStore::nearest(const Descriptor& d,
   });
   std::vector<LandmarkMatch> out;
   out.reserve(best.size());
-  for (const auto& [id, d2] : best) out.push_back(LandmarkMatch{id, std::sqrt(d2), std::numeric_limits<float>::infinity()});
+  for (const auto& [id, d2] : best)
+    out.push_back(LandmarkMatch{id, std::sqrt(d2), std::numeric_limits<float>::infinity()});
   const std::size_t m = std::min(k, out.size());
-  std::partial_sort(out.begin(), out.begin() + static_cast<std::ptrdiff_t>(m), out.end(), [](const auto& a, const auto& b) {
-    return a.distance != b.distance ? a.distance < b.distance : a.landmark_id < b.landmark_id;
-  });
+  std::partial_sort(out.begin(), out.begin() + static_cast<std::ptrdiff_t>(m), out.end(),
+                    [](const auto& a, const auto& b) {
+                      return a.distance != b.distance ? a.distance < b.distance : a.landmark_id < b.landmark_id;
+                    });
   out.resize(m);
   if (out.size() >= 2) out[0].second_distance = out[1].distance;
   return out;
@@ -185,12 +189,14 @@ core::Result<LandmarkDescriptorStore> LandmarkDescriptorStore::load(const std::s
   for (const auto& v : msg->landmarks()) {
     Views L;
     if (v.num_views() == 0 || !detail::unpack(v.descriptors(), v.num_views(), L.d))
-      return core::make_error("invalid", path + ": landmark " + std::to_string(v.landmark_id()) + " has a bad view array");
+      return core::make_error("invalid",
+                              path + ": landmark " + std::to_string(v.landmark_id()) + " has a bad view array");
     if (s.landmarks_.count(v.landmark_id()))
       return core::make_error("invalid", path + ": landmark " + std::to_string(v.landmark_id()) + " appears twice");
     for (const auto& d : L.d)
       if (!std::all_of(d.begin(), d.end(), [](float x) { return std::isfinite(x); }))
-        return core::make_error("invalid", path + ": landmark " + std::to_string(v.landmark_id()) + " has a non-finite view");
+        return core::make_error("invalid",
+                                path + ": landmark " + std::to_string(v.landmark_id()) + " has a non-finite view");
     // A store saved with more views than this one keeps: keep the first max_views.
     if (static_cast<int>(L.d.size()) > s.options_.max_views) L.d.resize(static_cast<std::size_t>(s.options_.max_views));
     L.observations = v.observations();

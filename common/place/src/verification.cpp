@@ -75,8 +75,8 @@ std::vector<FeatureMatch> match_features(const FeatureSet& query, const std::vec
   return out;
 }
 
-std::optional<core::Isometry3> fit_rigid(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst,
-                                         const std::vector<double>& weights) {
+std::optional<core::Isometry3> fit_rigid(const std::vector<Eigen::Vector3d>& src,
+                                         const std::vector<Eigen::Vector3d>& dst, const std::vector<double>& weights) {
   const std::size_t n = src.size();
   if (n < 3 || dst.size() != n || (!weights.empty() && weights.size() != n)) return std::nullopt;
   double W = 0;
@@ -122,7 +122,8 @@ struct InlierTest {
   std::vector<double> trace;  // tr(Σ) per pair (rotation invariant)
 
   InlierTest(const std::vector<Eigen::Vector3d>& s, const std::vector<Eigen::Vector3d>& d,
-             const std::vector<Eigen::Matrix3d>& cs, const std::vector<Eigen::Matrix3d>& cd, const VerificationOptions& opt)
+             const std::vector<Eigen::Matrix3d>& cs, const std::vector<Eigen::Matrix3d>& cd,
+             const VerificationOptions& opt)
       : src(s), dst(d), cov_src(cs), cov_dst(cd), o(opt) {
     const double f2 = o.sigma_floor_m * o.sigma_floor_m;
     trace.resize(src.size());
@@ -163,9 +164,11 @@ int required_iterations(double inlier_fraction, int sample, double confidence, i
 
 }  // namespace
 
-std::optional<RansacResult> ransac_rigid(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst,
+std::optional<RansacResult> ransac_rigid(const std::vector<Eigen::Vector3d>& src,
+                                         const std::vector<Eigen::Vector3d>& dst,
                                          const std::vector<Eigen::Matrix3d>& cov_src,
-                                         const std::vector<Eigen::Matrix3d>& cov_dst, const VerificationOptions& options) {
+                                         const std::vector<Eigen::Matrix3d>& cov_dst,
+                                         const VerificationOptions& options) {
   const std::size_t n = src.size();
   if (n < 3 || dst.size() != n) return std::nullopt;
   if ((!cov_src.empty() && cov_src.size() != n) || (!cov_dst.empty() && cov_dst.size() != n)) return std::nullopt;
@@ -187,8 +190,9 @@ std::optional<RansacResult> ransac_rigid(const std::vector<Eigen::Vector3d>& src
     for (int p = 0; p < 3 && rigid; ++p) {
       const int q = (p + 1) % 3;
       const double ls = (s3[p] - s3[q]).norm(), ld = (d3[p] - d3[q]).norm();
-      const double tol = 3.0 * std::sqrt(test.trace[p == 0 ? a : (p == 1 ? b : c)] + test.trace[q == 0 ? a : (q == 1 ? b : c)]) +
-                         (test.mahalanobis() ? 0.0 : 2.0 * options.inlier_threshold_m);
+      const double tol =
+          3.0 * std::sqrt(test.trace[p == 0 ? a : (p == 1 ? b : c)] + test.trace[q == 0 ? a : (q == 1 ? b : c)]) +
+          (test.mahalanobis() ? 0.0 : 2.0 * options.inlier_threshold_m);
       rigid = std::abs(ls - ld) <= tol;
     }
     if (!rigid) continue;
@@ -226,8 +230,9 @@ std::optional<RansacResult> ransac_rigid(const std::vector<Eigen::Vector3d>& src
   return best;
 }
 
-std::optional<RansacResult> ransac_pnp(const std::vector<Eigen::Vector3d>& X_kf, const std::vector<Eigen::Vector2f>& pixels,
-                                       const FeatureSet& query, const VerificationOptions& options) {
+std::optional<RansacResult> ransac_pnp(const std::vector<Eigen::Vector3d>& X_kf,
+                                       const std::vector<Eigen::Vector2f>& pixels, const FeatureSet& query,
+                                       const VerificationOptions& options) {
   const std::size_t n = X_kf.size();
   if (n < 4 || pixels.size() != n || !(query.fx > 0) || !(query.fy > 0)) return std::nullopt;
   std::vector<cv::Point3d> obj(n);
@@ -244,8 +249,9 @@ std::optional<RansacResult> ransac_pnp(const std::vector<Eigen::Vector3d>& X_kf,
   cv::theRNG() = cv::RNG(options.seed);
   bool ok = false;
   try {
-    ok = cv::solvePnPRansac(obj, img, K, cv::noArray(), rvec, tvec, false, options.max_iterations,
-                            static_cast<float>(options.pnp_reprojection_px), options.confidence, inl, cv::SOLVEPNP_EPNP);
+    ok =
+        cv::solvePnPRansac(obj, img, K, cv::noArray(), rvec, tvec, false, options.max_iterations,
+                           static_cast<float>(options.pnp_reprojection_px), options.confidence, inl, cv::SOLVEPNP_EPNP);
     if (ok && inl.size() >= 4) {
       std::vector<cv::Point3d> o2;
       std::vector<cv::Point2d> i2;
@@ -285,8 +291,8 @@ std::optional<RansacResult> ransac_pnp(const std::vector<Eigen::Vector3d>& X_kf,
   return res;
 }
 
-VerificationResult verify_matches(const FeatureSet& query, const FeatureSet& kf, const std::vector<FeatureMatch>& matches,
-                                  const VerificationOptions& options) {
+VerificationResult verify_matches(const FeatureSet& query, const FeatureSet& kf,
+                                  const std::vector<FeatureMatch>& matches, const VerificationOptions& options) {
   VerificationResult r;
   r.putative = matches.size();
   if (static_cast<int>(matches.size()) < options.min_matches) {

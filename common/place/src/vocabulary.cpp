@@ -3,10 +3,10 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <deque>
 #include <limits>
 #include <numeric>
-#include <cstring>
 #include <random>
 
 #include "dvslam/persist/file.hpp"
@@ -278,7 +278,8 @@ std::string Vocabulary::finalize() {
     if (num_children_[i] == 1 || num_children_[i] > k_) return "node " + std::to_string(i) + " has a bad child count";
     if (level_of_node_[i] >= L_) return "node " + std::to_string(i) + " is deeper than the tree's levels";
     if (next + num_children_[i] > n) return "node " + std::to_string(i) + " has children beyond the node count";
-    for (std::size_t c = 0; c < num_children_[i]; ++c) level_of_node_[next + c] = static_cast<std::uint8_t>(level_of_node_[i] + 1);
+    for (std::size_t c = 0; c < num_children_[i]; ++c)
+      level_of_node_[next + c] = static_cast<std::uint8_t>(level_of_node_[i] + 1);
     next += num_children_[i];
   }
   if (next != n) return "child counts do not add up to the node count";
@@ -390,7 +391,8 @@ core::Result<Vocabulary> Vocabulary::deserialize(const std::string& bytes, const
   if (!detail::unpack(m.centroids(), n * kDescriptorDim, v.centroids_)) return bad("centroids have the wrong size");
   const std::size_t words = static_cast<std::size_t>(
       std::count(v.num_children_.begin(), v.num_children_.end(), static_cast<std::uint8_t>(0)));
-  if (!detail::unpack(m.idf(), words, v.idf_)) return bad("idf has the wrong size for " + std::to_string(words) + " leaves");
+  if (!detail::unpack(m.idf(), words, v.idf_))
+    return bad("idf has the wrong size for " + std::to_string(words) + " leaves");
   v.descriptor_type_ = m.descriptor_type();
   v.training_descriptors_ = m.training_descriptors();
   v.training_images_ = m.training_images();

@@ -51,15 +51,15 @@ inline core::Descriptor perturb(const core::Descriptor& d, float sigma, std::mt1
 
 struct WorldOptions {
   int landmarks{1500};
-  double radius{5.0};          // m, path radius
+  double radius{5.0};  // m, path radius
   int frames_per_lap{64};
   int laps{2};
-  double lap2_offset{0.25};    // m, radial offset of lap 2
-  double lap2_yaw{0.08};       // rad, heading offset of lap 2
+  double lap2_offset{0.25};  // m, radial offset of lap 2
+  double lap2_yaw{0.08};     // rad, heading offset of lap 2
   float descriptor_sigma{0.02f};
   double max_range{8.0};
-  double half_fov{0.6};        // rad
-  int clutter{10};             // random never-seen-again features per frame
+  double half_fov{0.6};  // rad
+  int clutter{10};       // random never-seen-again features per frame
   std::uint64_t seed{42};
 };
 
@@ -75,7 +75,8 @@ inline World make_world(const WorldOptions& o) {
   for (int i = 0; i < o.landmarks; ++i) {
     const double r = o.radius + (U(rng) < 0.5 ? -1 : 1) * (1.0 + 5.0 * U(rng));
     const double a = 2 * M_PI * U(rng);
-    w.landmarks.push_back({Eigen::Vector3d(std::abs(r) * std::cos(a), std::abs(r) * std::sin(a), 2.5 * U(rng)), random_unit(rng)});
+    w.landmarks.push_back(
+        {Eigen::Vector3d(std::abs(r) * std::cos(a), std::abs(r) * std::sin(a), 2.5 * U(rng)), random_unit(rng)});
   }
   std::normal_distribution<double> N01(0, 1);
   std::uint64_t index = 0;

@@ -1,8 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <cstdio>
 #include <map>
 
 #include "dvslam/place/database.hpp"
@@ -30,7 +30,8 @@ std::shared_ptr<const Vocabulary> vocabulary_for(const World& w, int k = 8, int 
 }
 
 bool is_revisit(const core::Pose2& a, const core::Pose2& b) {
-  return std::hypot(a.x - b.x, a.y - b.y) <= 1.0 && std::abs(core::wrap_angle(a.theta - b.theta)) <= 30.0 * M_PI / 180.0;
+  return std::hypot(a.x - b.x, a.y - b.y) <= 1.0 &&
+         std::abs(core::wrap_angle(a.theta - b.theta)) <= 30.0 * M_PI / 180.0;
 }
 
 struct RunStats {
@@ -61,9 +62,10 @@ RunStats run(PlaceDatabase& db, const World& w, std::size_t from = 0, std::size_
       if ((r.match->T_kf_query.translation() - T_true.translation()).norm() > 0.3) ++s.wrong_pose;
       if (!is_revisit(kf.pose, f.pose)) {
         ++s.false_loops;
-        std::printf("false loop: query %zu -> keyframe %llu\n", i, static_cast<unsigned long long>(r.match->keyframe_index));
-      }
-      else if (revisit) ++s.found_revisits;
+        std::printf("false loop: query %zu -> keyframe %llu\n", i,
+                    static_cast<unsigned long long>(r.match->keyframe_index));
+      } else if (revisit)
+        ++s.found_revisits;
     }
     s.results.push_back(std::move(r));
     EXPECT_TRUE(db.add_keyframe(f.frame, f.pose));

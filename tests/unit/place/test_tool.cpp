@@ -33,7 +33,7 @@ TEST(PlaceTool, TrainInfoQueryAndErrors) {
   const std::string dir = dvslam::test::scratch_dir("place_tool");
   const std::string img = dvslam::test::data_path("kitti_snippets/seq00_slambook2");
   const ToolRun t = run("train --images " + img + "/000001.png " + img + "/000002.png " + img + "/000003.png " + img +
-                    "/000004.png --detector akaze --max-features 300 --k 5 --levels 3 --out " + dir + "/v.pb");
+                        "/000004.png --detector akaze --max-features 300 --k 5 --levels 3 --out " + dir + "/v.pb");
   ASSERT_EQ(t.code, 0) << t.out;
   const auto tj = nlohmann::json::parse(t.out);
   EXPECT_EQ(tj["images"], 4);
@@ -50,7 +50,8 @@ TEST(PlaceTool, TrainInfoQueryAndErrors) {
 
   // query the same frames in sequence; 000005 is most like 000004, its neighbour
   const ToolRun q = run("query --vocab " + dir + "/v.pb --detector akaze --max-features 300 --gap 1 --images " + img +
-                    "/000001.png " + img + "/000002.png " + img + "/000004.png " + img + "/000005.png --save-db " + dir + "/db.pb");
+                        "/000001.png " + img + "/000002.png " + img + "/000004.png " + img + "/000005.png --save-db " +
+                        dir + "/db.pb");
   ASSERT_EQ(q.code, 0) << q.out;
   const auto qj = nlohmann::json::parse(q.out);
   ASSERT_EQ(qj["results"].size(), 4u);
@@ -64,9 +65,7 @@ TEST(PlaceTool, TrainInfoQueryAndErrors) {
   // clear errors, non-zero exit codes
   EXPECT_NE(run("query --vocab " + dir + "/v.pb --detector kaze --images " + img).code, 0);  // wrong descriptor type
   EXPECT_NE(run("info " + dir + "/missing.pb").code, 0);
-  {
-    std::ofstream(dir + "/junk.pb") << "not a dvslam file";
-  }
+  { std::ofstream(dir + "/junk.pb") << "not a dvslam file"; }
   EXPECT_NE(run("info " + dir + "/junk.pb").code, 0);
   EXPECT_NE(run("train --images /nonexistent --out " + dir + "/x.pb").code, 0);
   EXPECT_NE(run("train --images " + img + " --out " + dir + "/x.pb --detector sift").code, 0);

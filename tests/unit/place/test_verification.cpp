@@ -76,7 +76,8 @@ struct Cloud {
 };
 
 // Stereo-like cloud in front of a robot (x forward): depth-dependent covariance along the viewing ray.
-Cloud make_cloud(const core::Isometry3& T_dst_src, int n, double outlier_fraction, std::mt19937_64& rng, double max_depth = 15) {
+Cloud make_cloud(const core::Isometry3& T_dst_src, int n, double outlier_fraction, std::mt19937_64& rng,
+                 double max_depth = 15) {
   std::uniform_real_distribution<double> U(0, 1);
   std::normal_distribution<double> N(0, 1);
   Cloud c;
@@ -178,7 +179,8 @@ TEST(RansacPnp, RecoversRelativePoseFromPixels) {
     const Eigen::Vector3d p_kf(2 + 10 * U(rng), 8 * (U(rng) - 0.5), 2.5 * U(rng));
     const Eigen::Vector3d pc = T_C_kf * p_kf;
     if (pc.z() < 0.5) continue;
-    Eigen::Vector2f uv(static_cast<float>(q.fx * pc.x() / pc.z() + q.cx + N(rng)), static_cast<float>(q.fy * pc.y() / pc.z() + q.cy + N(rng)));
+    Eigen::Vector2f uv(static_cast<float>(q.fx * pc.x() / pc.z() + q.cx + N(rng)),
+                       static_cast<float>(q.fy * pc.y() / pc.z() + q.cy + N(rng)));
     if (uv.x() < 0 || uv.x() > 752 || uv.y() < 0 || uv.y() > 480) continue;
     const bool inlier = U(rng) > 0.4;
     if (!inlier) uv = Eigen::Vector2f(static_cast<float>(752 * U(rng)), static_cast<float>(480 * U(rng)));
@@ -222,7 +224,8 @@ void make_pair(const core::Isometry3& T_kf_q, FeatureSet& q, FeatureSet& kf, std
     const Eigen::Vector3d p_kf = T_kf_q * p_q;
     const Eigen::Vector3d pc = q.T_B_C.inverse() * p_q;
     q.descriptors.push_back(testing::perturb(d, 0.02f, rng));
-    q.pixels.emplace_back(static_cast<float>(400 * pc.x() / pc.z() + 320), static_cast<float>(400 * pc.y() / pc.z() + 240));
+    q.pixels.emplace_back(static_cast<float>(400 * pc.x() / pc.z() + 320),
+                          static_cast<float>(400 * pc.y() / pc.z() + 240));
     q.laplacian.push_back(1);
     q.has_point.push_back(1);
     q.points_B.push_back(p_q);
@@ -280,7 +283,8 @@ TEST(VerifyMatches, AcceptsPlanarMotionRejectsTiltAndFewMatches) {
     FeatureSet q, kf;
     const core::Isometry3 T = planar_pose(0.5, -0.2, 0.3);
     make_pair(T, q, kf, rng);
-    const auto m = match_features(q, std::vector<NodeId>(q.size(), 0), kf, DirectIndex(std::vector<NodeId>(kf.size(), 0)), o);
+    const auto m =
+        match_features(q, std::vector<NodeId>(q.size(), 0), kf, DirectIndex(std::vector<NodeId>(kf.size(), 0)), o);
     const auto v = verify_matches(q, kf, m, o);
     ASSERT_TRUE(v.ok) << v.reason;
     EXPECT_EQ(v.method, "3d3d");
@@ -308,7 +312,8 @@ TEST(VerifyMatches, AcceptsPlanarMotionRejectsTiltAndFewMatches) {
     core::Isometry3 T = planar_pose(0.5, 0, 0.1);
     T.linear() = T.linear() * Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitX()).toRotationMatrix();  // 29° roll
     make_pair(T, q, kf, rng);
-    const auto m = match_features(q, std::vector<NodeId>(q.size(), 0), kf, DirectIndex(std::vector<NodeId>(kf.size(), 0)), o);
+    const auto m =
+        match_features(q, std::vector<NodeId>(q.size(), 0), kf, DirectIndex(std::vector<NodeId>(kf.size(), 0)), o);
     EXPECT_EQ(verify_matches(q, kf, m, o).reason, "not_planar");
     VerificationOptions off = o;
     off.planar_check = false;
@@ -317,7 +322,8 @@ TEST(VerifyMatches, AcceptsPlanarMotionRejectsTiltAndFewMatches) {
 }
 
 TEST(VerificationOptions, FromYaml) {
-  auto n = core::ConfigNode::from_string("mode: pnp\nratio: 0.7\nthreshold: fixed\ninlier_threshold_m: 0.2\nmin_inliers: 20\n");
+  auto n = core::ConfigNode::from_string(
+      "mode: pnp\nratio: 0.7\nthreshold: fixed\ninlier_threshold_m: 0.2\nmin_inliers: 20\n");
   VerificationOptions o;
   o.load(n);
   n.finish();

@@ -247,7 +247,8 @@ TEST(VocabularyFile, TruncatedBitFlippedAndInconsistentFilesAreRejected) {
   for (std::size_t cut : {std::size_t{0}, std::size_t{5}, std::size_t{20}, good.size() / 2, good.size() - 1}) {
     auto r = Vocabulary::load(write_bytes(dir + "/cut.pb", good.substr(0, cut)));
     ASSERT_FALSE(r) << "cut at " << cut;
-    EXPECT_TRUE(r.error().kind == "truncated" || r.error().kind == "bad_magic") << r.error().kind << ": " << r.error().detail;
+    EXPECT_TRUE(r.error().kind == "truncated" || r.error().kind == "bad_magic")
+        << r.error().kind << ": " << r.error().detail;
   }
   for (std::size_t pos : {std::size_t{40}, good.size() / 3, good.size() / 2, good.size() - 10}) {
     std::string flipped = good;
@@ -274,7 +275,8 @@ TEST(VocabularyFile, TruncatedBitFlippedAndInconsistentFilesAreRejected) {
   std::filesystem::remove_all(dir);
 }
 
-// Real images, KAZE-family (M-SURF) 64-D stand-in for SURF: a EuRoC frame retrieves its neighbour frame before any KITTI frame.
+// Real images, KAZE-family (M-SURF) 64-D stand-in for SURF: a EuRoC frame retrieves its neighbour frame before any
+// KITTI frame.
 TEST(VocabularyRealImages, KazeRetrievalOnEurocAndKitti) {
   auto euroc = list_images({test::data_path("euroc_v101_micro/mav0/cam0/data")});
   auto kitti = list_images({test::data_path("kitti_snippets/seq06_pyslam")});

@@ -24,25 +24,25 @@
 namespace dvslam::place {
 
 struct PlaceDatabaseOptions {
-  int direct_index_level{2};            ///< tree level of the direct index (0 = root: brute-force matching)
-  int max_candidates{10};               ///< best-scoring keyframes kept from the inverted file
-  double min_score{0.005};              ///< raw L1 score below which a keyframe is no candidate
-  std::string normalization{"previous"};///< "previous": η = s(q, c) / s(q, newest keyframe) (DBoW2); "none": η = s
-  double min_normalized_score{0.3};     ///< α: candidates need η ≥ α
-  double min_previous_score{0.005};     ///< "previous": a query scoring below this against the newest
-                                        ///< keyframe is uninformative (no loop reported)
-  int min_keyframe_gap{20};             ///< candidates must be at least this many keyframes older than the query
-  double min_time_gap_s{5.0};           ///< s, and at least this much older (by stamp)
-  double min_travel_m{0.0};             ///< m, and the robot must have travelled this far since (path length
-                                        ///< along the keyframe poses; 0 = off; needs poses)
-  int island_gap{3};                    ///< candidates at most this many keyframes apart form one island
-  int temporal_consistency{2};          ///< consecutive queries whose best islands agree before a loop is verified (1 = off)
-  int consistency_gap{3};               ///< keyframes by which consecutive best islands may be apart and still agree
-  int verify_candidates{3};             ///< best keyframes of the best island tried by geometric verification
-  double max_match_distance_m{0.0};     ///< m, report only verified matches whose relative pose moves less than
-                                        ///< this in the plane (0 = any): e.g. 1 m for the "revisit" definition
-  double max_match_yaw_rad{0.0};        ///< rad, and turns less than this (0 = any)
-  VerificationOptions verification;     ///< child "verification"
+  int direct_index_level{2};              ///< tree level of the direct index (0 = root: brute-force matching)
+  int max_candidates{10};                 ///< best-scoring keyframes kept from the inverted file
+  double min_score{0.005};                ///< raw L1 score below which a keyframe is no candidate
+  std::string normalization{"previous"};  ///< "previous": η = s(q, c) / s(q, newest keyframe) (DBoW2); "none": η = s
+  double min_normalized_score{0.3};       ///< α: candidates need η ≥ α
+  double min_previous_score{0.005};       ///< "previous": a query scoring below this against the newest
+                                          ///< keyframe is uninformative (no loop reported)
+  int min_keyframe_gap{20};               ///< candidates must be at least this many keyframes older than the query
+  double min_time_gap_s{5.0};             ///< s, and at least this much older (by stamp)
+  double min_travel_m{0.0};               ///< m, and the robot must have travelled this far since (path length
+                                          ///< along the keyframe poses; 0 = off; needs poses)
+  int island_gap{3};                      ///< candidates at most this many keyframes apart form one island
+  int temporal_consistency{2};  ///< consecutive queries whose best islands agree before a loop is verified (1 = off)
+  int consistency_gap{3};       ///< keyframes by which consecutive best islands may be apart and still agree
+  int verify_candidates{3};     ///< best keyframes of the best island tried by geometric verification
+  double max_match_distance_m{0.0};  ///< m, report only verified matches whose relative pose moves less than
+                                     ///< this in the plane (0 = any): e.g. 1 m for the "revisit" definition
+  double max_match_yaw_rad{0.0};     ///< rad, and turns less than this (0 = any)
+  VerificationOptions verification;  ///< child "verification"
 
   /// Keys as the member names (+ child "verification"). Throws core::ConfigError.
   void load(core::ConfigNode& n);
@@ -62,10 +62,10 @@ struct QueryResult {
   /// "match", "empty_database", "no_features", "uninformative", "no_candidate", "inconsistent",
   /// "verification_failed"
   std::string outcome;
-  std::vector<PlaceCandidate> candidates;  ///< best first (after gap filtering)
-  double previous_score{0};                ///< s(q, newest keyframe)
-  int consistency{0};                      ///< consecutive agreeing queries, this one included
-  std::size_t island_first{0}, island_last{0};  ///< entries of the best island (if any)
+  std::vector<PlaceCandidate> candidates;         ///< best first (after gap filtering)
+  double previous_score{0};                       ///< s(q, newest keyframe)
+  int consistency{0};                             ///< consecutive agreeing queries, this one included
+  std::size_t island_first{0}, island_last{0};    ///< entries of the best island (if any)
   std::vector<VerificationResult> verifications;  ///< one per candidate tried
 };
 
@@ -76,11 +76,13 @@ class PlaceDatabase {
   /// Add a keyframe. `T_W_B` is the robot pose estimate at that frame, if known (used by the distance gap and
   /// stored). `landmark_ids`: one per frame feature (the estimator's landmark), else track ids are used.
   /// Returns the entry id. Errors: "no_features" (nothing usable in the frame).
-  core::Result<std::size_t> add_keyframe(const core::FeatureFrame& frame, const std::optional<core::Pose2>& T_W_B = std::nullopt,
+  core::Result<std::size_t> add_keyframe(const core::FeatureFrame& frame,
+                                         const std::optional<core::Pose2>& T_W_B = std::nullopt,
                                          const std::vector<std::uint64_t>& landmark_ids = {});
 
   /// Look for a verified loop closure with an older keyframe; nullopt if none.
-  std::optional<core::PlaceMatch> query(const core::FeatureFrame& frame, const std::optional<core::Pose2>& T_W_B = std::nullopt);
+  std::optional<core::PlaceMatch> query(const core::FeatureFrame& frame,
+                                        const std::optional<core::Pose2>& T_W_B = std::nullopt);
   /// The same with the diagnostics.
   QueryResult query_detailed(const core::FeatureFrame& frame, const std::optional<core::Pose2>& T_W_B = std::nullopt);
 

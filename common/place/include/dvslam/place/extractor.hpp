@@ -16,8 +16,8 @@
 namespace dvslam::place {
 
 struct ExtractedFeatures {
-  std::vector<cv::KeyPoint> keypoints;       ///< pixel coordinates (px), size = scale (px), response
-  std::vector<core::Descriptor> descriptors; ///< unit-norm 64-D
+  std::vector<cv::KeyPoint> keypoints;        ///< pixel coordinates (px), size = scale (px), response
+  std::vector<core::Descriptor> descriptors;  ///< unit-norm 64-D
 };
 
 /// Image (CV_8UC1) → features. Must not throw on valid 8-bit input; an empty image gives no features.

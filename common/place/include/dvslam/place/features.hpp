@@ -14,16 +14,16 @@ namespace dvslam::place {
 
 struct FeatureSet {
   std::vector<Descriptor> descriptors;
-  std::vector<Eigen::Vector2f> pixels;        ///< rectified left pixel (px)
-  std::vector<std::int8_t> laplacian;         ///< ±1 (0: unknown, never used to reject)
-  std::vector<std::uint8_t> has_point;        ///< 1 if points_B is a measured 3D point
-  std::vector<Eigen::Vector3d> points_B;      ///< m, robot frame of this frame
-  std::vector<Eigen::Matrix3d> cov_B;         ///< m², robot frame (zero: unknown)
+  std::vector<Eigen::Vector2f> pixels;    ///< rectified left pixel (px)
+  std::vector<std::int8_t> laplacian;     ///< ±1 (0: unknown, never used to reject)
+  std::vector<std::uint8_t> has_point;    ///< 1 if points_B is a measured 3D point
+  std::vector<Eigen::Vector3d> points_B;  ///< m, robot frame of this frame
+  std::vector<Eigen::Matrix3d> cov_B;     ///< m², robot frame (zero: unknown)
   std::vector<std::uint64_t> track_ids;
-  std::vector<std::uint64_t> landmark_ids;    ///< the landmark each feature observes (default: its track id)
-  std::vector<std::uint32_t> source_index;    ///< index of the feature in the FeatureFrame it came from
-  double fx{0}, fy{0}, cx{0}, cy{0};          ///< rectified left intrinsics (px)
-  double baseline{0};                         ///< m (0: monocular)
+  std::vector<std::uint64_t> landmark_ids;  ///< the landmark each feature observes (default: its track id)
+  std::vector<std::uint32_t> source_index;  ///< index of the feature in the FeatureFrame it came from
+  double fx{0}, fy{0}, cx{0}, cy{0};        ///< rectified left intrinsics (px)
+  double baseline{0};                       ///< m (0: monocular)
   core::Isometry3 T_B_C{core::Isometry3::Identity()};
 
   std::size_t size() const { return descriptors.size(); }
@@ -48,8 +48,8 @@ class DirectIndex {
   std::size_t size() const { return feature_.size(); }
 
  private:
-  std::vector<NodeId> node_;           // sorted
-  std::vector<std::uint32_t> feature_; // parallel to node_
+  std::vector<NodeId> node_;            // sorted
+  std::vector<std::uint32_t> feature_;  // parallel to node_
 };
 
 }  // namespace dvslam::place

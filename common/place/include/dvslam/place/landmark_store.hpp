@@ -20,11 +20,11 @@
 namespace dvslam::place {
 
 struct LandmarkStoreOptions {
-  int max_views{5};                    ///< descriptors kept per landmark, [1, 255]
-  double min_view_distance{0.05};      ///< L2: a new view closer than this to a kept one adds nothing
-  double ratio{0.8};                   ///< Lowe ratio (nearest landmark / second nearest landmark)
-  double max_distance{0.6};            ///< L2 distance above which no landmark is returned
-  int index_level{2};                  ///< vocabulary level of the buckets (0 = exhaustive search)
+  int max_views{5};                ///< descriptors kept per landmark, [1, 255]
+  double min_view_distance{0.05};  ///< L2: a new view closer than this to a kept one adds nothing
+  double ratio{0.8};               ///< Lowe ratio (nearest landmark / second nearest landmark)
+  double max_distance{0.6};        ///< L2 distance above which no landmark is returned
+  int index_level{2};              ///< vocabulary level of the buckets (0 = exhaustive search)
 
   void load(core::ConfigNode& n);
 };
@@ -58,7 +58,8 @@ class LandmarkDescriptorStore {
 
   /// Save as a persist file of kind "landmark-descriptors"; load re-buckets with the given vocabulary.
   core::Status save(const std::string& path) const;
-  static core::Result<LandmarkDescriptorStore> load(const std::string& path, std::shared_ptr<const Vocabulary> vocabulary,
+  static core::Result<LandmarkDescriptorStore> load(const std::string& path,
+                                                    std::shared_ptr<const Vocabulary> vocabulary,
                                                     LandmarkStoreOptions options);
 
   static constexpr const char* kFileKind = "landmark-descriptors";

@@ -27,24 +27,24 @@
 namespace dvslam::place {
 
 struct VerificationOptions {
-  std::string mode{"auto"};           ///< "auto" (3D-3D if enough point pairs, else PnP), "3d3d", "pnp"
-  double ratio{0.8};                  ///< Lowe ratio: best / second-best descriptor distance below this
-  double max_descriptor_distance{0.6};///< L2 distance of unit descriptors above which no match is made
-  bool check_laplacian{true};         ///< reject pairs whose Laplacian signs differ (SURF)
-  int min_matches{12};                ///< putative matches needed to try RANSAC
-  int min_inliers{12};                ///< inliers needed to accept
-  double min_inlier_ratio{0.25};      ///< inliers / putative matches needed to accept
+  std::string mode{"auto"};              ///< "auto" (3D-3D if enough point pairs, else PnP), "3d3d", "pnp"
+  double ratio{0.8};                     ///< Lowe ratio: best / second-best descriptor distance below this
+  double max_descriptor_distance{0.6};   ///< L2 distance of unit descriptors above which no match is made
+  bool check_laplacian{true};            ///< reject pairs whose Laplacian signs differ (SURF)
+  int min_matches{12};                   ///< putative matches needed to try RANSAC
+  int min_inliers{12};                   ///< inliers needed to accept
+  double min_inlier_ratio{0.25};         ///< inliers / putative matches needed to accept
   std::string threshold{"mahalanobis"};  ///< "mahalanobis" or "fixed"
-  double chi2{11.34};                 ///< χ²₃ gate for the Mahalanobis test (99 %)
-  double sigma_floor_m{0.02};         ///< m, isotropic noise added to every residual covariance
-  double inlier_threshold_m{0.10};    ///< m, fixed mode
-  double pnp_reprojection_px{3.0};    ///< px, PnP inlier threshold
-  int max_iterations{300};            ///< RANSAC cap (adaptive stopping below it)
-  double confidence{0.999};           ///< RANSAC success probability for adaptive stopping
-  std::uint64_t seed{7};              ///< RANSAC RNG seed (deterministic results)
-  bool planar_check{true};            ///< a ground robot's relative pose is planar: reject tilted/lifted fits
-  double max_tilt_rad{0.2};           ///< rad, max roll/pitch of T_kf_query
-  double max_dz_m{0.5};               ///< m, max |z| of T_kf_query's translation
+  double chi2{11.34};                    ///< χ²₃ gate for the Mahalanobis test (99 %)
+  double sigma_floor_m{0.02};            ///< m, isotropic noise added to every residual covariance
+  double inlier_threshold_m{0.10};       ///< m, fixed mode
+  double pnp_reprojection_px{3.0};       ///< px, PnP inlier threshold
+  int max_iterations{300};               ///< RANSAC cap (adaptive stopping below it)
+  double confidence{0.999};              ///< RANSAC success probability for adaptive stopping
+  std::uint64_t seed{7};                 ///< RANSAC RNG seed (deterministic results)
+  bool planar_check{true};               ///< a ground robot's relative pose is planar: reject tilted/lifted fits
+  double max_tilt_rad{0.2};              ///< rad, max roll/pitch of T_kf_query
+  double max_dz_m{0.5};                  ///< m, max |z| of T_kf_query's translation
 
   /// Keys as the member names. Throws core::ConfigError.
   void load(core::ConfigNode& n);
@@ -66,7 +66,8 @@ std::vector<FeatureMatch> match_features(const FeatureSet& query, const std::vec
 
 /// Rigid transform T minimizing Σ w_i ‖dst_i - T src_i‖² (Umeyama 1991 without scale; reflection-safe).
 /// nullopt for fewer than 3 points or a degenerate (collinear) set.
-std::optional<core::Isometry3> fit_rigid(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst,
+std::optional<core::Isometry3> fit_rigid(const std::vector<Eigen::Vector3d>& src,
+                                         const std::vector<Eigen::Vector3d>& dst,
                                          const std::vector<double>& weights = {});
 
 struct RansacResult {
@@ -77,26 +78,29 @@ struct RansacResult {
 
 /// RANSAC 3D-3D: dst_i ≈ T src_i. Covariances may be empty (then only σ_floor / the fixed threshold apply).
 /// nullopt if fewer than 3 pairs or no hypothesis reaches 3 inliers.
-std::optional<RansacResult> ransac_rigid(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst,
+std::optional<RansacResult> ransac_rigid(const std::vector<Eigen::Vector3d>& src,
+                                         const std::vector<Eigen::Vector3d>& dst,
                                          const std::vector<Eigen::Matrix3d>& cov_src,
-                                         const std::vector<Eigen::Matrix3d>& cov_dst, const VerificationOptions& options);
+                                         const std::vector<Eigen::Matrix3d>& cov_dst,
+                                         const VerificationOptions& options);
 
 /// RANSAC PnP: keyframe points X_kf (robot frame of the keyframe, m) seen at query pixels (rectified, px)
 /// by the query camera (fx, fy, cx, cy, T_B_C of `query`). Returns T_kf_query and the inlier indices.
-std::optional<RansacResult> ransac_pnp(const std::vector<Eigen::Vector3d>& X_kf, const std::vector<Eigen::Vector2f>& pixels,
-                                       const FeatureSet& query, const VerificationOptions& options);
+std::optional<RansacResult> ransac_pnp(const std::vector<Eigen::Vector3d>& X_kf,
+                                       const std::vector<Eigen::Vector2f>& pixels, const FeatureSet& query,
+                                       const VerificationOptions& options);
 
 struct VerificationResult {
   bool ok{false};
-  std::string reason;                  ///< why not ("few_matches", "ransac", "few_inliers", "not_planar", ...)
-  std::string method;                  ///< "3d3d" or "pnp"
+  std::string reason;  ///< why not ("few_matches", "ransac", "few_inliers", "not_planar", ...)
+  std::string method;  ///< "3d3d" or "pnp"
   core::Isometry3 T_kf_query{core::Isometry3::Identity()};
   std::size_t putative{0};
   std::vector<FeatureMatch> inliers;
 };
 
 /// Verify putative matches geometrically (method chosen by options.mode).
-VerificationResult verify_matches(const FeatureSet& query, const FeatureSet& kf, const std::vector<FeatureMatch>& matches,
-                                  const VerificationOptions& options);
+VerificationResult verify_matches(const FeatureSet& query, const FeatureSet& kf,
+                                  const std::vector<FeatureMatch>& matches, const VerificationOptions& options);
 
 }  // namespace dvslam::place

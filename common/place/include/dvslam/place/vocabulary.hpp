@@ -41,10 +41,10 @@ struct BowVector {
 double score_l1(const BowVector& a, const BowVector& b);
 
 struct VocabularyOptions {
-  int branching{10};               ///< k children per node, [2, 255]
-  int levels{5};                   ///< L, depth of the leaves, [1, 16]
-  int iterations{10};              ///< Lloyd iterations per node after k-means++ seeding, [1, 1000]
-  std::uint64_t seed{1};           ///< RNG seed: training is deterministic for a given seed and input
+  int branching{10};                      ///< k children per node, [2, 255]
+  int levels{5};                          ///< L, depth of the leaves, [1, 16]
+  int iterations{10};                     ///< Lloyd iterations per node after k-means++ seeding, [1, 1000]
+  std::uint64_t seed{1};                  ///< RNG seed: training is deterministic for a given seed and input
   std::string descriptor_type{"kaze64"};  ///< what the descriptors are; stored, checked by users
 
   /// Keys: branching, levels, iterations, seed, descriptor_type.
@@ -70,8 +70,8 @@ class Vocabulary {
 
   /// TF-IDF bag-of-words vector of a set of descriptors (§9), L1-normalized. Optionally the word of each
   /// descriptor and its node at `level` (see quantize).
-  BowVector transform(const std::vector<Descriptor>& descriptors, std::vector<WordId>* words = nullptr,
-                      int level = 0, std::vector<NodeId>* nodes = nullptr) const;
+  BowVector transform(const std::vector<Descriptor>& descriptors, std::vector<WordId>* words = nullptr, int level = 0,
+                      std::vector<NodeId>* nodes = nullptr) const;
   /// The same from precomputed words (used when loading a database).
   BowVector bow_from_words(const std::vector<WordId>& words) const;
 
