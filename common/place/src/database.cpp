@@ -356,6 +356,9 @@ core::Result<PlaceDatabase> PlaceDatabase::load(const std::string& path, std::sh
       const double* c = &cov[6 * j];
       f.cov_B[j] << c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5];
       if (e.words[j] >= vocabulary->num_words()) return bad(iu, "word id out of range");
+      if (!f.points_B[j].allFinite() || !f.cov_B[j].allFinite() || !f.pixels[j].allFinite() ||
+          !std::all_of(f.descriptors[j].begin(), f.descriptors[j].end(), [](float x) { return std::isfinite(x); }))
+        return bad(iu, "feature " + std::to_string(j) + " has a non-finite value");
       if (same_level && (e.nodes[j] >= vocabulary->num_nodes())) return bad(iu, "node id out of range");
     }
     if (!same_level) {  // saved with another direct-index level: re-derive the nodes

@@ -4,7 +4,9 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <random>
 
+#include "dvslam/persist/file.hpp"
 #include "dvslam/place/database.hpp"
 #include "place_test_world.hpp"
 #include "test_support.hpp"
@@ -383,6 +385,38 @@ TEST(PlaceDatabaseFile, CorruptTruncatedAndForeignFilesAreRejected) {
   auto l1 = PlaceDatabase::load(path, vocab, lvl);
   ASSERT_TRUE(l1);
   EXPECT_EQ(l1->size(), db.size());
+  std::filesystem::remove_all(dir);
+}
+
+TEST(PlaceDatabaseFile, MutatedPayloadsNeverCrash) {
+  WorldOptions wo;
+  wo.frames_per_lap = 12;
+  wo.laps = 1;
+  wo.landmarks = 300;
+  const World w = testing::make_world(wo);
+  auto vocab = vocabulary_for(w, 4, 3);
+  PlaceDatabase db(vocab, default_options());
+  for (const auto& f : w.frames) ASSERT_TRUE(db.add_keyframe(f.frame, f.pose));
+  const std::string dir = test::scratch_dir("placedb_fuzz");
+  ASSERT_TRUE(db.save(dir + "/db.pb"));
+  auto payload = persist::read_file_verified(dir + "/db.pb", PlaceDatabase::kFileKind, PlaceDatabase::kFileVersion);
+  ASSERT_TRUE(payload);
+  std::mt19937_64 rng(3);
+  std::uniform_int_distribution<std::size_t> pos(0, payload->size() - 1);
+  std::uniform_int_distribution<int> byte(0, 255);
+  PlaceDatabaseOptions o = default_options();
+  o.min_keyframe_gap = 1;
+  o.min_time_gap_s = 0;
+  o.temporal_consistency = 1;
+  for (int trial = 0; trial < 150; ++trial) {
+    std::string m = *payload;
+    for (int e = 0; e < 1 + trial % 3; ++e) m[pos(rng)] = static_cast<char>(byte(rng));
+    if (trial % 5 == 0) m.resize(pos(rng));
+    ASSERT_TRUE(persist::write_file_atomic(dir + "/m.pb", PlaceDatabase::kFileKind, PlaceDatabase::kFileVersion, m));
+    auto r = PlaceDatabase::load(dir + "/m.pb", vocab, o);
+    if (!r) continue;
+    r->query_detailed(w.frames[trial % w.frames.size()].frame);  // a consistent database must answer
+  }
   std::filesystem::remove_all(dir);
 }
 

@@ -352,3 +352,41 @@ TEST(Extractor, KazeAndAkazeGiveUnitNorm64DDescriptors) {
 
 }  // namespace
 }  // namespace dvslam::place
+
+namespace dvslam::place {
+namespace {
+
+// Payload corruption that the file checksums cannot see (a bug in a writer, not a disk): validation must
+// refuse or accept a consistent tree, never crash or hand out an inconsistent one.
+TEST(VocabularyFile, MutatedPayloadsNeverCrash) {
+  const auto images = clustered_images(100, 10, 60, 12);
+  VocabularyOptions o;
+  o.branching = 4;
+  o.levels = 3;
+  auto v = Vocabulary::train(images, o);
+  ASSERT_TRUE(v);
+  const std::string good = v->serialize();
+  std::mt19937_64 rng(13);
+  std::uniform_int_distribution<std::size_t> pos(0, good.size() - 1);
+  std::uniform_int_distribution<int> byte(0, 255);
+  int accepted = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    std::string m = good;
+    const int edits = 1 + trial % 4;
+    for (int e = 0; e < edits; ++e) m[pos(rng)] = static_cast<char>(byte(rng));
+    if (trial % 7 == 0) m.resize(pos(rng));
+    auto r = Vocabulary::deserialize(m);
+    if (!r) {
+      EXPECT_FALSE(r.error().detail.empty());
+      continue;
+    }
+    ++accepted;  // e.g. a changed centroid value: still a consistent tree, so it must work
+    const WordId w = r->quantize(images[0][0]);
+    EXPECT_LT(w, r->num_words());
+    r->transform(images[1]);
+  }
+  EXPECT_LT(accepted, 2000);
+}
+
+}  // namespace
+}  // namespace dvslam::place
