@@ -2,3 +2,4 @@
 add_subdirectory(common)
 add_subdirectory(launcher)
 add_subdirectory(odometry_bridge)
+add_subdirectory(place_recognition)

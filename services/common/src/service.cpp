@@ -2,11 +2,18 @@
 
 #include <CLI/CLI.hpp>
 #include <csignal>
+#include <filesystem>
 #include <iostream>
 #include <pthread.h>
 #include <thread>
 
 namespace dvslam::service {
+
+std::string Context::resolve(const std::string& path) const {
+  if (path.empty() || path[0] == '/') return path;
+  return (std::filesystem::path(config_dir) / path).lexically_normal().string();
+}
+
 namespace {
 
 /// Blocks SIGINT/SIGTERM in every thread (call before any thread is created) and waits for them on a
@@ -93,7 +100,8 @@ int run_main(int argc, char** argv, const ServiceInfo& info) {
     }
     auto counters = std::make_shared<transport::ServiceCounters>();
     transport::StatusReporter status(*participant, name, counters);
-    Context ctx{name, *participant, counters, status, stop, log};
+    Context ctx{name, *participant, counters, status, stop, log,
+                config_file.empty() ? std::string(".") : std::filesystem::absolute(config_file).parent_path().string()};
     std::unique_ptr<Service> service = info.make(section, root, ctx);
     root.finish();
     if (print_config) {

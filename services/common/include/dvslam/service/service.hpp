@@ -49,6 +49,10 @@ struct Context {
   transport::StatusReporter& status;
   StopToken& stop;
   std::shared_ptr<spdlog::logger> log;
+  /// Folder of the config file (relative paths in a config are resolved against it); "." without one.
+  std::string config_dir{"."};
+  /// `path` resolved against config_dir when relative (empty stays empty).
+  std::string resolve(const std::string& path) const;
 };
 
 /// A service: constructed from its config section (validate there: throw core::ConfigError), then
