@@ -1,1 +1,11 @@
-# common/datasets — see DESIGN.md. (Targets are added by the issue that implements this module.)
+# common/datasets — readers (and writers) of public dataset layouts: EuRoC MAV, KITTI odometry, TUM
+# trajectories, plus the odometry CSV the simulator writes. One library, a plain source list.
+dvslam_library(datasets
+  SOURCES
+    src/text_io.cpp
+    src/tum.cpp
+    src/euroc.cpp
+    src/kitti.cpp
+    src/odometry_csv.cpp
+  PUBLIC dvslam::core Eigen3::Eigen opencv_core
+  PRIVATE opencv_imgcodecs opencv_imgproc yaml-cpp)

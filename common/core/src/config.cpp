@@ -37,6 +37,20 @@ ConfigNode ConfigNode::child(const std::string& key) {
   return ConfigNode(c, state_, path(key));
 }
 
+std::vector<ConfigNode> ConfigNode::sequence(const std::string& key) {
+  std::vector<ConfigNode> out;
+  if (!has(key)) return out;
+  mark(key);
+  YAML::Node seq = node_[key];
+  if (!seq.IsSequence()) fail(key, "wrong type: expected a list of mappings");
+  for (std::size_t i = 0; i < seq.size(); ++i) {
+    const std::string elem = key + "[" + std::to_string(i) + "]";
+    if (!seq[i].IsMap()) fail(elem, "wrong type: expected a mapping");
+    out.push_back(ConfigNode(seq[i], state_, path(elem)));
+  }
+  return out;
+}
+
 std::vector<std::string> ConfigNode::keys() const {
   std::vector<std::string> out;
   if (!node_.IsMap()) return out;
@@ -63,6 +77,11 @@ void ConfigNode::check_unused(const YAML::Node& n, const std::string& prefix) co
     const std::string full = prefix.empty() ? k : prefix + "." + k;
     if (!state_->used.count(full)) throw ConfigError(state_->file, full, "unknown key");
     if (kv.second.IsMap()) check_unused(kv.second, full);
+    if (kv.second.IsSequence()) {
+      // Sequences of mappings read through sequence(): their elements' keys are checked too.
+      for (std::size_t i = 0; i < kv.second.size(); ++i)
+        if (kv.second[i].IsMap()) check_unused(kv.second[i], full + "[" + std::to_string(i) + "]");
+    }
   }
 }
 

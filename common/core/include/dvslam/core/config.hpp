@@ -42,6 +42,10 @@ class ConfigNode {
   bool has(const std::string& key) const;
   /// A child mapping; if absent, an empty child (all defaults). Throws if present and not a map.
   ConfigNode child(const std::string& key);
+  /// The elements of a sequence of mappings (`objects: [{...}, {...}]`), as nodes whose keys are named
+  /// `key[i].sub` in errors and checked by finish(). Absent → empty; present but not a sequence of
+  /// mappings → ConfigError.
+  std::vector<ConfigNode> sequence(const std::string& key);
   /// The keys present at this level.
   std::vector<std::string> keys() const;
 
