@@ -1,2 +1,2 @@
 # offline tools; one folder per tool
-# add_subdirectory(world)
+add_subdirectory(world)

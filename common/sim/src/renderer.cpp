@@ -46,12 +46,6 @@ void clip_near(const std::vector<Eigen::Vector3d>& in, std::vector<Eigen::Vector
   }
 }
 
-/// Bilinear sample of an 8-bit image at real coordinates (clamped).
-inline float sample_image(const cv::Mat& img, float x, float y) {
-  const MipLevel L{img.ptr<std::uint8_t>(0), img.cols, img.rows, img.step[0]};
-  return sample_bilinear(L, x, y);
-}
-
 }  // namespace
 
 Eigen::Vector3d point_from_depth(const core::PinholeCamera& cam, const core::Isometry3& T_W_C, double u, double v, double Z) {
@@ -203,30 +197,45 @@ void StereoRenderer::rasterize() {
 
 void StereoRenderer::shade(cv::Mat& image) const {
   const int W = rig_.left.width, H = rig_.left.height;
+  constexpr int kLodStep = 4;  // the level of detail varies slowly: evaluate it every 4 pixels
   for (int y = 0; y < H; ++y) {
     const float fy = static_cast<float>(y);
     const float* z = zbuf_.data() + static_cast<std::size_t>(y) * W;
     const std::uint16_t* ids = idbuf_.data() + static_cast<std::size_t>(y) * W;
     std::uint8_t* out = image.ptr<std::uint8_t>(y);
-    for (int x = 0; x < W; ++x) {
+    int x = 0;
+    while (x < W) {
+      // A run of pixels showing the same surface: its constants stay in registers.
       const std::uint16_t id = ids[x];
+      int end = x + 1;
+      while (end < W && ids[end] == id) ++end;
       if (id == kEmpty) {
-        out[x] = 0;
+        std::fill(out + x, out + end, std::uint8_t{0});
+        x = end;
         continue;
       }
       const auto& p = prepared_[id];
-      const float fx = static_cast<float>(x);
-      const float inv = 1.0f / z[x];
-      const float S = (p.sa * fx + p.sb * fy + p.sc) * inv;
-      const float T = (p.ta * fx + p.tb * fy + p.tc) * inv;
-      // Footprint of the pixel in level-0 texels: the Jacobian of (S, T) w.r.t. (x, y).
-      const float dSx = (p.sa - S * p.a) * inv, dTx = (p.ta - T * p.a) * inv;
-      const float dSy = (p.sb - S * p.b) * inv, dTy = (p.tb - T * p.b) * inv;
-      const float lx = dSx * dSx + dTx * dTx, ly = dSy * dSy + dTy * dTy;
-      const float major = std::max(lx, ly), minor = std::min(lx, ly);
-      const float rho2 = std::max(minor, major * (1.0f / kMaxAnisotropy2));
-      const float lod = rho2 > 1.0f ? 0.5f * fast_log2(rho2) : 0.0f;
-      out[x] = to_u8(p.texture->sample(S, T, lod) * p.gain);
+      const Texture& tex = *p.texture;
+      const float sa = p.sa, ta = p.ta, a = p.a, sb = p.sb, tb = p.tb, b = p.b, gain = p.gain;
+      const float row_s = sb * fy + p.sc, row_t = tb * fy + p.tc;
+      float lod = 0.0f;
+      for (int xx = x; xx < end; ++xx) {
+        const float fx = static_cast<float>(xx);
+        const float inv = 1.0f / z[xx];
+        const float S = (sa * fx + row_s) * inv;
+        const float T = (ta * fx + row_t) * inv;
+        if ((xx - x) % kLodStep == 0) {
+          // Footprint of the pixel in level-0 texels: the Jacobian of (S, T) w.r.t. (x, y).
+          const float dSx = (sa - S * a) * inv, dTx = (ta - T * a) * inv;
+          const float dSy = (sb - S * b) * inv, dTy = (tb - T * b) * inv;
+          const float lx = dSx * dSx + dTx * dTx, ly = dSy * dSy + dTy * dTy;
+          const float major = std::max(lx, ly), minor = std::min(lx, ly);
+          const float rho2 = std::max(minor, major * (1.0f / kMaxAnisotropy2));
+          lod = rho2 > 1.0f ? 0.5f * fast_log2(rho2) : 0.0f;
+        }
+        out[xx] = to_u8(tex.sample(S, T, lod) * gain);
+      }
+      x = end;
     }
   }
 }
@@ -283,6 +292,7 @@ ViewImages StereoRenderer::render_view(const core::Isometry3& T_W_C, core::TimeN
       M[k + 1][1] = to_f(T_C_W_close * world_->object_pose(k, t_ns + half) * T_O_W * T_W_C);
     }
     const cv::Mat sharp = out.image.clone();
+    const MipLevel sharp_level{sharp.ptr<std::uint8_t>(0), sharp.cols, sharp.rows, sharp.step[0]};
     const float fx = static_cast<float>(cam.fx), fy = static_cast<float>(cam.fy), cx = static_cast<float>(cam.cx),
                 cy = static_cast<float>(cam.cy);
     const int max_taps = std::max(1, opt.blur_samples);
@@ -300,14 +310,15 @@ ViewImages StereoRenderer::render_view(const core::Isometry3& T_W_C, core::TimeN
         // Offsets of the point's image position at the exposure ends relative to now.
         const float ax = fx * a.x() / a.z() + cx - static_cast<float>(x), ay = fy * a.y() / a.z() + cy - static_cast<float>(y);
         const float bx = fx * b.x() / b.z() + cx - static_cast<float>(x), by = fy * b.y() / b.z() + cy - static_cast<float>(y);
-        const float len = std::hypot(bx - ax, by - ay);
-        if (len < 0.5f) continue;
-        const int taps = std::clamp(static_cast<int>(std::ceil(len)) + 1, 2, max_taps);
+        const float dx = bx - ax, dy = by - ay;
+        const float len2 = dx * dx + dy * dy;
+        if (len2 < 0.25f) continue;  // streak shorter than half a pixel
+        const int taps = std::clamp(static_cast<int>(std::sqrt(len2)) + 2, 2, max_taps);
         float acc = 0;
         for (int j = 0; j < taps; ++j) {
           const float u = (static_cast<float>(j) + 0.5f) / static_cast<float>(taps);
           // At time t', pixel x sees the surface point that was at x − offset(t') at time t.
-          acc += sample_image(sharp, static_cast<float>(x) - (ax + u * (bx - ax)), static_cast<float>(y) - (ay + u * (by - ay)));
+          acc += sample_bilinear(sharp_level, static_cast<float>(x) - (ax + u * dx), static_cast<float>(y) - (ay + u * dy));
         }
         o[x] = to_u8(acc / static_cast<float>(taps));
       }

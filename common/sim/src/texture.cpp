@@ -16,21 +16,71 @@ constexpr double kOne = 1 << kShift;
 
 cv::Point fp(double x, double y) { return {static_cast<int>(std::lround(x * kOne)), static_cast<int>(std::lround(y * kOne))}; }
 
-/// Smooth random field in [-1, 1]-ish with features of `cell` texels (bicubic interpolation of a
-/// random grid).
-cv::Mat value_noise(int W, int H, double cell, Rng& rng) {
-  cell = std::max(cell, 1.0);
-  const int gw = static_cast<int>(std::ceil(W / cell)) + 3;
-  const int gh = static_cast<int>(std::ceil(H / cell)) + 3;
-  cv::Mat g(gh, gw, CV_32F);
-  for (int y = 0; y < gh; ++y)
-    for (int x = 0; x < gw; ++x) g.at<float>(y, x) = static_cast<float>(rng.uniform(-1.0, 1.0));
-  cv::Mat big;
-  cv::resize(g, big, cv::Size(static_cast<int>(std::lround(gw * cell)), static_cast<int>(std::lround(gh * cell))), 0, 0,
-             cv::INTER_CUBIC);
-  const int ox = static_cast<int>(cell), oy = static_cast<int>(cell);
-  return big(cv::Rect(ox, oy, W, H)).clone();
+/// Catmull–Rom weights for the 4 taps around a fractional position f ∈ [0, 1).
+inline void cubic_weights(double f, double w[4]) {
+  const double f2 = f * f, f3 = f2 * f;
+  w[0] = 0.5 * (-f3 + 2 * f2 - f);
+  w[1] = 0.5 * (3 * f3 - 5 * f2 + 2);
+  w[2] = 0.5 * (-3 * f3 + 4 * f2 + f);
+  w[3] = 0.5 * (f3 - f2);
 }
+
+/// Smooth random field in [-1, 1]-ish with features of `cell` texels: separable cubic interpolation
+/// of a random grid, evaluated one output row at a time (no large intermediate images: allocating
+/// and faulting in big buffers costs more than the arithmetic).
+class NoiseField {
+ public:
+  NoiseField(int W, double cell, int H, Rng& rng) : W_(W), cell_(std::max(cell, 1.0)) {
+    gw_ = static_cast<int>(std::ceil(W / cell_)) + 4;
+    gh_ = static_cast<int>(std::ceil(H / cell_)) + 4;
+    g_.resize(static_cast<std::size_t>(gw_) * gh_);
+    for (auto& v : g_) v = static_cast<float>(rng.uniform(-1.0, 1.0));
+    x0_.resize(static_cast<std::size_t>(W));
+    wx_.resize(static_cast<std::size_t>(W) * 4);
+    for (int x = 0; x < W; ++x) {
+      const double gx = x / cell_ + 1.0;
+      const int i = static_cast<int>(gx);
+      double w[4];
+      cubic_weights(gx - i, w);
+      x0_[static_cast<std::size_t>(x)] = i - 1;
+      for (int k = 0; k < 4; ++k) wx_[static_cast<std::size_t>(x) * 4 + k] = static_cast<float>(w[k]);
+    }
+    row_.resize(static_cast<std::size_t>(gw_));
+  }
+  /// out[x] += amp · field(x, y) for one row.
+  void add_row(int y, float amp, float* out) {
+    const double gy = y / cell_ + 1.0;
+    const int j = static_cast<int>(gy);
+    double w[4];
+    cubic_weights(gy - j, w);
+    for (int i = 0; i < gw_; ++i) {
+      double acc = 0;
+      for (int k = 0; k < 4; ++k) acc += w[k] * g_[static_cast<std::size_t>(j - 1 + k) * gw_ + i];
+      row_[static_cast<std::size_t>(i)] = static_cast<float>(acc) * amp;
+    }
+    for (int x = 0; x < W_; ++x) {
+      const float* r = row_.data() + x0_[static_cast<std::size_t>(x)];
+      const float* ww = wx_.data() + static_cast<std::size_t>(x) * 4;
+      out[x] += ww[0] * r[0] + ww[1] * r[1] + ww[2] * r[2] + ww[3] * r[3];
+    }
+  }
+
+ private:
+  static void cubic_weights(double f, double w[4]) {  // Catmull–Rom
+    const double f2 = f * f, f3 = f2 * f;
+    w[0] = 0.5 * (-f3 + 2 * f2 - f);
+    w[1] = 0.5 * (3 * f3 - 5 * f2 + 2);
+    w[2] = 0.5 * (-3 * f3 + 4 * f2 + f);
+    w[3] = 0.5 * (f3 - f2);
+  }
+  int W_;
+  double cell_;
+  int gw_{0}, gh_{0};
+  std::vector<float> g_;
+  std::vector<int> x0_;
+  std::vector<float> wx_;
+  std::vector<float> row_;
+};
 
 /// Mip reduction with the separable [1 3 3 1]/8 filter centred on each coarse texel.
 cv::Mat reduce(const cv::Mat& in) {
@@ -143,15 +193,24 @@ cv::Mat generate_texture(int W, int H, const TextureStyle& st, std::uint64_t see
     return img;
   }
   // Base: multi-octave value noise around 128 (the canvas is in "deviation" space centred at 128).
-  cv::Mat base(H, W, CV_32F, cv::Scalar(0));
+  std::vector<NoiseField> octaves;
+  std::vector<float> amps;
   double amp = 1.0, norm = 0.0;
   for (double cell_m : {1.2, 0.4, 0.13, 0.045}) {
-    base += amp * value_noise(W, H, cell_m * tpm, rng);
+    octaves.emplace_back(W, cell_m * tpm, H, rng);
+    amps.push_back(static_cast<float>(amp));
     norm += amp;
     amp *= 0.7;
   }
-  cv::Mat canvas;
-  base.convertTo(canvas, CV_8U, st.noise / norm * 1.6, 128.0);
+  cv::Mat canvas(H, W, CV_8U);
+  std::vector<float> acc(static_cast<std::size_t>(W));
+  const float base_gain = static_cast<float>(st.noise / norm * 1.6);
+  for (int y = 0; y < H; ++y) {
+    std::fill(acc.begin(), acc.end(), 0.0f);
+    for (std::size_t k = 0; k < octaves.size(); ++k) octaves[k].add_row(y, amps[k] * base_gain, acc.data());
+    auto* c = canvas.ptr<std::uint8_t>(y);
+    for (int x = 0; x < W; ++x) c[x] = static_cast<std::uint8_t>(std::clamp(128.0f + acc[static_cast<std::size_t>(x)] + 0.5f, 0.0f, 255.0f));
+  }
 
   // Dead leaves: N shapes with radius density ∝ r^-3 on [r_min, r_max] (scale invariant).
   const double rmin = st.min_size * tpm, rmax = st.max_size * tpm;
@@ -168,18 +227,20 @@ cv::Mat generate_texture(int W, int H, const TextureStyle& st, std::uint64_t see
 
   // Large-scale modulation (≈ 3 m) of brightness and contrast, per-texel grain, then a light blur
   // (σ 0.6 texel) as the anti-aliasing of the hard-edged shapes.
-  const cv::Mat mod_b = value_noise(W, H, 3.0 * tpm, rng);
-  const cv::Mat mod_c = value_noise(W, H, 2.5 * tpm, rng);
+  NoiseField mod_b(W, 3.0 * tpm, H, rng), mod_c(W, 2.5 * tpm, H, rng);
+  std::vector<float> mb(static_cast<std::size_t>(W)), mc(static_cast<std::size_t>(W));
   cv::Mat out(H, W, CV_8U);
   for (int y = 0; y < H; ++y) {
+    std::fill(mb.begin(), mb.end(), 0.0f);
+    std::fill(mc.begin(), mc.end(), 0.0f);
+    mod_b.add_row(y, 1.0f, mb.data());
+    mod_c.add_row(y, 1.0f, mc.data());
     const auto* c = canvas.ptr<std::uint8_t>(y);
-    const float* mb = mod_b.ptr<float>(y);
-    const float* mc = mod_c.ptr<float>(y);
     auto* o = out.ptr<std::uint8_t>(y);
     for (int x = 0; x < W; ++x) {
       const double dev = static_cast<double>(c[x]) - 128.0;
       const double g = st.grain > 0 ? st.grain * rng.fast_normal() : 0.0;
-      o[x] = gray(st.mean + st.variation * 45.0 * mb[x] + (1.0 + st.variation * mc[x]) * dev + g);
+      o[x] = gray(st.mean + st.variation * 45.0 * mb[static_cast<std::size_t>(x)] + (1.0 + st.variation * mc[static_cast<std::size_t>(x)]) * dev + g);
     }
   }
   cv::GaussianBlur(out, out, cv::Size(5, 5), 0.6, 0.6, cv::BORDER_REFLECT);

@@ -24,8 +24,8 @@ pillars:
   - {at: [23, 9.8], shape: box, size: [0.4, 0.4]}
   - {at: [14, 0.5], shape: cylinder, radius: 0.3}
   - {at: [14, 9.5], shape: cylinder, radius: 0.3}
-  - {at: [0.8, 5], shape: cylinder, radius: 0.25}
-  - {at: [27.2, 5], shape: cylinder, radius: 0.25}
+  - {at: [0.6, 5], shape: cylinder, radius: 0.2}
+  - {at: [27.4, 5], shape: cylinder, radius: 0.2}
 
 posters:
   spacing: 2.0
