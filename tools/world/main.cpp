@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -62,6 +63,14 @@ struct WorldArgs {
     return sim::World::load(world, ov);
   }
 };
+
+/// CPU time of the calling thread (ms): unlike wall time, not inflated while other processes hold
+/// the core.
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -338,20 +347,23 @@ int cmd_bench(const WorldArgs& wa, int frames, const std::string& json_path) {
   std::vector<core::TimeNs> stamps;
   const double t0 = traj.options().ramp_s, span = std::min(traj.lap_duration_s(), traj.duration_s() - t0);
   for (int k = 0; k < frames; ++k) stamps.push_back(core::from_seconds(t0 + span * k / frames));
-  auto run = [&](const sim::RenderOptions& o) {
+  std::vector<double> cpu_plain;
+  auto run = [&](const sim::RenderOptions& o, std::vector<double>* cpu = nullptr) {
     std::vector<double> ms;
     for (int k = 0; k < 3; ++k) renderer.render(stamps[static_cast<std::size_t>(k) % stamps.size()], o);  // warm-up
     for (core::TimeNs t : stamps) {
+      const double c = thread_cpu_ms();
       const auto a = std::chrono::steady_clock::now();
       const sim::StereoFrame f = renderer.render(t, o);
       ms.push_back(ms_since(a));
+      if (cpu) cpu->push_back(thread_cpu_ms() - c);
       if (f.left.empty()) std::abort();
     }
     return ms;
   };
   std::fprintf(stderr, "dvslam-world bench: %d stereo frames of '%s' at %dx%d, 1 thread\n", frames, world->name().c_str(),
                world->rig().left.width, world->rig().left.height);
-  const std::vector<double> plain = run(sim::RenderOptions{});
+  const std::vector<double> plain = run(sim::RenderOptions{}, &cpu_plain);
   sim::RenderOptions nb;
   nb.noise_sigma = 2.0;
   nb.exposure_s = 0.01;
@@ -371,13 +383,17 @@ int cmd_bench(const WorldArgs& wa, int frames, const std::string& json_path) {
       map.at<cv::Vec2f>(y, x) = cv::Vec2f(static_cast<float>((0.9 * x + 0.05 * y + 7) / w), static_cast<float>((0.02 * x + 0.95 * y + 3) / w));
     }
   const cv::Matx33d Hm(0.9, 0.05, 7, 0.02, 0.95, 3, 1e-4, 2e-4, 1);
-  std::vector<double> remap_ms, warp_ms;
+  std::vector<double> remap_ms, warp_ms, remap_cpu;
   cv::Mat a, b;
   for (int k = 0; k < frames + 3; ++k) {
+    const double c = thread_cpu_ms();
     auto s = std::chrono::steady_clock::now();
     cv::remap(ref.left, a, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     cv::remap(ref.right, b, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-    if (k >= 3) remap_ms.push_back(ms_since(s));
+    if (k >= 3) {
+      remap_ms.push_back(ms_since(s));
+      remap_cpu.push_back(thread_cpu_ms() - c);
+    }
     s = std::chrono::steady_clock::now();
     cv::warpPerspective(ref.left, a, Hm, ref.left.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
     cv::warpPerspective(ref.right, b, Hm, ref.right.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
@@ -396,17 +412,22 @@ int cmd_bench(const WorldArgs& wa, int frames, const std::string& json_path) {
             {"texture_mb", tex_bytes / 1e6},
             {"surfaces", world->surfaces().size()},
             {"stereo_pair_ms", stats_json(plain)},
+            {"stereo_pair_thread_cpu_ms", stats_json(cpu_plain)},
             {"stereo_pair_noise_blur_ms", stats_json(noisy)},
             {"stereo_pair_with_depth_ids_ms", stats_json(with_gt)},
             {"baseline_remap_pair_ms", stats_json(remap_ms)},
+            {"baseline_remap_pair_thread_cpu_ms", stats_json(remap_cpu)},
             {"baseline_warp_perspective_pair_ms", stats_json(warp_ms)},
             {"ratio_render_to_remap", med / core::median(remap_ms)},
+            {"ratio_render_to_remap_cpu", core::median(cpu_plain) / core::median(remap_cpu)},
             {"ratio_render_to_warp_perspective", med / core::median(warp_ms)},
             {"ratio_noise_blur_to_plain", core::median(noisy) / med},
             {"target_ms", 20.0},
             {"meets_target", med <= 20.0},
-            {"notes", "median/p99 per 640x480 stereo pair on one core; noise sigma 2, exposure 10 ms; baselines: cv::remap "
-                      "(bilinear, CV_32FC2 map) and cv::warpPerspective of both images, same run"}};
+            {"meets_target_cpu", core::median(cpu_plain) <= 20.0},
+            {"notes", "median/p99 per 640x480 stereo pair on one core (wall time, and the thread's CPU time, which other "
+                      "processes sharing the machine do not inflate); noise sigma 2, exposure 10 ms; baselines: cv::remap "
+                      "(bilinear, CV_32FC2 map) and cv::warpPerspective of both images, same run, cv::setNumThreads(1)"}};
   const std::string text = j.dump(2);
   if (!json_path.empty()) {
     fs::create_directories(fs::path(json_path).parent_path().empty() ? fs::path(".") : fs::path(json_path).parent_path());

@@ -43,8 +43,9 @@ core::Result<std::vector<StampedPose>> read_tum_trajectory(const std::string& pa
     }
     const Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);  // w, x, y, z
     if (!(q.norm() > 1e-6)) return core::make_error("quaternion", path + ":" + std::to_string(i + 1) + ": zero-norm quaternion");
-    if (!out.empty() && *t <= out.back().t_ns)
-      return core::make_error("order", path + ":" + std::to_string(i + 1) + ": time stamps must increase");
+    if (!out.empty() && *t < out.back().t_ns)
+      return core::make_error("order", path + ":" + std::to_string(i + 1) + ": time stamps must not decrease");
+    if (!out.empty() && *t == out.back().t_ns) continue;  // repeated stamp (seen in published estimates): keep the first
     out.push_back({*t, core::make_isometry(Eigen::Vector3d(v[0], v[1], v[2]), q)});
   }
   if (out.empty()) return core::make_error("empty", path + ": no poses");

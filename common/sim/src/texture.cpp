@@ -113,6 +113,33 @@ cv::Mat reduce(const cv::Mat& in) {
   return out;
 }
 
+/// In-place separable Gaussian blur (σ = 0.6 texel, 5 taps, replicated borders) in fixed point:
+/// deterministic and single-threaded (the anti-aliasing of the hard-edged shapes).
+void blur_aa(cv::Mat& img) {
+  // Weights exp(−k²/(2·0.6²)) for k = 0, 1, 2, normalized, in units of 1/1024.
+  constexpr int w0 = 680, w1 = 169, w2 = 3;  // exp(−k²/(2·0.6²)) for k = 0, 1, 2 in 1/1024: 680 + 2·169 + 2·3
+  const int W = img.cols, H = img.rows;
+  std::vector<std::uint16_t> tmp(static_cast<std::size_t>(W) * H);
+  auto cx = [W](int i) { return std::clamp(i, 0, W - 1); };
+  for (int y = 0; y < H; ++y) {
+    const std::uint8_t* r = img.ptr<std::uint8_t>(y);
+    std::uint16_t* t = tmp.data() + static_cast<std::size_t>(y) * W;
+    for (int x = 0; x < W; ++x) {
+      const int v = w0 * r[x] + w1 * (r[cx(x - 1)] + r[cx(x + 1)]) + w2 * (r[cx(x - 2)] + r[cx(x + 2)]);
+      t[x] = static_cast<std::uint16_t>((v + 8) >> 4);  // 6 fractional bits kept
+    }
+  }
+  auto row = [&](int y) { return tmp.data() + static_cast<std::size_t>(std::clamp(y, 0, H - 1)) * W; };
+  for (int y = 0; y < H; ++y) {
+    const std::uint16_t *a = row(y - 2), *b = row(y - 1), *c = row(y), *d = row(y + 1), *e = row(y + 2);
+    std::uint8_t* o = img.ptr<std::uint8_t>(y);
+    for (int x = 0; x < W; ++x) {
+      const int v = w0 * c[x] + w1 * (b[x] + d[x]) + w2 * (a[x] + e[x]);
+      o[x] = static_cast<std::uint8_t>(std::min(255, (v + (1 << 15)) >> 16));
+    }
+  }
+}
+
 std::uint8_t gray(double v) { return static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L)); }
 
 /// One random shape of radius r (texels) at (x, y) on an 8-bit canvas.
@@ -218,11 +245,27 @@ cv::Mat generate_texture(int W, int H, const TextureStyle& st, std::uint64_t see
   const double mean_r2 = (rmax > rmin * 1.0001) ? 2.0 * std::log(rmax / rmin) / (a - b) : rmin * rmin;
   const double area = static_cast<double>(W) * H;
   const auto n_shapes = static_cast<long>(st.coverage * area / (std::numbers::pi * mean_r2));
+  // Regional character: a smooth field (≈ 4 m cells) scales the shape sizes by up to ±(2·variation)
+  // octaves, thinning the larger shapes to keep the coverage, so that walls differ from place to place.
+  const double cell = 4.0 * tpm;
+  const int gw = static_cast<int>(std::ceil(W / cell)) + 2, gh = static_cast<int>(std::ceil(H / cell)) + 2;
+  std::vector<double> region(static_cast<std::size_t>(gw) * gh);
+  for (auto& v : region) v = rng.uniform(-1.0, 1.0);
+  auto region_at = [&](double x, double y) {
+    const double gx = std::clamp(x / cell, 0.0, gw - 1.001), gy = std::clamp(y / cell, 0.0, gh - 1.001);
+    const int i = static_cast<int>(gx), j = static_cast<int>(gy);
+    const double fx = gx - i, fy = gy - j;
+    auto g = [&](int ii, int jj) { return region[static_cast<std::size_t>(jj) * gw + ii]; };
+    return (1 - fy) * ((1 - fx) * g(i, j) + fx * g(i + 1, j)) + fy * ((1 - fx) * g(i, j + 1) + fx * g(i + 1, j + 1));
+  };
   for (long k = 0; k < n_shapes; ++k) {
-    const double r = (rmax > rmin * 1.0001) ? 1.0 / std::sqrt(a - rng.uniform() * (a - b)) : rmin;
-    const double x = rng.uniform(-r, W + r), y = rng.uniform(-r, H + r);
+    const double r0 = (rmax > rmin * 1.0001) ? 1.0 / std::sqrt(a - rng.uniform() * (a - b)) : rmin;
+    const double x = rng.uniform(-r0, W + r0), y = rng.uniform(-r0, H + r0);
     const int color = static_cast<int>(std::clamp(128.0 + st.contrast * rng.uniform(-95.0, 95.0), 0.0, 255.0));
-    draw_shape(canvas, x, y, r, color, rng);
+    const double scale = std::exp2(2.0 * st.variation * region_at(x, y));
+    const double keep = rng.uniform();
+    if (scale > 1.0 && keep * scale * scale > 1.0) continue;
+    draw_shape(canvas, x, y, r0 * scale, color, rng);
   }
 
   // Large-scale modulation (≈ 3 m) of brightness and contrast, per-texel grain, then a light blur
@@ -243,7 +286,7 @@ cv::Mat generate_texture(int W, int H, const TextureStyle& st, std::uint64_t see
       o[x] = gray(st.mean + st.variation * 45.0 * mb[static_cast<std::size_t>(x)] + (1.0 + st.variation * mc[static_cast<std::size_t>(x)]) * dev + g);
     }
   }
-  cv::GaussianBlur(out, out, cv::Size(5, 5), 0.6, 0.6, cv::BORDER_REFLECT);
+  blur_aa(out);
   return out;
 }
 
@@ -315,7 +358,9 @@ void paint_poster(cv::Mat& tex, double tpm, double s0, double t0, double w, doub
   const int frame = std::max(2, static_cast<int>(std::lround(0.025 * tpm)));
   cv::rectangle(roi, cv::Rect(0, 0, roi.cols, roi.rows), cv::Scalar(dark_bg ? 220 : 25), frame, cv::LINE_8);
   // The same light anti-aliasing blur as the generated textures.
-  cv::GaussianBlur(roi, roi, cv::Size(5, 5), 0.6, 0.6, cv::BORDER_REPLICATE);
+  cv::Mat poster = roi.clone();
+  blur_aa(poster);
+  poster.copyTo(roi);
 }
 
 }  // namespace dvslam::sim

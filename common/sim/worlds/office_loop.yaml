@@ -45,8 +45,8 @@ posters:
   min_face: 1.0                  # faces shorter than this get no poster
 
 textures:
-  wall: {style: dead_leaves, texels_per_metre: 160, mean: 140, contrast: 1.0, min_size: 0.012, max_size: 0.25, coverage: 1.5}
-  floor: {style: dead_leaves, texels_per_metre: 100, mean: 110, contrast: 0.85, min_size: 0.015, max_size: 0.3, coverage: 1.5}
+  wall: {style: dead_leaves, texels_per_metre: 160, mean: 140, contrast: 1.0, min_size: 0.012, max_size: 0.25, coverage: 1.5, variation: 0.45}
+  floor: {style: dead_leaves, texels_per_metre: 100, mean: 110, contrast: 0.85, min_size: 0.015, max_size: 0.3, coverage: 1.5, variation: 0.4}
   ceiling: {style: dead_leaves, texels_per_metre: 64, mean: 170, contrast: 0.6, min_size: 0.03, max_size: 0.4, coverage: 1.0}
   pillar: {style: dead_leaves, texels_per_metre: 160, mean: 120, contrast: 1.1, min_size: 0.012, max_size: 0.15, coverage: 1.5}
   object: {style: dead_leaves, texels_per_metre: 160, mean: 90, contrast: 1.2, min_size: 0.012, max_size: 0.12, coverage: 1.5}

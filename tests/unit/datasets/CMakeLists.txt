@@ -1,1 +1,5 @@
-# unit tests of common/datasets
+# unit tests of common/datasets: the readers on the shared real data (../shared/data), writer round
+# trips and corrupt files.
+dvslam_gtest(test_datasets
+  SOURCES test_tum.cpp test_euroc.cpp test_kitti.cpp
+  LIBS dvslam::datasets ${OpenCV_LIBS})

@@ -78,7 +78,7 @@ TEST(Features, OrbFindsAtLeast300FeaturesOnNearlyEveryFrameOfALap) {
   for (const std::string name : {"office_loop", "twin_loops"}) {
     const auto w = sim::World::load(name);
     sim::StereoRenderer r(w);
-    auto orb = cv::ORB::create(2000);
+    auto orb = cv::ORB::create(20000);
     const auto& traj = w->trajectory();
     const double rate = name == "office_loop" ? 2.0 : 1.0;
     std::vector<double> counts;

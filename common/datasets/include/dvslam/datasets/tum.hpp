@@ -12,7 +12,9 @@
 namespace dvslam::datasets {
 
 /// Errors: kind "io" (unreadable), "parse" (file:line, wrong field count or a non-number), "order"
-/// (time stamps not increasing), "quaternion" (zero-norm quaternion), "empty" (no pose).
+/// (a time stamp smaller than the previous one), "quaternion" (zero-norm quaternion), "empty" (no
+/// pose). A row repeating the previous row's time stamp is skipped (the first one is kept): some
+/// published estimator outputs (evo's V102.txt) contain such rows.
 core::Result<std::vector<StampedPose>> read_tum_trajectory(const std::string& path);
 /// Writes with 9 decimals for time and position; the header comment names the columns.
 core::Status write_tum_trajectory(const std::string& path, const std::vector<StampedPose>& poses);

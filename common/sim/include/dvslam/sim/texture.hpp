@@ -32,7 +32,7 @@ struct TextureStyle {
   double max_size{0.30};             ///< largest shape radius (m)
   double coverage{1.5};              ///< expected number of shape layers over a point
   double noise{14};                  ///< amplitude of the multi-octave value-noise base (gray levels)
-  double variation{0.3};             ///< large-scale (≈ 3 m) modulation of brightness and contrast (fraction)
+  double variation{0.3};             ///< regional (≈ 3-4 m) modulation of brightness, contrast and shape size (fraction)
   double grain{3};                   ///< per-texel noise (gray levels, 1σ) so flat areas are not perfectly flat
 
   void load(core::ConfigNode& n);
