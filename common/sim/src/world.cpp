@@ -246,21 +246,30 @@ class WorldBuilder {
     cam.cy = 0.5 * (cam.height - 1);
     cn.get("cx", cam.cx, core::Range{-1e5, 1e5});
     cn.get("cy", cam.cy, core::Range{-1e5, 1e5});
-    double baseline = 0.12, mount_h = 0.5, mount_fwd = 0.1, pitch = 0.0;
+    double baseline = 0.12, mount_h = 0.5, mount_fwd = 0.1, mount_lat = 0.0, pitch = 0.0, yaw = 0.0, roll = 0.0;
     cn.get("baseline", baseline, core::Range{0.0, 10.0, false, true});
     cn.get("mount_height", mount_h, core::Range{0.01, 50.0});
     cn.get("mount_forward", mount_fwd, core::Range{-10.0, 10.0});
+    cn.get("mount_lateral", mount_lat, core::Range{-10.0, 10.0});
     cn.get("pitch_deg", pitch, core::Range{-89.0, 89.0});
+    cn.get("yaw_deg", yaw, core::Range{-180.0, 180.0});
+    cn.get("roll_deg", roll, core::Range{-180.0, 180.0});
     cn.get("rate_hz", w_.camera_rate_hz_, core::Range{0.0, 1000.0, false, true});
     if (ov.camera_rate_hz) w_.camera_rate_hz_ = *ov.camera_rate_hz;
     if (mount_h >= w_.height_) cn.fail("mount_height", "camera above the ceiling");
     w_.rig_.left = cam;
     w_.rig_.baseline = baseline;
-    // Left camera at +b/2 along B's y (the rig is centred on the robot's x axis); a positive pitch
-    // tilts the optical axis up: rotation about B's y by −pitch.
+    // The rig's centre is at (forward, lateral, height) in B; the left camera sits b/2 to its left.
+    // Orientation: the forward-looking R_B_C, then yaw about B's z (positive: to the left), pitch
+    // about B's y (positive: up, i.e. a rotation by −pitch), roll about the optical axis.
+    const double d2r = std::numbers::pi / 180.0;
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(yaw * d2r, Vec3::UnitZ()).toRotationMatrix() *
+                              Eigen::AngleAxisd(-pitch * d2r, Vec3::UnitY()).toRotationMatrix() * core::R_B_C_forward() *
+                              Eigen::AngleAxisd(roll * d2r, Vec3::UnitZ()).toRotationMatrix();
     core::Isometry3 T = core::Isometry3::Identity();
-    T.linear() = Eigen::AngleAxisd(-pitch * std::numbers::pi / 180.0, Vec3::UnitY()).toRotationMatrix() * core::R_B_C_forward();
-    T.translation() = Vec3(mount_fwd, 0.5 * baseline, mount_h);
+    T.linear() = R;
+    // Left camera = rig centre − (b/2) along C's x.
+    T.translation() = Vec3(mount_fwd, mount_lat, mount_h) - R * Vec3(0.5 * baseline, 0, 0);
     w_.rig_.T_B_C = T;
     w_.rig_.validate();
     // Odometry defaults.

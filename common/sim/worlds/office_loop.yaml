@@ -73,9 +73,9 @@ camera:
   height: 480
   fx: 450                        # px (fy defaults to fx; cx, cy default to the image centre)
   baseline: 0.12                 # m, right camera at +baseline along the camera's x (to the right)
-  mount_height: 0.5              # m above the floor
-  mount_forward: 0.1             # m ahead of the robot's origin
-  pitch_deg: 0                   # positive tilts the camera up
+  mount_height: 0.5              # m above the floor (centre of the rig)
+  mount_forward: 0.1             # m ahead of the robot's origin (mount_lateral: m to the left, default 0)
+  pitch_deg: 0                   # positive tilts the camera up (also yaw_deg: left, roll_deg: about the axis)
   rate_hz: 10
 
 odometry:

@@ -163,6 +163,22 @@ TEST(World, LoadsAUserYamlFileByPath) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(World, CameraMountFollowsTheYaml) {
+  const auto w = sim::World::from_yaml(replace(kSmall, "camera: {rate_hz: 5}",
+                                               "camera: {rate_hz: 5, pitch_deg: 10, yaw_deg: 20, mount_height: 0.6, mount_lateral: 0.05, baseline: 0.2}"),
+                                       "cam.yaml");
+  const auto& T = w->rig().T_B_C;
+  const double p = 10 * M_PI / 180, y = 20 * M_PI / 180;
+  // Optical axis (C's z) in B: yawed left by 20°, pitched up by 10°.
+  EXPECT_TRUE(T.linear().col(2).isApprox(Eigen::Vector3d(std::cos(p) * std::cos(y), std::cos(p) * std::sin(y), std::sin(p)), 1e-12));
+  // C's x stays horizontal (no roll): the baseline is level.
+  EXPECT_NEAR(T.linear().col(0).z(), 0.0, 1e-12);
+  // The rig is centred at (0.1, 0.05, 0.6): left camera b/2 to the left of it, right b/2 to the right.
+  const Eigen::Vector3d centre = 0.5 * (T.translation() + w->T_B_C_right().translation());
+  EXPECT_TRUE(centre.isApprox(Eigen::Vector3d(0.1, 0.05, 0.6), 1e-12));
+  EXPECT_NEAR((w->T_B_C_right().translation() - T.translation()).norm(), 0.2, 1e-12);
+}
+
 TEST(World, ErrorsNameTheFileAndTheKey) {
   EXPECT_EQ(load_error(kSmall), "");
   // Unknown keys, at the top, in a mapping and inside a list element.
