@@ -46,6 +46,7 @@ std::vector<ConfigNode> ConfigNode::sequence(const std::string& key) {
   for (std::size_t i = 0; i < seq.size(); ++i) {
     const std::string elem = key + "[" + std::to_string(i) + "]";
     if (!seq[i].IsMap()) fail(elem, "wrong type: expected a mapping");
+    state_->used.insert(path(elem));  // finish() checks the keys of elements read this way
     out.push_back(ConfigNode(seq[i], state_, path(elem)));
   }
   return out;
@@ -78,9 +79,11 @@ void ConfigNode::check_unused(const YAML::Node& n, const std::string& prefix) co
     if (!state_->used.count(full)) throw ConfigError(state_->file, full, "unknown key");
     if (kv.second.IsMap()) check_unused(kv.second, full);
     if (kv.second.IsSequence()) {
-      // Sequences of mappings read through sequence(): their elements' keys are checked too.
-      for (std::size_t i = 0; i < kv.second.size(); ++i)
-        if (kv.second[i].IsMap()) check_unused(kv.second[i], full + "[" + std::to_string(i) + "]");
+      // Elements of sequences read through sequence(): their keys are checked too.
+      for (std::size_t i = 0; i < kv.second.size(); ++i) {
+        const std::string elem = full + "[" + std::to_string(i) + "]";
+        if (kv.second[i].IsMap() && state_->used.count(elem)) check_unused(kv.second[i], elem);
+      }
     }
   }
 }
