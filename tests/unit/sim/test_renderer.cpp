@@ -370,3 +370,25 @@ TEST(Renderer, NoiseAndMotionBlurChangeTheImageAsConfigured) {
   EXPECT_LT(lap_energy(blurred.left), 0.9 * lap_energy(sharp.left));
   EXPECT_NEAR(cv::mean(blurred.left)[0], cv::mean(sharp.left)[0], 1.0);
 }
+
+TEST(Renderer, AnyPoseRendersWithoutCrashing) {
+  sim::StereoRenderer r(office());
+  sim::RenderOptions o;
+  o.depth = o.object_ids = true;
+  // Outside the building, facing away from it: nothing in view, all background (0, depth 0).
+  const auto away = r.render_at(core::Pose2(-5.0, 7.0, M_PI), 0, o);
+  EXPECT_EQ(cv::countNonZero(away.depth_left), 0);
+  EXPECT_EQ(cv::countNonZero(away.left), 0);
+  // Outside, facing it: the outer wall's back face is culled, so the inside is seen through it.
+  const auto facing = r.render_at(core::Pose2(-5.0, 7.0, 0.0), 0, o);
+  EXPECT_GT(cv::countNonZero(facing.depth_left), 640 * 480 / 4);
+  // Inside a pillar: its faces are back faces, the rest of the world is seen.
+  const auto inside = r.render_at(core::Pose2(8.0, 0.2, M_PI / 2), 0, o);
+  EXPECT_GT(cv::countNonZero(inside.depth_left), 640 * 480 / 2);
+  // Right against a wall (camera 1 cm from it) and a non-finite pose.
+  const auto close = r.render_at(core::Pose2(15.89, 7.0, 0.0), 0, o);
+  EXPECT_EQ(close.left.size(), cv::Size(640, 480));
+  const auto nan = r.render_at(core::Pose2(std::nan(""), 1.0, 0.0), 0, o);
+  EXPECT_EQ(nan.left.size(), cv::Size(640, 480));
+  EXPECT_FALSE(r.surface_point(core::Isometry3::Identity() * Eigen::Translation3d(-5, 7, 0.5), 0, 320, 240));
+}
