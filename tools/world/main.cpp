@@ -190,12 +190,7 @@ int cmd_render(const WorldArgs& wa, const RenderArgs& ra) {
     std::fprintf(stderr, "dvslam-world: --start %.3f is after the end of the trajectory (%.3f s)\n", ra.start, traj.duration_s());
     return 2;
   }
-  std::vector<core::TimeNs> stamps;
-  for (std::int64_t k = 0;; ++k) {
-    const core::TimeNs t = t_begin + static_cast<core::TimeNs>(std::llround(static_cast<double>(k) * 1e9 / rate));
-    if (t > t_end) break;
-    stamps.push_back(t);
-  }
+  const std::vector<core::TimeNs> stamps = sim::frame_times(t_begin, t_end, rate);
   std::error_code ec;
   fs::create_directories(ra.out, ec);
   if (ec) {

@@ -260,4 +260,15 @@ double Trajectory::signed_area() const {
   return 0.5 * a;
 }
 
+std::vector<core::TimeNs> frame_times(core::TimeNs begin_ns, core::TimeNs end_ns, double rate_hz) {
+  if (!(rate_hz > 0) || !std::isfinite(rate_hz)) throw std::invalid_argument("frame_times: rate must be > 0");
+  std::vector<core::TimeNs> out;
+  for (std::int64_t k = 0;; ++k) {
+    const core::TimeNs t = begin_ns + static_cast<core::TimeNs>(std::llround(static_cast<double>(k) * 1e9 / rate_hz));
+    if (t > end_ns) break;
+    out.push_back(t);
+  }
+  return out;
+}
+
 }  // namespace dvslam::sim

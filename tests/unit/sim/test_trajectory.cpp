@@ -112,3 +112,13 @@ TEST(Trajectory, BuiltinWorldRoutesMeetTheBrief) {
     }
   }
 }
+
+TEST(Trajectory, FrameTimesDoNotDrift) {
+  const auto t = sim::frame_times(core::from_seconds(1.0), core::from_seconds(301.0), 3.0);
+  ASSERT_EQ(t.size(), 901u);
+  EXPECT_EQ(t.front(), core::from_seconds(1.0));
+  EXPECT_EQ(t.back(), core::from_seconds(301.0));
+  EXPECT_EQ(t[1] - t[0], 333'333'333);
+  EXPECT_EQ(t[3] - t[0], 1'000'000'000);
+  EXPECT_THROW(sim::frame_times(0, 10, 0.0), std::invalid_argument);
+}

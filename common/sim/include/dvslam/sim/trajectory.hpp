@@ -83,4 +83,8 @@ class Trajectory {
   double cruise_s_{0};
 };
 
+/// Stamps t_k = begin + round(k·1e9/rate_hz) ns for t_k ≤ end: the camera frame times used by
+/// `dvslam-world render` (computed from the index, so long sequences do not drift).
+std::vector<core::TimeNs> frame_times(core::TimeNs begin_ns, core::TimeNs end_ns, double rate_hz);
+
 }  // namespace dvslam::sim
