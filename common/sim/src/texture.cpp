@@ -140,7 +140,7 @@ void blur_aa(cv::Mat& img) {
   }
 }
 
-std::uint8_t gray(double v) { return static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L)); }
+std::uint8_t gray(double v) { return static_cast<std::uint8_t>(std::clamp(v, 0.0, 255.0) + 0.5); }
 
 /// One random shape of radius r (texels) at (x, y) on an 8-bit canvas.
 void draw_shape(cv::Mat& img, double x, double y, double r, int color, Rng& rng) {

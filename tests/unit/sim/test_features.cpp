@@ -100,6 +100,26 @@ TEST(Features, OrbFindsAtLeast300FeaturesOnNearlyEveryFrameOfALap) {
   }
 }
 
+TEST(Features, SiftFindsAtLeast300FeaturesOnSampledFramesOfALap) {
+  const auto w = sim::World::load("office_loop");
+  sim::StereoRenderer r(w);
+  auto sift = cv::SIFT::create();
+  const auto& traj = w->trajectory();
+  std::vector<double> counts;
+  int ok = 0;
+  for (double t = traj.options().ramp_s; t < traj.options().ramp_s + traj.lap_duration_s(); t += 6.0) {
+    sim::RenderOptions o;
+    o.right = false;
+    std::vector<cv::KeyPoint> kp;
+    sift->detect(r.render(core::from_seconds(t), o).left, kp);
+    counts.push_back(static_cast<double>(kp.size()));
+    ok += kp.size() >= 300;
+  }
+  std::printf("[ figures  ] office_loop: SIFT on %zu frames of a lap: %d with >= 300 features, min %.0f, median %.0f\n", counts.size(), ok,
+              *std::min_element(counts.begin(), counts.end()), core::median(counts));
+  EXPECT_EQ(ok, static_cast<int>(counts.size()));
+}
+
 TEST(Features, StereoMatchesTriangulateWithinThreeSigmaOfTheTrueSurface) {
   const auto w = sim::World::load("office_loop");
   sim::StereoRenderer r(w);
