@@ -65,7 +65,7 @@ struct WorldArgs {
 };
 
 /// CPU time of the calling thread (ms): unlike wall time, not inflated while other processes hold
-/// the core.
+/// the core (cache and SMT contention still show).
 double thread_cpu_ms() {
   timespec ts{};
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
@@ -420,8 +420,9 @@ int cmd_bench(const WorldArgs& wa, int frames, const std::string& json_path) {
             {"target_ms", 20.0},
             {"meets_target", med <= 20.0},
             {"meets_target_cpu", core::median(cpu_plain) <= 20.0},
-            {"notes", "median/p99 per 640x480 stereo pair on one core (wall time, and the thread's CPU time, which other "
-                      "processes sharing the machine do not inflate); noise sigma 2, exposure 10 ms; baselines: cv::remap "
+            {"notes", "median/p99 per 640x480 stereo pair on one core (wall time, and the thread's CPU time, which is not "
+                      "inflated by time slicing when other processes share the machine, though still by cache/SMT contention); "
+                      "noise sigma 2, exposure 10 ms; baselines: cv::remap "
                       "(bilinear, CV_32FC2 map) and cv::warpPerspective of both images, same run, cv::setNumThreads(1)"}};
   const std::string text = j.dump(2);
   if (!json_path.empty()) {
