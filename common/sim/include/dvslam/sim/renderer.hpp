@@ -97,7 +97,9 @@ class StereoRenderer {
                          const core::Isometry3* T_W_C_open = nullptr, const core::Isometry3* T_W_C_close = nullptr);
 
   /// The exact surface point behind pixel (u, v) (any real coordinates) of one eye at the
-  /// ground-truth pose at time t (ray cast, independent of the rasterizer).
+  /// ground-truth pose at time t (ray cast, independent of the rasterizer). In the result,
+  /// `point_W` is the 3D point in W, `distance` its camera-frame depth Z (m), `object` the moving
+  /// object index (−1 static). Empty if the ray hits nothing.
   std::optional<SurfaceHit> surface_point(core::TimeNs t_ns, Eye eye, double u, double v,
                                           std::optional<bool> moving_objects = std::nullopt) const;
   /// Same for a camera at T_W_C.
