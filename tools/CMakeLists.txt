@@ -1,2 +1,3 @@
 # offline tools; one folder per tool
 add_subdirectory(place)
+add_subdirectory(world)

@@ -38,6 +38,21 @@ ConfigNode ConfigNode::child(const std::string& key) {
   return ConfigNode(c, state_, path(key));
 }
 
+std::vector<ConfigNode> ConfigNode::sequence(const std::string& key) {
+  std::vector<ConfigNode> out;
+  if (!has(key)) return out;
+  mark(key);
+  YAML::Node seq = node_[key];
+  if (!seq.IsSequence()) fail(key, "wrong type: expected a list of mappings");
+  for (std::size_t i = 0; i < seq.size(); ++i) {
+    const std::string elem = key + "[" + std::to_string(i) + "]";
+    if (!seq[i].IsMap()) fail(elem, "wrong type: expected a mapping");
+    state_->used.insert(path(elem));  // finish() checks the keys of elements read this way
+    out.push_back(ConfigNode(seq[i], state_, path(elem)));
+  }
+  return out;
+}
+
 std::vector<std::string> ConfigNode::keys() const {
   std::vector<std::string> out;
   if (!node_.IsMap()) return out;
@@ -64,6 +79,13 @@ void ConfigNode::check_unused(const YAML::Node& n, const std::string& prefix) co
     const std::string full = prefix.empty() ? k : prefix + "." + k;
     if (!state_->used.count(full)) throw ConfigError(state_->file, full, "unknown key");
     if (kv.second.IsMap()) check_unused(kv.second, full);
+    if (kv.second.IsSequence()) {
+      // Elements of sequences read through sequence(): their keys are checked too.
+      for (std::size_t i = 0; i < kv.second.size(); ++i) {
+        const std::string elem = full + "[" + std::to_string(i) + "]";
+        if (kv.second[i].IsMap() && state_->used.count(elem)) check_unused(kv.second[i], elem);
+      }
+    }
   }
 }
 
