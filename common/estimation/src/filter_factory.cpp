@@ -1,0 +1,99 @@
+#include "dvslam/estimation/filter_factory.hpp"
+
+#include <stdexcept>
+
+#include "dvslam/estimation/asvsf.hpp"
+#include "dvslam/estimation/dead_reckoning.hpp"
+#include "dvslam/estimation/ekf.hpp"
+#include "dvslam/estimation/svsf.hpp"
+
+namespace dvslam::estimation {
+
+void load_filter_options(core::ConfigNode& n, FilterOptions& o) {
+  n.get("association_gate_probability", o.association_gate_probability, core::Range{0.0, 1.0, true, true});
+  n.get("gate_known_ids", o.gate_known_ids);
+  n.get("auto_id_base", o.auto_id_base);
+  if (n.has("motion")) {
+    core::ConfigNode m = n.child("motion");
+    m.get("exact_arc", o.motion.exact_arc);
+    m.get("q_floor_xy", o.motion.q_floor_xy, core::Range{0.0, 1.0});
+    m.get("q_floor_theta", o.motion.q_floor_theta, core::Range{0.0, 1.0});
+  }
+}
+
+void FilterRegistry::add(const std::string& kind, const std::string& description, FilterMaker make) {
+  for (auto& e : entries_) {
+    if (e.kind == kind) {
+      e.description = description;
+      e.make = std::move(make);
+      return;
+    }
+  }
+  entries_.push_back({kind, description, std::move(make)});
+}
+
+bool FilterRegistry::contains(const std::string& kind) const {
+  for (const auto& e : entries_)
+    if (e.kind == kind) return true;
+  return false;
+}
+
+std::vector<std::string> FilterRegistry::kinds() const {
+  std::vector<std::string> out;
+  for (const auto& e : entries_) out.push_back(e.kind);
+  return out;
+}
+
+std::string FilterRegistry::description(const std::string& kind) const {
+  for (const auto& e : entries_)
+    if (e.kind == kind) return e.description;
+  return {};
+}
+
+std::unique_ptr<SlamFilter> FilterRegistry::create(const std::string& kind, std::shared_ptr<const MeasurementModel> model,
+                                                   const FilterOptions& common, core::ConfigNode* options) const {
+  if (!model) throw std::invalid_argument("make_filter: no measurement model");
+  for (const auto& e : entries_) {
+    if (e.kind != kind) continue;
+    if (options) return e.make(std::move(model), common, *options);
+    core::ConfigNode empty = core::ConfigNode::empty("<" + kind + " defaults>");
+    return e.make(std::move(model), common, empty);
+  }
+  std::string known;
+  for (const auto& e : entries_) known += (known.empty() ? "" : ", ") + e.kind;
+  throw std::invalid_argument("unknown filter kind '" + kind + "' (known: " + known + ")");
+}
+
+FilterRegistry builtin_filters() {
+  FilterRegistry r;
+  // One line per filter kind. EIF / SEIF (issue 4) register here too.
+  r.add("odometry", "dead reckoning: the motion model only (§2)",
+        [](std::shared_ptr<const MeasurementModel> m, const FilterOptions& c, core::ConfigNode&) {
+          return std::make_unique<DeadReckoning>(std::move(m), c);
+        });
+  r.add("ekf", "EKF-SLAM (§5.1)", [](std::shared_ptr<const MeasurementModel> m, const FilterOptions& c, core::ConfigNode& n) {
+    EkfOptions o;
+    o.load(n);
+    return std::make_unique<EkfSlam>(std::move(m), c, o);
+  });
+  r.add("svsf", "SVSF-SLAM, fixed boundary layer (§5.2)",
+        [](std::shared_ptr<const MeasurementModel> m, const FilterOptions& c, core::ConfigNode& n) {
+          SvsfOptions o;
+          o.load(n);
+          return std::make_unique<SvsfSlam>(std::move(m), c, o);
+        });
+  r.add("asvsf", "ASVSF-SLAM, adaptive boundary layer (§5.3)",
+        [](std::shared_ptr<const MeasurementModel> m, const FilterOptions& c, core::ConfigNode& n) {
+          AsvsfOptions o;
+          o.load(n);
+          return std::make_unique<AsvsfSlam>(std::move(m), c, o);
+        });
+  return r;
+}
+
+std::unique_ptr<SlamFilter> make_filter(const std::string& kind, std::shared_ptr<const MeasurementModel> model,
+                                        const FilterOptions& common, core::ConfigNode* options) {
+  return builtin_filters().create(kind, std::move(model), common, options);
+}
+
+}  // namespace dvslam::estimation

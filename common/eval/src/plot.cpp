@@ -1,0 +1,250 @@
+#include "dvslam/eval/plot.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace dvslam::eval {
+namespace {
+
+constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
+
+std::string tick_label(double v, double step) {
+  char buf[32];
+  if (v != 0.0 && (std::abs(v) >= 1e5 || std::abs(v) < 1e-3)) {
+    std::snprintf(buf, sizeof buf, "%.0e", v);
+  } else {
+    const int decimals = std::max(0, static_cast<int>(std::ceil(-std::log10(step) - 1e-9)));
+    std::snprintf(buf, sizeof buf, "%.*f", std::min(decimals, 6), v);
+  }
+  return buf;
+}
+
+void dashed_line(cv::Mat& img, cv::Point a, cv::Point b, const cv::Scalar& c, int thickness) {
+  const double len = std::hypot(b.x - a.x, b.y - a.y);
+  const int n = std::max(1, static_cast<int>(len / 8));
+  for (int i = 0; i < n; i += 2) {
+    const double s0 = static_cast<double>(i) / n, s1 = std::min(1.0, static_cast<double>(i + 1) / n);
+    cv::line(img, cv::Point(static_cast<int>(a.x + s0 * (b.x - a.x)), static_cast<int>(a.y + s0 * (b.y - a.y))),
+             cv::Point(static_cast<int>(a.x + s1 * (b.x - a.x)), static_cast<int>(a.y + s1 * (b.y - a.y))), c, thickness, cv::LINE_AA);
+  }
+}
+
+}  // namespace
+
+cv::Scalar palette(int i) {
+  static const cv::Scalar kColors[] = {
+      {40, 40, 220},   // red
+      {200, 120, 30},  // blue
+      {40, 160, 40},   // green
+      {180, 60, 160},  // purple
+      {20, 150, 230},  // orange
+      {150, 150, 20},  // teal
+      {90, 90, 90},    // grey
+      {60, 200, 200},  // yellow
+  };
+  const int n = static_cast<int>(sizeof kColors / sizeof kColors[0]);
+  return kColors[((i % n) + n) % n];
+}
+
+std::vector<double> nice_ticks(double lo, double hi, int target) {
+  std::vector<double> t;
+  if (!(hi > lo) || !std::isfinite(lo) || !std::isfinite(hi)) return t;
+  const double raw = (hi - lo) / std::max(1, target);
+  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+  double step = mag;
+  for (double m : {1.0, 2.0, 5.0, 10.0}) {
+    step = m * mag;
+    if (step >= raw) break;
+  }
+  for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step) t.push_back(std::abs(v) < 1e-12 * step ? 0.0 : v);
+  return t;
+}
+
+cv::Mat render_axes(const Axes& ax, cv::Size size) {
+  cv::Mat img(size, CV_8UC3, cv::Scalar(255, 255, 255));
+  const int left = 70, right = 15, top = 30, bottom = 45;
+  cv::Rect plot(left, top, std::max(10, size.width - left - right), std::max(10, size.height - top - bottom));
+  auto ty = [&](double y) { return ax.log_y ? (y > 0 ? std::log10(y) : std::numeric_limits<double>::quiet_NaN()) : y; };
+  // Data range.
+  double x0 = std::numeric_limits<double>::infinity(), x1 = -x0, y0 = x0, y1 = -x0;
+  for (const auto& s : ax.series)
+    for (std::size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i) {
+      const double yy = ty(s.y[i]);
+      if (!std::isfinite(s.x[i]) || !std::isfinite(yy)) continue;
+      x0 = std::min(x0, s.x[i]), x1 = std::max(x1, s.x[i]), y0 = std::min(y0, yy), y1 = std::max(y1, yy);
+    }
+  for (const auto& h : ax.hlines) {
+    const double yy = ty(h.y);
+    if (std::isfinite(yy)) y0 = std::min(y0, yy), y1 = std::max(y1, yy);
+  }
+  if (!std::isfinite(x0)) x0 = 0, x1 = 1;
+  if (!std::isfinite(y0)) y0 = 0, y1 = 1;
+  if (ax.xlim) x0 = ax.xlim->first, x1 = ax.xlim->second;
+  if (ax.ylim) y0 = ty(ax.ylim->first), y1 = ty(ax.ylim->second);
+  if (x1 - x0 < 1e-12) x0 -= 0.5, x1 += 0.5;
+  if (y1 - y0 < 1e-12) y0 -= 0.5, y1 += 0.5;
+  if (!ax.ylim) {
+    const double pad = 0.05 * (y1 - y0);
+    y0 -= pad, y1 += pad;
+  }
+  if (!ax.xlim && ax.equal_aspect) {
+    const double pad = 0.03 * (x1 - x0);
+    x0 -= pad, x1 += pad;
+  }
+  if (ax.equal_aspect) {
+    // Same metres per pixel on both axes: widen the smaller range.
+    const double sx = (x1 - x0) / plot.width, sy = (y1 - y0) / plot.height;
+    if (sx > sy) {
+      const double c = 0.5 * (y0 + y1), h = 0.5 * sx * plot.height;
+      y0 = c - h, y1 = c + h;
+    } else {
+      const double c = 0.5 * (x0 + x1), h = 0.5 * sy * plot.width;
+      x0 = c - h, x1 = c + h;
+    }
+  }
+  auto px = [&](double x) { return plot.x + (x - x0) / (x1 - x0) * plot.width; };
+  auto py = [&](double y) { return plot.y + plot.height - (y - y0) / (y1 - y0) * plot.height; };
+  auto pt = [&](double x, double y) { return cv::Point(static_cast<int>(std::lround(px(x))), static_cast<int>(std::lround(py(y)))); };
+
+  // Grid and ticks.
+  const cv::Scalar grid(225, 225, 225), fg(40, 40, 40);
+  const auto xt = nice_ticks(x0, x1, std::max(3, plot.width / 90));
+  for (double v : xt) {
+    const int X = static_cast<int>(std::lround(px(v)));
+    cv::line(img, {X, plot.y}, {X, plot.y + plot.height}, grid, 1);
+    const std::string s = tick_label(v, xt.size() > 1 ? xt[1] - xt[0] : 1.0);
+    int base = 0;
+    const auto ts = cv::getTextSize(s, kFont, 0.4, 1, &base);
+    cv::putText(img, s, {X - ts.width / 2, plot.y + plot.height + 16}, kFont, 0.4, fg, 1, cv::LINE_AA);
+  }
+  std::vector<double> yt;
+  if (ax.log_y) {
+    for (double e = std::floor(y0); e <= std::ceil(y1); e += 1.0)
+      if (e >= y0 - 1e-9 && e <= y1 + 1e-9) yt.push_back(e);
+    if (yt.size() < 2) yt = nice_ticks(y0, y1, 4);
+  } else {
+    yt = nice_ticks(y0, y1, std::max(3, plot.height / 50));
+  }
+  for (double v : yt) {
+    const int Y = static_cast<int>(std::lround(py(v)));
+    cv::line(img, {plot.x, Y}, {plot.x + plot.width, Y}, grid, 1);
+    std::string s;
+    if (ax.log_y) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%g", std::pow(10.0, v));
+      s = buf;
+    } else {
+      s = tick_label(v, yt.size() > 1 ? yt[1] - yt[0] : 1.0);
+    }
+    int base = 0;
+    const auto ts = cv::getTextSize(s, kFont, 0.4, 1, &base);
+    cv::putText(img, s, {plot.x - ts.width - 5, Y + 4}, kFont, 0.4, fg, 1, cv::LINE_AA);
+  }
+  cv::rectangle(img, plot, fg, 1);
+
+  // Reference lines, then the series, clipped to the plot area.
+  cv::Mat roi = img(plot);
+  const cv::Point off(-plot.x, -plot.y);
+  for (const auto& h : ax.hlines) {
+    const double yy = ty(h.y);
+    if (!std::isfinite(yy)) continue;
+    const cv::Point a = pt(x0, yy) + off, b = pt(x1, yy) + off;
+    if (h.dashed) dashed_line(roi, a, b, h.color, 1);
+    else cv::line(roi, a, b, h.color, 1, cv::LINE_AA);
+  }
+  for (const auto& s : ax.series) {
+    const std::size_t n = std::min(s.x.size(), s.y.size());
+    const bool line = s.style != Series::Style::kMarkers, markers = s.style != Series::Style::kLine;
+    std::vector<cv::Point> poly;
+    auto flush = [&] {
+      if (poly.size() >= 2) cv::polylines(roi, poly, false, s.color, s.thickness, cv::LINE_AA);
+      poly.clear();
+    };
+    for (std::size_t i = 0; i < n; ++i) {
+      const double yy = ty(s.y[i]);
+      if (!std::isfinite(s.x[i]) || !std::isfinite(yy)) {
+        flush();
+        continue;
+      }
+      const cv::Point p = pt(s.x[i], yy) + off;
+      if (line) {
+        if (poly.empty() || poly.back() != p) poly.push_back(p);
+      }
+      if (markers) cv::drawMarker(roi, p, s.color, s.marker, s.marker_size, std::max(1, s.thickness), cv::LINE_AA);
+    }
+    flush();
+  }
+
+  // Labels, title, legend.
+  cv::putText(img, ax.title, {plot.x, 20}, kFont, 0.5, fg, 1, cv::LINE_AA);
+  if (!ax.xlabel.empty()) {
+    int base = 0;
+    const auto ts = cv::getTextSize(ax.xlabel, kFont, 0.45, 1, &base);
+    cv::putText(img, ax.xlabel, {plot.x + (plot.width - ts.width) / 2, size.height - 8}, kFont, 0.45, fg, 1, cv::LINE_AA);
+  }
+  if (!ax.ylabel.empty()) {
+    // Rotated text: draw into a strip and rotate it.
+    int base = 0;
+    const auto ts = cv::getTextSize(ax.ylabel, kFont, 0.45, 1, &base);
+    cv::Mat strip(ts.height + base + 4, ts.width + 4, CV_8UC3, cv::Scalar(255, 255, 255));
+    cv::putText(strip, ax.ylabel, {2, ts.height + 1}, kFont, 0.45, fg, 1, cv::LINE_AA);
+    cv::Mat rot;
+    cv::rotate(strip, rot, cv::ROTATE_90_COUNTERCLOCKWISE);
+    const int yy = std::max(0, plot.y + (plot.height - rot.rows) / 2);
+    if (rot.rows <= size.height - yy && rot.cols + 2 <= size.width) rot.copyTo(img(cv::Rect(2, yy, rot.cols, rot.rows)));
+  }
+  int ly = plot.y + 8;
+  int lw = 0;
+  for (const auto& s : ax.series)
+    if (!s.label.empty()) {
+      int base = 0;
+      lw = std::max(lw, cv::getTextSize(s.label, kFont, 0.4, 1, &base).width);
+    }
+  for (const auto& h : ax.hlines)
+    if (!h.label.empty()) {
+      int base = 0;
+      lw = std::max(lw, cv::getTextSize(h.label, kFont, 0.4, 1, &base).width);
+    }
+  const int lx = plot.x + plot.width - lw - 40;
+  auto legend_row = [&](const std::string& text, const cv::Scalar& c, bool marker, int mk, bool dashed) {
+    cv::rectangle(img, {lx - 4, ly - 6}, {lx + lw + 34, ly + 8}, cv::Scalar(255, 255, 255), cv::FILLED);
+    if (marker) cv::drawMarker(img, {lx + 12, ly + 1}, c, mk, 7, 1, cv::LINE_AA);
+    else if (dashed) dashed_line(img, {lx, ly + 1}, {lx + 24, ly + 1}, c, 1);
+    else cv::line(img, {lx, ly + 1}, {lx + 24, ly + 1}, c, 2, cv::LINE_AA);
+    cv::putText(img, text, {lx + 30, ly + 5}, kFont, 0.4, fg, 1, cv::LINE_AA);
+    ly += 15;
+  };
+  for (const auto& s : ax.series)
+    if (!s.label.empty()) legend_row(s.label, s.color, s.style == Series::Style::kMarkers, s.marker, false);
+  for (const auto& h : ax.hlines)
+    if (!h.label.empty()) legend_row(h.label, h.color, false, 0, h.dashed);
+  return img;
+}
+
+cv::Mat render_grid(const std::vector<Axes>& panels, int cols, cv::Size panel, const std::string& title) {
+  cols = std::max(1, cols);
+  const int rows = static_cast<int>((panels.size() + static_cast<std::size_t>(cols) - 1) / static_cast<std::size_t>(cols));
+  const int head = title.empty() ? 0 : 30;
+  cv::Mat img(std::max(1, rows) * panel.height + head, cols * panel.width, CV_8UC3, cv::Scalar(255, 255, 255));
+  if (!title.empty()) cv::putText(img, title, {10, 21}, kFont, 0.6, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  for (std::size_t i = 0; i < panels.size(); ++i) {
+    const int r = static_cast<int>(i) / cols, c = static_cast<int>(i) % cols;
+    render_axes(panels[i], panel).copyTo(img(cv::Rect(c * panel.width, head + r * panel.height, panel.width, panel.height)));
+  }
+  return img;
+}
+
+core::Status save_png(const std::string& path, const cv::Mat& image) {
+  try {
+    if (!cv::imwrite(path, image)) return core::make_error("io", "cannot write '" + path + "'");
+  } catch (const cv::Exception& e) {
+    return core::make_error("io", "cannot write '" + path + "': " + e.what());
+  }
+  return core::Ok{};
+}
+
+}  // namespace dvslam::eval

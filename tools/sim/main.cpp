@@ -1,0 +1,45 @@
+// dvslam-sim: runs the covariance-form SLAM filters (and any registered filter) on the paper's
+// simulation (§10), on an exported CSV folder, or on the MRCLAM real data set, and writes
+// metrics.json, comparison.md, trajectory.csv and plots.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <exception>
+#include <iostream>
+
+#include "sim_app.hpp"
+
+int main(int argc, char** argv) {
+  dvslam::tools::SimAppOptions opt;
+  CLI::App app{
+      "dvslam-sim: EKF-, SVSF- and ASVSF-SLAM (and every registered filter) on the paper's simulation, an exported\n"
+      "scenario folder or the MRCLAM data set. Writes DIR/metrics.json, comparison.md, trajectory.csv and plots\n"
+      "(trajectory.png, rmse.png, psi.png, nees.png).",
+      "dvslam-sim"};
+  app.add_option("--scenario", opt.scenario, "paper | paper-mismatch")->check(CLI::IsMember({"paper", "paper-mismatch"}));
+  app.add_option("--filter", opt.filters,
+                 "ekf | svsf | asvsf | odometry | all (or a comma-separated list; 'all' = odometry + every SLAM filter)")
+      ->delimiter(',');
+  app.add_option("--runs", opt.runs, "Monte-Carlo runs (seeds S, S+1, ...)")->check(CLI::Range(1, 100000));
+  app.add_option("--seed", opt.seed, "seed of the first run");
+  app.add_option("--out", opt.out, "output directory");
+  app.add_option("--export", opt.export_dir, "write the scenario of --seed as CSV to DIR (controls, observations, truth, noise) and exit");
+  app.add_option("--from", opt.from_dir, "run on an exported folder instead of generating the scenario");
+  app.add_option("--dataset", opt.dataset, "real data: mrclam:PATH (e.g. mrclam:../shared/data/mrclam/MRCLAM_Dataset6)");
+  app.add_option("--robot", opt.robots, "MRCLAM robot(s) 1..5 (comma-separated, or 'all')")->delimiter(',');
+  app.add_option("--config", opt.config, "YAML: scenario:, filter:, ekf:, svsf:, asvsf:, ..., mrclam: sections");
+  app.add_option("--association", opt.association, "oracle (true ids) | nn (ids removed: Mahalanobis nearest neighbour)")
+      ->check(CLI::IsMember({"oracle", "nn"}));
+  app.add_flag("--no-plots", opt.no_plots, "skip the PNG plots");
+  app.add_option("--log-level", opt.log_level, "trace|debug|info|warn|error");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    return dvslam::tools::run_sim_app(opt);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "dvslam-sim: error: %s\n", e.what());
+    return 2;
+  }
+}

@@ -1,0 +1,27 @@
+#pragma once
+// The logic of dvslam-sim, callable from tests.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace dvslam::tools {
+
+struct SimAppOptions {
+  std::string scenario{"paper"};
+  std::vector<std::string> filters{"all"};
+  int runs{1};
+  std::uint64_t seed{1};
+  std::string out{"out/sim"};
+  std::string export_dir, from_dir;
+  std::string dataset;              ///< "mrclam:PATH"
+  std::vector<std::string> robots;  ///< "1".."5" or "all"
+  std::string config;
+  std::string association{"oracle"};
+  bool no_plots{false};
+  std::string log_level{"info"};
+};
+
+/// Returns the process exit code (0 on success); throws on configuration errors.
+int run_sim_app(const SimAppOptions& options);
+
+}  // namespace dvslam::tools
