@@ -17,6 +17,8 @@ void AsvsfOptions::load(core::ConfigNode& n) {
   n.get("epsilon", epsilon, core::Range{0.0, 1.0, false, true});
   std::string p = to_string(pinv);
   if (n.get("pinv", p, {"basic", "covariance"})) pinv = parse_pseudo_inverse(p);
+  std::string gf = gain_form == GainForm::kDiagonal ? "diagonal" : "matrix";
+  if (n.get("gain", gf, {"diagonal", "matrix"})) gain_form = gf == "diagonal" ? GainForm::kDiagonal : GainForm::kMatrix;
   n.get("reacquire_after_s", reacquire_after_s, core::Range{0.0, 1e12});
   validate();
 }
@@ -45,7 +47,8 @@ bool AsvsfSlam::correct(const Observation& obs, Linearization& lin, UpdateReport
     Eigen::MatrixXd H_A(m, 3 + d);
     H_A << lin.H_r, lin.H_m;
     const Eigen::MatrixXd Hp = H_A.transpose() * Eigen::MatrixXd(pseudo_inverse(MatX6(H_A * H_A.transpose())));
-    const Eigen::MatrixXd K_A = Hp * gain.g.asDiagonal();
+    const Eigen::MatrixXd K_A = asvsf_.gain_form == AsvsfOptions::GainForm::kDiagonal ? Eigen::MatrixXd(Hp * gain.g.asDiagonal())
+                                                                                       : Eigen::MatrixXd(Hp * gain.G);
     if (!K_A.allFinite()) return false;
     // K e⁻ = H⁺ (a ∘ sat(Ψ⁻¹ e⁻)): no division by e in the state update.
     const Eigen::VectorXd dX = Hp * gain.correction;
@@ -53,7 +56,8 @@ bool AsvsfSlam::correct(const Observation& obs, Linearization& lin, UpdateReport
     joseph_update_local(K_A.topRows(3), K_A.bottomRows(d), lin);
   } else {
     const Eigen::MatrixXd Hp = lin.PHt * Eigen::MatrixXd(pseudo_inverse(lin.HPHt));
-    const Eigen::MatrixXd K = Hp * gain.g.asDiagonal();
+    const Eigen::MatrixXd K = asvsf_.gain_form == AsvsfOptions::GainForm::kDiagonal ? Eigen::MatrixXd(Hp * gain.g.asDiagonal())
+                                                                                     : Eigen::MatrixXd(Hp * gain.G);
     if (!K.allFinite()) return false;
     add_to_mean(Hp * gain.correction);
     joseph_update_dense(K, lin);

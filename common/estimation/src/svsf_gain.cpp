@@ -56,11 +56,14 @@ AdaptiveGain asvsf_gain(const VecX6& e, const VecX6& a, const MatX6& HPHt, const
   out.w = out.Psi_inv * e;
   out.correction.resize(m);
   out.g.resize(m);
+  out.G.resize(m, m);
   for (int i = 0; i < m; ++i) {
     const double s = saturate(out.w(i));
     out.correction(i) = a(i) * s;
     // g_i = a_i sat(w_i)/e_i; at |e_i| < ε its limit a_i (Ψ⁻¹)_ii (no division by a tiny e_i).
     out.g(i) = std::abs(e(i)) < opt.epsilon ? a(i) * out.Psi_inv(i, i) : out.correction(i) / e(i);
+    // Row i of G: a_i (Ψ⁻¹)_i,: scaled by 1/|w_i| when saturated, so (G e)_i = a_i sat(w_i).
+    out.G.row(i) = (a(i) / std::max(1.0, std::abs(out.w(i)))) * out.Psi_inv.row(i);
   }
   return out;
 }

@@ -1,3 +1,6 @@
 dvslam_gtest(test_estimation_models
   SOURCES test_models.cpp test_chi2.cpp
   LIBS dvslam::estimation)
+dvslam_gtest(test_estimation_filters
+  SOURCES test_slam_state.cpp test_svsf_gain.cpp test_filters.cpp
+  LIBS dvslam::estimation dvslam::sim_paper)

@@ -16,10 +16,20 @@ struct AsvsfOptions {
   /// Floor of Ā's diagonal, and the |e_i| below which the gain takes its limit a_i (Ψ⁻¹)_ii.
   double epsilon{1e-9};
   PseudoInverse pinv{PseudoInverse::kBasic};
+  /// The gain used in the covariance update (the state correction K e = H⁺(a ∘ sat(Ψ⁻¹e)) is the same):
+  /// kMatrix [choice, default]: K = H⁺ G, G = diag(a_i / max(1, |w_i|)) Ψ⁻¹ — no division by e; inside
+  ///   the layer (unclamped) Ā Ψ⁻¹ = H P Hᵀ S⁻¹, i.e. the linear map actually applied to e, which is
+  ///   what the Joseph form needs;
+  /// kDiagonal: K = H⁺ diag(g), g_i = a_i sat(w_i)/e_i (the paper's form, ALGORITHMS.md §5.3). With a
+  ///   non-diagonal Ψ, g_i is a ratio of two small numbers when e_i is small but not below ε: the
+  ///   covariance then jumps, and rounding differences grow exponentially from step to step (the
+  ///   rotated-world test diverges by 5e-4 rad in 60 steps), which is why it is not the default.
+  enum class GainForm { kDiagonal, kMatrix } gain_form{GainForm::kMatrix};
   /// A landmark not updated for longer than this (filter time, s) is "re-acquired": ē_j ← 0.
   double reacquire_after_s{1.0};
 
-  /// Keys: gamma, psi_min, psi_max, epsilon, pinv (basic|covariance), reacquire_after_s.
+  /// Keys: gamma, psi_min, psi_max, epsilon, pinv (basic|covariance), gain (diagonal|matrix),
+  /// reacquire_after_s.
   void load(core::ConfigNode& n);
   void validate() const;
   AdaptiveGainOptions gain_options() const { return {psi_min, psi_max, epsilon}; }

@@ -31,7 +31,10 @@ struct AdaptiveGain {
   MatX6 Psi_inv;      ///< pinv(Ψ)
   VecX6 w;            ///< Ψ⁻¹ e
   VecX6 correction;   ///< a ∘ sat(w): the measurement-space correction, K e = H⁺ correction
-  VecX6 g;            ///< the diagonal gain for the covariance update, K = H⁺ diag(g)
+  VecX6 g;            ///< the diagonal gain for the covariance update, K = H⁺ diag(g) (§5.3)
+  /// The measurement-space gain as a full matrix: G = diag(a_i / max(1, |w_i|)) Ψ⁻¹, so that
+  /// G e = a ∘ sat(w) exactly without any division by e (K = H⁺ G). [choice] alternative to g.
+  MatX6 G;
 };
 struct AdaptiveGainOptions {
   double psi_min{1e-3};   ///< clamp of diag Ψ (m)
@@ -39,7 +42,7 @@ struct AdaptiveGainOptions {
   double epsilon{1e-9};   ///< floor of Ā's diagonal and the |e_i| below which g_i takes its limit
 };
 /// Ψ = (Ā⁻¹ H P Hᵀ S⁻¹)⁻¹ = S (H P Hᵀ)⁺ Ā with Ā = diag(max(a, ε)); diag Ψ clamped to
-/// [ψ_min, ψ_max]; w = Ψ⁺ e; g_i = a_i sat(w_i)/e_i, or a_i (Ψ⁺)_ii where |e_i| < ε.
+/// [ψ_min, ψ_max]; w = Ψ⁺ e; g_i = a_i sat(w_i)/e_i, or a_i (Ψ⁺)_ii where |e_i| < ε; G as above.
 AdaptiveGain asvsf_gain(const VecX6& e, const VecX6& a, const MatX6& HPHt, const MatX6& S, const AdaptiveGainOptions& opt);
 
 }  // namespace dvslam::estimation

@@ -1,0 +1,433 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/LU>
+#include <cstring>
+#include <map>
+#include <random>
+
+#include "dvslam/estimation/asvsf.hpp"
+#include "dvslam/estimation/data_association.hpp"
+#include "dvslam/estimation/dead_reckoning.hpp"
+#include "dvslam/estimation/ekf.hpp"
+#include "dvslam/estimation/filter_factory.hpp"
+#include "dvslam/estimation/sequence.hpp"
+#include "dvslam/estimation/svsf.hpp"
+#include "dvslam/sim/paper_scenario.hpp"
+
+using namespace dvslam;
+using namespace dvslam::estimation;
+
+namespace {
+
+/// A linear measurement model h = A_r r + A_m m (3-D landmarks), for the linear-Gaussian test.
+class LinearTestModel final : public MeasurementModel {
+ public:
+  LinearTestModel(const Eigen::Matrix3d& A_r, const Eigen::Matrix3d& A_m) : A_r_(A_r), A_m_(A_m) {}
+  std::string name() const override { return "linear_test"; }
+  LandmarkKind landmark_kind() const override { return LandmarkKind::kPoint3; }
+  int z_dim() const override { return 3; }
+  std::optional<VecX6> predict(const core::Pose2& r, const VecX6& m, MatX3* J_z_r, MatX6* J_z_m) const override {
+    if (J_z_r) *J_z_r = A_r_;
+    if (J_z_m) *J_z_m = A_m_;
+    return VecX6(A_r_ * r.vector() + A_m_ * Eigen::Vector3d(m));
+  }
+  std::optional<LandmarkInit> initialize(const core::Pose2& r, const Observation& obs) const override {
+    LandmarkInit init;
+    const Eigen::Matrix3d Ai = A_m_.inverse();
+    init.m = Ai * (Eigen::Vector3d(obs.z) - A_r_ * r.vector());
+    init.G_r = -Ai * A_r_;
+    init.G_z = Ai;
+    init.P_extra = MatX6::Zero(3, 3);
+    return init;
+  }
+  Eigen::Matrix3d A_r_, A_m_;
+};
+
+Eigen::Matrix3d random_matrix(std::mt19937& rng, double diag) {
+  std::normal_distribution<double> N(0, 0.3);
+  Eigen::Matrix3d A;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) A(i, j) = N(rng) + (i == j ? diag : 0.0);
+  return A;
+}
+
+/// A short paper-scenario sequence (stereo points, true ids).
+Sequence short_paper_sequence(std::uint64_t seed, int laps = 1, bool mismatch = false) {
+  auto o = mismatch ? sim::PaperScenarioOptions::paper_mismatch() : sim::PaperScenarioOptions::paper();
+  o.laps = laps;
+  return sim::generate_paper_run(o, seed).sequence;
+}
+
+bool bit_equal(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  return a.rows() == b.rows() && a.cols() == b.cols() && std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0;
+}
+
+}  // namespace
+
+TEST(EkfSlam, EqualsALinearKalmanFilterOnALinearGaussianProblem) {
+  // θ is deterministic (zero variance, ω = 0, no θ floor) so the whole problem is linear-Gaussian in
+  // (x, y, m_1..m_N): the EKF must reproduce the textbook dense Kalman filter.
+  std::mt19937 rng(11);
+  std::normal_distribution<double> N(0, 1);
+  const Eigen::Matrix3d A_r = random_matrix(rng, -1.0), A_m = random_matrix(rng, 1.0);
+  auto model = std::make_shared<LinearTestModel>(A_r, A_m);
+  FilterOptions fo;
+  fo.motion.q_floor_xy = 0;
+  fo.motion.q_floor_theta = 0;
+  EkfSlam ekf(model, fo);
+  const double th0 = 0.4;
+  Eigen::Matrix3d P0 = Eigen::Matrix3d::Zero();
+  P0(0, 0) = 0.02, P0(1, 1) = 0.03, P0(0, 1) = P0(1, 0) = 0.005;
+  ekf.initialize(core::Pose2(1.0, -2.0, th0), P0);
+  // Dense reference.
+  Eigen::VectorXd X(3);
+  X << 1.0, -2.0, th0;
+  Eigen::MatrixXd P = P0;
+  std::vector<std::uint64_t> ids;
+  for (int step = 0; step < 30; ++step) {
+    Control u;
+    u.v = 0.5 + 0.1 * N(rng);
+    u.w = 0.0;
+    u.dt = 0.1;
+    u.M = Eigen::Vector2d(0.01, 0.0).asDiagonal();
+    ekf.predict(u);
+    const int n = static_cast<int>(X.size());
+    Eigen::MatrixXd F = Eigen::MatrixXd::Identity(n, n);
+    F(0, 2) = -u.dt * u.v * std::sin(th0);
+    F(1, 2) = u.dt * u.v * std::cos(th0);
+    Eigen::Matrix<double, 3, 2> F_u;
+    F_u << u.dt * std::cos(th0), 0, u.dt * std::sin(th0), 0, 0, u.dt;
+    Eigen::MatrixXd Q = Eigen::MatrixXd::Zero(n, n);
+    Q.topLeftCorner(3, 3) = F_u * u.M * F_u.transpose();
+    X(0) += u.dt * u.v * std::cos(th0);
+    X(1) += u.dt * u.v * std::sin(th0);
+    P = F * P * F.transpose() + Q;
+    // Observations: two known landmarks + one new landmark every 5 steps.
+    std::vector<Observation> obs;
+    std::vector<std::uint64_t> use = ids;
+    if (use.size() > 2) use.erase(use.begin(), use.end() - 2);
+    if (step % 5 == 0) use.push_back(100 + static_cast<std::uint64_t>(step));
+    for (auto id : use) {
+      Observation o;
+      o.landmark_id = id;
+      o.z = VecX6(3);
+      for (int i = 0; i < 3; ++i) o.z(i) = 2.0 * N(rng);
+      o.R = (Eigen::Vector3d(0.01, 0.02, 0.015)).asDiagonal();
+      obs.push_back(o);
+    }
+    const UpdateReport rep = ekf.update(obs);
+    EXPECT_EQ(rep.rejected, 0);
+    for (const auto& o : obs) {
+      const auto it = std::find(ids.begin(), ids.end(), o.landmark_id);
+      const int nn = static_cast<int>(X.size());
+      if (it == ids.end()) {
+        // Augment: m = A_m⁻¹ (z − A_r r).
+        const Eigen::Matrix3d Ai = A_m.inverse();
+        Eigen::MatrixXd J = Eigen::MatrixXd::Zero(nn + 3, nn + 3);
+        J.topLeftCorner(nn, nn).setIdentity();
+        J.block(nn, 0, 3, 3) = -Ai * A_r;
+        J.block(nn, nn, 3, 3) = Ai;
+        Eigen::MatrixXd big = Eigen::MatrixXd::Zero(nn + 3, nn + 3);
+        big.topLeftCorner(nn, nn) = P;
+        big.bottomRightCorner(3, 3) = o.R;
+        P = J * big * J.transpose();
+        X.conservativeResize(nn + 3);
+        X.tail(3) = Ai * (Eigen::Vector3d(o.z) - A_r * X.head(3));
+        ids.push_back(o.landmark_id);
+      } else {
+        const int off = 3 + 3 * static_cast<int>(it - ids.begin());
+        Eigen::MatrixXd H = Eigen::MatrixXd::Zero(3, nn);
+        H.leftCols(3) = A_r;
+        H.middleCols(off, 3) = A_m;
+        const Eigen::MatrixXd S = H * P * H.transpose() + Eigen::MatrixXd(o.R);
+        const Eigen::MatrixXd K = P * H.transpose() * S.inverse();
+        X += K * (Eigen::VectorXd(o.z) - H * X);
+        const Eigen::MatrixXd IKH = Eigen::MatrixXd::Identity(nn, nn) - K * H;
+        P = IKH * P * IKH.transpose() + K * Eigen::MatrixXd(o.R) * K.transpose();
+      }
+    }
+    ASSERT_EQ(ekf.state().dim(), X.size());
+    EXPECT_LT((Eigen::VectorXd(ekf.state().X()) - X).norm(), 1e-9 * (1.0 + X.norm())) << "step " << step;
+    EXPECT_LT((Eigen::MatrixXd(ekf.state().P()) - P).norm(), 1e-9 * (1.0 + P.norm())) << "step " << step;
+  }
+  EXPECT_GT(ekf.num_landmarks(), 5u);
+}
+
+TEST(CovarianceFilters, ZeroInnovationChangesNothing) {
+  auto model = std::make_shared<StereoPointModel>();
+  for (const std::string kind : {"ekf", "svsf", "asvsf"}) {
+    auto f = make_filter(kind, model);
+    f->initialize(core::Pose2(0.5, -0.2, 0.3), Eigen::Matrix3d::Identity() * 0.01);
+    Observation o;
+    o.landmark_id = 7;
+    o.z = Eigen::Vector3d(3.0, 0.5, 1.0);
+    o.R = Eigen::Matrix3d::Identity() * 0.01;
+    f->update({o});
+    Control u{0.5, 0.1, 0.1, Eigen::Matrix2d::Identity() * 1e-3};
+    f->predict(u);
+    const auto snap = f->snapshot();
+    // The exact prediction: e = 0 in every component.
+    const auto lm = f->landmark(7);
+    ASSERT_TRUE(lm);
+    o.z = *model->predict(f->pose(), lm->mean, nullptr, nullptr);
+    const auto rep = f->update({o});
+    EXPECT_EQ(rep.updates, 1) << kind;
+    const auto after = f->snapshot();
+    EXPECT_TRUE(after.mean.allFinite() && after.dense.allFinite()) << kind;
+    EXPECT_LT((after.mean - snap.mean).norm(), 1e-12) << kind;
+    if (kind != "ekf") {
+      // SVSF/ASVSF: a = |e| + γ|ē| = 0 (no memory yet) ⇒ zero gain ⇒ P unchanged too.
+      EXPECT_LT((after.dense - snap.dense).norm(), 1e-15) << kind;
+    }
+  }
+}
+
+TEST(CovarianceFilters, TinyInnovationComponentsStayFinite) {
+  auto model = std::make_shared<StereoPointModel>();
+  for (const std::string kind : {"svsf", "asvsf"}) {
+    for (const std::string pinv : {"basic", "covariance"}) {
+      for (const std::string gain : {"diagonal", "matrix"}) {
+        if (kind == "svsf" && gain == "matrix") continue;
+        auto node = core::ConfigNode::from_string("pinv: " + pinv + (kind == "asvsf" ? "\ngain: " + gain : std::string()));
+        auto f = make_filter(kind, model, {}, &node);
+        f->initialize(core::Pose2(), Eigen::Matrix3d::Identity() * 0.01);
+        Observation o;
+        o.landmark_id = 3;
+        o.z = Eigen::Vector3d(2.0, 0.0, 0.5);
+        o.R = Eigen::Matrix3d::Identity() * 0.01;
+        f->update({o});
+        for (int k = 0; k < 20; ++k) {
+          f->predict(Control{0.2, 0.05, 0.1, Eigen::Matrix2d::Identity() * 1e-3});
+          const auto lm = f->landmark(3);
+          VecX6 z = *model->predict(f->pose(), lm->mean, nullptr, nullptr);
+          // One component exactly zero, one tiny, one normal.
+          z(0) += 0.0;
+          z(1) += (k % 2 ? 1e-300 : 1e-12);
+          z(2) += 0.05;
+          o.z = z;
+          f->update({o});
+        }
+        const auto s = f->snapshot();
+        EXPECT_TRUE(s.mean.allFinite() && s.dense.allFinite()) << kind << " " << pinv << " " << gain;
+        EXPECT_LT(s.dense.norm(), 10.0) << kind << " " << pinv << " " << gain;
+      }
+    }
+  }
+}
+
+TEST(CovarianceFilters, SnapshotRestoreResumesBitExactly) {
+  const Sequence seq = short_paper_sequence(5);
+  auto model = std::make_shared<StereoPointModel>();
+  for (const std::string kind : {"ekf", "svsf", "asvsf"}) {
+    auto a = make_filter(kind, model);
+    a->initialize(seq.start_pose, seq.start_covariance);
+    const std::size_t half = seq.frames.size() / 2;
+    auto step = [&](SlamFilter& f, std::size_t k) {
+      const auto& c = seq.controls[k];
+      Control u{c.v, c.w, 0.1, c.M_density / 0.1};
+      f.predict(u);
+      f.update(seq.frames[k].observations);
+    };
+    for (std::size_t k = 0; k < half; ++k) step(*a, k);
+    auto b = make_filter(kind, model);
+    b->restore(a->snapshot());
+    for (std::size_t k = half; k < seq.frames.size(); ++k) {
+      step(*a, k);
+      step(*b, k);
+    }
+    const auto sa = a->snapshot(), sb = b->snapshot();
+    EXPECT_TRUE(bit_equal(sa.mean, sb.mean)) << kind;
+    EXPECT_TRUE(bit_equal(sa.dense, sb.dense)) << kind;
+    EXPECT_EQ(sa.extra, sb.extra) << kind;
+    ASSERT_EQ(sa.landmarks.size(), sb.landmarks.size());
+    for (std::size_t i = 0; i < sa.landmarks.size(); ++i) {
+      EXPECT_EQ(sa.landmarks[i].id, sb.landmarks[i].id);
+      EXPECT_EQ(sa.landmarks[i].observations, sb.landmarks[i].observations);
+      EXPECT_TRUE(bit_equal(sa.landmarks[i].posterior_error, sb.landmarks[i].posterior_error));
+    }
+  }
+  // A snapshot of another kind is refused.
+  auto e = make_filter("ekf", model);
+  auto s = make_filter("svsf", model);
+  EXPECT_THROW(s->restore(e->snapshot()), std::invalid_argument);
+}
+
+TEST(CovarianceFilters, AngleWrappingAtPiIsInvisible) {
+  // The same world rotated by π/2: the run with the heading crossing ±π must equal the rotated run
+  // without crossing (rotation equivariance), for both measurement models.
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> U(-4, 4);
+  for (bool planar : {true, false}) {
+    std::shared_ptr<const MeasurementModel> model;
+    if (planar) model = std::make_shared<RangeBearingModel>();
+    else model = std::make_shared<StereoPointModel>();
+    std::vector<Eigen::Vector3d> lms;
+    for (int i = 0; i < 12; ++i) lms.emplace_back(U(rng), U(rng), 0.5);
+    const double rot = M_PI / 2;
+    // (ASVSF with the paper's diagonal covariance gain g_i = a_i sat(w_i)/e_i is left out: dividing by
+    // small innovation components amplifies rounding differences step after step, see
+    // AsvsfOptions::gain_form; its default matrix form is tested.)
+    for (const std::string kind : {"ekf", "svsf", "asvsf", "asvsf-covariance"}) {
+      auto node = core::ConfigNode::from_string(kind == "asvsf-covariance" ? "pinv: covariance" : "{}");
+      const std::string k0 = kind == "asvsf-covariance" ? "asvsf" : kind;
+      auto a = make_filter(k0, model, {}, &node), b = make_filter(k0, model, {}, &node);
+      const core::Pose2 ra(0.3, 0.1, M_PI - 0.3), rb(ra.x * std::cos(-rot) - ra.y * std::sin(-rot),
+                                                     ra.x * std::sin(-rot) + ra.y * std::cos(-rot), ra.theta - rot);
+      Eigen::Matrix3d P0 = Eigen::Matrix3d::Identity() * 1e-4;
+      a->initialize(ra, P0);
+      b->initialize(rb, P0);
+      core::Pose2 truth = ra;
+      bool crossed = false;
+      for (int k = 0; k < 60; ++k) {
+        const Control u{0.3, 0.2, 0.1, Eigen::Vector2d(1e-3, 1e-3).asDiagonal()};
+        a->predict(u);
+        b->predict(u);
+        truth = core::Pose2(truth.x + 0.03 * std::cos(truth.theta), truth.y + 0.03 * std::sin(truth.theta), truth.theta + 0.02);
+        crossed |= truth.theta < 0;
+        std::vector<Observation> obs;
+        for (std::size_t i = 0; i < lms.size(); ++i) {
+          VecX6 m = planar ? VecX6(lms[i].head<2>()) : VecX6(lms[i]);
+          auto z = model->predict(truth, m, nullptr, nullptr);
+          if (!z) continue;
+          Observation o;
+          o.landmark_id = i + 1;
+          o.z = *z;
+          for (int j = 0; j < o.z.size(); ++j) o.z(j) += 0.01 * std::sin(3.0 * k + 1.7 * j + static_cast<double>(i));  // deterministic "noise"
+          o.R = MatX6::Identity(o.z.size(), o.z.size()) * 0.01;
+          obs.push_back(o);
+        }
+        a->update(obs);
+        b->update(obs);
+      }
+      ASSERT_TRUE(crossed);
+      const core::Pose2 pa = a->pose(), pb = b->pose();
+      const double c = std::cos(rot), s = std::sin(rot);
+      EXPECT_NEAR(pa.x, c * pb.x - s * pb.y, 1e-8) << kind << planar;
+      EXPECT_NEAR(pa.y, s * pb.x + c * pb.y, 1e-8) << kind << planar;
+      EXPECT_NEAR(core::wrap_angle(pa.theta - (pb.theta + rot)), 0.0, 1e-9) << kind << planar;
+      EXPECT_GT(pa.theta, -M_PI);
+      EXPECT_LE(pa.theta, M_PI);
+      Eigen::Matrix3d T = Eigen::Matrix3d::Identity();
+      T.topLeftCorner<2, 2>() << c, -s, s, c;
+      EXPECT_LT((a->pose_covariance() - T * b->pose_covariance() * T.transpose()).norm(), 1e-9) << kind << planar;
+    }
+  }
+}
+
+TEST(CovarianceFilters, KnownIdGateRejectsOutliers) {
+  auto model = std::make_shared<StereoPointModel>();
+  for (bool gate : {false, true}) {
+    FilterOptions fo;
+    fo.gate_known_ids = gate;
+    EkfSlam f(model, fo);
+    f.initialize(core::Pose2(), Eigen::Matrix3d::Identity() * 1e-4);
+    Observation o{5, Eigen::Vector3d(3, 1, 0.5), Eigen::Matrix3d::Identity() * 0.01};
+    f.update({o});
+    const auto before = f.snapshot();
+    o.z = Eigen::Vector3d(8, -3, 0.5);  // 6 m off
+    const auto rep = f.update({o});
+    EXPECT_EQ(rep.rejected, gate ? 1 : 0);
+    EXPECT_EQ(rep.updates, gate ? 0 : 1);
+    EXPECT_EQ(rep.associated_ids[0], gate ? 0u : 5u);
+    EXPECT_EQ((f.snapshot().mean - before.mean).norm() == 0.0, gate);
+  }
+}
+
+TEST(DataAssociation, NearestNeighbourRecoversTheIdsOfASimulation) {
+  Sequence seq = short_paper_sequence(3);
+  std::map<std::uint64_t, std::map<std::uint64_t, int>> votes;  // auto id → true id → count
+  auto model = std::make_shared<StereoPointModel>();
+  EkfSlam f(model);
+  f.initialize(seq.start_pose, seq.start_covariance);
+  int total = 0;
+  for (std::size_t k = 0; k < seq.frames.size(); ++k) {
+    const auto& c = seq.controls[k];
+    f.predict(Control{c.v, c.w, 0.1, c.M_density / 0.1});
+    std::vector<Observation> obs = seq.frames[k].observations;
+    std::vector<std::uint64_t> truth;
+    for (auto& o : obs) {
+      truth.push_back(o.landmark_id);
+      o.landmark_id = 0;
+    }
+    const auto rep = f.update(obs);
+    for (std::size_t i = 0; i < obs.size(); ++i) {
+      if (rep.associated_ids[i] == 0) continue;
+      ++votes[rep.associated_ids[i]][truth[i]];
+      ++total;
+    }
+  }
+  int consistent = 0;
+  for (const auto& [auto_id, m] : votes) {
+    EXPECT_GE(auto_id, FilterOptions{}.auto_id_base);
+    int best = 0;
+    for (const auto& [tid, n] : m) best = std::max(best, n);
+    consistent += best;
+  }
+  EXPECT_GT(consistent, 0.99 * total);
+  EXPECT_LE(f.num_landmarks(), seq.landmarks.size() + 3);
+  // Greedy uniqueness: two identical observations cannot both take the same landmark.
+  const auto lm = f.landmarks().front();
+  Observation o{0, *model->predict(f.pose(), lm.mean, nullptr, nullptr), Eigen::Matrix3d::Identity() * 0.01};
+  const auto a = associate_nearest_neighbour(f, {o, o}, 0.999);
+  EXPECT_EQ(a[0].landmark_id, lm.id);
+  EXPECT_NE(a[1].landmark_id, lm.id);
+}
+
+TEST(DeadReckoning, IgnoresObservations) {
+  auto f = make_filter("odometry", std::make_shared<StereoPointModel>());
+  f->initialize(core::Pose2(), Eigen::Matrix3d::Identity() * 1e-6);
+  f->predict(Control{1.0, 0.0, 1.0, Eigen::Matrix2d::Identity() * 1e-2});
+  const auto rep = f->update({Observation{1, Eigen::Vector3d(1, 0, 0), Eigen::Matrix3d::Identity()}});
+  EXPECT_EQ(rep.rejected, 1);
+  EXPECT_EQ(f->num_landmarks(), 0u);
+  EXPECT_NEAR(f->pose().x, 1.0, 1e-12);
+  EXPECT_GT(f->pose_covariance()(0, 0), 1e-3);
+}
+
+TEST(FilterFactory, KindsOptionsAndErrors) {
+  const auto reg = builtin_filters();
+  for (const char* k : {"odometry", "ekf", "svsf", "asvsf"}) EXPECT_TRUE(reg.contains(k)) << k;
+  auto model = std::make_shared<StereoPointModel>();
+  EXPECT_THROW(make_filter("nope", model), std::invalid_argument);
+  EXPECT_THROW(make_filter("ekf", nullptr), std::invalid_argument);
+  auto node = core::ConfigNode::from_string("gamma: 0.3\npinv: covariance\npsi: [0.2, 0.2, 0.3]\n");
+  auto f = make_filter("svsf", model, {}, &node);
+  node.finish();
+  const auto& o = dynamic_cast<SvsfSlam&>(*f).svsf_options();
+  EXPECT_DOUBLE_EQ(o.gamma, 0.3);
+  EXPECT_EQ(o.pinv, PseudoInverse::kCovariance);
+  EXPECT_EQ(o.psi.size(), 3u);
+  auto bad = core::ConfigNode::from_string("gamma: 1.5\n");
+  EXPECT_THROW(make_filter("svsf", model, {}, &bad), core::ConfigError);
+  auto bad2 = core::ConfigNode::from_string("pinv: magic\n");
+  EXPECT_THROW(make_filter("asvsf", model, {}, &bad2), core::ConfigError);
+  auto unknown = core::ConfigNode::from_string("gama: 0.2\n");
+  make_filter("asvsf", model, {}, &unknown);
+  EXPECT_THROW(unknown.finish(), core::ConfigError);
+  AsvsfOptions ao;
+  ao.psi_max = 0.0;
+  EXPECT_THROW(ao.validate(), core::ConfigError);
+  auto common = core::ConfigNode::from_string("gate_known_ids: true\nmotion:\n  exact_arc: true\n");
+  FilterOptions fo;
+  load_filter_options(common, fo);
+  common.finish();
+  EXPECT_TRUE(fo.gate_known_ids);
+  EXPECT_TRUE(fo.motion.exact_arc);
+}
+
+TEST(RunSequence, DrivesAFilterAndRecordsEveryStamp) {
+  const Sequence seq = short_paper_sequence(2);
+  auto f = make_filter("ekf", std::make_shared<StereoPointModel>());
+  RunOptions ro;
+  int calls = 0;
+  ro.progress = [&](double) { ++calls; };
+  const RunResult r = run_sequence(*f, seq, ro);
+  // The control at t_0 only sets the velocities; the frame of t_k+1 shares its stamp with the control of
+  // t_k+1: one step per interval.
+  EXPECT_EQ(r.steps.size(), seq.controls.size());
+  EXPECT_EQ(r.steps.back().t_ns, seq.end_ns);
+  EXPECT_GT(calls, 10);
+  EXPECT_EQ(r.total_new_landmarks, static_cast<std::int64_t>(f->num_landmarks()));
+  EXPECT_LT(r.steps.back().map_rmse, 0.5);
+  EXPECT_GT(r.steps.back().map_matched, 10);
+}
