@@ -1,1 +1,4 @@
 # unit tests of common/datasets
+dvslam_gtest(test_datasets_mrclam
+  SOURCES test_mrclam.cpp
+  LIBS dvslam::datasets_mrclam)
