@@ -246,7 +246,7 @@ int run_mrclam(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg)
     robots.push_back(v);
   }
   if (robots.empty()) robots.push_back(1);
-  auto model = std::make_shared<estimation::RangeBearingModel>();
+  auto model = std::make_shared<estimation::RangeBearingModel>(1e-3, cfg.mrclam.max_init_range);
   std::vector<std::string> filters = resolve_filters(opt.filters, reg);
   if (std::find(filters.begin(), filters.end(), "odometry") == filters.end()) filters.insert(filters.begin(), "odometry");
   const std::string dataset_name = "mrclam:" + fs::path(path).filename().string();

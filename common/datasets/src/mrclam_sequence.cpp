@@ -18,7 +18,9 @@ void MrclamSequenceOptions::load(core::ConfigNode& n) {
   n.get("sigma_w_per_w", sigma_w_per_w, nonneg);
   n.get("sigma_w_per_v", sigma_w_per_v, nonneg);
   n.get("sigma_range", sigma_range, nonneg);
+  n.get("sigma_range_per_m", sigma_range_per_m, nonneg);
   n.get("sigma_bearing", sigma_bearing, nonneg);
+  n.get("max_init_range", max_init_range, core::Range{0.0, 1e9});
   n.get("start_sigma_xy", start_sigma_xy, nonneg);
   n.get("start_sigma_theta", start_sigma_theta, nonneg);
   validate();
@@ -65,8 +67,6 @@ core::Result<estimation::Sequence> mrclam_sequence(const MrclamDataset& d, const
     c.M_density = Eigen::Vector2d(qv, qw).asDiagonal();  // × 1 s
     seq.controls.push_back(c);
   }
-  estimation::MatX6 R(2, 2);
-  R << o.sigma_range * o.sigma_range, 0, 0, o.sigma_bearing * o.sigma_bearing;
   for (const auto& m : r.measurements) {
     if (m.t_ns < seq.t0_ns || m.t_ns > seq.end_ns) continue;
     if (seq.frames.empty() || seq.frames.back().t_ns != m.t_ns) seq.frames.push_back({m.t_ns, {}});
@@ -74,7 +74,10 @@ core::Result<estimation::Sequence> mrclam_sequence(const MrclamDataset& d, const
     obs.landmark_id = static_cast<std::uint64_t>(m.subject);
     obs.z.resize(2);
     obs.z << m.range, m.bearing;
-    obs.R = R;
+    const double sr = o.sigma_range + o.sigma_range_per_m * std::max(0.0, m.range);
+    obs.R = estimation::MatX6::Zero(2, 2);
+    obs.R(0, 0) = sr * sr;
+    obs.R(1, 1) = o.sigma_bearing * o.sigma_bearing;
     seq.frames.back().observations.push_back(std::move(obs));
   }
   for (const auto& p : gt) seq.ground_truth.push_back({p.t_ns, p.pose});

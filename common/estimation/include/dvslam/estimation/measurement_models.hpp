@@ -3,6 +3,7 @@
 /// robot frame (§3.1) and planar range-bearing (§3.3). The monocular inverse-depth pixel model (§4.2)
 /// implements the same interface. Each model provides the prediction ẑ = h(r, m) with its Jacobians,
 /// the residual (wrapping angles) and the inverse used to initialize a new landmark.
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -54,8 +55,10 @@ class StereoPointModel final : public MeasurementModel {
 /// §3.3: z = (√q, atan2(δy, δx) − θ), δ = (mx − x, my − y); planar point landmarks (PR table 10.1).
 class RangeBearingModel final : public MeasurementModel {
  public:
-  /// Observations closer than this (m) are rejected as degenerate.
-  explicit RangeBearingModel(double min_range = 1e-3) : min_range_(min_range) {}
+  /// Observations closer than `min_range` (m) are rejected as degenerate; new landmarks are not
+  /// initialized from readings beyond `max_init_range` (m; such readings still update known landmarks).
+  explicit RangeBearingModel(double min_range = 1e-3, double max_init_range = std::numeric_limits<double>::infinity())
+      : min_range_(min_range), max_init_range_(max_init_range) {}
   std::string name() const override { return "range_bearing"; }
   LandmarkKind landmark_kind() const override { return LandmarkKind::kPoint2; }
   int z_dim() const override { return 2; }
@@ -65,6 +68,7 @@ class RangeBearingModel final : public MeasurementModel {
 
  private:
   double min_range_;
+  double max_init_range_;
 };
 
 }  // namespace dvslam::estimation

@@ -22,8 +22,10 @@ namespace dvslam::sim {
 
 /// The noise the filters assume (and, in `paper`, the noise applied).
 struct PaperNoise {
-  double sigma_v{0.05};  ///< std of the measured translational velocity per sample (m/s)
-  double sigma_w{0.03};  ///< std of the measured rotational velocity per sample (rad/s)
+  /// [choice] The paper's Table I did not survive extraction; these make dead reckoning drift by about a
+  /// metre over the two laps (its Fig. 4 shows odometry "obviously incorrect").
+  double sigma_v{0.1};   ///< std of the measured translational velocity per sample (m/s)
+  double sigma_w{0.1};   ///< std of the measured rotational velocity per sample (rad/s)
   Eigen::Vector3d sigma_z{0.1, 0.1, 0.1};  ///< std of the measured point per robot-frame axis (m)
 };
 
@@ -31,7 +33,7 @@ struct PaperNoise {
 struct PaperMismatch {
   bool enabled{false};
   /// Odometry noise n_k = a n_{k−1} + √(1−a²) σ ξ_k (same marginal std σ, correlated in time).
-  double odometry_ar_coefficient{0.95};
+  double odometry_ar_coefficient{0.8};
   /// Measured translational velocity = (1 + bias) × true + noise.
   double odometry_scale_bias{0.02};
   /// Measurement noise std = factor × σ_z, Student-t distributed with `student_t_dof` dof.
