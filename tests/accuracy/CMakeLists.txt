@@ -1,1 +1,7 @@
 # accuracy tests (label: accuracy)
+dvslam_gtest(test_estimation_accuracy
+  SOURCES test_estimation_accuracy.cpp
+  LIBS dvslam::sim_paper dvslam::datasets_mrclam dvslam::eval
+  LABELS accuracy TIMEOUT 600)
+# dvslam-sim is run by the test: build it first.
+add_dependencies(test_estimation_accuracy dvslam_sim_tool)
