@@ -181,11 +181,16 @@ void CovarianceSlamFilter::add_to_mean_local(const Linearization& lin, const Vec
 
 void CovarianceSlamFilter::joseph_update_dense(const Eigen::MatrixXd& K, const Linearization& lin) {
   // (I−KH)P(I−KH)ᵀ + KRKᵀ = P − K(PHᵀ)ᵀ − (PHᵀ)Kᵀ + K S Kᵀ = P − K Wᵀ − W Kᵀ, W = PHᵀ − ½ K S.
-  Eigen::MatrixXd W = lin.PHt;
-  W.noalias() -= 0.5 * K * lin.S;
+  const Eigen::Index n = K.rows(), m = K.cols();
+  // One pass over P (the update is memory-bound): P −= [K W] [W K]ᵀ.
+  Eigen::MatrixXd A(n, 2 * m), B(n, 2 * m);
+  A.leftCols(m) = K;
+  A.rightCols(m) = lin.PHt;
+  A.rightCols(m).noalias() -= 0.5 * K * lin.S;
+  B.leftCols(m) = A.rightCols(m);
+  B.rightCols(m) = K;
   auto P = state_.P();
-  P.noalias() -= K * W.transpose();
-  P.noalias() -= W * K.transpose();
+  P.noalias() -= A * B.transpose();
 }
 
 void CovarianceSlamFilter::joseph_update_local(const MatX6& K_r, const MatX6& K_m, const Linearization& lin) {

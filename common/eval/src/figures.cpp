@@ -20,6 +20,24 @@ std::string g(double v) {
   return buf;
 }
 
+/// The part of an over-time series that every run reaches (runs end at different times in the
+/// simulation's random paths; averages over the last few runs only are noise).
+MonteCarlo::OverTime common_horizon(const MonteCarlo::OverTime& o) {
+  MonteCarlo::OverTime c = o;
+  int full = 0;
+  for (int r : o.runs) full = std::max(full, r);
+  std::size_t n = 0;
+  while (n < o.runs.size() && o.runs[n] == full) ++n;
+  for (auto* v : {&c.t_s, &c.rmse_x, &c.rmse_y, &c.rmse_theta, &c.rmse_position, &c.anees}) v->resize(std::min(v->size(), n));
+  c.runs.resize(n);
+  const double t_end = n > 0 ? o.t_s[n - 1] : 0.0;
+  std::size_t nm = 0;
+  while (nm < c.map_t_s.size() && c.map_t_s[nm] <= t_end) ++nm;
+  c.map_t_s.resize(nm);
+  c.map_rmse.resize(nm);
+  return c;
+}
+
 }  // namespace
 
 cv::Scalar filter_color(const std::string& f) {
@@ -134,13 +152,15 @@ core::Status plot_rmse_over_time(const std::string& path, const std::vector<Filt
                           {"RMSE y", "m", &MonteCarlo::OverTime::rmse_y},
                           {"RMSE theta", "rad", &MonteCarlo::OverTime::rmse_theta},
                           {"RMSE position", "m", &MonteCarlo::OverTime::rmse_position}};
+  std::vector<FilterMonteCarlo> cut = filters;
+  for (auto& f : cut) f.over_time = common_horizon(f.over_time);
   std::vector<Axes> axes;
   for (const auto& p : panels) {
     Axes ax;
     ax.title = p.name;
     ax.xlabel = "time (s)";
     ax.ylabel = p.unit;
-    for (const auto& f : filters) {
+    for (const auto& f : cut) {
       Series s;
       s.label = f.filter;
       s.color = filter_color(f.filter);
@@ -154,7 +174,7 @@ core::Status plot_rmse_over_time(const std::string& path, const std::vector<Filt
   map.title = "RMSE map";
   map.xlabel = "time (s)";
   map.ylabel = "m";
-  for (const auto& f : filters) {
+  for (const auto& f : cut) {
     if (f.over_time.map_rmse.empty() || f.filter == "odometry") continue;
     Series s;
     s.label = f.filter;
@@ -169,7 +189,7 @@ core::Status plot_rmse_over_time(const std::string& path, const std::vector<Filt
   zoom.title = "RMSE position (SLAM filters)";
   zoom.xlabel = "time (s)";
   zoom.ylabel = "m";
-  for (const auto& f : filters) {
+  for (const auto& f : cut) {
     if (f.filter == "odometry") continue;
     Series s;
     s.label = f.filter;
@@ -189,11 +209,12 @@ core::Status plot_nees(const std::string& path, const std::vector<FilterMonteCar
   ax.ylabel = "ANEES";
   ax.log_y = true;
   for (const auto& f : filters) {
+    const auto o = common_horizon(f.over_time);
     Series s;
     s.label = f.filter;
     s.color = filter_color(f.filter);
-    s.x = f.over_time.t_s;
-    s.y = f.over_time.anees;
+    s.x = o.t_s;
+    s.y = o.anees;
     ax.series.push_back(std::move(s));
   }
   if (!filters.empty()) {

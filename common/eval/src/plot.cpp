@@ -123,9 +123,14 @@ cv::Mat render_axes(const Axes& ax, cv::Size size) {
   }
   std::vector<double> yt;
   if (ax.log_y) {
+    // Decades, plus 2 and 5 × 10^k when fewer than three decades are shown.
+    const bool fine = y1 - y0 < 3.0;
     for (double e = std::floor(y0); e <= std::ceil(y1); e += 1.0)
-      if (e >= y0 - 1e-9 && e <= y1 + 1e-9) yt.push_back(e);
-    if (yt.size() < 2) yt = nice_ticks(y0, y1, 4);
+      for (double m : {1.0, 2.0, 5.0}) {
+        if (m != 1.0 && !fine) continue;
+        const double v = e + std::log10(m);
+        if (v >= y0 - 1e-9 && v <= y1 + 1e-9) yt.push_back(v);
+      }
   } else {
     yt = nice_ticks(y0, y1, std::max(3, plot.height / 50));
   }
@@ -135,7 +140,7 @@ cv::Mat render_axes(const Axes& ax, cv::Size size) {
     std::string s;
     if (ax.log_y) {
       char buf[32];
-      std::snprintf(buf, sizeof buf, "%g", std::pow(10.0, v));
+      std::snprintf(buf, sizeof buf, "%.3g", std::pow(10.0, v));
       s = buf;
     } else {
       s = tick_label(v, yt.size() > 1 ? yt[1] - yt[0] : 1.0);
@@ -197,21 +202,40 @@ cv::Mat render_axes(const Axes& ax, cv::Size size) {
     const int yy = std::max(0, plot.y + (plot.height - rot.rows) / 2);
     if (rot.rows <= size.height - yy && rot.cols + 2 <= size.width) rot.copyTo(img(cv::Rect(2, yy, rot.cols, rot.rows)));
   }
-  int ly = plot.y + 8;
-  int lw = 0;
+  int lw = 0, rows = 0;
   for (const auto& s : ax.series)
     if (!s.label.empty()) {
       int base = 0;
       lw = std::max(lw, cv::getTextSize(s.label, kFont, 0.4, 1, &base).width);
+      ++rows;
     }
   for (const auto& h : ax.hlines)
     if (!h.label.empty()) {
       int base = 0;
       lw = std::max(lw, cv::getTextSize(h.label, kFont, 0.4, 1, &base).width);
+      ++rows;
     }
-  const int lx = plot.x + plot.width - lw - 40;
+  // The legend goes into the plot corner that hides the fewest data points.
+  const int box_w = lw + 42, box_h = 15 * rows + 4;
+  const cv::Rect corners[] = {{plot.x + plot.width - box_w - 4, plot.y + 2, box_w, box_h},
+                              {plot.x + 4, plot.y + 2, box_w, box_h},
+                              {plot.x + plot.width - box_w - 4, plot.y + plot.height - box_h - 2, box_w, box_h},
+                              {plot.x + 4, plot.y + plot.height - box_h - 2, box_w, box_h}};
+  int best = 0;
+  long best_hits = -1;
+  for (int c = 0; c < 4; ++c) {
+    long hits = 0;
+    for (const auto& s : ax.series)
+      for (std::size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i) {
+        const double yy = ty(s.y[i]);
+        if (std::isfinite(s.x[i]) && std::isfinite(yy) && corners[c].contains(pt(s.x[i], yy))) ++hits;
+      }
+    if (best_hits < 0 || hits < best_hits) best = c, best_hits = hits;
+  }
+  const int lx = corners[best].x + 4;
+  int ly = corners[best].y + 8;
+  if (rows > 0) cv::rectangle(img, corners[best], cv::Scalar(255, 255, 255), cv::FILLED);
   auto legend_row = [&](const std::string& text, const cv::Scalar& c, bool marker, int mk, bool dashed) {
-    cv::rectangle(img, {lx - 4, ly - 6}, {lx + lw + 34, ly + 8}, cv::Scalar(255, 255, 255), cv::FILLED);
     if (marker) cv::drawMarker(img, {lx + 12, ly + 1}, c, mk, 7, 1, cv::LINE_AA);
     else if (dashed) dashed_line(img, {lx, ly + 1}, {lx + 24, ly + 1}, c, 1);
     else cv::line(img, {lx, ly + 1}, {lx + 24, ly + 1}, c, 2, cv::LINE_AA);

@@ -149,28 +149,31 @@ FilterSummary MonteCarlo::summary(const std::string& scenario, const std::string
   s.ate_position_rmse = mean_finite(ate);
   s.step_time_us_median = core::median(step);
   // ANEES over time (normalized by the dof, so the expected value is 1) against the 95 % interval of
-  // the runs at each time.
+  // the runs at each time, over the common horizon that every run reaches (the simulation's random
+  // paths end at different times).
   const OverTime o = over_time();
-  s.anees = mean_finite(o.anees);
+  std::size_t horizon = 0;
+  while (horizon < o.runs.size() && o.runs[horizon] == s.runs) ++horizon;
+  s.anees = mean_finite(std::vector<double>(o.anees.begin(), o.anees.begin() + static_cast<std::ptrdiff_t>(horizon)));
   s.anees_bounds = anees_interval(3, std::max(1, s.runs));
   s.anees_bounds.lo /= 3.0;
   s.anees_bounds.hi /= 3.0;
   int inside = 0, counted = 0;
   std::vector<double> tail;
-  for (std::size_t k = 0; k < o.anees.size(); ++k) {
+  for (std::size_t k = 0; k < horizon; ++k) {
     if (!std::isfinite(o.anees[k])) continue;
-    // The interval holds for the full number of runs; near the end fewer runs remain.
-    const Interval b = o.runs[k] == s.runs ? s.anees_bounds : [&] {
-      Interval bb = anees_interval(3, o.runs[k]);
-      bb.lo /= 3.0;
-      bb.hi /= 3.0;
-      return bb;
-    }();
     ++counted;
-    if (o.anees[k] >= b.lo && o.anees[k] <= b.hi) ++inside;
-    if (s.anees_first_above_s < 0 && o.anees[k] > b.hi) s.anees_first_above_s = o.t_s[k];
-    if (k >= o.anees.size() * 95 / 100) tail.push_back(o.anees[k]);
+    if (o.anees[k] >= s.anees_bounds.lo && o.anees[k] <= s.anees_bounds.hi) ++inside;
+    // Leaving the interval: the centred moving average over 21 samples is above the upper bound (single
+    // samples are outside 5 % of the time by chance).
+    if (s.anees_first_above_s < 0 && k >= 10 && k + 10 < horizon) {
+      double m = 0.0;
+      for (std::size_t i = k - 10; i <= k + 10; ++i) m += o.anees[i];
+      if (m / 21.0 > s.anees_bounds.hi) s.anees_first_above_s = o.t_s[k];
+    }
+    if (k >= horizon * 95 / 100) tail.push_back(o.anees[k]);
   }
+  s.extra["anees_horizon_s"] = horizon > 0 ? o.t_s[horizon - 1] : 0.0;
   s.anees_fraction_inside = counted ? static_cast<double>(inside) / counted : 0.0;
   s.anees_last_5pct = mean_finite(tail);
   return s;

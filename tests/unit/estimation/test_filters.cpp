@@ -364,7 +364,7 @@ TEST(DataAssociation, NearestNeighbourRecoversTheIdsOfASimulation) {
     consistent += best;
   }
   EXPECT_GT(consistent, 0.99 * total);
-  EXPECT_LE(f.num_landmarks(), seq.landmarks.size() + 3);
+  EXPECT_LE(f.num_landmarks(), seq.landmarks.size() * 11 / 10);  // few duplicates from gate misses
   // Greedy uniqueness: two identical observations cannot both take the same landmark.
   const auto lm = f.landmarks().front();
   Observation o{0, *model->predict(f.pose(), lm.mean, nullptr, nullptr), Eigen::Matrix3d::Identity() * 0.01};

@@ -16,14 +16,14 @@ struct FilterSummary {
   std::string scenario, filter;
   int runs{0};
   double rmse_x{0}, rmse_y{0}, rmse_theta{0}, rmse_position{0}, rmse_map{0};  ///< means over runs (m, rad)
-  double anees{0};                ///< mean over time of the ANEES (pose, 3 dof)
+  double anees{0};                ///< mean over time of the ANEES (pose, per dof: 1 = consistent), over the horizon all runs reach
   double step_time_us_median{0};  ///< median over runs of the per-run median step time (µs)
   // extras
   double rmse_position_std{0};  ///< spread over runs (m)
   double ate_position_rmse{0};  ///< mean over runs (m), after SE(2) alignment
   Interval anees_bounds;        ///< 95 % interval of the ANEES of `runs` runs at one time
   double anees_fraction_inside{0};  ///< fraction of time steps whose ANEES is inside anees_bounds
-  double anees_first_above_s{-1};   ///< first time the ANEES exceeds the upper bound (−1: never)
+  double anees_first_above_s{-1};   ///< first time the ANEES (moving average of 21 samples) exceeds the upper bound (−1: never)
   double anees_last_5pct{0};        ///< mean ANEES over the last 5 % of the run
   std::optional<std::string> dataset;
   std::optional<int> robot;
