@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
       "scenario folder or the MRCLAM data set. Writes DIR/metrics.json, comparison.md, trajectory.csv and plots\n"
       "(trajectory.png, rmse.png, psi.png, nees.png).",
       "dvslam-sim"};
+  app.option_defaults()->always_capture_default();
   app.add_option("--scenario", opt.scenario, "paper | paper-mismatch")->check(CLI::IsMember({"paper", "paper-mismatch"}));
   app.add_option("--filter", opt.filters,
                  "ekf | svsf | asvsf | odometry | all (or a comma-separated list; 'all' = odometry + every SLAM filter)")
@@ -31,6 +32,13 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"oracle", "nn"}));
   app.add_flag("--no-plots", opt.no_plots, "skip the PNG plots");
   app.add_option("--log-level", opt.log_level, "trace|debug|info|warn|error");
+  app.footer(
+      "examples:\n"
+      "  dvslam-sim --scenario paper --runs 50 --out out/sim/paper\n"
+      "  dvslam-sim --scenario paper-mismatch --runs 50 --out out/sim/mismatch\n"
+      "  dvslam-sim --scenario paper --seed 3 --export out/sim/export && dvslam-sim --from out/sim/export --out out/sim/from\n"
+      "  dvslam-sim --dataset mrclam:../shared/data/mrclam/MRCLAM_Dataset6 --robot all --out out/sim/mrclam\n"
+      "  dvslam-sim --scenario paper --config tools/sim/configs/pinv_covariance.yaml --out out/sim/pinv-cov");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -431,3 +431,67 @@ TEST(RunSequence, DrivesAFilterAndRecordsEveryStamp) {
   EXPECT_LT(r.steps.back().map_rmse, 0.5);
   EXPECT_GT(r.steps.back().map_matched, 10);
 }
+
+namespace {
+
+/// Applies one fixed local gain through the local and the dense Joseph forms (test access).
+class JosephProbe final : public CovarianceSlamFilter {
+ public:
+  explicit JosephProbe(std::shared_ptr<const MeasurementModel> m) : CovarianceSlamFilter(std::move(m), {}) {}
+  std::string kind() const override { return "probe"; }
+  bool dense{false};
+  MatX6 K_r, K_m;
+  Eigen::MatrixXd P_before, H;
+
+ protected:
+  bool correct(const Observation&, Linearization& lin, UpdateReport&) override {
+    const int n = state_.dim(), off = state_.slot(lin.index).offset, d = static_cast<int>(lin.H_m.cols());
+    P_before = state_.P();
+    H = Eigen::MatrixXd::Zero(lin.e.size(), n);
+    H.leftCols(3) = lin.H_r;
+    H.middleCols(off, d) = lin.H_m;
+    if (dense) {
+      Eigen::MatrixXd K = Eigen::MatrixXd::Zero(n, lin.e.size());
+      K.topRows(3) = K_r;
+      K.middleRows(off, d) = K_m;
+      joseph_update_dense(K, lin);
+    } else {
+      joseph_update_local(K_r, K_m, lin);
+    }
+    return true;
+  }
+};
+
+}  // namespace
+
+TEST(CovarianceFilters, LocalJosephEqualsTheDenseJosephProduct) {
+  auto model = std::make_shared<StereoPointModel>();
+  std::mt19937 rng(21);
+  std::normal_distribution<double> N(0, 1);
+  MatX6 K_r(3, 3), K_m(3, 3);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) K_r(i, j) = 0.3 * N(rng), K_m(i, j) = 0.3 * N(rng);
+  Eigen::MatrixXd results[2];
+  for (int dense = 0; dense < 2; ++dense) {
+    JosephProbe f(model);
+    f.dense = dense;
+    f.K_r = K_r;
+    f.K_m = K_m;
+    f.initialize(core::Pose2(0.2, 0.1, 0.3), Eigen::Matrix3d::Identity() * 0.02);
+    std::vector<Observation> init;
+    for (int i = 0; i < 6; ++i) init.push_back({std::uint64_t(i + 1), Eigen::Vector3d(2.0 + i, 0.3 * i - 1.0, 0.5), Eigen::Matrix3d::Identity() * 0.01});
+    f.update(init);
+    f.predict(Control{0.5, 0.2, 0.1, Eigen::Matrix2d::Identity() * 1e-3});
+    Observation o{4, Eigen::Vector3d(4.9, 0.1, 0.55), Eigen::Matrix3d(Eigen::Vector3d(0.01, 0.02, 0.03).asDiagonal())};
+    f.update({o});
+    results[dense] = f.state().P();
+    // Reference: the Joseph product (I − K H) P (I − K H)ᵀ + K R Kᵀ with the full K.
+    const int n = f.state().dim(), off = f.state().slot(f.state().find(4)).offset;
+    Eigen::MatrixXd K = Eigen::MatrixXd::Zero(n, 3);
+    K.topRows(3) = K_r;
+    K.middleRows(off, 3) = K_m;
+    const Eigen::MatrixXd IKH = Eigen::MatrixXd::Identity(n, n) - K * f.H;
+    const Eigen::MatrixXd ref = IKH * f.P_before * IKH.transpose() + K * Eigen::MatrixXd(o.R) * K.transpose();
+    EXPECT_LT((results[dense] - ref).norm(), 1e-12 * ref.norm()) << (dense ? "dense" : "local");
+  }
+}
