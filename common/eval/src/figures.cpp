@@ -204,7 +204,8 @@ core::Status plot_rmse_over_time(const std::string& path, const std::vector<Filt
 
 core::Status plot_nees(const std::string& path, const std::vector<FilterMonteCarlo>& filters, const std::string& title) {
   Axes ax;
-  ax.title = (title.empty() ? std::string() : title + ": ") + "ANEES of the pose (per dof; 1 = consistent)";
+  ax.title = (title.empty() ? std::string() : title + ": ") +
+             "ANEES of the pose (per dof; 1 = consistent; moving average of 21 samples)";
   ax.xlabel = "time (s)";
   ax.ylabel = "ANEES";
   ax.log_y = true;
@@ -214,7 +215,15 @@ core::Status plot_nees(const std::string& path, const std::vector<FilterMonteCar
     s.label = f.filter;
     s.color = filter_color(f.filter);
     s.x = o.t_s;
-    s.y = o.anees;
+    // Centred moving average over 21 samples: single samples of the ANEES of a few dozen runs are
+    // noisy; the summary's exit time uses the same window.
+    s.y.assign(o.anees.size(), std::numeric_limits<double>::quiet_NaN());
+    for (std::size_t k = 10; k + 10 < o.anees.size(); ++k) {
+      double m = 0.0;
+      for (std::size_t i = k - 10; i <= k + 10; ++i) m += o.anees[i];
+      s.y[k] = m / 21.0;
+    }
+    if (o.anees.size() < 21) s.y = o.anees;
     ax.series.push_back(std::move(s));
   }
   if (!filters.empty()) {

@@ -131,6 +131,12 @@ cv::Mat render_axes(const Axes& ax, cv::Size size) {
         const double v = e + std::log10(m);
         if (v >= y0 - 1e-9 && v <= y1 + 1e-9) yt.push_back(v);
       }
+    if (yt.size() < 3) {
+      // Less than a decade: linear "nice" ticks of the values, placed on the log axis.
+      yt.clear();
+      for (double v : nice_ticks(std::pow(10.0, y0), std::pow(10.0, y1), 5))
+        if (v > 0) yt.push_back(std::log10(v));
+    }
   } else {
     yt = nice_ticks(y0, y1, std::max(3, plot.height / 50));
   }
