@@ -9,3 +9,10 @@ dvslam_library(datasets
     src/odometry_csv.cpp
   PUBLIC dvslam::core Eigen3::Eigen opencv_core
   PRIVATE opencv_imgcodecs opencv_imgproc yaml-cpp)
+
+# MRCLAM (issue #3): its own target, it converts to estimation sequences.
+dvslam_library(datasets_mrclam
+  SOURCES
+    src/mrclam.cpp
+    src/mrclam_sequence.cpp
+  PUBLIC dvslam::core dvslam::estimation)

@@ -25,3 +25,11 @@ dvslam_library(sim
     ${DVSLAM_SIM_EMBEDDED}
   PUBLIC dvslam::core Eigen3::Eigen opencv_core opencv_imgproc
   PRIVATE yaml-cpp)
+
+# The paper's landmark-only scenario (issue #3, §10): its own target, it depends on estimation.
+dvslam_library(sim_paper
+  SOURCES
+    src/paper_scenario.cpp
+    src/paper_io.cpp
+  PUBLIC dvslam::core dvslam::estimation
+  PRIVATE yaml-cpp)

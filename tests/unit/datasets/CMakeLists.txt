@@ -3,3 +3,6 @@
 dvslam_gtest(test_datasets
   SOURCES test_tum.cpp test_euroc.cpp test_kitti.cpp
   LIBS dvslam::datasets ${OpenCV_LIBS})
+dvslam_gtest(test_datasets_mrclam
+  SOURCES test_mrclam.cpp
+  LIBS dvslam::datasets_mrclam)

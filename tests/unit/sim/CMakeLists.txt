@@ -13,3 +13,7 @@ dvslam_gtest(test_sim_tool
   SOURCES test_world_tool.cpp
   LIBS dvslam::sim dvslam::datasets ${OpenCV_LIBS})
 add_dependencies(test_sim_tool dvslam_world_tool)
+
+dvslam_gtest(test_sim_paper
+  SOURCES test_paper_scenario.cpp
+  LIBS dvslam::sim_paper)

@@ -1,0 +1,53 @@
+#pragma once
+/// ASVSF-SLAM (ALGORITHMS.md §5.3; the paper §IV-B, eqs. 23-30; Gadsden et al. 2011): the SVSF with a
+/// time-varying boundary layer matrix Ψ that minimizes trace(P⁺).
+#include "dvslam/core/config.hpp"
+#include "dvslam/estimation/covariance_filter.hpp"
+#include "dvslam/estimation/svsf_gain.hpp"
+
+namespace dvslam::estimation {
+
+struct AsvsfOptions {
+  /// Memory / convergence rate γ, 0 ≤ γ < 1. [choice] 0.1.
+  double gamma{0.1};
+  /// Clamp of diag Ψ (measurement units): [psi_min, psi_max], psi_max = 30 as in the paper.
+  double psi_min{1e-3};
+  double psi_max{30.0};
+  /// Floor of Ā's diagonal, and the |e_i| below which the gain takes its limit a_i (Ψ⁻¹)_ii.
+  double epsilon{1e-9};
+  PseudoInverse pinv{PseudoInverse::kBasic};
+  /// The gain used in the covariance update (the state correction K e = H⁺(a ∘ sat(Ψ⁻¹e)) is the same):
+  /// kMatrix [choice, default]: K = H⁺ G, G = diag(a_i / max(1, |w_i|)) Ψ⁻¹ — no division by e; inside
+  ///   the layer (unclamped) Ā Ψ⁻¹ = H P Hᵀ S⁻¹, i.e. the linear map actually applied to e, which is
+  ///   what the Joseph form needs;
+  /// kDiagonal: K = H⁺ diag(g), g_i = a_i sat(w_i)/e_i (the paper's form, ALGORITHMS.md §5.3). With a
+  ///   non-diagonal Ψ, g_i is a ratio of two small numbers when e_i is small but not below ε: the
+  ///   covariance then jumps, and rounding differences grow exponentially from step to step (the
+  ///   rotated-world test diverges by 5e-4 rad in 60 steps), which is why it is not the default.
+  enum class GainForm { kDiagonal, kMatrix } gain_form{GainForm::kMatrix};
+  /// A landmark not updated for longer than this (filter time, s) is "re-acquired": ē_j ← 0.
+  double reacquire_after_s{1.0};
+
+  /// Keys: gamma, psi_min, psi_max, epsilon, pinv (basic|covariance), gain (diagonal|matrix),
+  /// reacquire_after_s.
+  void load(core::ConfigNode& n);
+  void validate() const;
+  AdaptiveGainOptions gain_options() const { return {psi_min, psi_max, epsilon}; }
+};
+
+class AsvsfSlam final : public CovarianceSlamFilter {
+ public:
+  AsvsfSlam(std::shared_ptr<const MeasurementModel> model, FilterOptions common = {}, AsvsfOptions options = {});
+  std::string kind() const override { return "asvsf"; }
+  const AsvsfOptions& asvsf_options() const { return asvsf_; }
+
+ protected:
+  /// S = H P Hᵀ + R; Ā = diag(|e⁻| + γ|ē_j|); Ψ = (Ā⁻¹ H P Hᵀ S⁻¹)⁻¹ clamped; X ← X⁻ + H⁺(a ∘ sat(Ψ⁻¹e⁻));
+  /// K = H⁺ diag(g) in the Joseph update of P; ē_j ← z − h(X⁺). Publishes diag Ψ and ē_j.
+  bool correct(const Observation& obs, Linearization& lin, UpdateReport& report) override;
+
+ private:
+  AsvsfOptions asvsf_;
+};
+
+}  // namespace dvslam::estimation
