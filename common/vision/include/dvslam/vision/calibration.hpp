@@ -1,0 +1,109 @@
+#pragma once
+/// Stereo calibration files and rectification (ALGORITHMS.md §1, §3.2).
+///
+/// Frames: L / R = the raw left / right camera frames (z forward, x right, y down); B = the robot (body)
+/// frame; the rectified left camera frame is what core::StereoRig::T_B_C refers to.
+/// Readers: EuRoC `sensor.yaml` (cam0 + cam1, T_BS), the KITTI `calib_from_pyslam_*.txt` one-liner
+/// (fx= fy= cx= cy= width= height= bf=), the standard KITTI odometry `calib.txt` (P0..P3 3×4 projection
+/// matrices, already rectified), and the project's own YAML (see write_stereo_yaml).
+#include <opencv2/core.hpp>
+
+#include <optional>
+#include <string>
+
+#include "dvslam/core/camera.hpp"
+#include "dvslam/core/config.hpp"
+#include "dvslam/core/error.hpp"
+
+namespace dvslam::vision {
+
+/// A raw (possibly unrectified) stereo calibration.
+struct StereoCalibration {
+  core::PinholeCamera left;   ///< raw left intrinsics + distortion (and image size)
+  core::PinholeCamera right;  ///< raw right intrinsics + distortion
+  /// Right camera from left: x_R = T_R_L x_L (m) — OpenCV stereoRectify's (R, T).
+  core::Isometry3 T_R_L{core::Isometry3::Identity()};
+  /// Left camera in the robot frame B (m).
+  core::Isometry3 T_B_L{core::Isometry3::Identity()};
+  /// The images are already rectified (KITTI): no remapping; left/right share the intrinsics and
+  /// T_R_L is a pure −baseline translation along x.
+  bool rectified{false};
+  std::string source;  ///< where it was read from (for messages)
+
+  double baseline() const { return T_R_L.translation().norm(); }  ///< m
+  /// Error "bad_calibration" when unusable (non-positive focal, non-rotation, zero baseline, NaN).
+  core::Status check() const;
+};
+
+/// EuRoC: `path` is the `mav0` directory (reads cam0/sensor.yaml and cam1/sensor.yaml) or a cam0
+/// sensor.yaml (cam1 is its sibling directory). T_B_L = T_BS of cam0 (B = the MAV body/IMU frame),
+/// T_R_L = T_BS(cam1)⁻¹ T_BS(cam0).
+core::Result<StereoCalibration> read_euroc_stereo(const std::string& path);
+
+/// KITTI as stored by pyslam/slambook: one line `fx=… fy=… cx=… cy=… width=… height=… bf=…` (comments
+/// start with #). Rectified; baseline = bf / fx. KITTI has no robot frame: T_B_L = core::R_B_C_forward()
+/// at the origin (override with the YAML format).
+core::Result<StereoCalibration> read_kitti_pyslam(const std::string& path);
+
+/// The standard KITTI odometry calib.txt: lines `P0: 12 numbers` … `P3:` (row-major 3×4). Uses P0 (left
+/// gray) and P1 (right gray): baseline = −P1(0,3) / P1(0,0). The image size is not in the file: pass it
+/// (KITTI odometry: 1241×376 for seq 00-02, 1226×370 for 04-12).
+core::Result<StereoCalibration> read_kitti_calib(const std::string& path, int width, int height);
+
+/// The project's YAML:
+///   dvslam_stereo_calibration: 1
+///   width: 752            # px
+///   height: 480
+///   rectified: false
+///   left:  {fx: …, fy: …, cx: …, cy: …, distortion: [k1, k2, p1, p2, k3]}
+///   right: {fx: …, fy: …, cx: …, cy: …, distortion: [k1, k2, p1, p2, k3]}
+///   T_R_L: [12 numbers, row-major 3×4: x_R = R x_L + t, m]
+///   T_B_L: [12 numbers, row-major 3×4: the left camera in the robot frame, m]
+/// Unknown keys are errors.
+core::Result<StereoCalibration> read_stereo_yaml(const std::string& path);
+core::Status write_stereo_yaml(const StereoCalibration& calib, const std::string& path);
+
+/// Any of the formats above, chosen from the path and the content (a directory or a sensor.yaml:
+/// EuRoC; `P0:` lines: KITTI calib.txt, which then needs width/height; `fx=`: pyslam; else our YAML).
+core::Result<StereoCalibration> load_stereo_calibration(const std::string& path, int width = 0, int height = 0);
+
+struct RectifyOptions {
+  /// cv::stereoRectify free scaling: 0 = only valid pixels (zoomed), 1 = all source pixels kept.
+  double alpha{0.0};
+  void load(core::ConfigNode& n);
+};
+
+/// Rectification computed once (cv::stereoRectify + cv::initUndistortRectifyMap, fixed-point maps),
+/// then applied per frame with cv::remap. For an already rectified calibration it is the identity.
+class StereoRectifier {
+ public:
+  /// Throws std::invalid_argument for an unusable calibration or a vertical rig.
+  explicit StereoRectifier(const StereoCalibration& calib, RectifyOptions options = {});
+
+  /// The rectified rig: left intrinsics from P1, baseline = −P2(0,3)/P2(0,0), T_B_C = T_B_L · R1ᵀ.
+  const core::StereoRig& rig() const { return rig_; }
+  bool is_identity() const { return identity_; }
+  const StereoCalibration& calibration() const { return calib_; }
+
+  /// Rectify a raw pair (8-bit, the calibration's size); outputs may share nothing with the inputs.
+  /// For the identity rectifier the outputs are shallow copies of the inputs.
+  core::Status rectify(const cv::Mat& left, const cv::Mat& right, cv::Mat& left_out, cv::Mat& right_out) const;
+  /// A raw left / right pixel in the rectified image (undistort + rotate + project with P1 / P2).
+  Eigen::Vector2d rectify_left_point(const Eigen::Vector2d& uv_raw) const;
+  Eigen::Vector2d rectify_right_point(const Eigen::Vector2d& uv_raw) const;
+
+  /// R1, R2 (rectified from raw rotations), P1, P2 (3×4), CV_64F.
+  const cv::Mat& R1() const { return R1_; }
+  const cv::Mat& R2() const { return R2_; }
+  const cv::Mat& P1() const { return P1_; }
+  const cv::Mat& P2() const { return P2_; }
+
+ private:
+  StereoCalibration calib_;
+  core::StereoRig rig_;
+  bool identity_{false};
+  cv::Mat R1_, R2_, P1_, P2_;
+  cv::Mat map_l1_, map_l2_, map_r1_, map_r2_;
+};
+
+}  // namespace dvslam::vision

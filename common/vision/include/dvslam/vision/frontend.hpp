@@ -1,0 +1,78 @@
+#pragma once
+/// The stereo visual front-end (ALGORITHMS.md §3.2, §6, §7, §8): rectify → SURF on both images →
+/// stereo matching → triangulation with covariance → tracking (+ moving-object labels) →
+/// core::FeatureFrame. A service wraps it; tests and offline tools call it in-process.
+#include <opencv2/core.hpp>
+
+#include <string>
+#include <vector>
+
+#include "dvslam/core/config.hpp"
+#include "dvslam/core/error.hpp"
+#include "dvslam/core/messages.hpp"
+#include "dvslam/core/time.hpp"
+#include "dvslam/vision/calibration.hpp"
+#include "dvslam/vision/stereo.hpp"
+#include "dvslam/vision/surf.hpp"
+#include "dvslam/vision/tracking.hpp"
+
+namespace dvslam::vision {
+
+struct StereoFrontendOptions {
+  SurfOptions surf;
+  StereoMatchOptions stereo;
+  TriangulationOptions triangulation;
+  TrackerOptions tracker;
+  RectifyOptions rectify;
+  bool keep_unmatched{true};  ///< publish left features without a stereo point (bearing only)
+  bool track{true};
+  std::string camera_id{"stereo"};
+
+  /// Keys: surf, stereo, triangulation, tracker, rectify (mappings of the options above),
+  /// keep_unmatched, track, camera_id.
+  void load(core::ConfigNode& n);
+  /// Reads a YAML file (whole file = this struct) and rejects unknown keys; throws core::ConfigError.
+  static StereoFrontendOptions from_file(const std::string& path);
+};
+
+/// Wall-clock cost of the last process() call (ms).
+struct FrontendTimings {
+  double rectify_ms{0}, extract_ms{0}, stereo_ms{0}, tracking_ms{0}, total_ms{0};
+};
+
+class StereoFrontend {
+ public:
+  /// Throws std::invalid_argument / core::ConfigError for an unusable calibration or options.
+  StereoFrontend(StereoFrontendOptions options, const StereoCalibration& calibration);
+
+  /// One stereo frame (raw images of the calibration's size, 8-bit). T_prev_curr: pose of this frame's
+  /// robot frame in the previous frame's (odometry; identity when unknown). Errors: "bad_image",
+  /// "size_mismatch".
+  core::Result<core::FeatureFrame> process(const cv::Mat& left, const cv::Mat& right, core::TimeNs stamp_ns,
+                                           const core::Isometry3& T_prev_curr = core::Isometry3::Identity());
+
+  const core::StereoRig& rig() const { return rectifier_.rig(); }
+  const StereoRectifier& rectifier() const { return rectifier_; }
+  const FrontendTimings& last_timings() const { return timings_; }
+  const StereoFrontendOptions& options() const { return options_; }
+  /// Intermediate results of the last frame (for tools and diagnostics).
+  const FeatureSet& last_left() const { return left_; }
+  const FeatureSet& last_right() const { return right_; }
+  const std::vector<StereoMatch>& last_matches() const { return matches_; }
+  const cv::Mat& last_left_rectified() const { return left_rect_; }
+  const cv::Mat& last_right_rectified() const { return right_rect_; }
+  void reset();
+
+ private:
+  StereoFrontendOptions options_;
+  StereoRectifier rectifier_;
+  Surf surf_left_, surf_right_;
+  Tracker tracker_;
+  std::uint64_t frame_index_{0};
+  FrontendTimings timings_;
+  FeatureSet left_, right_;
+  std::vector<StereoMatch> matches_;
+  cv::Mat left_rect_, right_rect_;
+};
+
+}  // namespace dvslam::vision

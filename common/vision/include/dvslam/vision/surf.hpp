@@ -1,0 +1,124 @@
+#pragma once
+/// SURF: Fast-Hessian detector, orientation (optional), 64-D descriptor and Laplacian sign
+/// (ALGORITHMS.md §7; Bay, Ess, Tuytelaars, Van Gool, "SURF: Speeded Up Robust Features", CVIU 2008).
+///
+/// Constants: Bay et al. 2008 throughout. Where the two common implementations differ from it:
+/// - filter sizes per octave: 9,15,21,27 | 15,27,39,51 | 27,51,75,99 | 51,99,147,195 (paper, as
+///   OpenSURF). OpenCV's nonfree SURF doubles the sizes per octave instead ((9 + 6 i)·2^o: 9..27 |
+///   18..54 | 36..108), so its octaves do not share filters.
+/// - sampling step 2^o × initial_step, initial step 1 (OpenCV: 1; OpenSURF: 2).
+/// - box responses normalized by the filter area L², det = Dxx Dyy − (0.9 Dxy)² (all three).
+/// - interpolation offsets ≥ 0.5 (sample, sample, interval) rejected (paper, OpenSURF; OpenCV accepts
+///   up to 1).
+/// - scale s = 1.2 L / 9 (all three).
+/// - orientation: Haar 4s at step s within radius 6s, Gaussian σ = 2s (OpenSURF and OpenCV use 2.5s),
+///   sliding window π/3 evaluated exactly at every sample angle (OpenSURF: 0.15 rad steps, OpenCV 5°).
+/// - descriptor: 20s window, 4×4 sub-regions of 5×5 samples at spacing s, Haar 2s, Gaussian σ = 3.3s
+///   centred on the keypoint (paper). OpenSURF uses the modified M-SURF (24s window, overlapping 9×9
+///   sub-regions, two Gaussians); OpenCV resamples a 20×20 patch and takes pixel differences.
+/// - thresholds are in units of the normalized det on 0..255 intensities: OpenSURF's 0.0004 on [0,1]
+///   images is 26 here; OpenCV's hessianThreshold is the same unit as here.
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "dvslam/core/config.hpp"
+#include "dvslam/core/error.hpp"
+#include "dvslam/core/messages.hpp"
+#include "dvslam/vision/integral_image.hpp"
+
+namespace dvslam::vision {
+
+class ThreadPool;
+
+struct SurfOptions {
+  /// Minimum det of the area-normalized box Hessian (0..255 intensity units, squared).
+  double hessian_threshold{20.0};
+  int octaves{4};        ///< number of octaves (1..6)
+  int intervals{4};      ///< filter sizes per octave (≥ 3); NMS runs on the inner intervals − 2
+  int initial_step{1};   ///< sampling step of octave 0 (px); octave o samples every initial_step·2^o
+  int max_features{1000};  ///< keep at most this many (strongest, spread over the grid); 0 = all
+  int grid_cols{8};      ///< spreading grid for max_features
+  int grid_rows{6};
+  bool upright{true};    ///< U-SURF (no orientation): the default for a ground robot
+  int threads{1};        ///< 1 = single-threaded; > 1 owns a thread pool of that size
+
+  /// Reads the keys above (snake_case names); throws core::ConfigError for bad values.
+  void load(core::ConfigNode& n);
+};
+
+/// A SURF interest point.
+struct Keypoint {
+  float x{0}, y{0};          ///< px, image frame (pixel centres at integers)
+  float scale{0};            ///< s = 1.2 L / 9 (px), L the interpolated filter size
+  float orientation{0};      ///< rad in (−π, π], image axes (x right, y down); 0 for U-SURF
+  float response{0};         ///< interpolated det of the normalized Hessian
+  std::int8_t laplacian{1};  ///< sign of Dxx + Dyy: −1 bright blob on dark, +1 dark blob on bright
+  std::uint8_t octave{0};
+};
+
+/// Keypoints with their descriptors (same order; descriptors have unit L2 norm).
+struct FeatureSet {
+  std::vector<Keypoint> keypoints;
+  std::vector<core::Descriptor> descriptors;
+  std::size_t size() const { return keypoints.size(); }
+  bool empty() const { return keypoints.empty(); }
+};
+
+/// The normalized box-filter Hessian at one pixel for filter size L (odd multiple of 3).
+struct BoxHessian {
+  double Dxx{0}, Dyy{0}, Dxy{0};  ///< box sums / L² (intensity units)
+  double det() const { return Dxx * Dyy - 0.81 * Dxy * Dxy; }
+  double trace() const { return Dxx + Dyy; }
+};
+/// Requires the filter to fit: (L−1)/2 ≤ x ≤ W − (L+1)/2, same for y (else all zero).
+BoxHessian box_hessian(const IntegralImage& ii, int x, int y, int L);
+
+/// Filter size L of interval i in octave o (paper scheme: octave o starts at the second size of
+/// octave o−1, steps of 6·2^o).
+int surf_filter_size(int octave, int interval);
+
+/// Keep the `max_features` strongest keypoints spread over a cols × rows grid of the image: each cell
+/// first gets up to ⌈max/cells⌉ of its strongest, the remainder goes to the strongest left over.
+/// The result is sorted by decreasing response.
+void select_spread(std::vector<Keypoint>& kps, int max_features, int cols, int rows, int width, int height);
+
+/// The SURF detector/descriptor. Holds reusable buffers (and optionally a thread pool): use one object
+/// per thread.
+class Surf {
+ public:
+  explicit Surf(SurfOptions options = {});
+  ~Surf();
+  Surf(Surf&&) noexcept;
+  Surf& operator=(Surf&&) noexcept;
+
+  /// Detect and describe. Accepts CV_8UC1 (or CV_8UC3/CV_8UC4, converted to gray); error "bad_image"
+  /// for anything else.
+  core::Result<FeatureSet> detect_and_describe(const cv::Mat& image);
+  /// Detect only (orientation assigned unless upright); descriptors of the result can then be
+  /// computed with describe() on integral().
+  core::Result<std::vector<Keypoint>> detect(const cv::Mat& image);
+  /// Descriptors for keypoints on an integral image (uses each keypoint's orientation unless upright).
+  void describe(const IntegralImage& ii, const std::vector<Keypoint>& kps, std::vector<core::Descriptor>& out);
+  /// Assign the dominant orientation to each keypoint (§7): what detect() does when !upright.
+  void assign_orientations(const IntegralImage& ii, std::vector<Keypoint>& kps);
+
+  const SurfOptions& options() const { return options_; }
+  /// The integral image of the last detected image.
+  const IntegralImage& integral() const { return ii_; }
+
+ private:
+  struct Workspace;
+  core::Status prepare(const cv::Mat& image);
+  std::vector<Keypoint> detect_on_integral();
+
+  SurfOptions options_;
+  IntegralImage ii_;
+  cv::Mat gray_;
+  std::unique_ptr<Workspace> ws_;
+  std::unique_ptr<ThreadPool> pool_;
+};
+
+}  // namespace dvslam::vision

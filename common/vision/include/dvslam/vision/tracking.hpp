@@ -1,0 +1,101 @@
+#pragma once
+/// Frame-to-frame feature tracking (ALGORITHMS.md §6, §8): each new feature is associated with an
+/// existing track by descriptor, searched around the position predicted from the track's last
+/// observation and the robot motion since; unmatched features start new tracks.
+///
+/// Frames: B = robot frame at a frame's capture time; C = rectified left camera (core::StereoRig).
+/// T_prev_curr = pose of the current robot frame B_k in the previous one B_{k−1} (m, from odometry;
+/// identity when unknown), so a static point moves as p_Bk = T_prev_curr⁻¹ p_Bk−1.
+#include <Eigen/Core>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <optional>
+#include <vector>
+
+#include "dvslam/core/camera.hpp"
+#include "dvslam/core/config.hpp"
+#include "dvslam/core/messages.hpp"
+
+namespace dvslam::vision {
+
+struct TrackerOptions {
+  double search_radius_px{12.0};       ///< around the prediction of a track with a 3D point
+  double search_radius_ray_px{24.0};   ///< tracks without a point (predicted at infinite depth)
+  double ratio{0.8};                   ///< Lowe ratio among the candidates in the search disc
+  double max_distance{0.5};            ///< descriptor L2 gate
+  double max_scale_ratio{2.0};         ///< SURF scale change allowed between observations
+  bool check_laplacian{true};
+  int max_missed_frames{2};            ///< a track survives this many frames without an observation
+
+  // Moving-object labelling (§8): the reprojection residual of a track with a 3D point, normalized by
+  // its predicted covariance, is a χ²(2) variable for a static point; a track whose residual exceeds
+  // the gate in at least `dynamic_min_votes` of its last `dynamic_window` observations is dynamic.
+  bool dynamic_enabled{true};
+  double dynamic_chi2_gate{9.21};      ///< χ²(2) 99 %
+  int dynamic_window{5};
+  int dynamic_min_votes{3};
+  double pixel_sigma{0.7};             ///< px, observation noise in the residual covariance
+  double motion_sigma_m{0.02};         ///< m, per-frame translation uncertainty of T_prev_curr (isotropic)
+  double motion_sigma_rad{0.005};      ///< rad, per-frame rotation uncertainty of T_prev_curr
+
+  void load(core::ConfigNode& n);
+};
+
+/// What the tracker remembers of a track (the last observation, in that observation's frames).
+struct TrackState {
+  std::uint64_t id{0};
+  std::uint32_t length{0};            ///< observations so far
+  int missed{0};                      ///< consecutive frames without an observation
+  Eigen::Vector2d uv{Eigen::Vector2d::Zero()};  ///< px, last observation
+  float scale{0};
+  std::int8_t laplacian{1};
+  core::Descriptor descriptor{};
+  bool has_point{false};
+  Eigen::Vector3d point_B{Eigen::Vector3d::Zero()};  ///< m, in the robot frame of the last observation
+  Eigen::Matrix3d cov_B{Eigen::Matrix3d::Zero()};
+  core::Isometry3 T_last_curr{core::Isometry3::Identity()};  ///< current robot frame in the last-observation frame
+  int frames_since_last{0};            ///< frames composed into T_last_curr
+  std::deque<std::uint8_t> votes;      ///< §8 gate violations of the recent observations (1 = violated)
+  bool dynamic{false};
+};
+
+struct TrackStats {
+  std::size_t features{0};
+  std::size_t continued{0};   ///< features associated with an existing track
+  std::size_t started{0};     ///< new tracks
+  std::size_t dropped{0};     ///< tracks removed after max_missed_frames
+  std::size_t dynamic{0};     ///< features labelled dynamic
+};
+
+class Tracker {
+ public:
+  /// Predicted pixel of a track in the current image, or empty when it cannot be seen.
+  using Predictor = std::function<std::optional<Eigen::Vector2d>(const TrackState&)>;
+
+  explicit Tracker(TrackerOptions options, core::StereoRig rig);
+
+  /// Associates `features` (rectified left pixels, descriptors, optional point_B) of the new frame;
+  /// sets track_id, track_length and dynamic on each. Predictions from the rig and T_prev_curr.
+  TrackStats update(std::vector<core::Feature>& features, const core::Isometry3& T_prev_curr);
+  /// Same with a caller-supplied prediction (T_prev_curr still composes the tracks' motion, e.g. for a
+  /// later rig-based prediction; pass identity for pure image-space tracking).
+  TrackStats update(std::vector<core::Feature>& features, const core::Isometry3& T_prev_curr, const Predictor& predict);
+
+  /// The rig/motion prediction of a track (what update() uses by default).
+  std::optional<Eigen::Vector2d> predict(const TrackState& t) const;
+  /// Predicted pixel covariance (2×2, px²) of a track with a point: point + motion + pixel noise.
+  Eigen::Matrix2d predicted_covariance(const TrackState& t) const;
+
+  const std::vector<TrackState>& tracks() const { return tracks_; }
+  void reset();
+  const TrackerOptions& options() const { return options_; }
+
+ private:
+  TrackerOptions options_;
+  core::StereoRig rig_;
+  std::vector<TrackState> tracks_;
+  std::uint64_t next_id_{1};
+};
+
+}  // namespace dvslam::vision

@@ -1,0 +1,447 @@
+#include "dvslam/vision/calibration.hpp"
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+#include <vector>
+
+namespace dvslam::vision {
+namespace fs = std::filesystem;
+
+namespace {
+
+core::Error bad(const std::string& source, const std::string& what) { return core::make_error("bad_calibration", source + ": " + what); }
+
+std::optional<std::string> read_text(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return std::nullopt;
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+/// 3×4 row-major (12 numbers) or 4×4 (16, last row 0 0 0 1) → Isometry3; empty if malformed.
+std::optional<core::Isometry3> isometry_from(const std::vector<double>& v) {
+  if (v.size() != 12 && v.size() != 16) return std::nullopt;
+  for (double x : v)
+    if (!std::isfinite(x)) return std::nullopt;
+  if (v.size() == 16 && (std::fabs(v[12]) > 1e-9 || std::fabs(v[13]) > 1e-9 || std::fabs(v[14]) > 1e-9 || std::fabs(v[15] - 1) > 1e-9))
+    return std::nullopt;
+  core::Isometry3 T = core::Isometry3::Identity();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) T.linear()(r, c) = v[static_cast<std::size_t>(r * 4 + c)];
+    T.translation()(r) = v[static_cast<std::size_t>(r * 4 + 3)];
+  }
+  return T;
+}
+
+bool is_rotation(const Eigen::Matrix3d& R) {
+  return (R.transpose() * R - Eigen::Matrix3d::Identity()).norm() < 1e-5 && std::fabs(R.determinant() - 1.0) < 1e-5;
+}
+
+/// Re-orthonormalize a rotation read with limited printed precision (nearest rotation by SVD).
+Eigen::Matrix3d nearest_rotation(const Eigen::Matrix3d& R) {
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d Q = svd.matrixU() * svd.matrixV().transpose();
+  if (Q.determinant() < 0) {
+    Eigen::Matrix3d U = svd.matrixU();
+    U.col(2) *= -1;
+    Q = U * svd.matrixV().transpose();
+  }
+  return Q;
+}
+
+std::vector<double> numbers_of(const YAML::Node& n) {
+  std::vector<double> v;
+  if (!n.IsSequence()) return v;
+  for (const auto& x : n) v.push_back(x.as<double>());
+  return v;
+}
+
+core::Result<std::pair<core::PinholeCamera, core::Isometry3>> read_euroc_camera(const std::string& path) {
+  const auto text = read_text(path);
+  if (!text) return bad(path, "cannot open file");
+  // EuRoC files start with the OpenCV directive "%YAML:1.0", which yaml-cpp rejects: drop directives.
+  std::stringstream in(*text), cleaned;
+  for (std::string line; std::getline(in, line);)
+    if (line.empty() || line[0] != '%') cleaned << line << '\n';
+  try {
+    const YAML::Node y = YAML::Load(cleaned.str());
+    if (!y.IsMap()) return bad(path, "top level is not a mapping");
+    if (y["camera_model"] && y["camera_model"].as<std::string>() != "pinhole")
+      return bad(path, "camera_model '" + y["camera_model"].as<std::string>() + "' is not supported (pinhole only)");
+    if (y["distortion_model"] && y["distortion_model"].as<std::string>() != "radial-tangential")
+      return bad(path, "distortion_model '" + y["distortion_model"].as<std::string>() + "' is not supported (radial-tangential only)");
+    const auto res = numbers_of(y["resolution"]);
+    const auto K = numbers_of(y["intrinsics"]);
+    const auto D = numbers_of(y["distortion_coefficients"]);
+    if (res.size() != 2) return bad(path, "resolution: expected [width, height]");
+    if (K.size() != 4) return bad(path, "intrinsics: expected [fu, fv, cu, cv]");
+    if (D.size() != 4 && D.size() != 5) return bad(path, "distortion_coefficients: expected 4 or 5 numbers");
+    if (!y["T_BS"] || !y["T_BS"].IsMap()) return bad(path, "missing T_BS");
+    const auto T = isometry_from(numbers_of(y["T_BS"]["data"]));
+    if (!T) return bad(path, "T_BS.data: expected 16 finite numbers with last row 0 0 0 1");
+    core::PinholeCamera cam;
+    cam.width = static_cast<int>(res[0]);
+    cam.height = static_cast<int>(res[1]);
+    cam.fx = K[0];
+    cam.fy = K[1];
+    cam.cx = K[2];
+    cam.cy = K[3];
+    cam.distortion = {D[0], D[1], D[2], D[3], D.size() == 5 ? D[4] : 0.0};
+    core::Isometry3 T_BS = *T;
+    T_BS.linear() = nearest_rotation(T_BS.linear());
+    return std::make_pair(cam, T_BS);
+  } catch (const YAML::Exception& e) {
+    return bad(path, std::string("YAML error: ") + e.what());
+  }
+}
+
+std::string fmt_list(const std::vector<double>& v) {
+  std::ostringstream o;
+  o << std::setprecision(17) << "[";
+  for (std::size_t i = 0; i < v.size(); ++i) o << (i ? ", " : "") << v[i];
+  o << "]";
+  return o.str();
+}
+
+std::vector<double> to_list(const core::Isometry3& T) {
+  std::vector<double> v;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) v.push_back(T.linear()(r, c));
+    v.push_back(T.translation()(r));
+  }
+  return v;
+}
+
+std::string fmt_camera(const core::PinholeCamera& c) {
+  std::ostringstream o;
+  o << std::setprecision(17) << "{fx: " << c.fx << ", fy: " << c.fy << ", cx: " << c.cx << ", cy: " << c.cy
+    << ", distortion: " << fmt_list({c.distortion.k1, c.distortion.k2, c.distortion.p1, c.distortion.p2, c.distortion.k3}) << "}";
+  return o.str();
+}
+
+cv::Mat to_cv(const Eigen::Matrix3d& M) {
+  cv::Mat m(3, 3, CV_64F);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) m.at<double>(r, c) = M(r, c);
+  return m;
+}
+
+cv::Mat dist_of(const core::PinholeCamera& c) {
+  return (cv::Mat_<double>(1, 5) << c.distortion.k1, c.distortion.k2, c.distortion.p1, c.distortion.p2, c.distortion.k3);
+}
+
+}  // namespace
+
+core::Status StereoCalibration::check() const {
+  const std::string src = source.empty() ? "<stereo calibration>" : source;
+  try {
+    left.validate();
+    right.validate();
+  } catch (const std::invalid_argument& e) {
+    return bad(src, e.what());
+  }
+  if (left.width != right.width || left.height != right.height) return bad(src, "left and right image sizes differ");
+  if (!T_R_L.matrix().allFinite() || !T_B_L.matrix().allFinite()) return bad(src, "non-finite extrinsics");
+  if (!is_rotation(T_R_L.linear())) return bad(src, "T_R_L rotation is not a rotation matrix");
+  if (!is_rotation(T_B_L.linear())) return bad(src, "T_B_L rotation is not a rotation matrix");
+  if (!(baseline() > 1e-6)) return bad(src, "zero baseline");
+  return core::Ok{};
+}
+
+core::Result<StereoCalibration> read_euroc_stereo(const std::string& path) {
+  fs::path cam0, cam1;
+  if (fs::is_directory(path)) {
+    cam0 = fs::path(path) / "cam0" / "sensor.yaml";
+    cam1 = fs::path(path) / "cam1" / "sensor.yaml";
+  } else {
+    cam0 = path;
+    cam1 = fs::path(path).parent_path().parent_path() / "cam1" / "sensor.yaml";
+  }
+  auto l = read_euroc_camera(cam0.string());
+  if (!l) return l.error();
+  auto r = read_euroc_camera(cam1.string());
+  if (!r) return r.error();
+  StereoCalibration c;
+  c.left = l->first;
+  c.right = r->first;
+  c.T_B_L = l->second;
+  c.T_R_L = r->second.inverse() * l->second;
+  c.rectified = false;
+  c.source = cam0.string() + " + " + cam1.string();
+  if (auto st = c.check(); !st) return st.error();
+  return c;
+}
+
+core::Result<StereoCalibration> read_kitti_pyslam(const std::string& path) {
+  const auto text = read_text(path);
+  if (!text) return bad(path, "cannot open file");
+  std::map<std::string, double> kv;
+  std::stringstream in(*text);
+  for (std::string line; std::getline(in, line);) {
+    const auto hash = line.find('#');
+    if (hash != std::string::npos) line.resize(hash);
+    std::stringstream ls(line);
+    for (std::string tok; ls >> tok;) {
+      const auto eq = tok.find('=');
+      if (eq == std::string::npos || eq == 0) continue;  // e.g. "(baseline=0.5 m)" fragments
+      try {
+        std::size_t used = 0;
+        const double v = std::stod(tok.substr(eq + 1), &used);
+        kv[tok.substr(0, eq)] = v;
+      } catch (const std::exception&) {
+        return bad(path, "cannot parse '" + tok + "'");
+      }
+    }
+  }
+  for (const char* k : {"fx", "fy", "cx", "cy", "width", "height", "bf"})
+    if (!kv.count(k)) return bad(path, std::string("missing '") + k + "='");
+  StereoCalibration c;
+  c.left.width = static_cast<int>(kv["width"]);
+  c.left.height = static_cast<int>(kv["height"]);
+  c.left.fx = kv["fx"];
+  c.left.fy = kv["fy"];
+  c.left.cx = kv["cx"];
+  c.left.cy = kv["cy"];
+  c.right = c.left;
+  if (!(kv["fx"] > 0)) return bad(path, "fx must be positive");
+  c.T_R_L = core::Isometry3::Identity();
+  c.T_R_L.translation() = Eigen::Vector3d(-kv["bf"] / kv["fx"], 0, 0);
+  c.T_B_L = core::Isometry3::Identity();
+  c.T_B_L.linear() = core::R_B_C_forward();
+  c.rectified = true;
+  c.source = path;
+  if (auto st = c.check(); !st) return st.error();
+  return c;
+}
+
+core::Result<StereoCalibration> read_kitti_calib(const std::string& path, int width, int height) {
+  const auto text = read_text(path);
+  if (!text) return bad(path, "cannot open file");
+  std::map<std::string, std::vector<double>> P;
+  std::stringstream in(*text);
+  for (std::string line; std::getline(in, line);) {
+    const auto colon = line.find(':');
+    if (colon == std::string::npos) continue;
+    const std::string key = line.substr(0, colon);
+    std::stringstream ls(line.substr(colon + 1));
+    std::vector<double> v;
+    for (double x; ls >> x;) v.push_back(x);
+    if (!ls.eof()) return bad(path, "line '" + key + "': not a list of numbers");
+    P[key] = v;
+  }
+  for (const char* k : {"P0", "P1"}) {
+    if (!P.count(k)) return bad(path, std::string("missing ") + k);
+    if (P[k].size() != 12) return bad(path, std::string(k) + ": expected 12 numbers, got " + std::to_string(P[k].size()));
+  }
+  if (width <= 0 || height <= 0) return bad(path, "KITTI calib.txt has no image size: pass width and height");
+  const auto& P0 = P["P0"];
+  const auto& P1 = P["P1"];
+  StereoCalibration c;
+  c.left.width = width;
+  c.left.height = height;
+  c.left.fx = P0[0];
+  c.left.fy = P0[5];
+  c.left.cx = P0[2];
+  c.left.cy = P0[6];
+  c.right = c.left;
+  c.right.fx = P1[0];
+  c.right.fy = P1[5];
+  c.right.cx = P1[2];
+  c.right.cy = P1[6];
+  if (std::fabs(P1[0] - P0[0]) > 1e-6 * std::fabs(P0[0]) || std::fabs(P1[2] - P0[2]) > 1e-6 * std::fabs(P0[0]) ||
+      std::fabs(P1[6] - P0[6]) > 1e-6 * std::fabs(P0[0]))
+    return bad(path, "P0 and P1 do not describe a rectified pair (different intrinsics)");
+  if (!(P0[0] > 0)) return bad(path, "P0: focal length must be positive");
+  // P_i = K [I | t_i] with t_i the rectified camera's offset; x_R = x_L + (t1 − t0).
+  const double t0x = P0[3] / P0[0], t1x = P1[3] / P1[0];
+  c.T_R_L = core::Isometry3::Identity();
+  c.T_R_L.translation() = Eigen::Vector3d(t1x - t0x, 0, 0);
+  c.T_B_L = core::Isometry3::Identity();
+  c.T_B_L.linear() = core::R_B_C_forward();
+  c.rectified = true;
+  c.source = path;
+  if (auto st = c.check(); !st) return st.error();
+  return c;
+}
+
+core::Result<StereoCalibration> read_stereo_yaml(const std::string& path) {
+  try {
+    auto root = core::ConfigNode::load_file(path);
+    int version = 0;
+    root.require("dvslam_stereo_calibration", version);
+    if (version != 1) root.fail("dvslam_stereo_calibration", "unsupported version " + std::to_string(version) + " (expected 1)");
+    StereoCalibration c;
+    int w = 0, h = 0;
+    root.require("width", w);
+    root.require("height", h);
+    root.get("rectified", c.rectified);
+    auto read_cam = [&](const std::string& key, core::PinholeCamera& cam) {
+      if (!root.has(key)) root.fail(key, "missing required key");
+      auto n = root.child(key);
+      n.require("fx", cam.fx);
+      n.require("fy", cam.fy);
+      n.require("cx", cam.cx);
+      n.require("cy", cam.cy);
+      std::vector<double> d{0, 0, 0, 0, 0};
+      n.get("distortion", d);
+      if (d.size() != 4 && d.size() != 5) n.fail("distortion", "expected 4 or 5 numbers (k1 k2 p1 p2 [k3])");
+      cam.distortion = {d[0], d[1], d[2], d[3], d.size() == 5 ? d[4] : 0.0};
+      cam.width = w;
+      cam.height = h;
+    };
+    read_cam("left", c.left);
+    read_cam("right", c.right);
+    auto read_T = [&](const std::string& key, core::Isometry3& T, bool required) {
+      std::vector<double> v;
+      if (required)
+        root.require(key, v);
+      else if (!root.get(key, v))
+        return;
+      const auto t = isometry_from(v);
+      if (!t) root.fail(key, "expected 12 (3×4) or 16 (4×4) finite numbers, row-major");
+      T = *t;
+      if (!is_rotation(T.linear())) {
+        if ((T.linear().transpose() * T.linear() - Eigen::Matrix3d::Identity()).norm() > 1e-3)
+          root.fail(key, "the 3×3 block is not a rotation");
+        T.linear() = nearest_rotation(T.linear());
+      }
+    };
+    read_T("T_R_L", c.T_R_L, true);
+    read_T("T_B_L", c.T_B_L, false);
+    root.finish();
+    c.source = path;
+    if (auto st = c.check(); !st) return st.error();
+    return c;
+  } catch (const core::ConfigError& e) {
+    return core::make_error("bad_calibration", e.what());
+  }
+}
+
+core::Status write_stereo_yaml(const StereoCalibration& c, const std::string& path) {
+  if (auto st = c.check(); !st) return st;
+  std::ostringstream o;
+  o << std::setprecision(17);
+  o << "# dvslam stereo calibration (see common/vision/include/dvslam/vision/calibration.hpp)\n";
+  o << "dvslam_stereo_calibration: 1\n";
+  o << "width: " << c.left.width << "\nheight: " << c.left.height << "\n";
+  o << "rectified: " << (c.rectified ? "true" : "false") << "\n";
+  o << "left: " << fmt_camera(c.left) << "\n";
+  o << "right: " << fmt_camera(c.right) << "\n";
+  o << "T_R_L: " << fmt_list(to_list(c.T_R_L)) << "  # x_R = R x_L + t (m)\n";
+  o << "T_B_L: " << fmt_list(to_list(c.T_B_L)) << "  # left camera in the robot frame (m)\n";
+  // Write to a temporary file and rename: a crash never leaves a half-written calibration.
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::trunc);
+    if (!out) return core::make_error("io", "cannot write " + tmp);
+    out << o.str();
+    if (!out.flush()) return core::make_error("io", "write failed: " + tmp);
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) return core::make_error("io", "cannot rename " + tmp + " to " + path + ": " + ec.message());
+  return core::Ok{};
+}
+
+core::Result<StereoCalibration> load_stereo_calibration(const std::string& path, int width, int height) {
+  if (fs::is_directory(path)) return read_euroc_stereo(path);
+  if (fs::path(path).filename() == "sensor.yaml") return read_euroc_stereo(path);
+  const auto text = read_text(path);
+  if (!text) return bad(path, "cannot open file");
+  if (text->find("P0:") != std::string::npos) return read_kitti_calib(path, width, height);
+  if (text->find("fx=") != std::string::npos && text->find("bf=") != std::string::npos) return read_kitti_pyslam(path);
+  return read_stereo_yaml(path);
+}
+
+void RectifyOptions::load(core::ConfigNode& n) { n.get("alpha", alpha, core::Range{-1.0, 1.0}); }
+
+StereoRectifier::StereoRectifier(const StereoCalibration& calib, RectifyOptions options) : calib_(calib) {
+  if (auto st = calib.check(); !st) throw std::invalid_argument(st.error().detail);
+  const cv::Size size(calib.left.width, calib.left.height);
+  if (calib.rectified) {
+    identity_ = true;
+    rig_.left = calib.left;
+    rig_.left.distortion = {};
+    rig_.baseline = calib.baseline();
+    rig_.T_B_C = calib.T_B_L;
+    R1_ = cv::Mat::eye(3, 3, CV_64F);
+    R2_ = cv::Mat::eye(3, 3, CV_64F);
+    P1_ = (cv::Mat_<double>(3, 4) << calib.left.fx, 0, calib.left.cx, 0, 0, calib.left.fy, calib.left.cy, 0, 0, 0, 1, 0);
+    P2_ = P1_.clone();
+    P2_.at<double>(0, 3) = -calib.left.fx * rig_.baseline;
+    return;
+  }
+  const cv::Mat K1 = to_cv(calib.left.K()), K2 = to_cv(calib.right.K());
+  const cv::Mat D1 = dist_of(calib.left), D2 = dist_of(calib.right);
+  const cv::Mat R = to_cv(calib.T_R_L.linear());
+  const cv::Mat T = (cv::Mat_<double>(3, 1) << calib.T_R_L.translation().x(), calib.T_R_L.translation().y(), calib.T_R_L.translation().z());
+  cv::Mat Q;
+  cv::stereoRectify(K1, D1, K2, D2, size, R, T, R1_, R2_, P1_, P2_, Q, cv::CALIB_ZERO_DISPARITY, options.alpha, size);
+  if (std::fabs(P2_.at<double>(1, 3)) > std::fabs(P2_.at<double>(0, 3)))
+    throw std::invalid_argument(calib.source + ": vertical stereo rig (baseline along y) is not supported");
+  cv::initUndistortRectifyMap(K1, D1, R1_, P1_, size, CV_16SC2, map_l1_, map_l2_);
+  cv::initUndistortRectifyMap(K2, D2, R2_, P2_, size, CV_16SC2, map_r1_, map_r2_);
+  rig_.left.width = size.width;
+  rig_.left.height = size.height;
+  rig_.left.fx = P1_.at<double>(0, 0);
+  rig_.left.fy = P1_.at<double>(1, 1);
+  rig_.left.cx = P1_.at<double>(0, 2);
+  rig_.left.cy = P1_.at<double>(1, 2);
+  rig_.left.distortion = {};
+  rig_.baseline = -P2_.at<double>(0, 3) / P2_.at<double>(0, 0);
+  if (!(rig_.baseline > 0)) throw std::invalid_argument(calib.source + ": the right camera is not to the right of the left one");
+  Eigen::Matrix3d R1;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) R1(r, c) = R1_.at<double>(r, c);
+  core::Isometry3 T_L_rect = core::Isometry3::Identity();
+  T_L_rect.linear() = R1.transpose();  // x_rect = R1 x_L
+  rig_.T_B_C = calib.T_B_L * T_L_rect;
+  rig_.validate();
+}
+
+core::Status StereoRectifier::rectify(const cv::Mat& left, const cv::Mat& right, cv::Mat& left_out, cv::Mat& right_out) const {
+  const cv::Size size(calib_.left.width, calib_.left.height);
+  if (left.empty() || right.empty()) return core::make_error("bad_image", "rectify: empty image");
+  if (left.size() != size || right.size() != size)
+    return core::make_error("size_mismatch", "rectify: images are " + std::to_string(left.cols) + "x" + std::to_string(left.rows) + " / " +
+                                                 std::to_string(right.cols) + "x" + std::to_string(right.rows) + ", calibration is " +
+                                                 std::to_string(size.width) + "x" + std::to_string(size.height));
+  if (left.depth() != CV_8U || right.depth() != CV_8U) return core::make_error("bad_image", "rectify: expected 8-bit images");
+  if (identity_) {
+    left_out = left;
+    right_out = right;
+    return core::Ok{};
+  }
+  cv::remap(left, left_out, map_l1_, map_l2_, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+  cv::remap(right, right_out, map_r1_, map_r2_, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+  return core::Ok{};
+}
+
+namespace {
+Eigen::Vector2d rectify_point(const Eigen::Vector2d& uv, const core::PinholeCamera& cam, const cv::Mat& R, const cv::Mat& P) {
+  std::vector<cv::Point2d> in{{uv.x(), uv.y()}}, out;
+  cv::undistortPoints(in, out, to_cv(cam.K()), dist_of(cam), R, P);
+  return {out[0].x, out[0].y};
+}
+}  // namespace
+
+Eigen::Vector2d StereoRectifier::rectify_left_point(const Eigen::Vector2d& uv) const {
+  if (identity_) return uv;
+  return rectify_point(uv, calib_.left, R1_, P1_);
+}
+Eigen::Vector2d StereoRectifier::rectify_right_point(const Eigen::Vector2d& uv) const {
+  if (identity_) return uv;
+  return rectify_point(uv, calib_.right, R2_, P2_);
+}
+
+}  // namespace dvslam::vision

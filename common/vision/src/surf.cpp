@@ -1,0 +1,584 @@
+// SURF (ALGORITHMS.md §7), constants of Bay et al. 2008 — see surf.hpp for where OpenSURF and OpenCV
+// differ. Speed notes: responses are computed only at the sampled positions of each octave, each
+// filter size once at the finest step that uses it (octaves share sizes), from row pointers and
+// constant offsets into the uint32 integral image, so the step-1 rows vectorize; descriptors use
+// precomputed Gaussian weights and 8 table reads per sample.
+#include "dvslam/vision/surf.hpp"
+
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <map>
+#include <numbers>
+#include <string>
+
+#include "dvslam/vision/thread_pool.hpp"
+
+namespace dvslam::vision {
+
+void SurfOptions::load(core::ConfigNode& n) {
+  n.get("hessian_threshold", hessian_threshold, core::Range{0.0, 1e9});
+  n.get("octaves", octaves, core::Range{1, 6});
+  n.get("intervals", intervals, core::Range{3, 8});
+  n.get("initial_step", initial_step, core::Range{1, 8});
+  n.get("max_features", max_features, core::Range{0, 1e7});
+  n.get("grid_cols", grid_cols, core::Range{1, 256});
+  n.get("grid_rows", grid_rows, core::Range{1, 256});
+  n.get("upright", upright);
+  n.get("threads", threads, core::Range{1, 256});
+}
+
+int surf_filter_size(int octave, int interval) {
+  // first(0) = 9, first(o) = first(o−1) + 6·2^(o−1) (the second size of the previous octave).
+  int first = 9;
+  for (int o = 1; o <= octave; ++o) first += 6 << (o - 1);
+  return first + interval * (6 << octave);
+}
+
+namespace {
+
+/// Offsets (in table entries) of the corners of the box-filter lobes relative to the table entry of
+/// the filter centre (x, y); see box_hessian for the geometry.
+struct LobeOffsets {
+  std::ptrdiff_t xx_o[4], xx_m[4], yy_o[4], yy_m[4], tl[4], tr[4], bl[4], br[4];
+};
+
+/// Corner offsets of the pixel box [x + x0, x + x1) × [y + y0, y + y1): S(x1,y1), S(x0,y1), S(x1,y0), S(x0,y0).
+void box_offsets(std::ptrdiff_t stride, int x0, int y0, int x1, int y1, std::ptrdiff_t out[4]) {
+  out[0] = y1 * stride + x1;
+  out[1] = y1 * stride + x0;
+  out[2] = y0 * stride + x1;
+  out[3] = y0 * stride + x0;
+}
+
+/// The lobes of the 9×9-style filters for size L = 3l (l odd), b = (L−1)/2 (Bay et al. 2008, Fig. 1):
+/// Dxx: outer L×(2l−1) box minus 3 × the middle l×(2l−1) lobe (weights +1 −2 +1); Dyy transposed;
+/// Dxy: four l×l boxes around the centre with a one-pixel gap, + on the (−,−) and (+,+) quadrants.
+LobeOffsets lobe_offsets(std::ptrdiff_t stride, int L) {
+  const int l = L / 3, b = (L - 1) / 2, h = (l - 1) / 2;
+  LobeOffsets o{};
+  box_offsets(stride, -b, -l + 1, b + 1, l, o.xx_o);
+  box_offsets(stride, -h, -l + 1, h + 1, l, o.xx_m);
+  box_offsets(stride, -l + 1, -b, l, b + 1, o.yy_o);
+  box_offsets(stride, -l + 1, -h, l, h + 1, o.yy_m);
+  box_offsets(stride, -l, -l, 0, 0, o.tl);
+  box_offsets(stride, 1, -l, l + 1, 0, o.tr);
+  box_offsets(stride, -l, 1, 0, l + 1, o.bl);
+  box_offsets(stride, 1, 1, l + 1, l + 1, o.br);
+  return o;
+}
+
+inline std::uint32_t box4(const std::uint32_t* p, const std::ptrdiff_t o[4]) { return p[o[0]] - p[o[1]] - p[o[2]] + p[o[3]]; }
+
+/// One filter size at one sampling step: det of the normalized Hessian at x = c·step, y = r·step.
+struct ResponseMap {
+  int L{0}, step{1}, cols{0}, rows{0};
+  std::vector<float> det;
+  float at(int r, int c) const { return det[static_cast<std::size_t>(r) * static_cast<std::size_t>(cols) + static_cast<std::size_t>(c)]; }
+};
+
+// The row kernels. Written with the offsets hoisted into locals so that the step-1 variant compiles to
+// contiguous (vectorized) loads; modular uint32 sums, converted to int32 (exact, C++20) then float.
+#define DVSLAM_SURF_ROW_BODY(INDEX)                                                                       \
+  for (int c = c0; c <= c1; ++c) {                                                                        \
+    const std::uint32_t* p = prow + (INDEX);                                                              \
+    const std::uint32_t xx = (p[a0] - p[a1] - p[a2] + p[a3]) - 3u * (p[b0] - p[b1] - p[b2] + p[b3]);     \
+    const std::uint32_t yy = (p[e0] - p[e1] - p[e2] + p[e3]) - 3u * (p[f0] - p[f1] - p[f2] + p[f3]);     \
+    const std::uint32_t xy = (p[g0] - p[g1] - p[g2] + p[g3]) + (p[h0] - p[h1] - p[h2] + p[h3]) -          \
+                             (p[i0] - p[i1] - p[i2] + p[i3]) - (p[j0] - p[j1] - p[j2] + p[j3]);           \
+    const float dxx = static_cast<float>(static_cast<std::int32_t>(xx)) * inv_area;                       \
+    const float dyy = static_cast<float>(static_cast<std::int32_t>(yy)) * inv_area;                       \
+    const float dxy = static_cast<float>(static_cast<std::int32_t>(xy)) * inv_area;                       \
+    out[c] = dxx * dyy - 0.81f * dxy * dxy;                                                               \
+  }
+
+#define DVSLAM_SURF_ROW_LOCALS                                                                              \
+  const std::ptrdiff_t a0 = o.xx_o[0], a1 = o.xx_o[1], a2 = o.xx_o[2], a3 = o.xx_o[3];                      \
+  const std::ptrdiff_t b0 = o.xx_m[0], b1 = o.xx_m[1], b2 = o.xx_m[2], b3 = o.xx_m[3];                      \
+  const std::ptrdiff_t e0 = o.yy_o[0], e1 = o.yy_o[1], e2 = o.yy_o[2], e3 = o.yy_o[3];                      \
+  const std::ptrdiff_t f0 = o.yy_m[0], f1 = o.yy_m[1], f2 = o.yy_m[2], f3 = o.yy_m[3];                      \
+  const std::ptrdiff_t g0 = o.tl[0], g1 = o.tl[1], g2 = o.tl[2], g3 = o.tl[3];                              \
+  const std::ptrdiff_t h0 = o.br[0], h1 = o.br[1], h2 = o.br[2], h3 = o.br[3];                              \
+  const std::ptrdiff_t i0 = o.tr[0], i1 = o.tr[1], i2 = o.tr[2], i3 = o.tr[3];                              \
+  const std::ptrdiff_t j0 = o.bl[0], j1 = o.bl[1], j2 = o.bl[2], j3 = o.bl[3];
+
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#define DVSLAM_TARGET_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define DVSLAM_TARGET_CLONES
+#endif
+
+DVSLAM_TARGET_CLONES
+void response_row_step1(const std::uint32_t* prow, int c0, int c1, const LobeOffsets& o, float inv_area, float* out) {
+  DVSLAM_SURF_ROW_LOCALS
+  DVSLAM_SURF_ROW_BODY(c)
+}
+
+void response_row_strided(const std::uint32_t* prow, int c0, int c1, int step, const LobeOffsets& o, float inv_area,
+                          float* out) {
+  DVSLAM_SURF_ROW_LOCALS
+  DVSLAM_SURF_ROW_BODY(static_cast<std::ptrdiff_t>(c) * step)
+}
+
+#undef DVSLAM_SURF_ROW_BODY
+#undef DVSLAM_SURF_ROW_LOCALS
+
+void compute_map(const IntegralImage& ii, ResponseMap& m, ThreadPool* pool) {
+  const int W = ii.width(), H = ii.height(), s = m.step, L = m.L, b = (L - 1) / 2;
+  m.cols = (W - 1) / s + 1;
+  m.rows = (H - 1) / s + 1;
+  m.det.assign(static_cast<std::size_t>(m.cols) * static_cast<std::size_t>(m.rows), 0.0f);
+  // The filter fits when b ≤ x and x + b + 1 ≤ W (table indices x − b … x + b + 1).
+  const int c0 = (b + s - 1) / s, c1 = (W - b - 1) / s;
+  const int r0 = (b + s - 1) / s, r1 = (H - b - 1) / s;
+  if (c1 < c0 || r1 < r0) return;
+  const LobeOffsets o = lobe_offsets(ii.stride(), L);
+  const float inv_area = 1.0f / static_cast<float>(L * L);
+  auto rows_fn = [&](int ra, int rb) {
+    for (int r = ra; r < rb; ++r) {
+      const std::uint32_t* prow = ii.row(r * s);
+      float* out = m.det.data() + static_cast<std::size_t>(r) * static_cast<std::size_t>(m.cols);
+      if (s == 1)
+        response_row_step1(prow, c0, c1, o, inv_area, out);
+      else
+        response_row_strided(prow, c0, c1, s, o, inv_area, out);
+    }
+  };
+  if (pool != nullptr)
+    pool->parallel_for(r0, r1 + 1, rows_fn);
+  else
+    rows_fn(r0, r1 + 1);
+}
+
+/// A layer of an octave read from a map computed at a finer (or equal) step: factor k = octave step /
+/// map step.
+struct LayerView {
+  const ResponseMap* map{nullptr};
+  int k{1};
+  int L{0};
+  const float* row(int r) const { return map->det.data() + static_cast<std::size_t>(r) * static_cast<std::size_t>(k) * static_cast<std::size_t>(map->cols); }
+  float at(const float* prow, int c) const { return prow[static_cast<std::ptrdiff_t>(c) * k]; }
+};
+
+// Precomputed Gaussian weights (in units of the scale s).
+struct Tables {
+  std::array<float, 20> desc_g{};  // σ = 3.3 (Bay 2008), sample k at (k − 9.5)
+  struct OriSample {
+    int i, j;
+    float w;
+  };
+  std::vector<OriSample> ori;  // i² + j² < 36, σ = 2 (Bay 2008)
+  Tables() {
+    for (int k = 0; k < 20; ++k) {
+      const double u = k - 9.5;
+      desc_g[static_cast<std::size_t>(k)] = static_cast<float>(std::exp(-u * u / (2.0 * 3.3 * 3.3)));
+    }
+    for (int i = -6; i <= 6; ++i)
+      for (int j = -6; j <= 6; ++j)
+        if (i * i + j * j < 36) ori.push_back({i, j, static_cast<float>(std::exp(-(i * i + j * j) / (2.0 * 2.0 * 2.0)))});
+  }
+};
+const Tables& tables() {
+  static const Tables t;  // immutable after construction (thread-safe static init)
+  return t;
+}
+
+inline int round_int(double v) { return static_cast<int>(std::lround(v)); }
+
+/// Haar wavelet responses of size h (even) centred on (x, y): dx = right − left, dy = bottom − top.
+inline void haar_clipped(const IntegralImage& ii, int x, int y, int h, float& dx, float& dy) {
+  const int r = h / 2;
+  dx = static_cast<float>(ii.box_clipped(x, y - r, x + r, y + r) - ii.box_clipped(x - r, y - r, x, y + r));
+  dy = static_cast<float>(ii.box_clipped(x - r, y, x + r, y + r) - ii.box_clipped(x - r, y - r, x + r, y));
+}
+
+/// Same without clipping; requires r ≤ x ≤ W − r and r ≤ y ≤ H − r. Reads the 3×3 table corners
+/// rows {y−r, y, y+r} × cols {x−r, x, x+r} (8 of them).
+inline void haar_fast(const IntegralImage& ii, int x, int y, int r, float& dx, float& dy) {
+  const std::uint32_t* t0 = ii.row(y - r);
+  const std::uint32_t* t1 = ii.row(y);
+  const std::uint32_t* t2 = ii.row(y + r);
+  const std::uint32_t A00 = t0[x - r], A01 = t0[x], A02 = t0[x + r];
+  const std::uint32_t A10 = t1[x - r], A12 = t1[x + r];
+  const std::uint32_t A20 = t2[x - r], A21 = t2[x], A22 = t2[x + r];
+  const std::uint32_t right = A22 - A21 - A02 + A01, left = A21 - A20 - A01 + A00;
+  const std::uint32_t bottom = A22 - A20 - A12 + A10, top = A12 - A10 - A02 + A00;
+  dx = static_cast<float>(static_cast<std::int32_t>(right - left));
+  dy = static_cast<float>(static_cast<std::int32_t>(bottom - top));
+}
+
+void normalize(core::Descriptor& d) {
+  double n2 = 0;
+  for (float v : d) n2 += static_cast<double>(v) * v;
+  if (n2 <= 0) return;
+  const float inv = static_cast<float>(1.0 / std::sqrt(n2));
+  for (float& v : d) v *= inv;
+}
+
+void describe_one(const IntegralImage& ii, const Keypoint& kp, bool upright, core::Descriptor& out) {
+  const auto& g = tables().desc_g;
+  const double s = kp.scale;
+  const int h = std::max(2, 2 * round_int(s));  // Haar size 2s, even
+  const int r = h / 2;
+  std::array<float, 64> acc{};
+  if (upright) {
+    std::array<int, 20> xs{}, ys{};
+    for (int k = 0; k < 20; ++k) {
+      xs[static_cast<std::size_t>(k)] = round_int(kp.x + (k - 9.5) * s);
+      ys[static_cast<std::size_t>(k)] = round_int(kp.y + (k - 9.5) * s);
+    }
+    const bool inside = xs[0] - r >= 0 && ys[0] - r >= 0 && xs[19] + r <= ii.width() && ys[19] + r <= ii.height();
+    for (int m = 0; m < 20; ++m) {
+      const int y = ys[static_cast<std::size_t>(m)];
+      const float gm = g[static_cast<std::size_t>(m)];
+      float* sub_row = acc.data() + (m / 5) * 16;
+      for (int k = 0; k < 20; ++k) {
+        const int x = xs[static_cast<std::size_t>(k)];
+        float dx, dy;
+        if (inside)
+          haar_fast(ii, x, y, r, dx, dy);
+        else
+          haar_clipped(ii, x, y, h, dx, dy);
+        const float w = gm * g[static_cast<std::size_t>(k)];
+        dx *= w;
+        dy *= w;
+        float* sub = sub_row + (k / 5) * 4;
+        sub[0] += dx;
+        sub[1] += dy;
+        sub[2] += std::fabs(dx);
+        sub[3] += std::fabs(dy);
+      }
+    }
+  } else {
+    const double co = std::cos(kp.orientation), si = std::sin(kp.orientation);
+    // Conservative bound of the rotated window: radius 9.5·√2·s + r.
+    const double ext = 9.5 * std::numbers::sqrt2 * s + r + 1;
+    const bool inside = kp.x - ext >= 0 && kp.y - ext >= 0 && kp.x + ext <= ii.width() && kp.y + ext <= ii.height();
+    for (int m = 0; m < 20; ++m) {
+      const double b = (m - 9.5) * s;
+      const float gm = g[static_cast<std::size_t>(m)];
+      float* sub_row = acc.data() + (m / 5) * 16;
+      for (int k = 0; k < 20; ++k) {
+        const double a = (k - 9.5) * s;
+        // Sample (a, b) of the keypoint frame (x along the orientation) in the image.
+        const int x = round_int(kp.x + a * co - b * si);
+        const int y = round_int(kp.y + a * si + b * co);
+        float dx, dy;
+        if (inside)
+          haar_fast(ii, x, y, r, dx, dy);
+        else
+          haar_clipped(ii, x, y, h, dx, dy);
+        const float w = gm * g[static_cast<std::size_t>(k)];
+        // Responses in image axes rotated into the keypoint frame.
+        const float rx = static_cast<float>(w * (co * dx + si * dy));
+        const float ry = static_cast<float>(w * (-si * dx + co * dy));
+        float* sub = sub_row + (k / 5) * 4;
+        sub[0] += rx;
+        sub[1] += ry;
+        sub[2] += std::fabs(rx);
+        sub[3] += std::fabs(ry);
+      }
+    }
+  }
+  std::copy(acc.begin(), acc.end(), out.begin());
+  normalize(out);
+}
+
+float orientation_of(const IntegralImage& ii, const Keypoint& kp) {
+  const auto& ori = tables().ori;
+  const double s = kp.scale;
+  const int h = std::max(2, 2 * round_int(2.0 * s));  // Haar size 4s, even
+  const int r = h / 2;
+  struct Sample {
+    float angle, dx, dy;
+  };
+  std::array<Sample, 128> smp{};
+  std::size_t n = 0;
+  const double ext = 6.0 * s + r + 1;
+  const bool inside = kp.x - ext >= 0 && kp.y - ext >= 0 && kp.x + ext <= ii.width() && kp.y + ext <= ii.height();
+  for (const auto& o : ori) {
+    const int x = round_int(kp.x + o.i * s), y = round_int(kp.y + o.j * s);
+    float dx, dy;
+    if (inside)
+      haar_fast(ii, x, y, r, dx, dy);
+    else
+      haar_clipped(ii, x, y, h, dx, dy);
+    dx *= o.w;
+    dy *= o.w;
+    if (dx == 0 && dy == 0) continue;
+    smp[n++] = {std::atan2(dy, dx), dx, dy};
+  }
+  if (n == 0) return 0.0f;
+  std::sort(smp.begin(), smp.begin() + static_cast<std::ptrdiff_t>(n), [](const Sample& a, const Sample& b) { return a.angle < b.angle; });
+  // Sliding window of π/3 starting at every sample angle (exact maximum over window positions that
+  // matter), over the circularly doubled list.
+  constexpr double kWindow = std::numbers::pi / 3.0;
+  double best = -1, best_x = 0, best_y = 0, sx = 0, sy = 0;
+  std::size_t j = 0;  // one past the last sample inside the window, in the doubled index space
+  for (std::size_t i = 0; i < n; ++i) {
+    if (j < i) {
+      j = i;
+      sx = sy = 0;
+    }
+    const double a0 = smp[i].angle;
+    while (j < i + n) {
+      const Sample& q = smp[j % n];
+      const double a = q.angle + (j >= n ? 2 * std::numbers::pi : 0.0);
+      if (a - a0 >= kWindow) break;
+      sx += q.dx;
+      sy += q.dy;
+      ++j;
+    }
+    const double mag = sx * sx + sy * sy;
+    if (mag > best) {
+      best = mag;
+      best_x = sx;
+      best_y = sy;
+    }
+    sx -= smp[i].dx;
+    sy -= smp[i].dy;
+  }
+  return static_cast<float>(std::atan2(best_y, best_x));
+}
+
+}  // namespace
+
+BoxHessian box_hessian(const IntegralImage& ii, int x, int y, int L) {
+  BoxHessian out;
+  const int b = (L - 1) / 2;
+  if (L < 9 || L % 3 != 0 || (L / 3) % 2 == 0) return out;
+  if (x < b || y < b || x + b + 1 > ii.width() || y + b + 1 > ii.height()) return out;
+  const LobeOffsets o = lobe_offsets(ii.stride(), L);
+  const std::uint32_t* p = ii.row(y) + x;
+  const double inv_area = 1.0 / (static_cast<double>(L) * L);
+  const std::uint32_t xx = box4(p, o.xx_o) - 3u * box4(p, o.xx_m);
+  const std::uint32_t yy = box4(p, o.yy_o) - 3u * box4(p, o.yy_m);
+  const std::uint32_t xy = box4(p, o.tl) + box4(p, o.br) - box4(p, o.tr) - box4(p, o.bl);
+  out.Dxx = static_cast<std::int32_t>(xx) * inv_area;
+  out.Dyy = static_cast<std::int32_t>(yy) * inv_area;
+  out.Dxy = static_cast<std::int32_t>(xy) * inv_area;
+  return out;
+}
+
+void select_spread(std::vector<Keypoint>& kps, int max_features, int cols, int rows, int width, int height) {
+  auto stronger = [](const Keypoint& a, const Keypoint& b) { return a.response > b.response; };
+  if (max_features <= 0 || static_cast<int>(kps.size()) <= max_features) {
+    std::sort(kps.begin(), kps.end(), stronger);
+    return;
+  }
+  cols = std::max(1, cols);
+  rows = std::max(1, rows);
+  std::stable_sort(kps.begin(), kps.end(), stronger);
+  const int cells = cols * rows;
+  const int quota = (max_features + cells - 1) / cells;
+  std::vector<int> count(static_cast<std::size_t>(cells), 0);
+  std::vector<Keypoint> chosen, rest;
+  chosen.reserve(static_cast<std::size_t>(max_features));
+  for (const auto& k : kps) {
+    const int cx = std::clamp(static_cast<int>(k.x * cols / std::max(1, width)), 0, cols - 1);
+    const int cy = std::clamp(static_cast<int>(k.y * rows / std::max(1, height)), 0, rows - 1);
+    int& c = count[static_cast<std::size_t>(cy * cols + cx)];
+    if (c < quota && static_cast<int>(chosen.size()) < max_features) {
+      ++c;
+      chosen.push_back(k);
+    } else {
+      rest.push_back(k);
+    }
+  }
+  for (std::size_t i = 0; i < rest.size() && static_cast<int>(chosen.size()) < max_features; ++i) chosen.push_back(rest[i]);
+  std::stable_sort(chosen.begin(), chosen.end(), stronger);
+  kps = std::move(chosen);
+}
+
+struct Surf::Workspace {
+  std::vector<ResponseMap> maps;
+};
+
+Surf::Surf(SurfOptions options) : options_(options), ws_(std::make_unique<Workspace>()) {
+  auto bad = [](const std::string& key, const std::string& why) { throw core::ConfigError("<SurfOptions>", key, why); };
+  if (!(options_.hessian_threshold >= 0)) bad("hessian_threshold", "must be ≥ 0");
+  if (options_.octaves < 1 || options_.octaves > 6) bad("octaves", "must be in [1, 6]");
+  if (options_.intervals < 3 || options_.intervals > 8) bad("intervals", "must be in [3, 8]");
+  if (options_.initial_step < 1 || options_.initial_step > 8) bad("initial_step", "must be in [1, 8]");
+  if (options_.max_features < 0) bad("max_features", "must be ≥ 0");
+  if (options_.grid_cols < 1 || options_.grid_rows < 1) bad("grid_cols", "grid must be at least 1×1");
+  if (options_.threads < 1) bad("threads", "must be ≥ 1");
+  if (options_.threads > 1) pool_ = std::make_unique<ThreadPool>(options_.threads);
+}
+
+Surf::~Surf() = default;
+Surf::Surf(Surf&&) noexcept = default;
+Surf& Surf::operator=(Surf&&) noexcept = default;
+
+core::Status Surf::prepare(const cv::Mat& image) {
+  if (image.empty()) return core::make_error("bad_image", "SURF: empty image");
+  const cv::Mat* gray = &image;
+  if (image.type() == CV_8UC3) {
+    cv::cvtColor(image, gray_, cv::COLOR_BGR2GRAY);
+    gray = &gray_;
+  } else if (image.type() == CV_8UC4) {
+    cv::cvtColor(image, gray_, cv::COLOR_BGRA2GRAY);
+    gray = &gray_;
+  } else if (image.type() != CV_8UC1) {
+    return core::make_error("bad_image", "SURF: unsupported image type " + std::to_string(image.type()) +
+                                             " (expected 8-bit gray, BGR or BGRA)");
+  }
+  if (image.cols < 16 || image.rows < 16)
+    return core::make_error("bad_image", "SURF: image too small (" + std::to_string(image.cols) + "x" + std::to_string(image.rows) + ")");
+  return ii_.compute(*gray);
+}
+
+std::vector<Keypoint> Surf::detect_on_integral() {
+  const int W = ii_.width(), H = ii_.height();
+  const int n = options_.intervals;
+  const float thr = static_cast<float>(options_.hessian_threshold);
+  // Each distinct filter size at the finest step of the octaves that use it.
+  std::map<int, int> step_of;  // L → step
+  int octaves = 0;
+  for (int o = 0; o < options_.octaves; ++o) {
+    const int step = options_.initial_step << o;
+    const int L_top = surf_filter_size(o, n - 1);
+    // The octave needs room for its largest filter plus one sample of NMS neighbourhood on each side.
+    if (L_top + 2 * step >= std::min(W, H)) break;
+    ++octaves;
+    for (int i = 0; i < n; ++i) {
+      const int L = surf_filter_size(o, i);
+      if (!step_of.count(L)) step_of[L] = step;
+    }
+  }
+  auto& maps = ws_->maps;
+  maps.resize(step_of.size());
+  std::map<int, const ResponseMap*> by_L;
+  {
+    std::size_t i = 0;
+    for (const auto& [L, step] : step_of) {
+      maps[i].L = L;
+      maps[i].step = step;
+      compute_map(ii_, maps[i], pool_.get());
+      by_L[L] = &maps[i];
+      ++i;
+    }
+  }
+
+  std::vector<Keypoint> kps;
+  std::vector<LayerView> layers(static_cast<std::size_t>(n));
+  for (int o = 0; o < octaves; ++o) {
+    const int step = options_.initial_step << o;
+    const int dL = 6 << o;
+    for (int i = 0; i < n; ++i) {
+      const ResponseMap* m = by_L.at(surf_filter_size(o, i));
+      layers[static_cast<std::size_t>(i)] = LayerView{m, step / m->step, m->L};
+    }
+    const int cols = (W - 1) / step + 1, rows = (H - 1) / step + 1;
+    for (int i = 1; i + 1 < n; ++i) {
+      const LayerView& bot = layers[static_cast<std::size_t>(i - 1)];
+      const LayerView& mid = layers[static_cast<std::size_t>(i)];
+      const LayerView& top = layers[static_cast<std::size_t>(i + 1)];
+      const int b_top = (top.L - 1) / 2;
+      // All 27 samples valid: the largest filter fits at c ± 1.
+      const int c_lo = (b_top + step - 1) / step + 1, c_hi = std::min(cols - 2, (W - b_top - 1) / step - 1);
+      const int r_lo = (b_top + step - 1) / step + 1, r_hi = std::min(rows - 2, (H - b_top - 1) / step - 1);
+      for (int r = r_lo; r <= r_hi; ++r) {
+        const float* m0 = mid.row(r - 1);
+        const float* m1 = mid.row(r);
+        const float* m2 = mid.row(r + 1);
+        for (int c = c_lo; c <= c_hi; ++c) {
+          const float v = mid.at(m1, c);
+          if (v <= thr) continue;
+          // 3×3×3 non-maximum suppression (strict maximum).
+          bool is_max = v > mid.at(m1, c - 1) && v > mid.at(m1, c + 1) && v > mid.at(m0, c - 1) && v > mid.at(m0, c) &&
+                        v > mid.at(m0, c + 1) && v > mid.at(m2, c - 1) && v > mid.at(m2, c) && v > mid.at(m2, c + 1);
+          if (!is_max) continue;
+          const float* t0 = top.row(r - 1);
+          const float* t1 = top.row(r);
+          const float* t2 = top.row(r + 1);
+          const float* b0 = bot.row(r - 1);
+          const float* b1 = bot.row(r);
+          const float* b2 = bot.row(r + 1);
+          for (int dc = -1; dc <= 1 && is_max; ++dc) {
+            is_max = v > top.at(t0, c + dc) && v > top.at(t1, c + dc) && v > top.at(t2, c + dc) && v > bot.at(b0, c + dc) &&
+                     v > bot.at(b1, c + dc) && v > bot.at(b2, c + dc);
+          }
+          if (!is_max) continue;
+          // Quadratic interpolation x̂ = −H⁻¹∇ over (x, y, interval) (Brown & Lowe 2002, as Bay 2008).
+          const double gx = 0.5 * (mid.at(m1, c + 1) - mid.at(m1, c - 1));
+          const double gy = 0.5 * (mid.at(m2, c) - mid.at(m0, c));
+          const double gs = 0.5 * (top.at(t1, c) - bot.at(b1, c));
+          const double hxx = mid.at(m1, c + 1) + mid.at(m1, c - 1) - 2.0 * v;
+          const double hyy = mid.at(m2, c) + mid.at(m0, c) - 2.0 * v;
+          const double hss = top.at(t1, c) + bot.at(b1, c) - 2.0 * v;
+          const double hxy = 0.25 * (mid.at(m2, c + 1) - mid.at(m2, c - 1) - mid.at(m0, c + 1) + mid.at(m0, c - 1));
+          const double hxs = 0.25 * (top.at(t1, c + 1) - top.at(t1, c - 1) - bot.at(b1, c + 1) + bot.at(b1, c - 1));
+          const double hys = 0.25 * (top.at(t2, c) - top.at(t0, c) - bot.at(b2, c) + bot.at(b0, c));
+          const double A[3][3] = {{hxx, hxy, hxs}, {hxy, hyy, hys}, {hxs, hys, hss}};
+          const double det = A[0][0] * (A[1][1] * A[2][2] - A[1][2] * A[2][1]) - A[0][1] * (A[1][0] * A[2][2] - A[1][2] * A[2][0]) +
+                             A[0][2] * (A[1][0] * A[2][1] - A[1][1] * A[2][0]);
+          if (!(std::fabs(det) > 1e-30)) continue;
+          // Cramer's rule for A o = −g.
+          const double g[3] = {-gx, -gy, -gs};
+          double off[3];
+          for (int k = 0; k < 3; ++k) {
+            double M[3][3];
+            for (int a = 0; a < 3; ++a)
+              for (int bb = 0; bb < 3; ++bb) M[a][bb] = (bb == k) ? g[a] : A[a][bb];
+            off[k] = (M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
+                      M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0])) /
+                     det;
+          }
+          if (!(std::fabs(off[0]) < 0.5 && std::fabs(off[1]) < 0.5 && std::fabs(off[2]) < 0.5)) continue;
+          Keypoint kp;
+          kp.x = static_cast<float>((c + off[0]) * step);
+          kp.y = static_cast<float>((r + off[1]) * step);
+          kp.scale = static_cast<float>(1.2 / 9.0 * (mid.L + off[2] * dL));
+          kp.response = static_cast<float>(v + 0.5 * (gx * off[0] + gy * off[1] + gs * off[2]));
+          const BoxHessian hes = box_hessian(ii_, c * step, r * step, mid.L);
+          kp.laplacian = hes.trace() >= 0 ? 1 : -1;
+          kp.octave = static_cast<std::uint8_t>(o);
+          kps.push_back(kp);
+        }
+      }
+    }
+  }
+  select_spread(kps, options_.max_features, options_.grid_cols, options_.grid_rows, W, H);
+  if (!options_.upright) assign_orientations(ii_, kps);
+  return kps;
+}
+
+void Surf::assign_orientations(const IntegralImage& ii, std::vector<Keypoint>& kps) {
+  auto fn = [&](int a, int b) {
+    for (int i = a; i < b; ++i) kps[static_cast<std::size_t>(i)].orientation = orientation_of(ii, kps[static_cast<std::size_t>(i)]);
+  };
+  if (pool_)
+    pool_->parallel_for(0, static_cast<int>(kps.size()), fn);
+  else
+    fn(0, static_cast<int>(kps.size()));
+}
+
+void Surf::describe(const IntegralImage& ii, const std::vector<Keypoint>& kps, std::vector<core::Descriptor>& out) {
+  out.resize(kps.size());
+  const bool upright = options_.upright;
+  auto fn = [&](int a, int b) {
+    for (int i = a; i < b; ++i) describe_one(ii, kps[static_cast<std::size_t>(i)], upright, out[static_cast<std::size_t>(i)]);
+  };
+  if (pool_)
+    pool_->parallel_for(0, static_cast<int>(kps.size()), fn);
+  else
+    fn(0, static_cast<int>(kps.size()));
+}
+
+core::Result<std::vector<Keypoint>> Surf::detect(const cv::Mat& image) {
+  if (auto st = prepare(image); !st) return st.error();
+  return detect_on_integral();
+}
+
+core::Result<FeatureSet> Surf::detect_and_describe(const cv::Mat& image) {
+  if (auto st = prepare(image); !st) return st.error();
+  FeatureSet fs;
+  fs.keypoints = detect_on_integral();
+  describe(ii_, fs.keypoints, fs.descriptors);
+  return fs;
+}
+
+}  // namespace dvslam::vision

@@ -1,0 +1,208 @@
+#include "dvslam/vision/tracking.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <unordered_map>
+
+#include "dvslam/vision/matching.hpp"
+
+namespace dvslam::vision {
+
+void TrackerOptions::load(core::ConfigNode& n) {
+  n.get("search_radius_px", search_radius_px, core::Range{0.0, 1e4, true});
+  n.get("search_radius_ray_px", search_radius_ray_px, core::Range{0.0, 1e4, true});
+  n.get("ratio", ratio, core::Range{0.0, 1.0, false, true});
+  n.get("max_distance", max_distance, core::Range{0.0, 2.0, true});
+  n.get("max_scale_ratio", max_scale_ratio, core::Range{1.0, 100.0});
+  n.get("check_laplacian", check_laplacian);
+  n.get("max_missed_frames", max_missed_frames, core::Range{0, 1000});
+  n.get("dynamic_enabled", dynamic_enabled);
+  n.get("dynamic_chi2_gate", dynamic_chi2_gate, core::Range{0.0, 1e6, true});
+  n.get("dynamic_window", dynamic_window, core::Range{1, 100});
+  n.get("dynamic_min_votes", dynamic_min_votes, core::Range{1, 100});
+  n.get("pixel_sigma", pixel_sigma, core::Range{0.0, 100.0, true});
+  n.get("motion_sigma_m", motion_sigma_m, core::Range{0.0, 100.0});
+  n.get("motion_sigma_rad", motion_sigma_rad, core::Range{0.0, 10.0});
+  if (dynamic_min_votes > dynamic_window) n.fail("dynamic_min_votes", "must not exceed dynamic_window");
+}
+
+Tracker::Tracker(TrackerOptions options, core::StereoRig rig) : options_(options), rig_(std::move(rig)) { rig_.validate(); }
+
+void Tracker::reset() {
+  tracks_.clear();
+  next_id_ = 1;
+}
+
+std::optional<Eigen::Vector2d> Tracker::predict(const TrackState& t) const {
+  const core::Isometry3 T_C_B = rig_.T_B_C.inverse();
+  if (t.has_point) {
+    const Eigen::Vector3d p_C = T_C_B * (t.T_last_curr.inverse() * t.point_B);
+    return rig_.left.project(p_C);
+  }
+  // No point: a bearing at infinite depth only rotates.
+  const Eigen::Vector3d ray_Clast = rig_.left.unproject(t.uv);
+  const Eigen::Matrix3d R_curr_last = t.T_last_curr.linear().transpose();
+  const Eigen::Vector3d ray_C = T_C_B.linear() * (R_curr_last * (rig_.T_B_C.linear() * ray_Clast));
+  return rig_.left.project(ray_C);
+}
+
+Eigen::Matrix2d Tracker::predicted_covariance(const TrackState& t) const {
+  const double s2 = options_.pixel_sigma * options_.pixel_sigma;
+  Eigen::Matrix2d S = s2 * Eigen::Matrix2d::Identity();
+  if (!t.has_point) return S;
+  const core::Isometry3 T_curr_last = t.T_last_curr.inverse();
+  const Eigen::Vector3d p_B = T_curr_last * t.point_B;
+  Eigen::Matrix3d Sigma_B = T_curr_last.linear() * t.cov_B * T_curr_last.linear().transpose();
+  // Odometry uncertainty accumulated over the frames since the last observation (random walk).
+  const double k = std::max(1, t.frames_since_last);
+  const double st2 = k * options_.motion_sigma_m * options_.motion_sigma_m;
+  const double sr2 = k * options_.motion_sigma_rad * options_.motion_sigma_rad;
+  Sigma_B += st2 * Eigen::Matrix3d::Identity() + sr2 * (p_B.squaredNorm() * Eigen::Matrix3d::Identity() - p_B * p_B.transpose());
+  const Eigen::Matrix3d R_CB = rig_.T_B_C.linear().transpose();
+  const Eigen::Vector3d p_C = rig_.T_B_C.inverse() * p_B;
+  if (!(p_C.z() > 1e-6)) return S;
+  const Eigen::Matrix3d Sigma_C = R_CB * Sigma_B * R_CB.transpose();
+  const double fx = rig_.left.fx, fy = rig_.left.fy, X = p_C.x(), Y = p_C.y(), Z = p_C.z();
+  Eigen::Matrix<double, 2, 3> J;  // ∂(u, v)/∂p_C of the pinhole projection
+  J << fx / Z, 0, -fx * X / (Z * Z), 0, fy / Z, -fy * Y / (Z * Z);
+  S += J * Sigma_C * J.transpose();
+  return S;
+}
+
+TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Isometry3& T_prev_curr) {
+  return update(features, T_prev_curr, [this](const TrackState& t) { return predict(t); });
+}
+
+TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Isometry3& T_prev_curr, const Predictor& predict_fn) {
+  TrackStats st;
+  st.features = features.size();
+  for (auto& t : tracks_) {
+    t.T_last_curr = t.T_last_curr * T_prev_curr;
+    ++t.frames_since_last;
+  }
+  // Grid of the current features for the disc searches.
+  const double cell = std::max(8.0, std::max(options_.search_radius_px, options_.search_radius_ray_px));
+  auto key = [cell](double u, double v) {
+    const auto cx = static_cast<std::int64_t>(std::floor(u / cell)), cy = static_cast<std::int64_t>(std::floor(v / cell));
+    return (cy << 32) ^ (cx & 0xffffffff);
+  };
+  std::unordered_map<std::int64_t, std::vector<int>> grid;
+  grid.reserve(features.size());
+  for (int i = 0; i < static_cast<int>(features.size()); ++i) grid[key(features[static_cast<std::size_t>(i)].u, features[static_cast<std::size_t>(i)].v)].push_back(i);
+
+  struct Proposal {
+    float dist;
+    int track, feature;
+    Eigen::Vector2d predicted;
+  };
+  std::vector<Proposal> proposals;
+  const double r2max = options_.ratio * options_.ratio, dmax2 = options_.max_distance * options_.max_distance;
+  for (int ti = 0; ti < static_cast<int>(tracks_.size()); ++ti) {
+    const TrackState& t = tracks_[static_cast<std::size_t>(ti)];
+    const auto pred = predict_fn(t);
+    if (!pred || !pred->allFinite()) continue;
+    const double radius = t.has_point ? options_.search_radius_px : options_.search_radius_ray_px;
+    float d1 = std::numeric_limits<float>::infinity(), d2 = d1;
+    int best = -1;
+    const auto cx0 = static_cast<std::int64_t>(std::floor((pred->x() - radius) / cell)), cx1 = static_cast<std::int64_t>(std::floor((pred->x() + radius) / cell));
+    const auto cy0 = static_cast<std::int64_t>(std::floor((pred->y() - radius) / cell)), cy1 = static_cast<std::int64_t>(std::floor((pred->y() + radius) / cell));
+    for (auto cy = cy0; cy <= cy1; ++cy)
+      for (auto cx = cx0; cx <= cx1; ++cx) {
+        const auto it = grid.find((cy << 32) ^ (cx & 0xffffffff));
+        if (it == grid.end()) continue;
+        for (int fi : it->second) {
+          const core::Feature& f = features[static_cast<std::size_t>(fi)];
+          const double du = f.u - pred->x(), dv = f.v - pred->y();
+          if (du * du + dv * dv > radius * radius) continue;
+          if (options_.check_laplacian && f.laplacian != t.laplacian) continue;
+          if (t.scale > 0 && f.scale > 0) {
+            const double sr = f.scale > t.scale ? f.scale / t.scale : t.scale / f.scale;
+            if (sr > options_.max_scale_ratio) continue;
+          }
+          const float d = descriptor_distance_sq(f.descriptor, t.descriptor);
+          if (d < d1) {
+            d2 = d1;
+            d1 = d;
+            best = fi;
+          } else if (d < d2) {
+            d2 = d;
+          }
+        }
+      }
+    if (best < 0 || d1 > dmax2) continue;
+    if (std::isfinite(d2) && !(d1 < r2max * d2)) continue;
+    proposals.push_back({d1, ti, best, *pred});
+  }
+  // One feature per track and one track per feature: greedy by descriptor distance.
+  std::sort(proposals.begin(), proposals.end(), [](const Proposal& a, const Proposal& b) { return a.dist < b.dist; });
+  std::vector<char> feature_taken(features.size(), 0), track_taken(tracks_.size(), 0);
+  for (const auto& p : proposals) {
+    if (feature_taken[static_cast<std::size_t>(p.feature)] || track_taken[static_cast<std::size_t>(p.track)]) continue;
+    feature_taken[static_cast<std::size_t>(p.feature)] = 1;
+    track_taken[static_cast<std::size_t>(p.track)] = 1;
+    TrackState& t = tracks_[static_cast<std::size_t>(p.track)];
+    core::Feature& f = features[static_cast<std::size_t>(p.feature)];
+    if (options_.dynamic_enabled && t.has_point) {
+      // §8: normalized reprojection residual of the static-point hypothesis.
+      const Eigen::Vector2d r = Eigen::Vector2d(f.u, f.v) - p.predicted;
+      const Eigen::Matrix2d S = predicted_covariance(t);
+      const double m2 = r.dot(S.ldlt().solve(r));
+      t.votes.push_back(m2 > options_.dynamic_chi2_gate ? 1 : 0);
+      while (static_cast<int>(t.votes.size()) > options_.dynamic_window) t.votes.pop_front();
+      int v = 0;
+      for (auto x : t.votes) v += x;
+      t.dynamic = v >= options_.dynamic_min_votes;
+    }
+    t.uv = Eigen::Vector2d(f.u, f.v);
+    t.scale = f.scale;
+    t.laplacian = f.laplacian;
+    t.descriptor = f.descriptor;
+    t.has_point = f.has_point;
+    t.point_B = f.point_B;
+    t.cov_B = f.cov_B;
+    t.T_last_curr = core::Isometry3::Identity();
+    t.frames_since_last = 0;
+    t.missed = 0;
+    ++t.length;
+    f.track_id = t.id;
+    f.track_length = t.length;
+    f.dynamic = t.dynamic;
+    ++st.continued;
+    if (t.dynamic) ++st.dynamic;
+  }
+  // Unobserved tracks age out; unmatched features start tracks.
+  std::vector<TrackState> kept;
+  kept.reserve(tracks_.size() + features.size());
+  for (std::size_t i = 0; i < tracks_.size(); ++i) {
+    TrackState& t = tracks_[i];
+    if (!track_taken[i] && ++t.missed > options_.max_missed_frames) {
+      ++st.dropped;
+      continue;
+    }
+    kept.push_back(std::move(t));
+  }
+  for (std::size_t i = 0; i < features.size(); ++i) {
+    if (feature_taken[i]) continue;
+    core::Feature& f = features[i];
+    TrackState t;
+    t.id = next_id_++;
+    t.length = 1;
+    t.uv = Eigen::Vector2d(f.u, f.v);
+    t.scale = f.scale;
+    t.laplacian = f.laplacian;
+    t.descriptor = f.descriptor;
+    t.has_point = f.has_point;
+    t.point_B = f.point_B;
+    t.cov_B = f.cov_B;
+    f.track_id = t.id;
+    f.track_length = 1;
+    f.dynamic = false;
+    kept.push_back(std::move(t));
+    ++st.started;
+  }
+  tracks_ = std::move(kept);
+  return st;
+}
+
+}  // namespace dvslam::vision
