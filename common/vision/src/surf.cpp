@@ -72,13 +72,6 @@ LobeOffsets lobe_offsets(std::ptrdiff_t stride, int L) {
 
 inline std::uint32_t box4(const std::uint32_t* p, const std::ptrdiff_t o[4]) { return p[o[0]] - p[o[1]] - p[o[2]] + p[o[3]]; }
 
-/// One filter size at one sampling step: det of the normalized Hessian at x = c·step, y = r·step.
-struct ResponseMap {
-  int L{0}, step{1}, cols{0}, rows{0};
-  std::vector<float> det;
-  float at(int r, int c) const { return det[static_cast<std::size_t>(r) * static_cast<std::size_t>(cols) + static_cast<std::size_t>(c)]; }
-};
-
 // The row kernels. Written with the offsets hoisted into locals so that the step-1 variant compiles to
 // contiguous (vectorized) loads; modular uint32 sums, converted to int32 (exact, C++20) then float.
 #define DVSLAM_SURF_ROW_BODY(INDEX)                                                                       \
@@ -125,11 +118,16 @@ void response_row_strided(const std::uint32_t* prow, int c0, int c1, int step, c
 #undef DVSLAM_SURF_ROW_BODY
 #undef DVSLAM_SURF_ROW_LOCALS
 
-void compute_map(const IntegralImage& ii, ResponseMap& m, ThreadPool* pool) {
-  const int W = ii.width(), H = ii.height(), s = m.step, L = m.L, b = (L - 1) / 2;
+}  // namespace
+
+void compute_response_map(const IntegralImage& ii, int L, int step, ResponseMap& m, ThreadPool* pool) {
+  m.L = L;
+  m.step = std::max(1, step);
+  const int W = ii.width(), H = ii.height(), s = m.step, b = (L - 1) / 2;
   m.cols = (W - 1) / s + 1;
   m.rows = (H - 1) / s + 1;
   m.det.assign(static_cast<std::size_t>(m.cols) * static_cast<std::size_t>(m.rows), 0.0f);
+  if (L < 9 || L % 3 != 0 || (L / 3) % 2 == 0) return;  // not a SURF filter size (odd multiple of 3)
   // The filter fits when b ≤ x and x + b + 1 ≤ W (table indices x − b … x + b + 1).
   const int c0 = (b + s - 1) / s, c1 = (W - b - 1) / s;
   const int r0 = (b + s - 1) / s, r1 = (H - b - 1) / s;
@@ -151,6 +149,8 @@ void compute_map(const IntegralImage& ii, ResponseMap& m, ThreadPool* pool) {
   else
     rows_fn(r0, r1 + 1);
 }
+
+namespace {
 
 /// A layer of an octave read from a map computed at a finer (or equal) step: factor k = octave step /
 /// map step.
@@ -454,9 +454,7 @@ std::vector<Keypoint> Surf::detect_on_integral() {
   {
     std::size_t i = 0;
     for (const auto& [L, step] : step_of) {
-      maps[i].L = L;
-      maps[i].step = step;
-      compute_map(ii_, maps[i], pool_.get());
+      compute_response_map(ii_, L, step, maps[i], pool_.get());
       by_L[L] = &maps[i];
       ++i;
     }
@@ -528,10 +526,16 @@ std::vector<Keypoint> Surf::detect_on_integral() {
                      det;
           }
           if (!(std::fabs(off[0]) < 0.5 && std::fabs(off[1]) < 0.5 && std::fabs(off[2]) < 0.5)) continue;
+          // [choice] The paper's octaves overlap in scale (octave o starts at the second size of o−1), so
+          // a blob near the top of octave o−1's range is found again by octave o at a coarser step.
+          // Each octave owns the filter-size interval of its inner layers ± half a step; octave o ≥ 1
+          // drops what lies in octave o−1's interval (found there, with the finer sampling).
+          const double L_interp = mid.L + off[2] * dL;
+          if (o > 0 && L_interp < surf_filter_size(o - 1, n - 2) + 0.5 * (6 << (o - 1))) continue;
           Keypoint kp;
           kp.x = static_cast<float>((c + off[0]) * step);
           kp.y = static_cast<float>((r + off[1]) * step);
-          kp.scale = static_cast<float>(1.2 / 9.0 * (mid.L + off[2] * dL));
+          kp.scale = static_cast<float>(1.2 / 9.0 * L_interp);
           kp.response = static_cast<float>(v + 0.5 * (gx * off[0] + gy * off[1] + gs * off[2]));
           const BoxHessian hes = box_hessian(ii_, c * step, r * step, mid.L);
           kp.laplacian = hes.trace() >= 0 ? 1 : -1;

@@ -16,8 +16,13 @@
 /// - descriptor: 20s window, 4×4 sub-regions of 5×5 samples at spacing s, Haar 2s, Gaussian σ = 3.3s
 ///   centred on the keypoint (paper). OpenSURF uses the modified M-SURF (24s window, overlapping 9×9
 ///   sub-regions, two Gaussians); OpenCV resamples a 20×20 patch and takes pixel differences.
-/// - thresholds are in units of the normalized det on 0..255 intensities: OpenSURF's 0.0004 on [0,1]
-///   images is 26 here; OpenCV's hessianThreshold is the same unit as here.
+/// - thresholds are in units of the det of the L²-normalized responses on 0..255 intensities (as
+///   OpenSURF, whose 0.0004 on [0,1] images is 26 here). OpenCV normalizes each lobe by its own area
+///   l(2l−1) instead of L², so its det is (9l/(2l−1))² ≈ 20…29 × ours: its hessianThreshold 400 ≈
+///   14…20 here.
+/// - [choice] the overlapping octaves each own a filter-size interval (see detect_on_integral), so a
+///   blob is not reported twice by two octaves (OpenSURF and the paper do not say; OpenCV's octaves do
+///   not overlap).
 #include <opencv2/core.hpp>
 
 #include <cstdint>
@@ -75,6 +80,16 @@ struct BoxHessian {
 };
 /// Requires the filter to fit: (L−1)/2 ≤ x ≤ W − (L+1)/2, same for y (else all zero).
 BoxHessian box_hessian(const IntegralImage& ii, int x, int y, int L);
+
+/// The det-of-Hessian map the detector computes for one filter size L at sampling step `step`: entry
+/// (r, c) equals box_hessian(ii, c·step, r·step, L).det() in float (0 where the filter does not fit);
+/// cols = (W − 1)/step + 1, rows = (H − 1)/step + 1.
+struct ResponseMap {
+  int L{0}, step{1}, cols{0}, rows{0};
+  std::vector<float> det;
+  float at(int r, int c) const { return det[static_cast<std::size_t>(r) * static_cast<std::size_t>(cols) + static_cast<std::size_t>(c)]; }
+};
+void compute_response_map(const IntegralImage& ii, int L, int step, ResponseMap& out, ThreadPool* pool = nullptr);
 
 /// Filter size L of interval i in octave o (paper scheme: octave o starts at the second size of
 /// octave o−1, steps of 6·2^o).

@@ -1,0 +1,483 @@
+// SURF unit tests (ALGORITHMS.md §7).
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <functional>
+#include <numbers>
+#include <random>
+#include <set>
+
+#include "dvslam/core/config.hpp"
+#include "dvslam/vision/integral_image.hpp"
+#include "dvslam/vision/matching.hpp"
+#include "dvslam/vision/surf.hpp"
+#include "dvslam/vision/thread_pool.hpp"
+#include "vision_test_util.hpp"
+
+using namespace dvslam;
+using namespace dvslam::vision;
+using namespace dvslam::vision::testing;
+
+namespace {
+
+/// Direct (non-integral) evaluation of Bay et al.'s box filters from their definition (Fig. 1 of the
+/// 2008 paper): weights on an L×L support, L = 3l.
+BoxHessian direct_box_hessian(const cv::Mat& im, int x, int y, int L) {
+  const int l = L / 3, b = (L - 1) / 2, h = (l - 1) / 2;
+  double sxx = 0, syy = 0, sxy = 0;
+  for (int dy = -b; dy <= b; ++dy)
+    for (int dx = -b; dx <= b; ++dx) {
+      const double I = im.at<std::uint8_t>(y + dy, x + dx);
+      // Dxx: three lobes along x (+1, −2, +1), each l wide, 2l − 1 tall.
+      if (std::abs(dy) <= l - 1) sxx += I * (std::abs(dx) <= h ? -2.0 : 1.0);
+      if (std::abs(dx) <= l - 1) syy += I * (std::abs(dy) <= h ? -2.0 : 1.0);
+      // Dxy: four l×l quadrant boxes with a one-pixel gap on the axes.
+      if (dx != 0 && dy != 0 && std::abs(dx) <= l && std::abs(dy) <= l) sxy += I * ((dx > 0) == (dy > 0) ? 1.0 : -1.0);
+    }
+  const double a = static_cast<double>(L) * L;
+  return {sxx / a, syy / a, sxy / a};
+}
+
+/// Bright/dark blob: the continuum box-filter response at the centre of a Gaussian blob of std σ,
+/// for a (continuous) filter size L, normalized by L² as the detector does. Pixels are unit squares:
+/// outer lobe half-width 3l/2, middle lobe half-width l/2, lobe half-height l − 1/2 (2l − 1 pixels).
+double box_dxx_on_blob(double L, double sigma) {
+  const double l = L / 3.0;
+  auto F = [&](double a) { return std::erf(a / (std::numbers::sqrt2 * sigma)); };  // ∫_{−a}^{a} g / (√(2π) σ)·…
+  const double xs = F(1.5 * l) - 3.0 * F(0.5 * l);
+  const double ys = F(l - 0.5);
+  return xs * ys / (L * L);
+}
+
+/// The filter size maximizing |det| = Dxx² at the blob centre (Dxy = 0 there by symmetry), found by a
+/// dense scan then golden-section refinement; returns the SURF scale s* = 1.2 L*/9.
+double predicted_blob_scale(double sigma) {
+  double bestL = 9, best = 0;
+  for (double L = 6; L < 60 * sigma; L += 0.05) {
+    const double v = std::fabs(box_dxx_on_blob(L, sigma));
+    if (v > best) {
+      best = v;
+      bestL = L;
+    }
+  }
+  return 1.2 * bestL / 9.0;
+}
+
+struct Correspondence {
+  int total{0}, found{0};
+  double rate() const { return total ? static_cast<double>(found) / total : 0.0; }
+};
+
+/// Fraction of keypoints of A whose mapped position (and scale) is re-detected in B.
+Correspondence repeatability(const std::vector<Keypoint>& a, const std::vector<Keypoint>& b,
+                             const std::function<cv::Point2d(cv::Point2d)>& map, double scale_factor, cv::Size size_b,
+                             double pos_tol, double scale_tol) {
+  Correspondence c;
+  for (const auto& ka : a) {
+    const cv::Point2d p = map({ka.x, ka.y});
+    const double margin = 10 + 10 * ka.scale * scale_factor;
+    if (p.x < margin || p.y < margin || p.x > size_b.width - margin || p.y > size_b.height - margin) continue;
+    ++c.total;
+    for (const auto& kb : b) {
+      const double dpos = std::hypot(kb.x - p.x, kb.y - p.y);
+      const double sr = kb.scale / (ka.scale * scale_factor);
+      if (dpos <= pos_tol * std::max(1.0, ka.scale * scale_factor / 2.0) && sr < scale_tol && sr > 1.0 / scale_tol) {
+        ++c.found;
+        break;
+      }
+    }
+  }
+  return c;
+}
+
+SurfOptions all_features() {
+  SurfOptions o;
+  o.max_features = 0;
+  return o;
+}
+
+}  // namespace
+
+TEST(IntegralImage, BoxSumsMatchDirectSums) {
+  const cv::Mat im = random_image(37, 23, 1);
+  IntegralImage ii;
+  ASSERT_TRUE(ii.compute(im).ok());
+  EXPECT_EQ(ii.width(), 37);
+  EXPECT_EQ(ii.height(), 23);
+  std::mt19937 rng(2);
+  for (int t = 0; t < 300; ++t) {
+    std::uniform_int_distribution<int> ux(-5, 42), uy(-5, 28);
+    int x0 = ux(rng), x1 = ux(rng), y0 = uy(rng), y1 = uy(rng);
+    if (x1 < x0) std::swap(x0, x1);
+    if (y1 < y0) std::swap(y0, y1);
+    std::int64_t direct = 0;
+    for (int y = std::max(0, y0); y < std::min(23, y1); ++y)
+      for (int x = std::max(0, x0); x < std::min(37, x1); ++x) direct += im.at<std::uint8_t>(y, x);
+    EXPECT_EQ(ii.box_clipped(x0, y0, x1, y1), direct);
+    if (x0 >= 0 && y0 >= 0 && x1 <= 37 && y1 <= 23) {
+      EXPECT_EQ(ii.box(x0, y0, x1, y1), direct);
+    }
+  }
+}
+
+TEST(IntegralImage, ExactOnLargeImagesDespiteWrapAround) {
+  // 4000×3000 of 255 sums to 3.06e9 > 2^31: the modular uint32 table still gives exact box sums.
+  cv::Mat im(3000, 4000, CV_8UC1, cv::Scalar(255));
+  IntegralImage ii;
+  ASSERT_TRUE(ii.compute(im).ok());
+  EXPECT_EQ(ii.box(3990, 2990, 4000, 3000), 100 * 255);
+  EXPECT_EQ(ii.box(0, 0, 4000, 3000), 4000LL * 3000 * 255);
+}
+
+TEST(IntegralImage, RejectsBadImages) {
+  IntegralImage ii;
+  EXPECT_EQ(ii.compute(cv::Mat()).error().kind, "bad_image");
+  EXPECT_EQ(ii.compute(cv::Mat(10, 10, CV_16UC1)).error().kind, "bad_image");
+}
+
+TEST(SurfFilters, FilterSizesFollowThePaper) {
+  const int expected[4][4] = {{9, 15, 21, 27}, {15, 27, 39, 51}, {27, 51, 75, 99}, {51, 99, 147, 195}};
+  for (int o = 0; o < 4; ++o)
+    for (int i = 0; i < 4; ++i) EXPECT_EQ(surf_filter_size(o, i), expected[o][i]) << o << "," << i;
+}
+
+TEST(SurfFilters, BoxHessianEqualsDirectConvolution) {
+  const cv::Mat im = random_image(80, 70, 3);
+  IntegralImage ii;
+  ASSERT_TRUE(ii.compute(im).ok());
+  for (int L : {9, 15, 21, 27, 39, 51}) {
+    const int b = (L - 1) / 2;
+    int checked = 0;
+    for (int y = b; y + b < im.rows; y += 3)
+      for (int x = b; x + b < im.cols; x += 2) {
+        const BoxHessian a = box_hessian(ii, x, y, L), d = direct_box_hessian(im, x, y, L);
+        ASSERT_NEAR(a.Dxx, d.Dxx, 1e-9) << "L=" << L << " at " << x << "," << y;
+        ASSERT_NEAR(a.Dyy, d.Dyy, 1e-9);
+        ASSERT_NEAR(a.Dxy, d.Dxy, 1e-9);
+        ++checked;
+      }
+    EXPECT_GT(checked, 0) << L;
+  }
+}
+
+TEST(SurfFilters, ResponseMapEqualsPointwiseHessianAtEveryStep) {
+  const cv::Mat im = random_image(97, 61, 4);
+  IntegralImage ii;
+  ASSERT_TRUE(ii.compute(im).ok());
+  ThreadPool pool(3);
+  for (int L : {9, 15, 27, 51})
+    for (int step : {1, 2, 3, 4}) {
+      ResponseMap m, mp;
+      compute_response_map(ii, L, step, m);
+      compute_response_map(ii, L, step, mp, &pool);
+      ASSERT_EQ(m.cols, (97 - 1) / step + 1);
+      ASSERT_EQ(m.rows, (61 - 1) / step + 1);
+      ASSERT_EQ(m.det, mp.det) << "thread pool changed the result";
+      const int b = (L - 1) / 2;
+      for (int r = 0; r < m.rows; ++r)
+        for (int c = 0; c < m.cols; ++c) {
+          const int x = c * step, y = r * step;
+          const bool fits = x >= b && y >= b && x + b + 1 <= 97 && y + b + 1 <= 61;
+          const double expect = fits ? box_hessian(ii, x, y, L).det() : 0.0;
+          ASSERT_NEAR(m.at(r, c), expect, 1e-4 * (1.0 + std::fabs(expect))) << "L=" << L << " step=" << step << " r=" << r << " c=" << c;
+        }
+    }
+}
+
+TEST(SurfDetector, GaussianBlobDetectedAtDerivedScale) {
+  // Derivation: for a Gaussian blob of std σ the scale-normalized Gaussian det-of-Hessian peaks at
+  // σ_filter = σ. SURF replaces the Gaussian derivatives by box lobes; its area-normalized response at
+  // the blob centre is (box_dxx_on_blob)², which peaks at L* ≈ 5.0 σ (continuum: exactly 5.05 σ), i.e.
+  // s* = 1.2 L*/9 ≈ 0.67 σ (0.70 σ for small blobs, where the 2l − 1 lobe height matters). The
+  // detector, interpolating between its discrete sizes, must find s* and the centre.
+  const double k_continuum = predicted_blob_scale(1000.0) / 1000.0;
+  EXPECT_NEAR(k_continuum, 0.673, 0.005);
+  SurfOptions o;
+  o.hessian_threshold = 5;
+  o.octaves = 5;
+  for (double sigma : {3.0, 4.0, 6.0, 8.0, 12.0}) {
+    const int S = std::max(128, static_cast<int>(sigma * 30));
+    const double x0 = S / 2 + 0.3, y0 = S / 2 - 0.2;
+    for (int polarity : {+1, -1}) {
+      const cv::Mat im = gaussian_blob(S, S, x0, y0, sigma, polarity > 0 ? 20 : 235, polarity * 200.0);
+      Surf surf(o);
+      auto kps = surf.detect(im);
+      ASSERT_TRUE(kps.ok());
+      ASSERT_FALSE(kps->empty()) << "sigma " << sigma;
+      const Keypoint& k = kps->front();  // strongest
+      const double s_star = predicted_blob_scale(sigma);
+      EXPECT_NEAR(k.x, x0, 0.1) << "sigma " << sigma;
+      EXPECT_NEAR(k.y, y0, 0.1) << "sigma " << sigma;
+      EXPECT_NEAR(k.scale / s_star, 1.0, 0.05) << "sigma " << sigma << ": s=" << k.scale << " s*=" << s_star;
+      // Laplacian sign: trace < 0 at an intensity maximum (bright blob), > 0 at a minimum.
+      EXPECT_EQ(k.laplacian, polarity > 0 ? -1 : +1) << "sigma " << sigma;
+    }
+  }
+}
+
+TEST(SurfDetector, NmsKeepsOneResponsePerBlobAndSeparatesNeighbours) {
+  // Two blobs of different scales side by side: each gives exactly one strong keypoint at its centre.
+  cv::Mat a = gaussian_blob(200, 120, 60.0, 60.0, 4.0, 0, 200);
+  cv::Mat b = gaussian_blob(200, 120, 140.0, 60.0, 7.0, 0, 200);
+  cv::Mat im = a + b;
+  SurfOptions o;
+  o.hessian_threshold = 200;
+  Surf surf(o);
+  auto kps = surf.detect(im);
+  ASSERT_TRUE(kps.ok());
+  int near_a = 0, near_b = 0;
+  for (const auto& k : *kps) {
+    if (std::hypot(k.x - 60, k.y - 60) < 3) ++near_a;
+    if (std::hypot(k.x - 140, k.y - 60) < 3) ++near_b;
+  }
+  EXPECT_EQ(near_a, 1);
+  EXPECT_EQ(near_b, 1);
+}
+
+TEST(SurfDetector, RepeatableUnderImageShift) {
+  const cv::Mat im = euroc_image(0);
+  ASSERT_FALSE(im.empty());
+  // Odd shifts move the sampling grid of every octave above the first.
+  const int dx = 13, dy = 7;
+  const cv::Mat A = im(cv::Rect(0, 0, im.cols - dx, im.rows - dy)).clone();
+  const cv::Mat B = im(cv::Rect(dx, dy, im.cols - dx, im.rows - dy)).clone();
+  Surf surf(all_features());
+  auto ka = surf.detect(A);
+  auto kb = surf.detect(B);
+  ASSERT_TRUE(ka.ok() && kb.ok());
+  ASSERT_GT(ka->size(), 300u);
+  const auto c = repeatability(*ka, *kb, [&](cv::Point2d p) { return cv::Point2d(p.x - dx, p.y - dy); }, 1.0, B.size(), 1.0, 1.25);
+  std::printf("shift repeatability: %d / %d = %.3f\n", c.found, c.total, c.rate());
+  EXPECT_GT(c.rate(), 0.80);
+}
+
+TEST(SurfDetector, RepeatableUnderScaling) {
+  const cv::Mat im = euroc_image(0);
+  ASSERT_FALSE(im.empty());
+  for (double f : {0.8, 1.25}) {
+    cv::Mat B;
+    cv::resize(im, B, cv::Size(), f, f, f < 1 ? cv::INTER_AREA : cv::INTER_LINEAR);
+    Surf surf(all_features());
+    auto ka = surf.detect(im);
+    auto kb = surf.detect(B);
+    ASSERT_TRUE(ka.ok() && kb.ok());
+    // OpenCV resize maps pixel centres: x' = (x + 0.5) f − 0.5.
+    const auto c = repeatability(*ka, *kb, [&](cv::Point2d p) { return cv::Point2d((p.x + 0.5) * f - 0.5, (p.y + 0.5) * f - 0.5); }, f, B.size(),
+                                 1.5, 1.3);
+    std::printf("scale %.2f repeatability: %d / %d = %.3f\n", f, c.found, c.total, c.rate());
+    EXPECT_GT(c.rate(), 0.55) << "scale factor " << f;
+  }
+}
+
+TEST(SurfDescriptor, MatchesAShiftedNoisyCopy) {
+  const cv::Mat im = euroc_image(3);
+  ASSERT_FALSE(im.empty());
+  const int dx = 21, dy = -9;
+  cv::Mat B;
+  const cv::Mat M = (cv::Mat_<double>(2, 3) << 1, 0, dx, 0, 1, dy);
+  cv::warpAffine(im, B, M, im.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  B = add_noise(B, 3.0, 7);
+  Surf surf;
+  auto fa = surf.detect_and_describe(im);
+  auto fb = surf.detect_and_describe(B);
+  ASSERT_TRUE(fa.ok() && fb.ok());
+  MatchOptions mo;
+  mo.ratio = 0.7;  // the low end of §6's 0.7-0.8: EuRoC's room has repetitive texture
+  const auto matches = match_brute_force(*fa, *fb, mo);
+  // Only keypoints whose descriptor window stays inside the shifted image have a true correspondence.
+  auto has_twin = [&](const Keypoint& a) {
+    const double m = 10 * a.scale + 2;
+    return a.x + dx > m && a.y + dy > m && a.x + dx < B.cols - m && a.y + dy < B.rows - m;
+  };
+  int correct = 0, considered = 0, twins = 0;
+  for (const auto& a : fa->keypoints) twins += has_twin(a);
+  for (const auto& m : matches) {
+    const auto& a = fa->keypoints[static_cast<std::size_t>(m.query)];
+    const auto& b = fb->keypoints[static_cast<std::size_t>(m.train)];
+    if (!has_twin(a)) continue;
+    ++considered;
+    // Localization error grows with the octave's sampling step: tolerate 2 px + s/2.
+    if (std::hypot(b.x - (a.x + dx), b.y - (a.y + dy)) < 2.0 + 0.5 * a.scale) ++correct;
+  }
+  std::printf("shifted copy: %zu keypoints (%d with a twin), %d matches among them, %d correct\n", fa->size(), twins, considered, correct);
+  EXPECT_GT(considered, twins * 2 / 3);
+  EXPECT_GT(static_cast<double>(correct) / considered, 0.95);
+  // Descriptors are unit vectors.
+  for (const auto& d : fa->descriptors) {
+    double n = 0;
+    for (float v : d) n += static_cast<double>(v) * v;
+    ASSERT_NEAR(n, 1.0, 1e-5);
+  }
+}
+
+TEST(SurfDescriptor, OrientedSurfFollowsRotationUprightDoesNot) {
+  const cv::Mat im = euroc_image(5);
+  ASSERT_FALSE(im.empty());
+  const double angle_deg = 40.0;
+  const cv::Mat M = cv::getRotationMatrix2D(cv::Point2f(im.cols / 2.0f, im.rows / 2.0f), angle_deg, 1.0);
+  cv::Mat B;
+  cv::warpAffine(im, B, M, im.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+  auto map = [&](const Keypoint& k) {
+    return cv::Point2d(M.at<double>(0, 0) * k.x + M.at<double>(0, 1) * k.y + M.at<double>(0, 2),
+                       M.at<double>(1, 0) * k.x + M.at<double>(1, 1) * k.y + M.at<double>(1, 2));
+  };
+  // The image-frame angle of a direction after the warp (convention-free).
+  const double expected_rot = std::atan2(M.at<double>(1, 0), M.at<double>(0, 0));
+  double correct_rate[2] = {0, 0};
+  for (int upright = 0; upright <= 1; ++upright) {
+    SurfOptions o;
+    o.upright = upright == 1;
+    Surf surf(o);
+    auto fa = surf.detect_and_describe(im);
+    auto fb = surf.detect_and_describe(B);
+    ASSERT_TRUE(fa.ok() && fb.ok());
+    MatchOptions mo;
+    mo.ratio = 0.7;
+    const auto matches = match_brute_force(*fa, *fb, mo);
+    int correct = 0, considered = 0;
+    std::vector<double> dtheta;
+    for (const auto& m : matches) {
+      const auto& a = fa->keypoints[static_cast<std::size_t>(m.query)];
+      const auto& b = fb->keypoints[static_cast<std::size_t>(m.train)];
+      const cv::Point2d p = map(a);
+      const double margin = 15 * a.scale + 2;  // the rotated descriptor window must stay inside B
+      if (p.x < margin || p.y < margin || p.x > B.cols - margin || p.y > B.rows - margin) continue;
+      ++considered;
+      if (std::hypot(b.x - p.x, b.y - p.y) < 2.0 + 0.5 * a.scale) {
+        ++correct;
+        dtheta.push_back(std::fabs(std::remainder(b.orientation - a.orientation - expected_rot, 2 * std::numbers::pi)));
+      }
+    }
+    correct_rate[upright] = considered == 0 ? 0 : static_cast<double>(correct) / considered;
+    std::printf("rotation %.0f deg, %s: %d matches inside, %d correct\n", angle_deg, o.upright ? "U-SURF" : "SURF", considered, correct);
+    if (!o.upright) {
+      ASSERT_GT(dtheta.size(), 30u);
+      std::sort(dtheta.begin(), dtheta.end());
+      EXPECT_LT(dtheta[dtheta.size() / 2], 5.0 * std::numbers::pi / 180.0) << "median orientation error";
+      EXPECT_GT(correct, 100);
+    }
+  }
+  EXPECT_GT(correct_rate[0], 0.85);
+  EXPECT_GT(correct_rate[0], correct_rate[1] + 0.2);
+}
+
+TEST(SurfDescriptor, LaplacianSignsAreMixedOnRealImages) {
+  Surf surf;
+  auto f = surf.detect_and_describe(euroc_image(0));
+  ASSERT_TRUE(f.ok());
+  int neg = 0;
+  for (const auto& k : f->keypoints) neg += k.laplacian < 0;
+  const double share = static_cast<double>(neg) / static_cast<double>(f->size());
+  EXPECT_GT(share, 0.2);
+  EXPECT_LT(share, 0.8);
+}
+
+TEST(SurfDetector, MaxFeaturesKeepsTheStrongestSpreadOverTheGrid) {
+  std::vector<Keypoint> kps;
+  // 1000 strong keypoints crowded in the top-left corner, 160 weaker ones spread everywhere.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> corner(0, 90), ux(0, 639), uy(0, 479), resp(0, 1);
+  for (int i = 0; i < 1000; ++i) kps.push_back({corner(rng), corner(rng), 2, 0, 100 + resp(rng), 1, 0});
+  for (int i = 0; i < 160; ++i) kps.push_back({ux(rng), uy(rng), 2, 0, resp(rng), 1, 0});
+  const float strongest = std::max_element(kps.begin(), kps.end(), [](auto& a, auto& b) { return a.response < b.response; })->response;
+  select_spread(kps, 200, 4, 4, 640, 480);
+  ASSERT_EQ(kps.size(), 200u);
+  EXPECT_EQ(kps.front().response, strongest);
+  for (std::size_t i = 1; i < kps.size(); ++i) EXPECT_GE(kps[i - 1].response, kps[i].response);
+  std::set<int> cells;
+  int crowded = 0;
+  for (const auto& k : kps) {
+    cells.insert(static_cast<int>(k.x * 4 / 640) + 4 * static_cast<int>(k.y * 4 / 480));
+    crowded += k.x < 90 && k.y < 90;
+  }
+  EXPECT_GE(cells.size(), 14u);
+  EXPECT_LT(crowded, 200);  // the corner does not take everything
+  // Fewer than the cap: all kept.
+  std::vector<Keypoint> few(kps.begin(), kps.begin() + 10);
+  select_spread(few, 200, 4, 4, 640, 480);
+  EXPECT_EQ(few.size(), 10u);
+}
+
+TEST(SurfDetector, ThreadPoolGivesIdenticalResults) {
+  const cv::Mat im = euroc_image(1);
+  SurfOptions o1, o3;
+  o3.threads = 3;
+  o1.upright = o3.upright = false;
+  Surf s1(o1), s3(o3);
+  auto a = s1.detect_and_describe(im);
+  auto b = s3.detect_and_describe(im);
+  ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_EQ(a->size(), b->size());
+  for (std::size_t i = 0; i < a->size(); ++i) {
+    EXPECT_EQ(a->keypoints[i].x, b->keypoints[i].x);
+    EXPECT_EQ(a->keypoints[i].orientation, b->keypoints[i].orientation);
+    EXPECT_EQ(a->descriptors[i], b->descriptors[i]);
+  }
+}
+
+TEST(SurfDetector, MaxFeaturesAndThresholdAreHonoured) {
+  const cv::Mat im = euroc_image(2);
+  SurfOptions o;
+  o.max_features = 300;
+  Surf s(o);
+  auto f = s.detect_and_describe(im);
+  ASSERT_TRUE(f.ok());
+  EXPECT_EQ(f->size(), 300u);
+  EXPECT_EQ(f->descriptors.size(), 300u);
+  SurfOptions hi = all_features();
+  hi.hessian_threshold = 500;
+  Surf sh(hi);
+  auto g = sh.detect(im);
+  ASSERT_TRUE(g.ok());
+  for (const auto& k : *g) EXPECT_GT(k.response, 400.0f);  // interpolation may lower it slightly below the sample
+  for (const auto& k : *g) {
+    EXPECT_GE(k.x, 0);
+    EXPECT_GE(k.y, 0);
+    EXPECT_LE(k.x, im.cols - 1);
+    EXPECT_LE(k.y, im.rows - 1);
+  }
+}
+
+TEST(SurfDetector, RejectsBadImagesAndAcceptsColour) {
+  Surf s;
+  EXPECT_EQ(s.detect_and_describe(cv::Mat()).error().kind, "bad_image");
+  EXPECT_EQ(s.detect_and_describe(cv::Mat(100, 100, CV_16UC1, cv::Scalar(0))).error().kind, "bad_image");
+  EXPECT_EQ(s.detect_and_describe(cv::Mat(8, 8, CV_8UC1, cv::Scalar(0))).error().kind, "bad_image");
+  const cv::Mat gray = euroc_image(0);
+  cv::Mat bgr;
+  cv::cvtColor(gray, bgr, cv::COLOR_GRAY2BGR);
+  auto a = s.detect_and_describe(gray);
+  auto b = s.detect_and_describe(bgr);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->size(), b->size());
+  // A flat image has no features (and does not crash).
+  auto flat = s.detect_and_describe(cv::Mat(100, 100, CV_8UC1, cv::Scalar(128)));
+  ASSERT_TRUE(flat.ok());
+  EXPECT_TRUE(flat->empty());
+}
+
+TEST(SurfOptions, LoadsFromYamlAndRejectsBadValues) {
+  auto n = core::ConfigNode::from_string("hessian_threshold: 50\noctaves: 3\nintervals: 4\ninitial_step: 2\nmax_features: 500\n"
+                                         "grid_cols: 4\ngrid_rows: 3\nupright: false\nthreads: 2\n");
+  SurfOptions o;
+  o.load(n);
+  n.finish();
+  EXPECT_EQ(o.hessian_threshold, 50);
+  EXPECT_EQ(o.octaves, 3);
+  EXPECT_EQ(o.initial_step, 2);
+  EXPECT_EQ(o.max_features, 500);
+  EXPECT_FALSE(o.upright);
+  EXPECT_EQ(o.threads, 2);
+  auto bad = core::ConfigNode::from_string("octaves: 9\n", "surf.yaml");
+  SurfOptions b;
+  EXPECT_THROW(b.load(bad), core::ConfigError);
+  auto unknown = core::ConfigNode::from_string("octave: 3\n", "surf.yaml");
+  SurfOptions u;
+  u.load(unknown);
+  EXPECT_THROW(unknown.finish(), core::ConfigError);
+  SurfOptions inv;
+  inv.intervals = 2;
+  EXPECT_THROW(Surf{inv}, core::ConfigError);
+}
