@@ -428,10 +428,16 @@ core::Status StereoRectifier::rectify(const cv::Mat& left, const cv::Mat& right,
 }
 
 namespace {
+/// Undistort (core's fixed-point iteration, more precise than cv::undistortPoints' default 5
+/// iterations at EuRoC's corners), rotate by R and project with P.
 Eigen::Vector2d rectify_point(const Eigen::Vector2d& uv, const core::PinholeCamera& cam, const cv::Mat& R, const cv::Mat& P) {
-  std::vector<cv::Point2d> in{{uv.x(), uv.y()}}, out;
-  cv::undistortPoints(in, out, to_cv(cam.K()), dist_of(cam), R, P);
-  return {out[0].x, out[0].y};
+  const Eigen::Vector2d xn = cam.undistort(Eigen::Vector2d((uv.x() - cam.cx) / cam.fx, (uv.y() - cam.cy) / cam.fy));
+  Eigen::Vector3d ray(xn.x(), xn.y(), 1.0), q;
+  for (int r = 0; r < 3; ++r) q(r) = R.at<double>(r, 0) * ray.x() + R.at<double>(r, 1) * ray.y() + R.at<double>(r, 2) * ray.z();
+  const double x = P.at<double>(0, 0) * q.x() + P.at<double>(0, 1) * q.y() + P.at<double>(0, 2) * q.z();
+  const double y = P.at<double>(1, 0) * q.x() + P.at<double>(1, 1) * q.y() + P.at<double>(1, 2) * q.z();
+  const double w = P.at<double>(2, 0) * q.x() + P.at<double>(2, 1) * q.y() + P.at<double>(2, 2) * q.z();
+  return {x / w, y / w};
 }
 }  // namespace
 

@@ -7,6 +7,11 @@
 // noise — which grows with the sampling step of the octave (2^o px). ZNCC tolerates the gain/offset
 // differences between the two cameras; the parabola through the cost at the best integer disparity
 // and its neighbours gives the sub-pixel minimum (the same fit the detector uses in scale space).
+// Measured (test StereoMatching.PatchRefinement…: a real EuRoC / KITTI frame and its copy shifted by a
+// known sub-pixel disparity, independent noise σ = 2 grey levels in each): median |error| 0.05 px and
+// 90th percentile 0.15-0.18 px with an 11×11 patch, against 0.08-0.10 / 0.35-0.50 px for the keypoint
+// difference; a 7×7 patch is no better than the keypoints, 15×15 slightly better again but more
+// exposed to disparity gradients on slanted surfaces, hence radius 5.
 #include "dvslam/vision/stereo.hpp"
 
 #include <algorithm>

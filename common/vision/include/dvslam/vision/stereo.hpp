@@ -27,7 +27,7 @@ struct StereoMatchOptions {
   /// Sub-pixel disparity: "patch" = parabola fit of a ZNCC cost along the row around the keypoint
   /// disparity; "keypoint" = difference of the interpolated SURF positions.
   std::string subpixel{"patch"};
-  int patch_radius{3};     ///< (2r+1)² patch for "patch"
+  int patch_radius{5};     ///< (2r+1)² patch for "patch" (11×11: see stereo.cpp)
   int patch_search{2};     ///< ± integer disparities searched around the keypoint disparity
   double min_zncc{0.7};    ///< below: keep the keypoint disparity (counted as not refined)
 
