@@ -6,6 +6,7 @@
 #include <unordered_map>
 
 #include "dvslam/vision/matching.hpp"
+#include "dvslam/vision/motion.hpp"
 
 namespace dvslam::vision {
 
@@ -24,6 +25,13 @@ void TrackerOptions::load(core::ConfigNode& n) {
   n.get("pixel_sigma", pixel_sigma, core::Range{0.0, 100.0, true});
   n.get("motion_sigma_m", motion_sigma_m, core::Range{0.0, 100.0});
   n.get("motion_sigma_rad", motion_sigma_rad, core::Range{0.0, 10.0});
+  n.get("ego_motion_ransac", ego_motion_ransac);
+  n.get("ego_ransac_px", ego_ransac_px, core::Range{0.0, 100.0, true});
+  n.get("ego_min_inliers", ego_min_inliers, core::Range{4, 1e6});
+  n.get("ego_max_deviation_m", ego_max_deviation_m, core::Range{0.0, 1e3, true});
+  n.get("ego_max_deviation_rad", ego_max_deviation_rad, core::Range{0.0, 4.0, true});
+  n.get("refined_motion_sigma_m", refined_motion_sigma_m, core::Range{0.0, 100.0});
+  n.get("refined_motion_sigma_rad", refined_motion_sigma_rad, core::Range{0.0, 10.0});
   if (dynamic_min_votes > dynamic_window) n.fail("dynamic_min_votes", "must not exceed dynamic_window");
 }
 
@@ -47,7 +55,7 @@ std::optional<Eigen::Vector2d> Tracker::predict(const TrackState& t) const {
   return rig_.left.project(ray_C);
 }
 
-Eigen::Matrix2d Tracker::predicted_covariance(const TrackState& t) const {
+Eigen::Matrix2d Tracker::predicted_covariance(const TrackState& t, double sigma_t, double sigma_r) const {
   const double s2 = options_.pixel_sigma * options_.pixel_sigma;
   Eigen::Matrix2d S = s2 * Eigen::Matrix2d::Identity();
   if (!t.has_point) return S;
@@ -56,8 +64,8 @@ Eigen::Matrix2d Tracker::predicted_covariance(const TrackState& t) const {
   Eigen::Matrix3d Sigma_B = T_curr_last.linear() * t.cov_B * T_curr_last.linear().transpose();
   // Odometry uncertainty accumulated over the frames since the last observation (random walk).
   const double k = std::max(1, t.frames_since_last);
-  const double st2 = k * options_.motion_sigma_m * options_.motion_sigma_m;
-  const double sr2 = k * options_.motion_sigma_rad * options_.motion_sigma_rad;
+  const double st2 = k * sigma_t * sigma_t;
+  const double sr2 = k * sigma_r * sigma_r;
   Sigma_B += st2 * Eigen::Matrix3d::Identity() + sr2 * (p_B.squaredNorm() * Eigen::Matrix3d::Identity() - p_B * p_B.transpose());
   const Eigen::Matrix3d R_CB = rig_.T_B_C.linear().transpose();
   const Eigen::Vector3d p_C = rig_.T_B_C.inverse() * p_B;
@@ -137,18 +145,74 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
   // One feature per track and one track per feature: greedy by descriptor distance.
   std::sort(proposals.begin(), proposals.end(), [](const Proposal& a, const Proposal& b) { return a.dist < b.dist; });
   std::vector<char> feature_taken(features.size(), 0), track_taken(tracks_.size(), 0);
+  std::vector<Proposal> pairs;
   for (const auto& p : proposals) {
     if (feature_taken[static_cast<std::size_t>(p.feature)] || track_taken[static_cast<std::size_t>(p.track)]) continue;
     feature_taken[static_cast<std::size_t>(p.feature)] = 1;
     track_taken[static_cast<std::size_t>(p.track)] = 1;
+    pairs.push_back(p);
+  }
+
+  // Ego-motion consensus (§8): the associated points of the previous frame against this frame's pixels.
+  st.T_prev_curr = T_prev_curr;
+  std::vector<char> ransac_outlier(pairs.size(), 0);
+  double sigma_t = options_.motion_sigma_m, sigma_r = options_.motion_sigma_rad;
+  if (options_.ego_motion_ransac) {
+    const core::Isometry3 T_C_B = rig_.T_B_C.inverse();
+    const core::Isometry3 T_curr_prev = T_prev_curr.inverse();
+    std::vector<Eigen::Vector3d> obj;
+    std::vector<Eigen::Vector2d> img;
+    std::vector<std::size_t> which;
+    for (std::size_t i = 0; i < pairs.size(); ++i) {
+      const TrackState& t = tracks_[static_cast<std::size_t>(pairs[i].track)];
+      if (!t.has_point) continue;
+      // The point in the previous robot frame: T_last_prev = T_last_curr · T_curr_prev.
+      const Eigen::Vector3d p_Bprev = (t.T_last_curr * T_curr_prev).inverse() * t.point_B;
+      obj.push_back(T_C_B * p_Bprev);
+      const core::Feature& f = features[static_cast<std::size_t>(pairs[i].feature)];
+      img.emplace_back(f.u, f.v);
+      which.push_back(i);
+    }
+    PnpOptions po;
+    po.reprojection_px = options_.ego_ransac_px;
+    po.min_inliers = options_.ego_min_inliers;
+    if (static_cast<int>(obj.size()) >= options_.ego_min_inliers) {
+      if (auto r = solve_pnp_ransac(obj, img, rig_.left, po)) {
+        // T_Ccurr_Cprev → T_Bprev_Bcurr = T_B_C T_Cprev_Ccurr T_C_B.
+        const core::Isometry3 T_ref = rig_.T_B_C * r->T_cur_ref.inverse() * T_C_B;
+        const core::Isometry3 dT = T_prev_curr.inverse() * T_ref;
+        const double dang = Eigen::AngleAxisd(dT.linear()).angle();
+        if (dT.translation().norm() <= options_.ego_max_deviation_m && dang <= options_.ego_max_deviation_rad) {
+          st.ego_motion_refined = true;
+          st.ego_inliers = r->inliers.size();
+          st.T_prev_curr = T_ref;
+          sigma_t = options_.refined_motion_sigma_m;
+          sigma_r = options_.refined_motion_sigma_rad;
+          std::vector<char> inlier(obj.size(), 0);
+          for (int k : r->inliers) inlier[static_cast<std::size_t>(k)] = 1;
+          for (std::size_t k = 0; k < obj.size(); ++k) ransac_outlier[which[k]] = !inlier[k];
+          // Re-express every track's motion with the refined last step.
+          const core::Isometry3 fix = T_curr_prev * T_ref;  // T_last_curr' = T_last_curr · T_curr_prev · T_ref
+          for (auto& t : tracks_) t.T_last_curr = t.T_last_curr * fix;
+        }
+      }
+    }
+  }
+
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    const Proposal& p = pairs[i];
     TrackState& t = tracks_[static_cast<std::size_t>(p.track)];
     core::Feature& f = features[static_cast<std::size_t>(p.feature)];
     if (options_.dynamic_enabled && t.has_point) {
-      // §8: normalized reprojection residual of the static-point hypothesis.
-      const Eigen::Vector2d r = Eigen::Vector2d(f.u, f.v) - p.predicted;
-      const Eigen::Matrix2d S = predicted_covariance(t);
-      const double m2 = r.dot(S.ldlt().solve(r));
-      t.votes.push_back(m2 > options_.dynamic_chi2_gate ? 1 : 0);
+      // §8: normalized reprojection residual of the static-point hypothesis under the (refined) motion.
+      const auto pred = st.ego_motion_refined ? predict(t) : std::optional<Eigen::Vector2d>(p.predicted);
+      bool violated = ransac_outlier[i] != 0 || !pred;
+      if (pred) {
+        const Eigen::Vector2d r = Eigen::Vector2d(f.u, f.v) - *pred;
+        const Eigen::Matrix2d S = predicted_covariance(t, sigma_t, sigma_r);
+        violated = violated || r.dot(S.ldlt().solve(r)) > options_.dynamic_chi2_gate;
+      }
+      t.votes.push_back(violated ? 1 : 0);
       while (static_cast<int>(t.votes.size()) > options_.dynamic_window) t.votes.pop_front();
       int v = 0;
       for (auto x : t.votes) v += x;

@@ -30,14 +30,25 @@ struct TrackerOptions {
 
   // Moving-object labelling (§8): the reprojection residual of a track with a 3D point, normalized by
   // its predicted covariance, is a χ²(2) variable for a static point; a track whose residual exceeds
-  // the gate in at least `dynamic_min_votes` of its last `dynamic_window` observations is dynamic.
+  // the gate — or that is an outlier to the frame's RANSAC ego-motion — in at least
+  // `dynamic_min_votes` of its last `dynamic_window` observations is dynamic.
   bool dynamic_enabled{true};
   double dynamic_chi2_gate{9.21};      ///< χ²(2) 99 %
   int dynamic_window{5};
   int dynamic_min_votes{3};
   double pixel_sigma{0.7};             ///< px, observation noise in the residual covariance
-  double motion_sigma_m{0.02};         ///< m, per-frame translation uncertainty of T_prev_curr (isotropic)
-  double motion_sigma_rad{0.005};      ///< rad, per-frame rotation uncertainty of T_prev_curr
+  double motion_sigma_m{0.02};         ///< m, per-frame translation uncertainty of the odometry T_prev_curr
+  double motion_sigma_rad{0.005};      ///< rad, per-frame rotation uncertainty of the odometry T_prev_curr
+
+  // Ego-motion consensus: PnP + RANSAC of the associated 3D points (previous frame) against their
+  // pixels (this frame) refines T_prev_curr; the residuals are then taken against the refined motion.
+  bool ego_motion_ransac{true};
+  double ego_ransac_px{2.0};           ///< RANSAC inlier threshold (px)
+  int ego_min_inliers{15};
+  double ego_max_deviation_m{0.5};     ///< refined vs odometry: beyond, the refinement is discarded
+  double ego_max_deviation_rad{0.2};
+  double refined_motion_sigma_m{0.005};   ///< m, uncertainty of the refined motion
+  double refined_motion_sigma_rad{0.001};  ///< rad
 
   void load(core::ConfigNode& n);
 };
@@ -66,6 +77,10 @@ struct TrackStats {
   std::size_t started{0};     ///< new tracks
   std::size_t dropped{0};     ///< tracks removed after max_missed_frames
   std::size_t dynamic{0};     ///< features labelled dynamic
+  bool ego_motion_refined{false};
+  std::size_t ego_inliers{0};
+  /// The motion the residuals were taken against: the refined one, or the odometry's.
+  core::Isometry3 T_prev_curr{core::Isometry3::Identity()};
 };
 
 class Tracker {
@@ -84,8 +99,12 @@ class Tracker {
 
   /// The rig/motion prediction of a track (what update() uses by default).
   std::optional<Eigen::Vector2d> predict(const TrackState& t) const;
-  /// Predicted pixel covariance (2×2, px²) of a track with a point: point + motion + pixel noise.
-  Eigen::Matrix2d predicted_covariance(const TrackState& t) const;
+  /// Predicted pixel covariance (2×2, px²) of a track with a point: point + motion + pixel noise, the
+  /// motion noise being σ_t (m) and σ_r (rad) per frame since the last observation.
+  Eigen::Matrix2d predicted_covariance(const TrackState& t, double sigma_t, double sigma_r) const;
+  Eigen::Matrix2d predicted_covariance(const TrackState& t) const {
+    return predicted_covariance(t, options_.motion_sigma_m, options_.motion_sigma_rad);
+  }
 
   const std::vector<TrackState>& tracks() const { return tracks_; }
   void reset();
