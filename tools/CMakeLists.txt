@@ -1,1 +1,2 @@
 # offline tools; one folder per tool
+add_subdirectory(features)

@@ -31,7 +31,9 @@ void StereoMatchOptions::load(core::ConfigNode& n) {
   n.get("max_scale_ratio", max_scale_ratio, core::Range{1.0, 100.0});
   n.get("check_laplacian", check_laplacian);
   n.get("left_right_check", left_right_check);
-  n.get("subpixel", subpixel, {"patch", "keypoint"});
+  std::string sp = subpixel == SubPixel::kPatch ? "patch" : "keypoint";
+  n.get("subpixel", sp, {"patch", "keypoint"});
+  subpixel = sp == "patch" ? SubPixel::kPatch : SubPixel::kKeypoint;
   n.get("patch_radius", patch_radius, core::Range{1, 15});
   n.get("patch_search", patch_search, core::Range{1, 10});
   n.get("min_zncc", min_zncc, core::Range{-1.0, 1.0});
@@ -148,7 +150,7 @@ std::vector<StereoMatch> match_stereo(const FeatureSet& left, const FeatureSet& 
     }
   }
   const double r2 = o.ratio * o.ratio, max_d2 = o.max_distance * o.max_distance;
-  const bool patch = o.subpixel == "patch" && !left_image.empty() && !right_image.empty();
+  const bool patch = o.subpixel == StereoMatchOptions::SubPixel::kPatch && !left_image.empty() && !right_image.empty();
   for (int li = 0; li < nl; ++li) {
     const Best& b = lbest[static_cast<std::size_t>(li)];
     if (b.i1 < 0 || b.d1 > max_d2) continue;

@@ -28,6 +28,7 @@ void SurfOptions::load(core::ConfigNode& n) {
   n.get("grid_rows", grid_rows, core::Range{1, 256});
   n.get("upright", upright);
   n.get("threads", threads, core::Range{1, 256});
+  n.get("fine_layer", fine_layer);
 }
 
 int surf_filter_size(int octave, int interval) {
@@ -127,7 +128,7 @@ void compute_response_map(const IntegralImage& ii, int L, int step, ResponseMap&
   m.cols = (W - 1) / s + 1;
   m.rows = (H - 1) / s + 1;
   m.det.assign(static_cast<std::size_t>(m.cols) * static_cast<std::size_t>(m.rows), 0.0f);
-  if (L < 9 || L % 3 != 0 || (L / 3) % 2 == 0) return;  // not a SURF filter size (odd multiple of 3)
+  if (L < 3 || L % 3 != 0 || (L / 3) % 2 == 0) return;  // not a box-Hessian size (odd multiple of 3)
   // The filter fits when b ≤ x and x + b + 1 ≤ W (table indices x − b … x + b + 1).
   const int c0 = (b + s - 1) / s, c1 = (W - b - 1) / s;
   const int r0 = (b + s - 1) / s, r1 = (H - b - 1) / s;
@@ -185,7 +186,21 @@ const Tables& tables() {
   return t;
 }
 
-inline int round_int(double v) { return static_cast<int>(std::lround(v)); }
+/// Round half away from zero (as std::lround) without the libm call: hot in the descriptor loops.
+inline int round_int(double v) { return static_cast<int>(v >= 0 ? v + 0.5 : v - 0.5); }
+
+/// atan2 by a minimax polynomial of atan on [0, 1] (|error| < 1e-5 rad): the orientation histogram
+/// needs ~1e-3 rad, and std::atan2 dominated orientation assignment.
+inline float fast_atan2(float y, float x) {
+  const float ax = std::fabs(x), ay = std::fabs(y);
+  const float mx = std::max(ax, ay), mn = std::min(ax, ay);
+  if (mx == 0.0f) return 0.0f;
+  const float z = mn / mx, z2 = z * z;
+  float a = z * (0.99997726f + z2 * (-0.33262347f + z2 * (0.19354346f + z2 * (-0.11643287f + z2 * (0.05265332f + z2 * -0.01172120f)))));
+  if (ay > ax) a = static_cast<float>(std::numbers::pi / 2) - a;
+  if (x < 0) a = static_cast<float>(std::numbers::pi) - a;
+  return y < 0 ? -a : a;
+}
 
 /// Haar wavelet responses of size h (even) centred on (x, y): dx = right − left, dy = bottom − top.
 inline void haar_clipped(const IntegralImage& ii, int x, int y, int h, float& dx, float& dy) {
@@ -252,19 +267,20 @@ void describe_one(const IntegralImage& ii, const Keypoint& kp, bool upright, cor
       }
     }
   } else {
-    const double co = std::cos(kp.orientation), si = std::sin(kp.orientation);
+    const float co = std::cos(kp.orientation), si = std::sin(kp.orientation);
     // Conservative bound of the rotated window: radius 9.5·√2·s + r.
     const double ext = 9.5 * std::numbers::sqrt2 * s + r + 1;
     const bool inside = kp.x - ext >= 0 && kp.y - ext >= 0 && kp.x + ext <= ii.width() && kp.y + ext <= ii.height();
+    const float fs = static_cast<float>(s);
     for (int m = 0; m < 20; ++m) {
-      const double b = (m - 9.5) * s;
+      const float b = (static_cast<float>(m) - 9.5f) * fs;
       const float gm = g[static_cast<std::size_t>(m)];
       float* sub_row = acc.data() + (m / 5) * 16;
-      for (int k = 0; k < 20; ++k) {
-        const double a = (k - 9.5) * s;
-        // Sample (a, b) of the keypoint frame (x along the orientation) in the image.
-        const int x = round_int(kp.x + a * co - b * si);
-        const int y = round_int(kp.y + a * si + b * co);
+      // Sample (a, b) of the keypoint frame (x along the orientation) in the image, stepping a.
+      float px = kp.x - 9.5f * fs * co - b * si, py = kp.y - 9.5f * fs * si + b * co;
+      const float sx = fs * co, sy = fs * si;
+      for (int k = 0; k < 20; ++k, px += sx, py += sy) {
+        const int x = round_int(px), y = round_int(py);
         float dx, dy;
         if (inside)
           haar_fast(ii, x, y, r, dx, dy);
@@ -272,8 +288,8 @@ void describe_one(const IntegralImage& ii, const Keypoint& kp, bool upright, cor
           haar_clipped(ii, x, y, h, dx, dy);
         const float w = gm * g[static_cast<std::size_t>(k)];
         // Responses in image axes rotated into the keypoint frame.
-        const float rx = static_cast<float>(w * (co * dx + si * dy));
-        const float ry = static_cast<float>(w * (-si * dx + co * dy));
+        const float rx = w * (co * dx + si * dy);
+        const float ry = w * (-si * dx + co * dy);
         float* sub = sub_row + (k / 5) * 4;
         sub[0] += rx;
         sub[1] += ry;
@@ -291,13 +307,14 @@ float orientation_of(const IntegralImage& ii, const Keypoint& kp) {
   const double s = kp.scale;
   const int h = std::max(2, 2 * round_int(2.0 * s));  // Haar size 4s, even
   const int r = h / 2;
-  struct Sample {
-    float angle, dx, dy;
-  };
-  std::array<Sample, 128> smp{};
-  std::size_t n = 0;
+  // The responses are accumulated in 2.5° bins and the π/3 window slides bin by bin over the circle
+  // (24 bins): the window edges are quantized to 2.5° (OpenCV slides in 5° steps, OpenSURF in 0.15 rad)
+  // but every sample counts, and it costs O(samples + bins) instead of a sort.
+  constexpr int kBins = 144, kWindowBins = 24;
+  std::array<float, kBins> bx{}, by{};
   const double ext = 6.0 * s + r + 1;
   const bool inside = kp.x - ext >= 0 && kp.y - ext >= 0 && kp.x + ext <= ii.width() && kp.y + ext <= ii.height();
+  constexpr float kToBin = static_cast<float>(kBins / (2.0 * std::numbers::pi));
   for (const auto& o : ori) {
     const int x = round_int(kp.x + o.i * s), y = round_int(kp.y + o.j * s);
     float dx, dy;
@@ -305,41 +322,33 @@ float orientation_of(const IntegralImage& ii, const Keypoint& kp) {
       haar_fast(ii, x, y, r, dx, dy);
     else
       haar_clipped(ii, x, y, h, dx, dy);
+    if (dx == 0 && dy == 0) continue;
     dx *= o.w;
     dy *= o.w;
-    if (dx == 0 && dy == 0) continue;
-    smp[n++] = {std::atan2(dy, dx), dx, dy};
+    float a = fast_atan2(dy, dx);
+    if (a < 0) a += static_cast<float>(2.0 * std::numbers::pi);
+    const int bin = std::min(kBins - 1, static_cast<int>(a * kToBin));
+    bx[static_cast<std::size_t>(bin)] += dx;
+    by[static_cast<std::size_t>(bin)] += dy;
   }
-  if (n == 0) return 0.0f;
-  std::sort(smp.begin(), smp.begin() + static_cast<std::ptrdiff_t>(n), [](const Sample& a, const Sample& b) { return a.angle < b.angle; });
-  // Sliding window of π/3 starting at every sample angle (exact maximum over window positions that
-  // matter), over the circularly doubled list.
-  constexpr double kWindow = std::numbers::pi / 3.0;
-  double best = -1, best_x = 0, best_y = 0, sx = 0, sy = 0;
-  std::size_t j = 0;  // one past the last sample inside the window, in the doubled index space
-  for (std::size_t i = 0; i < n; ++i) {
-    if (j < i) {
-      j = i;
-      sx = sy = 0;
-    }
-    const double a0 = smp[i].angle;
-    while (j < i + n) {
-      const Sample& q = smp[j % n];
-      const double a = q.angle + (j >= n ? 2 * std::numbers::pi : 0.0);
-      if (a - a0 >= kWindow) break;
-      sx += q.dx;
-      sy += q.dy;
-      ++j;
-    }
+  double sx = 0, sy = 0;
+  for (int k = 0; k < kWindowBins; ++k) {
+    sx += bx[static_cast<std::size_t>(k)];
+    sy += by[static_cast<std::size_t>(k)];
+  }
+  double best = sx * sx + sy * sy, best_x = sx, best_y = sy;
+  for (int start = 1; start < kBins; ++start) {
+    const auto out = static_cast<std::size_t>(start - 1), in = static_cast<std::size_t>((start + kWindowBins - 1) % kBins);
+    sx += bx[in] - bx[out];
+    sy += by[in] - by[out];
     const double mag = sx * sx + sy * sy;
     if (mag > best) {
       best = mag;
       best_x = sx;
       best_y = sy;
     }
-    sx -= smp[i].dx;
-    sy -= smp[i].dy;
   }
+  if (best <= 0) return 0.0f;
   return static_cast<float>(std::atan2(best_y, best_x));
 }
 
@@ -348,7 +357,7 @@ float orientation_of(const IntegralImage& ii, const Keypoint& kp) {
 BoxHessian box_hessian(const IntegralImage& ii, int x, int y, int L) {
   BoxHessian out;
   const int b = (L - 1) / 2;
-  if (L < 9 || L % 3 != 0 || (L / 3) % 2 == 0) return out;
+  if (L < 3 || L % 3 != 0 || (L / 3) % 2 == 0) return out;
   if (x < b || y < b || x + b + 1 > ii.width() || y + b + 1 > ii.height()) return out;
   const LobeOffsets o = lobe_offsets(ii.stride(), L);
   const std::uint32_t* p = ii.row(y) + x;
@@ -434,6 +443,13 @@ std::vector<Keypoint> Surf::detect_on_integral() {
   const int W = ii_.width(), H = ii_.height();
   const int n = options_.intervals;
   const float thr = static_cast<float>(options_.hessian_threshold);
+  // Filter sizes of octave o; with fine_layer, octave 0 is extended down by one step of 6 to L = 3.
+  auto sizes_of = [&](int o) {
+    std::vector<int> s;
+    if (o == 0 && options_.fine_layer) s.push_back(3);
+    for (int i = 0; i < n; ++i) s.push_back(surf_filter_size(o, i));
+    return s;
+  };
   // Each distinct filter size at the finest step of the octaves that use it.
   std::map<int, int> step_of;  // L → step
   int octaves = 0;
@@ -443,10 +459,8 @@ std::vector<Keypoint> Surf::detect_on_integral() {
     // The octave needs room for its largest filter plus one sample of NMS neighbourhood on each side.
     if (L_top + 2 * step >= std::min(W, H)) break;
     ++octaves;
-    for (int i = 0; i < n; ++i) {
-      const int L = surf_filter_size(o, i);
+    for (int L : sizes_of(o))
       if (!step_of.count(L)) step_of[L] = step;
-    }
   }
   auto& maps = ws_->maps;
   maps.resize(step_of.size());
@@ -461,16 +475,19 @@ std::vector<Keypoint> Surf::detect_on_integral() {
   }
 
   std::vector<Keypoint> kps;
-  std::vector<LayerView> layers(static_cast<std::size_t>(n));
+  std::vector<LayerView> layers;
   for (int o = 0; o < octaves; ++o) {
     const int step = options_.initial_step << o;
     const int dL = 6 << o;
-    for (int i = 0; i < n; ++i) {
-      const ResponseMap* m = by_L.at(surf_filter_size(o, i));
+    const std::vector<int> sizes = sizes_of(o);
+    const int nl = static_cast<int>(sizes.size());
+    layers.resize(sizes.size());
+    for (int i = 0; i < nl; ++i) {
+      const ResponseMap* m = by_L.at(sizes[static_cast<std::size_t>(i)]);
       layers[static_cast<std::size_t>(i)] = LayerView{m, step / m->step, m->L};
     }
     const int cols = (W - 1) / step + 1, rows = (H - 1) / step + 1;
-    for (int i = 1; i + 1 < n; ++i) {
+    for (int i = 1; i + 1 < nl; ++i) {
       const LayerView& bot = layers[static_cast<std::size_t>(i - 1)];
       const LayerView& mid = layers[static_cast<std::size_t>(i)];
       const LayerView& top = layers[static_cast<std::size_t>(i + 1)];

@@ -132,7 +132,7 @@ TEST(StereoMatching, PatchRefinementRecoversSubPixelDisparityBetterThanKeypoints
   ASSERT_TRUE(fl.ok() && fr.ok());
   StereoMatchOptions o;
   const auto patch = match_stereo(*fl, *fr, o, L, R);
-  o.subpixel = "keypoint";
+  o.subpixel = StereoMatchOptions::SubPixel::kKeypoint;
   const auto kp = match_stereo(*fl, *fr, o);
   std::vector<double> e_patch, e_kp;
   int refined = 0;
@@ -230,7 +230,7 @@ TEST(StereoMatching, OptionsLoadAndValidate) {
   StereoMatchOptions o;
   o.load(n);
   n.finish();
-  EXPECT_EQ(o.subpixel, "keypoint");
+  EXPECT_EQ(o.subpixel, StereoMatchOptions::SubPixel::kKeypoint);
   EXPECT_EQ(o.max_disparity, 90);
   auto bad = core::ConfigNode::from_string("subpixel: magic\n");
   EXPECT_THROW(o.load(bad), core::ConfigError);

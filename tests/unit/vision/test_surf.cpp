@@ -147,7 +147,7 @@ TEST(SurfFilters, BoxHessianEqualsDirectConvolution) {
   const cv::Mat im = random_image(80, 70, 3);
   IntegralImage ii;
   ASSERT_TRUE(ii.compute(im).ok());
-  for (int L : {9, 15, 21, 27, 39, 51}) {
+  for (int L : {3, 9, 15, 21, 27, 39, 51}) {
     const int b = (L - 1) / 2;
     int checked = 0;
     for (int y = b; y + b < im.rows; y += 3)
@@ -167,7 +167,7 @@ TEST(SurfFilters, ResponseMapEqualsPointwiseHessianAtEveryStep) {
   IntegralImage ii;
   ASSERT_TRUE(ii.compute(im).ok());
   ThreadPool pool(3);
-  for (int L : {9, 15, 27, 51})
+  for (int L : {3, 9, 15, 27, 51})
     for (int step : {1, 2, 3, 4}) {
       ResponseMap m, mp;
       compute_response_map(ii, L, step, m);
@@ -215,6 +215,27 @@ TEST(SurfDetector, GaussianBlobDetectedAtDerivedScale) {
       EXPECT_EQ(k.laplacian, polarity > 0 ? -1 : +1) << "sigma " << sigma;
     }
   }
+}
+
+TEST(SurfDetector, FineLayerFindsBlobsBelowThePaperScaleRange) {
+  // σ = 2 peaks at L* ≈ 10 (s* ≈ 1.4): below octave 0's inner sizes 15, 21, so only the optional
+  // L = 3 layer makes L = 9 searchable.
+  const double sigma = 2.0;
+  const cv::Mat im = gaussian_blob(96, 96, 48.3, 47.6, sigma, 20, 200);
+  SurfOptions o;
+  o.hessian_threshold = 5;
+  Surf plain(o);
+  auto a = plain.detect(im);
+  ASSERT_TRUE(a.ok());
+  for (const auto& k : *a) EXPECT_GT(std::hypot(k.x - 48.3, k.y - 47.6), 1.0) << "found without the fine layer";
+  o.fine_layer = true;
+  Surf fine(o);
+  auto b = fine.detect(im);
+  ASSERT_TRUE(b.ok());
+  ASSERT_FALSE(b->empty());
+  EXPECT_NEAR(b->front().x, 48.3, 0.1);
+  EXPECT_NEAR(b->front().y, 47.6, 0.1);
+  EXPECT_NEAR(b->front().scale / predicted_blob_scale(sigma), 1.0, 0.08);
 }
 
 TEST(SurfDetector, NmsKeepsOneResponsePerBlobAndSeparatesNeighbours) {

@@ -24,9 +24,11 @@ struct StereoMatchOptions {
   double max_scale_ratio{1.5};  ///< SURF scales of a pair must agree within this factor
   bool check_laplacian{true};
   bool left_right_check{true};  ///< the right feature's best left candidate must be the same feature
-  /// Sub-pixel disparity: "patch" = parabola fit of a ZNCC cost along the row around the keypoint
-  /// disparity; "keypoint" = difference of the interpolated SURF positions.
-  std::string subpixel{"patch"};
+  /// Sub-pixel disparity (YAML `subpixel: patch | keypoint`): kPatch = parabola fit of a ZNCC cost
+  /// along the row around the keypoint disparity; kKeypoint = difference of the interpolated SURF
+  /// positions.
+  enum class SubPixel { kPatch, kKeypoint };
+  SubPixel subpixel{SubPixel::kPatch};
   int patch_radius{5};     ///< (2r+1)² patch for "patch" (11×11: see stereo.cpp)
   int patch_search{2};     ///< ± integer disparities searched around the keypoint disparity
   double min_zncc{0.7};    ///< below: keep the keypoint disparity (counted as not refined)

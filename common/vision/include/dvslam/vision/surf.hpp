@@ -12,7 +12,7 @@
 ///   up to 1).
 /// - scale s = 1.2 L / 9 (all three).
 /// - orientation: Haar 4s at step s within radius 6s, Gaussian σ = 2s (OpenSURF and OpenCV use 2.5s),
-///   sliding window π/3 evaluated exactly at every sample angle (OpenSURF: 0.15 rad steps, OpenCV 5°).
+///   sliding window π/3 moved in 2.5° steps over 2.5° bins (OpenSURF: 0.15 rad steps, OpenCV 5°).
 /// - descriptor: 20s window, 4×4 sub-regions of 5×5 samples at spacing s, Haar 2s, Gaussian σ = 3.3s
 ///   centred on the keypoint (paper). OpenSURF uses the modified M-SURF (24s window, overlapping 9×9
 ///   sub-regions, two Gaussians); OpenCV resamples a 20×20 patch and takes pixel differences.
@@ -48,6 +48,10 @@ struct SurfOptions {
   int grid_cols{8};      ///< spreading grid for max_features
   int grid_rows{6};
   bool upright{true};    ///< U-SURF (no orientation): the default for a ground robot
+  /// [choice, off by default] Extend octave 0 down by one filter step (L = 3: the 3-pixel
+  /// finite-difference Hessian) so that L = 9 (s = 1.2) is also searched for maxima. Finer features;
+  /// on the KITTI pairs it moved the stereo inlier ratio by −2…+3 points, so it stays optional.
+  bool fine_layer{false};
   int threads{1};        ///< 1 = single-threaded; > 1 owns a thread pool of that size
 
   /// Reads the keys above (snake_case names); throws core::ConfigError for bad values.

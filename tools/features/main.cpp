@@ -1,0 +1,89 @@
+// dvslam-features: SURF benchmarks against OpenCV's detectors, stereo point export, front-end timing.
+#include <CLI/CLI.hpp>
+
+#include <opencv2/core.hpp>
+
+#include <iostream>
+
+#include "tool.hpp"
+
+int main(int argc, char** argv) {
+  using namespace dvslam::tools::features;
+  CLI::App app{"dvslam-features: SURF (ALGORITHMS.md §7) benchmarks, stereo export and front-end timing"};
+  app.require_subcommand(1);
+
+  BenchArgs b;
+  auto* bench = app.add_subcommand("bench", "time surf, usurf, OpenCV sift, orb, akaze on the same images (one thread) and measure "
+                                            "the stereo inlier ratio on rectified pairs; writes a JSON array");
+  bench->add_option("--images", b.image_dirs,
+                    "image directories; each is one image set. Pairs inside a set: X.png + X-R.png, or left.png + right.png")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  bench->add_option("--out", b.out, "output JSON")->capture_default_str();
+  bench->add_option("--repeats", b.repeats, "timed runs per image (after one warm-up)")->capture_default_str()->check(CLI::Range(1, 100));
+  bench->add_option("--max-images", b.max_images, "images used per set")->capture_default_str()->check(CLI::Range(1, 10000));
+  bench->add_option("--ratio", b.ratio, "Lowe ratio of the stereo inlier test")->capture_default_str()->check(CLI::Range(0.1, 1.0));
+
+  StereoArgs s;
+  auto* stereo = app.add_subcommand("stereo", "stereo-match one pair with the front-end and write points.ply, matches.png, summary.json");
+  std::vector<std::string> pair;
+  stereo->add_option("--pair", pair, "left and right image")->required()->expected(2)->check(CLI::ExistingFile);
+  stereo->add_option("--calib", s.calib, "calibration: EuRoC mav0 dir or sensor.yaml, KITTI calib.txt or pyslam txt, dvslam YAML")
+      ->required()
+      ->check(CLI::ExistingPath);
+  stereo->add_option("--out", s.out_dir, "output directory")->required();
+  stereo->add_option("--config", s.config, "front-end options YAML (StereoFrontendOptions)")->check(CLI::ExistingFile);
+  stereo->add_option("--width", s.width, "image width (KITTI calib.txt only)");
+  stereo->add_option("--height", s.height, "image height (KITTI calib.txt only)");
+  stereo->add_option("--frame", s.frame, "frame of the PLY points: camera (rectified left) or robot")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"camera", "robot"}));
+
+  FrontendArgs f;
+  std::vector<std::string> fpair;
+  auto* fe = app.add_subcommand("frontend", "per-frame cost of the full stereo front-end (rectify, SURF on both images, stereo, "
+                                            "tracking) on one core; writes a JSON array");
+  fe->add_option("--pair", fpair, "a stereo pair processed repeatedly (with --calib)")->expected(2)->check(CLI::ExistingFile);
+  fe->add_option("--calib", f.calib, "calibration of --pair")->check(CLI::ExistingPath);
+  fe->add_option("--size", f.size, "WxH: scale the pair to this height and centre-crop to this width (e.g. 640x480)");
+  fe->add_option("--euroc", f.euroc, "a EuRoC mav0 directory: process its stereo sequence")->check(CLI::ExistingDirectory);
+  fe->add_option("--frames", f.frames, "frames timed per input")->capture_default_str()->check(CLI::Range(1, 100000));
+  fe->add_option("--config", f.config, "front-end options YAML")->check(CLI::ExistingFile);
+  fe->add_option("--out", f.out, "output JSON")->capture_default_str();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  // Single-threaded comparison: cv::setNumThreads(0) makes OpenCV run its parallel_for_ loops
+  // sequentially on the calling thread; our SURF is single-threaded by default (threads: 1).
+  cv::setNumThreads(0);
+  try {
+    if (*bench) return run_bench(b);
+    if (*stereo) {
+      s.left = pair[0];
+      s.right = pair[1];
+      return run_stereo(s);
+    }
+    if (*fe) {
+      if (fpair.empty() && f.euroc.empty()) {
+        std::cerr << "dvslam-features frontend: give --pair L R --calib FILE and/or --euroc DIR\n";
+        return 2;
+      }
+      if (!fpair.empty()) {
+        if (f.calib.empty()) {
+          std::cerr << "dvslam-features frontend: --pair needs --calib\n";
+          return 2;
+        }
+        f.left = fpair[0];
+        f.right = fpair[1];
+      }
+      return run_frontend(f);
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "dvslam-features: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,33 @@
+#pragma once
+// Subcommands of dvslam-features (each returns the process exit code).
+#include <string>
+#include <vector>
+
+namespace dvslam::tools::features {
+
+struct BenchArgs {
+  std::vector<std::string> image_dirs;
+  std::string out{"out/bench/features.json"};
+  int repeats{3};
+  int max_images{20};
+  double ratio{0.8};
+};
+int run_bench(const BenchArgs& a);
+
+struct StereoArgs {
+  std::string left, right, calib, out_dir, config;
+  int width{0}, height{0};  // for KITTI calib.txt
+  std::string frame{"camera"};
+};
+int run_stereo(const StereoArgs& a);
+
+struct FrontendArgs {
+  std::string left, right, calib, config;
+  std::string size;          // WxH: resize + centre-crop the pair (and its calibration) to this size
+  std::string euroc;         // a EuRoC mav0 directory: run its stereo sequence
+  int frames{30};
+  std::string out{"out/bench/frontend.json"};
+};
+int run_frontend(const FrontendArgs& a);
+
+}  // namespace dvslam::tools::features
