@@ -62,10 +62,11 @@ int run_stereo(const StereoArgs& a) {
     }
     if (!o) throw std::runtime_error("cannot write " + a.out_dir + "/points.ply");
   }
-  // matches.png: the rectified pair side by side, each stereo match a line coloured by disparity.
+  // matches.png: the rectified left image above the right one, each stereo match a line coloured by
+  // disparity (blue near 0, red at the largest).
   {
     cv::Mat both, colour;
-    cv::hconcat(fe.last_left_rectified(), fe.last_right_rectified(), both);
+    cv::vconcat(fe.last_left_rectified(), fe.last_right_rectified(), both);
     cv::cvtColor(both, colour, cv::COLOR_GRAY2BGR);
     double dmax = 1;
     for (const auto& m : fe.last_matches()) dmax = std::max(dmax, m.disparity);
@@ -73,12 +74,12 @@ int run_stereo(const StereoArgs& a) {
     for (int i = 0; i < 256; ++i) lut.at<std::uint8_t>(0, i) = static_cast<std::uint8_t>(i);
     cv::Mat cmap;
     cv::applyColorMap(lut, cmap, cv::COLORMAP_JET);
-    const int W = fe.last_left_rectified().cols;
+    const int H = fe.last_left_rectified().rows;
     for (const auto& m : fe.last_matches()) {
       const auto c = cmap.at<cv::Vec3b>(0, std::clamp(static_cast<int>(255 * m.disparity / dmax), 0, 255));
       const cv::Scalar col(c[0], c[1], c[2]);
       const cv::Point2f pl(static_cast<float>(m.u), static_cast<float>(m.v));
-      const cv::Point2f pr(static_cast<float>(m.u - m.disparity + W), static_cast<float>(m.v));
+      const cv::Point2f pr(static_cast<float>(m.u - m.disparity), static_cast<float>(m.v + H));
       cv::circle(colour, pl, 3, col, 1, cv::LINE_AA);
       cv::circle(colour, pr, 3, col, 1, cv::LINE_AA);
       cv::line(colour, pl, pr, col, 1, cv::LINE_AA);

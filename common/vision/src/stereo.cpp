@@ -37,6 +37,7 @@ void StereoMatchOptions::load(core::ConfigNode& n) {
   n.get("patch_radius", patch_radius, core::Range{1, 15});
   n.get("patch_search", patch_search, core::Range{1, 10});
   n.get("min_zncc", min_zncc, core::Range{-1.0, 1.0});
+  n.get("require_refinement", require_refinement);
   if (max_disparity <= min_disparity) n.fail("max_disparity", "must exceed min_disparity");
 }
 
@@ -171,6 +172,8 @@ std::vector<StereoMatch> match_stereo(const FeatureSet& left, const FeatureSet& 
         // the right-image position is then u − d.
         m.disparity = *d;
         m.refined = true;
+      } else if (o.require_refinement) {
+        continue;
       }
     }
     if (m.disparity < o.min_disparity || m.disparity > o.max_disparity) continue;

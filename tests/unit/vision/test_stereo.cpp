@@ -131,6 +131,7 @@ TEST(StereoMatching, PatchRefinementRecoversSubPixelDisparityBetterThanKeypoints
   auto fr = surf.detect_and_describe(R);
   ASSERT_TRUE(fl.ok() && fr.ok());
   StereoMatchOptions o;
+  o.require_refinement = false;  // keep the unrefined ones to count them
   const auto patch = match_stereo(*fl, *fr, o, L, R);
   o.subpixel = StereoMatchOptions::SubPixel::kKeypoint;
   const auto kp = match_stereo(*fl, *fr, o);
@@ -188,8 +189,8 @@ TEST(StereoMatching, KittiDisparitiesAgreeWithTheProvidedDisparityImage) {
   ASSERT_GT(err.size(), 300u);
   const double within1 = static_cast<double>(std::count_if(err.begin(), err.end(), [](double e) { return e <= 1.0; })) / static_cast<double>(err.size());
   std::printf("KITTI seq00 pair: %zu stereo matches, |d - d_png| median %.3f px, within 1 px %.3f\n", err.size(), core::median(err), within1);
-  EXPECT_LT(core::median(err), 0.8);
-  EXPECT_GT(within1, 0.65);
+  EXPECT_LT(core::median(err), 0.5);
+  EXPECT_GT(within1, 0.8);
   // Depths from the calibration: positive, and beyond the car's bonnet.
   auto calib = read_kitti_pyslam(kitti("seq00_slambook2/calib_from_pyslam_KITTI00-02.txt"));
   ASSERT_TRUE(calib.ok());

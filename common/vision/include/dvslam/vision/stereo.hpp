@@ -31,7 +31,11 @@ struct StereoMatchOptions {
   SubPixel subpixel{SubPixel::kPatch};
   int patch_radius{5};     ///< (2r+1)² patch for "patch" (11×11: see stereo.cpp)
   int patch_search{2};     ///< ± integer disparities searched around the keypoint disparity
-  double min_zncc{0.7};    ///< below: keep the keypoint disparity (counted as not refined)
+  double min_zncc{0.7};    ///< below, the patch fit fails (see require_refinement)
+  /// Drop matches whose patch fit failed (low ZNCC, minimum on the search border, textureless or at the
+  /// image border) instead of keeping their keypoint disparity. On the KITTI seq 00 pair, 35 % of such
+  /// matches were > 3 px off the reference disparity against 2 % of the refined ones.
+  bool require_refinement{true};
 
   void load(core::ConfigNode& n);
 };

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Feature benchmarks on the shared real data (single-threaded: SURF threads = 1, cv::setNumThreads(0)):
+#  - out/bench/features.json: surf, usurf (ours) vs OpenCV sift, orb, akaze on EuRoC 752×480 frames and
+#    the KITTI pairs: median ms per image, keypoints, stereo inlier ratio on the rectified KITTI pairs,
+#    speed-up and inlier ratio relative to SIFT measured in the same run.
+#  - out/bench/frontend.json: per-frame cost of the full stereo front-end (rectify, SURF on both images,
+#    stereo + triangulation, tracking) on a KITTI pair scaled/cropped to 640×480 and on the EuRoC
+#    stereo sequence (752×480, rectified per frame).
+set -euo pipefail
+HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+BUILD_DIR="${DVSLAM_BUILD_DIR:-$HERE/../build}"
+OUT_DIR="${DVSLAM_OUT_DIR:-$HERE/../out}"
+DATA="${DVSLAM_DATA_DIR:-$HERE/../../shared/data}"
+BIN="$BUILD_DIR/bin/dvslam-features"
+[[ -x "$BIN" ]] || { echo "bench_features: $BIN not built" >&2; exit 1; }
+[[ -d "$DATA/kitti_snippets" && -d "$DATA/euroc_v101_micro" ]] || { echo "bench_features: shared data not found under $DATA" >&2; exit 1; }
+mkdir -p "$OUT_DIR/bench"
+
+"$BIN" bench \
+  --images "$DATA/euroc_v101_micro/mav0/cam0/data" "$DATA/kitti_snippets/seq00_slambook2" "$DATA/kitti_snippets/seq06_pyslam" \
+  --max-images "${DVSLAM_FEATURES_MAX_IMAGES:-20}" --repeats "${DVSLAM_FEATURES_REPEATS:-3}" \
+  --out "$OUT_DIR/bench/features.json"
+
+"$BIN" frontend \
+  --pair "$DATA/kitti_snippets/seq06_pyslam/kitti06-12.png" "$DATA/kitti_snippets/seq06_pyslam/kitti06-12-R.png" \
+  --calib "$DATA/kitti_snippets/seq06_pyslam/calib_from_pyslam_KITTI04-12.txt" --size 640x480 \
+  --euroc "$DATA/euroc_v101_micro/mav0" \
+  --frames "${DVSLAM_FRONTEND_FRAMES:-40}" \
+  --out "$OUT_DIR/bench/frontend.json"
