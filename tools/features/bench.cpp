@@ -144,13 +144,15 @@ int run_bench(const BenchArgs& a) {
     std::vector<nlohmann::json> rows;
     for (auto& det : dets) {
       std::cerr << "[features] " << set.name << ": " << det.name << " on " << images.size() << " images x " << a.repeats << " ...\n";
-      std::vector<double> times, counts;
+      std::vector<double> times, cpu, counts;
       std::vector<cv::Point2f> pts;
       for (const auto& im : images) {
         det.run(im, pts, nullptr, nullptr);  // warm-up (allocations, lazy initialization)
         for (int r = 0; r < a.repeats; ++r) {
           const auto t0 = std::chrono::steady_clock::now();
+          const double c0 = thread_cpu_ms();
           det.run(im, pts, nullptr, nullptr);
+          cpu.push_back(thread_cpu_ms() - c0);
           times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
         }
         counts.push_back(static_cast<double>(pts.size()));
@@ -159,12 +161,14 @@ int run_bench(const BenchArgs& a) {
       row["detector"] = det.name;
       row["image_set"] = set.name;
       row["ms_median"] = core::median(times);
+      row["cpu_ms_median"] = core::median(cpu);
       row["keypoints"] = core::median(counts);
       row["images"] = images.size();
       row["width"] = images.front().cols;
       row["height"] = images.front().rows;
       row["threads"] = 1;
       ms_of[det.name] = core::median(times);
+      ms_of[det.name + ":cpu"] = core::median(cpu);
       // Stereo inlier ratio on the set's rectified pairs.
       if (set.pairs.empty()) {
         row["stereo_inlier_ratio"] = nullptr;
@@ -210,6 +214,8 @@ int run_bench(const BenchArgs& a) {
     for (auto& row : rows) {
       const double sift = ms_of.count("sift") ? ms_of["sift"] : 0.0;
       row["speedup_vs_sift"] = sift > 0 ? sift / row["ms_median"].get<double>() : 0.0;
+      const double sift_cpu = ms_of.count("sift:cpu") ? ms_of["sift:cpu"] : 0.0;
+      row["cpu_speedup_vs_sift"] = sift_cpu > 0 ? sift_cpu / row["cpu_ms_median"].get<double>() : 0.0;
       out.push_back(row);
       std::cerr << "[features]   " << row.dump() << "\n";
     }

@@ -53,15 +53,18 @@ void resize_crop(Source& s, int W, int H) {
 
 nlohmann::json run(const Source& s, const vision::StereoFrontendOptions& opts, int frames) {
   vision::StereoFrontend fe(opts, s.calib);
-  std::vector<double> total, rect, extract, stereo, tracking, nfeat, npts, ncont;
+  std::vector<double> total, cpu, rect, extract, stereo, tracking, nfeat, npts, ncont;
   const int warmup = 2;
   for (int k = 0; k < frames + warmup; ++k) {
     const auto& [l, r] = s.frames[static_cast<std::size_t>(k) % s.frames.size()];
+    const double c0 = thread_cpu_ms();
     auto f = fe.process(l, r, static_cast<core::TimeNs>(k) * 50'000'000);
+    const double cpu_ms = thread_cpu_ms() - c0;
     if (!f) throw std::runtime_error(f.error().kind + ": " + f.error().detail);
     if (k < warmup) continue;
     const auto& t = fe.last_timings();
     total.push_back(t.total_ms);
+    cpu.push_back(cpu_ms);
     rect.push_back(t.rectify_ms);
     extract.push_back(t.extract_ms);
     stereo.push_back(t.stereo_ms);
@@ -84,6 +87,8 @@ nlohmann::json run(const Source& s, const vision::StereoFrontendOptions& opts, i
   j["threads"] = opts.surf.threads;
   j["ms_median"] = core::median(total);
   j["ms_p90"] = core::percentile(total, 0.9);
+  j["cpu_ms_median"] = core::median(cpu);  // thread CPU time of process(): one core's work
+  j["cpu_ms_p90"] = core::percentile(cpu, 0.9);
   j["ms_median_by_stage"] = {{"rectify", core::median(rect)}, {"extract_both", core::median(extract)}, {"stereo_and_triangulation", core::median(stereo)},
                              {"tracking", core::median(tracking)}};
   j["ms_median_without_rectify"] = core::median(total) - core::median(rect);

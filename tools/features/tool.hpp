@@ -3,7 +3,17 @@
 #include <string>
 #include <vector>
 
+#include <ctime>
+
 namespace dvslam::tools::features {
+
+/// CPU time of the calling thread (ms). Everything timed here runs on one thread, so this is the work
+/// of one core, insensitive to other processes competing for the CPU (wall time is reported too).
+inline double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
 
 struct BenchArgs {
   std::vector<std::string> image_dirs;
