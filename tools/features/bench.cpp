@@ -24,8 +24,8 @@ namespace {
 
 struct ImageSet {
   std::string name;
-  std::vector<std::string> images;                          // timed
-  std::vector<std::pair<std::string, std::string>> pairs;   // rectified stereo pairs (left, right)
+  std::vector<std::string> images;                         // timed
+  std::vector<std::pair<std::string, std::string>> pairs;  // rectified stereo pairs (left, right)
 };
 
 bool is_gray_png(const fs::path& p) {
@@ -61,7 +61,8 @@ ImageSet scan(const std::string& dir, int max_images) {
     if (stem == "right") continue;
     const fs::path r1 = p.parent_path() / (stem + "-R.png");
     if (fs::exists(r1)) set.pairs.emplace_back(f, r1.string());
-    if (stem == "left" && fs::exists(p.parent_path() / "right.png")) set.pairs.emplace_back(f, (p.parent_path() / "right.png").string());
+    if (stem == "left" && fs::exists(p.parent_path() / "right.png"))
+      set.pairs.emplace_back(f, (p.parent_path() / "right.png").string());
     if (static_cast<int>(set.images.size()) < max_images) set.images.push_back(f);
   }
   return set;
@@ -107,8 +108,8 @@ struct Inliers {
 };
 
 /// Ratio-test matches left → right that lie within 1 px of the same row with positive disparity.
-void count_inliers(const std::vector<cv::Point2f>& pl, const std::vector<cv::Point2f>& pr, const std::vector<std::pair<int, int>>& m,
-                   Inliers& acc) {
+void count_inliers(const std::vector<cv::Point2f>& pl, const std::vector<cv::Point2f>& pr,
+                   const std::vector<std::pair<int, int>>& m, Inliers& acc) {
   for (const auto& [a, b] : m) {
     ++acc.matches;
     const cv::Point2f& l = pl[static_cast<std::size_t>(a)];
@@ -143,7 +144,8 @@ int run_bench(const BenchArgs& a) {
     std::map<std::string, double> ms_of;
     std::vector<nlohmann::json> rows;
     for (auto& det : dets) {
-      std::cerr << "[features] " << set.name << ": " << det.name << " on " << images.size() << " images x " << a.repeats << " ...\n";
+      std::cerr << "[features] " << set.name << ": " << det.name << " on " << images.size() << " images x " << a.repeats
+                << " ...\n";
       std::vector<double> times, cpu, counts;
       std::vector<cv::Point2f> pts;
       for (const auto& im : images) {
@@ -197,16 +199,19 @@ int run_bench(const BenchArgs& a) {
             std::vector<std::vector<cv::DMatch>> knn;
             bf.knnMatch(dl, dr, knn, 2);
             for (const auto& k : knn)
-              if (k.size() == 2 && k[0].distance < a.ratio * k[1].distance) m.emplace_back(k[0].queryIdx, k[0].trainIdx);
+              if (k.size() == 2 && k[0].distance < a.ratio * k[1].distance)
+                m.emplace_back(k[0].queryIdx, k[0].trainIdx);
             count_inliers(pl, pr, m, acc);
           }
         }
         row["stereo_pairs"] = set.pairs.size();
         row["stereo_matches"] = acc.matches;
-        row["stereo_inlier_ratio"] = acc.matches ? static_cast<double>(acc.inliers) / static_cast<double>(acc.matches) : 0.0;
+        row["stereo_inlier_ratio"] =
+            acc.matches ? static_cast<double>(acc.inliers) / static_cast<double>(acc.matches) : 0.0;
         if (det.name == "surf" || det.name == "usurf")
           row["stereo_inlier_ratio_without_sign_test"] =
-              acc_nosign.matches ? static_cast<double>(acc_nosign.inliers) / static_cast<double>(acc_nosign.matches) : 0.0;
+              acc_nosign.matches ? static_cast<double>(acc_nosign.inliers) / static_cast<double>(acc_nosign.matches)
+                                 : 0.0;
       }
       rows.push_back(row);
     }
@@ -223,9 +228,11 @@ int run_bench(const BenchArgs& a) {
     if (!set.pairs.empty()) {
       double sift_ratio = 0;
       for (const auto& row : out)
-        if (row["image_set"] == set.name && row["detector"] == "sift") sift_ratio = row["stereo_inlier_ratio"].get<double>();
+        if (row["image_set"] == set.name && row["detector"] == "sift")
+          sift_ratio = row["stereo_inlier_ratio"].get<double>();
       for (auto& row : out)
-        if (row["image_set"] == set.name && sift_ratio > 0) row["stereo_inlier_ratio_vs_sift"] = row["stereo_inlier_ratio"].get<double>() / sift_ratio;
+        if (row["image_set"] == set.name && sift_ratio > 0)
+          row["stereo_inlier_ratio_vs_sift"] = row["stereo_inlier_ratio"].get<double>() / sift_ratio;
     }
   }
   const fs::path p(a.out);

@@ -89,7 +89,9 @@ nlohmann::json run(const Source& s, const vision::StereoFrontendOptions& opts, i
   j["ms_p90"] = core::percentile(total, 0.9);
   j["cpu_ms_median"] = core::median(cpu);  // thread CPU time of process(): one core's work
   j["cpu_ms_p90"] = core::percentile(cpu, 0.9);
-  j["ms_median_by_stage"] = {{"rectify", core::median(rect)}, {"extract_both", core::median(extract)}, {"stereo_and_triangulation", core::median(stereo)},
+  j["ms_median_by_stage"] = {{"rectify", core::median(rect)},
+                             {"extract_both", core::median(extract)},
+                             {"stereo_and_triangulation", core::median(stereo)},
                              {"tracking", core::median(tracking)}};
   j["ms_median_without_rectify"] = core::median(total) - core::median(rect);
   j["features_median"] = core::median(nfeat);
@@ -115,7 +117,8 @@ int run_frontend(const FrontendArgs& a) {
     s.frames.emplace_back(l, r);
     if (!a.size.empty()) {
       int W = 0, H = 0;
-      if (std::sscanf(a.size.c_str(), "%dx%d", &W, &H) != 2 || W <= 0 || H <= 0) throw std::runtime_error("--size must be WxH, e.g. 640x480");
+      if (std::sscanf(a.size.c_str(), "%dx%d", &W, &H) != 2 || W <= 0 || H <= 0)
+        throw std::runtime_error("--size must be WxH, e.g. 640x480");
       resize_crop(s, W, H);
     }
     std::cerr << "[features] front-end on " << s.name << ", " << a.frames << " frames ...\n";
@@ -127,14 +130,16 @@ int run_frontend(const FrontendArgs& a) {
     auto c = vision::read_euroc_stereo(a.euroc);
     if (!c) throw std::runtime_error(c.error().detail);
     s.calib = *c;
-    s.name = "EuRoC " + fs::path(a.euroc).parent_path().filename().string() + " stereo sequence (raw, rectified per frame)";
+    s.name =
+        "EuRoC " + fs::path(a.euroc).parent_path().filename().string() + " stereo sequence (raw, rectified per frame)";
     std::vector<std::string> files;
     for (const auto& e : fs::directory_iterator(a.euroc + "/cam0/data"))
       if (e.path().extension() == ".png") files.push_back(e.path().filename().string());
     std::sort(files.begin(), files.end());
     for (const auto& f : files) {
       if (static_cast<int>(s.frames.size()) >= a.frames) break;
-      cv::Mat l = cv::imread(a.euroc + "/cam0/data/" + f, cv::IMREAD_GRAYSCALE), r = cv::imread(a.euroc + "/cam1/data/" + f, cv::IMREAD_GRAYSCALE);
+      cv::Mat l = cv::imread(a.euroc + "/cam0/data/" + f, cv::IMREAD_GRAYSCALE),
+              r = cv::imread(a.euroc + "/cam1/data/" + f, cv::IMREAD_GRAYSCALE);
       if (l.empty() || r.empty()) continue;
       s.frames.emplace_back(l, r);
     }

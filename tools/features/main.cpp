@@ -13,22 +13,35 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
 
   BenchArgs b;
-  auto* bench = app.add_subcommand("bench", "time surf, usurf, OpenCV sift, orb, akaze on the same images (one thread) and measure "
-                                            "the stereo inlier ratio on rectified pairs; writes a JSON array");
-  bench->add_option("--images", b.image_dirs,
-                    "image directories; each is one image set. Pairs inside a set: X.png + X-R.png, or left.png + right.png")
+  auto* bench =
+      app.add_subcommand("bench",
+                         "time surf, usurf, OpenCV sift, orb, akaze on the same images (one thread) and measure "
+                         "the stereo inlier ratio on rectified pairs; writes a JSON array");
+  bench
+      ->add_option(
+          "--images", b.image_dirs,
+          "image directories; each is one image set. Pairs inside a set: X.png + X-R.png, or left.png + right.png")
       ->required()
       ->check(CLI::ExistingDirectory);
   bench->add_option("--out", b.out, "output JSON")->capture_default_str();
-  bench->add_option("--repeats", b.repeats, "timed runs per image (after one warm-up)")->capture_default_str()->check(CLI::Range(1, 100));
-  bench->add_option("--max-images", b.max_images, "images used per set")->capture_default_str()->check(CLI::Range(1, 10000));
-  bench->add_option("--ratio", b.ratio, "Lowe ratio of the stereo inlier test")->capture_default_str()->check(CLI::Range(0.1, 1.0));
+  bench->add_option("--repeats", b.repeats, "timed runs per image (after one warm-up)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100));
+  bench->add_option("--max-images", b.max_images, "images used per set")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 10000));
+  bench->add_option("--ratio", b.ratio, "Lowe ratio of the stereo inlier test")
+      ->capture_default_str()
+      ->check(CLI::Range(0.1, 1.0));
 
   StereoArgs s;
-  auto* stereo = app.add_subcommand("stereo", "stereo-match one pair with the front-end and write points.ply, matches.png, summary.json");
+  auto* stereo = app.add_subcommand(
+      "stereo", "stereo-match one pair with the front-end and write points.ply, matches.png, summary.json");
   std::vector<std::string> pair;
   stereo->add_option("--pair", pair, "left and right image")->required()->expected(2)->check(CLI::ExistingFile);
-  stereo->add_option("--calib", s.calib, "calibration: EuRoC mav0 dir or sensor.yaml, KITTI calib.txt or pyslam txt, dvslam YAML")
+  stereo
+      ->add_option("--calib", s.calib,
+                   "calibration: EuRoC mav0 dir or sensor.yaml, KITTI calib.txt or pyslam txt, dvslam YAML")
       ->required()
       ->check(CLI::ExistingPath);
   stereo->add_option("--out", s.out_dir, "output directory")->required();
@@ -41,12 +54,16 @@ int main(int argc, char** argv) {
 
   FrontendArgs f;
   std::vector<std::string> fpair;
-  auto* fe = app.add_subcommand("frontend", "per-frame cost of the full stereo front-end (rectify, SURF on both images, stereo, "
-                                            "tracking) on one core; writes a JSON array");
-  fe->add_option("--pair", fpair, "a stereo pair processed repeatedly (with --calib)")->expected(2)->check(CLI::ExistingFile);
+  auto* fe = app.add_subcommand("frontend",
+                                "per-frame cost of the full stereo front-end (rectify, SURF on both images, stereo, "
+                                "tracking) on one core; writes a JSON array");
+  fe->add_option("--pair", fpair, "a stereo pair processed repeatedly (with --calib)")
+      ->expected(2)
+      ->check(CLI::ExistingFile);
   fe->add_option("--calib", f.calib, "calibration of --pair")->check(CLI::ExistingPath);
   fe->add_option("--size", f.size, "WxH: scale the pair to this height and centre-crop to this width (e.g. 640x480)");
-  fe->add_option("--euroc", f.euroc, "a EuRoC mav0 directory: process its stereo sequence")->check(CLI::ExistingDirectory);
+  fe->add_option("--euroc", f.euroc, "a EuRoC mav0 directory: process its stereo sequence")
+      ->check(CLI::ExistingDirectory);
   fe->add_option("--frames", f.frames, "frames timed per input")->capture_default_str()->check(CLI::Range(1, 100000));
   fe->add_option("--config", f.config, "front-end options YAML")->check(CLI::ExistingFile);
   fe->add_option("--out", f.out, "output JSON")->capture_default_str();

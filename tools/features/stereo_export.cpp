@@ -47,9 +47,11 @@ int run_stereo(const StereoArgs& a) {
     if (f.has_point) pts.push_back(&f);
   {
     std::ofstream o(a.out_dir + "/points.ply");
-    o << "ply\nformat ascii 1.0\ncomment dvslam-features stereo: " << (a.frame == "camera" ? "rectified left camera frame (m)" : "robot frame (m)")
-      << "\nelement vertex " << pts.size()
-      << "\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n"
+    o << "ply\nformat ascii 1.0\ncomment dvslam-features stereo: "
+      << (a.frame == "camera" ? "rectified left camera frame (m)" : "robot frame (m)") << "\nelement vertex "
+      << pts.size()
+      << "\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty "
+         "uchar blue\n"
          "property float disparity\nproperty float sigma_depth\nend_header\n";
     o << std::setprecision(6);
     for (const auto* f : pts) {
@@ -57,8 +59,8 @@ int run_stereo(const StereoArgs& a) {
       const Eigen::Matrix3d cov_C = T_C_B.linear() * f->cov_B * T_C_B.linear().transpose();
       const int g = Lr.at<std::uint8_t>(std::clamp(static_cast<int>(std::lround(f->v)), 0, Lr.rows - 1),
                                         std::clamp(static_cast<int>(std::lround(f->u)), 0, Lr.cols - 1));
-      o << p.x() << " " << p.y() << " " << p.z() << " " << g << " " << g << " " << g << " " << f->disparity << " " << std::sqrt(cov_C(2, 2))
-        << "\n";
+      o << p.x() << " " << p.y() << " " << p.z() << " " << g << " " << g << " " << g << " " << f->disparity << " "
+        << std::sqrt(cov_C(2, 2)) << "\n";
     }
     if (!o) throw std::runtime_error("cannot write " + a.out_dir + "/points.ply");
   }
@@ -84,7 +86,8 @@ int run_stereo(const StereoArgs& a) {
       cv::circle(colour, pr, 3, col, 1, cv::LINE_AA);
       cv::line(colour, pl, pr, col, 1, cv::LINE_AA);
     }
-    if (!cv::imwrite(a.out_dir + "/matches.png", colour)) throw std::runtime_error("cannot write " + a.out_dir + "/matches.png");
+    if (!cv::imwrite(a.out_dir + "/matches.png", colour))
+      throw std::runtime_error("cannot write " + a.out_dir + "/matches.png");
   }
   std::vector<double> depth;
   for (const auto* f : pts) depth.push_back((T_C_B * f->point_B).z());
@@ -104,10 +107,14 @@ int run_stereo(const StereoArgs& a) {
   s["median_depth_m"] = depth.empty() ? 0.0 : core::median(depth);
   s["frame"] = a.frame;
   const auto& t = fe.last_timings();
-  s["ms"] = {{"rectify", t.rectify_ms}, {"extract", t.extract_ms}, {"stereo", t.stereo_ms}, {"tracking", t.tracking_ms}, {"total", t.total_ms}};
+  s["ms"] = {{"rectify", t.rectify_ms},
+             {"extract", t.extract_ms},
+             {"stereo", t.stereo_ms},
+             {"tracking", t.tracking_ms},
+             {"total", t.total_ms}};
   std::ofstream(a.out_dir + "/summary.json") << s.dump(2) << "\n";
-  std::cerr << "[features] " << pts.size() << " points from " << fe.last_matches().size() << " stereo matches → " << a.out_dir
-            << "/{points.ply,matches.png,summary.json}\n";
+  std::cerr << "[features] " << pts.size() << " points from " << fe.last_matches().size() << " stereo matches → "
+            << a.out_dir << "/{points.ply,matches.png,summary.json}\n";
   return 0;
 }
 

@@ -33,8 +33,8 @@ int run_stereo(const StereoArgs& a);
 
 struct FrontendArgs {
   std::string left, right, calib, config;
-  std::string size;          // WxH: resize + centre-crop the pair (and its calibration) to this size
-  std::string euroc;         // a EuRoC mav0 directory: run its stereo sequence
+  std::string size;   // WxH: resize + centre-crop the pair (and its calibration) to this size
+  std::string euroc;  // a EuRoC mav0 directory: run its stereo sequence
   int frames{30};
   std::string out{"out/bench/frontend.json"};
 };

@@ -1,8 +1,8 @@
 #include "dvslam/vision/calibration.hpp"
 
+#include <yaml-cpp/yaml.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
-#include <yaml-cpp/yaml.h>
 
 #include <cmath>
 #include <filesystem>
@@ -18,7 +18,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-core::Error bad(const std::string& source, const std::string& what) { return core::make_error("bad_calibration", source + ": " + what); }
+core::Error bad(const std::string& source, const std::string& what) {
+  return core::make_error("bad_calibration", source + ": " + what);
+}
 
 std::optional<std::string> read_text(const std::string& path) {
   std::ifstream in(path);
@@ -33,7 +35,8 @@ std::optional<core::Isometry3> isometry_from(const std::vector<double>& v) {
   if (v.size() != 12 && v.size() != 16) return std::nullopt;
   for (double x : v)
     if (!std::isfinite(x)) return std::nullopt;
-  if (v.size() == 16 && (std::fabs(v[12]) > 1e-9 || std::fabs(v[13]) > 1e-9 || std::fabs(v[14]) > 1e-9 || std::fabs(v[15] - 1) > 1e-9))
+  if (v.size() == 16 &&
+      (std::fabs(v[12]) > 1e-9 || std::fabs(v[13]) > 1e-9 || std::fabs(v[14]) > 1e-9 || std::fabs(v[15] - 1) > 1e-9))
     return std::nullopt;
   core::Isometry3 T = core::Isometry3::Identity();
   for (int r = 0; r < 3; ++r) {
@@ -79,7 +82,8 @@ core::Result<std::pair<core::PinholeCamera, core::Isometry3>> read_euroc_camera(
     if (y["camera_model"] && y["camera_model"].as<std::string>() != "pinhole")
       return bad(path, "camera_model '" + y["camera_model"].as<std::string>() + "' is not supported (pinhole only)");
     if (y["distortion_model"] && y["distortion_model"].as<std::string>() != "radial-tangential")
-      return bad(path, "distortion_model '" + y["distortion_model"].as<std::string>() + "' is not supported (radial-tangential only)");
+      return bad(path, "distortion_model '" + y["distortion_model"].as<std::string>() +
+                           "' is not supported (radial-tangential only)");
     const auto res = numbers_of(y["resolution"]);
     const auto K = numbers_of(y["intrinsics"]);
     const auto D = numbers_of(y["distortion_coefficients"]);
@@ -125,7 +129,8 @@ std::vector<double> to_list(const core::Isometry3& T) {
 std::string fmt_camera(const core::PinholeCamera& c) {
   std::ostringstream o;
   o << std::setprecision(17) << "{fx: " << c.fx << ", fy: " << c.fy << ", cx: " << c.cx << ", cy: " << c.cy
-    << ", distortion: " << fmt_list({c.distortion.k1, c.distortion.k2, c.distortion.p1, c.distortion.p2, c.distortion.k3}) << "}";
+    << ", distortion: "
+    << fmt_list({c.distortion.k1, c.distortion.k2, c.distortion.p1, c.distortion.p2, c.distortion.k3}) << "}";
   return o.str();
 }
 
@@ -137,7 +142,8 @@ cv::Mat to_cv(const Eigen::Matrix3d& M) {
 }
 
 cv::Mat dist_of(const core::PinholeCamera& c) {
-  return (cv::Mat_<double>(1, 5) << c.distortion.k1, c.distortion.k2, c.distortion.p1, c.distortion.p2, c.distortion.k3);
+  return (cv::Mat_<double>(1, 5) << c.distortion.k1, c.distortion.k2, c.distortion.p1, c.distortion.p2,
+          c.distortion.k3);
 }
 
 }  // namespace
@@ -241,7 +247,8 @@ core::Result<StereoCalibration> read_kitti_calib(const std::string& path, int wi
   }
   for (const char* k : {"P0", "P1"}) {
     if (!P.count(k)) return bad(path, std::string("missing ") + k);
-    if (P[k].size() != 12) return bad(path, std::string(k) + ": expected 12 numbers, got " + std::to_string(P[k].size()));
+    if (P[k].size() != 12)
+      return bad(path, std::string(k) + ": expected 12 numbers, got " + std::to_string(P[k].size()));
   }
   if (width <= 0 || height <= 0) return bad(path, "KITTI calib.txt has no image size: pass width and height");
   const auto& P0 = P["P0"];
@@ -279,7 +286,8 @@ core::Result<StereoCalibration> read_stereo_yaml(const std::string& path) {
     auto root = core::ConfigNode::load_file(path);
     int version = 0;
     root.require("dvslam_stereo_calibration", version);
-    if (version != 1) root.fail("dvslam_stereo_calibration", "unsupported version " + std::to_string(version) + " (expected 1)");
+    if (version != 1)
+      root.fail("dvslam_stereo_calibration", "unsupported version " + std::to_string(version) + " (expected 1)");
     StereoCalibration c;
     int w = 0, h = 0;
     root.require("width", w);
@@ -376,7 +384,8 @@ StereoRectifier::StereoRectifier(const StereoCalibration& calib, RectifyOptions 
     rig_.T_B_C = calib.T_B_L;
     R1_ = cv::Mat::eye(3, 3, CV_64F);
     R2_ = cv::Mat::eye(3, 3, CV_64F);
-    P1_ = (cv::Mat_<double>(3, 4) << calib.left.fx, 0, calib.left.cx, 0, 0, calib.left.fy, calib.left.cy, 0, 0, 0, 1, 0);
+    P1_ =
+        (cv::Mat_<double>(3, 4) << calib.left.fx, 0, calib.left.cx, 0, 0, calib.left.fy, calib.left.cy, 0, 0, 0, 1, 0);
     P2_ = P1_.clone();
     P2_.at<double>(0, 3) = -calib.left.fx * rig_.baseline;
     return;
@@ -384,7 +393,8 @@ StereoRectifier::StereoRectifier(const StereoCalibration& calib, RectifyOptions 
   const cv::Mat K1 = to_cv(calib.left.K()), K2 = to_cv(calib.right.K());
   const cv::Mat D1 = dist_of(calib.left), D2 = dist_of(calib.right);
   const cv::Mat R = to_cv(calib.T_R_L.linear());
-  const cv::Mat T = (cv::Mat_<double>(3, 1) << calib.T_R_L.translation().x(), calib.T_R_L.translation().y(), calib.T_R_L.translation().z());
+  const cv::Mat T = (cv::Mat_<double>(3, 1) << calib.T_R_L.translation().x(), calib.T_R_L.translation().y(),
+                     calib.T_R_L.translation().z());
   cv::Mat Q;
   cv::stereoRectify(K1, D1, K2, D2, size, R, T, R1_, R2_, P1_, P2_, Q, cv::CALIB_ZERO_DISPARITY, options.alpha, size);
   if (std::fabs(P2_.at<double>(1, 3)) > std::fabs(P2_.at<double>(0, 3)))
@@ -399,7 +409,8 @@ StereoRectifier::StereoRectifier(const StereoCalibration& calib, RectifyOptions 
   rig_.left.cy = P1_.at<double>(1, 2);
   rig_.left.distortion = {};
   rig_.baseline = -P2_.at<double>(0, 3) / P2_.at<double>(0, 0);
-  if (!(rig_.baseline > 0)) throw std::invalid_argument(calib.source + ": the right camera is not to the right of the left one");
+  if (!(rig_.baseline > 0))
+    throw std::invalid_argument(calib.source + ": the right camera is not to the right of the left one");
   Eigen::Matrix3d R1;
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) R1(r, c) = R1_.at<double>(r, c);
@@ -409,14 +420,17 @@ StereoRectifier::StereoRectifier(const StereoCalibration& calib, RectifyOptions 
   rig_.validate();
 }
 
-core::Status StereoRectifier::rectify(const cv::Mat& left, const cv::Mat& right, cv::Mat& left_out, cv::Mat& right_out) const {
+core::Status StereoRectifier::rectify(const cv::Mat& left, const cv::Mat& right, cv::Mat& left_out,
+                                      cv::Mat& right_out) const {
   const cv::Size size(calib_.left.width, calib_.left.height);
   if (left.empty() || right.empty()) return core::make_error("bad_image", "rectify: empty image");
   if (left.size() != size || right.size() != size)
-    return core::make_error("size_mismatch", "rectify: images are " + std::to_string(left.cols) + "x" + std::to_string(left.rows) + " / " +
-                                                 std::to_string(right.cols) + "x" + std::to_string(right.rows) + ", calibration is " +
+    return core::make_error("size_mismatch", "rectify: images are " + std::to_string(left.cols) + "x" +
+                                                 std::to_string(left.rows) + " / " + std::to_string(right.cols) + "x" +
+                                                 std::to_string(right.rows) + ", calibration is " +
                                                  std::to_string(size.width) + "x" + std::to_string(size.height));
-  if (left.depth() != CV_8U || right.depth() != CV_8U) return core::make_error("bad_image", "rectify: expected 8-bit images");
+  if (left.depth() != CV_8U || right.depth() != CV_8U)
+    return core::make_error("bad_image", "rectify: expected 8-bit images");
   if (identity_) {
     left_out = left;
     right_out = right;
@@ -430,10 +444,12 @@ core::Status StereoRectifier::rectify(const cv::Mat& left, const cv::Mat& right,
 namespace {
 /// Undistort (core's fixed-point iteration, more precise than cv::undistortPoints' default 5
 /// iterations at EuRoC's corners), rotate by R and project with P.
-Eigen::Vector2d rectify_point(const Eigen::Vector2d& uv, const core::PinholeCamera& cam, const cv::Mat& R, const cv::Mat& P) {
+Eigen::Vector2d rectify_point(const Eigen::Vector2d& uv, const core::PinholeCamera& cam, const cv::Mat& R,
+                              const cv::Mat& P) {
   const Eigen::Vector2d xn = cam.undistort(Eigen::Vector2d((uv.x() - cam.cx) / cam.fx, (uv.y() - cam.cy) / cam.fy));
   Eigen::Vector3d ray(xn.x(), xn.y(), 1.0), q;
-  for (int r = 0; r < 3; ++r) q(r) = R.at<double>(r, 0) * ray.x() + R.at<double>(r, 1) * ray.y() + R.at<double>(r, 2) * ray.z();
+  for (int r = 0; r < 3; ++r)
+    q(r) = R.at<double>(r, 0) * ray.x() + R.at<double>(r, 1) * ray.y() + R.at<double>(r, 2) * ray.z();
   const double x = P.at<double>(0, 0) * q.x() + P.at<double>(0, 1) * q.y() + P.at<double>(0, 2) * q.z();
   const double y = P.at<double>(1, 0) * q.x() + P.at<double>(1, 1) * q.y() + P.at<double>(1, 2) * q.z();
   const double w = P.at<double>(2, 0) * q.x() + P.at<double>(2, 1) * q.y() + P.at<double>(2, 2) * q.z();

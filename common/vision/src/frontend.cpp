@@ -46,8 +46,8 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
-core::Result<core::FeatureFrame> StereoFrontend::process(const cv::Mat& left, const cv::Mat& right, core::TimeNs stamp_ns,
-                                                         const core::Isometry3& T_prev_curr) {
+core::Result<core::FeatureFrame> StereoFrontend::process(const cv::Mat& left, const cv::Mat& right,
+                                                         core::TimeNs stamp_ns, const core::Isometry3& T_prev_curr) {
   timings_ = {};
   const auto t_start = std::chrono::steady_clock::now();
   if (!T_prev_curr.matrix().allFinite()) return core::make_error("bad_motion", "front-end: non-finite T_prev_curr");
@@ -67,7 +67,8 @@ core::Result<core::FeatureFrame> StereoFrontend::process(const cv::Mat& left, co
   t0 = std::chrono::steady_clock::now();
   // The patch refinement needs gray images; SURF converted colour input internally, so do it here too.
   const bool gray = left_rect_.type() == CV_8UC1 && right_rect_.type() == CV_8UC1;
-  matches_ = match_stereo(left_, right_, options_.stereo, gray ? left_rect_ : cv::Mat(), gray ? right_rect_ : cv::Mat());
+  matches_ =
+      match_stereo(left_, right_, options_.stereo, gray ? left_rect_ : cv::Mat(), gray ? right_rect_ : cv::Mat());
   const core::StereoRig& rig = rectifier_.rig();
   core::FeatureFrame frame;
   frame.header.stamp_ns = stamp_ns;
@@ -83,7 +84,8 @@ core::Result<core::FeatureFrame> StereoFrontend::process(const cv::Mat& left, co
   frame.baseline = rig.baseline;
   frame.T_B_C = rig.T_B_C;
   std::vector<int> match_of(left_.size(), -1);
-  for (std::size_t m = 0; m < matches_.size(); ++m) match_of[static_cast<std::size_t>(matches_[m].left)] = static_cast<int>(m);
+  for (std::size_t m = 0; m < matches_.size(); ++m)
+    match_of[static_cast<std::size_t>(matches_[m].left)] = static_cast<int>(m);
   const Eigen::Matrix3d R_BC = rig.T_B_C.linear();
   frame.features.reserve(left_.size());
   for (std::size_t i = 0; i < left_.size(); ++i) {

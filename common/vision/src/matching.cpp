@@ -2,9 +2,9 @@
 
 #include <opencv2/flann.hpp>
 
-#include <opencv2/core.hpp>
 #include <algorithm>
 #include <cmath>
+#include <opencv2/core.hpp>
 
 namespace dvslam::vision {
 
@@ -94,7 +94,8 @@ std::vector<Match> match_brute_force(const FeatureSet& query, const FeatureSet& 
       const std::int8_t qs = lap ? query.keypoints[static_cast<std::size_t>(qi)].laplacian : 0;
       for (int ti = 0; ti < nt; ++ti) {
         if (lap && train.keypoints[static_cast<std::size_t>(ti)].laplacian != qs) continue;
-        const float d = std::max(0.0f, qn[static_cast<std::size_t>(qi)] + tn[static_cast<std::size_t>(ti)] - 2.0f * srow[ti]);
+        const float d =
+            std::max(0.0f, qn[static_cast<std::size_t>(qi)] + tn[static_cast<std::size_t>(ti)] - 2.0f * srow[ti]);
         qb.add(d, ti);
         if (options.mutual) tbest[static_cast<std::size_t>(ti)].add(d, qi);
       }
@@ -105,7 +106,8 @@ std::vector<Match> match_brute_force(const FeatureSet& query, const FeatureSet& 
     if (!passes(b, options)) continue;
     if (options.mutual && tbest[static_cast<std::size_t>(b.i1)].i1 != qi) continue;
     // Recompute the winner's distance exactly (the GEMM form loses a few digits for near-duplicates).
-    const float d2 = descriptor_distance_sq(query.descriptors[static_cast<std::size_t>(qi)], train.descriptors[static_cast<std::size_t>(b.i1)]);
+    const float d2 = descriptor_distance_sq(query.descriptors[static_cast<std::size_t>(qi)],
+                                            train.descriptors[static_cast<std::size_t>(b.i1)]);
     out.push_back({qi, b.i1, std::sqrt(d2)});
   }
   return out;
@@ -124,14 +126,16 @@ struct FlannMatcher::Impl {
 
   void build(Part& p, int sign) {
     for (std::size_t i = 0; i < train.descriptors.size(); ++i)
-      if (sign == 0 || (i < train.keypoints.size() && train.keypoints[i].laplacian == sign)) p.ids.push_back(static_cast<int>(i));
+      if (sign == 0 || (i < train.keypoints.size() && train.keypoints[i].laplacian == sign))
+        p.ids.push_back(static_cast<int>(i));
     p.data.create(static_cast<int>(p.ids.size()), 64, CV_32F);
     for (std::size_t r = 0; r < p.ids.size(); ++r) {
       const auto& d = train.descriptors[static_cast<std::size_t>(p.ids[r])];
       std::copy(d.begin(), d.end(), p.data.ptr<float>(static_cast<int>(r)));
     }
     if (p.ids.size() >= 2)
-      p.index = std::make_unique<cv::flann::Index>(p.data, cv::flann::KDTreeIndexParams(options.trees), cvflann::FLANN_DIST_L2);
+      p.index = std::make_unique<cv::flann::Index>(p.data, cv::flann::KDTreeIndexParams(options.trees),
+                                                   cvflann::FLANN_DIST_L2);
   }
 
   /// Adds the two nearest neighbours (squared distances) among part p of each query row to out.
@@ -139,9 +143,10 @@ struct FlannMatcher::Impl {
     if (rows.empty() || p.ids.empty()) return;
     if (!p.index) {  // a single candidate: exact
       for (int r : rows)
-        out[static_cast<std::size_t>(r)].add(descriptor_distance_sq(q.descriptors[static_cast<std::size_t>(r)],
-                                                                    train.descriptors[static_cast<std::size_t>(p.ids[0])]),
-                                             p.ids[0]);
+        out[static_cast<std::size_t>(r)].add(
+            descriptor_distance_sq(q.descriptors[static_cast<std::size_t>(r)],
+                                   train.descriptors[static_cast<std::size_t>(p.ids[0])]),
+            p.ids[0]);
       return;
     }
     cv::Mat qm(static_cast<int>(rows.size()), 64, CV_32F);
@@ -155,7 +160,8 @@ struct FlannMatcher::Impl {
       for (int k = 0; k < 2; ++k) {
         const int j = idx.at<int>(static_cast<int>(r), k);
         if (j < 0 || j >= static_cast<int>(p.ids.size())) continue;
-        out[static_cast<std::size_t>(rows[r])].add(dist.at<float>(static_cast<int>(r), k), p.ids[static_cast<std::size_t>(j)]);
+        out[static_cast<std::size_t>(rows[r])].add(dist.at<float>(static_cast<int>(r), k),
+                                                   p.ids[static_cast<std::size_t>(j)]);
       }
   }
 

@@ -15,10 +15,12 @@ void PnpOptions::load(core::ConfigNode& n) {
   n.get("refine", refine);
 }
 
-core::Result<PnpResult> solve_pnp_ransac(const std::vector<Eigen::Vector3d>& points_ref, const std::vector<Eigen::Vector2d>& pixels_cur,
+core::Result<PnpResult> solve_pnp_ransac(const std::vector<Eigen::Vector3d>& points_ref,
+                                         const std::vector<Eigen::Vector2d>& pixels_cur,
                                          const core::PinholeCamera& camera, const PnpOptions& o) {
   if (points_ref.size() != pixels_cur.size())
-    return core::make_error("size_mismatch", "PnP: " + std::to_string(points_ref.size()) + " points but " + std::to_string(pixels_cur.size()) + " pixels");
+    return core::make_error("size_mismatch", "PnP: " + std::to_string(points_ref.size()) + " points but " +
+                                                 std::to_string(pixels_cur.size()) + " pixels");
   std::vector<cv::Point3d> obj;
   std::vector<cv::Point2d> img;
   std::vector<int> ids;
@@ -29,19 +31,21 @@ core::Result<PnpResult> solve_pnp_ransac(const std::vector<Eigen::Vector3d>& poi
     ids.push_back(static_cast<int>(i));
   }
   if (static_cast<int>(obj.size()) < std::max(4, o.min_inliers))
-    return core::make_error("too_few_points", "PnP: " + std::to_string(obj.size()) + " valid correspondences, need " + std::to_string(std::max(4, o.min_inliers)));
+    return core::make_error("too_few_points", "PnP: " + std::to_string(obj.size()) + " valid correspondences, need " +
+                                                  std::to_string(std::max(4, o.min_inliers)));
   const cv::Mat K = (cv::Mat_<double>(3, 3) << camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);
   cv::Mat rvec, tvec;
   std::vector<int> inl;
   bool ok = false;
   try {
-    ok = cv::solvePnPRansac(obj, img, K, cv::noArray(), rvec, tvec, false, o.iterations, static_cast<float>(o.reprojection_px), o.confidence, inl,
-                            cv::SOLVEPNP_EPNP);
+    ok = cv::solvePnPRansac(obj, img, K, cv::noArray(), rvec, tvec, false, o.iterations,
+                            static_cast<float>(o.reprojection_px), o.confidence, inl, cv::SOLVEPNP_EPNP);
   } catch (const cv::Exception& e) {
     return core::make_error("no_consensus", std::string("PnP: OpenCV: ") + e.what());
   }
   if (!ok || static_cast<int>(inl.size()) < o.min_inliers)
-    return core::make_error("no_consensus", "PnP: RANSAC found " + std::to_string(inl.size()) + " inliers, need " + std::to_string(o.min_inliers));
+    return core::make_error("no_consensus", "PnP: RANSAC found " + std::to_string(inl.size()) + " inliers, need " +
+                                                std::to_string(o.min_inliers));
   if (o.refine) {
     std::vector<cv::Point3d> io;
     std::vector<cv::Point2d> ii;

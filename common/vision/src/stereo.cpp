@@ -47,8 +47,8 @@ void TriangulationOptions::load(core::ConfigNode& n) {
   n.get("max_range", max_range, core::Range{0.0, 1e6, true});
 }
 
-std::optional<double> refine_disparity(const cv::Mat& left, const cv::Mat& right, double u, double v, double d0, int radius,
-                                       int search, double min_zncc) {
+std::optional<double> refine_disparity(const cv::Mat& left, const cv::Mat& right, double u, double v, double d0,
+                                       int radius, int search, double min_zncc) {
   if (left.empty() || right.empty() || left.type() != CV_8UC1 || right.type() != CV_8UC1) return std::nullopt;
   const int x = static_cast<int>(std::lround(u)), y = static_cast<int>(std::lround(v));
   const int di0 = static_cast<int>(std::lround(d0));
@@ -115,9 +115,12 @@ std::vector<StereoMatch> match_stereo(const FeatureSet& left, const FeatureSet& 
   // Right features sorted by row for the band search.
   std::vector<int> order(static_cast<std::size_t>(nr));
   for (int i = 0; i < nr; ++i) order[static_cast<std::size_t>(i)] = i;
-  std::sort(order.begin(), order.end(), [&](int a, int b) { return right.keypoints[static_cast<std::size_t>(a)].y < right.keypoints[static_cast<std::size_t>(b)].y; });
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    return right.keypoints[static_cast<std::size_t>(a)].y < right.keypoints[static_cast<std::size_t>(b)].y;
+  });
   std::vector<float> ys(static_cast<std::size_t>(nr));
-  for (int i = 0; i < nr; ++i) ys[static_cast<std::size_t>(i)] = right.keypoints[static_cast<std::size_t>(order[static_cast<std::size_t>(i)])].y;
+  for (int i = 0; i < nr; ++i)
+    ys[static_cast<std::size_t>(i)] = right.keypoints[static_cast<std::size_t>(order[static_cast<std::size_t>(i)])].y;
 
   struct Best {
     float d1{std::numeric_limits<float>::infinity()}, d2{std::numeric_limits<float>::infinity()};
@@ -145,7 +148,8 @@ std::vector<StereoMatch> match_stereo(const FeatureSet& left, const FeatureSet& 
       if (o.check_laplacian && kl.laplacian != kr.laplacian) continue;
       const double sr = kl.scale > kr.scale ? kl.scale / kr.scale : kr.scale / kl.scale;
       if (sr > o.max_scale_ratio) continue;
-      const float dist = descriptor_distance_sq(left.descriptors[static_cast<std::size_t>(li)], right.descriptors[static_cast<std::size_t>(ri)]);
+      const float dist = descriptor_distance_sq(left.descriptors[static_cast<std::size_t>(li)],
+                                                right.descriptors[static_cast<std::size_t>(ri)]);
       lbest[static_cast<std::size_t>(li)].add(dist, ri);
       rbest[static_cast<std::size_t>(ri)].add(dist, li);
     }
@@ -167,7 +171,8 @@ std::vector<StereoMatch> match_stereo(const FeatureSet& left, const FeatureSet& 
     m.disparity = kl.x - kr.x;
     m.distance = std::sqrt(b.d1);
     if (patch) {
-      if (auto d = refine_disparity(left_image, right_image, kl.x, kl.y, m.disparity, o.patch_radius, o.patch_search, o.min_zncc)) {
+      if (auto d = refine_disparity(left_image, right_image, kl.x, kl.y, m.disparity, o.patch_radius, o.patch_search,
+                                    o.min_zncc)) {
         // Keep the fit of the patch at the integer pixel, shifted to the sub-pixel keypoint column:
         // the right-image position is then u − d.
         m.disparity = *d;
@@ -186,7 +191,7 @@ Eigen::Matrix3d triangulation_jacobian(const core::StereoRig& rig, double u, dou
   const double b = rig.baseline, fx = rig.left.fx, fy = rig.left.fy;
   const double X = (u - rig.left.cx) * b / d, Y = (v - rig.left.cy) * (fx / fy) * b / d, Z = fx * b / d;
   Eigen::Matrix3d J;
-  J << b / d, 0, -X / d,  //
+  J << b / d, 0, -X / d,             //
       0, (fx / fy) * b / d, -Y / d,  //
       0, 0, -Z / d;
   return J;
@@ -200,7 +205,8 @@ Eigen::Matrix3d stereo_input_covariance(double s) {
   return s * s * S;
 }
 
-std::optional<StereoPoint> triangulate_stereo(const core::StereoRig& rig, double u, double v, double d, const TriangulationOptions& o) {
+std::optional<StereoPoint> triangulate_stereo(const core::StereoRig& rig, double u, double v, double d,
+                                              const TriangulationOptions& o) {
   if (!std::isfinite(u) || !std::isfinite(v) || !std::isfinite(d)) return std::nullopt;
   if (d < o.min_disparity || !(d > 0)) return std::nullopt;
   const auto p = rig.triangulate(u, v, d);

@@ -71,31 +71,33 @@ LobeOffsets lobe_offsets(std::ptrdiff_t stride, int L) {
   return o;
 }
 
-inline std::uint32_t box4(const std::uint32_t* p, const std::ptrdiff_t o[4]) { return p[o[0]] - p[o[1]] - p[o[2]] + p[o[3]]; }
+inline std::uint32_t box4(const std::uint32_t* p, const std::ptrdiff_t o[4]) {
+  return p[o[0]] - p[o[1]] - p[o[2]] + p[o[3]];
+}
 
 // The row kernels. Written with the offsets hoisted into locals so that the step-1 variant compiles to
 // contiguous (vectorized) loads; modular uint32 sums, converted to int32 (exact, C++20) then float.
-#define DVSLAM_SURF_ROW_BODY(INDEX)                                                                       \
-  for (int c = c0; c <= c1; ++c) {                                                                        \
-    const std::uint32_t* p = prow + (INDEX);                                                              \
-    const std::uint32_t xx = (p[a0] - p[a1] - p[a2] + p[a3]) - 3u * (p[b0] - p[b1] - p[b2] + p[b3]);     \
-    const std::uint32_t yy = (p[e0] - p[e1] - p[e2] + p[e3]) - 3u * (p[f0] - p[f1] - p[f2] + p[f3]);     \
-    const std::uint32_t xy = (p[g0] - p[g1] - p[g2] + p[g3]) + (p[h0] - p[h1] - p[h2] + p[h3]) -          \
-                             (p[i0] - p[i1] - p[i2] + p[i3]) - (p[j0] - p[j1] - p[j2] + p[j3]);           \
-    const float dxx = static_cast<float>(static_cast<std::int32_t>(xx)) * inv_area;                       \
-    const float dyy = static_cast<float>(static_cast<std::int32_t>(yy)) * inv_area;                       \
-    const float dxy = static_cast<float>(static_cast<std::int32_t>(xy)) * inv_area;                       \
-    out[c] = dxx * dyy - 0.81f * dxy * dxy;                                                               \
+#define DVSLAM_SURF_ROW_BODY(INDEX)                                                                  \
+  for (int c = c0; c <= c1; ++c) {                                                                   \
+    const std::uint32_t* p = prow + (INDEX);                                                         \
+    const std::uint32_t xx = (p[a0] - p[a1] - p[a2] + p[a3]) - 3u * (p[b0] - p[b1] - p[b2] + p[b3]); \
+    const std::uint32_t yy = (p[e0] - p[e1] - p[e2] + p[e3]) - 3u * (p[f0] - p[f1] - p[f2] + p[f3]); \
+    const std::uint32_t xy = (p[g0] - p[g1] - p[g2] + p[g3]) + (p[h0] - p[h1] - p[h2] + p[h3]) -     \
+                             (p[i0] - p[i1] - p[i2] + p[i3]) - (p[j0] - p[j1] - p[j2] + p[j3]);      \
+    const float dxx = static_cast<float>(static_cast<std::int32_t>(xx)) * inv_area;                  \
+    const float dyy = static_cast<float>(static_cast<std::int32_t>(yy)) * inv_area;                  \
+    const float dxy = static_cast<float>(static_cast<std::int32_t>(xy)) * inv_area;                  \
+    out[c] = dxx * dyy - 0.81f * dxy * dxy;                                                          \
   }
 
-#define DVSLAM_SURF_ROW_LOCALS                                                                              \
-  const std::ptrdiff_t a0 = o.xx_o[0], a1 = o.xx_o[1], a2 = o.xx_o[2], a3 = o.xx_o[3];                      \
-  const std::ptrdiff_t b0 = o.xx_m[0], b1 = o.xx_m[1], b2 = o.xx_m[2], b3 = o.xx_m[3];                      \
-  const std::ptrdiff_t e0 = o.yy_o[0], e1 = o.yy_o[1], e2 = o.yy_o[2], e3 = o.yy_o[3];                      \
-  const std::ptrdiff_t f0 = o.yy_m[0], f1 = o.yy_m[1], f2 = o.yy_m[2], f3 = o.yy_m[3];                      \
-  const std::ptrdiff_t g0 = o.tl[0], g1 = o.tl[1], g2 = o.tl[2], g3 = o.tl[3];                              \
-  const std::ptrdiff_t h0 = o.br[0], h1 = o.br[1], h2 = o.br[2], h3 = o.br[3];                              \
-  const std::ptrdiff_t i0 = o.tr[0], i1 = o.tr[1], i2 = o.tr[2], i3 = o.tr[3];                              \
+#define DVSLAM_SURF_ROW_LOCALS                                                         \
+  const std::ptrdiff_t a0 = o.xx_o[0], a1 = o.xx_o[1], a2 = o.xx_o[2], a3 = o.xx_o[3]; \
+  const std::ptrdiff_t b0 = o.xx_m[0], b1 = o.xx_m[1], b2 = o.xx_m[2], b3 = o.xx_m[3]; \
+  const std::ptrdiff_t e0 = o.yy_o[0], e1 = o.yy_o[1], e2 = o.yy_o[2], e3 = o.yy_o[3]; \
+  const std::ptrdiff_t f0 = o.yy_m[0], f1 = o.yy_m[1], f2 = o.yy_m[2], f3 = o.yy_m[3]; \
+  const std::ptrdiff_t g0 = o.tl[0], g1 = o.tl[1], g2 = o.tl[2], g3 = o.tl[3];         \
+  const std::ptrdiff_t h0 = o.br[0], h1 = o.br[1], h2 = o.br[2], h3 = o.br[3];         \
+  const std::ptrdiff_t i0 = o.tr[0], i1 = o.tr[1], i2 = o.tr[2], i3 = o.tr[3];         \
   const std::ptrdiff_t j0 = o.bl[0], j1 = o.bl[1], j2 = o.bl[2], j3 = o.bl[3];
 
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
@@ -159,7 +161,10 @@ struct LayerView {
   const ResponseMap* map{nullptr};
   int k{1};
   int L{0};
-  const float* row(int r) const { return map->det.data() + static_cast<std::size_t>(r) * static_cast<std::size_t>(k) * static_cast<std::size_t>(map->cols); }
+  const float* row(int r) const {
+    return map->det.data() +
+           static_cast<std::size_t>(r) * static_cast<std::size_t>(k) * static_cast<std::size_t>(map->cols);
+  }
   float at(const float* prow, int c) const { return prow[static_cast<std::ptrdiff_t>(c) * k]; }
 };
 
@@ -178,7 +183,8 @@ struct Tables {
     }
     for (int i = -6; i <= 6; ++i)
       for (int j = -6; j <= 6; ++j)
-        if (i * i + j * j < 36) ori.push_back({i, j, static_cast<float>(std::exp(-(i * i + j * j) / (2.0 * 2.0 * 2.0)))});
+        if (i * i + j * j < 36)
+          ori.push_back({i, j, static_cast<float>(std::exp(-(i * i + j * j) / (2.0 * 2.0 * 2.0)))});
   }
 };
 const Tables& tables() {
@@ -196,7 +202,9 @@ inline float fast_atan2(float y, float x) {
   const float mx = std::max(ax, ay), mn = std::min(ax, ay);
   if (mx == 0.0f) return 0.0f;
   const float z = mn / mx, z2 = z * z;
-  float a = z * (0.99997726f + z2 * (-0.33262347f + z2 * (0.19354346f + z2 * (-0.11643287f + z2 * (0.05265332f + z2 * -0.01172120f)))));
+  float a =
+      z * (0.99997726f +
+           z2 * (-0.33262347f + z2 * (0.19354346f + z2 * (-0.11643287f + z2 * (0.05265332f + z2 * -0.01172120f)))));
   if (ay > ax) a = static_cast<float>(std::numbers::pi / 2) - a;
   if (x < 0) a = static_cast<float>(std::numbers::pi) - a;
   return y < 0 ? -a : a;
@@ -338,7 +346,8 @@ float orientation_of(const IntegralImage& ii, const Keypoint& kp) {
   }
   double best = sx * sx + sy * sy, best_x = sx, best_y = sy;
   for (int start = 1; start < kBins; ++start) {
-    const auto out = static_cast<std::size_t>(start - 1), in = static_cast<std::size_t>((start + kWindowBins - 1) % kBins);
+    const auto out = static_cast<std::size_t>(start - 1),
+               in = static_cast<std::size_t>((start + kWindowBins - 1) % kBins);
     sx += bx[in] - bx[out];
     sy += by[in] - by[out];
     const double mag = sx * sx + sy * sy;
@@ -396,7 +405,8 @@ void select_spread(std::vector<Keypoint>& kps, int max_features, int cols, int r
       rest.push_back(k);
     }
   }
-  for (std::size_t i = 0; i < rest.size() && static_cast<int>(chosen.size()) < max_features; ++i) chosen.push_back(rest[i]);
+  for (std::size_t i = 0; i < rest.size() && static_cast<int>(chosen.size()) < max_features; ++i)
+    chosen.push_back(rest[i]);
   std::stable_sort(chosen.begin(), chosen.end(), stronger);
   kps = std::move(chosen);
 }
@@ -435,7 +445,8 @@ core::Status Surf::prepare(const cv::Mat& image) {
                                              " (expected 8-bit gray, BGR or BGRA)");
   }
   if (image.cols < 16 || image.rows < 16)
-    return core::make_error("bad_image", "SURF: image too small (" + std::to_string(image.cols) + "x" + std::to_string(image.rows) + ")");
+    return core::make_error(
+        "bad_image", "SURF: image too small (" + std::to_string(image.cols) + "x" + std::to_string(image.rows) + ")");
   return ii_.compute(*gray);
 }
 
@@ -513,8 +524,8 @@ std::vector<Keypoint> Surf::detect_on_integral() {
           const float* b1 = bot.row(r);
           const float* b2 = bot.row(r + 1);
           for (int dc = -1; dc <= 1 && is_max; ++dc) {
-            is_max = v > top.at(t0, c + dc) && v > top.at(t1, c + dc) && v > top.at(t2, c + dc) && v > bot.at(b0, c + dc) &&
-                     v > bot.at(b1, c + dc) && v > bot.at(b2, c + dc);
+            is_max = v > top.at(t0, c + dc) && v > top.at(t1, c + dc) && v > top.at(t2, c + dc) &&
+                     v > bot.at(b0, c + dc) && v > bot.at(b1, c + dc) && v > bot.at(b2, c + dc);
           }
           if (!is_max) continue;
           // Quadratic interpolation x̂ = −H⁻¹∇ over (x, y, interval) (Brown & Lowe 2002, as Bay 2008).
@@ -528,7 +539,8 @@ std::vector<Keypoint> Surf::detect_on_integral() {
           const double hxs = 0.25 * (top.at(t1, c + 1) - top.at(t1, c - 1) - bot.at(b1, c + 1) + bot.at(b1, c - 1));
           const double hys = 0.25 * (top.at(t2, c) - top.at(t0, c) - bot.at(b2, c) + bot.at(b0, c));
           const double A[3][3] = {{hxx, hxy, hxs}, {hxy, hyy, hys}, {hxs, hys, hss}};
-          const double det = A[0][0] * (A[1][1] * A[2][2] - A[1][2] * A[2][1]) - A[0][1] * (A[1][0] * A[2][2] - A[1][2] * A[2][0]) +
+          const double det = A[0][0] * (A[1][1] * A[2][2] - A[1][2] * A[2][1]) -
+                             A[0][1] * (A[1][0] * A[2][2] - A[1][2] * A[2][0]) +
                              A[0][2] * (A[1][0] * A[2][1] - A[1][1] * A[2][0]);
           if (!(std::fabs(det) > 1e-30)) continue;
           // Cramer's rule for A o = −g.
@@ -538,9 +550,10 @@ std::vector<Keypoint> Surf::detect_on_integral() {
             double M[3][3];
             for (int a = 0; a < 3; ++a)
               for (int bb = 0; bb < 3; ++bb) M[a][bb] = (bb == k) ? g[a] : A[a][bb];
-            off[k] = (M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
-                      M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0])) /
-                     det;
+            off[k] =
+                (M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
+                 M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0])) /
+                det;
           }
           if (!(std::fabs(off[0]) < 0.5 && std::fabs(off[1]) < 0.5 && std::fabs(off[2]) < 0.5)) continue;
           // [choice] The paper's octaves overlap in scale (octave o starts at the second size of o−1), so
@@ -569,7 +582,8 @@ std::vector<Keypoint> Surf::detect_on_integral() {
 
 void Surf::assign_orientations(const IntegralImage& ii, std::vector<Keypoint>& kps) {
   auto fn = [&](int a, int b) {
-    for (int i = a; i < b; ++i) kps[static_cast<std::size_t>(i)].orientation = orientation_of(ii, kps[static_cast<std::size_t>(i)]);
+    for (int i = a; i < b; ++i)
+      kps[static_cast<std::size_t>(i)].orientation = orientation_of(ii, kps[static_cast<std::size_t>(i)]);
   };
   if (pool_)
     pool_->parallel_for(0, static_cast<int>(kps.size()), fn);
@@ -581,7 +595,8 @@ void Surf::describe(const IntegralImage& ii, const std::vector<Keypoint>& kps, s
   out.resize(kps.size());
   const bool upright = options_.upright;
   auto fn = [&](int a, int b) {
-    for (int i = a; i < b; ++i) describe_one(ii, kps[static_cast<std::size_t>(i)], upright, out[static_cast<std::size_t>(i)]);
+    for (int i = a; i < b; ++i)
+      describe_one(ii, kps[static_cast<std::size_t>(i)], upright, out[static_cast<std::size_t>(i)]);
   };
   if (pool_)
     pool_->parallel_for(0, static_cast<int>(kps.size()), fn);

@@ -35,7 +35,9 @@ void TrackerOptions::load(core::ConfigNode& n) {
   if (dynamic_min_votes > dynamic_window) n.fail("dynamic_min_votes", "must not exceed dynamic_window");
 }
 
-Tracker::Tracker(TrackerOptions options, core::StereoRig rig) : options_(options), rig_(std::move(rig)) { rig_.validate(); }
+Tracker::Tracker(TrackerOptions options, core::StereoRig rig) : options_(options), rig_(std::move(rig)) {
+  rig_.validate();
+}
 
 void Tracker::reset() {
   tracks_.clear();
@@ -66,7 +68,8 @@ Eigen::Matrix2d Tracker::predicted_covariance(const TrackState& t, double sigma_
   const double k = std::max(1, t.frames_since_last);
   const double st2 = k * sigma_t * sigma_t;
   const double sr2 = k * sigma_r * sigma_r;
-  Sigma_B += st2 * Eigen::Matrix3d::Identity() + sr2 * (p_B.squaredNorm() * Eigen::Matrix3d::Identity() - p_B * p_B.transpose());
+  Sigma_B += st2 * Eigen::Matrix3d::Identity() +
+             sr2 * (p_B.squaredNorm() * Eigen::Matrix3d::Identity() - p_B * p_B.transpose());
   const Eigen::Matrix3d R_CB = rig_.T_B_C.linear().transpose();
   const Eigen::Vector3d p_C = rig_.T_B_C.inverse() * p_B;
   if (!(p_C.z() > 1e-6)) return S;
@@ -82,7 +85,8 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
   return update(features, T_prev_curr, [this](const TrackState& t) { return predict(t); });
 }
 
-TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Isometry3& T_prev_curr, const Predictor& predict_fn) {
+TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Isometry3& T_prev_curr,
+                           const Predictor& predict_fn) {
   TrackStats st;
   st.features = features.size();
   for (auto& t : tracks_) {
@@ -92,12 +96,14 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
   // Grid of the current features for the disc searches.
   const double cell = std::max(8.0, std::max(options_.search_radius_px, options_.search_radius_ray_px));
   auto key = [cell](double u, double v) {
-    const auto cx = static_cast<std::int64_t>(std::floor(u / cell)), cy = static_cast<std::int64_t>(std::floor(v / cell));
+    const auto cx = static_cast<std::int64_t>(std::floor(u / cell)),
+               cy = static_cast<std::int64_t>(std::floor(v / cell));
     return (cy << 32) ^ (cx & 0xffffffff);
   };
   std::unordered_map<std::int64_t, std::vector<int>> grid;
   grid.reserve(features.size());
-  for (int i = 0; i < static_cast<int>(features.size()); ++i) grid[key(features[static_cast<std::size_t>(i)].u, features[static_cast<std::size_t>(i)].v)].push_back(i);
+  for (int i = 0; i < static_cast<int>(features.size()); ++i)
+    grid[key(features[static_cast<std::size_t>(i)].u, features[static_cast<std::size_t>(i)].v)].push_back(i);
 
   struct Proposal {
     float dist;
@@ -113,8 +119,10 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
     const double radius = t.has_point ? options_.search_radius_px : options_.search_radius_ray_px;
     float d1 = std::numeric_limits<float>::infinity(), d2 = d1;
     int best = -1;
-    const auto cx0 = static_cast<std::int64_t>(std::floor((pred->x() - radius) / cell)), cx1 = static_cast<std::int64_t>(std::floor((pred->x() + radius) / cell));
-    const auto cy0 = static_cast<std::int64_t>(std::floor((pred->y() - radius) / cell)), cy1 = static_cast<std::int64_t>(std::floor((pred->y() + radius) / cell));
+    const auto cx0 = static_cast<std::int64_t>(std::floor((pred->x() - radius) / cell)),
+               cx1 = static_cast<std::int64_t>(std::floor((pred->x() + radius) / cell));
+    const auto cy0 = static_cast<std::int64_t>(std::floor((pred->y() - radius) / cell)),
+               cy1 = static_cast<std::int64_t>(std::floor((pred->y() + radius) / cell));
     for (auto cy = cy0; cy <= cy1; ++cy)
       for (auto cx = cx0; cx <= cx1; ++cx) {
         const auto it = grid.find((cy << 32) ^ (cx & 0xffffffff));

@@ -34,10 +34,14 @@ std::string read(const std::string& path) {
 // KITTI odometry seq 00 calib.txt, P0 and P1 (the gray pair) in the standard format; the values are the
 // ones the pyslam file in the shared data states (fx, cx, cy, bf = −P1(0,3)).
 const char* kKittiCalib00 =
-    "P0: 7.188560000000e+02 0.000000000000e+00 6.071928000000e+02 0.000000000000e+00 0.000000000000e+00 7.188560000000e+02 "
-    "1.852157000000e+02 0.000000000000e+00 0.000000000000e+00 0.000000000000e+00 1.000000000000e+00 0.000000000000e+00\n"
-    "P1: 7.188560000000e+02 0.000000000000e+00 6.071928000000e+02 -3.861448000000e+02 0.000000000000e+00 7.188560000000e+02 "
-    "1.852157000000e+02 0.000000000000e+00 0.000000000000e+00 0.000000000000e+00 1.000000000000e+00 0.000000000000e+00\n";
+    "P0: 7.188560000000e+02 0.000000000000e+00 6.071928000000e+02 0.000000000000e+00 0.000000000000e+00 "
+    "7.188560000000e+02 "
+    "1.852157000000e+02 0.000000000000e+00 0.000000000000e+00 0.000000000000e+00 1.000000000000e+00 "
+    "0.000000000000e+00\n"
+    "P1: 7.188560000000e+02 0.000000000000e+00 6.071928000000e+02 -3.861448000000e+02 0.000000000000e+00 "
+    "7.188560000000e+02 "
+    "1.852157000000e+02 0.000000000000e+00 0.000000000000e+00 0.000000000000e+00 1.000000000000e+00 "
+    "0.000000000000e+00\n";
 
 }  // namespace
 
@@ -146,22 +150,28 @@ TEST(Calibration, OwnYamlCorruptFilesAreRejectedWithTheKey) {
     if (p != std::string::npos) s.replace(p, from.size(), to);
     return s;
   };
-  expect_error("version.yaml", replace(good, "dvslam_stereo_calibration: 1", "dvslam_stereo_calibration: 7"), "dvslam_stereo_calibration");
+  expect_error("version.yaml", replace(good, "dvslam_stereo_calibration: 1", "dvslam_stereo_calibration: 7"),
+               "dvslam_stereo_calibration");
   expect_error("unknown.yaml", good + "colour: blue\n", "colour");
   expect_error("nofx.yaml", replace(good, "{fx: ", "{fxx: "), "left.fx");
   expect_error("text.yaml", replace(good, "width: 752", "width: wide"), "width");
   expect_error("shortT.yaml", replace(good, "T_R_L: [", "T_R_L: [1, "), "T_R_L");
-  expect_error("notrot.yaml", "dvslam_stereo_calibration: 1\nwidth: 10\nheight: 10\nleft: {fx: 5, fy: 5, cx: 5, cy: 5}\n"
-                              "right: {fx: 5, fy: 5, cx: 5, cy: 5}\nT_R_L: [2, 0, 0, -0.1, 0, 1, 0, 0, 0, 0, 1, 0]\n", "rotation");
-  expect_error("zerobase.yaml", "dvslam_stereo_calibration: 1\nwidth: 10\nheight: 10\nleft: {fx: 5, fy: 5, cx: 5, cy: 5}\n"
-                                "right: {fx: 5, fy: 5, cx: 5, cy: 5}\nT_R_L: [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0]\n", "baseline");
+  expect_error("notrot.yaml",
+               "dvslam_stereo_calibration: 1\nwidth: 10\nheight: 10\nleft: {fx: 5, fy: 5, cx: 5, cy: 5}\n"
+               "right: {fx: 5, fy: 5, cx: 5, cy: 5}\nT_R_L: [2, 0, 0, -0.1, 0, 1, 0, 0, 0, 0, 1, 0]\n",
+               "rotation");
+  expect_error("zerobase.yaml",
+               "dvslam_stereo_calibration: 1\nwidth: 10\nheight: 10\nleft: {fx: 5, fy: 5, cx: 5, cy: 5}\n"
+               "right: {fx: 5, fy: 5, cx: 5, cy: 5}\nT_R_L: [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0]\n",
+               "baseline");
   expect_error("negfocal.yaml", replace(good, "{fx: ", "{fx: -"), "focal");
   EXPECT_EQ(read_stereo_yaml(dir + "/does-not-exist.yaml").error().kind, "bad_calibration");
   // EuRoC file with a broken T_BS.
   std::filesystem::create_directories(dir + "/mav0/cam0");
   std::filesystem::create_directories(dir + "/mav0/cam1");
-  write(dir + "/mav0/cam0/sensor.yaml", "%YAML:1.0\nresolution: [752, 480]\nintrinsics: [1, 1, 1, 1]\n"
-                                        "distortion_coefficients: [0, 0, 0, 0]\nT_BS: {cols: 4, rows: 4, data: [1, 0, 0]}\n");
+  write(dir + "/mav0/cam0/sensor.yaml",
+        "%YAML:1.0\nresolution: [752, 480]\nintrinsics: [1, 1, 1, 1]\n"
+        "distortion_coefficients: [0, 0, 0, 0]\nT_BS: {cols: 4, rows: 4, data: [1, 0, 0]}\n");
   write(dir + "/mav0/cam1/sensor.yaml", read(euroc_dir() + "/cam1/sensor.yaml"));
   auto e = read_euroc_stereo(dir + "/mav0");
   ASSERT_FALSE(e.ok());
@@ -224,7 +234,8 @@ TEST(Rectification, RealEurocRowsAlignAfterRectification) {
     for (const auto& m : match_brute_force(*fa, *fb, o)) {
       const auto& ka = fa->keypoints[static_cast<std::size_t>(m.query)];
       const auto& kb = fb->keypoints[static_cast<std::size_t>(m.train)];
-      if (ka.x - kb.x > 0 && std::fabs(ka.y - kb.y) < 20) dy.push_back(std::fabs(ka.y - kb.y));  // plausible matches only
+      if (ka.x - kb.x > 0 && std::fabs(ka.y - kb.y) < 20)
+        dy.push_back(std::fabs(ka.y - kb.y));  // plausible matches only
     }
     std::sort(dy.begin(), dy.end());
     return dy;
@@ -233,8 +244,8 @@ TEST(Rectification, RealEurocRowsAlignAfterRectification) {
   ASSERT_GT(rect_dy.size(), 150u);
   const double med_rect = rect_dy[rect_dy.size() / 2], med_raw = raw_dy[raw_dy.size() / 2];
   const double p90_rect = rect_dy[rect_dy.size() * 9 / 10];
-  std::printf("EuRoC |v_L - v_R|: rectified median %.3f px (p90 %.3f, %zu matches), raw median %.3f px\n", med_rect, p90_rect,
-              rect_dy.size(), med_raw);
+  std::printf("EuRoC |v_L - v_R|: rectified median %.3f px (p90 %.3f, %zu matches), raw median %.3f px\n", med_rect,
+              p90_rect, rect_dy.size(), med_raw);
   EXPECT_LT(med_rect, 0.4);
   EXPECT_LT(p90_rect, 1.5);
   EXPECT_GT(med_raw, 2 * med_rect);
@@ -250,7 +261,8 @@ TEST(Rectification, KittiIsTheIdentityAndBadCalibrationsThrow) {
   EXPECT_TRUE(rect.is_identity());
   EXPECT_DOUBLE_EQ(rect.rig().left.fx, 707.0912);
   EXPECT_NEAR(rect.rig().baseline, 379.8145 / 707.0912, 1e-12);
-  const cv::Mat L = load_gray(kitti("seq06_pyslam/kitti06-12.png")), R = load_gray(kitti("seq06_pyslam/kitti06-12-R.png"));
+  const cv::Mat L = load_gray(kitti("seq06_pyslam/kitti06-12.png")),
+                R = load_gray(kitti("seq06_pyslam/kitti06-12-R.png"));
   cv::Mat a, b;
   ASSERT_TRUE(rect.rectify(L, R, a, b).ok());
   EXPECT_EQ(a.data, L.data);

@@ -62,8 +62,8 @@ TEST(StereoFrontend, EurocSequenceGivesPointsTracksAndFewDynamicLabels) {
     EXPECT_GE(t.total_ms + 1e-9, t.extract_ms + t.stereo_ms + t.tracking_ms);
   }
   // The scene is static: §8 must label (almost) nothing dynamic.
-  std::printf("EuRoC front-end: %zu stereo points in %d frames, %zu labelled dynamic (%.2f %%)\n", with_point_total, frames, dyn,
-              100.0 * static_cast<double>(dyn) / static_cast<double>(with_point_total));
+  std::printf("EuRoC front-end: %zu stereo points in %d frames, %zu labelled dynamic (%.2f %%)\n", with_point_total,
+              frames, dyn, 100.0 * static_cast<double>(dyn) / static_cast<double>(with_point_total));
   EXPECT_LT(static_cast<double>(dyn), 0.03 * static_cast<double>(with_point_total));
 }
 
@@ -83,8 +83,10 @@ TEST(StereoFrontend, OptionsFromYamlNamesUnknownKeys) {
   const auto dir = dvslam::test::scratch_dir("frontend-yaml");
   {
     std::ofstream o(dir + "/fe.yaml");
-    o << "camera_id: front\nkeep_unmatched: false\nsurf:\n  max_features: 400\n  upright: true\nstereo:\n  row_band_px: 2.0\n"
-         "triangulation:\n  pixel_sigma: 0.8\n  max_range: 25\ntracker:\n  search_radius_px: 15\nrectify:\n  alpha: 0\n";
+    o << "camera_id: front\nkeep_unmatched: false\nsurf:\n  max_features: 400\n  upright: true\nstereo:\n  "
+         "row_band_px: 2.0\n"
+         "triangulation:\n  pixel_sigma: 0.8\n  max_range: 25\ntracker:\n  search_radius_px: 15\nrectify:\n  alpha: "
+         "0\n";
   }
   const auto o = StereoFrontendOptions::from_file(dir + "/fe.yaml");
   EXPECT_EQ(o.camera_id, "front");

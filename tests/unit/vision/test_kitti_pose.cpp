@@ -89,13 +89,14 @@ TEST(KittiRelativePose, StereoPnpTranslationWithinFivePercentOfGroundTruth) {
   const core::Isometry3 T_12_13 = pnp->T_cur_ref.inverse();  // T_cur_ref = T_13_12
   const Eigen::Vector3d t_gt = T_12_13_gt.translation(), t = T_12_13.translation();
   const double err = (t - t_gt).norm() / t_gt.norm();
-  const double rot_err_deg = Eigen::AngleAxisd(T_12_13.linear().transpose() * T_12_13_gt.linear()).angle() * 180.0 / M_PI;
+  const double rot_err_deg =
+      Eigen::AngleAxisd(T_12_13.linear().transpose() * T_12_13_gt.linear()).angle() * 180.0 / M_PI;
   std::printf(
       "KITTI 06 12->13: %zu stereo matches, %zu points, %zu temporal 3D-2D, %zu PnP inliers (rms %.2f px)\n"
       "  t_est = (%.4f, %.4f, %.4f) |t| = %.4f m; t_gt = (%.4f, %.4f, %.4f) |t| = %.4f m\n"
       "  translation error %.4f m = %.2f %% of |t_gt|; rotation error %.3f deg\n",
-      stereo.size(), points.size(), obj.size(), pnp->inliers.size(), pnp->rms_px, t.x(), t.y(), t.z(), t.norm(), t_gt.x(), t_gt.y(), t_gt.z(),
-      t_gt.norm(), (t - t_gt).norm(), 100 * err, rot_err_deg);
+      stereo.size(), points.size(), obj.size(), pnp->inliers.size(), pnp->rms_px, t.x(), t.y(), t.z(), t.norm(),
+      t_gt.x(), t_gt.y(), t_gt.z(), t_gt.norm(), (t - t_gt).norm(), 100 * err, rot_err_deg);
   EXPECT_NEAR(t_gt.norm(), 1.2, 0.05);
   EXPECT_LT(err, 0.05);
   EXPECT_LT(rot_err_deg, 0.5);
@@ -120,13 +121,15 @@ TEST(Pnp, RecoversAKnownPoseAndRejectsDegenerateInput) {
     const auto px = cam.project(T * p);
     if (!px) continue;
     obj.push_back(p);
-    img.push_back(i % 5 == 0 ? Eigen::Vector2d(u(rng) * 100 + 320, u(rng) * 80 + 240) : Eigen::Vector2d(*px + Eigen::Vector2d(n(rng), n(rng))));
+    img.push_back(i % 5 == 0 ? Eigen::Vector2d(u(rng) * 100 + 320, u(rng) * 80 + 240)
+                             : Eigen::Vector2d(*px + Eigen::Vector2d(n(rng), n(rng))));
   }
   auto r = solve_pnp_ransac(obj, img, cam);
   ASSERT_TRUE(r.ok()) << r.error().detail;
   EXPECT_LT((r->T_cur_ref.translation() - T.translation()).norm(), 0.05);
   EXPECT_GT(r->inliers.size(), 140u);
   EXPECT_LT(r->inliers.size(), 170u);  // the 20 % outliers are out
-  EXPECT_EQ(solve_pnp_ransac({obj.begin(), obj.begin() + 5}, {img.begin(), img.begin() + 5}, cam).error().kind, "too_few_points");
+  EXPECT_EQ(solve_pnp_ransac({obj.begin(), obj.begin() + 5}, {img.begin(), img.begin() + 5}, cam).error().kind,
+            "too_few_points");
   EXPECT_EQ(solve_pnp_ransac(obj, {img.begin(), img.begin() + 5}, cam).error().kind, "size_mismatch");
 }

@@ -70,7 +70,10 @@ std::vector<Match> exhaustive(const FeatureSet& q, const FeatureSet& t, const Ma
     for (std::size_t j = 0; j < t.size(); ++j) {
       if (o.check_laplacian && q.keypoints[i].laplacian != t.keypoints[j].laplacian) continue;
       double d2 = 0;
-      for (int k = 0; k < 64; ++k) d2 += std::pow(static_cast<double>(q.descriptors[i][static_cast<std::size_t>(k)]) - t.descriptors[j][static_cast<std::size_t>(k)], 2);
+      for (int k = 0; k < 64; ++k)
+        d2 += std::pow(static_cast<double>(q.descriptors[i][static_cast<std::size_t>(k)]) -
+                           t.descriptors[j][static_cast<std::size_t>(k)],
+                       2);
       const double d = std::sqrt(d2);
       if (d < best[i].first) {
         second[i] = best[i].first;

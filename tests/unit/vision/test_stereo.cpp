@@ -45,7 +45,8 @@ cv::Mat shifted_right(const cv::Mat& left, double d) {
 
 TEST(Triangulation, JacobianMatchesCentralDifferences) {
   const core::StereoRig rig = test_rig();
-  for (const Eigen::Vector3d& in : {Eigen::Vector3d(100, 50, 20), Eigen::Vector3d(600, 400, 3.5), Eigen::Vector3d(371, 239, 60)}) {
+  for (const Eigen::Vector3d& in :
+       {Eigen::Vector3d(100, 50, 20), Eigen::Vector3d(600, 400, 3.5), Eigen::Vector3d(371, 239, 60)}) {
     const Eigen::Matrix3d J = triangulation_jacobian(rig, in.x(), in.y(), in.z());
     Eigen::Matrix3d Jn;
     for (int k = 0; k < 3; ++k) {
@@ -66,7 +67,8 @@ TEST(Triangulation, CovarianceMatchesMonteCarloOfPixelNoise) {
   o.max_range = 1000;
   std::mt19937 rng(31);
   std::normal_distribution<double> n(0.0, o.pixel_sigma);
-  for (const Eigen::Vector3d& p : {Eigen::Vector3d(0.4, -0.2, 1.5), Eigen::Vector3d(-1.0, 0.3, 2.5), Eigen::Vector3d(0.5, 0.5, 3.5)}) {
+  for (const Eigen::Vector3d& p :
+       {Eigen::Vector3d(0.4, -0.2, 1.5), Eigen::Vector3d(-1.0, 0.3, 2.5), Eigen::Vector3d(0.5, 0.5, 3.5)}) {
     const auto s = rig.project_stereo(p);
     ASSERT_TRUE(s);
     const auto sp = triangulate_stereo(rig, s->x(), s->y(), s->x() - s->z(), o);
@@ -98,7 +100,8 @@ TEST(Triangulation, CovarianceMatchesMonteCarloOfPixelNoise) {
       }
     }
     // σ_Z = Z² σ_d / (f b) with σ_d = √2 σ_px.
-    EXPECT_NEAR(std::sqrt(sp->cov_C(2, 2)), p.z() * p.z() * std::sqrt(2.0) * o.pixel_sigma / (rig.left.fx * rig.baseline), 1e-9);
+    EXPECT_NEAR(std::sqrt(sp->cov_C(2, 2)),
+                p.z() * p.z() * std::sqrt(2.0) * o.pixel_sigma / (rig.left.fx * rig.baseline), 1e-9);
     // Robot frame: rotated by R_BC, translated by t_BC.
     EXPECT_TRUE(sp->p_B.isApprox(rig.T_B_C * p, 1e-12));
     EXPECT_TRUE(sp->cov_B.isApprox(rig.T_B_C.linear() * sp->cov_C * rig.T_B_C.linear().transpose(), 1e-12));
@@ -146,15 +149,19 @@ TEST(StereoMatching, PatchRefinementRecoversSubPixelDisparityBetterThanKeypoints
   for (const auto& m : kp) e_kp.push_back(std::fabs(m.disparity - d_true));
   ASSERT_GT(refined, 200);
   const double med_patch = core::median(e_patch), med_kp = core::median(e_kp);
-  std::printf("sub-pixel disparity |error| median / p90: patch %.3f / %.3f px (%d refined of %zu), keypoints %.3f / %.3f px (%zu)\n",
-              med_patch, core::percentile(e_patch, 0.9), refined, patch.size(), med_kp, core::percentile(e_kp, 0.9), kp.size());
+  std::printf(
+      "sub-pixel disparity |error| median / p90: patch %.3f / %.3f px (%d refined of %zu), keypoints %.3f / %.3f px "
+      "(%zu)\n",
+      med_patch, core::percentile(e_patch, 0.9), refined, patch.size(), med_kp, core::percentile(e_kp, 0.9), kp.size());
   EXPECT_LT(med_patch, 0.08);
   EXPECT_LT(med_patch, 0.8 * med_kp);
   EXPECT_LT(core::percentile(e_patch, 0.9), 0.7 * core::percentile(e_kp, 0.9));
   // Every match respects the band, the disparity range and one-to-one pairing (left-right check).
   std::set<int> rights;
   for (const auto& m : patch) {
-    EXPECT_LE(std::fabs(fl->keypoints[static_cast<std::size_t>(m.left)].y - fr->keypoints[static_cast<std::size_t>(m.right)].y), o.row_band_px);
+    EXPECT_LE(std::fabs(fl->keypoints[static_cast<std::size_t>(m.left)].y -
+                        fr->keypoints[static_cast<std::size_t>(m.right)].y),
+              o.row_band_px);
     EXPECT_GE(m.disparity, o.min_disparity);
     EXPECT_TRUE(rights.insert(m.right).second) << "right feature used twice";
   }
@@ -165,9 +172,9 @@ TEST(StereoMatching, RefineDisparityRejectsTexturelessAndOutOfImage) {
   EXPECT_FALSE(refine_disparity(flat, flat, 50, 50, 10, 3, 2, 0.7));
   const cv::Mat L = euroc_image(0);
   const cv::Mat R = shifted_right(L, 5.0);
-  EXPECT_FALSE(refine_disparity(L, R, 2, 100, 5, 3, 2, 0.7));     // patch leaves the left image
-  EXPECT_FALSE(refine_disparity(L, R, 400, 478, 5, 3, 2, 0.7));   // bottom border
-  EXPECT_FALSE(refine_disparity(L, R, 6, 100, 5, 3, 2, 0.7));     // right patch leaves the right image
+  EXPECT_FALSE(refine_disparity(L, R, 2, 100, 5, 3, 2, 0.7));    // patch leaves the left image
+  EXPECT_FALSE(refine_disparity(L, R, 400, 478, 5, 3, 2, 0.7));  // bottom border
+  EXPECT_FALSE(refine_disparity(L, R, 6, 100, 5, 3, 2, 0.7));    // right patch leaves the right image
   EXPECT_FALSE(refine_disparity(L, cv::Mat(), 400, 200, 5, 3, 2, 0.7));
 }
 
@@ -185,10 +192,14 @@ TEST(StereoMatching, KittiDisparitiesAgreeWithTheProvidedDisparityImage) {
   ASSERT_TRUE(fl.ok() && fr.ok());
   const auto m = match_stereo(*fl, *fr, StereoMatchOptions{}, L, R);
   std::vector<double> err;
-  for (const auto& x : m) err.push_back(std::fabs(x.disparity - D.at<std::uint8_t>(static_cast<int>(std::lround(x.v)), static_cast<int>(std::lround(x.u)))));
+  for (const auto& x : m)
+    err.push_back(std::fabs(
+        x.disparity - D.at<std::uint8_t>(static_cast<int>(std::lround(x.v)), static_cast<int>(std::lround(x.u)))));
   ASSERT_GT(err.size(), 300u);
-  const double within1 = static_cast<double>(std::count_if(err.begin(), err.end(), [](double e) { return e <= 1.0; })) / static_cast<double>(err.size());
-  std::printf("KITTI seq00 pair: %zu stereo matches, |d - d_png| median %.3f px, within 1 px %.3f\n", err.size(), core::median(err), within1);
+  const double within1 = static_cast<double>(std::count_if(err.begin(), err.end(), [](double e) { return e <= 1.0; })) /
+                         static_cast<double>(err.size());
+  std::printf("KITTI seq00 pair: %zu stereo matches, |d - d_png| median %.3f px, within 1 px %.3f\n", err.size(),
+              core::median(err), within1);
   EXPECT_LT(core::median(err), 0.5);
   EXPECT_GT(within1, 0.8);
   // Depths from the calibration: positive, and beyond the car's bonnet.
@@ -218,7 +229,8 @@ TEST(StereoMatching, EurocRectifiedPairGivesPlausibleRoomDepths) {
   std::vector<double> z;
   for (const auto& x : m)
     if (auto p = triangulate_stereo(rect.rig(), x.u, x.v, x.disparity)) z.push_back(p->p_C.z());
-  std::printf("EuRoC rectified pair: %zu matches, %zu points, median depth %.2f m\n", m.size(), z.size(), core::median(z));
+  std::printf("EuRoC rectified pair: %zu matches, %zu points, median depth %.2f m\n", m.size(), z.size(),
+              core::median(z));
   ASSERT_GT(z.size(), 250u);
   // The Vicon room is about 8 m across; the MAV sits near its middle.
   EXPECT_GT(core::median(z), 1.0);
@@ -227,7 +239,8 @@ TEST(StereoMatching, EurocRectifiedPairGivesPlausibleRoomDepths) {
 }
 
 TEST(StereoMatching, OptionsLoadAndValidate) {
-  auto n = core::ConfigNode::from_string("row_band_px: 2\nmin_disparity: 2\nmax_disparity: 90\nsubpixel: keypoint\npatch_radius: 4\n");
+  auto n = core::ConfigNode::from_string(
+      "row_band_px: 2\nmin_disparity: 2\nmax_disparity: 90\nsubpixel: keypoint\npatch_radius: 4\n");
   StereoMatchOptions o;
   o.load(n);
   n.finish();

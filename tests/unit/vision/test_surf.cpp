@@ -181,7 +181,8 @@ TEST(SurfFilters, ResponseMapEqualsPointwiseHessianAtEveryStep) {
           const int x = c * step, y = r * step;
           const bool fits = x >= b && y >= b && x + b + 1 <= 97 && y + b + 1 <= 61;
           const double expect = fits ? box_hessian(ii, x, y, L).det() : 0.0;
-          ASSERT_NEAR(m.at(r, c), expect, 1e-4 * (1.0 + std::fabs(expect))) << "L=" << L << " step=" << step << " r=" << r << " c=" << c;
+          ASSERT_NEAR(m.at(r, c), expect, 1e-4 * (1.0 + std::fabs(expect)))
+              << "L=" << L << " step=" << step << " r=" << r << " c=" << c;
         }
     }
 }
@@ -269,7 +270,8 @@ TEST(SurfDetector, RepeatableUnderImageShift) {
   auto kb = surf.detect(B);
   ASSERT_TRUE(ka.ok() && kb.ok());
   ASSERT_GT(ka->size(), 300u);
-  const auto c = repeatability(*ka, *kb, [&](cv::Point2d p) { return cv::Point2d(p.x - dx, p.y - dy); }, 1.0, B.size(), 1.0, 1.25);
+  const auto c = repeatability(
+      *ka, *kb, [&](cv::Point2d p) { return cv::Point2d(p.x - dx, p.y - dy); }, 1.0, B.size(), 1.0, 1.25);
   std::printf("shift repeatability: %d / %d = %.3f\n", c.found, c.total, c.rate());
   EXPECT_GT(c.rate(), 0.80);
 }
@@ -285,8 +287,9 @@ TEST(SurfDetector, RepeatableUnderScaling) {
     auto kb = surf.detect(B);
     ASSERT_TRUE(ka.ok() && kb.ok());
     // OpenCV resize maps pixel centres: x' = (x + 0.5) f − 0.5.
-    const auto c = repeatability(*ka, *kb, [&](cv::Point2d p) { return cv::Point2d((p.x + 0.5) * f - 0.5, (p.y + 0.5) * f - 0.5); }, f, B.size(),
-                                 1.5, 1.3);
+    const auto c = repeatability(
+        *ka, *kb, [&](cv::Point2d p) { return cv::Point2d((p.x + 0.5) * f - 0.5, (p.y + 0.5) * f - 0.5); }, f, B.size(),
+        1.5, 1.3);
     std::printf("scale %.2f repeatability: %d / %d = %.3f\n", f, c.found, c.total, c.rate());
     EXPECT_GT(c.rate(), 0.55) << "scale factor " << f;
   }
@@ -322,7 +325,8 @@ TEST(SurfDescriptor, MatchesAShiftedNoisyCopy) {
     // Localization error grows with the octave's sampling step: tolerate 2 px + s/2.
     if (std::hypot(b.x - (a.x + dx), b.y - (a.y + dy)) < 2.0 + 0.5 * a.scale) ++correct;
   }
-  std::printf("shifted copy: %zu keypoints (%d with a twin), %d matches among them, %d correct\n", fa->size(), twins, considered, correct);
+  std::printf("shifted copy: %zu keypoints (%d with a twin), %d matches among them, %d correct\n", fa->size(), twins,
+              considered, correct);
   EXPECT_GT(considered, twins * 2 / 3);
   EXPECT_GT(static_cast<double>(correct) / considered, 0.95);
   // Descriptors are unit vectors.
@@ -372,7 +376,8 @@ TEST(SurfDescriptor, OrientedSurfFollowsRotationUprightDoesNot) {
       }
     }
     correct_rate[upright] = considered == 0 ? 0 : static_cast<double>(correct) / considered;
-    std::printf("rotation %.0f deg, %s: %d matches inside, %d correct\n", angle_deg, o.upright ? "U-SURF" : "SURF", considered, correct);
+    std::printf("rotation %.0f deg, %s: %d matches inside, %d correct\n", angle_deg, o.upright ? "U-SURF" : "SURF",
+                considered, correct);
     if (!o.upright) {
       ASSERT_GT(dtheta.size(), 30u);
       std::sort(dtheta.begin(), dtheta.end());
@@ -402,7 +407,8 @@ TEST(SurfDetector, MaxFeaturesKeepsTheStrongestSpreadOverTheGrid) {
   std::uniform_real_distribution<float> corner(0, 90), ux(0, 639), uy(0, 479), resp(0, 1);
   for (int i = 0; i < 1000; ++i) kps.push_back({corner(rng), corner(rng), 2, 0, 100 + resp(rng), 1, 0});
   for (int i = 0; i < 160; ++i) kps.push_back({ux(rng), uy(rng), 2, 0, resp(rng), 1, 0});
-  const float strongest = std::max_element(kps.begin(), kps.end(), [](auto& a, auto& b) { return a.response < b.response; })->response;
+  const float strongest =
+      std::max_element(kps.begin(), kps.end(), [](auto& a, auto& b) { return a.response < b.response; })->response;
   select_spread(kps, 200, 4, 4, 640, 480);
   ASSERT_EQ(kps.size(), 200u);
   EXPECT_EQ(kps.front().response, strongest);
@@ -480,8 +486,9 @@ TEST(SurfDetector, RejectsBadImagesAndAcceptsColour) {
 }
 
 TEST(SurfOptions, LoadsFromYamlAndRejectsBadValues) {
-  auto n = core::ConfigNode::from_string("hessian_threshold: 50\noctaves: 3\nintervals: 4\ninitial_step: 2\nmax_features: 500\n"
-                                         "grid_cols: 4\ngrid_rows: 3\nupright: false\nthreads: 2\n");
+  auto n = core::ConfigNode::from_string(
+      "hessian_threshold: 50\noctaves: 3\nintervals: 4\ninitial_step: 2\nmax_features: 500\n"
+      "grid_cols: 4\ngrid_rows: 3\nupright: false\nthreads: 2\n");
   SurfOptions o;
   o.load(n);
   n.finish();

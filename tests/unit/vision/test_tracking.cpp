@@ -119,8 +119,10 @@ TEST(Tracking, NearlyStaticEurocSequenceKeepsStableTracks) {
   const Eigen::Vector2d med(core::median(dx), core::median(dy));
   int coherent = 0;
   for (const auto& d : disp) coherent += (d - med).norm() < 4.0;
-  std::printf("EuRoC 10 frames: %zu of %zu frame-0 features tracked through all frames, median image motion (%.1f, %.1f) px, %d coherent\n",
-              disp.size(), n0, med.x(), med.y(), coherent);
+  std::printf(
+      "EuRoC 10 frames: %zu of %zu frame-0 features tracked through all frames, median image motion (%.1f, %.1f) px, "
+      "%d coherent\n",
+      disp.size(), n0, med.x(), med.y(), coherent);
   EXPECT_GT(disp.size(), n0 * 4 / 10);
   EXPECT_GT(coherent, static_cast<int>(disp.size() * 9 / 10));
 }
@@ -155,7 +157,9 @@ TEST(Tracking, PredictionFollowsAShiftedImage) {
   std::map<std::uint64_t, Eigen::Vector2d> pos0;
   for (const auto& f : a) pos0[f.track_id] = {f.u, f.v};
   auto b = f1_template;
-  const auto st = t.update(b, core::Isometry3::Identity(), [&](const TrackState& s) { return std::optional<Eigen::Vector2d>(s.uv + Eigen::Vector2d(sx, sy)); });
+  const auto st = t.update(b, core::Isometry3::Identity(), [&](const TrackState& s) {
+    return std::optional<Eigen::Vector2d>(s.uv + Eigen::Vector2d(sx, sy));
+  });
   int correct = 0;
   for (const auto& f : b) {
     if (f.track_length != 2) continue;
@@ -214,7 +218,8 @@ TEST(Tracking, RigPredictionFromOdometryKeepsIdsOfMovingCamera) {
         if (!inserted && it->second != which[j]) ++swaps;
       }
     }
-    std::printf("odometry prediction %s: %zu of %zu observations continued a track, %d id swaps\n", use_odometry ? "on" : "off", continued, observed, swaps);
+    std::printf("odometry prediction %s: %zu of %zu observations continued a track, %d id swaps\n",
+                use_odometry ? "on" : "off", continued, observed, swaps);
     EXPECT_EQ(swaps, 0);
     if (use_odometry)
       EXPECT_GT(continued, observed * 9 / 10);
@@ -270,7 +275,8 @@ TEST_P(DynamicLabels, MovingObjectTracksAreLabelledDynamic) {
     bool moving;
   };
   std::vector<P> world;
-  for (int i = 0; i < 300; ++i) world.push_back({Eigen::Vector3d(ux(rng), uy(rng), uz(rng)), random_descriptor(rng), i % 5 == 0});
+  for (int i = 0; i < 300; ++i)
+    world.push_back({Eigen::Vector3d(ux(rng), uy(rng), uz(rng)), random_descriptor(rng), i % 5 == 0});
   const core::Isometry3 step = planar_motion(0.2, 0.0, 0.02);
   const Eigen::Vector3d object_velocity(0.0, 0.15, 0.0);  // m per frame, world
   std::normal_distribution<double> odo_t(0, 0.01), odo_r(0, 0.003);
@@ -337,8 +343,8 @@ TEST_P(DynamicLabels, MovingObjectTracksAreLabelledDynamic) {
       stat_dyn += dyn;
     }
   }
-  std::printf("dynamic labels (%s): moving %d/%d labelled, static %d/%d mislabelled\n", ransac ? "noisy odometry + RANSAC consensus" : "exact odometry",
-              mov_dyn, mov, stat_dyn, stat);
+  std::printf("dynamic labels (%s): moving %d/%d labelled, static %d/%d mislabelled\n",
+              ransac ? "noisy odometry + RANSAC consensus" : "exact odometry", mov_dyn, mov, stat_dyn, stat);
   ASSERT_GT(mov, 20);
   ASSERT_GT(stat, 100);
   EXPECT_GE(mov_dyn, 0.95 * mov);
@@ -348,7 +354,8 @@ TEST_P(DynamicLabels, MovingObjectTracksAreLabelledDynamic) {
 INSTANTIATE_TEST_SUITE_P(Tracking, DynamicLabels, ::testing::Values(true, false));
 
 TEST(Tracking, OptionsLoad) {
-  auto n = core::ConfigNode::from_string("search_radius_px: 20\nmax_missed_frames: 4\ndynamic_window: 6\ndynamic_min_votes: 4\n");
+  auto n = core::ConfigNode::from_string(
+      "search_radius_px: 20\nmax_missed_frames: 4\ndynamic_window: 6\ndynamic_min_votes: 4\n");
   TrackerOptions o;
   o.load(n);
   n.finish();

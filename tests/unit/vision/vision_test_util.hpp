@@ -49,7 +49,8 @@ inline cv::Mat gaussian_blob(int w, int h, double x0, double y0, double sigma, d
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
       const double r2 = (x - x0) * (x - x0) + (y - y0) * (y - y0);
-      im.at<std::uint8_t>(y, x) = cv::saturate_cast<std::uint8_t>(background + amplitude * std::exp(-r2 / (2 * sigma * sigma)));
+      im.at<std::uint8_t>(y, x) =
+          cv::saturate_cast<std::uint8_t>(background + amplitude * std::exp(-r2 / (2 * sigma * sigma)));
     }
   return im;
 }

@@ -24,8 +24,8 @@ class IntegralImage {
   /// image or another type.
   core::Status compute(const cv::Mat& gray);
 
-  int width() const { return w_; }    ///< image width (px); the table has width() + 1 columns
-  int height() const { return h_; }   ///< image height (px); the table has height() + 1 rows
+  int width() const { return w_; }   ///< image width (px); the table has width() + 1 columns
+  int height() const { return h_; }  ///< image height (px); the table has height() + 1 rows
   std::ptrdiff_t stride() const { return static_cast<std::ptrdiff_t>(w_) + 1; }  ///< entries per table row
   const std::uint32_t* data() const { return data_.data(); }
   /// Pointer to table row y (0 ≤ y ≤ height()).

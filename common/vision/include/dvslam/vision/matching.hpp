@@ -31,7 +31,8 @@ struct MatchOptions {
 
 /// Exact nearest neighbours (blocked GEMM of the descriptor matrices: d² = |q|² + |t|² − 2 q·t).
 /// Results are sorted by query index.
-std::vector<Match> match_brute_force(const FeatureSet& query, const FeatureSet& train, const MatchOptions& options = {});
+std::vector<Match> match_brute_force(const FeatureSet& query, const FeatureSet& train,
+                                     const MatchOptions& options = {});
 
 struct FlannOptions {
   int trees{4};    ///< randomized KD-trees

@@ -29,9 +29,9 @@ struct StereoMatchOptions {
   /// positions.
   enum class SubPixel { kPatch, kKeypoint };
   SubPixel subpixel{SubPixel::kPatch};
-  int patch_radius{5};     ///< (2r+1)² patch for "patch" (11×11: see stereo.cpp)
-  int patch_search{2};     ///< ± integer disparities searched around the keypoint disparity
-  double min_zncc{0.7};    ///< below, the patch fit fails (see require_refinement)
+  int patch_radius{5};   ///< (2r+1)² patch for "patch" (11×11: see stereo.cpp)
+  int patch_search{2};   ///< ± integer disparities searched around the keypoint disparity
+  double min_zncc{0.7};  ///< below, the patch fit fails (see require_refinement)
   /// Drop matches whose patch fit failed (low ZNCC, minimum on the search border, textureless or at the
   /// image border) instead of keeping their keypoint disparity. On the KITTI seq 00 pair, 35 % of such
   /// matches were > 3 px off the reference disparity against 2 % of the refined ones.
@@ -41,25 +41,26 @@ struct StereoMatchOptions {
 };
 
 struct StereoMatch {
-  int left{-1};           ///< index into the left FeatureSet
-  int right{-1};          ///< index into the right FeatureSet
-  double u{0}, v{0};      ///< left rectified pixel (px)
-  double disparity{0};    ///< u_L − u_R (px), sub-pixel
-  float distance{0};      ///< descriptor L2
-  bool refined{false};    ///< disparity from the patch fit (else from the keypoints)
+  int left{-1};         ///< index into the left FeatureSet
+  int right{-1};        ///< index into the right FeatureSet
+  double u{0}, v{0};    ///< left rectified pixel (px)
+  double disparity{0};  ///< u_L − u_R (px), sub-pixel
+  float distance{0};    ///< descriptor L2
+  bool refined{false};  ///< disparity from the patch fit (else from the keypoints)
 };
 
 /// Matches left↔right features of a rectified pair inside the row band and the disparity range.
 /// `left_image`/`right_image` (rectified 8-bit gray) are needed for subpixel = "patch"; without them
 /// the keypoint disparity is used. Sorted by left index.
-std::vector<StereoMatch> match_stereo(const FeatureSet& left, const FeatureSet& right, const StereoMatchOptions& options,
-                                      const cv::Mat& left_image = cv::Mat(), const cv::Mat& right_image = cv::Mat());
+std::vector<StereoMatch> match_stereo(const FeatureSet& left, const FeatureSet& right,
+                                      const StereoMatchOptions& options, const cv::Mat& left_image = cv::Mat(),
+                                      const cv::Mat& right_image = cv::Mat());
 
 /// Sub-pixel disparity at left pixel (u, v) by a parabola through the ZNCC cost 1 − ρ at the best
 /// integer disparity in [d0 − search, d0 + search] and its two neighbours. Empty when the patch leaves
 /// an image, the best ρ < min_zncc or the minimum lies on the search border.
-std::optional<double> refine_disparity(const cv::Mat& left, const cv::Mat& right, double u, double v, double d0, int radius,
-                                       int search, double min_zncc);
+std::optional<double> refine_disparity(const cv::Mat& left, const cv::Mat& right, double u, double v, double d0,
+                                       int radius, int search, double min_zncc);
 
 struct TriangulationOptions {
   double pixel_sigma{0.5};    ///< σ_px of a keypoint coordinate in either image (px)
@@ -70,9 +71,9 @@ struct TriangulationOptions {
 
 /// A triangulated stereo point with its first-order covariance.
 struct StereoPoint {
-  Eigen::Vector3d p_C{Eigen::Vector3d::Zero()};   ///< m, rectified left camera
+  Eigen::Vector3d p_C{Eigen::Vector3d::Zero()};    ///< m, rectified left camera
   Eigen::Matrix3d cov_C{Eigen::Matrix3d::Zero()};  ///< m²
-  Eigen::Vector3d p_B{Eigen::Vector3d::Zero()};   ///< m, robot frame: R_BC p_C + t_BC
+  Eigen::Vector3d p_B{Eigen::Vector3d::Zero()};    ///< m, robot frame: R_BC p_C + t_BC
   Eigen::Matrix3d cov_B{Eigen::Matrix3d::Zero()};  ///< m², R_BC Σ_C R_BCᵀ
 };
 

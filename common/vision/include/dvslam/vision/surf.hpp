@@ -41,18 +41,18 @@ class ThreadPool;
 struct SurfOptions {
   /// Minimum det of the area-normalized box Hessian (0..255 intensity units, squared).
   double hessian_threshold{20.0};
-  int octaves{4};        ///< number of octaves (1..6)
-  int intervals{4};      ///< filter sizes per octave (≥ 3); NMS runs on the inner intervals − 2
-  int initial_step{1};   ///< sampling step of octave 0 (px); octave o samples every initial_step·2^o
+  int octaves{4};          ///< number of octaves (1..6)
+  int intervals{4};        ///< filter sizes per octave (≥ 3); NMS runs on the inner intervals − 2
+  int initial_step{1};     ///< sampling step of octave 0 (px); octave o samples every initial_step·2^o
   int max_features{1000};  ///< keep at most this many (strongest, spread over the grid); 0 = all
-  int grid_cols{8};      ///< spreading grid for max_features
+  int grid_cols{8};        ///< spreading grid for max_features
   int grid_rows{6};
-  bool upright{true};    ///< U-SURF (no orientation): the default for a ground robot
+  bool upright{true};  ///< U-SURF (no orientation): the default for a ground robot
   /// [choice, off by default] Extend octave 0 down by one filter step (L = 3: the 3-pixel
   /// finite-difference Hessian) so that L = 9 (s = 1.2) is also searched for maxima. Finer features;
   /// on the KITTI pairs it moved the stereo inlier ratio by −2…+3 points, so it stays optional.
   bool fine_layer{false};
-  int threads{1};        ///< 1 = single-threaded; > 1 owns a thread pool of that size
+  int threads{1};  ///< 1 = single-threaded; > 1 owns a thread pool of that size
 
   /// Reads the keys above (snake_case names); throws core::ConfigError for bad values.
   void load(core::ConfigNode& n);
@@ -91,7 +91,9 @@ BoxHessian box_hessian(const IntegralImage& ii, int x, int y, int L);
 struct ResponseMap {
   int L{0}, step{1}, cols{0}, rows{0};
   std::vector<float> det;
-  float at(int r, int c) const { return det[static_cast<std::size_t>(r) * static_cast<std::size_t>(cols) + static_cast<std::size_t>(c)]; }
+  float at(int r, int c) const {
+    return det[static_cast<std::size_t>(r) * static_cast<std::size_t>(cols) + static_cast<std::size_t>(c)];
+  }
 };
 void compute_response_map(const IntegralImage& ii, int L, int step, ResponseMap& out, ThreadPool* pool = nullptr);
 

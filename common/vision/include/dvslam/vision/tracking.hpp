@@ -20,34 +20,34 @@
 namespace dvslam::vision {
 
 struct TrackerOptions {
-  double search_radius_px{12.0};       ///< around the prediction of a track with a 3D point
-  double search_radius_ray_px{24.0};   ///< tracks without a point (predicted at infinite depth)
-  double ratio{0.8};                   ///< Lowe ratio among the candidates in the search disc
-  double max_distance{0.5};            ///< descriptor L2 gate
-  double max_scale_ratio{2.0};         ///< SURF scale change allowed between observations
+  double search_radius_px{12.0};      ///< around the prediction of a track with a 3D point
+  double search_radius_ray_px{24.0};  ///< tracks without a point (predicted at infinite depth)
+  double ratio{0.8};                  ///< Lowe ratio among the candidates in the search disc
+  double max_distance{0.5};           ///< descriptor L2 gate
+  double max_scale_ratio{2.0};        ///< SURF scale change allowed between observations
   bool check_laplacian{true};
-  int max_missed_frames{2};            ///< a track survives this many frames without an observation
+  int max_missed_frames{2};  ///< a track survives this many frames without an observation
 
   // Moving-object labelling (§8): the reprojection residual of a track with a 3D point, normalized by
   // its predicted covariance, is a χ²(2) variable for a static point; a track whose residual exceeds
   // the gate — or that is an outlier to the frame's RANSAC ego-motion — in at least
   // `dynamic_min_votes` of its last `dynamic_window` observations is dynamic.
   bool dynamic_enabled{true};
-  double dynamic_chi2_gate{9.21};      ///< χ²(2) 99 %
+  double dynamic_chi2_gate{9.21};  ///< χ²(2) 99 %
   int dynamic_window{5};
   int dynamic_min_votes{3};
-  double pixel_sigma{0.7};             ///< px, observation noise in the residual covariance
-  double motion_sigma_m{0.02};         ///< m, per-frame translation uncertainty of the odometry T_prev_curr
-  double motion_sigma_rad{0.005};      ///< rad, per-frame rotation uncertainty of the odometry T_prev_curr
+  double pixel_sigma{0.7};         ///< px, observation noise in the residual covariance
+  double motion_sigma_m{0.02};     ///< m, per-frame translation uncertainty of the odometry T_prev_curr
+  double motion_sigma_rad{0.005};  ///< rad, per-frame rotation uncertainty of the odometry T_prev_curr
 
   // Ego-motion consensus: PnP + RANSAC of the associated 3D points (previous frame) against their
   // pixels (this frame) refines T_prev_curr; the residuals are then taken against the refined motion.
   bool ego_motion_ransac{true};
-  double ego_ransac_px{2.0};           ///< RANSAC inlier threshold (px)
+  double ego_ransac_px{2.0};  ///< RANSAC inlier threshold (px)
   int ego_min_inliers{15};
-  double ego_max_deviation_m{0.5};     ///< refined vs odometry: beyond, the refinement is discarded
+  double ego_max_deviation_m{0.5};  ///< refined vs odometry: beyond, the refinement is discarded
   double ego_max_deviation_rad{0.2};
-  double refined_motion_sigma_m{0.005};   ///< m, uncertainty of the refined motion
+  double refined_motion_sigma_m{0.005};    ///< m, uncertainty of the refined motion
   double refined_motion_sigma_rad{0.001};  ///< rad
 
   void load(core::ConfigNode& n);
@@ -56,8 +56,8 @@ struct TrackerOptions {
 /// What the tracker remembers of a track (the last observation, in that observation's frames).
 struct TrackState {
   std::uint64_t id{0};
-  std::uint32_t length{0};            ///< observations so far
-  int missed{0};                      ///< consecutive frames without an observation
+  std::uint32_t length{0};                      ///< observations so far
+  int missed{0};                                ///< consecutive frames without an observation
   Eigen::Vector2d uv{Eigen::Vector2d::Zero()};  ///< px, last observation
   float scale{0};
   std::int8_t laplacian{1};
@@ -66,17 +66,17 @@ struct TrackState {
   Eigen::Vector3d point_B{Eigen::Vector3d::Zero()};  ///< m, in the robot frame of the last observation
   Eigen::Matrix3d cov_B{Eigen::Matrix3d::Zero()};
   core::Isometry3 T_last_curr{core::Isometry3::Identity()};  ///< current robot frame in the last-observation frame
-  int frames_since_last{0};            ///< frames composed into T_last_curr
-  std::deque<std::uint8_t> votes;      ///< §8 gate violations of the recent observations (1 = violated)
+  int frames_since_last{0};                                  ///< frames composed into T_last_curr
+  std::deque<std::uint8_t> votes;  ///< §8 gate violations of the recent observations (1 = violated)
   bool dynamic{false};
 };
 
 struct TrackStats {
   std::size_t features{0};
-  std::size_t continued{0};   ///< features associated with an existing track
-  std::size_t started{0};     ///< new tracks
-  std::size_t dropped{0};     ///< tracks removed after max_missed_frames
-  std::size_t dynamic{0};     ///< features labelled dynamic
+  std::size_t continued{0};  ///< features associated with an existing track
+  std::size_t started{0};    ///< new tracks
+  std::size_t dropped{0};    ///< tracks removed after max_missed_frames
+  std::size_t dynamic{0};    ///< features labelled dynamic
   bool ego_motion_refined{false};
   std::size_t ego_inliers{0};
   /// The motion the residuals were taken against: the refined one, or the odometry's.
