@@ -2,3 +2,9 @@
 dvslam_gtest(test_vision
   SOURCES test_surf.cpp test_matching.cpp test_calibration.cpp test_stereo.cpp test_kitti_pose.cpp test_tracking.cpp test_frontend.cpp
   LIBS dvslam::vision)
+
+# Runs the dvslam-features binary (so it must be built first).
+dvslam_gtest(test_features_tool
+  SOURCES test_features_tool.cpp
+  LIBS nlohmann_json::nlohmann_json ${OpenCV_LIBS})
+add_dependencies(test_features_tool dvslam_features_tool)
