@@ -114,6 +114,28 @@ TEST(StereoFrontend, OptionsFromYamlNamesUnknownKeys) {
   EXPECT_EQ(frame->camera_id, "front");
 }
 
+TEST(StereoFrontend, ExampleConfigListsEveryKeyAtItsDefault) {
+  // tools/features/frontend.example.yaml documents the options: it must load (no unknown key) and
+  // equal the compiled-in defaults.
+  const auto o = StereoFrontendOptions::from_file(dvslam::test::source_dir() + "/tools/features/frontend.example.yaml");
+  const StereoFrontendOptions d;
+  EXPECT_EQ(o.surf.hessian_threshold, d.surf.hessian_threshold);
+  EXPECT_EQ(o.surf.max_features, d.surf.max_features);
+  EXPECT_EQ(o.surf.upright, d.surf.upright);
+  EXPECT_EQ(o.stereo.row_band_px, d.stereo.row_band_px);
+  EXPECT_EQ(o.stereo.patch_radius, d.stereo.patch_radius);
+  EXPECT_EQ(o.stereo.require_refinement, d.stereo.require_refinement);
+  EXPECT_EQ(o.stereo.subpixel, d.stereo.subpixel);
+  EXPECT_EQ(o.triangulation.pixel_sigma, d.triangulation.pixel_sigma);
+  EXPECT_EQ(o.triangulation.max_range, d.triangulation.max_range);
+  EXPECT_EQ(o.tracker.search_radius_px, d.tracker.search_radius_px);
+  EXPECT_EQ(o.tracker.dynamic_chi2_gate, d.tracker.dynamic_chi2_gate);
+  EXPECT_EQ(o.tracker.refined_motion_sigma_rad, d.tracker.refined_motion_sigma_rad);
+  EXPECT_EQ(o.tracker.ego_min_inliers, d.tracker.ego_min_inliers);
+  EXPECT_EQ(o.rectify.alpha, d.rectify.alpha);
+  EXPECT_EQ(o.camera_id, d.camera_id);
+}
+
 TEST(ImageConversion, RoundTripAndBadMessages) {
   const cv::Mat g = euroc_image(0);
   core::Header h;

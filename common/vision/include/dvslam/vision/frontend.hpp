@@ -47,7 +47,8 @@ class StereoFrontend {
 
   /// One stereo frame (raw images of the calibration's size, 8-bit). T_prev_curr: pose of this frame's
   /// robot frame in the previous frame's (odometry; identity when unknown). Errors: "bad_image",
-  /// "size_mismatch".
+  /// "size_mismatch", "bad_motion". The frame's header.stamp_ns = stamp_ns, frame_id "base_link";
+  /// capture_wall_ns / processed_wall_ns are left to the caller (the service knows them).
   core::Result<core::FeatureFrame> process(const cv::Mat& left, const cv::Mat& right, core::TimeNs stamp_ns,
                                            const core::Isometry3& T_prev_curr = core::Isometry3::Identity());
 
