@@ -27,8 +27,8 @@ nlohmann::json read_json(const std::string& path) {
 
 TEST(FeaturesTool, StereoWritesPlyMatchImageAndSummary) {
   const auto out = dvslam::test::scratch_dir("features-stereo");
-  ASSERT_EQ(run("stereo --pair " + kitti("seq06_pyslam/kitti06-12.png") + " " + kitti("seq06_pyslam/kitti06-12-R.png") + " --calib " +
-                kitti("seq06_pyslam/calib_from_pyslam_KITTI04-12.txt") + " --out " + out),
+  ASSERT_EQ(run("stereo --pair " + kitti("seq06_pyslam/kitti06-12.png") + " " + kitti("seq06_pyslam/kitti06-12-R.png") +
+                " --calib " + kitti("seq06_pyslam/calib_from_pyslam_KITTI04-12.txt") + " --out " + out),
             0);
   std::ifstream ply(out + "/points.ply");
   std::string line;
@@ -55,15 +55,17 @@ TEST(FeaturesTool, StereoWritesPlyMatchImageAndSummary) {
   // Errors: a missing file, an unreadable calibration.
   EXPECT_NE(run("stereo --pair nope.png nope.png --calib nope --out " + out), 0);
   std::ofstream(out + "/bad.yaml") << "dvslam_stereo_calibration: 1\n";
-  EXPECT_NE(run("stereo --pair " + kitti("seq06_pyslam/kitti06-12.png") + " " + kitti("seq06_pyslam/kitti06-12-R.png") + " --calib " + out +
-                "/bad.yaml --out " + out),
+  EXPECT_NE(run("stereo --pair " + kitti("seq06_pyslam/kitti06-12.png") + " " + kitti("seq06_pyslam/kitti06-12-R.png") +
+                " --calib " + out + "/bad.yaml --out " + out),
             0);
   EXPECT_EQ(run("--help"), 0);
 }
 
 TEST(FeaturesTool, BenchAndFrontendJsonHaveTheDocumentedFields) {
   const auto out = dvslam::test::scratch_dir("features-bench");
-  ASSERT_EQ(run("bench --images " + kitti("seq06_pyslam") + " --max-images 1 --repeats 1 --out " + out + "/features.json"), 0);
+  ASSERT_EQ(
+      run("bench --images " + kitti("seq06_pyslam") + " --max-images 1 --repeats 1 --out " + out + "/features.json"),
+      0);
   const auto j = read_json(out + "/features.json");
   ASSERT_TRUE(j.is_array());
   std::set<std::string> detectors;
@@ -77,9 +79,11 @@ TEST(FeaturesTool, BenchAndFrontendJsonHaveTheDocumentedFields) {
     EXPECT_LE(r, 1.0);
   }
   EXPECT_EQ(detectors, (std::set<std::string>{"surf", "usurf", "sift", "orb", "akaze"}));
-  ASSERT_EQ(run("frontend --pair " + kitti("seq06_pyslam/kitti06-12.png") + " " + kitti("seq06_pyslam/kitti06-12-R.png") + " --calib " +
-                kitti("seq06_pyslam/calib_from_pyslam_KITTI04-12.txt") + " --size 640x480 --frames 3 --out " + out + "/frontend.json"),
-            0);
+  ASSERT_EQ(
+      run("frontend --pair " + kitti("seq06_pyslam/kitti06-12.png") + " " + kitti("seq06_pyslam/kitti06-12-R.png") +
+          " --calib " + kitti("seq06_pyslam/calib_from_pyslam_KITTI04-12.txt") + " --size 640x480 --frames 3 --out " +
+          out + "/frontend.json"),
+      0);
   const auto f = read_json(out + "/frontend.json");
   ASSERT_EQ(f.size(), 1u);
   EXPECT_EQ(f[0]["width"], 640);
