@@ -1,4 +1,5 @@
 # offline tools; one folder per tool
+add_subdirectory(features)
 add_subdirectory(place)
-add_subdirectory(world)
 add_subdirectory(sim)
+add_subdirectory(world)
