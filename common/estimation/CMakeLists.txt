@@ -4,6 +4,7 @@ dvslam_library(estimation
     src/measurement_models.cpp
     src/motion_model.cpp
     src/slam_pipeline.cpp
+    src/odometry_integrator.cpp
     src/slam_state.cpp
     src/covariance_filter.cpp
     src/data_association.cpp

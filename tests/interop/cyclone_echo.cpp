@@ -37,6 +37,9 @@ int main(int argc, char** argv) {
   dds_qos_t* qos = dds_create_qos();
   dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
   dds_qset_history(qos, DDS_HISTORY_KEEP_ALL, 0);
+  // Our pose and odometry writers are TRANSIENT_LOCAL: a late-joining reader gets what it missed,
+  // whichever side of the discovery finishes first.
+  dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
   const dds_entity_t pose_t = dds_create_topic(participant, &geometry_msgs_msg_dds__PoseWithCovarianceStamped__desc,
                                                pose_topic.c_str(), nullptr, nullptr);
   const dds_entity_t odom_t = dds_create_topic(participant, &nav_msgs_msg_dds__Odometry__desc, "rt/dvslam/odom", nullptr, nullptr);

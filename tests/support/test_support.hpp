@@ -26,6 +26,7 @@ inline std::string data_path(const std::string& rel) { return data_dir() + "/" +
 /// /tmp/dvslam-test-domain-<id>.lock for the lifetime of the process, so parallel ctest runs never
 /// see each other's samples.
 inline int unique_domain() {
+  if (const char* d = std::getenv("DVSLAM_TEST_DOMAIN")) return std::atoi(d);
   const int start = static_cast<int>(::getpid() % 100);
   for (int k = 0; k < 100; ++k) {
     const int id = 100 + (start + k) % 100;

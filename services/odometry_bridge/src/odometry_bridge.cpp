@@ -12,7 +12,6 @@
 #include <fstream>
 #include <sstream>
 
-#include "dvslam/core/se3.hpp"
 #include "dvslam/service/source_clock.hpp"
 #include "dvslam/transport/pubsub.hpp"
 #include "dvslam/transport/topics.hpp"
@@ -36,44 +35,6 @@ void Options::load(core::ConfigNode& n) {
   n.get("frame_id", frame_id);
   n.get("child_frame_id", child_frame_id);
   if ((source == "csv" || source == "mrclam") && file.empty()) n.fail("file", "source '" + source + "' needs a file");
-}
-
-// ---------------------------------------------------------------- dead reckoning
-DeadReckoner::DeadReckoner(const Options& opt, const core::Pose2& start)
-    : opt_(opt), model_(estimation::MotionModelOptions{opt.exact_arc, 0.0, 0.0}), pose_(start) {}
-
-core::Odometry DeadReckoner::add(const VelocitySample& s) {
-  if (last_) {
-    estimation::Control u;
-    u.v = last_->v;
-    u.w = last_->w;
-    u.dt = core::to_seconds(s.t_ns - last_->t_ns);
-    u.M = Eigen::Vector2d(opt_.sigma_v * opt_.sigma_v, opt_.sigma_w * opt_.sigma_w).asDiagonal();
-    Eigen::Matrix3d F_r;
-    Eigen::Matrix<double, 3, 2> F_u;
-    pose_ = model_.predict(pose_, u, &F_r, &F_u);
-    P_ = F_r * P_ * F_r.transpose() + model_.process_noise(F_u, u.M);
-  }
-  last_ = s;
-  core::Odometry m;
-  m.header.stamp_ns = s.t_ns;
-  m.header.frame_id = opt_.frame_id;
-  m.child_frame_id = opt_.child_frame_id;
-  m.position = Eigen::Vector3d(pose_.x, pose_.y, 0.0);
-  m.orientation = core::yaw_quaternion(pose_.theta);
-  // Planar covariance in (x, y, yaw); the unobserved z / roll / pitch get a large variance (ROS habit).
-  m.pose_covariance.setZero();
-  const int idx[3] = {0, 1, 5};
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) m.pose_covariance(idx[i], idx[j]) = P_(i, j);
-  m.pose_covariance(2, 2) = m.pose_covariance(3, 3) = m.pose_covariance(4, 4) = 1e6;
-  m.linear = Eigen::Vector3d(s.v, 0, 0);
-  m.angular = Eigen::Vector3d(0, 0, s.w);
-  m.twist_covariance.setZero();
-  m.twist_covariance(0, 0) = opt_.sigma_v * opt_.sigma_v;
-  m.twist_covariance(5, 5) = opt_.sigma_w * opt_.sigma_w;
-  for (int i : {1, 2, 3, 4}) m.twist_covariance(i, i) = 1e6;
-  return m;
 }
 
 // ---------------------------------------------------------------- parsing
@@ -245,14 +206,14 @@ OdometryBridge::OdometryBridge(const Options& opt, service::Context&) : opt_(opt
 int OdometryBridge::run(service::Context& ctx) {
   transport::Publisher<core::Odometry> pub(ctx.participant, transport::topics::kOdometry, transport::topics::qos::kOdometry);
   auto source = make_source(opt_, *ctx.counters);
-  DeadReckoner reckoner(opt_);
+  estimation::OdometryIntegrator reckoner(opt_.integrator());
   std::optional<core::TimeNs> last;
   std::uint64_t published = 0;
   while (auto s = source->next(ctx.stop)) {
     if (opt_.source != "udp") ctx.counters->received();
     if (last && core::to_seconds(s->t_ns - *last) > opt_.max_gap_s) ctx.counters->dropped("gap");
     last = s->t_ns;
-    if (pub.publish(reckoner.add(*s))) {
+    if (pub.publish(reckoner.add(s->t_ns, s->v, s->w))) {
       ctx.counters->processed();
       ++published;
     } else {

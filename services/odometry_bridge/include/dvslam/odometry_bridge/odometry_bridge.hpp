@@ -14,7 +14,7 @@
 
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/messages.hpp"
-#include "dvslam/estimation/motion_model.hpp"
+#include "dvslam/estimation/odometry_integrator.hpp"
 #include "dvslam/service/service.hpp"
 
 namespace dvslam::odometry_bridge {
@@ -37,29 +37,15 @@ struct Options {
   std::string child_frame_id{"base_link"};
 
   void load(core::ConfigNode& n);
+  estimation::OdometryIntegratorOptions integrator() const {
+    return {sigma_v, sigma_w, exact_arc, frame_id, child_frame_id};
+  }
 };
 
 /// One velocity sample.
 struct VelocitySample {
   core::TimeNs t_ns{0};
   double v{0}, w{0};
-};
-
-/// Dead reckoning with covariance propagation (§2).
-class DeadReckoner {
- public:
-  DeadReckoner(const Options& opt, const core::Pose2& start = {});
-  /// Integrate up to `s` (the velocity of the previous sample holds over the interval) and return
-  /// the Odometry message for time s.t_ns.
-  core::Odometry add(const VelocitySample& s);
-  const core::Pose2& pose() const { return pose_; }
-
- private:
-  Options opt_;
-  estimation::UnicycleModel model_;
-  core::Pose2 pose_;
-  Eigen::Matrix3d P_{Eigen::Matrix3d::Zero()};
-  std::optional<VelocitySample> last_;
 };
 
 /// A source of velocity samples. next() blocks until a sample is due (paced by the source's clock),
