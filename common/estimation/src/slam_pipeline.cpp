@@ -20,6 +20,8 @@ void SlamPipelineOptions::load(core::ConfigNode& n) {
   n.get("max_range_m", max_range_m, core::Range{0, 1e6, false, true});
   n.get("measurement_cov_scale", measurement_cov_scale, core::Range{0.01, 1e6});
   n.get("measurement_cov_floor", measurement_cov_floor, core::Range{0, 100});
+  n.get("max_active_landmarks", max_active_landmarks, core::Range{0, 1e7});
+  n.get("archive_unseen_frames", archive_unseen_frames, core::Range{1, 1e6});
 }
 
 SlamPipeline::SlamPipeline(std::unique_ptr<SlamFilter> filter, SlamPipelineOptions options)
@@ -162,6 +164,7 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
     if (!feat.point_B.allFinite() || feat.point_B.norm() > opt_.max_range_m) continue;
     const std::uint64_t id = landmark_of(feat.track_id);
     const bool loop = id != feat.track_id;
+    if (!filter_->has_landmark(id) && archive_.count(id)) reactivate(id);
     if (filter_->has_landmark(id)) {
       known.push_back({&feat, id, true, loop});
       continue;
@@ -218,6 +221,7 @@ FrameResult SlamPipeline::process(const core::FeatureFrame& f, bool extrapolate)
   if (r.extrapolated) ++counters_.extrapolated;
   auto obs = observations(f, r.candidates, r.loop_observations);
   r.report = filter_->update(obs);
+  manage_window(r.report);
   r.pose = filter_->pose();
   r.P_rr = filter_->pose_covariance();
   r.step_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
@@ -266,7 +270,7 @@ std::size_t SlamPipeline::add_place_match(const core::PlaceMatch& match) {
     if (c.track_id == 0 || c.track_id == c.landmark_id) continue;
     // Chains collapse: the old landmark may itself be an alias of an older one.
     const std::uint64_t target = landmark_of(c.landmark_id);
-    if (!filter_->has_landmark(target)) continue;
+    if (!filter_->has_landmark(target) && !archive_.count(target)) continue;
     auto [it, inserted] = alias_.emplace(c.track_id, target);
     if (!inserted) {
       if (it->second == target) continue;
@@ -277,6 +281,49 @@ std::size_t SlamPipeline::add_place_match(const core::PlaceMatch& match) {
   }
   counters_.aliases += added;
   return added;
+}
+
+bool SlamPipeline::reactivate(std::uint64_t id) {
+  auto it = archive_.find(id);
+  if (it == archive_.end()) return false;
+  if (!filter_->insert_landmark(it->second)) return false;
+  archive_.erase(it);
+  last_seen_[id] = counters_.frames;
+  ++counters_.reactivated;
+  return true;
+}
+
+void SlamPipeline::manage_window(const UpdateReport& report) {
+  for (auto id : report.associated_ids)
+    if (id != 0) last_seen_[id] = counters_.frames;
+  if (opt_.max_active_landmarks == 0 || !filter_->supports_archiving()) return;
+  if (filter_->num_landmarks() <= opt_.max_active_landmarks) return;
+  // The least recently observed landmarks not seen for archive_unseen_frames leave first, down to 80 %
+  // of the bound (so this O(n²) step runs rarely).
+  std::vector<std::pair<std::uint64_t, std::uint64_t>> candidates;  // (last seen, id)
+  for (auto id : filter_->landmark_ids()) {
+    const std::uint64_t seen = last_seen_.count(id) ? last_seen_[id] : 0;
+    if (counters_.frames >= seen + opt_.archive_unseen_frames) candidates.emplace_back(seen, id);
+  }
+  std::sort(candidates.begin(), candidates.end());
+  const std::size_t target = opt_.max_active_landmarks * 4 / 5;
+  std::vector<std::uint64_t> out;
+  for (const auto& [seen, id] : candidates) {
+    if (filter_->num_landmarks() - out.size() <= target) break;
+    if (auto est = filter_->landmark(id)) {
+      archive_[id] = *est;
+      out.push_back(id);
+    }
+  }
+  const std::size_t removed = filter_->remove_landmarks(out);
+  for (auto id : out) last_seen_.erase(id);
+  counters_.archived += removed;
+}
+
+std::vector<LandmarkEstimate> SlamPipeline::map() const {
+  auto out = filter_->landmarks();
+  for (const auto& [id, est] : archive_) out.push_back(est);
+  return out;
 }
 
 std::uint64_t SlamPipeline::landmark_of(std::uint64_t track_id) const {
@@ -297,6 +344,10 @@ SlamPipeline::State SlamPipeline::state() const {
   s.last_frame_stamp_ns = last_frame_stamp_ns_;
   s.aliases.assign(alias_.begin(), alias_.end());
   s.pending_tracks.assign(pending_.begin(), pending_.end());
+  for (const auto& [id, est] : archive_) s.archive.push_back(est);
+  s.last_seen.assign(last_seen_.begin(), last_seen_.end());
+  std::sort(s.last_seen.begin(), s.last_seen.end());
+  s.nominal_dt = nominal_dt_;
   return s;
 }
 
@@ -311,6 +362,10 @@ void SlamPipeline::restore(const State& s) {
   last_frame_stamp_ns_ = s.last_frame_stamp_ns;
   alias_ = {s.aliases.begin(), s.aliases.end()};
   pending_ = {s.pending_tracks.begin(), s.pending_tracks.end()};
+  archive_.clear();
+  for (const auto& est : s.archive) archive_[est.id] = est;
+  last_seen_ = {s.last_seen.begin(), s.last_seen.end()};
+  nominal_dt_ = s.nominal_dt;
 }
 
 }  // namespace dvslam::estimation

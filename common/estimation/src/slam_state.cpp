@@ -1,5 +1,7 @@
 #include "dvslam/estimation/slam_state.hpp"
 
+#include <unordered_set>
+
 #include <algorithm>
 
 namespace dvslam::estimation {
@@ -182,6 +184,56 @@ bool CovarianceSlamState::assign(const Eigen::VectorXd& X, const Eigen::MatrixXd
   slots_ = std::move(slots);
   rebuild_index();
   return index_.size() == slots_.size();
+}
+
+std::size_t CovarianceSlamState::remove_landmarks(const std::vector<std::uint64_t>& ids) {
+  std::unordered_set<std::uint64_t> gone;
+  for (auto id : ids)
+    if (find(id) >= 0) gone.insert(id);
+  if (gone.empty()) return 0;
+  std::vector<int> keep = {0, 1, 2};
+  std::vector<LandmarkSlot> slots;
+  int off = 3;
+  for (const auto& sl : slots_) {
+    if (gone.count(sl.id)) continue;
+    for (int k = 0; k < sl.dim; ++k) keep.push_back(sl.offset + k);
+    LandmarkSlot moved = sl;
+    moved.offset = off;
+    off += sl.dim;
+    slots.push_back(std::move(moved));
+  }
+  const Eigen::VectorXd X = X_buf_.head(n_)(keep);
+  const Eigen::MatrixXd P = P_buf_.topLeftCorner(n_, n_)(keep, keep);
+  const int n = static_cast<int>(keep.size());
+  n_ = n;
+  resize_storage(n);
+  X_buf_.head(n) = X;
+  P_buf_.topLeftCorner(n, n) = P;
+  slots_ = std::move(slots);
+  rebuild_index();
+  return gone.size();
+}
+
+int CovarianceSlamState::insert_landmark(std::uint64_t id, LandmarkKind kind, const VecX6& m, const MatX6& P_mm,
+                                         std::uint32_t observations) {
+  const int d = landmark_dim(kind);
+  if (find(id) >= 0 || m.size() != d || P_mm.rows() != d || P_mm.cols() != d || !m.allFinite() || !P_mm.allFinite()) return -1;
+  const int off = n_;
+  resize_storage(n_ + d);
+  P_buf_.block(off, 0, d, n_).setZero();
+  P_buf_.block(0, off, n_, d).setZero();
+  P_buf_.block(off, off, d, d) = 0.5 * (P_mm + P_mm.transpose());
+  X_buf_.segment(off, d) = m;
+  n_ += d;
+  LandmarkSlot s;
+  s.id = id;
+  s.kind = kind;
+  s.offset = off;
+  s.dim = d;
+  s.observations = observations;
+  slots_.push_back(std::move(s));
+  index_[id] = static_cast<int>(slots_.size()) - 1;
+  return static_cast<int>(slots_.size()) - 1;
 }
 
 void CovarianceSlamState::rebuild_index() {

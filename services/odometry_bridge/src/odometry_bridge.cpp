@@ -13,6 +13,8 @@
 #include <sstream>
 
 #include "dvslam/service/source_clock.hpp"
+#include "dvslam/sim/odometry.hpp"
+#include "dvslam/sim/world.hpp"
 #include "dvslam/transport/pubsub.hpp"
 #include "dvslam/transport/topics.hpp"
 
@@ -191,13 +193,40 @@ class UdpSource final : public VelocitySource {
   std::optional<core::TimeNs> last_;
 };
 
+/// The simulated world's wheel odometry (its `odometry:` noise model, seeded), paced in real time.
+class SyntheticSource final : public VelocitySource {
+ public:
+  explicit SyntheticSource(const Options& opt) : clock_(opt.rate, opt.start_delay_s) {
+    sim::WorldOverrides ov;
+    world_ = sim::World::load(opt.world, ov);
+    sim::OdometryOptions oo = world_->odometry_options();
+    oo.seed = opt.seed;
+    std::optional<core::TimeNs> end;
+    if (opt.seconds > 0) end = core::from_seconds(opt.seconds);
+    sim_ = std::make_unique<sim::OdometrySimulator>(world_->trajectory(), oo, 0, end);
+    core::logger("odometry_bridge")->info("synthetic odometry of world '{}' at {} Hz (sigma_v {}, sigma_w {}, seed {})", world_->name(),
+                                          oo.rate_hz, oo.sigma_v, oo.sigma_w, oo.seed);
+  }
+  std::optional<VelocitySample> next(service::StopToken& stop) override {
+    auto s = sim_->next();
+    if (!s) return std::nullopt;
+    if (!clock_.wait_until(s->t_ns, stop)) return std::nullopt;
+    return VelocitySample{s->t_ns, s->v, s->w};
+  }
+
+ private:
+  std::shared_ptr<const sim::World> world_;
+  std::unique_ptr<sim::OdometrySimulator> sim_;
+  service::SourceClock clock_;
+};
+
 }  // namespace
 
 std::unique_ptr<VelocitySource> make_source(const Options& opt, transport::ServiceCounters& counters) {
   if (opt.source == "csv") return std::make_unique<FileSource>(read_csv(opt.file, counters), opt);
   if (opt.source == "mrclam") return std::make_unique<FileSource>(read_mrclam(opt.file, counters), opt);
   if (opt.source == "udp") return std::make_unique<UdpSource>(opt, counters);
-  throw std::runtime_error("odometry source '" + opt.source + "' is not available in this build");
+  return std::make_unique<SyntheticSource>(opt);
 }
 
 // ---------------------------------------------------------------- service

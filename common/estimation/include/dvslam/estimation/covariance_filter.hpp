@@ -39,6 +39,11 @@ class CovarianceSlamFilter : public SlamFilter {
   /// Throws std::invalid_argument when the snapshot is of another filter kind or inconsistent.
   void restore(const FilterSnapshot& snapshot) override;
   const MeasurementModel& model() const override { return *model_; }
+  std::size_t remove_landmarks(const std::vector<std::uint64_t>& ids) override { return state_.remove_landmarks(ids); }
+  bool insert_landmark(const LandmarkEstimate& l) override {
+    return state_.insert_landmark(l.id, l.kind, l.mean, l.covariance, l.observations) >= 0;
+  }
+  bool supports_archiving() const override { return true; }
 
   // ---- beyond the SlamFilter interface ----
   /// The state (mean, covariance, landmark slots) for diagnostics and tests.

@@ -78,6 +78,17 @@ class SlamFilter {
 
   /// The measurement model the filter was built with.
   virtual const MeasurementModel& model() const = 0;
+
+  /// Active window (§6 [choice]): remove landmarks from the filter state — exact marginalization for a
+  /// covariance filter (their rows and columns are dropped) — so that the per-update cost stays bounded;
+  /// the caller keeps their estimates in its map and may bring one back with insert_landmark (its
+  /// cross-covariances with the rest are then lost: zero). Filters that keep every landmark (SEIF:
+  /// constant time by sparsity) do not support it. Returns the number removed.
+  virtual std::size_t remove_landmarks(const std::vector<std::uint64_t>& /*ids*/) { return 0; }
+  /// Re-insert an archived landmark with its mean and marginal covariance. False if unsupported,
+  /// already present or inconsistent.
+  virtual bool insert_landmark(const LandmarkEstimate& /*landmark*/) { return false; }
+  virtual bool supports_archiving() const { return false; }
 };
 
 }  // namespace dvslam::estimation

@@ -18,6 +18,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <unordered_map>
 #include <vector>
 
 #include "dvslam/core/config.hpp"
@@ -48,6 +49,12 @@ struct SlamPipelineOptions {
   /// Multiply the front-end's point covariances by this (model mismatch margin) and add a floor (m²).
   double measurement_cov_scale{1.0};
   double measurement_cov_floor{1e-6};
+  /// Active window (§6 [choice]) for filters that support it (EKF, SVSF, ASVSF): once the state holds
+  /// more than this many landmarks, those not observed for `archive_unseen_frames` frames leave the
+  /// filter (exact marginalization) but stay in the map; a re-observation or a place match brings
+  /// them back. 0 = no window. SEIF keeps every landmark (its cost does not grow with the map).
+  std::size_t max_active_landmarks{150};
+  std::uint32_t archive_unseen_frames{10};
 
   void load(core::ConfigNode& n);
 };
@@ -70,6 +77,7 @@ struct FrameResult {
 struct PipelineCounters {
   std::uint64_t frames{0}, odometry{0}, odometry_out_of_order{0}, odometry_gaps{0}, extrapolated{0};
   std::uint64_t frames_out_of_order{0}, place_matches{0}, aliases{0};
+  std::uint64_t archived{0}, reactivated{0};
 };
 
 class SlamPipeline {
@@ -99,6 +107,9 @@ class SlamPipeline {
   std::size_t queued_frames() const { return frames_.size(); }
   /// Landmark id that a track's observations update (the track id itself unless aliased).
   std::uint64_t landmark_of(std::uint64_t track_id) const;
+  /// The whole map: the landmarks in the filter and the archived ones (§6: never dropped).
+  std::vector<LandmarkEstimate> map() const;
+  std::size_t archived_landmarks() const { return archive_.size(); }
   /// Stamp of the last odometry sample consumed (0 before any).
   core::TimeNs last_odometry_stamp() const { return odom_cursor_ ? odom_cursor_->stamp_ns : 0; }
 
@@ -112,6 +123,9 @@ class SlamPipeline {
     core::TimeNs last_frame_stamp_ns{0};
     std::vector<std::pair<std::uint64_t, std::uint64_t>> aliases;        ///< track → landmark
     std::vector<std::pair<std::uint64_t, std::uint32_t>> pending_tracks;  ///< track → frames seen
+    std::vector<LandmarkEstimate> archive;                                ///< landmarks outside the window
+    std::vector<std::pair<std::uint64_t, std::uint64_t>> last_seen;        ///< landmark → frame counter
+    double nominal_dt{0};
   };
   State state() const;
   void restore(const State& s);
@@ -126,6 +140,10 @@ class SlamPipeline {
   FrameResult process(const core::FeatureFrame& f, bool extrapolate);
   void predict_to(core::TimeNs t, bool extrapolate, bool& extrapolated);
   std::vector<Observation> observations(const core::FeatureFrame& f, std::size_t& candidates, std::size_t& loops);
+  /// Bring an archived landmark back into the filter; false if it is not archived or cannot be.
+  bool reactivate(std::uint64_t id);
+  /// Apply the active-window policy after an update.
+  void manage_window(const UpdateReport& report);
 
   std::unique_ptr<SlamFilter> filter_;
   SlamPipelineOptions opt_;
@@ -143,6 +161,8 @@ class SlamPipeline {
   core::TimeNs last_frame_stamp_ns_{0};
   std::map<std::uint64_t, std::uint64_t> alias_;     ///< track id → landmark id
   std::map<std::uint64_t, std::uint32_t> pending_;   ///< track id → frames seen, before it is a landmark
+  std::map<std::uint64_t, LandmarkEstimate> archive_;     ///< landmark id → estimate when archived
+  std::unordered_map<std::uint64_t, std::uint64_t> last_seen_;  ///< landmark id → frame counter
   PipelineCounters counters_;
 };
 

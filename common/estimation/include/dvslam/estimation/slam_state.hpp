@@ -83,6 +83,13 @@ class CovarianceSlamState {
   /// inconsistent.
   bool reparameterize(std::uint64_t id, LandmarkKind new_kind, const VecX6& new_mean, const MatX6& J);
 
+  /// Removes landmarks (exact marginalization: their rows and columns are dropped). O(n²). Returns
+  /// the number removed (unknown ids are ignored).
+  std::size_t remove_landmarks(const std::vector<std::uint64_t>& ids);
+  /// Appends a landmark with mean m and covariance P_mm, uncorrelated with the rest (P_m,· = 0).
+  /// Returns its index, or -1 when the id is present or the sizes disagree.
+  int insert_landmark(std::uint64_t id, LandmarkKind kind, const VecX6& m, const MatX6& P_mm, std::uint32_t observations);
+
   /// Make P exactly symmetric (P ← (P + Pᵀ)/2). O(n²).
   void symmetrize();
 

@@ -1,0 +1,7 @@
+# estimator: ekf on the live streams, publishing rt/dvslam/ekf/{pose,map,diagnostics}.
+service: {name: estimator-ekf}
+estimator:
+  filter: ekf
+  instance: ekf
+  initial_pose_from_ground_truth: true   # evaluation convention: start at the true initial pose
+  map_every: 20

@@ -1,0 +1,185 @@
+#include "dvslam/estimator/estimator.hpp"
+
+#include <deque>
+#include <mutex>
+#include <unordered_map>
+
+#include "dvslam/estimation/filter_factory.hpp"
+#include "dvslam/estimation/measurement_models.hpp"
+#include "dvslam/transport/pubsub.hpp"
+#include "dvslam/transport/topics.hpp"
+
+namespace dvslam::estimator {
+namespace tp = transport::topics;
+
+void Options::load(core::ConfigNode& n) {
+  const auto kinds = estimation::builtin_filters().kinds();
+  n.get("filter", filter, std::set<std::string>(kinds.begin(), kinds.end()));
+  n.get("instance", instance);
+  if (instance.empty()) instance = filter;
+  n.get("initial_pose", initial_pose);
+  n.get("initial_sigma", initial_sigma);
+  n.get("initial_pose_from_ground_truth", initial_pose_from_ground_truth);
+  n.get("map_every", map_every, core::Range{0, 1000000});
+  n.get("use_place_matches", use_place_matches);
+  auto c = n.child("common");
+  estimation::load_filter_options(c, common);
+  auto p = n.child("pipeline");
+  pipeline.load(p);
+  if (initial_pose.size() != 3) n.fail("initial_pose", "expected [x, y, theta]");
+  if (initial_sigma.size() != 3) n.fail("initial_sigma", "expected [sigma_x, sigma_y, sigma_theta]");
+  for (char ch : instance)
+    if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_')) n.fail("instance", "use letters, digits and '_' (it is a topic name part)");
+}
+
+Estimator::Estimator(const Options& opt, core::ConfigNode& filter_section, service::Context& ctx) : opt_(opt) {
+  auto model = std::make_shared<estimation::StereoPointModel>();
+  auto filter = estimation::make_filter(opt_.filter, model, opt_.common, &filter_section);
+  pipeline_ = std::make_unique<estimation::SlamPipeline>(std::move(filter), opt_.pipeline);
+  ctx.log->info("filter {} publishing as rt/dvslam/{}/...", opt_.filter, opt_.instance);
+}
+
+int Estimator::run(service::Context& ctx) {
+  std::mutex m;
+  std::deque<core::Odometry> odom_in;
+  std::deque<core::PlaceMatch> matches_in;
+  std::optional<core::PoseWithCovarianceStamped> first_gt;
+  transport::Subscriber<core::Odometry> odom(ctx.participant, tp::kOdometry, tp::qos::kOdometry, ctx.counters,
+                                             [&](core::Odometry&& o, const transport::SampleMeta&) {
+                                               std::lock_guard<std::mutex> lock(m);
+                                               odom_in.push_back(std::move(o));
+                                             });
+  transport::Subscriber<core::FeatureFrame> features(ctx.participant, tp::kFeatures, tp::qos::kFeatures, ctx.counters);
+  std::unique_ptr<transport::Subscriber<core::PlaceMatch>> places;
+  if (opt_.use_place_matches) {
+    places = std::make_unique<transport::Subscriber<core::PlaceMatch>>(ctx.participant, tp::kPlaceMatch, tp::qos::kPlaceMatch,
+                                                                       ctx.counters, [&](core::PlaceMatch&& pm, const transport::SampleMeta&) {
+                                                                         std::lock_guard<std::mutex> lock(m);
+                                                                         matches_in.push_back(std::move(pm));
+                                                                       });
+  }
+  std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> gt;
+  if (opt_.initial_pose_from_ground_truth) {
+    transport::SubscriberOptions so;
+    so.check_stamp_order = false;
+    gt = std::make_unique<transport::Subscriber<core::PoseWithCovarianceStamped>>(
+        ctx.participant, tp::kGroundTruth, tp::qos::kGroundTruth, nullptr,
+        [&](core::PoseWithCovarianceStamped&& p, const transport::SampleMeta&) {
+          std::lock_guard<std::mutex> lock(m);
+          if (!first_gt) first_gt = std::move(p);
+        },
+        so);
+  }
+  transport::Publisher<core::PoseWithCovarianceStamped> pose_pub(ctx.participant, tp::estimator_pose(opt_.instance), tp::qos::kPose);
+  transport::Publisher<core::LandmarkArray> map_pub(ctx.participant, tp::estimator_map(opt_.instance), tp::qos::kMap);
+  transport::Publisher<core::EstimatorDiagnostics> diag_pub(ctx.participant, tp::estimator_diagnostics(opt_.instance),
+                                                            tp::qos::kDiagnostics);
+  const Eigen::Matrix3d P0 = Eigen::Vector3d(opt_.initial_sigma[0] * opt_.initial_sigma[0], opt_.initial_sigma[1] * opt_.initial_sigma[1],
+                                             opt_.initial_sigma[2] * opt_.initial_sigma[2])
+                                 .asDiagonal();
+  if (!opt_.initial_pose_from_ground_truth) {
+    pipeline_->initialize({opt_.initial_pose[0], opt_.initial_pose[1], opt_.initial_pose[2]}, P0);
+  } else {
+    ctx.log->info("waiting for the first ground-truth pose to initialize");
+  }
+  std::unordered_map<std::uint64_t, core::Descriptor> descriptors;  // landmark id → a descriptor
+  std::uint64_t frames = 0;
+
+  auto publish = [&](const estimation::FrameResult& r, const core::FeatureFrame* frame) {
+    const core::Header h{r.stamp_ns, "map"};
+    pose_pub.publish(core::PoseWithCovarianceStamped::from_pose2(h, r.pose, r.P_rr));
+    core::EstimatorDiagnostics d;
+    d.header = h;
+    d.filter = opt_.instance;
+    d.frame_index = r.frame_index;
+    d.updates = static_cast<std::uint32_t>(r.report.updates);
+    d.rejected = static_cast<std::uint32_t>(r.report.rejected);
+    d.new_landmarks = static_cast<std::uint32_t>(r.report.new_landmarks);
+    d.nis = r.report.updates > 0 ? r.report.nis_sum / r.report.updates : 0.0;
+    d.landmarks = static_cast<std::uint32_t>(pipeline_->filter().num_landmarks());
+    d.step_time_us = r.step_time_us;
+    d.pose_covariance_trace = r.P_rr.trace();
+    for (const auto& psi : r.report.psi_diagonal)
+      for (int i = 0; i < 3; ++i) d.psi_diagonal.push_back(psi(i));
+    for (const auto& e : r.report.posterior_errors)
+      for (int i = 0; i < e.size(); ++i) d.posterior_errors.push_back(e(i));
+    d.capture_wall_ns = r.capture_wall_ns;
+    diag_pub.publish(d);
+    if (frame) {
+      // Remember a descriptor of every landmark the frame updated or created (for the map output).
+      for (std::size_t i = 0; i < frame->features.size(); ++i) {
+        const auto id = pipeline_->landmark_of(frame->features[i].track_id);
+        if (pipeline_->filter().has_landmark(id)) descriptors.try_emplace(id, frame->features[i].descriptor);
+      }
+    }
+    ++frames;
+    ctx.counters->processed();
+    if (r.extrapolated) ctx.counters->count("extrapolated");
+    if (opt_.map_every > 0 && frames % static_cast<std::uint64_t>(opt_.map_every) == 0) {
+      core::LandmarkArray map;
+      map.header = h;
+      map.filter = opt_.instance;
+      for (const auto& l : pipeline_->filter().landmarks()) {
+        if (l.mean.size() < 3) continue;
+        core::Landmark out;
+        out.id = l.id;
+        out.position = l.mean.head<3>();
+        out.covariance = l.covariance.topLeftCorner<3, 3>();
+        if (auto it = descriptors.find(l.id); it != descriptors.end()) out.descriptor = it->second;
+        out.observations = l.observations;
+        out.active = l.active;
+        map.landmarks.push_back(out);
+      }
+      map_pub.publish(map);
+    }
+    if (frames % 100 == 0)
+      ctx.log->info("{} frames: pose ({:.2f}, {:.2f}, {:.2f}), {} landmarks, {:.0f} µs/frame", frames, r.pose.x, r.pose.y, r.pose.theta,
+                    pipeline_->filter().num_landmarks(), r.step_time_us);
+  };
+
+  std::deque<core::FeatureFrame> waiting_frames;  // frames kept until their results are published
+  while (!ctx.stop.stop_requested()) {
+    auto fr = features.wait_take(std::chrono::milliseconds(20));
+    std::deque<core::Odometry> odo;
+    std::deque<core::PlaceMatch> pms;
+    {
+      std::lock_guard<std::mutex> lock(m);
+      odo.swap(odom_in);
+      pms.swap(matches_in);
+      if (!pipeline_->initialized() && first_gt) {
+        pipeline_->initialize(first_gt->pose2(), P0);
+        ctx.log->info("initialized at the ground-truth pose ({:.3f}, {:.3f}, {:.3f})", first_gt->pose2().x, first_gt->pose2().y,
+                      first_gt->pose2().theta);
+      }
+    }
+    if (!pipeline_->initialized()) continue;
+    for (const auto& o : odo) pipeline_->add_odometry(o);
+    for (const auto& pm : pms) {
+      const auto n = pipeline_->add_place_match(pm);
+      ctx.counters->count("place_matches");
+      if (n > 0) ctx.log->info("place match: {} tracks re-associated with old landmarks", n);
+    }
+    std::vector<estimation::FrameResult> results;
+    const core::TimeNs now = core::steady_now_ns();
+    if (fr) {
+      waiting_frames.push_back(fr->msg);
+      results = pipeline_->add_frame(std::move(fr->msg), now);
+    } else {
+      results = pipeline_->poll(now);
+    }
+    for (const auto& r : results) {
+      const core::FeatureFrame* frame = nullptr;
+      while (!waiting_frames.empty() && waiting_frames.front().header.stamp_ns < r.stamp_ns) waiting_frames.pop_front();
+      if (!waiting_frames.empty() && waiting_frames.front().header.stamp_ns == r.stamp_ns) frame = &waiting_frames.front();
+      publish(r, frame);
+      if (frame) waiting_frames.pop_front();
+    }
+    const auto& pc = pipeline_->counters();
+    (void)pc;
+  }
+  for (const auto& r : pipeline_->flush()) publish(r, nullptr);
+  ctx.log->info("{} frames processed; {} landmarks", frames, pipeline_->filter().num_landmarks());
+  return 0;
+}
+
+}  // namespace dvslam::estimator

@@ -1,0 +1,19 @@
+#include "dvslam/estimator/estimator.hpp"
+
+int main(int argc, char** argv) {
+  using namespace dvslam;
+  service::ServiceInfo info;
+  info.kind = "estimator";
+  info.description = "SLAM filter (ekf|eif|seif|svsf|asvsf) on odometry + features + place matches";
+  info.help_epilog =
+      "Config section `estimator:` — filter, instance (topic part: rt/dvslam/<instance>/pose|map|diagnostics),\n"
+      "initial_pose [x,y,theta], initial_sigma, initial_pose_from_ground_truth, map_every, use_place_matches,\n"
+      "common: {association_gate_probability, gate_known_ids, motion: {...}}, pipeline: {...}, filter_options: {...}.";
+  info.make = [](core::ConfigNode& section, core::ConfigNode&, service::Context& ctx) {
+    estimator::Options opt;
+    opt.load(section);
+    auto fo = section.child("filter_options");
+    return std::make_unique<estimator::Estimator>(opt, fo, ctx);
+  };
+  return service::run_main(argc, argv, info);
+}

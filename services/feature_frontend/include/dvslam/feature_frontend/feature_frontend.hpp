@@ -1,0 +1,54 @@
+#pragma once
+/// feature_frontend: stereo image pairs (+ odometry for the motion prediction) → SURF features, stereo
+/// 3D points with covariance, tracks and moving-object labels → dvslam_msgs/FeatureFrame on
+/// rt/dvslam/features. Runs on the robot (ship features, not images, over a thin link) or on the
+/// backend. The calibration comes from the camera_info topics (ROS stereo convention), a file, or a
+/// synthetic world; the left camera's pose on the robot (T_B_L) from the config or the world.
+#include <deque>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "dvslam/core/config.hpp"
+#include "dvslam/core/pose2.hpp"
+#include "dvslam/service/service.hpp"
+#include "dvslam/vision/frontend.hpp"
+
+namespace dvslam::feature_frontend {
+
+struct Options {
+  /// camera_info (from the topics) | world:<name> | a calibration file (vision::load_stereo_calibration).
+  std::string calibration{"camera_info"};
+  /// Left camera in the robot frame, 12 numbers row-major 3×4 (camera_info mode); empty: `T_B_L_world`.
+  std::vector<double> T_B_L;
+  std::string T_B_L_world{"office_loop"};  ///< take T_B_L from this world's rig when T_B_L is empty
+  int queue_depth{2};                      ///< pairs waiting beyond this are dropped (counted "overload")
+  double pair_timeout_s{1.0};              ///< an image without its partner after this is dropped
+  double odometry_history_s{10.0};
+  std::string frontend_config;             ///< YAML file of vision::StereoFrontendOptions (optional)
+  vision::StereoFrontendOptions frontend;  ///< or inline: child `frontend`
+
+  void load(core::ConfigNode& n);
+};
+
+/// Dead-reckoned poses by stamp, interpolated (for the front-end's motion prediction).
+class OdometryHistory {
+ public:
+  void add(core::TimeNs t, const core::Pose2& p, double keep_s);
+  std::optional<core::Pose2> at(core::TimeNs t) const;
+  std::size_t size() const { return poses_.size(); }
+
+ private:
+  std::deque<std::pair<core::TimeNs, core::Pose2>> poses_;
+};
+
+class FeatureFrontend final : public service::Service {
+ public:
+  FeatureFrontend(const Options& opt, service::Context& ctx);
+  int run(service::Context& ctx) override;
+
+ private:
+  Options opt_;
+};
+
+}  // namespace dvslam::feature_frontend

@@ -1,0 +1,228 @@
+#include "dvslam/feature_frontend/feature_frontend.hpp"
+
+#include <map>
+#include <mutex>
+
+#include "dvslam/service/camera_info.hpp"
+#include "dvslam/sim/world.hpp"
+#include "dvslam/transport/pubsub.hpp"
+#include "dvslam/transport/topics.hpp"
+#include "dvslam/vision/image.hpp"
+
+namespace dvslam::feature_frontend {
+namespace tp = transport::topics;
+
+void Options::load(core::ConfigNode& n) {
+  n.get("calibration", calibration);
+  n.get("T_B_L", T_B_L);
+  n.get("T_B_L_world", T_B_L_world);
+  n.get("queue_depth", queue_depth, core::Range{1, 1000});
+  n.get("pair_timeout_s", pair_timeout_s, core::Range{0.01, 60});
+  n.get("odometry_history_s", odometry_history_s, core::Range{0.1, 3600});
+  n.get("frontend_config", frontend_config);
+  auto f = n.child("frontend");
+  frontend.load(f);
+  if (!T_B_L.empty() && T_B_L.size() != 12) n.fail("T_B_L", "expected 12 numbers (row-major 3x4), got " + std::to_string(T_B_L.size()));
+}
+
+void OdometryHistory::add(core::TimeNs t, const core::Pose2& p, double keep_s) {
+  if (!poses_.empty() && t <= poses_.back().first) return;
+  poses_.emplace_back(t, p);
+  while (!poses_.empty() && core::to_seconds(t - poses_.front().first) > keep_s) poses_.pop_front();
+}
+
+std::optional<core::Pose2> OdometryHistory::at(core::TimeNs t) const {
+  if (poses_.empty() || t < poses_.front().first) return std::nullopt;
+  if (t >= poses_.back().first) {
+    // Slightly ahead of the newest sample: hold it (the prediction only needs to be close).
+    if (core::to_seconds(t - poses_.back().first) > 0.2) return std::nullopt;
+    return poses_.back().second;
+  }
+  auto it = std::lower_bound(poses_.begin(), poses_.end(), t, [](const auto& a, core::TimeNs s) { return a.first < s; });
+  if (it->first == t) return it->second;  // exact stamp (also the very first sample)
+  const auto& b = *it;
+  const auto& a = *(it - 1);
+  const double f = static_cast<double>(t - a.first) / static_cast<double>(b.first - a.first);
+  return core::Pose2(a.second.x + f * (b.second.x - a.second.x), a.second.y + f * (b.second.y - a.second.y),
+                     a.second.theta + f * core::wrap_angle(b.second.theta - a.second.theta));
+}
+
+FeatureFrontend::FeatureFrontend(const Options& opt, service::Context& ctx) : opt_(opt) {
+  if (!opt_.frontend_config.empty()) opt_.frontend = vision::StereoFrontendOptions::from_file(ctx.resolve(opt_.frontend_config));
+  if (opt_.calibration != "camera_info" && opt_.calibration.rfind("world:", 0) != 0) opt_.calibration = ctx.resolve(opt_.calibration);
+}
+
+namespace {
+core::Isometry3 matrix34(const std::vector<double>& v) {
+  core::Isometry3 T = core::Isometry3::Identity();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) T.linear()(r, c) = v[static_cast<std::size_t>(r * 4 + c)];
+    T.translation()(r) = v[static_cast<std::size_t>(r * 4 + 3)];
+  }
+  return T;
+}
+}  // namespace
+
+int FeatureFrontend::run(service::Context& ctx) {
+  std::mutex m;
+  std::condition_variable cv;
+  struct Pending {
+    core::Image image;
+    core::TimeNs capture_wall_ns;
+    core::TimeNs arrived_ns;
+  };
+  std::map<core::TimeNs, Pending> lefts, rights;
+  std::optional<core::CameraInfo> info_left, info_right;
+  OdometryHistory odom;
+  auto on_image = [&](bool left) {
+    return [&, left](core::Image&& img, const transport::SampleMeta& meta) {
+      std::lock_guard<std::mutex> lock(m);
+      (left ? lefts : rights)[img.header.stamp_ns] = Pending{std::move(img), meta.source_wall_ns, core::steady_now_ns()};
+      cv.notify_all();
+    };
+  };
+  transport::Subscriber<core::Image> left_sub(ctx.participant, tp::kLeftImage, tp::qos::kImage, ctx.counters, on_image(true));
+  transport::Subscriber<core::Image> right_sub(ctx.participant, tp::kRightImage, tp::qos::kImage, ctx.counters, on_image(false));
+  transport::SubscriberOptions latched;
+  latched.check_stamp_order = false;
+  transport::Subscriber<core::CameraInfo> li(ctx.participant, tp::kLeftCameraInfo, tp::qos::kCameraInfo, nullptr,
+                                             [&](core::CameraInfo&& c, const transport::SampleMeta&) {
+                                               std::lock_guard<std::mutex> lock(m);
+                                               info_left = std::move(c);
+                                               cv.notify_all();
+                                             },
+                                             latched);
+  transport::Subscriber<core::CameraInfo> ri(ctx.participant, tp::kRightCameraInfo, tp::qos::kCameraInfo, nullptr,
+                                             [&](core::CameraInfo&& c, const transport::SampleMeta&) {
+                                               std::lock_guard<std::mutex> lock(m);
+                                               info_right = std::move(c);
+                                               cv.notify_all();
+                                             },
+                                             latched);
+  transport::Subscriber<core::Odometry> odom_sub(ctx.participant, tp::kOdometry, tp::qos::kOdometry, nullptr,
+                                                 [&](core::Odometry&& o, const transport::SampleMeta&) {
+                                                   std::lock_guard<std::mutex> lock(m);
+                                                   odom.add(o.header.stamp_ns, o.pose2(), opt_.odometry_history_s);
+                                                 });
+  transport::Publisher<core::FeatureFrame> pub(ctx.participant, tp::kFeatures, tp::qos::kFeatures);
+
+  // The calibration: from a file or a world right away, from camera_info once both arrived.
+  std::unique_ptr<vision::StereoFrontend> frontend;
+  auto make_frontend = [&](const vision::StereoCalibration& c) {
+    frontend = std::make_unique<vision::StereoFrontend>(opt_.frontend, c);
+    const auto& rig = frontend->rig();
+    ctx.log->info("calibration from {}: {}x{}, fx {:.1f}, baseline {:.3f} m{}", c.source, rig.left.width, rig.left.height, rig.left.fx,
+                  rig.baseline, c.rectified ? " (rectified)" : " (rectifying)");
+  };
+  core::Isometry3 T_B_L = core::Isometry3::Identity();
+  if (!opt_.T_B_L.empty()) {
+    T_B_L = matrix34(opt_.T_B_L);
+  } else {
+    T_B_L = sim::World::load(opt_.T_B_L_world)->rig().T_B_C;
+  }
+  if (opt_.calibration.rfind("world:", 0) == 0) {
+    const auto world = sim::World::load(opt_.calibration.substr(6));
+    vision::StereoCalibration c;
+    c.left = c.right = world->rig().left;
+    c.T_R_L = core::Isometry3::Identity();
+    c.T_R_L.translation() = Eigen::Vector3d(-world->rig().baseline, 0, 0);
+    c.T_B_L = world->rig().T_B_C;
+    c.rectified = true;
+    c.source = opt_.calibration;
+    make_frontend(c);
+  } else if (opt_.calibration != "camera_info") {
+    auto c = vision::load_stereo_calibration(opt_.calibration);
+    if (!c) throw std::runtime_error("calibration: " + c.error().detail);
+    make_frontend(*c);
+  }
+
+  // Track ids must stay unique across restarts of this service: offset them by the start time (ns).
+  const std::uint64_t id_base = static_cast<std::uint64_t>(core::wall_now_ns());
+  std::optional<core::TimeNs> prev_stamp;
+  std::uint64_t frames = 0;
+  while (!ctx.stop.stop_requested()) {
+    Pending L, R;
+    std::optional<core::Pose2> prev_pose, cur_pose;
+    {
+      std::unique_lock<std::mutex> lock(m);
+      cv.wait_for(lock, std::chrono::milliseconds(100));
+      if (!frontend && info_left && info_right) {
+        auto c = service::calibration_from_camera_infos(*info_left, *info_right, T_B_L);
+        if (!c) {
+          ctx.counters->rejected("calibration");
+          ctx.log->error("unusable camera_info: {}", c.error().detail);
+          info_left.reset();
+          info_right.reset();
+          continue;
+        }
+        make_frontend(*c);
+      }
+      // Drop images whose partner never came, then take the oldest complete pair.
+      const core::TimeNs now = core::steady_now_ns();
+      for (auto* side : {&lefts, &rights}) {
+        for (auto it = side->begin(); it != side->end();) {
+          const auto* other = side == &lefts ? &rights : &lefts;
+          if (!other->count(it->first) && core::to_seconds(now - it->second.arrived_ns) > opt_.pair_timeout_s) {
+            ctx.counters->dropped("unpaired");
+            it = side->erase(it);
+          } else {
+            ++it;
+          }
+        }
+      }
+      std::vector<core::TimeNs> complete;
+      for (const auto& [t, p] : lefts)
+        if (rights.count(t)) complete.push_back(t);
+      if (complete.empty() || !frontend) continue;
+      while (complete.size() > static_cast<std::size_t>(opt_.queue_depth)) {
+        lefts.erase(complete.front());
+        rights.erase(complete.front());
+        complete.erase(complete.begin());
+        ctx.counters->dropped("overload");
+      }
+      const core::TimeNs t = complete.front();
+      L = std::move(lefts[t]);
+      R = std::move(rights[t]);
+      lefts.erase(t);
+      rights.erase(t);
+      // Anything older than this pair can never be completed now.
+      lefts.erase(lefts.begin(), lefts.lower_bound(t));
+      rights.erase(rights.begin(), rights.lower_bound(t));
+      cur_pose = odom.at(t);
+      if (prev_stamp) prev_pose = odom.at(*prev_stamp);
+    }
+    auto lm = vision::to_gray_mat(L.image);
+    auto rm = vision::to_gray_mat(R.image);
+    if (!lm || !rm) {
+      ctx.counters->rejected(lm ? rm.error().kind : lm.error().kind);
+      continue;
+    }
+    core::Isometry3 T_prev_curr = core::Isometry3::Identity();
+    if (prev_pose && cur_pose) T_prev_curr = core::to_isometry(core::Pose2::between(*prev_pose, *cur_pose));
+    else if (prev_stamp) ctx.counters->count("no_odometry_prediction");
+    const core::TimeNs stamp = L.image.header.stamp_ns;
+    if (prev_stamp && stamp <= *prev_stamp) {
+      ctx.counters->rejected("out_of_order");
+      continue;
+    }
+    auto frame = frontend->process(*lm, *rm, stamp, T_prev_curr);
+    if (!frame) {
+      ctx.counters->rejected(frame.error().kind);
+      ctx.log->warn("frame {} rejected: {}", stamp, frame.error().detail);
+      continue;
+    }
+    prev_stamp = stamp;
+    for (auto& f : frame->features)
+      if (f.track_id != 0) f.track_id += id_base;
+    frame->capture_wall_ns = L.capture_wall_ns;
+    frame->processed_wall_ns = core::wall_now_ns();
+    if (pub.publish(*frame)) ctx.counters->processed();
+    else ctx.counters->dropped("publish_failed");
+    ctx.counters->latency_ms(static_cast<double>(frame->processed_wall_ns - frame->capture_wall_ns) * 1e-6);
+    if (++frames % 100 == 0)
+      ctx.log->info("{} frames, {} features in the last ({:.1f} ms)", frames, frame->features.size(), frontend->last_timings().total_ms);
+  }
+  return 0;
+}
+
+}  // namespace dvslam::feature_frontend

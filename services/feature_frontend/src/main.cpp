@@ -1,0 +1,18 @@
+#include "dvslam/feature_frontend/feature_frontend.hpp"
+
+int main(int argc, char** argv) {
+  using namespace dvslam;
+  service::ServiceInfo info;
+  info.kind = "feature_frontend";
+  info.description = "stereo images → SURF features, 3D points with covariance, tracks (FeatureFrame on rt/dvslam/features)";
+  info.help_epilog =
+      "Config section `feature_frontend:` — calibration: camera_info | world:<name> | <file>, T_B_L (12 numbers),\n"
+      "T_B_L_world, queue_depth, pair_timeout_s, odometry_history_s, frontend_config (file), frontend: {surf, stereo,\n"
+      "triangulation, tracker, rectify, keep_unmatched, track, camera_id}.";
+  info.make = [](core::ConfigNode& section, core::ConfigNode&, service::Context& ctx) {
+    feature_frontend::Options opt;
+    opt.load(section);
+    return std::make_unique<feature_frontend::FeatureFrontend>(opt, ctx);
+  };
+  return service::run_main(argc, argv, info);
+}

@@ -1,0 +1,49 @@
+// Pieces of the service wiring that are pure logic: the front-end's odometry history (interpolation
+// at frame stamps, including the very first sample), camera_info ⇄ calibration.
+#include <gtest/gtest.h>
+
+#include "dvslam/feature_frontend/feature_frontend.hpp"
+#include "dvslam/service/camera_info.hpp"
+#include "test_support.hpp"
+
+using namespace dvslam;
+
+TEST(OdometryHistory, InterpolatesAndHandlesExactAndEdgeStamps) {
+  feature_frontend::OdometryHistory h;
+  EXPECT_FALSE(h.at(0).has_value());
+  h.add(0, {0, 0, 0}, 10);
+  ASSERT_TRUE(h.at(0).has_value());  // a frame exactly at the first odometry stamp
+  h.add(100, {1.0, 2.0, 3.1}, 10);
+  h.add(200, {2.0, 2.0, -3.1}, 10);
+  EXPECT_NEAR(h.at(50)->x, 0.5, 1e-12);
+  EXPECT_NEAR(h.at(100)->y, 2.0, 1e-12);
+  // Across ±π the heading is interpolated the short way.
+  EXPECT_NEAR(std::abs(h.at(150)->theta), M_PI, 1e-9);
+  EXPECT_FALSE(h.at(-1).has_value());
+  EXPECT_TRUE(h.at(250).has_value());                // just past the newest: held
+  EXPECT_FALSE(h.at(1'000'000'000).has_value());     // far past: unknown
+  h.add(150, {9, 9, 9}, 10);                         // older than the newest: ignored
+  EXPECT_EQ(h.size(), 3u);
+}
+
+TEST(CameraInfo, RoundTripsARawStereoCalibration) {
+  auto calib = vision::load_stereo_calibration(test::data_path("euroc_v101_micro/mav0"));
+  ASSERT_TRUE(calib) << calib.error().detail;
+  const auto [left, right] = service::camera_infos(*calib);
+  EXPECT_EQ(left.width, 752u);
+  EXPECT_LT(right.p[3], 0.0);  // −fx·baseline
+  auto back = service::calibration_from_camera_infos(left, right, calib->T_B_L);
+  ASSERT_TRUE(back) << back.error().detail;
+  EXPECT_FALSE(back->rectified);
+  EXPECT_NEAR(back->baseline(), calib->baseline(), 1e-9);
+  EXPECT_TRUE(back->T_R_L.isApprox(calib->T_R_L, 1e-9));
+  EXPECT_NEAR(back->left.distortion.k1, calib->left.distortion.k1, 1e-15);
+  // Both rectify to the same rig.
+  const vision::StereoRectifier a(*calib), b(*back);
+  EXPECT_NEAR(a.rig().left.fx, b.rig().left.fx, 1e-6);
+  EXPECT_NEAR(a.rig().baseline, b.rig().baseline, 1e-9);
+  // A camera_info without a right projection is refused.
+  auto broken = right;
+  broken.p = {};
+  EXPECT_FALSE(service::calibration_from_camera_infos(left, broken, calib->T_B_L));
+}
