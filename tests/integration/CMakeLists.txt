@@ -25,3 +25,13 @@ dvslam_gtest(test_launcher
   LABELS integration
   TIMEOUT 60)
 add_dependencies(test_launcher fake_service)
+
+# Deployment artefacts (compose files, deployment files, service configs, Dockerfile) are valid.
+add_test(NAME integration.deploy_files COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_deploy_files.sh)
+set_tests_properties(integration.deploy_files PROPERTIES LABELS integration TIMEOUT 300
+  ENVIRONMENT "DVSLAM_BINARY_DIR=${PROJECT_BINARY_DIR};DVSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+
+# The local deployment end to end (every service, evaluator, clean shutdown).
+add_test(NAME integration.local_deployment COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_local_deployment.sh)
+set_tests_properties(integration.local_deployment PROPERTIES LABELS integration TIMEOUT 300 RUN_SERIAL TRUE
+  ENVIRONMENT "DVSLAM_BINARY_DIR=${PROJECT_BINARY_DIR};DVSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")

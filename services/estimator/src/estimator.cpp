@@ -1,5 +1,7 @@
 #include "dvslam/estimator/estimator.hpp"
 
+#include <algorithm>
+#include <cstdlib>
 #include <deque>
 #include <mutex>
 #include <unordered_map>
@@ -32,6 +34,33 @@ void Options::load(core::ConfigNode& n) {
     if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_')) n.fail("instance", "use letters, digits and '_' (it is a topic name part)");
 }
 
+void GroundTruthStart::add_ground_truth(core::TimeNs stamp_ns, const core::Pose2& pose) {
+  if (!history_.empty() && stamp_ns <= history_.back().first) return;  // out of order: ignored
+  history_.emplace_back(stamp_ns, pose);
+  while (history_.size() > 600) history_.pop_front();
+}
+
+std::optional<core::Pose2> GroundTruthStart::at(core::TimeNs t, core::TimeNs tolerance_ns) const {
+  if (history_.empty()) return std::nullopt;
+  auto it = std::lower_bound(history_.begin(), history_.end(), t, [](const auto& a, core::TimeNs x) { return a.first < x; });
+  if (it != history_.end() && it->first == t) return it->second;
+  if (it != history_.end() && it != history_.begin()) {
+    const auto& [t0, p0] = *(it - 1);
+    const auto& [t1, p1] = *it;
+    const double a = static_cast<double>(t - t0) / static_cast<double>(t1 - t0);
+    return core::Pose2{p0.x + a * (p1.x - p0.x), p0.y + a * (p1.y - p0.y), core::wrap_angle(p0.theta + a * core::wrap_angle(p1.theta - p0.theta))};
+  }
+  const auto& nearest = it == history_.end() ? history_.back() : history_.front();
+  if (std::llabs(nearest.first - t) <= tolerance_ns) return nearest.second;
+  return std::nullopt;
+}
+
+std::optional<std::size_t> GroundTruthStart::anchor(const std::deque<core::Odometry>& odometry) const {
+  for (std::size_t i = 0; i < odometry.size(); ++i)
+    if (at(odometry[i].header.stamp_ns)) return i;
+  return std::nullopt;
+}
+
 Estimator::Estimator(const Options& opt, core::ConfigNode& filter_section, service::Context& ctx) : opt_(opt) {
   auto model = std::make_shared<estimation::StereoPointModel>();
   auto filter = estimation::make_filter(opt_.filter, model, opt_.common, &filter_section);
@@ -43,7 +72,7 @@ int Estimator::run(service::Context& ctx) {
   std::mutex m;
   std::deque<core::Odometry> odom_in;
   std::deque<core::PlaceMatch> matches_in;
-  std::optional<core::PoseWithCovarianceStamped> first_gt;
+  GroundTruthStart gt_start;
   transport::Subscriber<core::Odometry> odom(ctx.participant, tp::kOdometry, tp::qos::kOdometry, ctx.counters,
                                              [&](core::Odometry&& o, const transport::SampleMeta&) {
                                                std::lock_guard<std::mutex> lock(m);
@@ -66,7 +95,7 @@ int Estimator::run(service::Context& ctx) {
         ctx.participant, tp::kGroundTruth, tp::qos::kGroundTruth, nullptr,
         [&](core::PoseWithCovarianceStamped&& p, const transport::SampleMeta&) {
           std::lock_guard<std::mutex> lock(m);
-          if (!first_gt) first_gt = std::move(p);
+          gt_start.add_ground_truth(p.header.stamp_ns, p.pose2());
         },
         so);
   }
@@ -119,7 +148,7 @@ int Estimator::run(service::Context& ctx) {
       core::LandmarkArray map;
       map.header = h;
       map.filter = opt_.instance;
-      for (const auto& l : pipeline_->filter().landmarks()) {
+      for (const auto& l : pipeline_->map()) {  // the filter's landmarks and the archived ones
         if (l.mean.size() < 3) continue;
         core::Landmark out;
         out.id = l.id;
@@ -137,6 +166,8 @@ int Estimator::run(service::Context& ctx) {
                     pipeline_->filter().num_landmarks(), r.step_time_us);
   };
 
+  std::deque<core::Odometry> pre_start;  // odometry received before the ground-truth start
+  core::TimeNs start_stamp = 0;
   std::deque<core::FeatureFrame> waiting_frames;  // frames kept until their results are published
   while (!ctx.stop.stop_requested()) {
     auto fr = features.wait_take(std::chrono::milliseconds(20));
@@ -146,13 +177,24 @@ int Estimator::run(service::Context& ctx) {
       std::lock_guard<std::mutex> lock(m);
       odo.swap(odom_in);
       pms.swap(matches_in);
-      if (!pipeline_->initialized() && first_gt) {
-        pipeline_->initialize(first_gt->pose2(), P0);
-        ctx.log->info("initialized at the ground-truth pose ({:.3f}, {:.3f}, {:.3f})", first_gt->pose2().x, first_gt->pose2().y,
-                      first_gt->pose2().theta);
+      if (!pipeline_->initialized()) {
+        // Before the start: keep the odometry (bounded) until the ground truth covers one of its stamps.
+        for (auto& o : odo) pre_start.push_back(std::move(o));
+        odo.clear();
+        while (pre_start.size() > 5000) pre_start.pop_front();
+        if (auto i = gt_start.anchor(pre_start)) {
+          const auto r0 = *gt_start.at(pre_start[*i].header.stamp_ns);
+          pipeline_->initialize(r0, P0);
+          start_stamp = pre_start[*i].header.stamp_ns;
+          ctx.log->info("initialized at the ground-truth pose ({:.3f}, {:.3f}, {:.3f}) at t = {:.3f} s (first odometry sample it covers)",
+                        r0.x, r0.y, r0.theta, static_cast<double>(start_stamp) * 1e-9);
+          odo.assign(pre_start.begin() + static_cast<std::ptrdiff_t>(*i), pre_start.end());
+          pre_start.clear();
+        }
       }
     }
     if (!pipeline_->initialized()) continue;
+    if (fr && fr->msg.header.stamp_ns < start_stamp) fr.reset();  // before the start: nothing to predict from
     for (const auto& o : odo) pipeline_->add_odometry(o);
     for (const auto& pm : pms) {
       const auto n = pipeline_->add_place_match(pm);
@@ -174,11 +216,13 @@ int Estimator::run(service::Context& ctx) {
       publish(r, frame);
       if (frame) waiting_frames.pop_front();
     }
-    const auto& pc = pipeline_->counters();
-    (void)pc;
   }
   for (const auto& r : pipeline_->flush()) publish(r, nullptr);
-  ctx.log->info("{} frames processed; {} landmarks", frames, pipeline_->filter().num_landmarks());
+  const auto& pc = pipeline_->counters();
+  ctx.log->info("{} frames processed; {} landmarks in the filter, {} archived ({} archivings, {} reactivations); odometry: {} samples, "
+                "{} out of order, {} gaps; {} frames extrapolated, {} out of order",
+                frames, pipeline_->filter().num_landmarks(), pipeline_->archived_landmarks(), pc.archived, pc.reactivated, pc.odometry,
+                pc.odometry_out_of_order, pc.odometry_gaps, pc.extrapolated, pc.frames_out_of_order);
   return 0;
 }
 

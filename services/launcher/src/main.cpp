@@ -24,7 +24,7 @@ int main(int argc, char** argv) {
   std::string file, out_dir, log_level = "info";
   std::vector<std::string> only;
   double duration_s = 0, timeout_s = 0;
-  bool no_eval = false, demo = false;
+  bool no_eval = false, demo = false, check = false;
   app.add_option("deployment", file, "deployment file, e.g. deploy/local.yaml")->required()->check(CLI::ExistingFile);
   app.add_option("-o,--out", out_dir, "output folder for logs, summary.json, CSVs and plots (default out/<deployment>)");
   app.add_option("--only", only, "start only these services (names)")->delimiter(',');
@@ -33,11 +33,20 @@ int main(int argc, char** argv) {
   app.add_flag("--no-evaluator", no_eval, "do not evaluate even if the deployment enables it");
   app.add_flag("--demo", demo, "print the summary table at the end (used by ./dvslam demo)");
   app.add_option("-l,--log-level", log_level, "launcher log level");
+  app.add_flag("--check", check, "validate the deployment file (and that every config it names exists), list its services, exit");
   CLI11_PARSE(app, argc, argv);
 
   try {
     core::set_log_level(log_level);
     launcher::Deployment dep = launcher::Deployment::load(file);
+    if (check) {
+      std::cout << "deployment '" << dep.name << "': " << dep.services.size() << " services";
+      if (!dep.transport_profile.empty()) std::cout << ", profile " << dep.transport_profile;
+      if (!dep.discovery_server.empty()) std::cout << ", discovery server " << dep.discovery_server;
+      std::cout << "\n";
+      for (const auto& s : dep.services) std::cout << "  " << s.name << ": " << s.program << (s.config.empty() ? "" : " --config " + s.config) << "\n";
+      return 0;
+    }
     if (out_dir.empty()) out_dir = "out/" + dep.name;
     std::filesystem::create_directories(out_dir);
     std::signal(SIGINT, on_signal);

@@ -1,10 +1,14 @@
 #include "dvslam/launcher/report.hpp"
 
 #include <cmath>
+#include <cstdio>
+#include <map>
 #include <fstream>
 #include <iomanip>
 #include <nlohmann/json.hpp>
 #include <sstream>
+
+#include "dvslam/eval/plot.hpp"
 
 namespace dvslam::launcher {
 
@@ -43,10 +47,71 @@ std::string summary_json(const RunSummary& s, const std::vector<ServiceReport>& 
   return j.dump(2);
 }
 
+core::Status write_trajectory_plot(const std::string& path, const Evaluator& evaluator, const std::vector<std::string>& filters) {
+  // Left: top view of the ground truth, each estimator's trajectory and its map; right: position
+  // error over time per estimator (matched by stamp, as the RMSE is computed).
+  eval::Axes top;
+  top.title = "trajectories and maps (top view)";
+  top.xlabel = "x [m]";
+  top.ylabel = "y [m]";
+  top.equal_aspect = true;
+  eval::Axes err;
+  err.title = "position error";
+  err.xlabel = "t [s]";
+  err.ylabel = "error [m]";
+  const auto gt = evaluator.ground_truth();
+  std::map<core::TimeNs, Eigen::Vector2d> gt_at;
+  eval::Series g;
+  g.label = "ground truth";
+  for (const auto& p : gt) {
+    g.x.push_back(p.position.x());
+    g.y.push_back(p.position.y());
+    gt_at[p.header.stamp_ns] = p.position.head<2>();
+  }
+  const core::TimeNs t0 = gt.empty() ? 0 : gt.front().header.stamp_ns;
+  int colour = 1;
+  for (const auto& f : filters) {
+    eval::Series lm;
+    lm.style = eval::Series::Style::kMarkers;
+    lm.label = f + " map";
+    for (const auto& l : evaluator.map(f)) {
+      lm.x.push_back(l.position.x());
+      lm.y.push_back(l.position.y());
+    }
+    lm.color = eval::palette(colour);
+    lm.marker_size = 3;
+    eval::Series tr, e;
+    tr.label = f;
+    e.label = f;
+    tr.color = e.color = eval::palette(colour);
+    for (const auto& p : evaluator.poses(f)) {
+      tr.x.push_back(p.position.x());
+      tr.y.push_back(p.position.y());
+      if (auto it = gt_at.find(p.header.stamp_ns); it != gt_at.end()) {
+        e.x.push_back(core::to_seconds(p.header.stamp_ns - t0));
+        e.y.push_back((p.position.head<2>() - it->second).norm());
+      }
+    }
+    if (!lm.x.empty()) top.series.push_back(std::move(lm));
+    top.series.push_back(std::move(tr));
+    err.series.push_back(std::move(e));
+    ++colour;
+  }
+  g.color = eval::palette(0);
+  top.series.push_back(std::move(g));
+  return eval::save_png(path, eval::render_grid({top, err}, 2, cv::Size(800, 700), "dvslam: estimators against the ground truth"));
+}
+
 void write_run_outputs(const std::string& dir, const RunSummary& s, const std::vector<ServiceReport>& services,
                        const Evaluator& evaluator) {
   std::ofstream(dir + "/summary.json") << summary_json(s, services) << "\n";
   evaluator.write_csvs(dir);
+  std::vector<std::string> filters;
+  for (const auto& e : s.estimators) filters.push_back(e.filter);
+  if (!evaluator.ground_truth().empty()) {
+    if (auto st = write_trajectory_plot(dir + "/trajectory.png", evaluator, filters); !st)
+      std::fprintf(stderr, "[launcher] cannot write %s/trajectory.png: %s\n", dir.c_str(), st.error().detail.c_str());
+  }
 }
 
 std::string summary_table(const RunSummary& s, const std::vector<ServiceReport>& services) {

@@ -79,12 +79,16 @@ void Supervisor::spawn(Child& c) {
   int pipefd[2];
   if (::pipe2(pipefd, O_CLOEXEC) != 0) throw std::runtime_error("pipe: " + std::string(std::strerror(errno)));
   std::vector<std::string> args = {resolve_program(c.spec.program)};
-  if (!c.spec.config.empty()) {
+  // Our services take --config/--name; other programs (e.g. `fastdds discovery`) get their args only.
+  const bool ours = std::filesystem::path(c.spec.program).filename().string().rfind("dvslam-", 0) == 0;
+  if (ours && !c.spec.config.empty()) {
     args.push_back("--config");
     args.push_back(c.spec.config);
   }
-  args.push_back("--name");
-  args.push_back(c.spec.name);
+  if (ours) {
+    args.push_back("--name");
+    args.push_back(c.spec.name);
+  }
   for (const auto& a : c.spec.args) args.push_back(a);
 
   std::map<std::string, std::string> env;

@@ -6,6 +6,7 @@
 
 #include <set>
 
+#include "dvslam/estimation/filter_factory.hpp"
 #include "dvslam/estimation/slam_pipeline.hpp"
 
 using namespace dvslam;
@@ -206,4 +207,95 @@ TEST(SlamPipeline, TrackLengthLimitsAndPlaceMatchAliases) {
   q.restore(st);
   EXPECT_EQ(q.landmark_of(100), 4u);
   EXPECT_EQ(q.last_odometry_stamp(), p.last_odometry_stamp());
+}
+
+TEST(SlamPipeline, ActiveWindowArchivesUnseenLandmarksExactlyAndReactivatesThem) {
+  auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
+  const SlamFilter* f = filt.get();
+  SlamPipelineOptions opt;
+  opt.min_track_length = 1;
+  opt.max_active_landmarks = 10;
+  opt.archive_unseen_frames = 2;
+  SlamPipeline p(std::move(filt), opt);
+  p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
+  for (core::TimeNs t = 0; t <= 2000 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> first, second;
+  for (std::uint64_t id = 1; id <= 8; ++id) first.push_back({id, 5});
+  for (std::uint64_t id = 11; id <= 18; ++id) second.push_back({id, 5});
+  std::uint64_t k = 0;
+  for (int i = 0; i < 3; ++i, ++k) p.add_frame(frame_at(static_cast<core::TimeNs>(100 * (k + 1)) * kMs, k, first), 0);
+  ASSERT_EQ(f->num_landmarks(), 8u);
+  const auto before = f->landmark(3);
+  ASSERT_TRUE(before);
+  // 16 landmarks > 10: the 8 unseen ones leave the filter (down to 80 % of the bound at most), the map keeps all.
+  p.add_frame(frame_at(static_cast<core::TimeNs>(100 * (k + 1)) * kMs, k, second), 0);
+  ++k;
+  const auto b = p.add_frame(frame_at(static_cast<core::TimeNs>(100 * (k + 1)) * kMs, k, second), 0);
+  ++k;
+  ASSERT_EQ(b.size(), 1u);
+  // The first set becomes eligible once unseen for archive_unseen_frames frames.
+  p.add_frame(frame_at(static_cast<core::TimeNs>(100 * (k + 1)) * kMs, k, second), 0);
+  ++k;
+  EXPECT_LE(f->num_landmarks(), 10u);
+  EXPECT_GE(p.archived_landmarks(), 6u);
+  EXPECT_EQ(p.map().size(), 16u);
+  std::set<std::uint64_t> ids;
+  for (const auto& l : p.map()) ids.insert(l.id);
+  EXPECT_EQ(ids.size(), 16u);  // nothing lost, nothing duplicated
+  EXPECT_FALSE(f->has_landmark(1));
+  EXPECT_GT(p.counters().archived, 0u);
+  // Re-observing an archived landmark brings it back with the archived estimate as its prior.
+  const auto archived = [&] {
+    for (const auto& l : p.map())
+      if (l.id == 1) return l;
+    return LandmarkEstimate{};
+  }();
+  ASSERT_EQ(archived.id, 1u);
+  p.add_frame(frame_at(static_cast<core::TimeNs>(100 * (k + 1)) * kMs, k, {{1, 6}}), 0);
+  EXPECT_TRUE(f->has_landmark(1));
+  EXPECT_EQ(p.counters().reactivated, 1u);
+  EXPECT_EQ(p.map().size(), 16u);
+  const auto back = f->landmark(1);
+  ASSERT_TRUE(back);
+  // The archived estimate is the prior: the new observation alone (this frame's point in the world
+  // frame) would put the landmark elsewhere (the test's features do not move with the robot); the
+  // fused estimate lies strictly between, and its covariance is no larger than the archived marginal.
+  const auto r = f->pose();
+  const Eigen::Vector3d alone(r.x + 2.0 * std::cos(r.theta) - 0.1 * std::sin(r.theta), r.y + 2.0 * std::sin(r.theta) + 0.1 * std::cos(r.theta),
+                              0.5);
+  EXPECT_GT((alone - archived.mean.head<3>()).norm(), 0.1);
+  EXPECT_LT((back->mean.head<3>() - archived.mean.head<3>()).norm(), (alone - archived.mean.head<3>()).norm());
+  EXPECT_LT((back->mean.head<3>() - alone).norm(), (alone - archived.mean.head<3>()).norm());
+  EXPECT_LE(back->covariance.trace(), archived.covariance.trace() + 1e-12);
+  EXPECT_EQ(back->observations, archived.observations + 1);
+}
+
+TEST(SlamPipeline, ArchivingIsExactMarginalizationOfTheCovarianceState) {
+  // Removing landmarks from a covariance filter keeps the rest of the joint covariance unchanged.
+  auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
+  filt->initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-4);
+  std::vector<Observation> obs;
+  for (std::uint64_t id = 1; id <= 4; ++id) {
+    Observation o;
+    o.landmark_id = id;
+    o.z = Eigen::Vector3d(2.0 + 0.3 * static_cast<double>(id), 0.2 * static_cast<double>(id) - 0.5, 0.4);
+    o.R = Eigen::Matrix3d::Identity() * 1e-3;
+    obs.push_back(o);
+  }
+  filt->update(obs);
+  filt->predict({0.1, 0.5, 0.1, Eigen::Matrix2d::Identity() * 1e-3});
+  filt->update(obs);
+  ASSERT_TRUE(filt->supports_archiving());
+  const auto P_rr = filt->pose_covariance();
+  const auto l4 = *filt->landmark(4);
+  const auto pose = filt->pose();
+  EXPECT_EQ(filt->remove_landmarks({2, 3}), 2u);
+  EXPECT_EQ(filt->num_landmarks(), 2u);
+  EXPECT_TRUE(filt->pose_covariance().isApprox(P_rr, 1e-14));
+  EXPECT_NEAR(filt->pose().x, pose.x, 1e-15);
+  const auto l4b = *filt->landmark(4);
+  EXPECT_TRUE(l4b.mean.isApprox(l4.mean, 1e-14));
+  EXPECT_TRUE(l4b.covariance.isApprox(l4.covariance, 1e-14));
+  EXPECT_EQ(filt->landmark_ids(), (std::vector<std::uint64_t>{1, 4}));
+  EXPECT_FALSE(filt->insert_landmark(l4));  // already present
 }

@@ -1,0 +1,10 @@
+# estimator: seif on the live streams, publishing rt/dvslam/seif/{pose,map,diagnostics}.
+service: {name: estimator-seif}
+estimator:
+  filter: seif
+  instance: seif
+  initial_pose_from_ground_truth: true   # evaluation convention: start at the true initial pose
+  map_every: 20
+  # Tracks from a real front-end contain wrong associations: gate known-id updates with the χ² test
+  # (the paper's oracle-id simulation does not need it).
+  common: {gate_known_ids: true}

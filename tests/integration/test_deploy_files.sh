@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Every deployment artefact is valid without running it: each compose file passes Debian's
+# `docker-compose config`, each deployment file loads in dvslam-launch --check, each service config
+# is accepted by its program (--print-config constructs the service: world, calibration, options),
+# and the Dockerfile builds with exactly the steps ./dvslam runs.
+set -euo pipefail
+SRC="${DVSLAM_SOURCE_DIR:?}"
+BIN="${DVSLAM_BINARY_DIR:?}/bin"
+fail=0
+command -v docker-compose >/dev/null || { echo "FAIL: docker-compose missing (./dvslam deps installs it)"; exit 1; }
+for f in "$SRC"/deploy/compose/*.yml; do
+  if DVSLAM_BACKEND=192.0.2.1 docker-compose -f "$f" config -q; then echo "ok   compose $(basename "$f")"
+  else echo "FAIL compose $f"; fail=1; fi
+done
+# A compose file that is wrong must fail (the check can fail).
+bad="$(mktemp --suffix=.yml)"
+printf 'services:\n  x:\n    image: dvslam\n    network_mode: host\n    ports: [oops\n' > "$bad"
+if docker-compose -f "$bad" config -q 2>/dev/null; then echo "FAIL: a malformed compose file was accepted"; fail=1; fi
+rm -f "$bad"
+for f in "$SRC"/deploy/*.yaml; do
+  if out="$("$BIN/dvslam-launch" "$f" --check 2>&1)"; then echo "ok   deployment $(basename "$f"): $(echo "$out" | head -1)"
+  else echo "FAIL deployment $f: $out"; fail=1; fi
+done
+program_of() {
+  case "$(basename "$1")" in
+    camera_*) echo dvslam-camera-capture ;;
+    odometry_*) echo dvslam-odometry-bridge ;;
+    frontend*) echo dvslam-feature-frontend ;;
+    estimator_*) echo dvslam-estimator ;;
+    place*) echo dvslam-place-recognition ;;
+    *) echo "" ;;
+  esac
+}
+for f in "$SRC"/deploy/config/*.yaml; do
+  prog="$(program_of "$f")"
+  [ -n "$prog" ] || { echo "FAIL: no program known for $f"; fail=1; continue; }
+  if out="$(DVSLAM_DOMAIN_ID=${DVSLAM_TEST_DOMAIN:-231} "$BIN/$prog" --config "$f" --print-config 2>&1)"; then echo "ok   config $(basename "$f") ($prog)"
+  else echo "FAIL config $f ($prog): $out" | head -5; fail=1; fi
+done
+# The image is built by the entry script's own steps.
+grep -q '^RUN ./dvslam deps' "$SRC/docker/Dockerfile" || { echo "FAIL: Dockerfile does not install with ./dvslam deps"; fail=1; }
+grep -q './dvslam build' "$SRC/docker/Dockerfile" || { echo "FAIL: Dockerfile does not build with ./dvslam build"; fail=1; }
+grep -q 'dvslam deps --runtime' "$SRC/docker/Dockerfile" || { echo "FAIL: runtime stage does not use ./dvslam deps --runtime"; fail=1; }
+[ "$fail" = 0 ] && echo "PASS: compose files, deployments, service configs and Dockerfile are valid"
+exit "$fail"

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# The local deployment end to end on a short synthetic run (deploy/local.yaml under dvslam-launch):
+# every service comes up, poses of every estimator arrive, their position RMSE against the ground
+# truth is below a bound, and everything shuts down cleanly with exit code 0 and no restart.
+set -euo pipefail
+SRC="${DVSLAM_SOURCE_DIR:?}"
+BIN="${DVSLAM_BINARY_DIR:?}/bin"
+DURATION="${DVSLAM_TEST_DURATION:-30}"
+BOUND="${DVSLAM_TEST_RMSE_BOUND:-0.15}"
+OUT="$(mktemp -d)"
+trap 'rm -rf "$OUT"' EXIT
+export DVSLAM_DOMAIN_ID="${DVSLAM_TEST_DOMAIN:-$((100 + RANDOM % 100))}"
+echo "local deployment for ${DURATION} s on domain $DVSLAM_DOMAIN_ID"
+"$BIN/dvslam-launch" "$SRC/deploy/local.yaml" --duration "$DURATION" --timeout $((DURATION + 90)) --out "$OUT" > "$OUT/launch.log" 2>&1 || {
+  rc=$?; tail -40 "$OUT/launch.log"; echo "FAIL: dvslam-launch exited with $rc"; exit 1; }
+python3 - "$OUT/summary.json" "$BOUND" "$DURATION" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1])); bound = float(sys.argv[2]); duration = float(sys.argv[3])
+bad = []
+for svc in s["services"]:
+    print(f"  service {svc['name']:18s} exit {svc['exit_code']} restarts {svc['restarts']} cpu {svc['cpu_s']:.1f} s")
+    if svc["exit_code"] != 0 or svc["restarts"] != 0: bad.append(f"{svc['name']} exit {svc['exit_code']} restarts {svc['restarts']}")
+min_poses = int(0.5 * 10 * duration)  # 10 Hz camera; allow a slow start
+for e in s["estimators"]:
+    print(f"  estimator {e['filter']:8s} poses {e['poses']} rmse_position {e['rmse_position']:.3f} m")
+    if e["poses"] < min_poses: bad.append(f"{e['filter']}: {e['poses']} poses < {min_poses}")
+    if not (e["rmse_position"] is not None and e["rmse_position"] <= bound): bad.append(f"{e['filter']}: rmse {e['rmse_position']} > {bound}")
+if len(s["estimators"]) < 2: bad.append("fewer than 2 estimators evaluated")
+print(f"  frames published {s['frames_published']} processed {s['frames_processed']}, latency p50 {s['latency_ms_p50']:.1f} ms")
+if bad:
+    print("FAIL: " + "; ".join(bad)); sys.exit(1)
+print("PASS: local deployment")
+PY
