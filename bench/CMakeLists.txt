@@ -10,3 +10,8 @@ if(mrpt-slam_FOUND)
 else()
   message(STATUS "dvslam: MRPT (mrpt-slam) not found: the MRPT peer benchmark is not built")
 endif()
+
+# Raw Fast DDS latency of the pipeline's payloads (the baseline of the pipeline latency benchmark).
+dvslam_executable(dvslam_bench_transport OUTPUT dvslam-bench-transport
+  SOURCES transport/main.cpp
+  LIBS dvslam::transport CLI11::CLI11 nlohmann_json::nlohmann_json)

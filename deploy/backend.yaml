@@ -3,7 +3,7 @@
 # discovery finds the robot's writers either way (multicast; see backend-ds.yaml without multicast).
 deployment:
   name: backend
-  transport: {profile: dvslam_lan}
+  transport: {profile: dvslam_udp}
   startup_delay_s: 2
   stop_timeout_s: 10
 services:

@@ -2,12 +2,13 @@
 # else runs on the backend (deploy/backend.yaml), reached over DDS on the robot's network.
 #   robot$   dvslam-launch deploy/robot.yaml
 #   backend$ dvslam-launch deploy/backend.yaml
-# Multicast discovery by default; where the network has no multicast (Wi-Fi, docker, cloud) run the
-# backend's Discovery Server variant (deploy/backend-ds.yaml) and start the robot with
+# UDP with multicast discovery by default (no shared memory: the two hosts share nothing). Where the
+# network has no multicast (Wi-Fi, docker, cloud) run the backend's Discovery Server variant
+# (deploy/backend-ds.yaml) and start the robot with
 #   DVSLAM_DISCOVERY_SERVER=<backend ip>:11811 dvslam-launch deploy/robot.yaml
 deployment:
   name: robot
-  transport: {profile: dvslam_lan}
+  transport: {profile: dvslam_udp}
   startup_delay_s: 1
   stop_timeout_s: 10
 services:

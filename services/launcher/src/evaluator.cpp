@@ -31,6 +31,13 @@ Evaluator::Evaluator(transport::Participant& participant, std::vector<std::strin
         status_[m.service] = std::move(m);
       },
       so);
+  features_sub_ = std::make_unique<transport::Subscriber<core::FeatureFrame>>(
+      participant, tp::kFeatures, tp::qos::kFeatures, nullptr,
+      [this](core::FeatureFrame&& m, const transport::SampleMeta&) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (m.capture_wall_ns > 0 && m.processed_wall_ns > 0) frame_wall_[m.header.stamp_ns] = {m.capture_wall_ns, m.processed_wall_ns};
+      },
+      so);
   for (const auto& name : names_) {
     auto f = std::make_unique<PerFilter>();
     PerFilter* fp = f.get();
@@ -109,6 +116,15 @@ RunSummary Evaluator::summarize() const {
   }
   s.latency_ms_p50 = core::percentile(all_lat, 0.5);
   s.latency_ms_p99 = core::percentile(all_lat, 0.99);
+  std::vector<double> fe, es;
+  for (const auto& [stamp, w] : frame_wall_) fe.push_back(static_cast<double>(w.second - w.first) * 1e-6);
+  for (const auto& name : names_)
+    for (const auto& [stamp, rx] : filters_.at(name)->pose_rx_wall)
+      if (auto it = frame_wall_.find(stamp); it != frame_wall_.end()) es.push_back(static_cast<double>(rx - it->second.second) * 1e-6);
+  s.frontend_hop_ms_p50 = core::percentile(fe, 0.5);
+  s.frontend_hop_ms_p99 = core::percentile(fe, 0.99);
+  s.estimator_hop_ms_p50 = core::percentile(es, 0.5);
+  s.estimator_hop_ms_p99 = core::percentile(es, 0.99);
   if (auto it = status_.find(camera_service_); it != status_.end()) s.frames_published = it->second.processed;
   if (auto it = status_.find(frontend_service_); it != status_.end()) s.frames_processed = it->second.processed;
   return s;

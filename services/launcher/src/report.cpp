@@ -35,6 +35,10 @@ std::string summary_json(const RunSummary& s, const std::vector<ServiceReport>& 
   j["ground_truth_poses"] = s.ground_truth_poses;
   j["latency_ms_p50"] = num(s.latency_ms_p50);
   j["latency_ms_p99"] = num(s.latency_ms_p99);
+  j["hops"] = {{"capture_to_features_ms_p50", num(s.frontend_hop_ms_p50)},
+               {"capture_to_features_ms_p99", num(s.frontend_hop_ms_p99)},
+               {"features_to_pose_ms_p50", num(s.estimator_hop_ms_p50)},
+               {"features_to_pose_ms_p99", num(s.estimator_hop_ms_p99)}};
   j["services"] = nlohmann::json::array();
   for (const auto& r : services) {
     j["services"].push_back({{"name", r.name},
@@ -124,7 +128,9 @@ std::string summary_table(const RunSummary& s, const std::vector<ServiceReport>&
       << std::setw(12) << e.latency_ms_p50 << " / " << e.latency_ms_p99 << "\n";
   }
   t << "\n  frames published " << s.frames_published << ", processed " << s.frames_processed << "; capture -> pose latency p50 "
-    << std::setprecision(1) << s.latency_ms_p50 << " ms, p99 " << s.latency_ms_p99 << " ms\n\n";
+    << std::setprecision(1) << s.latency_ms_p50 << " ms, p99 " << s.latency_ms_p99 << " ms\n"
+    << "  per hop p50/p99: capture -> features " << s.frontend_hop_ms_p50 << " / " << s.frontend_hop_ms_p99
+    << " ms, features -> pose " << s.estimator_hop_ms_p50 << " / " << s.estimator_hop_ms_p99 << " ms\n\n";
   t << "  service              pid    cpu [s]  max rss [MB]  restarts  exit\n";
   for (const auto& r : services) {
     t << "  " << std::left << std::setw(18) << r.name << std::right << std::setw(7) << r.pid << std::setprecision(1) << std::setw(11)

@@ -29,6 +29,9 @@ struct RunSummary {
   std::uint64_t frames_published{0}, frames_processed{0};
   std::size_t ground_truth_poses{0};
   double latency_ms_p50{0}, latency_ms_p99{0};
+  /// Per hop: capture → features published (image transport + front-end), features published → pose
+  /// received (feature transport + estimator + pose transport), over every estimator.
+  double frontend_hop_ms_p50{0}, frontend_hop_ms_p99{0}, estimator_hop_ms_p50{0}, estimator_hop_ms_p99{0};
 };
 
 class Evaluator {
@@ -66,6 +69,8 @@ class Evaluator {
   std::map<std::string, std::unique_ptr<PerFilter>> filters_;
   std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> gt_sub_;
   std::unique_ptr<transport::Subscriber<core::ServiceStatus>> status_sub_;
+  std::unique_ptr<transport::Subscriber<core::FeatureFrame>> features_sub_;
+  std::map<core::TimeNs, std::pair<core::TimeNs, core::TimeNs>> frame_wall_;  ///< stamp → (capture, features published)
 };
 
 }  // namespace dvslam::launcher
