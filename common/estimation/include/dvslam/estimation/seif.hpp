@@ -1,0 +1,142 @@
+#pragma once
+/// The sparse extended information filter (SEIF; ALGORITHMS.md §5.4, PR ch. 12, Thrun et al. 2004).
+///
+/// Ω lives in block-sparse storage (block_sparse.hpp); the pose is linked only to the *active*
+/// landmarks, at most `max_active` of them after each update. One time step costs O(A² + K·deg),
+/// independent of the map size N:
+///   predict(u)     motion update (PR table 12.2) touching the pose and the active landmarks only;
+///   update(obs)    amortized mean recovery (pose + active + a round-robin batch of K passive
+///                  landmarks, coordinate descent, PR table 12.5) → sequential measurement updates
+///                  (Ω += Hᵀ R⁻¹ H, ξ += Hᵀ R⁻¹ (z − h(μ̄) + H μ̄)) or landmark initializations →
+///                  sparsification (PR table 12.4) of the least recently observed active landmarks.
+/// Exact recovery (sparse Cholesky, O(fill)) runs on demand: landmarks() (map output),
+/// recover_mean_exact() (before a checkpoint), pose_covariance() (option), and after every
+/// information change when `mean_recovery: exact` (a reference mode for tests).
+/// Data association of id-less observations and the optional NIS use the approximate marginal of
+/// (pose, landmark) from the landmark's Markov blanket (PR §12.6); candidate landmarks come from a
+/// spatial hash grid over the landmark means (O(visible), no scan of the map).
+///
+/// Frames/units: pose (x, y in m, θ in rad) in W; landmarks in the model's parameterization in W.
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dvslam/core/config.hpp"
+#include "dvslam/estimation/filter.hpp"
+
+namespace dvslam::estimation {
+
+struct SeifOptions {
+  FilterOptions filter;
+  /// A: active landmarks kept linked to the pose after each update (§5.4: 10..20).
+  int max_active{15};
+  /// Sparsify (PR table 12.4). Off: nothing is ever deactivated (the SEIF is then an EIF in sparse
+  /// storage, the test reference), and max_active is ignored.
+  bool sparsify{true};
+  /// "amortized" (constant time: coordinate descent on pose + active + batch per update) or "exact"
+  /// (sparse Cholesky μ = Ω⁻¹ ξ after every observation: O(fill), a reference mode).
+  std::string mean_recovery{"amortized"};
+  /// K: passive landmarks refreshed per update() by coordinate descent, round-robin over the map.
+  int recovery_batch{20};
+  /// Coordinate-descent sweeps over (pose, active landmarks) per update() before the observations.
+  int recovery_sweeps{2};
+  /// After each observation's information update, refresh μ of the observed landmark and the pose
+  /// by one coordinate-descent step (cheap; the next observation is linearized at the refined mean).
+  bool refine_after_observation{true};
+  /// Landmarks besides the observed one in a Markov blanket (PR §12.6) for approximate marginals.
+  int blanket_max{12};
+  /// Compute S and the NIS for every update (costs one blanket marginal per observation); otherwise
+  /// only when needed (id-less association, gate_known_ids) and nis_sum stays 0 for known ids.
+  bool nis{false};
+  /// pose_covariance(): "exact" (sparse Cholesky of Ω, O(fill), cached until the state changes) or
+  /// "blanket" (inverse of Ω over the pose and the active landmarks: constant time, overconfident).
+  std::string pose_covariance{"exact"};
+  /// landmarks(): exact marginal covariances (one sparse solve per landmark) up to this many
+  /// landmarks; Markov-blanket approximations above it.
+  int exact_map_covariance_max{500};
+  /// Spatial hash grid over landmark means (x, y) for association candidates: cell size (m) and the
+  /// search radius (m) around the observation's back-projected position.
+  double association_cell{2.0};
+  double association_radius{3.0};
+
+  /// YAML keys: max_active, sparsify, mean_recovery, recovery_batch, recovery_sweeps,
+  /// refine_after_observation, blanket_max, nis, pose_covariance, exact_map_covariance_max,
+  /// association_cell, association_radius, and those of load_filter_options (eif.hpp).
+  void load(core::ConfigNode& n);
+  /// Throws core::ConfigError naming the key.
+  void validate() const;
+};
+
+/// Counters of the SEIF's sparse structure (diagnostics, benchmarks).
+struct SeifStats {
+  std::size_t landmarks{0};
+  std::size_t active{0};
+  std::size_t links{0};        ///< landmark–landmark blocks (pairs)
+  std::size_t max_degree{0};   ///< most links of one landmark
+  std::size_t memory_bytes{0}; ///< approximate heap held by Ω's storage
+  std::uint64_t sparsifications{0};  ///< landmarks deactivated so far
+};
+
+class Seif final : public SlamFilter {
+ public:
+  /// Throws std::invalid_argument for a null model or an unsupported landmark dimension (2, 3, 6 are
+  /// supported), core::ConfigError for invalid options.
+  Seif(const SeifOptions& options, std::shared_ptr<const MeasurementModel> model);
+  ~Seif() override;
+  Seif(const Seif&) = delete;
+  Seif& operator=(const Seif&) = delete;
+
+  std::string kind() const override { return "seif"; }
+  void initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) override;
+  void predict(const Control& u) override;
+  UpdateReport update(const std::vector<Observation>& observations) override;
+  core::Pose2 pose() const override;
+  Eigen::Matrix3d pose_covariance() const override;
+  std::size_t num_landmarks() const override;
+  bool has_landmark(std::uint64_t id) const override;
+  std::vector<std::uint64_t> landmark_ids() const override;
+  /// The landmark's current (amortized) mean with its Markov-blanket marginal covariance.
+  std::optional<LandmarkEstimate> landmark(std::uint64_t id) const override;
+  /// The whole map from an exact recovery of μ (the filter's own amortized μ is left unchanged).
+  std::vector<LandmarkEstimate> landmarks() const override;
+  std::optional<Innovation> innovation(const Observation& obs, std::uint64_t id) const override;
+  /// Ω's non-zero blocks as triplets, ξ, the filter's own μ, the active order and the round-robin
+  /// cursor: restore() reproduces the filter bit for bit.
+  FilterSnapshot snapshot() const override;
+  /// Throws std::invalid_argument when the snapshot is not a SEIF snapshot of this model's dimensions
+  /// or is inconsistent (pose links outside the active set, asymmetric structure, ...).
+  void restore(const FilterSnapshot& snapshot) override;
+  const MeasurementModel& model() const override { return *model_; }
+
+  // ---- SEIF specifics (the step functions of §5.4 are public for tests and tools) ----
+  /// Replaces the filter's μ by the exact μ = Ω⁻¹ ξ (sparse Cholesky). False when Ω is not PD.
+  bool recover_mean_exact();
+  /// One amortized recovery pass: `sweeps` × (pose, active landmarks), then the next `batch` landmarks
+  /// of the round-robin (coordinate descent, PR table 12.5).
+  void recover_mean_amortized(int sweeps, int batch);
+  /// One measurement update (or initialization) with one observation, without recovery/sparsification.
+  /// Returns the landmark id used (0: rejected).
+  std::uint64_t observe(const Observation& obs);
+  /// Sparsification (PR table 12.4) deactivating exactly these active landmarks.
+  void sparsify(const std::vector<std::uint64_t>& deactivate);
+  std::vector<std::uint64_t> active_ids() const;
+  /// Ω (both triangles), ξ and the filter's μ in state order.
+  Eigen::SparseMatrix<double> information_matrix() const;
+  Eigen::VectorXd information_vector() const;
+  Eigen::VectorXd mean_vector() const;
+  SeifStats stats() const;
+  const SeifOptions& options() const { return opt_; }
+
+  struct Impl;  // the block-size-templated implementation (seif.cpp)
+
+ private:
+  SeifOptions opt_;
+  std::shared_ptr<const MeasurementModel> model_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace dvslam::estimation

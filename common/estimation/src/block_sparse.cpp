@@ -1,0 +1,124 @@
+#include "dvslam/estimation/block_sparse.hpp"
+
+namespace dvslam::estimation {
+
+template <int D>
+std::vector<Eigen::Triplet<double>> BlockSparseInformation<D>::triplets() const {
+  std::vector<Eigen::Triplet<double>> t;
+  t.reserve(9 + 2 * 3 * D * pose_nbr_.size() + rows_.size() * D * D + 2 * num_links() * D * D);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) t.emplace_back(r, c, pose_(r, c));
+  for (std::size_t s = 0; s < pose_nbr_.size(); ++s) {
+    const auto o = static_cast<int>(offset(pose_nbr_[s]));
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < D; ++c) t.emplace_back(r, o + c, pose_blocks_[s](r, c));
+  }
+  for (std::uint32_t i = 0; i < rows_.size(); ++i) {
+    const Row& row = rows_[i];
+    const auto oi = static_cast<int>(offset(i));
+    if (row.pose_slot != kNone) {
+      for (int r = 0; r < D; ++r)
+        for (int c = 0; c < 3; ++c) t.emplace_back(oi + r, c, pose_blocks_[row.pose_slot](c, r));
+    }
+    for (int r = 0; r < D; ++r)
+      for (int c = 0; c < D; ++c) t.emplace_back(oi + r, oi + c, row.diag(r, c));
+    for (std::size_t k = 0; k < row.nbr.size(); ++k) {
+      const auto oj = static_cast<int>(offset(row.nbr[k]));
+      for (int r = 0; r < D; ++r)
+        for (int c = 0; c < D; ++c) t.emplace_back(oi + r, oj + c, row.blocks[k](r, c));
+    }
+  }
+  return t;
+}
+
+template <int D>
+bool BlockSparseInformation<D>::from_triplets(std::size_t num_landmarks, const std::vector<Eigen::Triplet<double>>& t) {
+  clear();
+  rows_.resize(num_landmarks);
+  for (auto& r : rows_) r.diag.setZero();
+  const auto n = static_cast<long>(dim());
+  // Block index of a state entry: -1 for the pose, else the landmark.
+  auto block_of = [](long idx) { return idx < 3 ? -1L : (idx - 3) / D; };
+  auto local_of = [](long idx) { return idx < 3 ? idx : (idx - 3) % D; };
+  std::vector<std::uint32_t> lower_pose;  // landmarks with entries in the pose columns
+  for (const auto& e : t) {
+    const long r = e.row(), c = e.col();
+    if (r < 0 || c < 0 || r >= n || c >= n) {
+      clear();
+      return false;
+    }
+    const long rb = block_of(r), cb = block_of(c);
+    const long rl = local_of(r), cl = local_of(c);
+    if (rb < 0 && cb < 0) {
+      pose_(rl, cl) = e.value();
+    } else if (rb < 0) {
+      const std::uint32_t s = link_pose(static_cast<std::uint32_t>(cb));
+      pose_blocks_[s](rl, cl) = e.value();
+    } else if (cb < 0) {
+      lower_pose.push_back(static_cast<std::uint32_t>(rb));
+    } else if (rb == cb) {
+      rows_[rb].diag(rl, cl) = e.value();
+    } else {
+      Row& row = rows_[rb];
+      std::uint32_t k = find_position(static_cast<std::uint32_t>(rb), static_cast<std::uint32_t>(cb));
+      if (k == kNone) {
+        k = static_cast<std::uint32_t>(row.nbr.size());
+        row.nbr.push_back(static_cast<std::uint32_t>(cb));
+        row.mirror.push_back(kNone);
+        row.blocks.push_back(MatD::Zero());
+      }
+      row.blocks[k](rl, cl) = e.value();
+    }
+  }
+  // The structure must be symmetric: every link has its mirror, every pose column entry its pose row.
+  for (std::uint32_t i = 0; i < rows_.size(); ++i) {
+    Row& row = rows_[i];
+    for (std::size_t k = 0; k < row.nbr.size(); ++k) {
+      const std::uint32_t m = find_position(row.nbr[k], i);
+      if (m == kNone) {
+        clear();
+        return false;
+      }
+      row.mirror[k] = m;
+    }
+  }
+  for (std::uint32_t i : lower_pose) {
+    if (!linked_to_pose(i)) {
+      clear();
+      return false;
+    }
+  }
+  return true;
+}
+
+template <int D>
+Eigen::SparseMatrix<double> BlockSparseInformation<D>::to_sparse() const {
+  const auto t = triplets();
+  const auto n = static_cast<Eigen::Index>(dim());
+  Eigen::SparseMatrix<double> S(n, n);
+  S.setFromTriplets(t.begin(), t.end());
+  return S;
+}
+
+template <int D>
+Eigen::MatrixXd BlockSparseInformation<D>::to_dense() const {
+  const auto n = static_cast<Eigen::Index>(dim());
+  Eigen::MatrixXd M = Eigen::MatrixXd::Zero(n, n);
+  for (const auto& e : triplets()) M(e.row(), e.col()) += e.value();
+  return M;
+}
+
+template <int D>
+std::size_t BlockSparseInformation<D>::memory_bytes() const {
+  std::size_t b = rows_.capacity() * sizeof(Row) + pose_nbr_.capacity() * sizeof(std::uint32_t) +
+                  pose_blocks_.capacity() * sizeof(Mat3D);
+  for (const auto& r : rows_)
+    b += r.nbr.capacity() * 2 * sizeof(std::uint32_t) + r.blocks.capacity() * sizeof(MatD);
+  return b;
+}
+
+template class BlockSparseInformation<2>;
+template class BlockSparseInformation<3>;
+template class BlockSparseInformation<6>;
+
+}  // namespace dvslam::estimation

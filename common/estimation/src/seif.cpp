@@ -1,0 +1,918 @@
+#include "dvslam/estimation/seif.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/SparseCholesky>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+#include <tuple>
+#include <unordered_map>
+
+#include "dvslam/estimation/block_sparse.hpp"
+#include "dvslam/estimation/chi2.hpp"
+#include "dvslam/estimation/eif.hpp"
+#include "information_common.hpp"
+
+namespace dvslam::estimation {
+
+// ---------------------------------------------------------------------------------------------------
+// Options
+// ---------------------------------------------------------------------------------------------------
+void SeifOptions::load(core::ConfigNode& n) {
+  load_filter_options(n, filter);
+  n.get("max_active", max_active, core::Range{1, 1e6});
+  n.get("sparsify", sparsify);
+  n.get("mean_recovery", mean_recovery, {"amortized", "exact"});
+  n.get("recovery_batch", recovery_batch, core::Range{0, 1e6});
+  n.get("recovery_sweeps", recovery_sweeps, core::Range{0, 100});
+  n.get("refine_after_observation", refine_after_observation);
+  n.get("blanket_max", blanket_max, core::Range{0, 1000});
+  n.get("nis", nis);
+  n.get("pose_covariance", pose_covariance, {"exact", "blanket"});
+  n.get("exact_map_covariance_max", exact_map_covariance_max, core::Range{0, 1e9});
+  n.get("association_cell", association_cell, core::Range{0.0, 1e6, false, true});
+  n.get("association_radius", association_radius, core::Range{0.0, 1e6});
+}
+
+void SeifOptions::validate() const {
+  validate_filter_options(filter, "seif");
+  core::config_check(max_active >= 1, "seif", "max_active", "must be >= 1");
+  core::config_check(mean_recovery == "amortized" || mean_recovery == "exact", "seif", "mean_recovery",
+                     "must be 'amortized' or 'exact'");
+  core::config_check(recovery_batch >= 0, "seif", "recovery_batch", "must be >= 0");
+  core::config_check(recovery_sweeps >= 0, "seif", "recovery_sweeps", "must be >= 0");
+  core::config_check(blanket_max >= 0, "seif", "blanket_max", "must be >= 0");
+  core::config_check(pose_covariance == "exact" || pose_covariance == "blanket", "seif", "pose_covariance",
+                     "must be 'exact' or 'blanket'");
+  core::config_check(exact_map_covariance_max >= 0, "seif", "exact_map_covariance_max", "must be >= 0");
+  core::config_check(association_cell > 0.0 && std::isfinite(association_cell), "seif", "association_cell",
+                     "must be > 0");
+  core::config_check(association_radius >= 0.0 && std::isfinite(association_radius), "seif",
+                     "association_radius", "must be >= 0");
+}
+
+// ---------------------------------------------------------------------------------------------------
+// The implementation, templated on the landmark dimension D so that every block is fixed-size.
+// ---------------------------------------------------------------------------------------------------
+struct Seif::Impl {
+  virtual ~Impl() = default;
+  virtual void initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) = 0;
+  virtual void predict(const Control& u) = 0;
+  virtual UpdateReport update(const std::vector<Observation>& observations) = 0;
+  virtual core::Pose2 pose() const = 0;
+  virtual Eigen::Matrix3d pose_covariance() const = 0;
+  virtual std::size_t num_landmarks() const = 0;
+  virtual bool has_landmark(std::uint64_t id) const = 0;
+  virtual std::vector<std::uint64_t> landmark_ids() const = 0;
+  virtual std::optional<LandmarkEstimate> landmark(std::uint64_t id) const = 0;
+  virtual std::vector<LandmarkEstimate> landmarks() const = 0;
+  virtual std::optional<Innovation> innovation(const Observation& obs, std::uint64_t id) const = 0;
+  virtual FilterSnapshot snapshot() const = 0;
+  virtual void restore(const FilterSnapshot& s) = 0;
+  virtual bool recover_mean_exact() = 0;
+  virtual void recover_mean_amortized(int sweeps, int batch) = 0;
+  virtual std::uint64_t observe(const Observation& obs) = 0;
+  virtual void sparsify(const std::vector<std::uint64_t>& ids) = 0;
+  virtual std::vector<std::uint64_t> active_ids() const = 0;
+  virtual Eigen::SparseMatrix<double> information_matrix() const = 0;
+  virtual Eigen::VectorXd information_vector() const = 0;
+  virtual Eigen::VectorXd mean_vector() const = 0;
+  virtual SeifStats stats() const = 0;
+};
+
+namespace {
+
+constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+constexpr int kSnapshotFormat = 1;
+constexpr std::size_t kExtraHeader = 7;  // format, D, cursor, step, sparsifications, auto-id offset, N
+
+using SparseLLT = Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::AMDOrdering<int>>;
+
+template <int D>
+class SeifCore final : public Seif::Impl {
+ public:
+  using Info = BlockSparseInformation<D>;
+  using MatD = Eigen::Matrix<double, D, D>;
+  using Mat3D = Eigen::Matrix<double, 3, D>;
+  using VecD = Eigen::Matrix<double, D, 1>;
+
+  SeifCore(const SeifOptions& opt, const MeasurementModel& model)
+      : opt_(opt), model_(model), motion_(opt.filter.motion),
+        gate_(chi2_quantile(opt.filter.association_gate_probability, model.z_dim())),
+        exact_(opt.mean_recovery == "exact") {
+    initialize(core::Pose2{}, Eigen::Matrix3d::Identity() * 1e-6);
+  }
+
+  // ---- lifecycle ----
+  void initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) override {
+    Eigen::Matrix3d Om;
+    if (!detail::invert_spd(Eigen::Matrix3d(0.5 * (P0 + P0.transpose())), Om))
+      throw std::invalid_argument("Seif::initialize: P0 is not symmetric positive definite");
+    info_.clear();
+    info_.pose() = Om;
+    mu_r_ = r0.vector();
+    mu_r_(2) = core::wrap_angle(mu_r_(2));
+    xi_r_ = Om * mu_r_;
+    mu_.clear();
+    xi_.clear();
+    meta_.clear();
+    index_.clear();
+    grid_.clear();
+    scratch_pos_.clear();
+    next_auto_id_ = opt_.filter.auto_id_base;
+    step_ = 0;
+    cursor_ = 0;
+    sparsifications_ = 0;
+    touch();
+  }
+
+  // ---- motion update (§5.4, PR table 12.2): O(A²) ----
+  void predict(const Control& u) override {
+    if (!(u.dt > 0.0) || !std::isfinite(u.v) || !std::isfinite(u.w) || !u.M.allFinite()) return;
+    Eigen::Matrix3d F_r;
+    Eigen::Matrix<double, 3, 2> F_u;
+    const core::Pose2 r1 = motion_.predict(pose(), u, &F_r, &F_u);
+    const Eigen::Matrix3d Q = motion_.process_noise(F_u, u.M);
+    // f(μ_r) on the same branch of θ as μ_r (the wrap is applied to μ and ξ together below).
+    Eigen::Vector3d f = r1.vector();
+    f(2) = mu_r_(2) + core::wrap_angle(r1.theta - mu_r_(2));
+    const Eigen::Vector3d b = f - F_r * mu_r_;  // r' = F_r r + b (the linearized motion)
+    const Eigen::Matrix3d A = F_r.inverse();   // I + Ψ restricted to the pose block
+    const std::size_t na = info_.num_pose_links();
+
+    // Φ = (I+Ψ)ᵀ Ω (I+Ψ): only Φ_rr and Φ_ri (i active) differ from Ω.
+    const Eigen::Matrix3d Phi_rr = A.transpose() * info_.pose() * A;
+    phi_.resize(na);
+    for (std::size_t s = 0; s < na; ++s) phi_[s] = A.transpose() * info_.pose_link(s);
+    // W = (Q⁻¹ + F_x Φ F_xᵀ)⁻¹ — Q⁻¹ here, not R⁻¹ (§5.4 pitfall); κ = Φ F_xᵀ W F_x Φ.
+    const Eigen::Matrix3d W = detail::motion_gain(Q, Phi_rr);
+
+    // ξ̄ = Ω̄ G μ* + Ω̄ F_xᵀ b, with Ω̄ G Ω⁻¹ = (I − Φ F_xᵀ W F_x)(I + Ψ)ᵀ: this uses ξ itself (not the
+    // approximate μ of the landmarks), so the motion update is exact for the linearized model. With an
+    // exact μ it equals PR's ξ + (λ − κ) μ + Ω̄ F_xᵀ δ.
+    const Eigen::Vector3d xr1 = A.transpose() * xi_r_;
+    const Eigen::Vector3d w = W * xr1;
+    xi_r_ = xr1 - Phi_rr * w;
+    for (std::size_t s = 0; s < na; ++s) xi_[info_.pose_link_landmark(s)].noalias() -= phi_[s].transpose() * w;
+
+    // Ω̄ = Φ − κ over the pose and the active landmarks.
+    const Eigen::Matrix3d Om_rr = Phi_rr - Phi_rr * W * Phi_rr;
+    info_.pose() = 0.5 * (Om_rr + Om_rr.transpose());
+    wphi_.resize(na);
+    for (std::size_t s = 0; s < na; ++s) wphi_[s] = W * phi_[s];
+    for (std::size_t s = 0; s < na; ++s) {
+      const std::uint32_t i = info_.pose_link_landmark(s);
+      const MatD Kii = phi_[s].transpose() * wphi_[s];
+      MatD& Dii = info_.diag(i);
+      Dii -= 0.5 * (Kii + Kii.transpose());
+      for (std::size_t t = s + 1; t < na; ++t)
+        info_.add_link(i, info_.pose_link_landmark(t), -(phi_[s].transpose() * wphi_[t]));
+      info_.pose_link(s) = phi_[s] - Phi_rr * wphi_[s];
+    }
+    // + Ω̄ F_xᵀ b.
+    xi_r_.noalias() += info_.pose() * b;
+    for (std::size_t s = 0; s < na; ++s)
+      xi_[info_.pose_link_landmark(s)].noalias() += info_.pose_link(s).transpose() * b;
+    mu_r_ = f;
+    wrap_heading();
+    touch();
+  }
+
+  // ---- one time step of observations ----
+  UpdateReport update(const std::vector<Observation>& observations) override {
+    UpdateReport rep;
+    rep.associated_ids.assign(observations.size(), 0);
+    ++step_;
+    if (!exact_) recover_mean_amortized(opt_.recovery_sweeps, opt_.recovery_batch);
+    for (std::size_t k = 0; k < observations.size(); ++k) rep.associated_ids[k] = observe_impl(observations[k], &rep);
+    if (opt_.sparsify && info_.num_pose_links() > static_cast<std::size_t>(opt_.max_active)) {
+      // Deactivate the least recently observed active landmarks (ties: the longest active).
+      const std::size_t na = info_.num_pose_links();
+      order_.resize(na);
+      std::iota(order_.begin(), order_.end(), 0u);
+      std::stable_sort(order_.begin(), order_.end(), [&](std::uint32_t a, std::uint32_t b) {
+        return meta_[info_.pose_link_landmark(a)].last_seen < meta_[info_.pose_link_landmark(b)].last_seen;
+      });
+      std::vector<std::uint32_t> m0;
+      m0.reserve(na - static_cast<std::size_t>(opt_.max_active));
+      for (std::size_t k = 0; k < na - static_cast<std::size_t>(opt_.max_active); ++k)
+        m0.push_back(info_.pose_link_landmark(order_[k]));
+      sparsify_indices(m0);
+    }
+    touch();
+    return rep;
+  }
+
+  std::uint64_t observe(const Observation& obs) override {
+    UpdateReport rep;
+    const std::uint64_t id = observe_impl(obs, &rep);
+    touch();
+    return id;
+  }
+
+  // ---- mean recovery ----
+  void recover_mean_amortized(int sweeps, int batch) override {
+    for (int s = 0; s < sweeps; ++s) {
+      cd_pose();
+      for (std::size_t t = 0; t < info_.num_pose_links(); ++t) cd_landmark(info_.pose_link_landmark(t));
+    }
+    const std::size_t n = mu_.size();
+    for (int b = 0; b < batch && n > 0; ++b) {
+      if (cursor_ >= n) cursor_ = 0;
+      const auto i = static_cast<std::uint32_t>(cursor_++);
+      if (!info_.linked_to_pose(i)) cd_landmark(i);
+    }
+    if (cursor_ >= n) cursor_ = 0;
+    touch();
+  }
+
+  bool recover_mean_exact() override {
+    Eigen::VectorXd x;
+    if (!solve_exact(&x)) return false;
+    mu_r_ = x.head<3>();
+    for (std::size_t i = 0; i < mu_.size(); ++i) {
+      mu_[i] = x.segment<D>(static_cast<Eigen::Index>(Info::offset(static_cast<std::uint32_t>(i))));
+      regrid(static_cast<std::uint32_t>(i));
+    }
+    wrap_heading();
+    touch();
+    return true;
+  }
+
+  // ---- sparsification (§5.4, PR table 12.4) ----
+  void sparsify(const std::vector<std::uint64_t>& ids) override {
+    std::vector<std::uint32_t> m0;
+    for (std::uint64_t id : ids) {
+      const auto it = index_.find(id);
+      if (it == index_.end() || !info_.linked_to_pose(it->second)) continue;
+      if (std::find(m0.begin(), m0.end(), it->second) == m0.end()) m0.push_back(it->second);
+    }
+    if (!m0.empty()) sparsify_indices(m0);
+    touch();
+  }
+
+  // ---- queries ----
+  core::Pose2 pose() const override { return {mu_r_(0), mu_r_(1), mu_r_(2)}; }
+
+  Eigen::Matrix3d pose_covariance() const override {
+    if (cov_version_ == version_) return pose_cov_cache_;
+    Eigen::Matrix3d P;
+    if (opt_.pose_covariance == "exact") {
+      const Eigen::SparseMatrix<double> S = info_.to_sparse();
+      SparseLLT llt(S);
+      Eigen::MatrixXd E = Eigen::MatrixXd::Zero(S.rows(), 3);
+      E.topRows(3).setIdentity();
+      if (llt.info() == Eigen::Success) {
+        P = Eigen::MatrixXd(llt.solve(E)).topRows(3);
+      } else {
+        P = info_.pose().inverse();  // not PD (never expected): the pose's conditional covariance
+      }
+    } else {
+      blanket_.clear();
+      for (std::size_t s = 0; s < info_.num_pose_links(); ++s) blanket_.push_back(info_.pose_link_landmark(s));
+      const Eigen::MatrixXd M = gather(blanket_);
+      Eigen::LLT<Eigen::MatrixXd> llt(M);
+      Eigen::MatrixXd E = Eigen::MatrixXd::Zero(M.rows(), 3);
+      E.topRows(3).setIdentity();
+      P = Eigen::MatrixXd(llt.solve(E)).topRows(3);
+    }
+    pose_cov_cache_ = 0.5 * (P + P.transpose());
+    cov_version_ = version_;
+    return pose_cov_cache_;
+  }
+
+  std::size_t num_landmarks() const override { return mu_.size(); }
+  bool has_landmark(std::uint64_t id) const override { return index_.count(id) != 0; }
+  std::vector<std::uint64_t> landmark_ids() const override {
+    std::vector<std::uint64_t> ids;
+    ids.reserve(meta_.size());
+    for (const auto& m : meta_) ids.push_back(m.id);
+    return ids;
+  }
+
+  std::optional<LandmarkEstimate> landmark(std::uint64_t id) const override {
+    const auto it = index_.find(id);
+    if (it == index_.end()) return std::nullopt;
+    const std::uint32_t i = it->second;
+    LandmarkEstimate e = estimate_base(i);
+    e.mean = mu_[i];
+    e.covariance = blanket_joint(i).template bottomRightCorner<D, D>();
+    return e;
+  }
+
+  std::vector<LandmarkEstimate> landmarks() const override {
+    std::vector<LandmarkEstimate> out;
+    if (mu_.empty()) return out;
+    const Eigen::SparseMatrix<double> S = info_.to_sparse();
+    SparseLLT llt(S);
+    const bool ok = llt.info() == Eigen::Success;
+    Eigen::VectorXd x;
+    if (ok) x = llt.solve(full_xi());
+    const bool exact_cov = ok && mu_.size() <= static_cast<std::size_t>(opt_.exact_map_covariance_max);
+    out.reserve(mu_.size());
+    Eigen::MatrixXd E;
+    for (std::uint32_t i = 0; i < mu_.size(); ++i) {
+      LandmarkEstimate e = estimate_base(i);
+      const auto o = static_cast<Eigen::Index>(Info::offset(i));
+      e.mean = ok ? VecX6(x.segment<D>(o)) : VecX6(mu_[i]);
+      if (exact_cov) {
+        E = Eigen::MatrixXd::Zero(S.rows(), D);
+        E.middleRows(o, D).setIdentity();
+        const Eigen::MatrixXd X = llt.solve(E);
+        const MatD C = X.middleRows(o, D);
+        e.covariance = 0.5 * (C + C.transpose());
+      } else {
+        e.covariance = blanket_joint(i).template bottomRightCorner<D, D>();
+      }
+      out.push_back(std::move(e));
+    }
+    return out;
+  }
+
+  std::optional<Innovation> innovation(const Observation& obs, std::uint64_t id) const override {
+    const auto it = index_.find(id);
+    if (it == index_.end() || !detail::observation_ok(obs, model_.z_dim())) return std::nullopt;
+    MatX3 H_r;
+    MatX6 H_m;
+    VecX6 e;
+    if (!linearize(obs, it->second, &H_r, &H_m, &e)) return std::nullopt;
+    return innovation_from(obs, it->second, H_r, H_m, e);
+  }
+
+  // ---- snapshots ----
+  FilterSnapshot snapshot() const override {
+    FilterSnapshot s;
+    s.filter = "seif";
+    s.mean = mean_vector();
+    s.xi = full_xi();
+    s.sparse_triplets = info_.triplets();
+    s.landmarks.reserve(meta_.size());
+    for (std::uint32_t i = 0; i < meta_.size(); ++i) {
+      FilterSnapshot::Slot sl;
+      sl.id = meta_[i].id;
+      sl.kind = model_.landmark_kind();
+      sl.observations = meta_[i].observations;
+      sl.active = info_.linked_to_pose(i);
+      s.landmarks.push_back(sl);
+    }
+    s.extra = {static_cast<double>(kSnapshotFormat),
+               static_cast<double>(D),
+               static_cast<double>(cursor_),
+               static_cast<double>(step_),
+               static_cast<double>(sparsifications_),
+               static_cast<double>(next_auto_id_ - opt_.filter.auto_id_base),
+               static_cast<double>(meta_.size())};
+    for (const auto& m : meta_) s.extra.push_back(static_cast<double>(m.last_seen));
+    return s;
+  }
+
+  void restore(const FilterSnapshot& s) override {
+    auto fail = [](const std::string& why) { throw std::invalid_argument("Seif::restore: " + why); };
+    if (s.filter != "seif") fail("snapshot of filter '" + s.filter + "'");
+    const std::size_t N = s.landmarks.size();
+    const auto n = static_cast<Eigen::Index>(3 + D * N);
+    if (s.mean.size() != n || s.xi.size() != n) fail("mean/xi size does not match " + std::to_string(N) + " landmarks");
+    if (s.dense.size() != 0) fail("a SEIF snapshot carries sparse triplets, not a dense matrix");
+    if (s.extra.size() != kExtraHeader + N || s.extra[0] != kSnapshotFormat || s.extra[1] != D ||
+        s.extra[6] != static_cast<double>(N))
+      fail("missing or unknown SEIF extra data (format/dimension)");
+    if (!s.mean.allFinite() || !s.xi.allFinite()) fail("non-finite mean or information vector");
+    for (const auto& t : s.sparse_triplets)
+      if (!std::isfinite(t.value())) fail("non-finite information matrix entry");
+    Info info;
+    if (!info.from_triplets(N, s.sparse_triplets)) fail("information matrix triplets outside the state or asymmetric");
+    std::unordered_map<std::uint64_t, std::uint32_t> index;
+    std::vector<Meta> meta(N);
+    for (std::uint32_t i = 0; i < N; ++i) {
+      const auto& sl = s.landmarks[i];
+      if (sl.kind != model_.landmark_kind()) fail("landmark kind does not match the measurement model");
+      if (sl.id == 0 || !index.emplace(sl.id, i).second) fail("zero or duplicate landmark id " + std::to_string(sl.id));
+      if (sl.active != info.linked_to_pose(i)) fail("active flags do not match the pose links of the information matrix");
+      meta[i].id = sl.id;
+      meta[i].observations = sl.observations;
+      meta[i].last_seen = static_cast<std::int64_t>(s.extra[kExtraHeader + i]);
+    }
+    info_ = std::move(info);
+    index_ = std::move(index);
+    meta_ = std::move(meta);
+    mu_r_ = s.mean.head<3>();
+    xi_r_ = s.xi.head<3>();
+    mu_.resize(N);
+    xi_.resize(N);
+    for (std::uint32_t i = 0; i < N; ++i) {
+      const auto o = static_cast<Eigen::Index>(Info::offset(i));
+      mu_[i] = s.mean.segment<D>(o);
+      xi_[i] = s.xi.segment<D>(o);
+    }
+    cursor_ = static_cast<std::size_t>(s.extra[2]);
+    step_ = static_cast<std::int64_t>(s.extra[3]);
+    sparsifications_ = static_cast<std::uint64_t>(s.extra[4]);
+    next_auto_id_ = opt_.filter.auto_id_base + static_cast<std::uint64_t>(std::max(0.0, s.extra[5]));
+    for (const auto& m : meta_)
+      if (m.id >= opt_.filter.auto_id_base) next_auto_id_ = std::max(next_auto_id_, m.id + 1);
+    scratch_pos_.assign(N, kNone);
+    grid_.clear();
+    for (std::uint32_t i = 0; i < N; ++i) {
+      meta_[i].cell = kNoCell;
+      regrid(i);
+    }
+    touch();
+  }
+
+  std::vector<std::uint64_t> active_ids() const override {
+    std::vector<std::uint64_t> ids;
+    for (std::size_t s = 0; s < info_.num_pose_links(); ++s) ids.push_back(meta_[info_.pose_link_landmark(s)].id);
+    return ids;
+  }
+  Eigen::SparseMatrix<double> information_matrix() const override { return info_.to_sparse(); }
+  Eigen::VectorXd information_vector() const override { return full_xi(); }
+  Eigen::VectorXd mean_vector() const override {
+    Eigen::VectorXd m(static_cast<Eigen::Index>(info_.dim()));
+    m.head<3>() = mu_r_;
+    for (std::uint32_t i = 0; i < mu_.size(); ++i) m.segment<D>(static_cast<Eigen::Index>(Info::offset(i))) = mu_[i];
+    return m;
+  }
+  SeifStats stats() const override {
+    SeifStats st;
+    st.landmarks = mu_.size();
+    st.active = info_.num_pose_links();
+    st.links = info_.num_links();
+    for (std::uint32_t i = 0; i < mu_.size(); ++i) st.max_degree = std::max(st.max_degree, info_.degree(i));
+    st.memory_bytes = info_.memory_bytes();
+    st.sparsifications = sparsifications_;
+    return st;
+  }
+
+ private:
+  static constexpr std::int64_t kNoCell = std::numeric_limits<std::int64_t>::min();
+  struct Meta {
+    std::uint64_t id{0};
+    std::uint32_t observations{0};
+    std::int64_t last_seen{0};  // update() count of the last observation
+    std::int64_t cell{kNoCell};  // association grid cell of the mean
+  };
+
+  void touch() { ++version_; }
+
+  Eigen::VectorXd full_xi() const {
+    Eigen::VectorXd x(static_cast<Eigen::Index>(info_.dim()));
+    x.head<3>() = xi_r_;
+    for (std::uint32_t i = 0; i < xi_.size(); ++i) x.segment<D>(static_cast<Eigen::Index>(Info::offset(i))) = xi_[i];
+    return x;
+  }
+
+  bool solve_exact(Eigen::VectorXd* x) const {
+    const Eigen::SparseMatrix<double> S = info_.to_sparse();
+    SparseLLT llt(S);
+    if (llt.info() != Eigen::Success) return false;
+    *x = llt.solve(full_xi());
+    return x->allFinite();
+  }
+
+  LandmarkEstimate estimate_base(std::uint32_t i) const {
+    LandmarkEstimate e;
+    e.id = meta_[i].id;
+    e.kind = model_.landmark_kind();
+    e.observations = meta_[i].observations;
+    e.active = info_.linked_to_pose(i);
+    return e;
+  }
+
+  /// μ_θ to (-π, π], shifting ξ by Ω e_θ Δ (pose column: pose and active landmarks) so that the mean
+  /// encoded by (Ω, ξ) moves with it.
+  void wrap_heading() {
+    const double w = core::wrap_angle(mu_r_(2));
+    if (w == mu_r_(2)) return;
+    const double d = w - mu_r_(2);
+    xi_r_ += info_.pose().col(2) * d;
+    for (std::size_t s = 0; s < info_.num_pose_links(); ++s)
+      xi_[info_.pose_link_landmark(s)] += info_.pose_link(s).row(2).transpose() * d;
+    mu_r_(2) = w;
+  }
+
+  // Coordinate descent (PR table 12.5): μ_i = Ω_ii⁻¹ (ξ_i − Σ_{k≠i} Ω_ik μ_k), over row i's non-zeros.
+  void cd_pose() {
+    const Eigen::Vector3d rhs = xi_r_ - info_.pose_off_diagonal_product(mu_);
+    Eigen::LLT<Eigen::Matrix3d> llt(info_.pose());
+    if (llt.info() != Eigen::Success) return;
+    mu_r_ = llt.solve(rhs);
+    wrap_heading();
+  }
+  void cd_landmark(std::uint32_t i) {
+    const VecD rhs = xi_[i] - info_.off_diagonal_product(i, mu_r_, mu_);
+    Eigen::LLT<MatD> llt(info_.diag(i));
+    if (llt.info() != Eigen::Success) return;
+    mu_[i] = llt.solve(rhs);
+    regrid(i);
+  }
+
+  // ---- association grid over the landmark means (x, y) ----
+  std::int64_t cell_of(double x, double y) const {
+    const double c = opt_.association_cell;
+    const auto ix = static_cast<std::int64_t>(std::floor(x / c));
+    const auto iy = static_cast<std::int64_t>(std::floor(y / c));
+    return (ix << 32) ^ (iy & 0xffffffffLL);
+  }
+  void regrid(std::uint32_t i) {
+    if (!mu_[i].allFinite()) return;
+    const std::int64_t c = cell_of(mu_[i](0), mu_[i](1));
+    Meta& m = meta_[i];
+    if (c == m.cell) return;
+    if (m.cell != kNoCell) {
+      auto it = grid_.find(m.cell);
+      if (it != grid_.end()) {
+        auto& v = it->second;
+        const auto p = std::find(v.begin(), v.end(), i);
+        if (p != v.end()) {
+          *p = v.back();
+          v.pop_back();
+        }
+        if (v.empty()) grid_.erase(it);
+      }
+    }
+    grid_[c].push_back(i);
+    m.cell = c;
+  }
+
+  // ---- dense gathering of Ω over (pose, landmarks[0..]) ----
+  Eigen::MatrixXd gather(const std::vector<std::uint32_t>& lms) const {
+    const auto nL = static_cast<Eigen::Index>(3 + D * lms.size());
+    Eigen::MatrixXd M = Eigen::MatrixXd::Zero(nL, nL);
+    for (std::uint32_t a = 0; a < lms.size(); ++a) scratch_pos_[lms[a]] = a;
+    M.topLeftCorner<3, 3>() = info_.pose();
+    for (std::uint32_t a = 0; a < lms.size(); ++a) {
+      const std::uint32_t i = lms[a];
+      const Eigen::Index oa = 3 + D * a;
+      M.template block<D, D>(oa, oa) = info_.diag(i);
+      const std::uint32_t s = info_.pose_slot(i);
+      if (s != kNone) {
+        M.template block<3, D>(0, oa) = info_.pose_link(s);
+        M.template block<D, 3>(oa, 0) = info_.pose_link(s).transpose();
+      }
+      for (std::size_t k = 0; k < info_.degree(i); ++k) {
+        const std::uint32_t b = scratch_pos_[info_.neighbor(i, k)];
+        if (b != kNone) M.template block<D, D>(oa, 3 + D * b) = info_.link(i, k);
+      }
+    }
+    for (std::uint32_t i : lms) scratch_pos_[i] = kNone;
+    return M;
+  }
+
+  /// Sparsification of the active landmarks m0 (PR table 12.4) over L = (x, m⁺, m⁰):
+  ///   Ω̃ = Ω − Ω⁰ S_m0 (S_m0ᵀ Ω⁰ S_m0)⁻¹ S_m0ᵀ Ω⁰ + Ω⁰ S_x,m0 (S_x,m0ᵀ Ω⁰ S_x,m0)⁻¹ S_x,m0ᵀ Ω⁰
+  ///         − Ω S_x (S_xᵀ Ω S_x)⁻¹ S_xᵀ Ω,      ξ̃ = ξ + (Ω̃ − Ω) μ,
+  /// with Ω⁰ = Ω restricted to L (m⁻ = 0). All three terms live in L because the pose is linked only to
+  /// active landmarks: O((A + |m0|)²) blocks, independent of N. The result has Ω̃_x,m0 = 0 exactly.
+  void sparsify_indices(const std::vector<std::uint32_t>& m0) {
+    lset_.clear();
+    for (std::size_t s = 0; s < info_.num_pose_links(); ++s) {
+      const std::uint32_t i = info_.pose_link_landmark(s);
+      if (std::find(m0.begin(), m0.end(), i) == m0.end()) lset_.push_back(i);
+    }
+    const std::size_t n_plus = lset_.size();
+    for (std::uint32_t i : m0) lset_.push_back(i);
+    const Eigen::MatrixXd Om = gather(lset_);
+    const Eigen::Index nL = Om.rows();
+    const Eigen::Index o0 = 3 + D * static_cast<Eigen::Index>(n_plus);
+    const Eigen::Index n0 = nL - o0;
+
+    // T3 = Ω_{L,x} Ω_xx⁻¹ Ω_{x,L}
+    Eigen::LLT<Eigen::Matrix3d> llt_x(Om.topLeftCorner<3, 3>());
+    const Eigen::MatrixXd Cx = Om.leftCols(3);
+    const Eigen::MatrixXd T3 = Cx * llt_x.solve(Cx.transpose());
+    // T1 = Ω⁰_{L,m0} (Ω_m0m0)⁻¹ Ω⁰_{m0,L}
+    const Eigen::MatrixXd C0 = Om.rightCols(n0);
+    Eigen::LLT<Eigen::MatrixXd> llt_0(Om.bottomRightCorner(n0, n0));
+    const Eigen::MatrixXd T1 = C0 * llt_0.solve(C0.transpose());
+    // T2 = Ω⁰_{L,(x,m0)} (Ω_(x,m0)(x,m0))⁻¹ Ω⁰_{(x,m0),L}
+    Eigen::MatrixXd Cx0(nL, 3 + n0);
+    Cx0 << Cx, C0;
+    Eigen::MatrixXd Bx0(3 + n0, 3 + n0);
+    Bx0 << Om.topLeftCorner(3, 3), Om.topRightCorner(3, n0), Om.bottomLeftCorner(n0, 3), Om.bottomRightCorner(n0, n0);
+    Eigen::LLT<Eigen::MatrixXd> llt_x0(Bx0);
+    if (llt_x.info() != Eigen::Success || llt_0.info() != Eigen::Success || llt_x0.info() != Eigen::Success) return;
+    const Eigen::MatrixXd T2 = Cx0 * llt_x0.solve(Cx0.transpose());
+    Eigen::MatrixXd Delta = T2 - T1 - T3;  // Ω̃ − Ω over L
+    Delta = (0.5 * (Delta + Delta.transpose())).eval();
+
+    // ξ̃ = ξ + (Ω̃ − Ω) μ
+    Eigen::VectorXd muL(nL);
+    muL.head<3>() = mu_r_;
+    for (std::size_t a = 0; a < lset_.size(); ++a) muL.segment<D>(3 + D * static_cast<Eigen::Index>(a)) = mu_[lset_[a]];
+    const Eigen::VectorXd dxi = Delta * muL;
+    xi_r_ += dxi.head<3>();
+    for (std::size_t a = 0; a < lset_.size(); ++a) xi_[lset_[a]] += dxi.segment<D>(3 + D * static_cast<Eigen::Index>(a));
+
+    // Ω̃: pose block, pose links of m⁺, no pose link for m⁰, landmark blocks over L.
+    info_.pose() += Delta.topLeftCorner<3, 3>();
+    info_.pose() = (0.5 * (info_.pose() + info_.pose().transpose())).eval();
+    for (std::size_t a = 0; a < lset_.size(); ++a) {
+      const std::uint32_t i = lset_[a];
+      const Eigen::Index oa = 3 + D * static_cast<Eigen::Index>(a);
+      if (a < n_plus) info_.pose_link(info_.pose_slot(i)) += Delta.template block<3, D>(0, oa);
+      MatD& Dii = info_.diag(i);
+      Dii += Delta.template block<D, D>(oa, oa);
+      for (std::size_t b = a + 1; b < lset_.size(); ++b)
+        info_.add_link(i, lset_[b], Delta.template block<D, D>(oa, 3 + D * static_cast<Eigen::Index>(b)));
+    }
+    for (std::uint32_t i : m0) info_.unlink_pose(i);
+    sparsifications_ += m0.size();
+  }
+
+  // ---- measurement update ----
+  bool linearize(const Observation& obs, std::uint32_t i, MatX3* H_r, MatX6* H_m, VecX6* e) const {
+    const auto z_hat = model_.predict(pose(), VecX6(mu_[i]), H_r, H_m);
+    if (!z_hat) return false;
+    *e = model_.residual(obs.z, *z_hat);
+    return e->allFinite();
+  }
+
+  /// The (pose, m_i) marginal covariance from the Markov blanket of m_i (PR §12.6): Ω restricted to
+  /// the pose, m_i and up to blanket_max landmarks linked to either (m_i's neighbours by link strength,
+  /// active ones first, then the pose's other active landmarks), inverted; the rest is conditioned on.
+  Eigen::Matrix<double, 3 + D, 3 + D> blanket_joint(std::uint32_t i) const {
+    blanket_.clear();
+    blanket_.push_back(i);
+    scratch_pos_[i] = 0;
+    cand_.clear();
+    // Candidates sorted by (active first, strongest link first, index).
+    for (std::size_t k = 0; k < info_.degree(i); ++k) {
+      const std::uint32_t j = info_.neighbor(i, k);
+      cand_.emplace_back(info_.linked_to_pose(j) ? 0 : 1, -info_.link(i, k).norm(), j);
+    }
+    std::sort(cand_.begin(), cand_.end());
+    const auto cap = static_cast<std::size_t>(opt_.blanket_max) + 1;
+    for (const auto& c : cand_) {
+      if (blanket_.size() >= cap) break;
+      blanket_.push_back(std::get<2>(c));
+      scratch_pos_[std::get<2>(c)] = 0;
+    }
+    if (blanket_.size() < cap) {
+      cand_.clear();
+      for (std::size_t s = 0; s < info_.num_pose_links(); ++s) {
+        const std::uint32_t j = info_.pose_link_landmark(s);
+        if (scratch_pos_[j] == kNone) cand_.emplace_back(0, -info_.pose_link(s).norm(), j);
+      }
+      std::sort(cand_.begin(), cand_.end());
+      for (const auto& c : cand_) {
+        if (blanket_.size() >= cap) break;
+        blanket_.push_back(std::get<2>(c));
+      }
+    }
+    for (std::uint32_t j : blanket_) scratch_pos_[j] = kNone;
+    const Eigen::MatrixXd M = gather(blanket_);
+    Eigen::LLT<Eigen::MatrixXd> llt(M);
+    Eigen::MatrixXd E = Eigen::MatrixXd::Zero(M.rows(), 3 + D);
+    E.topLeftCorner(3 + D, 3 + D).setIdentity();
+    const Eigen::MatrixXd X = llt.solve(E);
+    Eigen::Matrix<double, 3 + D, 3 + D> J = X.topRows(3 + D);
+    return 0.5 * (J + J.transpose());
+  }
+
+  std::optional<Innovation> innovation_from(const Observation& obs, std::uint32_t i, const MatX3& H_r,
+                                            const MatX6& H_m, const VecX6& e) const {
+    const Eigen::Matrix<double, 3 + D, 3 + D> J = blanket_joint(i);
+    Eigen::MatrixXd H(model_.z_dim(), 3 + D);
+    H << H_r, H_m;
+    Innovation inn;
+    inn.e = e;
+    inn.S = H * J * H.transpose() + obs.R;
+    inn.S = (0.5 * (inn.S + inn.S.transpose())).eval();
+    Eigen::LDLT<MatX6> ldlt(inn.S);
+    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().array() > 0).all()) return std::nullopt;
+    inn.mahalanobis2 = e.dot(ldlt.solve(e));
+    return inn;
+  }
+
+  /// Ω += Hᵀ R⁻¹ H, ξ += Hᵀ R⁻¹ (e + H μ̄) for an active landmark i (§5.4, note the + H μ̄).
+  bool information_update(const Observation& obs, std::uint32_t i, const MatX3& H_r, const MatX6& H_m, const VecX6& e) {
+    MatX6 Rinv;
+    if (!detail::invert_spd(obs.R, Rinv)) return false;
+    const Eigen::Matrix<double, Eigen::Dynamic, 3, 0, 6, 3> Hr = H_r;
+    const Eigen::Matrix<double, Eigen::Dynamic, D, 0, 6, D> Hm = H_m;
+    const VecX6 v = e + Hr * mu_r_ + Hm * mu_[i];
+    const VecX6 Rv = Rinv * v;
+    const Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, 6> HrT_Rinv = Hr.transpose() * Rinv;
+    const Eigen::Matrix<double, D, Eigen::Dynamic, 0, D, 6> HmT_Rinv = Hm.transpose() * Rinv;
+    info_.pose() += HrT_Rinv * Hr;
+    info_.pose_link(info_.link_pose(i)) += HrT_Rinv * Hm;
+    info_.diag(i) += HmT_Rinv * Hm;
+    xi_r_ += Hr.transpose() * Rv;
+    xi_[i] += Hm.transpose() * Rv;
+    return true;
+  }
+
+  /// Appends a landmark initialized from `obs` (§3.1 augmentation in information form, see eif.cpp).
+  bool add_landmark(const Observation& obs, std::uint64_t id) {
+    const auto init = model_.initialize(pose(), obs);
+    if (!init || init->m.size() != D || !init->m.allFinite()) return false;
+    MatX6 N = init->G_z * obs.R * init->G_z.transpose() + init->P_extra;
+    N = (0.5 * (N + N.transpose())).eval();
+    MatX6 Ninv;
+    if (!detail::invert_spd(N, Ninv)) return false;
+    const Eigen::Matrix<double, D, 3> G_r = init->G_r;
+    const MatD Ni = Ninv;
+    const VecD m0 = init->m;
+    const VecD c = m0 - G_r * mu_r_;
+    const Mat3D GtN = G_r.transpose() * Ni;
+    const std::uint32_t i = info_.add_landmark();
+    const std::uint32_t s = info_.link_pose(i);
+    info_.pose() += GtN * G_r;
+    info_.pose_link(s) = -GtN;
+    info_.diag(i) = Ni;
+    xi_r_ -= GtN * c;
+    xi_.push_back(Ni * c);
+    mu_.push_back(m0);
+    Meta m;
+    m.id = id;
+    m.observations = 1;
+    m.last_seen = step_;
+    meta_.push_back(m);
+    index_[id] = i;
+    scratch_pos_.push_back(kNone);
+    regrid(i);
+    return true;
+  }
+
+  /// Id-less observation: Mahalanobis nearest neighbour among the landmarks whose means lie within
+  /// association_radius of the back-projected observation (spatial grid), with blanket marginals.
+  std::optional<std::uint32_t> associate(const Observation& obs, MatX3* H_r, MatX6* H_m, VecX6* e,
+                                         std::optional<Innovation>* inn) const {
+    const auto init = model_.initialize(pose(), obs);
+    if (!init || init->m.size() < 2) return std::nullopt;
+    const double px = init->m(0), py = init->m(1), R = opt_.association_radius, c = opt_.association_cell;
+    const auto x0 = static_cast<std::int64_t>(std::floor((px - R) / c)), x1 = static_cast<std::int64_t>(std::floor((px + R) / c));
+    const auto y0 = static_cast<std::int64_t>(std::floor((py - R) / c)), y1 = static_cast<std::int64_t>(std::floor((py + R) / c));
+    std::optional<std::uint32_t> best;
+    double best_d2 = std::numeric_limits<double>::infinity();
+    for (std::int64_t ix = x0; ix <= x1; ++ix) {
+      for (std::int64_t iy = y0; iy <= y1; ++iy) {
+        const auto it = grid_.find((ix << 32) ^ (iy & 0xffffffffLL));
+        if (it == grid_.end()) continue;
+        for (std::uint32_t j : it->second) {
+          const double dx = mu_[j](0) - px, dy = mu_[j](1) - py;
+          if (dx * dx + dy * dy > R * R) continue;
+          MatX3 hr;
+          MatX6 hm;
+          VecX6 ej;
+          if (!linearize(obs, j, &hr, &hm, &ej)) continue;
+          auto cand = innovation_from(obs, j, hr, hm, ej);
+          if (cand && cand->mahalanobis2 < gate_ && cand->mahalanobis2 < best_d2) {
+            best_d2 = cand->mahalanobis2;
+            best = j;
+            *H_r = hr;
+            *H_m = hm;
+            *e = ej;
+            *inn = std::move(cand);
+          }
+        }
+      }
+    }
+    return best;
+  }
+
+  std::uint64_t observe_impl(const Observation& obs, UpdateReport* rep) {
+    if (!detail::observation_ok(obs, model_.z_dim())) {
+      ++rep->rejected;
+      return 0;
+    }
+    MatX3 H_r;
+    MatX6 H_m;
+    VecX6 e;
+    std::optional<Innovation> inn;
+    std::optional<std::uint32_t> target;
+    std::uint64_t id = obs.landmark_id;
+    if (id != 0) {
+      const auto it = index_.find(id);
+      if (it != index_.end()) {
+        target = it->second;
+        if (!info_.linked_to_pose(*target)) {
+          // Re-activation: refresh the (possibly stale) mean of a passive landmark before linearizing.
+          info_.link_pose(*target);
+          if (!exact_) cd_landmark(*target);
+        }
+        if (!linearize(obs, *target, &H_r, &H_m, &e)) {
+          ++rep->rejected;
+          return 0;
+        }
+        if (opt_.nis || opt_.filter.gate_known_ids) {
+          inn = innovation_from(obs, *target, H_r, H_m, e);
+          if (!inn || (opt_.filter.gate_known_ids && inn->mahalanobis2 > gate_)) {
+            ++rep->rejected;
+            return 0;
+          }
+        }
+      }
+    } else {
+      target = associate(obs, &H_r, &H_m, &e, &inn);
+      if (target) {
+        info_.link_pose(*target);
+      } else {
+        id = next_auto_id_;
+      }
+    }
+    if (target) {
+      const std::uint32_t i = *target;
+      if (!information_update(obs, i, H_r, H_m, e)) {
+        ++rep->rejected;
+        return 0;
+      }
+      ++meta_[i].observations;
+      meta_[i].last_seen = step_;
+      ++rep->updates;
+      if (inn) rep->nis_sum += inn->mahalanobis2;
+      if (exact_) {
+        recover_mean_exact();
+      } else if (opt_.refine_after_observation) {
+        cd_landmark(i);
+        cd_pose();
+      }
+      return meta_[i].id;
+    }
+    if (!add_landmark(obs, id)) {
+      ++rep->rejected;
+      return 0;
+    }
+    if (obs.landmark_id == 0) ++next_auto_id_;
+    ++rep->new_landmarks;
+    return id;
+  }
+
+  const SeifOptions& opt_;
+  const MeasurementModel& model_;
+  UnicycleModel motion_;
+  double gate_;
+  bool exact_;
+
+  Info info_;
+  Eigen::Vector3d mu_r_{Eigen::Vector3d::Zero()};
+  Eigen::Vector3d xi_r_{Eigen::Vector3d::Zero()};
+  std::vector<VecD> mu_;
+  std::vector<VecD> xi_;
+  std::vector<Meta> meta_;
+  std::unordered_map<std::uint64_t, std::uint32_t> index_;
+  std::unordered_map<std::int64_t, std::vector<std::uint32_t>> grid_;
+  std::uint64_t next_auto_id_{0};
+  std::int64_t step_{0};
+  std::size_t cursor_{0};
+  std::uint64_t sparsifications_{0};
+
+  // Scratch buffers reused across steps (no per-step allocation proportional to N).
+  std::vector<Mat3D> phi_, wphi_;
+  std::vector<std::uint32_t> order_, lset_;
+  mutable std::vector<std::uint32_t> scratch_pos_;  // landmark → position in a gathered set (kNone)
+  mutable std::vector<std::uint32_t> blanket_;
+  mutable std::vector<std::tuple<int, double, std::uint32_t>> cand_;
+
+  std::uint64_t version_{0};
+  mutable std::uint64_t cov_version_{std::numeric_limits<std::uint64_t>::max()};
+  mutable Eigen::Matrix3d pose_cov_cache_;
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------------
+// Seif: dispatch to the block size of the model.
+// ---------------------------------------------------------------------------------------------------
+Seif::Seif(const SeifOptions& options, std::shared_ptr<const MeasurementModel> model)
+    : opt_(options), model_(std::move(model)) {
+  if (!model_) throw std::invalid_argument("Seif: null measurement model");
+  opt_.validate();
+  switch (model_->landmark_dim()) {
+    case 2: impl_ = std::make_unique<SeifCore<2>>(opt_, *model_); break;
+    case 3: impl_ = std::make_unique<SeifCore<3>>(opt_, *model_); break;
+    case 6: impl_ = std::make_unique<SeifCore<6>>(opt_, *model_); break;
+    default:
+      throw std::invalid_argument("Seif: unsupported landmark dimension " + std::to_string(model_->landmark_dim()));
+  }
+}
+Seif::~Seif() = default;
+
+void Seif::initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) { impl_->initialize(r0, P0); }
+void Seif::predict(const Control& u) { impl_->predict(u); }
+UpdateReport Seif::update(const std::vector<Observation>& observations) { return impl_->update(observations); }
+core::Pose2 Seif::pose() const { return impl_->pose(); }
+Eigen::Matrix3d Seif::pose_covariance() const { return impl_->pose_covariance(); }
+std::size_t Seif::num_landmarks() const { return impl_->num_landmarks(); }
+bool Seif::has_landmark(std::uint64_t id) const { return impl_->has_landmark(id); }
+std::vector<std::uint64_t> Seif::landmark_ids() const { return impl_->landmark_ids(); }
+std::optional<LandmarkEstimate> Seif::landmark(std::uint64_t id) const { return impl_->landmark(id); }
+std::vector<LandmarkEstimate> Seif::landmarks() const { return impl_->landmarks(); }
+std::optional<Innovation> Seif::innovation(const Observation& obs, std::uint64_t id) const {
+  return impl_->innovation(obs, id);
+}
+FilterSnapshot Seif::snapshot() const { return impl_->snapshot(); }
+void Seif::restore(const FilterSnapshot& snapshot) { impl_->restore(snapshot); }
+bool Seif::recover_mean_exact() { return impl_->recover_mean_exact(); }
+void Seif::recover_mean_amortized(int sweeps, int batch) { impl_->recover_mean_amortized(sweeps, batch); }
+std::uint64_t Seif::observe(const Observation& obs) { return impl_->observe(obs); }
+void Seif::sparsify(const std::vector<std::uint64_t>& deactivate) { impl_->sparsify(deactivate); }
+std::vector<std::uint64_t> Seif::active_ids() const { return impl_->active_ids(); }
+Eigen::SparseMatrix<double> Seif::information_matrix() const { return impl_->information_matrix(); }
+Eigen::VectorXd Seif::information_vector() const { return impl_->information_vector(); }
+Eigen::VectorXd Seif::mean_vector() const { return impl_->mean_vector(); }
+SeifStats Seif::stats() const { return impl_->stats(); }
+
+}  // namespace dvslam::estimation

@@ -1,0 +1,194 @@
+#include <gtest/gtest.h>
+
+#include "dvslam/core/config.hpp"
+#include "dvslam/estimation/eif.hpp"
+#include "test_seif_support.hpp"
+
+using namespace dvslam;
+using namespace dvslam::estimation;
+using namespace dvslam::estimation::testing;
+
+namespace {
+
+std::shared_ptr<const MeasurementModel> stereo() { return std::make_shared<StereoPointModel>(); }
+std::shared_ptr<const MeasurementModel> range_bearing() { return std::make_shared<RangeBearingModel>(); }
+
+// The EIF is the EKF in information form: same sequential updates, same linearization points.
+void expect_eif_equals_dense_ekf(std::shared_ptr<const MeasurementModel> model, unsigned seed) {
+  const SimProblem p = make_problem(*model, 8, 80, seed);
+  Eif eif(EifOptions{}, model);
+  DenseEkf ekf(*model);
+  eif.initialize(p.r0, p.P0);
+  ekf.initialize(p.r0, p.P0);
+  double worst_mu = 0, worst_P = 0;
+  for (const auto& st : p.steps) {
+    eif.predict(st.u);
+    ekf.predict(st.u);
+    const auto rep = eif.update(st.obs);
+    ekf.update(st.obs);
+    EXPECT_EQ(rep.rejected, 0);
+    ASSERT_EQ(eif.mean_vector().size(), ekf.X().size());
+    worst_mu = std::max(worst_mu, max_state_diff(eif.mean_vector(), ekf.X()));
+    worst_P = std::max(worst_P, (eif.covariance() - ekf.P()).cwiseAbs().maxCoeff());
+    // ξ = Ω μ is an invariant of the EIF.
+    EXPECT_LT((eif.information_matrix() * eif.mean_vector() - eif.information_vector()).cwiseAbs().maxCoeff(),
+              1e-6 * std::max(1.0, eif.information_vector().cwiseAbs().maxCoeff()));
+  }
+  EXPECT_EQ(eif.num_landmarks(), observed_landmarks(p));
+  EXPECT_GE(eif.num_landmarks(), 6u);
+  EXPECT_LT(worst_mu, 1e-9) << model->name();
+  EXPECT_LT(worst_P, 1e-9) << model->name();
+  const Eigen::Matrix3d Pr = eif.pose_covariance();
+  EXPECT_LT((Pr - ekf.P().topLeftCorner<3, 3>()).cwiseAbs().maxCoeff(), 1e-9);
+}
+
+}  // namespace
+
+TEST(Eif, EqualsDenseEkfStereoPoint) { expect_eif_equals_dense_ekf(stereo(), 1); }
+
+TEST(Eif, EqualsDenseEkfRangeBearingAcrossHeadingWrap) {
+  // Heading starts at 2.8 rad and turns left: θ crosses π several times.
+  expect_eif_equals_dense_ekf(range_bearing(), 2);
+}
+
+TEST(Eif, LandmarkMarginalsAndInnovation) {
+  auto model = stereo();
+  const SimProblem p = make_problem(*model, 6, 40, 3);
+  Eif eif(EifOptions{}, model);
+  eif.initialize(p.r0, p.P0);
+  for (const auto& st : p.steps) {
+    eif.predict(st.u);
+    eif.update(st.obs);
+  }
+  const Eigen::MatrixXd P = eif.covariance();
+  const auto all = eif.landmarks();
+  ASSERT_EQ(all.size(), eif.num_landmarks());
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    const auto one = eif.landmark(all[i].id);
+    ASSERT_TRUE(one);
+    EXPECT_LT((one->mean - all[i].mean).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_LT((Eigen::MatrixXd(one->covariance) - P.block(3 + 3 * i, 3 + 3 * i, 3, 3)).cwiseAbs().maxCoeff(), 1e-12);
+  }
+  // innovation() of the last observation against its landmark: S = H P Hᵀ + R by hand.
+  const Observation& o = p.steps.back().obs.front();
+  const auto inn = eif.innovation(o, o.landmark_id);
+  ASSERT_TRUE(inn);
+  const auto ids = eif.landmark_ids();
+  const long i = std::find(ids.begin(), ids.end(), o.landmark_id) - ids.begin();
+  MatX3 Hr;
+  MatX6 Hm;
+  const auto zh = model->predict(eif.pose(), VecX6(eif.mean_vector().segment(3 + 3 * i, 3)), &Hr, &Hm);
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(3, P.rows());
+  H.leftCols(3) = Hr;
+  H.middleCols(3 + 3 * i, 3) = Hm;
+  const Eigen::MatrixXd S = H * P * H.transpose() + Eigen::MatrixXd(o.R);
+  EXPECT_LT((Eigen::MatrixXd(inn->S) - S).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((Eigen::VectorXd(inn->e) - Eigen::VectorXd(o.z - *zh)).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_FALSE(eif.innovation(o, 999999));
+}
+
+TEST(Eif, AssociatesIdLessObservations) {
+  auto model = stereo();
+  const SimProblem p = make_problem(*model, 8, 80, 4);
+  Eif with_ids(EifOptions{}, model), without(EifOptions{}, model);
+  with_ids.initialize(p.r0, p.P0);
+  without.initialize(p.r0, p.P0);
+  std::unordered_map<std::uint64_t, std::uint64_t> assigned;  // true id → auto id
+  int wrong = 0;
+  for (const auto& st : p.steps) {
+    with_ids.predict(st.u);
+    without.predict(st.u);
+    with_ids.update(st.obs);
+    auto anon = st.obs;
+    for (auto& o : anon) o.landmark_id = 0;
+    const auto rep = without.update(anon);
+    ASSERT_EQ(rep.associated_ids.size(), anon.size());
+    for (std::size_t k = 0; k < anon.size(); ++k) {
+      const auto got = rep.associated_ids[k];
+      ASSERT_NE(got, 0u);
+      EXPECT_GE(got, FilterOptions{}.auto_id_base);
+      auto [it, fresh] = assigned.emplace(st.obs[k].landmark_id, got);
+      if (!fresh && it->second != got) ++wrong;
+    }
+  }
+  EXPECT_EQ(wrong, 0);
+  EXPECT_EQ(without.num_landmarks(), with_ids.num_landmarks());
+  EXPECT_LT(max_state_diff(without.mean_vector(), with_ids.mean_vector()), 1e-9);
+}
+
+TEST(Eif, SnapshotRestoreReproducesTheFilter) {
+  auto model = range_bearing();
+  const SimProblem p = make_problem(*model, 6, 60, 5);
+  Eif a(EifOptions{}, model);
+  a.initialize(p.r0, p.P0);
+  for (int k = 0; k < 30; ++k) {
+    a.predict(p.steps[k].u);
+    a.update(p.steps[k].obs);
+  }
+  const FilterSnapshot s = a.snapshot();
+  EXPECT_EQ(s.filter, "eif");
+  Eif b(EifOptions{}, model);
+  b.restore(s);
+  for (int k = 30; k < 60; ++k) {
+    a.predict(p.steps[k].u);
+    b.predict(p.steps[k].u);
+    a.update(p.steps[k].obs);
+    b.update(p.steps[k].obs);
+  }
+  EXPECT_EQ(a.mean_vector(), b.mean_vector());
+  EXPECT_EQ(a.information_matrix(), b.information_matrix());
+  EXPECT_EQ(a.landmark_ids(), b.landmark_ids());
+
+  FilterSnapshot bad = s;
+  bad.filter = "ekf";
+  EXPECT_THROW(b.restore(bad), std::invalid_argument);
+  bad = s;
+  bad.mean.conservativeResize(bad.mean.size() - 1);
+  EXPECT_THROW(b.restore(bad), std::invalid_argument);
+  bad = s;
+  bad.landmarks[1].id = bad.landmarks[0].id;
+  EXPECT_THROW(b.restore(bad), std::invalid_argument);
+  bad = s;
+  bad.landmarks[0].kind = LandmarkKind::kPoint3;
+  EXPECT_THROW(b.restore(bad), std::invalid_argument);
+}
+
+TEST(Eif, RejectsMalformedObservations) {
+  auto model = stereo();
+  Eif eif(EifOptions{}, model);
+  eif.initialize(core::Pose2{}, Eigen::Matrix3d::Identity() * 1e-4);
+  Observation bad;
+  bad.landmark_id = 5;
+  bad.z = VecX6::Zero(2);  // wrong dimension
+  bad.R = MatX6::Identity(2, 2);
+  Observation nan;
+  nan.landmark_id = 6;
+  nan.z = VecX6::Constant(3, std::nan(""));
+  nan.R = MatX6::Identity(3, 3);
+  Observation singular;
+  singular.landmark_id = 7;
+  singular.z = VecX6::Ones(3);
+  singular.R = MatX6::Zero(3, 3);
+  const auto rep = eif.update({bad, nan, singular});
+  EXPECT_EQ(rep.rejected, 3);
+  EXPECT_EQ(eif.num_landmarks(), 0u);
+}
+
+TEST(EifOptions, LoadsAndValidates) {
+  auto n = core::ConfigNode::from_string(
+      "association_gate_probability: 0.99\ngate_known_ids: true\nmotion: {exact_arc: true, q_floor_xy: 1e-8}\n");
+  EifOptions o;
+  o.load(n);
+  n.finish();
+  EXPECT_DOUBLE_EQ(o.filter.association_gate_probability, 0.99);
+  EXPECT_TRUE(o.filter.gate_known_ids);
+  EXPECT_TRUE(o.filter.motion.exact_arc);
+  EXPECT_DOUBLE_EQ(o.filter.motion.q_floor_xy, 1e-8);
+  auto bad = core::ConfigNode::from_string("association_gate_probability: 1.5\n");
+  EifOptions o2;
+  EXPECT_THROW(o2.load(bad), core::ConfigError);
+  auto unknown = core::ConfigNode::from_string("max_active: 3\n");
+  EifOptions o3;
+  o3.load(unknown);
+  EXPECT_THROW(unknown.finish(), core::ConfigError);
+}

@@ -1,0 +1,590 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/LU>
+#include <numeric>
+
+#include "dvslam/core/config.hpp"
+#include "dvslam/estimation/eif.hpp"
+#include "dvslam/estimation/seif.hpp"
+#include "test_seif_support.hpp"
+
+using namespace dvslam;
+using namespace dvslam::estimation;
+using namespace dvslam::estimation::testing;
+
+namespace {
+
+std::shared_ptr<const MeasurementModel> stereo() { return std::make_shared<StereoPointModel>(); }
+std::shared_ptr<const MeasurementModel> range_bearing() { return std::make_shared<RangeBearingModel>(); }
+
+Eigen::MatrixXd dense(const Seif& s) { return Eigen::MatrixXd(s.information_matrix()); }
+
+double rel_diff(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  return (a - b).cwiseAbs().maxCoeff() / std::max(1.0, b.cwiseAbs().maxCoeff());
+}
+
+SeifOptions reference_options() {
+  SeifOptions o;
+  o.max_active = 1000;
+  o.sparsify = false;
+  o.mean_recovery = "exact";
+  return o;
+}
+
+void run(SlamFilter& f, const SimProblem& p, int from, int to) {
+  for (int k = from; k < to; ++k) {
+    f.predict(p.steps[k].u);
+    f.update(p.steps[k].obs);
+  }
+}
+
+// The index of a landmark id in state order.
+long index_of(const SlamFilter& f, std::uint64_t id) {
+  const auto ids = f.landmark_ids();
+  return std::find(ids.begin(), ids.end(), id) - ids.begin();
+}
+
+// ---------------------------------------------------------------------------------------------------
+// SEIF with max_active ≥ N, no sparsification and exact recovery equals the EIF.
+// ---------------------------------------------------------------------------------------------------
+void expect_seif_equals_eif(std::shared_ptr<const MeasurementModel> model, unsigned seed) {
+  const SimProblem p = make_problem(*model, 8, 80, seed);
+  Seif seif(reference_options(), model);
+  Eif eif(EifOptions{}, model);
+  seif.initialize(p.r0, p.P0);
+  eif.initialize(p.r0, p.P0);
+  double worst_mu = 0, worst_Om = 0, worst_xi = 0;
+  for (const auto& st : p.steps) {
+    seif.predict(st.u);
+    eif.predict(st.u);
+    const auto rs = seif.update(st.obs);
+    const auto re = eif.update(st.obs);
+    EXPECT_EQ(rs.updates, re.updates);
+    EXPECT_EQ(rs.new_landmarks, re.new_landmarks);
+    worst_mu = std::max(worst_mu, max_state_diff(seif.mean_vector(), eif.mean_vector()));
+    worst_Om = std::max(worst_Om, rel_diff(dense(seif), eif.information_matrix()));
+    worst_xi = std::max(worst_xi, rel_diff(seif.information_vector(), eif.information_vector()));
+  }
+  EXPECT_EQ(seif.num_landmarks(), observed_landmarks(p));
+  EXPECT_GE(seif.num_landmarks(), 6u);
+  EXPECT_EQ(seif.active_ids().size(), seif.num_landmarks());
+  EXPECT_LT(worst_mu, 1e-9) << model->name();
+  EXPECT_LT(worst_Om, 1e-9) << model->name();
+  EXPECT_LT(worst_xi, 1e-9) << model->name();
+  EXPECT_LT((seif.pose_covariance() - eif.pose_covariance()).cwiseAbs().maxCoeff(), 1e-9);
+  // The whole map (exact recovery) and the marginals agree too.
+  const auto ms = seif.landmarks(), me = eif.landmarks();
+  ASSERT_EQ(ms.size(), me.size());
+  for (std::size_t i = 0; i < ms.size(); ++i) {
+    EXPECT_EQ(ms[i].id, me[i].id);
+    EXPECT_LT((ms[i].mean - me[i].mean).cwiseAbs().maxCoeff(), 1e-9);
+    EXPECT_LT((Eigen::MatrixXd(ms[i].covariance) - Eigen::MatrixXd(me[i].covariance)).cwiseAbs().maxCoeff(), 1e-9);
+  }
+  // With every landmark active and a blanket as large as the map, the Markov-blanket marginal is exact.
+  const Observation& o = p.steps.back().obs.front();
+  const auto is = seif.innovation(o, o.landmark_id), ie = eif.innovation(o, o.landmark_id);
+  ASSERT_TRUE(is && ie);
+  EXPECT_LT((Eigen::MatrixXd(is->S) - Eigen::MatrixXd(ie->S)).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_NEAR(is->mahalanobis2, ie->mahalanobis2, 1e-6);
+}
+
+}  // namespace
+
+TEST(Seif, ExactWithoutSparsificationEqualsEifStereoPoint) { expect_seif_equals_eif(stereo(), 11); }
+TEST(Seif, ExactWithoutSparsificationEqualsEifRangeBearing) { expect_seif_equals_eif(range_bearing(), 12); }
+
+// ---------------------------------------------------------------------------------------------------
+// Each step function on a hand-checkable 2-landmark case, against dense brute-force formulas.
+// ---------------------------------------------------------------------------------------------------
+namespace {
+
+struct TwoLandmarks {
+  std::shared_ptr<const MeasurementModel> model = stereo();
+  Seif seif;
+  Observation o1, o2;
+  explicit TwoLandmarks(SeifOptions opt) : seif(opt, model) {
+    seif.initialize(core::Pose2(1.0, 2.0, 0.3), Eigen::Vector3d(0.01, 0.02, 0.003).asDiagonal());
+    o1.landmark_id = 1;
+    o1.z = Eigen::Vector3d(2.0, 0.5, 0.7);
+    o1.R = Eigen::Vector3d(0.01, 0.02, 0.005).asDiagonal();
+    o2.landmark_id = 2;
+    o2.z = Eigen::Vector3d(3.0, -1.0, 1.1);
+    o2.R = Eigen::Vector3d(0.03, 0.01, 0.02).asDiagonal();
+    seif.observe(o1);
+    seif.observe(o2);
+  }
+};
+
+SeifOptions step_options() {
+  SeifOptions o;
+  o.refine_after_observation = false;  // isolate each step
+  o.recovery_sweeps = 0;
+  o.recovery_batch = 0;
+  return o;
+}
+
+}  // namespace
+
+TEST(SeifSteps, LandmarkInitializationIsTheInformationFormOfTheAugmentation) {
+  TwoLandmarks t(step_options());
+  // Covariance of (r, m1, m2) by the covariance-form augmentation (§3.1) from P0.
+  DenseEkf ekf(*t.model);
+  ekf.initialize(core::Pose2(1.0, 2.0, 0.3), Eigen::Vector3d(0.01, 0.02, 0.003).asDiagonal());
+  ekf.update({t.o1, t.o2});
+  EXPECT_LT(rel_diff(dense(t.seif).inverse(), ekf.P()), 1e-12);
+  EXPECT_LT(max_state_diff(t.seif.mean_vector(), ekf.X()), 1e-12);
+  EXPECT_LT(rel_diff(dense(t.seif) * ekf.X(), t.seif.information_vector()), 1e-12);
+  EXPECT_EQ(t.seif.active_ids(), (std::vector<std::uint64_t>{1, 2}));
+}
+
+TEST(SeifSteps, MotionUpdateMatchesDenseFormulaEvenWithAnApproximateMean) {
+  TwoLandmarks t(step_options());
+  // Make the filter's μ differ from Ω⁻¹ξ (as amortized recovery leaves it): the motion update must
+  // still be exact for the model linearized at the filter's μ_r.
+  FilterSnapshot s = t.seif.snapshot();
+  s.mean(0) += 0.05;
+  s.mean(2) += 0.02;
+  s.mean(4) -= 0.1;
+  t.seif.restore(s);
+  const Eigen::MatrixXd Om = dense(t.seif);
+  const Eigen::VectorXd xi = t.seif.information_vector();
+  const Eigen::VectorXd mu = t.seif.mean_vector();
+  const Eigen::VectorXd mu_star = Om.ldlt().solve(xi);
+  Control u;
+  u.v = 0.8;
+  u.w = -0.4;
+  u.dt = 0.25;
+  u.M = Eigen::Vector2d(0.02, 0.01).asDiagonal();
+  t.seif.predict(u);
+
+  UnicycleModel motion;
+  Eigen::Matrix3d F;
+  Eigen::Matrix<double, 3, 2> Fu;
+  const core::Pose2 r0(mu(0), mu(1), mu(2));
+  const core::Pose2 r1 = motion.predict(r0, u, &F, &Fu);
+  const Eigen::Matrix3d Q = motion.process_noise(Fu, u.M);
+  const long n = Om.rows();
+  Eigen::MatrixXd G = Eigen::MatrixXd::Identity(n, n);
+  G.topLeftCorner<3, 3>() = F;
+  Eigen::MatrixXd R = Eigen::MatrixXd::Zero(n, n);
+  R.topLeftCorner<3, 3>() = Q;
+  const Eigen::MatrixXd P_bar = G * Om.inverse() * G.transpose() + R;
+  const Eigen::MatrixXd Om_bar = P_bar.inverse();
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(n);
+  b.head<3>() = Eigen::Vector3d(r1.x, r1.y, r0.theta + u.w * u.dt) - F * mu.head<3>();
+  const Eigen::VectorXd xi_bar = Om_bar * (G * mu_star + b);
+
+  EXPECT_LT(rel_diff(dense(t.seif), Om_bar), 1e-10);
+  EXPECT_LT(rel_diff(t.seif.information_vector(), xi_bar), 1e-10);
+  // μ̄ = μ + F_xᵀ δ: the pose moves, the landmarks do not.
+  const Eigen::VectorXd mu_bar = t.seif.mean_vector();
+  EXPECT_NEAR(mu_bar(0), r1.x, 1e-12);
+  EXPECT_NEAR(mu_bar(1), r1.y, 1e-12);
+  EXPECT_NEAR(mu_bar(2), r1.theta, 1e-12);
+  EXPECT_EQ(mu_bar.tail(n - 3), mu.tail(n - 3));
+  // The pitfall of §5.4: with R in place of Q⁻¹ in κ the result would differ; the formula must see Q.
+  const Eigen::MatrixXd Phi = [&] {
+    Eigen::MatrixXd Gi = G.inverse();
+    return Eigen::MatrixXd(Gi.transpose() * Om * Gi);
+  }();
+  const Eigen::Matrix3d W = (Q.inverse() + Phi.topLeftCorner<3, 3>()).inverse();
+  const Eigen::MatrixXd kappa = Phi.leftCols(3) * W * Phi.topRows(3);
+  EXPECT_LT(rel_diff(dense(t.seif), Phi - kappa), 1e-10);
+}
+
+TEST(SeifSteps, MeasurementUpdateAddsHtRinvHAndPlusHmu) {
+  TwoLandmarks t(step_options());
+  const Eigen::MatrixXd Om = dense(t.seif);
+  const Eigen::VectorXd xi = t.seif.information_vector();
+  const Eigen::VectorXd mu = t.seif.mean_vector();
+  Observation o = t.o1;
+  o.z = Eigen::Vector3d(2.05, 0.45, 0.72);
+  MatX3 Hr;
+  MatX6 Hm;
+  const auto zh = t.model->predict(t.seif.pose(), VecX6(mu.segment(3, 3)), &Hr, &Hm);
+  ASSERT_TRUE(zh);
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(3, mu.size());
+  H.leftCols(3) = Hr;
+  H.middleCols(3, 3) = Hm;
+  const Eigen::MatrixXd Rinv = Eigen::MatrixXd(o.R).inverse();
+  const Eigen::VectorXd e = o.z - *zh;
+  EXPECT_EQ(t.seif.observe(o), 1u);
+  EXPECT_LT(rel_diff(dense(t.seif), Om + H.transpose() * Rinv * H), 1e-13);
+  EXPECT_LT(rel_diff(t.seif.information_vector(), xi + H.transpose() * Rinv * (e + H * mu)), 1e-13);
+}
+
+TEST(SeifSteps, SparsificationMatchesTable12_4) {
+  // Three landmarks: first deactivate m3 (m⁻ = ∅), then m2 with m3 passive (m⁺ = {m1}, m⁰ = {m2},
+  // m⁻ = {m3}); each against the dense PR formula with explicit projection matrices S.
+  TwoLandmarks t(step_options());
+  Observation o3;
+  o3.landmark_id = 3;
+  o3.z = Eigen::Vector3d(1.5, 2.0, 0.4);
+  o3.R = Eigen::Vector3d(0.02, 0.02, 0.01).asDiagonal();
+  t.seif.observe(o3);
+  Control u;
+  u.v = 0.5;
+  u.w = 0.2;
+  u.dt = 0.5;
+  t.seif.predict(u);  // links the three landmarks to each other
+  t.seif.observe(t.o1);
+
+  for (const auto& [m0, keep] : std::vector<std::pair<std::uint64_t, std::vector<std::uint64_t>>>{
+           {3, {1, 2}}, {2, {1}}}) {
+    const Eigen::MatrixXd Om = dense(t.seif);
+    const Eigen::VectorXd xi = t.seif.information_vector();
+    const Eigen::VectorXd mu = t.seif.mean_vector();
+    const long n = Om.rows();
+    auto cols_of = [&](std::uint64_t id) { return 3 + 3 * index_of(t.seif, id); };
+    auto S_of = [&](bool with_pose, const std::vector<std::uint64_t>& ids) {
+      Eigen::MatrixXd S = Eigen::MatrixXd::Zero(n, (with_pose ? 3 : 0) + 3 * static_cast<long>(ids.size()));
+      long c = 0;
+      if (with_pose) {
+        S.topLeftCorner<3, 3>().setIdentity();
+        c = 3;
+      }
+      for (auto id : ids) {
+        S.block(cols_of(id), c, 3, 3).setIdentity();
+        c += 3;
+      }
+      return S;
+    };
+    std::vector<std::uint64_t> xpm0 = keep;
+    xpm0.push_back(m0);
+    const Eigen::MatrixXd S_xp0 = S_of(true, xpm0), S_0 = S_of(false, {m0}), S_x0 = S_of(true, {m0}),
+                          S_x = S_of(true, {});
+    const Eigen::MatrixXd Om0 = S_xp0 * S_xp0.transpose() * Om * S_xp0 * S_xp0.transpose();
+    const Eigen::MatrixXd expected = Om - Om0 * S_0 * (S_0.transpose() * Om0 * S_0).inverse() * S_0.transpose() * Om0 +
+                                     Om0 * S_x0 * (S_x0.transpose() * Om0 * S_x0).inverse() * S_x0.transpose() * Om0 -
+                                     Om * S_x * (S_x.transpose() * Om * S_x).inverse() * S_x.transpose() * Om;
+    t.seif.sparsify({m0});
+    const Eigen::MatrixXd got = dense(t.seif);
+    EXPECT_LT(rel_diff(got, expected), 1e-10) << "deactivating " << m0;
+    EXPECT_LT(rel_diff(t.seif.information_vector(), xi + (expected - Om) * mu), 1e-10);
+    // The pose is no longer linked to m0, and Ω stays positive definite.
+    EXPECT_EQ(got.block(0, cols_of(m0), 3, 3).cwiseAbs().maxCoeff(), 0.0);
+    EXPECT_GT(min_eigenvalue(got), 0.0);
+    EXPECT_EQ(t.seif.active_ids(), keep);
+    // The filter's mean is unchanged by sparsification.
+    EXPECT_EQ(t.seif.mean_vector(), mu);
+  }
+}
+
+TEST(SeifSteps, CoordinateDescentStepAndConvergence) {
+  TwoLandmarks t(step_options());
+  Control u;
+  u.v = 0.5;
+  u.w = 0.2;
+  u.dt = 0.5;
+  t.seif.predict(u);
+  t.seif.observe(t.o1);  // μ is now stale (refinement off)
+  Eigen::MatrixXd Om = dense(t.seif);
+  Eigen::VectorXd xi = t.seif.information_vector();
+  Eigen::VectorXd mu = t.seif.mean_vector();
+  ASSERT_GT((Om.ldlt().solve(xi) - mu).norm(), 1e-6);
+  // One sweep = pose then the active landmarks (1, 2), each μ_i = Ω_ii⁻¹ (ξ_i − Σ_{k≠i} Ω_ik μ_k).
+  Eigen::VectorXd expect = mu;
+  for (long off : {0L, 3L, 6L}) {
+    const Eigen::VectorXd rhs = xi.segment(off, 3) - Om.middleRows(off, 3) * expect +
+                                Om.block(off, off, 3, 3) * expect.segment(off, 3);
+    expect.segment(off, 3) = Om.block(off, off, 3, 3).inverse() * rhs;
+  }
+  t.seif.recover_mean_amortized(1, 0);
+  EXPECT_LT((t.seif.mean_vector() - expect).cwiseAbs().maxCoeff(), 1e-12);
+  // Repeated sweeps converge to the exact mean.
+  t.seif.recover_mean_amortized(200, 2);
+  EXPECT_LT((t.seif.mean_vector() - Om.ldlt().solve(xi)).cwiseAbs().maxCoeff(), 1e-10);
+  // Exact recovery too.
+  TwoLandmarks t2(step_options());
+  t2.seif.predict(u);
+  t2.seif.observe(t2.o1);
+  ASSERT_TRUE(t2.seif.recover_mean_exact());
+  EXPECT_LT((t2.seif.mean_vector() - Om.ldlt().solve(xi)).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(SeifSteps, ReactivatedPassiveLandmarkIsRefreshedBeforeLinearization) {
+  TwoLandmarks t(step_options());
+  Control u;
+  u.v = 0.3;
+  u.dt = 0.5;
+  t.seif.predict(u);
+  t.seif.sparsify({2});
+  ASSERT_EQ(t.seif.active_ids(), (std::vector<std::uint64_t>{1}));
+  t.seif.observe(t.o1);
+  const Eigen::MatrixXd Om = dense(t.seif);
+  const Eigen::VectorXd xi = t.seif.information_vector();
+  Eigen::VectorXd mu = t.seif.mean_vector();
+  // Expected: m2 gets one coordinate-descent step, then the update linearized there.
+  const long o = 6;
+  mu.segment(o, 3) = Om.block(o, o, 3, 3).inverse() *
+                     (xi.segment(o, 3) - Om.middleRows(o, 3) * mu + Om.block(o, o, 3, 3) * mu.segment(o, 3));
+  MatX3 Hr;
+  MatX6 Hm;
+  Observation ob = t.o2;
+  ob.z(0) += 0.03;
+  const auto zh = t.model->predict(t.seif.pose(), VecX6(mu.segment(o, 3)), &Hr, &Hm);
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(3, mu.size());
+  H.leftCols(3) = Hr;
+  H.middleCols(o, 3) = Hm;
+  const Eigen::MatrixXd Rinv = Eigen::MatrixXd(ob.R).inverse();
+  t.seif.observe(ob);
+  EXPECT_EQ(t.seif.active_ids(), (std::vector<std::uint64_t>{1, 2}));
+  EXPECT_LT(rel_diff(dense(t.seif), Om + H.transpose() * Rinv * H), 1e-13);
+  EXPECT_LT(rel_diff(t.seif.information_vector(), xi + H.transpose() * Rinv * (ob.z - *zh + H * mu)), 1e-13);
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Sparsification on longer runs: Ω stays positive definite, the active set stays bounded, the
+// estimate stays close to the EIF and its pose covariance is not grossly overconfident.
+// ---------------------------------------------------------------------------------------------------
+TEST(Seif, SparsificationNeverMakesOmegaIndefinite) {
+  for (auto model : {stereo(), range_bearing()}) {
+    for (int A : {1, 2, 4}) {
+      SeifOptions opt;
+      opt.max_active = A;
+      const SimProblem p = make_problem(*model, 12, 150, 20 + A);
+      Seif seif(opt, model);
+      seif.initialize(p.r0, p.P0);
+      for (const auto& st : p.steps) {
+        seif.predict(st.u);
+        seif.update(st.obs);
+        ASSERT_LE(seif.active_ids().size(), static_cast<std::size_t>(A));
+        const Eigen::MatrixXd Om = dense(seif);
+        // Relative to the scale of Ω: a clear margin, not just non-negative.
+        ASSERT_GT(min_eigenvalue(Om) / Om.diagonal().maxCoeff(), 1e-14) << model->name() << " A=" << A;
+      }
+      EXPECT_GT(seif.stats().sparsifications, 0u);
+    }
+  }
+}
+
+TEST(Seif, SparsifiedEstimateStaysCloseToEifAndConsistent) {
+  auto model = stereo();
+  double se_seif = 0, se_eif = 0, nees = 0;
+  int count = 0;
+  for (unsigned seed = 0; seed < 10; ++seed) {
+    const SimProblem p = make_problem(*model, 14, 120, 100 + seed);
+    // A below the ~8 landmarks in view: sparsification is at work every step. (SEIF sparsification is
+    // known to make the estimate overconfident, more so the smaller A is relative to what is in view:
+    // ANEES ≈ 3.8 / 5.7 / 8.6 / 21 for A = 8 / 6 / 5 / 3 here, against 3.1 for the EIF.)
+    SeifOptions opt;
+    opt.max_active = 6;
+    Seif seif(opt, model);
+    Eif eif(EifOptions{}, model);
+    seif.initialize(p.r0, p.P0);
+    eif.initialize(p.r0, p.P0);
+    for (const auto& st : p.steps) {
+      seif.predict(st.u);
+      eif.predict(st.u);
+      seif.update(st.obs);
+      eif.update(st.obs);
+      const Eigen::Vector2d es(seif.pose().x - st.truth.x, seif.pose().y - st.truth.y);
+      const Eigen::Vector2d ee(eif.pose().x - st.truth.x, eif.pose().y - st.truth.y);
+      se_seif += es.squaredNorm();
+      se_eif += ee.squaredNorm();
+      Eigen::Vector3d e3(es.x(), es.y(), core::wrap_angle(seif.pose().theta - st.truth.theta));
+      nees += e3.dot(seif.pose_covariance().ldlt().solve(e3));
+      ++count;
+    }
+  }
+  const double rmse_seif = std::sqrt(se_seif / count), rmse_eif = std::sqrt(se_eif / count);
+  const double anees = nees / count;
+  RecordProperty("rmse_seif", std::to_string(rmse_seif));
+  RecordProperty("rmse_eif", std::to_string(rmse_eif));
+  RecordProperty("anees_seif", std::to_string(anees));
+  std::printf("small world: position RMSE SEIF %.4f m, EIF %.4f m; SEIF pose ANEES %.2f (dof 3)\n", rmse_seif,
+              rmse_eif, anees);
+  EXPECT_LT(rmse_seif, 1.2 * rmse_eif);
+  EXPECT_LT(anees, 3.0 * 3.0);  // not grossly overconfident (consistent: ≈ 3)
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Queries: exact map, marginals, pose covariance.
+// ---------------------------------------------------------------------------------------------------
+TEST(Seif, MapOutputUsesExactRecoveryAndMarginals) {
+  auto model = range_bearing();
+  const SimProblem p = make_problem(*model, 10, 100, 31);
+  SeifOptions opt;
+  opt.max_active = 3;
+  Seif seif(opt, model);
+  seif.initialize(p.r0, p.P0);
+  run(seif, p, 0, 100);
+  const Eigen::MatrixXd Om = dense(seif);
+  const Eigen::VectorXd mu_exact = Om.ldlt().solve(seif.information_vector());
+  const Eigen::MatrixXd P = Om.inverse();
+  const Eigen::VectorXd mu_before = seif.mean_vector();
+  const auto map = seif.landmarks();
+  ASSERT_EQ(map.size(), 10u);
+  for (std::size_t i = 0; i < map.size(); ++i) {
+    EXPECT_LT((Eigen::VectorXd(map[i].mean) - mu_exact.segment(3 + 2 * i, 2)).cwiseAbs().maxCoeff(), 1e-9);
+    EXPECT_LT((Eigen::MatrixXd(map[i].covariance) - P.block(3 + 2 * i, 3 + 2 * i, 2, 2)).cwiseAbs().maxCoeff(), 1e-9);
+    // The Markov-blanket marginal conditions on the rest: never larger than the exact marginal.
+    const auto one = seif.landmark(map[i].id);
+    ASSERT_TRUE(one);
+    EXPECT_GE(min_eigenvalue(P.block(3 + 2 * i, 3 + 2 * i, 2, 2) - Eigen::MatrixXd(one->covariance)), -1e-12);
+    EXPECT_GT(min_eigenvalue(Eigen::MatrixXd(one->covariance)), 0.0);
+  }
+  EXPECT_EQ(seif.mean_vector(), mu_before);  // landmarks() leaves the filter alone
+  EXPECT_LT((seif.pose_covariance() - P.topLeftCorner<3, 3>()).cwiseAbs().maxCoeff(), 1e-9);
+  // Blanket covariances for the map above the threshold; blanket pose covariance is overconfident.
+  SeifOptions ob = opt;
+  ob.exact_map_covariance_max = 0;
+  ob.pose_covariance = "blanket";
+  Seif s2(ob, model);
+  s2.restore(seif.snapshot());
+  const auto map2 = s2.landmarks();
+  for (std::size_t i = 0; i < map2.size(); ++i)
+    EXPECT_LT((Eigen::MatrixXd(map2[i].covariance) - Eigen::MatrixXd(seif.landmark(map2[i].id)->covariance)).norm(), 1e-12);
+  EXPECT_GE(min_eigenvalue(P.topLeftCorner<3, 3>() - s2.pose_covariance()), -1e-12);
+  // recover_mean_exact() replaces the amortized mean.
+  ASSERT_TRUE(seif.recover_mean_exact());
+  EXPECT_LT(max_state_diff(seif.mean_vector(), mu_exact), 1e-9);
+}
+
+TEST(Seif, AssociatesIdLessObservationsThroughTheGrid) {
+  auto model = stereo();
+  const SimProblem p = make_problem(*model, 10, 100, 41);
+  SeifOptions opt;
+  opt.max_active = 4;
+  Seif seif(opt, model);
+  seif.initialize(p.r0, p.P0);
+  std::unordered_map<std::uint64_t, std::uint64_t> assigned;
+  int wrong = 0, total = 0;
+  for (const auto& st : p.steps) {
+    seif.predict(st.u);
+    auto anon = st.obs;
+    for (auto& o : anon) o.landmark_id = 0;
+    const auto rep = seif.update(anon);
+    EXPECT_EQ(rep.rejected, 0);
+    for (std::size_t k = 0; k < anon.size(); ++k) {
+      auto [it, fresh] = assigned.emplace(st.obs[k].landmark_id, rep.associated_ids[k]);
+      if (!fresh && it->second != rep.associated_ids[k]) ++wrong;
+      ++total;
+    }
+    if (rep.updates > 0) {
+      EXPECT_GT(rep.nis_sum, 0.0);
+    }
+  }
+  EXPECT_EQ(seif.num_landmarks(), observed_landmarks(p));
+  EXPECT_LE(wrong, total / 100);
+}
+
+TEST(Seif, GatesKnownIdsWhenAsked) {
+  auto model = stereo();
+  SeifOptions opt = step_options();
+  opt.filter.gate_known_ids = true;
+  TwoLandmarks t(opt);
+  Observation far = t.o1;
+  far.z(0) += 5.0;  // 5 m off with σ = 0.1 m
+  EXPECT_EQ(t.seif.observe(far), 0u);
+  EXPECT_EQ(t.seif.observe(t.o1), 1u);
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Snapshots.
+// ---------------------------------------------------------------------------------------------------
+TEST(Seif, SnapshotRestoreReproducesTheFilterBitForBit) {
+  for (auto model : {stereo(), range_bearing()}) {
+    const SimProblem p = make_problem(*model, 12, 120, 51);
+    SeifOptions opt;
+    opt.max_active = 3;
+    opt.recovery_batch = 2;
+    Seif a(opt, model);
+    a.initialize(p.r0, p.P0);
+    run(a, p, 0, 60);
+    const FilterSnapshot s = a.snapshot();
+    EXPECT_EQ(s.filter, "seif");
+    EXPECT_TRUE(s.dense.size() == 0);
+    EXPECT_FALSE(s.sparse_triplets.empty());
+    Seif b(opt, model);
+    b.restore(s);
+    EXPECT_EQ(b.mean_vector(), a.mean_vector());
+    EXPECT_EQ(b.active_ids(), a.active_ids());
+    run(a, p, 60, 120);
+    run(b, p, 60, 120);
+    EXPECT_EQ(a.mean_vector(), b.mean_vector()) << model->name();
+    EXPECT_EQ(a.information_vector(), b.information_vector());
+    EXPECT_EQ(dense(a), dense(b));
+    EXPECT_EQ(a.active_ids(), b.active_ids());
+    EXPECT_EQ(a.snapshot().sparse_triplets.size(), b.snapshot().sparse_triplets.size());
+  }
+}
+
+TEST(Seif, RestoreRejectsInconsistentSnapshots) {
+  auto model = stereo();
+  const SimProblem p = make_problem(*model, 8, 60, 61);
+  SeifOptions opt;
+  opt.max_active = 2;
+  Seif a(opt, model);
+  a.initialize(p.r0, p.P0);
+  run(a, p, 0, 60);
+  const FilterSnapshot s = a.snapshot();
+  Seif b(opt, model);
+  auto expect_reject = [&](FilterSnapshot bad, const char* what) {
+    EXPECT_THROW(b.restore(bad), std::invalid_argument) << what;
+  };
+  FilterSnapshot bad = s;
+  bad.filter = "eif";
+  expect_reject(bad, "filter name");
+  bad = s;
+  bad.xi.conservativeResize(bad.xi.size() - 1);
+  expect_reject(bad, "xi size");
+  bad = s;
+  bad.sparse_triplets.emplace_back(0, 1000, 1.0);
+  expect_reject(bad, "entry outside the state");
+  bad = s;
+  bad.sparse_triplets.emplace_back(3 + 3 * 5, 3 + 3 * 6, 1.0);  // a link without its mirror
+  bad.sparse_triplets.emplace_back(3 + 3 * 7, 3 + 3 * 0, 1.0);
+  expect_reject(bad, "asymmetric");
+  bad = s;
+  for (auto& sl : bad.landmarks) sl.active = !sl.active;
+  expect_reject(bad, "active flags");
+  bad = s;
+  bad.extra.pop_back();
+  expect_reject(bad, "extra");
+  bad = s;
+  bad.landmarks[0].kind = LandmarkKind::kPoint2;
+  expect_reject(bad, "kind");
+  bad = s;
+  bad.mean(4) = std::nan("");
+  expect_reject(bad, "nan");
+  // After the failed attempts the filter still restores the good snapshot.
+  b.restore(s);
+  EXPECT_EQ(b.mean_vector(), a.mean_vector());
+}
+
+TEST(SeifOptions, LoadsAndValidates) {
+  auto n = core::ConfigNode::from_string(
+      "max_active: 7\nsparsify: false\nmean_recovery: exact\nrecovery_batch: 5\nrecovery_sweeps: 3\n"
+      "refine_after_observation: false\nblanket_max: 4\nnis: true\npose_covariance: blanket\n"
+      "exact_map_covariance_max: 10\nassociation_cell: 1.5\nassociation_radius: 2.5\n"
+      "association_gate_probability: 0.995\n");
+  SeifOptions o;
+  o.load(n);
+  n.finish();
+  o.validate();
+  EXPECT_EQ(o.max_active, 7);
+  EXPECT_FALSE(o.sparsify);
+  EXPECT_EQ(o.mean_recovery, "exact");
+  EXPECT_EQ(o.recovery_batch, 5);
+  EXPECT_EQ(o.recovery_sweeps, 3);
+  EXPECT_FALSE(o.refine_after_observation);
+  EXPECT_EQ(o.blanket_max, 4);
+  EXPECT_TRUE(o.nis);
+  EXPECT_EQ(o.pose_covariance, "blanket");
+  EXPECT_EQ(o.exact_map_covariance_max, 10);
+  EXPECT_DOUBLE_EQ(o.association_cell, 1.5);
+  EXPECT_DOUBLE_EQ(o.association_radius, 2.5);
+  EXPECT_DOUBLE_EQ(o.filter.association_gate_probability, 0.995);
+  for (const char* bad : {"max_active: 0\n", "mean_recovery: fast\n", "association_cell: 0\n", "max_active: 2.5\n",
+                          "pose_covariance: approx\n"}) {
+    auto b = core::ConfigNode::from_string(bad);
+    SeifOptions ob;
+    EXPECT_THROW(ob.load(b), core::ConfigError) << bad;
+  }
+  SeifOptions invalid;
+  invalid.max_active = 0;
+  EXPECT_THROW(invalid.validate(), core::ConfigError);
+  EXPECT_THROW(Seif(invalid, stereo()), core::ConfigError);
+  EXPECT_THROW(Seif(SeifOptions{}, nullptr), std::invalid_argument);
+}
