@@ -7,20 +7,10 @@
 #include <stdexcept>
 
 #include "dvslam/estimation/chi2.hpp"
+#include "dvslam/estimation/data_association.hpp"
 #include "information_common.hpp"
 
 namespace dvslam::estimation {
-
-void load_filter_options(core::ConfigNode& n, FilterOptions& o) {
-  n.get("association_gate_probability", o.association_gate_probability, core::Range{0.0, 1.0, true, true});
-  n.get("gate_known_ids", o.gate_known_ids);
-  if (n.has("motion")) {
-    core::ConfigNode m = n.child("motion");
-    m.get("exact_arc", o.motion.exact_arc);
-    m.get("q_floor_xy", o.motion.q_floor_xy, core::Range{0.0, 1.0});
-    m.get("q_floor_theta", o.motion.q_floor_theta, core::Range{0.0, 1.0});
-  }
-}
 
 void validate_filter_options(const FilterOptions& o, const std::string& where) {
   core::config_check(o.association_gate_probability > 0.0 && o.association_gate_probability < 1.0, where,
@@ -38,7 +28,6 @@ Eif::Eif(const EifOptions& options, std::shared_ptr<const MeasurementModel> mode
   d_ = model_->landmark_dim();
   gate_ = chi2_quantile(opt_.filter.association_gate_probability, model_->z_dim());
   initialize(core::Pose2{}, Eigen::Matrix3d::Identity() * 1e-6);
-  initialized_ = false;
 }
 
 void Eif::initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) {
@@ -52,7 +41,7 @@ void Eif::initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) {
   slots_.clear();
   index_.clear();
   next_auto_id_ = opt_.filter.auto_id_base;
-  initialized_ = true;
+  changed();
 }
 
 void Eif::predict(const Control& u) {
@@ -73,6 +62,7 @@ void Eif::predict(const Control& u) {
   // μ is exact in the EIF, so ξ̄ = Ω̄ μ̄ with μ̄ = μ + F_xᵀ δ (θ wrapped).
   mu_.head<3>() = r1.vector();
   xi_.noalias() = Omega_ * mu_;
+  changed();
 }
 
 bool Eif::recover_mean() {
@@ -82,6 +72,7 @@ bool Eif::recover_mean() {
   if (!mu.allFinite()) return false;
   mu_ = std::move(mu);
   wrap_heading();
+  changed();
   return true;
 }
 
@@ -95,32 +86,27 @@ void Eif::wrap_heading() {
 
 core::Pose2 Eif::pose() const { return {mu_(0), mu_(1), mu_(2)}; }
 
-Eigen::MatrixXd Eif::covariance() const {
-  Eigen::LLT<Eigen::MatrixXd> llt(Omega_);
-  return llt.solve(Eigen::MatrixXd::Identity(Omega_.rows(), Omega_.cols()));
+const Eigen::MatrixXd& Eif::covariance() const {
+  if (!P_valid_) {
+    Eigen::LLT<Eigen::MatrixXd> llt(Omega_);
+    P_cache_ = llt.solve(Eigen::MatrixXd::Identity(Omega_.rows(), Omega_.cols()));
+    P_cache_ = (0.5 * (P_cache_ + P_cache_.transpose())).eval();
+    P_valid_ = true;
+  }
+  return P_cache_;
 }
 
-Eigen::Matrix3d Eif::pose_covariance() const {
-  Eigen::LLT<Eigen::MatrixXd> llt(Omega_);
-  Eigen::MatrixXd E = Eigen::MatrixXd::Zero(Omega_.rows(), 3);
-  E.topRows(3).setIdentity();
-  const Eigen::MatrixXd X = llt.solve(E);
-  Eigen::Matrix3d P = X.topRows(3);
-  return 0.5 * (P + P.transpose());
-}
+Eigen::Matrix3d Eif::pose_covariance() const { return covariance().topLeftCorner<3, 3>(); }
 
 Eigen::MatrixXd Eif::joint_covariance(std::size_t i) const {
-  // Columns r and m_i of P = Ω⁻¹: solve Ω X = [e_r, e_mi].
-  Eigen::LLT<Eigen::MatrixXd> llt(Omega_);
-  const long n = Omega_.rows();
-  Eigen::MatrixXd E = Eigen::MatrixXd::Zero(n, 3 + d_);
-  E.topLeftCorner(3, 3).setIdentity();
-  E.block(offset(i), 3, d_, d_).setIdentity();
-  const Eigen::MatrixXd X = llt.solve(E);
+  const Eigen::MatrixXd& P = covariance();
+  const long o = offset(i);
   Eigen::MatrixXd J(3 + d_, 3 + d_);
-  J.topRows(3) = X.topRows(3);
-  J.bottomRows(d_) = X.middleRows(offset(i), d_);
-  return 0.5 * (J + J.transpose());
+  J.topLeftCorner(3, 3) = P.topLeftCorner(3, 3);
+  J.topRightCorner(3, d_) = P.block(0, o, 3, d_);
+  J.bottomLeftCorner(d_, 3) = P.block(o, 0, d_, 3);
+  J.bottomRightCorner(d_, d_) = P.block(o, o, d_, d_);
+  return J;
 }
 
 std::vector<std::uint64_t> Eif::landmark_ids() const {
@@ -207,6 +193,7 @@ bool Eif::update_landmark(const Observation& obs, std::size_t i, const MatX3& H_
   Omega_.block(o, o, d_, d_) += H_m.transpose() * Rinv_Hm;
   xi_.head<3>() += H_r.transpose() * (Rinv * v);
   xi_.segment(o, d_) += H_m.transpose() * (Rinv * v);
+  changed();
   return recover_mean();
 }
 
@@ -236,6 +223,7 @@ bool Eif::add_landmark(const Observation& obs, std::uint64_t id) {
   xi_.head<3>() -= GtN * c;
   xi_.segment(n, d_) = Ninv * c;
   mu_.segment(n, d_) = init->m;
+  changed();
   index_[id] = slots_.size();
   slots_.push_back(Slot{id, 1});
   return true;
@@ -245,62 +233,58 @@ UpdateReport Eif::update(const std::vector<Observation>& observations) {
   UpdateReport rep;
   rep.associated_ids.assign(observations.size(), 0);
   const int zd = model_->z_dim();
+  // Id-less observations: Mahalanobis nearest neighbour with a χ² gate (§5.1) against the map before
+  // this frame's updates, one-to-one (the same association as the covariance filters).
+  std::vector<std::uint64_t> ids(observations.size(), 0);
+  std::vector<Observation> unknown;
+  std::vector<std::size_t> unknown_index;
+  for (std::size_t k = 0; k < observations.size(); ++k) {
+    ids[k] = observations[k].landmark_id;
+    if (ids[k] == 0 && detail::observation_ok(observations[k], zd)) {
+      unknown.push_back(observations[k]);
+      unknown_index.push_back(k);
+    }
+  }
+  if (!unknown.empty() && !slots_.empty()) {
+    const auto assoc = associate_nearest_neighbour(*this, unknown, opt_.filter.association_gate_probability);
+    for (std::size_t u = 0; u < assoc.size(); ++u) ids[unknown_index[u]] = assoc[u].landmark_id;
+  }
   for (std::size_t k = 0; k < observations.size(); ++k) {
     const Observation& obs = observations[k];
     if (!detail::observation_ok(obs, zd)) {
       ++rep.rejected;
       continue;
     }
-    std::optional<std::size_t> target;
-    std::optional<Innovation> inn;
-    MatX3 H_r;
-    MatX6 H_m;
-    std::uint64_t id = obs.landmark_id;
-    if (id != 0) {
-      const auto it = index_.find(id);
-      if (it != index_.end()) {
-        target = it->second;
-        inn = innovation_at(obs, *target, &H_r, &H_m);
-        if (!inn || (opt_.filter.gate_known_ids && inn->mahalanobis2 > gate_)) {
-          ++rep.rejected;
-          continue;
-        }
-      }
-    } else {
-      // Mahalanobis nearest neighbour with a χ² gate (§5.1) over every landmark (dense reference).
-      double best = std::numeric_limits<double>::infinity();
-      for (std::size_t i = 0; i < slots_.size(); ++i) {
-        MatX3 hr;
-        MatX6 hm;
-        auto c = innovation_at(obs, i, &hr, &hm);
-        if (c && c->mahalanobis2 < gate_ && c->mahalanobis2 < best) {
-          best = c->mahalanobis2;
-          target = i;
-          inn = std::move(c);
-          H_r = hr;
-          H_m = hm;
-        }
-      }
-      if (!target) id = next_auto_id_;
-    }
-    if (target) {
-      if (!update_landmark(obs, *target, H_r, H_m, inn->e)) {
-        ++rep.rejected;
-        continue;
-      }
-      ++slots_[*target].observations;
-      ++rep.updates;
-      rep.nis_sum += inn->mahalanobis2;
-      rep.associated_ids[k] = slots_[*target].id;
-    } else {
+    std::uint64_t id = ids[k];
+    const auto it = id != 0 ? index_.find(id) : index_.end();
+    if (it == index_.end()) {
+      // A new landmark (§6).
+      if (id == 0) id = next_auto_id_;
       if (!add_landmark(obs, id)) {
         ++rep.rejected;
         continue;
       }
-      if (obs.landmark_id == 0) ++next_auto_id_;
+      if (ids[k] == 0) ++next_auto_id_;
       ++rep.new_landmarks;
       rep.associated_ids[k] = id;
+      continue;
     }
+    const std::size_t i = it->second;
+    MatX3 H_r;
+    MatX6 H_m;
+    const auto inn = innovation_at(obs, i, &H_r, &H_m);
+    if (!inn || (obs.landmark_id != 0 && opt_.filter.gate_known_ids && inn->mahalanobis2 >= gate_)) {
+      ++rep.rejected;
+      continue;
+    }
+    if (!update_landmark(obs, i, H_r, H_m, inn->e)) {
+      ++rep.rejected;
+      continue;
+    }
+    ++slots_[i].observations;
+    ++rep.updates;
+    rep.nis_sum += inn->mahalanobis2;
+    rep.associated_ids[k] = id;
   }
   return rep;
 }
@@ -350,7 +334,7 @@ void Eif::restore(const FilterSnapshot& s) {
   if (!s.extra.empty() && s.extra[0] >= 0) next_auto_id_ += static_cast<std::uint64_t>(s.extra[0]);
   for (const auto& sl : slots_)
     if (sl.id >= opt_.filter.auto_id_base) next_auto_id_ = std::max(next_auto_id_, sl.id + 1);
-  initialized_ = true;
+  changed();
 }
 
 }  // namespace dvslam::estimation

@@ -5,6 +5,8 @@
 #include "dvslam/estimation/asvsf.hpp"
 #include "dvslam/estimation/dead_reckoning.hpp"
 #include "dvslam/estimation/ekf.hpp"
+#include "dvslam/estimation/eif.hpp"
+#include "dvslam/estimation/seif.hpp"
 #include "dvslam/estimation/svsf.hpp"
 
 namespace dvslam::estimation {
@@ -87,6 +89,20 @@ FilterRegistry builtin_filters() {
           AsvsfOptions o;
           o.load(n);
           return std::make_unique<AsvsfSlam>(std::move(m), c, o);
+        });
+  r.add("eif", "EIF, exact information filter: dense reference (§5.4)",
+        [](std::shared_ptr<const MeasurementModel> m, const FilterOptions& c, core::ConfigNode& n) {
+          EifOptions o;
+          o.filter = c;
+          o.load(n);
+          return std::make_unique<Eif>(o, std::move(m));
+        });
+  r.add("seif", "SEIF, sparse extended information filter, constant time (§5.4)",
+        [](std::shared_ptr<const MeasurementModel> m, const FilterOptions& c, core::ConfigNode& n) {
+          SeifOptions o;
+          o.filter = c;
+          o.load(n);
+          return std::make_unique<Seif>(o, std::move(m));
         });
   return r;
 }

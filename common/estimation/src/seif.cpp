@@ -21,7 +21,6 @@ namespace dvslam::estimation {
 // Options
 // ---------------------------------------------------------------------------------------------------
 void SeifOptions::load(core::ConfigNode& n) {
-  load_filter_options(n, filter);
   n.get("max_active", max_active, core::Range{1, 1e6});
   n.get("sparsify", sparsify);
   n.get("mean_recovery", mean_recovery, {"amortized", "exact"});
@@ -186,7 +185,11 @@ class SeifCore final : public Seif::Impl {
     rep.associated_ids.assign(observations.size(), 0);
     ++step_;
     if (!exact_) recover_mean_amortized(opt_.recovery_sweeps, opt_.recovery_batch);
-    for (std::size_t k = 0; k < observations.size(); ++k) rep.associated_ids[k] = observe_impl(observations[k], &rep);
+    // Id-less observations are associated against the map before this frame's updates (like the
+    // covariance filters), then everything is processed sequentially.
+    const std::vector<Assigned> assigned = associate_frame(observations);
+    for (std::size_t k = 0; k < observations.size(); ++k)
+      rep.associated_ids[k] = observe_impl(observations[k], assigned[k], &rep);
     if (opt_.sparsify && info_.num_pose_links() > static_cast<std::size_t>(opt_.max_active)) {
       // Deactivate the least recently observed active landmarks (ties: the longest active).
       const std::size_t na = info_.num_pose_links();
@@ -207,7 +210,8 @@ class SeifCore final : public Seif::Impl {
 
   std::uint64_t observe(const Observation& obs) override {
     UpdateReport rep;
-    const std::uint64_t id = observe_impl(obs, &rep);
+    const std::vector<Assigned> a = associate_frame({obs});
+    const std::uint64_t id = observe_impl(obs, a[0], &rep);
     touch();
     return id;
   }
@@ -736,108 +740,118 @@ class SeifCore final : public Seif::Impl {
     return true;
   }
 
-  /// Id-less observation: Mahalanobis nearest neighbour among the landmarks whose means lie within
-  /// association_radius of the back-projected observation (spatial grid), with blanket marginals.
-  std::optional<std::uint32_t> associate(const Observation& obs, MatX3* H_r, MatX6* H_m, VecX6* e,
-                                         std::optional<Innovation>* inn) const {
-    const auto init = model_.initialize(pose(), obs);
-    if (!init || init->m.size() < 2) return std::nullopt;
-    const double px = init->m(0), py = init->m(1), R = opt_.association_radius, c = opt_.association_cell;
-    const auto x0 = static_cast<std::int64_t>(std::floor((px - R) / c)), x1 = static_cast<std::int64_t>(std::floor((px + R) / c));
-    const auto y0 = static_cast<std::int64_t>(std::floor((py - R) / c)), y1 = static_cast<std::int64_t>(std::floor((py + R) / c));
-    std::optional<std::uint32_t> best;
-    double best_d2 = std::numeric_limits<double>::infinity();
-    for (std::int64_t ix = x0; ix <= x1; ++ix) {
-      for (std::int64_t iy = y0; iy <= y1; ++iy) {
-        const auto it = grid_.find((ix << 32) ^ (iy & 0xffffffffLL));
-        if (it == grid_.end()) continue;
-        for (std::uint32_t j : it->second) {
-          const double dx = mu_[j](0) - px, dy = mu_[j](1) - py;
-          if (dx * dx + dy * dy > R * R) continue;
-          MatX3 hr;
-          MatX6 hm;
-          VecX6 ej;
-          if (!linearize(obs, j, &hr, &hm, &ej)) continue;
-          auto cand = innovation_from(obs, j, hr, hm, ej);
-          if (cand && cand->mahalanobis2 < gate_ && cand->mahalanobis2 < best_d2) {
-            best_d2 = cand->mahalanobis2;
-            best = j;
-            *H_r = hr;
-            *H_m = hm;
-            *e = ej;
-            *inn = std::move(cand);
+  /// The association decided for one observation of a frame.
+  struct Assigned {
+    std::uint32_t index{kNone};  // the landmark (kNone: a new landmark / unknown id)
+    double mahalanobis2{std::numeric_limits<double>::quiet_NaN()};
+  };
+
+  /// Id-less observations: Mahalanobis nearest neighbour with a χ² gate (§5.1), one-to-one within the
+  /// frame (greedy in increasing distance, as associate_nearest_neighbour does), among the landmarks
+  /// whose means lie within association_radius of the back-projected observation (spatial grid: O(the
+  /// landmarks nearby), never a scan of the map), with Markov-blanket marginals (PR §12.6).
+  std::vector<Assigned> associate_frame(const std::vector<Observation>& observations) const {
+    std::vector<Assigned> out(observations.size());
+    std::vector<std::tuple<double, std::size_t, std::uint32_t>> pairs;
+    const double R = opt_.association_radius, c = opt_.association_cell;
+    for (std::size_t k = 0; k < observations.size(); ++k) {
+      const Observation& obs = observations[k];
+      if (obs.landmark_id != 0 || !detail::observation_ok(obs, model_.z_dim())) continue;
+      const auto init = model_.initialize(pose(), obs);
+      if (!init || init->m.size() < 2) continue;
+      const double px = init->m(0), py = init->m(1);
+      const auto x0 = static_cast<std::int64_t>(std::floor((px - R) / c));
+      const auto x1 = static_cast<std::int64_t>(std::floor((px + R) / c));
+      const auto y0 = static_cast<std::int64_t>(std::floor((py - R) / c));
+      const auto y1 = static_cast<std::int64_t>(std::floor((py + R) / c));
+      for (std::int64_t ix = x0; ix <= x1; ++ix) {
+        for (std::int64_t iy = y0; iy <= y1; ++iy) {
+          const auto it = grid_.find((ix << 32) ^ (iy & 0xffffffffLL));
+          if (it == grid_.end()) continue;
+          for (std::uint32_t j : it->second) {
+            const double dx = mu_[j](0) - px, dy = mu_[j](1) - py;
+            if (dx * dx + dy * dy > R * R) continue;
+            MatX3 hr;
+            MatX6 hm;
+            VecX6 ej;
+            if (!linearize(obs, j, &hr, &hm, &ej)) continue;
+            const auto inn = innovation_from(obs, j, hr, hm, ej);
+            if (inn && inn->mahalanobis2 < gate_) pairs.emplace_back(inn->mahalanobis2, k, j);
           }
         }
       }
     }
-    return best;
+    std::sort(pairs.begin(), pairs.end());
+    std::vector<std::uint32_t> used;
+    for (const auto& [d2, k, j] : pairs) {
+      if (out[k].index != kNone || std::find(used.begin(), used.end(), j) != used.end()) continue;
+      out[k].index = j;
+      out[k].mahalanobis2 = d2;
+      used.push_back(j);
+    }
+    // Known ids: the landmark if the filter has it.
+    for (std::size_t k = 0; k < observations.size(); ++k) {
+      if (observations[k].landmark_id == 0) continue;
+      const auto it = index_.find(observations[k].landmark_id);
+      if (it != index_.end()) out[k].index = it->second;
+    }
+    return out;
   }
 
-  std::uint64_t observe_impl(const Observation& obs, UpdateReport* rep) {
+  std::uint64_t observe_impl(const Observation& obs, const Assigned& assigned, UpdateReport* rep) {
     if (!detail::observation_ok(obs, model_.z_dim())) {
       ++rep->rejected;
       return 0;
     }
-    MatX3 H_r;
-    MatX6 H_m;
-    VecX6 e;
-    std::optional<Innovation> inn;
-    std::optional<std::uint32_t> target;
-    std::uint64_t id = obs.landmark_id;
-    if (id != 0) {
-      const auto it = index_.find(id);
-      if (it != index_.end()) {
-        target = it->second;
-        if (!info_.linked_to_pose(*target)) {
-          // Re-activation: refresh the (possibly stale) mean of a passive landmark before linearizing.
-          info_.link_pose(*target);
-          if (!exact_) cd_landmark(*target);
-        }
-        if (!linearize(obs, *target, &H_r, &H_m, &e)) {
-          ++rep->rejected;
-          return 0;
-        }
-        if (opt_.nis || opt_.filter.gate_known_ids) {
-          inn = innovation_from(obs, *target, H_r, H_m, e);
-          if (!inn || (opt_.filter.gate_known_ids && inn->mahalanobis2 > gate_)) {
-            ++rep->rejected;
-            return 0;
-          }
-        }
-      }
-    } else {
-      target = associate(obs, &H_r, &H_m, &e, &inn);
-      if (target) {
-        info_.link_pose(*target);
-      } else {
-        id = next_auto_id_;
-      }
-    }
-    if (target) {
-      const std::uint32_t i = *target;
-      if (!information_update(obs, i, H_r, H_m, e)) {
+    if (assigned.index == kNone) {
+      // A new landmark (§6): the given id, or the next automatic one.
+      const std::uint64_t id = obs.landmark_id != 0 ? obs.landmark_id : next_auto_id_;
+      if (!add_landmark(obs, id)) {
         ++rep->rejected;
         return 0;
       }
-      ++meta_[i].observations;
-      meta_[i].last_seen = step_;
-      ++rep->updates;
-      if (inn) rep->nis_sum += inn->mahalanobis2;
-      if (exact_) {
-        recover_mean_exact();
-      } else if (opt_.refine_after_observation) {
-        cd_landmark(i);
-        cd_pose();
-      }
-      return meta_[i].id;
+      if (obs.landmark_id == 0) ++next_auto_id_;
+      ++rep->new_landmarks;
+      return id;
     }
-    if (!add_landmark(obs, id)) {
+    const std::uint32_t i = assigned.index;
+    if (!info_.linked_to_pose(i)) {
+      // (Re-)activation: refresh the possibly stale mean of a passive landmark before linearizing.
+      info_.link_pose(i);
+      if (!exact_) cd_landmark(i);
+    }
+    MatX3 H_r;
+    MatX6 H_m;
+    VecX6 e;
+    if (!linearize(obs, i, &H_r, &H_m, &e)) {
       ++rep->rejected;
       return 0;
     }
-    if (obs.landmark_id == 0) ++next_auto_id_;
-    ++rep->new_landmarks;
-    return id;
+    double d2 = assigned.mahalanobis2;
+    const bool known = obs.landmark_id != 0;
+    if (known && (opt_.nis || opt_.filter.gate_known_ids)) {
+      const auto inn = innovation_from(obs, i, H_r, H_m, e);
+      if (!inn || (opt_.filter.gate_known_ids && inn->mahalanobis2 >= gate_)) {
+        ++rep->rejected;
+        return 0;
+      }
+      d2 = inn->mahalanobis2;
+    }
+    if (!information_update(obs, i, H_r, H_m, e)) {
+      ++rep->rejected;
+      return 0;
+    }
+    ++meta_[i].observations;
+    meta_[i].last_seen = step_;
+    ++rep->updates;
+    if (std::isfinite(d2)) rep->nis_sum += d2;
+    if (exact_) {
+      recover_mean_exact();
+    } else if (opt_.refine_after_observation) {
+      cd_landmark(i);
+      cd_pose();
+    }
+    return meta_[i].id;
   }
 
   const SeifOptions& opt_;

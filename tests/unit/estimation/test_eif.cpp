@@ -2,6 +2,8 @@
 
 #include "dvslam/core/config.hpp"
 #include "dvslam/estimation/eif.hpp"
+#include "dvslam/estimation/filter_factory.hpp"
+#include "dvslam/estimation/seif.hpp"
 #include "test_seif_support.hpp"
 
 using namespace dvslam;
@@ -175,20 +177,89 @@ TEST(Eif, RejectsMalformedObservations) {
 }
 
 TEST(EifOptions, LoadsAndValidates) {
-  auto n = core::ConfigNode::from_string(
-      "association_gate_probability: 0.99\ngate_known_ids: true\nmotion: {exact_arc: true, q_floor_xy: 1e-8}\n");
+  // The EIF has no keys of its own; the common ones go through load_filter_options.
+  auto n = core::ConfigNode::from_string("max_active: 3\n");
   EifOptions o;
   o.load(n);
-  n.finish();
+  EXPECT_THROW(n.finish(), core::ConfigError);
+  auto c = core::ConfigNode::from_string("association_gate_probability: 0.99\ngate_known_ids: true\n");
+  load_filter_options(c, o.filter);
+  c.finish();
   EXPECT_DOUBLE_EQ(o.filter.association_gate_probability, 0.99);
   EXPECT_TRUE(o.filter.gate_known_ids);
-  EXPECT_TRUE(o.filter.motion.exact_arc);
-  EXPECT_DOUBLE_EQ(o.filter.motion.q_floor_xy, 1e-8);
-  auto bad = core::ConfigNode::from_string("association_gate_probability: 1.5\n");
-  EifOptions o2;
-  EXPECT_THROW(o2.load(bad), core::ConfigError);
-  auto unknown = core::ConfigNode::from_string("max_active: 3\n");
-  EifOptions o3;
-  o3.load(unknown);
-  EXPECT_THROW(unknown.finish(), core::ConfigError);
+  o.validate();
+  o.filter.association_gate_probability = 1.0;
+  EXPECT_THROW(o.validate(), core::ConfigError);
+  EXPECT_THROW(Eif(o, stereo()), core::ConfigError);
+  EXPECT_THROW(Eif(EifOptions{}, nullptr), std::invalid_argument);
 }
+
+TEST(EifFactory, BuildsEifAndSeifByName) {
+  const auto reg = builtin_filters();
+  ASSERT_TRUE(reg.contains("eif"));
+  ASSERT_TRUE(reg.contains("seif"));
+  EXPECT_EQ(make_filter("eif", stereo())->kind(), "eif");
+  auto node = core::ConfigNode::from_string("max_active: 7\nsparsify: false\n");
+  FilterOptions common;
+  common.gate_known_ids = true;
+  auto f = make_filter("seif", range_bearing(), common, &node);
+  node.finish();
+  ASSERT_EQ(f->kind(), "seif");
+  const auto* s = dynamic_cast<const Seif*>(f.get());
+  ASSERT_NE(s, nullptr);
+  EXPECT_EQ(s->options().max_active, 7);
+  EXPECT_FALSE(s->options().sparsify);
+  EXPECT_TRUE(s->options().filter.gate_known_ids);
+  auto bad = core::ConfigNode::from_string("max_active: -1\n");
+  EXPECT_THROW(make_filter("seif", stereo(), {}, &bad), core::ConfigError);
+}
+
+// ---------------------------------------------------------------------------------------------------
+// The EIF equals the project's EKF (covariance form, ekf.hpp) on a small problem, with known ids and
+// with id-less observations (both use the same per-frame nearest-neighbour association).
+// ---------------------------------------------------------------------------------------------------
+namespace {
+
+void expect_eif_equals_ekf(std::shared_ptr<const MeasurementModel> model, unsigned seed, bool id_less) {
+  const SimProblem p = make_problem(*model, 8, 80, seed);
+  auto ekf = make_filter("ekf", model);
+  auto eif = make_filter("eif", model);
+  ekf->initialize(p.r0, p.P0);
+  eif->initialize(p.r0, p.P0);
+  double worst_mu = 0, worst_P = 0;
+  for (const auto& st : p.steps) {
+    ekf->predict(st.u);
+    eif->predict(st.u);
+    auto obs = st.obs;
+    if (id_less)
+      for (auto& o : obs) o.landmark_id = 0;
+    const auto rk = ekf->update(obs);
+    const auto ri = eif->update(obs);
+    ASSERT_EQ(rk.associated_ids, ri.associated_ids);
+    EXPECT_EQ(rk.updates, ri.updates);
+    EXPECT_EQ(rk.new_landmarks, ri.new_landmarks);
+    EXPECT_NEAR(rk.nis_sum, ri.nis_sum, 1e-6 * std::max(1.0, rk.nis_sum));
+    const FilterSnapshot sk = ekf->snapshot();
+    const auto& e = dynamic_cast<const Eif&>(*eif);
+    ASSERT_EQ(sk.mean.size(), e.mean_vector().size());
+    worst_mu = std::max(worst_mu, max_state_diff(e.mean_vector(), sk.mean));
+    worst_P = std::max(worst_P, (e.covariance() - sk.dense).cwiseAbs().maxCoeff());
+  }
+  EXPECT_EQ(eif->landmark_ids(), ekf->landmark_ids());
+  EXPECT_GE(eif->num_landmarks(), 6u);
+  EXPECT_LT(worst_mu, 1e-9) << model->name();
+  EXPECT_LT(worst_P, 1e-9) << model->name();
+  EXPECT_LT((eif->pose_covariance() - ekf->pose_covariance()).cwiseAbs().maxCoeff(), 1e-9);
+  const auto me = eif->landmarks(), mk = ekf->landmarks();
+  ASSERT_EQ(me.size(), mk.size());
+  for (std::size_t i = 0; i < me.size(); ++i) {
+    EXPECT_LT((me[i].mean - mk[i].mean).cwiseAbs().maxCoeff(), 1e-9);
+    EXPECT_LT((Eigen::MatrixXd(me[i].covariance) - Eigen::MatrixXd(mk[i].covariance)).cwiseAbs().maxCoeff(), 1e-9);
+  }
+}
+
+}  // namespace
+
+TEST(Eif, EqualsEkfStereoPoint) { expect_eif_equals_ekf(stereo(), 71, false); }
+TEST(Eif, EqualsEkfRangeBearing) { expect_eif_equals_ekf(range_bearing(), 72, false); }
+TEST(Eif, EqualsEkfWithIdLessAssociation) { expect_eif_equals_ekf(stereo(), 73, true); }

@@ -557,8 +557,7 @@ TEST(SeifOptions, LoadsAndValidates) {
   auto n = core::ConfigNode::from_string(
       "max_active: 7\nsparsify: false\nmean_recovery: exact\nrecovery_batch: 5\nrecovery_sweeps: 3\n"
       "refine_after_observation: false\nblanket_max: 4\nnis: true\npose_covariance: blanket\n"
-      "exact_map_covariance_max: 10\nassociation_cell: 1.5\nassociation_radius: 2.5\n"
-      "association_gate_probability: 0.995\n");
+      "exact_map_covariance_max: 10\nassociation_cell: 1.5\nassociation_radius: 2.5\n");
   SeifOptions o;
   o.load(n);
   n.finish();
@@ -575,7 +574,6 @@ TEST(SeifOptions, LoadsAndValidates) {
   EXPECT_EQ(o.exact_map_covariance_max, 10);
   EXPECT_DOUBLE_EQ(o.association_cell, 1.5);
   EXPECT_DOUBLE_EQ(o.association_radius, 2.5);
-  EXPECT_DOUBLE_EQ(o.filter.association_gate_probability, 0.995);
   for (const char* bad : {"max_active: 0\n", "mean_recovery: fast\n", "association_cell: 0\n", "max_active: 2.5\n",
                           "pose_covariance: approx\n"}) {
     auto b = core::ConfigNode::from_string(bad);

@@ -3,8 +3,11 @@
 /// tables 3.6 and 12.2 without sparsification): Ω = P⁻¹ and ξ = Ω μ as dense matrices. It is the
 /// reference the SEIF is tested against, and is algebraically the EKF of §5.1 in information form: the
 /// same sequential, one-landmark-at-a-time update, re-linearized at the exactly recovered mean after
-/// every observation. Cost: O(n²) per motion update, O(n³) per observation (dense Cholesky recovery of
-/// μ = Ω⁻¹ ξ) — a reference for small maps, not a scalable filter (that is the SEIF, seif.hpp).
+/// every observation. Id-less observations are associated per frame before the updates, like the EKF
+/// (associate_nearest_neighbour, data_association.hpp). Cost: O(n²) per motion update, O(n³) per
+/// observation (dense Cholesky recovery of μ = Ω⁻¹ ξ; the covariance for innovations and marginals is
+/// computed once per state change and cached) — a reference for small maps, not a scalable filter
+/// (that is the SEIF, seif.hpp).
 #include <Eigen/Core>
 #include <cstdint>
 #include <memory>
@@ -18,16 +21,14 @@
 
 namespace dvslam::estimation {
 
-/// Reads the keys of FilterOptions from `n` (all optional): association_gate_probability, gate_known_ids,
-/// motion: {exact_arc, q_floor_xy, q_floor_theta}. Shared by the information-form filters' options.
-void load_filter_options(core::ConfigNode& n, FilterOptions& o);
 /// Throws core::ConfigError (key named) when a FilterOptions value is invalid.
 void validate_filter_options(const FilterOptions& o, const std::string& where = "<options>");
 
 struct EifOptions {
+  /// The common options (read by load_filter_options, filter_factory.hpp).
   FilterOptions filter;
-  /// YAML keys: those of load_filter_options (no EIF-specific ones).
-  void load(core::ConfigNode& n) { load_filter_options(n, filter); }
+  /// The EIF has no options of its own: load() reads no key (so any key is reported by finish()).
+  void load(core::ConfigNode& /*n*/) {}
   void validate() const { validate_filter_options(filter, "eif"); }
 };
 
@@ -57,8 +58,8 @@ class Eif final : public SlamFilter {
   const Eigen::MatrixXd& information_matrix() const { return Omega_; }
   const Eigen::VectorXd& information_vector() const { return xi_; }
   const Eigen::VectorXd& mean_vector() const { return mu_; }
-  /// The full covariance P = Ω⁻¹ (O(n³); tests and diagnostics).
-  Eigen::MatrixXd covariance() const;
+  /// The full covariance P = Ω⁻¹ (O(n³) once per state change, then cached).
+  const Eigen::MatrixXd& covariance() const;
   const EifOptions& options() const { return opt_; }
 
  private:
@@ -71,9 +72,10 @@ class Eif final : public SlamFilter {
   bool recover_mean();
   /// Wraps μ_θ to (-π, π] and shifts ξ by Ω Δμ so that ξ = Ω μ still holds.
   void wrap_heading();
-  /// Joint covariance of (r, m_i) (3+d square), from the cached Cholesky factor of Ω.
+  /// Joint covariance of (r, m_i) (3+d square), from the cached P.
   Eigen::MatrixXd joint_covariance(std::size_t i) const;
   std::optional<Innovation> innovation_at(const Observation& obs, std::size_t i, MatX3* H_r, MatX6* H_m) const;
+  void changed() { P_valid_ = false; }
   bool update_landmark(const Observation& obs, std::size_t i, const MatX3& H_r, const MatX6& H_m, const VecX6& e);
   bool add_landmark(const Observation& obs, std::uint64_t id);
 
@@ -88,7 +90,8 @@ class Eif final : public SlamFilter {
   std::vector<Slot> slots_;
   std::unordered_map<std::uint64_t, std::size_t> index_;
   std::uint64_t next_auto_id_;
-  bool initialized_{false};
+  mutable Eigen::MatrixXd P_cache_;
+  mutable bool P_valid_{false};
 };
 
 }  // namespace dvslam::estimation

@@ -12,9 +12,10 @@
 /// Exact recovery (sparse Cholesky, O(fill)) runs on demand: landmarks() (map output),
 /// recover_mean_exact() (before a checkpoint), pose_covariance() (option), and after every
 /// information change when `mean_recovery: exact` (a reference mode for tests).
-/// Data association of id-less observations and the optional NIS use the approximate marginal of
-/// (pose, landmark) from the landmark's Markov blanket (PR §12.6); candidate landmarks come from a
-/// spatial hash grid over the landmark means (O(visible), no scan of the map).
+/// Data association of id-less observations (per frame, before the updates, one-to-one like the
+/// covariance filters) and the optional NIS use the approximate marginal of (pose, landmark) from
+/// the landmark's Markov blanket (PR §12.6); candidate landmarks come from a spatial hash grid over
+/// the landmark means (O(landmarks nearby), no scan of the map).
 ///
 /// Frames/units: pose (x, y in m, θ in rad) in W; landmarks in the model's parameterization in W.
 #include <Eigen/Core>
@@ -31,6 +32,7 @@
 namespace dvslam::estimation {
 
 struct SeifOptions {
+  /// The common options (association gate, motion model, ...).
   FilterOptions filter;
   /// A: active landmarks kept linked to the pose after each update (§5.4: 10..20).
   int max_active{15};
@@ -65,7 +67,8 @@ struct SeifOptions {
 
   /// YAML keys: max_active, sparsify, mean_recovery, recovery_batch, recovery_sweeps,
   /// refine_after_observation, blanket_max, nis, pose_covariance, exact_map_covariance_max,
-  /// association_cell, association_radius, and those of load_filter_options (eif.hpp).
+  /// association_cell, association_radius. The common FilterOptions are read by load_filter_options
+  /// (filter_factory.hpp) into `filter`.
   void load(core::ConfigNode& n);
   /// Throws core::ConfigError naming the key.
   void validate() const;
