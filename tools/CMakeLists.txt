@@ -1,2 +1,3 @@
 # offline tools; one folder per tool
 add_subdirectory(sim)
+add_subdirectory(bench_estimators)

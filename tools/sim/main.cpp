@@ -17,7 +17,7 @@ int main(int argc, char** argv) {
       "dvslam-sim"};
   app.add_option("--scenario", opt.scenario, "paper | paper-mismatch")->check(CLI::IsMember({"paper", "paper-mismatch"}));
   app.add_option("--filter", opt.filters,
-                 "ekf | svsf | asvsf | odometry | all (or a comma-separated list; 'all' = odometry + every SLAM filter)")
+                 "ekf | svsf | asvsf | eif | seif | odometry | all (or a comma-separated list; 'all' = odometry + every SLAM filter)")
       ->delimiter(',');
   app.add_option("--runs", opt.runs, "Monte-Carlo runs (seeds S, S+1, ...)")->check(CLI::Range(1, 100000));
   app.add_option("--seed", opt.seed, "seed of the first run");

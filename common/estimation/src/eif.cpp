@@ -65,14 +65,22 @@ void Eif::predict(const Control& u) {
   changed();
 }
 
+const Eigen::LLT<Eigen::MatrixXd>& Eif::factor() const {
+  if (!llt_valid_) {
+    llt_.compute(Omega_);
+    llt_valid_ = true;
+  }
+  return llt_;
+}
+
 bool Eif::recover_mean() {
-  Eigen::LLT<Eigen::MatrixXd> llt(Omega_);
+  const auto& llt = factor();
   if (llt.info() != Eigen::Success) return false;
   Eigen::VectorXd mu = llt.solve(xi_);
   if (!mu.allFinite()) return false;
   mu_ = std::move(mu);
   wrap_heading();
-  changed();
+  P_valid_ = false;
   return true;
 }
 
@@ -88,15 +96,20 @@ core::Pose2 Eif::pose() const { return {mu_(0), mu_(1), mu_(2)}; }
 
 const Eigen::MatrixXd& Eif::covariance() const {
   if (!P_valid_) {
-    Eigen::LLT<Eigen::MatrixXd> llt(Omega_);
-    P_cache_ = llt.solve(Eigen::MatrixXd::Identity(Omega_.rows(), Omega_.cols()));
+    P_cache_ = factor().solve(Eigen::MatrixXd::Identity(Omega_.rows(), Omega_.cols()));
     P_cache_ = (0.5 * (P_cache_ + P_cache_.transpose())).eval();
     P_valid_ = true;
   }
   return P_cache_;
 }
 
-Eigen::Matrix3d Eif::pose_covariance() const { return covariance().topLeftCorner<3, 3>(); }
+Eigen::Matrix3d Eif::pose_covariance() const {
+  if (P_valid_) return P_cache_.topLeftCorner<3, 3>();
+  Eigen::MatrixXd E = Eigen::MatrixXd::Zero(Omega_.rows(), 3);
+  E.topRows(3).setIdentity();
+  const Eigen::Matrix3d P = Eigen::MatrixXd(factor().solve(E)).topRows(3);
+  return 0.5 * (P + P.transpose());
+}
 
 Eigen::MatrixXd Eif::joint_covariance(std::size_t i) const {
   const Eigen::MatrixXd& P = covariance();
@@ -150,7 +163,7 @@ std::vector<LandmarkEstimate> Eif::landmarks() const {
 }
 
 std::optional<Innovation> Eif::innovation_at(const Observation& obs, std::size_t i, MatX3* H_r_out,
-                                             MatX6* H_m_out) const {
+                                             MatX6* H_m_out, bool via_factor) const {
   if (!detail::observation_ok(obs, model_->z_dim())) return std::nullopt;
   MatX3 H_r;
   MatX6 H_m;
@@ -159,10 +172,20 @@ std::optional<Innovation> Eif::innovation_at(const Observation& obs, std::size_t
   if (!z_hat) return std::nullopt;
   Innovation inn;
   inn.e = model_->residual(obs.z, *z_hat);
-  const Eigen::MatrixXd J = joint_covariance(i);
-  Eigen::MatrixXd H(model_->z_dim(), 3 + d_);
-  H << H_r, H_m;
-  inn.S = H * J * H.transpose() + obs.R;
+  if (via_factor && !P_valid_) {
+    // H P Hᵀ = Yᵀ Y with Y = L⁻¹ Hᵀ (Ω = L Lᵀ).
+    const long n = Omega_.rows();
+    Eigen::MatrixXd Ht = Eigen::MatrixXd::Zero(n, model_->z_dim());
+    Ht.topRows(3) = H_r.transpose();
+    Ht.middleRows(offset(i), d_) = H_m.transpose();
+    const Eigen::MatrixXd Y = factor().matrixL().solve(Ht);
+    inn.S = Y.transpose() * Y + obs.R;
+  } else {
+    const Eigen::MatrixXd J = joint_covariance(i);
+    Eigen::MatrixXd H(model_->z_dim(), 3 + d_);
+    H << H_r, H_m;
+    inn.S = H * J * H.transpose() + obs.R;
+  }
   inn.S = (0.5 * (inn.S + inn.S.transpose())).eval();
   Eigen::LDLT<MatX6> ldlt(inn.S);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().array() > 0).all()) return std::nullopt;
@@ -175,7 +198,7 @@ std::optional<Innovation> Eif::innovation_at(const Observation& obs, std::size_t
 std::optional<Innovation> Eif::innovation(const Observation& obs, std::uint64_t id) const {
   const auto it = index_.find(id);
   if (it == index_.end()) return std::nullopt;
-  return innovation_at(obs, it->second, nullptr, nullptr);
+  return innovation_at(obs, it->second, nullptr, nullptr, false);
 }
 
 bool Eif::update_landmark(const Observation& obs, std::size_t i, const MatX3& H_r, const MatX6& H_m, const VecX6& e) {
@@ -193,7 +216,25 @@ bool Eif::update_landmark(const Observation& obs, std::size_t i, const MatX3& H_
   Omega_.block(o, o, d_, d_) += H_m.transpose() * Rinv_Hm;
   xi_.head<3>() += H_r.transpose() * (Rinv * v);
   xi_.segment(o, d_) += H_m.transpose() * (Rinv * v);
-  changed();
+  P_valid_ = false;
+  if (llt_valid_ && llt_.info() == Eigen::Success) {
+    // Keep the factor of Ω: Hᵀ R⁻¹ H = Σ_k (Hᵀ u_k)(Hᵀ u_k)ᵀ with R⁻¹ = U Uᵀ, z_dim rank-one updates.
+    Eigen::LLT<MatX6> lr(Rinv);
+    if (lr.info() == Eigen::Success) {
+      const MatX6 U = lr.matrixL();
+      Eigen::VectorXd w = Eigen::VectorXd::Zero(Omega_.rows());
+      for (long k = 0; k < U.cols(); ++k) {
+        w.head<3>() = H_r.transpose() * U.col(k);
+        w.segment(o, d_) = H_m.transpose() * U.col(k);
+        llt_.rankUpdate(w, 1.0);
+      }
+      if (llt_.info() != Eigen::Success) llt_valid_ = false;
+    } else {
+      llt_valid_ = false;
+    }
+  } else {
+    llt_valid_ = false;
+  }
   return recover_mean();
 }
 
@@ -272,7 +313,7 @@ UpdateReport Eif::update(const std::vector<Observation>& observations) {
     const std::size_t i = it->second;
     MatX3 H_r;
     MatX6 H_m;
-    const auto inn = innovation_at(obs, i, &H_r, &H_m);
+    const auto inn = innovation_at(obs, i, &H_r, &H_m, true);
     if (!inn || (obs.landmark_id != 0 && opt_.filter.gate_known_ids && inn->mahalanobis2 >= gate_)) {
       ++rep.rejected;
       continue;

@@ -5,9 +5,10 @@
 /// same sequential, one-landmark-at-a-time update, re-linearized at the exactly recovered mean after
 /// every observation. Id-less observations are associated per frame before the updates, like the EKF
 /// (associate_nearest_neighbour, data_association.hpp). Cost: O(n²) per motion update, O(n³) per
-/// observation (dense Cholesky recovery of μ = Ω⁻¹ ξ; the covariance for innovations and marginals is
-/// computed once per state change and cached) — a reference for small maps, not a scalable filter
-/// (that is the SEIF, seif.hpp).
+/// observation (μ = Ω⁻¹ ξ from a dense Cholesky factor of Ω, refactored after each motion update and
+/// rank-updated by each observation; the covariance for marginals is computed once per state change
+/// and cached) — a reference for small maps, not a scalable filter (that is the SEIF, seif.hpp).
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <cstdint>
 #include <memory>
@@ -74,8 +75,16 @@ class Eif final : public SlamFilter {
   void wrap_heading();
   /// Joint covariance of (r, m_i) (3+d square), from the cached P.
   Eigen::MatrixXd joint_covariance(std::size_t i) const;
-  std::optional<Innovation> innovation_at(const Observation& obs, std::size_t i, MatX3* H_r, MatX6* H_m) const;
-  void changed() { P_valid_ = false; }
+  /// With `via_factor`, H P Hᵀ comes from one triangular solve with the Cholesky factor (O(n² z)) instead
+  /// of the full covariance (O(n³), cached).
+  std::optional<Innovation> innovation_at(const Observation& obs, std::size_t i, MatX3* H_r, MatX6* H_m,
+                                          bool via_factor) const;
+  /// The Cholesky factor of Ω (computed when stale).
+  const Eigen::LLT<Eigen::MatrixXd>& factor() const;
+  void changed() {
+    P_valid_ = false;
+    llt_valid_ = false;
+  }
   bool update_landmark(const Observation& obs, std::size_t i, const MatX3& H_r, const MatX6& H_m, const VecX6& e);
   bool add_landmark(const Observation& obs, std::uint64_t id);
 
@@ -92,6 +101,8 @@ class Eif final : public SlamFilter {
   std::uint64_t next_auto_id_;
   mutable Eigen::MatrixXd P_cache_;
   mutable bool P_valid_{false};
+  mutable Eigen::LLT<Eigen::MatrixXd> llt_;
+  mutable bool llt_valid_{false};
 };
 
 }  // namespace dvslam::estimation
