@@ -7,8 +7,11 @@
 // Each (filter, N) runs in its own child process so that its peak RSS is its own.
 // Output: a JSON array of {"filter","landmarks","step_us_median","step_us_p99","rss_mb",
 // "rmse_position", ...}; filters above their --max-landmarks bound are listed with "skipped": true.
+// step_us_* is wall time of predict + update; step_cpu_us_* the thread's CPU time over the same calls
+// (robust to other processes taking the core on a shared machine).
 #include <CLI/CLI.hpp>
 #include <sys/resource.h>
+#include <time.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -51,6 +54,13 @@ struct BenchOptions {
   bool no_fork{false};
 };
 
+/// CPU time of this thread (µs): unlike wall time, not inflated when other processes take the core.
+double thread_cpu_us() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) * 1e-3;
+}
+
 double peak_rss_mb() {
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
@@ -85,8 +95,9 @@ json run_one(const BenchOptions& opt, const std::string& kind, int n) {
 
   const std::size_t mapping = world.mapping_steps();
   const std::size_t total = mapping + static_cast<std::size_t>(opt.steps);
-  std::vector<double> step_us;
+  std::vector<double> step_us, step_cpu_us;
   step_us.reserve(total);
+  step_cpu_us.reserve(total);
   double se = 0.0, obs_count = 0.0;
   std::size_t done = 0;
   bool truncated = false;
@@ -94,11 +105,14 @@ json run_one(const BenchOptions& opt, const std::string& kind, int n) {
   std::size_t next_progress = total / 10;
   for (; done < total; ++done) {
     const dvslam::tools::ScaleStep st = world.step();
+    const double c0 = thread_cpu_us();
     const auto t0 = Clock::now();
     filter->predict(st.u);
     filter->update(st.obs);
     const auto t1 = Clock::now();
+    const double c1 = thread_cpu_us();
     step_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    step_cpu_us.push_back(c1 - c0);
     const auto p = filter->pose();
     se += (p.x - st.truth.x) * (p.x - st.truth.x) + (p.y - st.truth.y) * (p.y - st.truth.y);
     obs_count += static_cast<double>(st.obs.size());
@@ -121,6 +135,10 @@ json run_one(const BenchOptions& opt, const std::string& kind, int n) {
   row["step_us_median"] = dvslam::core::median(timed);
   row["step_us_p99"] = dvslam::core::percentile(timed, 0.99);
   row["step_us_mean"] = dvslam::core::mean(timed);
+  const std::vector<double> timed_cpu(step_cpu_us.begin() + static_cast<long>(from),
+                                      step_cpu_us.begin() + static_cast<long>(done));
+  row["step_cpu_us_median"] = dvslam::core::median(timed_cpu);
+  row["step_cpu_us_p99"] = dvslam::core::percentile(timed_cpu, 0.99);
   row["rss_mb"] = peak_rss_mb();
   row["rss_mb_before_run"] = rss_before;
   row["rmse_position"] = std::sqrt(se / static_cast<double>(done));
@@ -265,11 +283,15 @@ int main(int argc, char** argv) {
       const double med = r["step_us_median"].get<double>();
       for (const auto& o : rows) {
         if (!o.contains("step_us_median") || !o["step_us_median"].is_number()) continue;
-        if (o["filter"] == "ekf" && o["landmarks"] == r["landmarks"]) r["ekf_over_this_median"] = o["step_us_median"].get<double>() / med;
+        if (o["filter"] == "ekf" && o["landmarks"] == r["landmarks"]) {
+          r["ekf_over_this_median"] = o["step_us_median"].get<double>() / med;
+          r["ekf_over_this_cpu_median"] = o["step_cpu_us_median"].get<double>() / r["step_cpu_us_median"].get<double>();
+        }
       }
       for (const auto& o : rows) {
         if (o["filter"] != r["filter"] || !o.contains("step_us_median") || !o["step_us_median"].is_number()) continue;
         r["median_over_smallest_n"] = med / o["step_us_median"].get<double>();
+        r["cpu_median_over_smallest_n"] = r["step_cpu_us_median"].get<double>() / o["step_cpu_us_median"].get<double>();
         r["smallest_n"] = o["landmarks"];
         break;
       }
@@ -277,17 +299,17 @@ int main(int argc, char** argv) {
     std::ofstream os(opt.out);
     if (!os) throw std::runtime_error("cannot write '" + opt.out + "'");
     os << rows.dump(2) << "\n";
-    std::fprintf(stderr, "%-8s %8s %12s %12s %9s %10s %10s %10s\n", "filter", "N", "median_us", "p99_us", "rss_mb", "rmse_m",
-                 "ekf/this", "vs_min_N");
+    std::fprintf(stderr, "%-8s %8s %12s %12s %12s %9s %10s %10s %10s\n", "filter", "N", "median_us", "p99_us", "cpu_med_us",
+                 "rss_mb", "rmse_m", "ekf/this", "vs_min_N");
     for (const auto& r : rows) {
       if (r.value("skipped", false) || r.contains("error")) {
         std::fprintf(stderr, "%-8s %8d %12s\n", r["filter"].get<std::string>().c_str(), r["landmarks"].get<int>(),
                      r.contains("error") ? "error" : "skipped");
         continue;
       }
-      std::fprintf(stderr, "%-8s %8d %12.1f %12.1f %9.1f %10.4f %10s %10.2f\n", r["filter"].get<std::string>().c_str(),
+      std::fprintf(stderr, "%-8s %8d %12.1f %12.1f %12.1f %9.1f %10.4f %10s %10.2f\n", r["filter"].get<std::string>().c_str(),
                    r["landmarks"].get<int>(), r["step_us_median"].get<double>(), r["step_us_p99"].get<double>(),
-                   r["rss_mb"].get<double>(), r["rmse_position"].get<double>(),
+                   r["step_cpu_us_median"].get<double>(), r["rss_mb"].get<double>(), r["rmse_position"].get<double>(),
                    r.contains("ekf_over_this_median") ? std::to_string(r["ekf_over_this_median"].get<double>()).c_str() : "-",
                    r.value("median_over_smallest_n", 1.0));
     }

@@ -1,5 +1,7 @@
 #include "dvslam/estimation/block_sparse.hpp"
 
+#include <algorithm>
+
 namespace dvslam::estimation {
 
 template <int D>
@@ -98,6 +100,65 @@ Eigen::SparseMatrix<double> BlockSparseInformation<D>::to_sparse() const {
   Eigen::SparseMatrix<double> S(n, n);
   S.setFromTriplets(t.begin(), t.end());
   return S;
+}
+
+template <int D>
+Eigen::SparseMatrix<double> BlockSparseInformation<D>::to_sparse_lower() const {
+  const auto n = static_cast<Eigen::Index>(dim());
+  // Column counts first, then fill each column with increasing row indices.
+  std::vector<int> outer(static_cast<std::size_t>(n) + 1, 0);
+  const auto np = pose_nbr_.size();
+  for (int c = 0; c < 3; ++c) outer[c + 1] = (3 - c) + static_cast<int>(D * np);
+  std::vector<std::vector<std::uint32_t>> lower_nbr(rows_.size());  // neighbours j > i, sorted
+  for (std::uint32_t i = 0; i < rows_.size(); ++i) {
+    for (std::uint32_t j : rows_[i].nbr)
+      if (j > i) lower_nbr[i].push_back(j);
+    std::sort(lower_nbr[i].begin(), lower_nbr[i].end());
+    for (int c = 0; c < D; ++c) outer[offset(i) + c + 1] = (D - c) + static_cast<int>(D * lower_nbr[i].size());
+  }
+  for (Eigen::Index k = 0; k < n; ++k) outer[k + 1] += outer[k];
+  std::vector<int> inner(static_cast<std::size_t>(outer[n]));
+  std::vector<double> values(static_cast<std::size_t>(outer[n]));
+  // Pose columns: the pose block's lower part, then the active landmarks in increasing order.
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> act;  // (landmark, slot)
+  act.reserve(np);
+  for (std::uint32_t s = 0; s < np; ++s) act.emplace_back(pose_nbr_[s], s);
+  std::sort(act.begin(), act.end());
+  for (int c = 0; c < 3; ++c) {
+    int p = outer[c];
+    for (int r = c; r < 3; ++r) {
+      inner[p] = r;
+      values[p++] = pose_(r, c);
+    }
+    for (const auto& [i, s] : act) {
+      const auto o = static_cast<int>(offset(i));
+      for (int r = 0; r < D; ++r) {
+        inner[p] = o + r;
+        values[p++] = pose_blocks_[s](c, r);
+      }
+    }
+  }
+  for (std::uint32_t i = 0; i < rows_.size(); ++i) {
+    const Row& row = rows_[i];
+    const auto oi = static_cast<int>(offset(i));
+    for (int c = 0; c < D; ++c) {
+      int p = outer[oi + c];
+      for (int r = c; r < D; ++r) {
+        inner[p] = oi + r;
+        values[p++] = row.diag(r, c);
+      }
+      for (std::uint32_t j : lower_nbr[i]) {
+        const MatD& B = row.blocks[find_position(i, j)];  // Ω_ij; column c of m_i, rows of m_j: (Ω_ji)(r, c) = Ω_ij(c, r)
+        const auto oj = static_cast<int>(offset(j));
+        for (int r = 0; r < D; ++r) {
+          inner[p] = oj + r;
+          values[p++] = B(c, r);
+        }
+      }
+    }
+  }
+  Eigen::Map<const Eigen::SparseMatrix<double>> M(n, n, outer[n], outer.data(), inner.data(), values.data());
+  return Eigen::SparseMatrix<double>(M);
 }
 
 template <int D>

@@ -25,8 +25,9 @@ void SeifOptions::load(core::ConfigNode& n) {
   n.get("sparsify", sparsify);
   n.get("mean_recovery", mean_recovery, {"amortized", "exact"});
   n.get("recovery_batch", recovery_batch, core::Range{0, 1e6});
+  n.get("recovery_block", recovery_block, {"joint", "coordinate"});
   n.get("recovery_sweeps", recovery_sweeps, core::Range{0, 100});
-  n.get("refine_after_observation", refine_after_observation);
+  n.get("refine", refine, {"none", "coordinate", "joint"});
   n.get("blanket_max", blanket_max, core::Range{0, 1000});
   n.get("nis", nis);
   n.get("pose_covariance", pose_covariance, {"exact", "blanket"});
@@ -42,6 +43,10 @@ void SeifOptions::validate() const {
                      "must be 'amortized' or 'exact'");
   core::config_check(recovery_batch >= 0, "seif", "recovery_batch", "must be >= 0");
   core::config_check(recovery_sweeps >= 0, "seif", "recovery_sweeps", "must be >= 0");
+  core::config_check(recovery_block == "joint" || recovery_block == "coordinate", "seif", "recovery_block",
+                     "must be 'joint' or 'coordinate'");
+  core::config_check(refine == "none" || refine == "coordinate" || refine == "joint", "seif", "refine",
+                     "must be 'none', 'coordinate' or 'joint'");
   core::config_check(blanket_max >= 0, "seif", "blanket_max", "must be >= 0");
   core::config_check(pose_covariance == "exact" || pose_covariance == "blanket", "seif", "pose_covariance",
                      "must be 'exact' or 'blanket'");
@@ -72,6 +77,7 @@ struct Seif::Impl {
   virtual void restore(const FilterSnapshot& s) = 0;
   virtual bool recover_mean_exact() = 0;
   virtual void recover_mean_amortized(int sweeps, int batch) = 0;
+  virtual void recover_active_joint() = 0;
   virtual std::uint64_t observe(const Observation& obs) = 0;
   virtual void sparsify(const std::vector<std::uint64_t>& ids) = 0;
   virtual std::vector<std::uint64_t> active_ids() const = 0;
@@ -100,7 +106,8 @@ class SeifCore final : public Seif::Impl {
   SeifCore(const SeifOptions& opt, const MeasurementModel& model)
       : opt_(opt), model_(model), motion_(opt.filter.motion),
         gate_(chi2_quantile(opt.filter.association_gate_probability, model.z_dim())),
-        exact_(opt.mean_recovery == "exact") {
+        exact_(opt.mean_recovery == "exact"), joint_(opt.recovery_block == "joint"),
+        refine_(opt.refine == "joint" ? Refine::kJoint : opt.refine == "coordinate" ? Refine::kCoordinate : Refine::kNone) {
     initialize(core::Pose2{}, Eigen::Matrix3d::Identity() * 1e-6);
   }
 
@@ -218,9 +225,13 @@ class SeifCore final : public Seif::Impl {
 
   // ---- mean recovery ----
   void recover_mean_amortized(int sweeps, int batch) override {
-    for (int s = 0; s < sweeps; ++s) {
-      cd_pose();
-      for (std::size_t t = 0; t < info_.num_pose_links(); ++t) cd_landmark(info_.pose_link_landmark(t));
+    if (joint_) {
+      solve_active_joint();
+    } else {
+      for (int s = 0; s < sweeps; ++s) {
+        cd_pose();
+        for (std::size_t t = 0; t < info_.num_pose_links(); ++t) cd_landmark(info_.pose_link_landmark(t));
+      }
     }
     const std::size_t n = mu_.size();
     for (int b = 0; b < batch && n > 0; ++b) {
@@ -229,6 +240,11 @@ class SeifCore final : public Seif::Impl {
       if (!info_.linked_to_pose(i)) cd_landmark(i);
     }
     if (cursor_ >= n) cursor_ = 0;
+    touch();
+  }
+
+  void recover_active_joint() override {
+    solve_active_joint();
     touch();
   }
 
@@ -264,7 +280,7 @@ class SeifCore final : public Seif::Impl {
     if (cov_version_ == version_) return pose_cov_cache_;
     Eigen::Matrix3d P;
     if (opt_.pose_covariance == "exact") {
-      const Eigen::SparseMatrix<double> S = info_.to_sparse();
+      const Eigen::SparseMatrix<double> S = info_.to_sparse_lower();
       SparseLLT llt(S);
       Eigen::MatrixXd E = Eigen::MatrixXd::Zero(S.rows(), 3);
       E.topRows(3).setIdentity();
@@ -309,7 +325,7 @@ class SeifCore final : public Seif::Impl {
   std::vector<LandmarkEstimate> landmarks() const override {
     std::vector<LandmarkEstimate> out;
     if (mu_.empty()) return out;
-    const Eigen::SparseMatrix<double> S = info_.to_sparse();
+    const Eigen::SparseMatrix<double> S = info_.to_sparse_lower();
     SparseLLT llt(S);
     const bool ok = llt.info() == Eigen::Success;
     Eigen::VectorXd x;
@@ -468,7 +484,7 @@ class SeifCore final : public Seif::Impl {
   }
 
   bool solve_exact(Eigen::VectorXd* x) const {
-    const Eigen::SparseMatrix<double> S = info_.to_sparse();
+    const Eigen::SparseMatrix<double> S = info_.to_sparse_lower();
     SparseLLT llt(S);
     if (llt.info() != Eigen::Success) return false;
     *x = llt.solve(full_xi());
@@ -510,6 +526,37 @@ class SeifCore final : public Seif::Impl {
     if (llt.info() != Eigen::Success) return;
     mu_[i] = llt.solve(rhs);
     regrid(i);
+  }
+
+  /// Block coordinate descent with (pose, active landmarks) as one block: solve Ω_LL μ_L = ξ_L − Ω_L,P μ_P
+  /// (P: the passive landmarks linked to the active ones, at their current means).
+  void solve_active_joint() {
+    jset_.clear();
+    for (std::size_t s = 0; s < info_.num_pose_links(); ++s) jset_.push_back(info_.pose_link_landmark(s));
+    const Eigen::MatrixXd M = gather(jset_);
+    Eigen::VectorXd b(M.rows());
+    b.head<3>() = xi_r_;
+    for (std::uint32_t a = 0; a < jset_.size(); ++a) scratch_pos_[jset_[a]] = a;
+    for (std::uint32_t a = 0; a < jset_.size(); ++a) {
+      const std::uint32_t i = jset_[a];
+      VecD r = xi_[i];
+      for (std::size_t k = 0; k < info_.degree(i); ++k) {
+        const std::uint32_t j = info_.neighbor(i, k);
+        if (scratch_pos_[j] == kNone) r.noalias() -= info_.link(i, k) * mu_[j];
+      }
+      b.segment<D>(3 + D * static_cast<Eigen::Index>(a)) = r;
+    }
+    for (std::uint32_t i : jset_) scratch_pos_[i] = kNone;
+    Eigen::LLT<Eigen::MatrixXd> llt(M);
+    if (llt.info() != Eigen::Success) return;
+    const Eigen::VectorXd x = llt.solve(b);
+    if (!x.allFinite()) return;
+    mu_r_ = x.head<3>();
+    for (std::uint32_t a = 0; a < jset_.size(); ++a) {
+      mu_[jset_[a]] = x.segment<D>(3 + D * static_cast<Eigen::Index>(a));
+      regrid(jset_[a]);
+    }
+    wrap_heading();
   }
 
   // ---- association grid over the landmark means (x, y) ----
@@ -847,9 +894,11 @@ class SeifCore final : public Seif::Impl {
     if (std::isfinite(d2)) rep->nis_sum += d2;
     if (exact_) {
       recover_mean_exact();
-    } else if (opt_.refine_after_observation) {
+    } else if (refine_ == Refine::kCoordinate) {
       cd_landmark(i);
       cd_pose();
+    } else if (refine_ == Refine::kJoint) {
+      solve_active_joint();
     }
     return meta_[i].id;
   }
@@ -859,6 +908,8 @@ class SeifCore final : public Seif::Impl {
   UnicycleModel motion_;
   double gate_;
   bool exact_;
+  bool joint_;
+  enum class Refine { kNone, kCoordinate, kJoint } refine_;
 
   Info info_;
   Eigen::Vector3d mu_r_{Eigen::Vector3d::Zero()};
@@ -875,7 +926,7 @@ class SeifCore final : public Seif::Impl {
 
   // Scratch buffers reused across steps (no per-step allocation proportional to N).
   std::vector<Mat3D> phi_, wphi_;
-  std::vector<std::uint32_t> order_, lset_;
+  std::vector<std::uint32_t> order_, lset_, jset_;
   mutable std::vector<std::uint32_t> scratch_pos_;  // landmark → position in a gathered set (kNone)
   mutable std::vector<std::uint32_t> blanket_;
   mutable std::vector<std::tuple<int, double, std::uint32_t>> cand_;
@@ -921,6 +972,7 @@ FilterSnapshot Seif::snapshot() const { return impl_->snapshot(); }
 void Seif::restore(const FilterSnapshot& snapshot) { impl_->restore(snapshot); }
 bool Seif::recover_mean_exact() { return impl_->recover_mean_exact(); }
 void Seif::recover_mean_amortized(int sweeps, int batch) { impl_->recover_mean_amortized(sweeps, batch); }
+void Seif::recover_active_joint() { impl_->recover_active_joint(); }
 std::uint64_t Seif::observe(const Observation& obs) { return impl_->observe(obs); }
 void Seif::sparsify(const std::vector<std::uint64_t>& deactivate) { impl_->sparsify(deactivate); }
 std::vector<std::uint64_t> Seif::active_ids() const { return impl_->active_ids(); }

@@ -3,5 +3,5 @@ dvslam_gtest(test_estimation_models
   LIBS dvslam::estimation)
 
 dvslam_gtest(test_estimation_information
-  SOURCES test_eif.cpp test_seif.cpp
+  SOURCES test_eif.cpp test_seif.cpp test_seif_block_sparse.cpp
   LIBS dvslam::estimation)

@@ -117,7 +117,8 @@ struct TwoLandmarks {
 
 SeifOptions step_options() {
   SeifOptions o;
-  o.refine_after_observation = false;  // isolate each step
+  o.refine = "none";  // isolate each step
+  o.recovery_block = "coordinate";
   o.recovery_sweeps = 0;
   o.recovery_batch = 0;
   return o;
@@ -300,6 +301,57 @@ TEST(SeifSteps, CoordinateDescentStepAndConvergence) {
   t2.seif.observe(t2.o1);
   ASSERT_TRUE(t2.seif.recover_mean_exact());
   EXPECT_LT((t2.seif.mean_vector() - Om.ldlt().solve(xi)).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(SeifSteps, JointActiveSolveIsExactForTheActiveRows) {
+  TwoLandmarks t(step_options());
+  Observation o3;
+  o3.landmark_id = 3;
+  o3.z = Eigen::Vector3d(1.5, 2.0, 0.4);
+  o3.R = Eigen::Vector3d(0.02, 0.02, 0.01).asDiagonal();
+  t.seif.observe(o3);
+  Control u;
+  u.v = 0.5;
+  u.w = 0.2;
+  u.dt = 0.5;
+  t.seif.predict(u);
+  t.seif.sparsify({3});  // m3 passive, linked to m1 and m2
+  t.seif.observe(t.o1);
+  t.seif.observe(t.o2);
+  const Eigen::MatrixXd Om = dense(t.seif);
+  const Eigen::VectorXd xi = t.seif.information_vector();
+  const Eigen::VectorXd before = t.seif.mean_vector();
+  t.seif.recover_active_joint();
+  const Eigen::VectorXd mu = t.seif.mean_vector();
+  // Rows of the pose, m1, m2 solved exactly with m3 held; m3 untouched.
+  EXPECT_LT((Om * mu - xi).head(9).cwiseAbs().maxCoeff(), 1e-9 * xi.cwiseAbs().maxCoeff());
+  EXPECT_EQ(mu.tail(3), before.tail(3));
+  const Eigen::VectorXd expect_head = Om.topLeftCorner(9, 9).ldlt().solve(xi.head(9) - Om.topRightCorner(9, 3) * before.tail(3));
+  EXPECT_LT((mu.head(9) - expect_head).cwiseAbs().maxCoeff(), 1e-10);
+}
+
+TEST(Seif, AmortizedRecoveryIsExactWhenEveryLandmarkIsActive) {
+  // All landmarks active (A ≥ N, no sparsification): the joint pose + active solve is the exact mean,
+  // so the amortized SEIF re-linearized after each observation is the EIF.
+  auto model = range_bearing();
+  const SimProblem p = make_problem(*model, 8, 80, 13);
+  SeifOptions opt;
+  opt.max_active = 100;
+  opt.sparsify = false;
+  opt.refine = "joint";
+  Seif seif(opt, model);
+  Eif eif(EifOptions{}, model);
+  seif.initialize(p.r0, p.P0);
+  eif.initialize(p.r0, p.P0);
+  double worst = 0;
+  for (const auto& st : p.steps) {
+    seif.predict(st.u);
+    eif.predict(st.u);
+    seif.update(st.obs);
+    eif.update(st.obs);
+    worst = std::max(worst, max_state_diff(seif.mean_vector(), eif.mean_vector()));
+  }
+  EXPECT_LT(worst, 1e-9);
 }
 
 TEST(SeifSteps, ReactivatedPassiveLandmarkIsRefreshedBeforeLinearization) {
@@ -556,7 +608,7 @@ TEST(Seif, RestoreRejectsInconsistentSnapshots) {
 TEST(SeifOptions, LoadsAndValidates) {
   auto n = core::ConfigNode::from_string(
       "max_active: 7\nsparsify: false\nmean_recovery: exact\nrecovery_batch: 5\nrecovery_sweeps: 3\n"
-      "refine_after_observation: false\nblanket_max: 4\nnis: true\npose_covariance: blanket\n"
+      "recovery_block: coordinate\nrefine: joint\nblanket_max: 4\nnis: true\npose_covariance: blanket\n"
       "exact_map_covariance_max: 10\nassociation_cell: 1.5\nassociation_radius: 2.5\n");
   SeifOptions o;
   o.load(n);
@@ -567,7 +619,8 @@ TEST(SeifOptions, LoadsAndValidates) {
   EXPECT_EQ(o.mean_recovery, "exact");
   EXPECT_EQ(o.recovery_batch, 5);
   EXPECT_EQ(o.recovery_sweeps, 3);
-  EXPECT_FALSE(o.refine_after_observation);
+  EXPECT_EQ(o.recovery_block, "coordinate");
+  EXPECT_EQ(o.refine, "joint");
   EXPECT_EQ(o.blanket_max, 4);
   EXPECT_TRUE(o.nis);
   EXPECT_EQ(o.pose_covariance, "blanket");
@@ -575,7 +628,7 @@ TEST(SeifOptions, LoadsAndValidates) {
   EXPECT_DOUBLE_EQ(o.association_cell, 1.5);
   EXPECT_DOUBLE_EQ(o.association_radius, 2.5);
   for (const char* bad : {"max_active: 0\n", "mean_recovery: fast\n", "association_cell: 0\n", "max_active: 2.5\n",
-                          "pose_covariance: approx\n"}) {
+                          "pose_covariance: approx\n", "refine: true\n", "recovery_block: all\n"}) {
     auto b = core::ConfigNode::from_string(bad);
     SeifOptions ob;
     EXPECT_THROW(ob.load(b), core::ConfigError) << bad;

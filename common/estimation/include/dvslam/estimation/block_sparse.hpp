@@ -140,8 +140,11 @@ class BlockSparseInformation {
   /// block exists when any of its entries is listed (zero or not). Returns false (and leaves the
   /// storage cleared) when an entry is outside the state or the block structure is not symmetric.
   bool from_triplets(std::size_t num_landmarks, const std::vector<Eigen::Triplet<double>>& t);
-  /// Ω as an Eigen sparse matrix (both triangles), for exact recovery by sparse Cholesky.
+  /// Ω as an Eigen sparse matrix (both triangles).
   Eigen::SparseMatrix<double> to_sparse() const;
+  /// The lower triangle of Ω only (row ≥ column), built directly in compressed column form: the input of
+  /// a sparse Cholesky (Eigen::SimplicialLLT<..., Lower>) for exact recovery. O(nnz).
+  Eigen::SparseMatrix<double> to_sparse_lower() const;
   /// Ω as a dense matrix (tests and small problems only: O(n²) memory).
   Eigen::MatrixXd to_dense() const;
   /// Approximate heap bytes held (for diagnostics).

@@ -5,8 +5,9 @@
 /// landmarks, at most `max_active` of them after each update. One time step costs O(A² + K·deg),
 /// independent of the map size N:
 ///   predict(u)     motion update (PR table 12.2) touching the pose and the active landmarks only;
-///   update(obs)    amortized mean recovery (pose + active + a round-robin batch of K passive
-///                  landmarks, coordinate descent, PR table 12.5) → sequential measurement updates
+///   update(obs)    amortized mean recovery (pose + active landmarks solved jointly, then a
+///                  round-robin batch of K passive landmarks by coordinate descent, PR table 12.5)
+///                  → sequential measurement updates
 ///                  (Ω += Hᵀ R⁻¹ H, ξ += Hᵀ R⁻¹ (z − h(μ̄) + H μ̄)) or landmark initializations →
 ///                  sparsification (PR table 12.4) of the least recently observed active landmarks.
 /// Exact recovery (sparse Cholesky, O(fill)) runs on demand: landmarks() (map output),
@@ -42,13 +43,20 @@ struct SeifOptions {
   /// "amortized" (constant time: coordinate descent on pose + active + batch per update) or "exact"
   /// (sparse Cholesky μ = Ω⁻¹ ξ after every observation: O(fill), a reference mode).
   std::string mean_recovery{"amortized"};
+  /// How the amortized recovery treats the pose and the active landmarks: "joint" solves them together
+  /// given the passive means (one dense (3 + A·d)² Cholesky: block coordinate descent with the pose and
+  /// its Markov blanket as one block, exact when every landmark is active) or "coordinate" (one block
+  /// at a time, `recovery_sweeps` sweeps: PR table 12.5).
+  std::string recovery_block{"joint"};
   /// K: passive landmarks refreshed per update() by coordinate descent, round-robin over the map.
   int recovery_batch{20};
-  /// Coordinate-descent sweeps over (pose, active landmarks) per update() before the observations.
+  /// Coordinate-descent sweeps over (pose, active landmarks) per update() ("coordinate" only).
   int recovery_sweeps{2};
-  /// After each observation's information update, refresh μ of the observed landmark and the pose
-  /// by one coordinate-descent step (cheap; the next observation is linearized at the refined mean).
-  bool refine_after_observation{true};
+  /// After each observation's information update, before the next observation is linearized: "none"
+  /// (all observations of a step are linearized at the mean recovered at its start, as PR's SEIF),
+  /// "coordinate" (one coordinate-descent step on the observed landmark and the pose) or "joint" (the
+  /// joint pose + active solve again; O(A³) per observation).
+  std::string refine{"none"};
   /// Landmarks besides the observed one in a Markov blanket (PR §12.6) for approximate marginals.
   int blanket_max{12};
   /// Compute S and the NIS for every update (costs one blanket marginal per observation); otherwise
@@ -65,8 +73,8 @@ struct SeifOptions {
   double association_cell{2.0};
   double association_radius{3.0};
 
-  /// YAML keys: max_active, sparsify, mean_recovery, recovery_batch, recovery_sweeps,
-  /// refine_after_observation, blanket_max, nis, pose_covariance, exact_map_covariance_max,
+  /// YAML keys: max_active, sparsify, mean_recovery, recovery_block, recovery_batch, recovery_sweeps,
+  /// refine, blanket_max, nis, pose_covariance, exact_map_covariance_max,
   /// association_cell, association_radius. The common FilterOptions are read by load_filter_options
   /// (filter_factory.hpp) into `filter`.
   void load(core::ConfigNode& n);
@@ -118,9 +126,13 @@ class Seif final : public SlamFilter {
   // ---- SEIF specifics (the step functions of §5.4 are public for tests and tools) ----
   /// Replaces the filter's μ by the exact μ = Ω⁻¹ ξ (sparse Cholesky). False when Ω is not PD.
   bool recover_mean_exact();
-  /// One amortized recovery pass: `sweeps` × (pose, active landmarks), then the next `batch` landmarks
-  /// of the round-robin (coordinate descent, PR table 12.5).
+  /// One amortized recovery pass: the pose and the active landmarks (jointly, or `sweeps` coordinate
+  /// sweeps, per recovery_block), then the next `batch` landmarks of the round-robin (coordinate
+  /// descent, PR table 12.5).
   void recover_mean_amortized(int sweeps, int batch);
+  /// μ of the pose and the active landmarks = the exact solution of their rows of Ω μ = ξ with the
+  /// passive landmarks held at their current means. O((3 + A·d)³).
+  void recover_active_joint();
   /// One measurement update (or initialization) with one observation, without recovery/sparsification.
   /// Returns the landmark id used (0: rejected).
   std::uint64_t observe(const Observation& obs);
