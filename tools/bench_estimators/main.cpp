@@ -67,9 +67,38 @@ double peak_rss_mb() {
   return static_cast<double>(ru.ru_maxrss) / 1024.0;  // Linux: KiB
 }
 
+/// A filter spec "kind" or "kind:key=value:key=value" (options inline, e.g. "seif:max_active=30").
+struct FilterSpec {
+  std::string kind;
+  std::string inline_yaml;  // "key: value" lines; empty when none
+};
+
+FilterSpec parse_spec(const std::string& spec) {
+  FilterSpec f;
+  std::size_t p = spec.find(':');
+  f.kind = spec.substr(0, p);
+  while (p != std::string::npos) {
+    const std::size_t q = spec.find(':', p + 1);
+    const std::string kv = spec.substr(p + 1, q == std::string::npos ? std::string::npos : q - p - 1);
+    const std::size_t eq = kv.find('=');
+    if (eq == std::string::npos || eq == 0) throw std::invalid_argument("filter option '" + kv + "' in '" + spec + "' is not key=value");
+    f.inline_yaml += kv.substr(0, eq) + ": " + kv.substr(eq + 1) + "\n";
+    p = q;
+  }
+  return f;
+}
+
+/// The filter's option section: inline options when given, else the config file's section of the kind.
+dvslam::core::ConfigNode filter_section(const FilterSpec& spec, dvslam::core::ConfigNode& root) {
+  if (!spec.inline_yaml.empty()) return dvslam::core::ConfigNode::from_string(spec.inline_yaml, "--filters " + spec.kind);
+  return root.child(spec.kind);
+}
+
 /// One (filter, N) run; returns its JSON row. Runs in a child process unless --no-fork.
-json run_one(const BenchOptions& opt, const std::string& kind, int n) {
-  json row = {{"filter", kind}, {"landmarks", n}};
+json run_one(const BenchOptions& opt, const std::string& name, int n) {
+  json row = {{"filter", name}, {"landmarks", n}};
+  const FilterSpec spec = parse_spec(name);
+  const std::string& kind = spec.kind;
   dvslam::tools::ScaleWorldOptions wo;
   wo.landmarks = n;
   wo.stereo = opt.model == "stereo";
@@ -88,8 +117,9 @@ json run_one(const BenchOptions& opt, const std::string& kind, int n) {
     auto c = root.child("filter");
     dvslam::estimation::load_filter_options(c, common);
   }
-  auto section = root.child(kind);
+  auto section = filter_section(spec, root);
   auto filter = dvslam::estimation::make_filter(kind, model, common, &section);
+  section.finish();
   filter->initialize(world.start(), Eigen::Matrix3d::Identity() * 1e-6);
   const double rss_before = peak_rss_mb();
 
@@ -211,7 +241,10 @@ int main(int argc, char** argv) {
       "step). Each (filter, N) runs in its own process. Writes a JSON array to --out.",
       "dvslam-bench-estimators"};
   app.add_option("--landmarks", opt.landmarks, "map sizes N (comma-separated)")->delimiter(',')->check(CLI::Range(1, 10000000));
-  app.add_option("--filters", opt.filters, "filters (comma-separated): ekf, eif, seif, svsf, asvsf, odometry")->delimiter(',');
+  app.add_option("--filters", opt.filters,
+                 "filters (comma-separated): ekf, eif, seif, svsf, asvsf, odometry; options inline as kind:key=value[:key=value]"
+                 " (e.g. seif:max_active=30)")
+      ->delimiter(',');
   app.add_option("--steps", opt.steps, "timed steps after the mapping pass")->check(CLI::Range(1, 100000000));
   app.add_option("--out", opt.out, "output JSON file")->required();
   app.add_option("--model", opt.model, "stereo (3D points, §3.1) | range_bearing (§3.3)")
@@ -240,8 +273,15 @@ int main(int argc, char** argv) {
       bound[b.substr(0, eq)] = std::stoi(b.substr(eq + 1));
     }
     const auto reg = dvslam::estimation::builtin_filters();
-    for (const auto& f : opt.filters)
-      if (!reg.contains(f)) throw std::invalid_argument("unknown filter '" + f + "'");
+    for (const auto& f : opt.filters) {
+      const FilterSpec spec = parse_spec(f);
+      if (!reg.contains(spec.kind)) throw std::invalid_argument("unknown filter '" + spec.kind + "'");
+      if (!spec.inline_yaml.empty()) {  // validate inline options now
+        auto sec = dvslam::core::ConfigNode::from_string(spec.inline_yaml, "--filters " + f);
+        reg.create(spec.kind, std::make_shared<dvslam::estimation::StereoPointModel>(), {}, &sec);
+        sec.finish();
+      }
+    }
     if (!opt.config.empty()) {
       // Validate the whole config once (unknown keys, bad values) before any run.
       auto root = dvslam::core::ConfigNode::load_file(opt.config);
@@ -261,7 +301,7 @@ int main(int argc, char** argv) {
     std::sort(opt.landmarks.begin(), opt.landmarks.end());
     for (int n : opt.landmarks) {
       for (const auto& f : opt.filters) {
-        const auto b = bound.find(f);
+        const auto b = bound.find(parse_spec(f).kind);
         if (b != bound.end() && n > b->second) {
           rows.push_back({{"filter", f}, {"landmarks", n}, {"skipped", true},
                           {"reason", "N above the --max-landmarks bound " + f + "=" + std::to_string(b->second)},

@@ -28,6 +28,7 @@ void SeifOptions::load(core::ConfigNode& n) {
   n.get("recovery_block", recovery_block, {"joint", "coordinate"});
   n.get("recovery_sweeps", recovery_sweeps, core::Range{0, 100});
   n.get("refine", refine, {"none", "coordinate", "joint"});
+  n.get("deactivation", deactivation, {"recency", "weakest"});
   n.get("blanket_max", blanket_max, core::Range{0, 1000});
   n.get("nis", nis);
   n.get("pose_covariance", pose_covariance, {"exact", "blanket"});
@@ -45,6 +46,8 @@ void SeifOptions::validate() const {
   core::config_check(recovery_sweeps >= 0, "seif", "recovery_sweeps", "must be >= 0");
   core::config_check(recovery_block == "joint" || recovery_block == "coordinate", "seif", "recovery_block",
                      "must be 'joint' or 'coordinate'");
+  core::config_check(deactivation == "recency" || deactivation == "weakest", "seif", "deactivation",
+                     "must be 'recency' or 'weakest'");
   core::config_check(refine == "none" || refine == "coordinate" || refine == "joint", "seif", "refine",
                      "must be 'none', 'coordinate' or 'joint'");
   core::config_check(blanket_max >= 0, "seif", "blanket_max", "must be >= 0");
@@ -198,12 +201,25 @@ class SeifCore final : public Seif::Impl {
     for (std::size_t k = 0; k < observations.size(); ++k)
       rep.associated_ids[k] = observe_impl(observations[k], assigned[k], &rep);
     if (opt_.sparsify && info_.num_pose_links() > static_cast<std::size_t>(opt_.max_active)) {
-      // Deactivate the least recently observed active landmarks (ties: the longest active).
+      // Which active landmarks to deactivate: by default the least recently observed, and among those
+      // last observed in the same step (e.g. more landmarks in view than A) the most weakly linked to
+      // the pose: the normalized link ‖L_r⁻¹ Ω_ri L_i⁻ᵀ‖_F² (Ω_rr = L_r L_rᵀ, Ω_ii = L_i L_iᵀ; the squared
+      // partial correlation of pose and landmark), whose removal discards the least information.
       const std::size_t na = info_.num_pose_links();
+      const Eigen::LLT<Eigen::Matrix3d> Lr(info_.pose());
+      strength_.resize(na);
+      for (std::size_t t = 0; t < na; ++t) {
+        const Eigen::LLT<MatD> Li(info_.diag(info_.pose_link_landmark(t)));
+        const Mat3D C = Lr.matrixL().solve(info_.pose_link(t));
+        strength_[t] = Eigen::Matrix<double, D, 3>(Li.matrixL().solve(C.transpose())).squaredNorm();
+      }
       order_.resize(na);
       std::iota(order_.begin(), order_.end(), 0u);
+      const bool weakest_only = opt_.deactivation == "weakest";
       std::stable_sort(order_.begin(), order_.end(), [&](std::uint32_t a, std::uint32_t b) {
-        return meta_[info_.pose_link_landmark(a)].last_seen < meta_[info_.pose_link_landmark(b)].last_seen;
+        const auto la = meta_[info_.pose_link_landmark(a)].last_seen, lb = meta_[info_.pose_link_landmark(b)].last_seen;
+        if (weakest_only || la == lb) return strength_[a] < strength_[b];
+        return la < lb;
       });
       std::vector<std::uint32_t> m0;
       m0.reserve(na - static_cast<std::size_t>(opt_.max_active));
@@ -927,6 +943,7 @@ class SeifCore final : public Seif::Impl {
   // Scratch buffers reused across steps (no per-step allocation proportional to N).
   std::vector<Mat3D> phi_, wphi_;
   std::vector<std::uint32_t> order_, lset_, jset_;
+  std::vector<double> strength_;
   mutable std::vector<std::uint32_t> scratch_pos_;  // landmark → position in a gathered set (kNone)
   mutable std::vector<std::uint32_t> blanket_;
   mutable std::vector<std::tuple<int, double, std::uint32_t>> cand_;

@@ -608,7 +608,7 @@ TEST(Seif, RestoreRejectsInconsistentSnapshots) {
 TEST(SeifOptions, LoadsAndValidates) {
   auto n = core::ConfigNode::from_string(
       "max_active: 7\nsparsify: false\nmean_recovery: exact\nrecovery_batch: 5\nrecovery_sweeps: 3\n"
-      "recovery_block: coordinate\nrefine: joint\nblanket_max: 4\nnis: true\npose_covariance: blanket\n"
+      "recovery_block: coordinate\nrefine: joint\ndeactivation: weakest\nblanket_max: 4\nnis: true\npose_covariance: blanket\n"
       "exact_map_covariance_max: 10\nassociation_cell: 1.5\nassociation_radius: 2.5\n");
   SeifOptions o;
   o.load(n);
@@ -621,6 +621,7 @@ TEST(SeifOptions, LoadsAndValidates) {
   EXPECT_EQ(o.recovery_sweeps, 3);
   EXPECT_EQ(o.recovery_block, "coordinate");
   EXPECT_EQ(o.refine, "joint");
+  EXPECT_EQ(o.deactivation, "weakest");
   EXPECT_EQ(o.blanket_max, 4);
   EXPECT_TRUE(o.nis);
   EXPECT_EQ(o.pose_covariance, "blanket");
@@ -628,7 +629,8 @@ TEST(SeifOptions, LoadsAndValidates) {
   EXPECT_DOUBLE_EQ(o.association_cell, 1.5);
   EXPECT_DOUBLE_EQ(o.association_radius, 2.5);
   for (const char* bad : {"max_active: 0\n", "mean_recovery: fast\n", "association_cell: 0\n", "max_active: 2.5\n",
-                          "pose_covariance: approx\n", "refine: true\n", "recovery_block: all\n"}) {
+                          "pose_covariance: approx\n", "refine: true\n", "recovery_block: all\n",
+                          "deactivation: random\n"}) {
     auto b = core::ConfigNode::from_string(bad);
     SeifOptions ob;
     EXPECT_THROW(ob.load(b), core::ConfigError) << bad;

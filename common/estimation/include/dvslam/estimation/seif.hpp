@@ -37,6 +37,10 @@ struct SeifOptions {
   FilterOptions filter;
   /// A: active landmarks kept linked to the pose after each update (§5.4: 10..20).
   int max_active{15};
+  /// Which active landmarks a sparsification deactivates: "recency" (the least recently observed, PR;
+  /// among those last observed in the same step the most weakly linked to the pose, by the normalized
+  /// link ‖L_r⁻¹ Ω_ri L_i⁻ᵀ‖_F²) or "weakest" (the most weakly linked, whenever observed).
+  std::string deactivation{"recency"};
   /// Sparsify (PR table 12.4). Off: nothing is ever deactivated (the SEIF is then an EIF in sparse
   /// storage, the test reference), and max_active is ignored.
   bool sparsify{true};
@@ -73,7 +77,7 @@ struct SeifOptions {
   double association_cell{2.0};
   double association_radius{3.0};
 
-  /// YAML keys: max_active, sparsify, mean_recovery, recovery_block, recovery_batch, recovery_sweeps,
+  /// YAML keys: max_active, deactivation, sparsify, mean_recovery, recovery_block, recovery_batch, recovery_sweeps,
   /// refine, blanket_max, nis, pose_covariance, exact_map_covariance_max,
   /// association_cell, association_radius. The common FilterOptions are read by load_filter_options
   /// (filter_factory.hpp) into `filter`.
