@@ -45,6 +45,8 @@ class ScaleWorld {
 
   double side() const { return side_; }
   double sensor_range() const { return range_; }
+  /// True landmark i (id i + 1) in W (m).
+  const Eigen::Vector3d& landmark(std::size_t i) const { return landmarks_[i]; }
   const core::Pose2& start() const { return start_; }
   /// The true pose after the last step().
   const core::Pose2& truth() const { return truth_; }
