@@ -1,5 +1,16 @@
-# common/datasets — readers. MRCLAM (this target); EuRoC / KITTI / TUM readers live in the `datasets`
-# target (another issue); the lead merges the two lists.
+# common/datasets — readers (and writers) of public dataset layouts: EuRoC MAV, KITTI odometry, TUM
+# trajectories, plus the odometry CSV the simulator writes. One library, a plain source list.
+dvslam_library(datasets
+  SOURCES
+    src/text_io.cpp
+    src/tum.cpp
+    src/euroc.cpp
+    src/kitti.cpp
+    src/odometry_csv.cpp
+  PUBLIC dvslam::core Eigen3::Eigen opencv_core
+  PRIVATE opencv_imgcodecs opencv_imgproc yaml-cpp)
+
+# MRCLAM (issue #3): its own target, it converts to estimation sequences.
 dvslam_library(datasets_mrclam
   SOURCES
     src/mrclam.cpp

@@ -6,6 +6,8 @@ dvslam_library(estimation
     src/measurement_models.cpp
     src/motion_model.cpp
     src/seif.cpp
+    src/slam_pipeline.cpp
+    src/odometry_integrator.cpp
     src/slam_state.cpp
     src/covariance_filter.cpp
     src/data_association.cpp

@@ -1,1 +1,18 @@
-# system tests (label: system)
+# System tests: several hosts in network namespaces, faults, security (label: system; need root).
+add_executable(secure_peer secure_peer.cpp)
+target_link_libraries(secure_peer PRIVATE dvslam::build_options dvslam::transport CLI11::CLI11)
+set_target_properties(secure_peer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+dvslam_gtest(test_security
+  SOURCES test_security.cpp
+  LABELS system
+  TIMEOUT 180
+  RUN_SERIAL)
+add_dependencies(test_security secure_peer)
+
+# Shell-driven system tests (network namespaces; root).
+function(dvslam_system_script name script)
+  add_test(NAME ${name} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/${script})
+  set_tests_properties(${name} PROPERTIES LABELS system RUN_SERIAL TRUE TIMEOUT 600 SKIP_RETURN_CODE 77
+    ENVIRONMENT "DVSLAM_BINARY_DIR=${PROJECT_BINARY_DIR};DVSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endfunction()
+dvslam_system_script(system.netns_discovery test_netns_discovery.sh)
