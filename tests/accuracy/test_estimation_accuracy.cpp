@@ -107,7 +107,8 @@ TEST(EstimationAccuracy, DvslamSimWritesTheSpecifiedOutputs) {
     EXPECT_TRUE(std::filesystem::exists(out + "/" + f)) << f;
   const auto j = nlohmann::json::parse(std::ifstream(out + "/metrics.json"));
   ASSERT_TRUE(j.is_array());
-  ASSERT_EQ(j.size(), 4u);
+  // The default --filter all: odometry and every registered filter kind.
+  ASSERT_EQ(j.size(), estimation::builtin_filters().kinds().size());
   for (const auto& row : j) {
     for (const char* k : {"scenario", "filter", "runs", "rmse_x", "rmse_y", "rmse_theta", "rmse_position", "rmse_map", "anees",
                           "step_time_us_median"})

@@ -7,7 +7,7 @@ dvslam_gtest(test_estimation_filters
   LIBS dvslam::estimation dvslam::sim_paper)
 
 dvslam_gtest(test_estimation_information
-  SOURCES test_eif.cpp test_seif.cpp test_seif_block_sparse.cpp
+  SOURCES test_eif.cpp test_seif.cpp test_seif_block_sparse.cpp test_seif_pipeline.cpp
   LIBS dvslam::estimation)
 
 # The benchmark world of tools/bench_estimators and the tool itself.
@@ -16,3 +16,9 @@ dvslam_gtest(test_estimation_seif_bench
   LIBS dvslam::estimation nlohmann_json::nlohmann_json)
 target_include_directories(test_estimation_seif_bench PRIVATE ${PROJECT_SOURCE_DIR}/tools/bench_estimators)
 add_dependencies(test_estimation_seif_bench dvslam_bench_estimators)
+
+# EIF / SEIF accuracy on the paper scenario and MRCLAM (long: label accuracy).
+dvslam_gtest(test_estimation_seif_accuracy
+  SOURCES test_seif_accuracy.cpp
+  LIBS dvslam::estimation dvslam::sim_paper dvslam::datasets_mrclam dvslam::eval
+  LABELS accuracy TIMEOUT 900)
