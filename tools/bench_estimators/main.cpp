@@ -9,11 +9,11 @@
 // "rmse_position", ...}; filters above their --max-landmarks bound are listed with "skipped": true.
 // step_us_* is wall time of predict + update; step_cpu_us_* the thread's CPU time over the same calls
 // (robust to other processes taking the core on a shared machine).
-#include <CLI/CLI.hpp>
 #include <sys/resource.h>
-#include <time.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
+#include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -81,7 +81,8 @@ FilterSpec parse_spec(const std::string& spec) {
     const std::size_t q = spec.find(':', p + 1);
     const std::string kv = spec.substr(p + 1, q == std::string::npos ? std::string::npos : q - p - 1);
     const std::size_t eq = kv.find('=');
-    if (eq == std::string::npos || eq == 0) throw std::invalid_argument("filter option '" + kv + "' in '" + spec + "' is not key=value");
+    if (eq == std::string::npos || eq == 0)
+      throw std::invalid_argument("filter option '" + kv + "' in '" + spec + "' is not key=value");
     f.inline_yaml += kv.substr(0, eq) + ": " + kv.substr(eq + 1) + "\n";
     p = q;
   }
@@ -90,7 +91,8 @@ FilterSpec parse_spec(const std::string& spec) {
 
 /// The filter's option section: inline options when given, else the config file's section of the kind.
 dvslam::core::ConfigNode filter_section(const FilterSpec& spec, dvslam::core::ConfigNode& root) {
-  if (!spec.inline_yaml.empty()) return dvslam::core::ConfigNode::from_string(spec.inline_yaml, "--filters " + spec.kind);
+  if (!spec.inline_yaml.empty())
+    return dvslam::core::ConfigNode::from_string(spec.inline_yaml, "--filters " + spec.kind);
   return root.child(spec.kind);
 }
 
@@ -108,8 +110,10 @@ json run_one(const BenchOptions& opt, const std::string& name, int n) {
   wo.seed = opt.seed;
   dvslam::tools::ScaleWorld world(wo);
   std::shared_ptr<const dvslam::estimation::MeasurementModel> model;
-  if (wo.stereo) model = std::make_shared<dvslam::estimation::StereoPointModel>();
-  else model = std::make_shared<dvslam::estimation::RangeBearingModel>();
+  if (wo.stereo)
+    model = std::make_shared<dvslam::estimation::StereoPointModel>();
+  else
+    model = std::make_shared<dvslam::estimation::RangeBearingModel>();
 
   dvslam::estimation::FilterOptions common;
   auto root = opt.config.empty() ? dvslam::core::ConfigNode::empty() : dvslam::core::ConfigNode::load_file(opt.config);
@@ -187,8 +191,11 @@ json run_one(const BenchOptions& opt, const std::string& name, int n) {
   row["skipped"] = false;
   if (const auto* s = dynamic_cast<const dvslam::estimation::Seif*>(filter.get())) {
     const auto st = s->stats();
-    row["seif"] = {{"max_active", s->options().max_active}, {"active", st.active}, {"links", st.links},
-                   {"max_degree", st.max_degree}, {"omega_mb", static_cast<double>(st.memory_bytes) / 1048576.0},
+    row["seif"] = {{"max_active", s->options().max_active},
+                   {"active", st.active},
+                   {"links", st.links},
+                   {"max_degree", st.max_degree},
+                   {"omega_mb", static_cast<double>(st.memory_bytes) / 1048576.0},
                    {"sparsifications", st.sparsifications}};
   }
   return row;
@@ -226,7 +233,8 @@ json run_isolated(const BenchOptions& opt, const std::string& kind, int n) {
   int status = 0;
   waitpid(pid, &status, 0);
   if (text.empty())
-    return json{{"filter", kind}, {"landmarks", n}, {"error", "child process died (status " + std::to_string(status) + ")"}};
+    return json{
+        {"filter", kind}, {"landmarks", n}, {"error", "child process died (status " + std::to_string(status) + ")"}};
   return json::parse(text);
 }
 
@@ -240,9 +248,12 @@ int main(int argc, char** argv) {
       "lawnmower route mapping it, then --steps timed steps re-observing the complete map, ~15 observations per\n"
       "step). Each (filter, N) runs in its own process. Writes a JSON array to --out.",
       "dvslam-bench-estimators"};
-  app.add_option("--landmarks", opt.landmarks, "map sizes N (comma-separated)")->delimiter(',')->check(CLI::Range(1, 10000000));
+  app.add_option("--landmarks", opt.landmarks, "map sizes N (comma-separated)")
+      ->delimiter(',')
+      ->check(CLI::Range(1, 10000000));
   app.add_option("--filters", opt.filters,
-                 "filters (comma-separated): ekf, eif, seif, svsf, asvsf, odometry; options inline as kind:key=value[:key=value]"
+                 "filters (comma-separated): ekf, eif, seif, svsf, asvsf, odometry; options inline as "
+                 "kind:key=value[:key=value]"
                  " (e.g. seif:max_active=30)")
       ->delimiter(',');
   app.add_option("--steps", opt.steps, "timed steps after the mapping pass")->check(CLI::Range(1, 100000000));
@@ -250,14 +261,18 @@ int main(int argc, char** argv) {
   app.add_option("--model", opt.model, "stereo (3D points, §3.1) | range_bearing (§3.3)")
       ->check(CLI::IsMember({"stereo", "range_bearing"}));
   app.add_option("--seed", opt.seed, "world and noise seed");
-  app.add_option("--max-landmarks", opt.max_landmarks,
-                 "skip a filter above this N, as filter=N (comma-separated; default ekf=1000,svsf=1000,asvsf=1000,eif=300)")
+  app.add_option(
+         "--max-landmarks", opt.max_landmarks,
+         "skip a filter above this N, as filter=N (comma-separated; default ekf=1000,svsf=1000,asvsf=1000,eif=300)")
       ->delimiter(',');
-  app.add_option("--time-budget", opt.time_budget_s, "seconds per (filter, N) run before it is cut short (flagged 'truncated')")
+  app.add_option("--time-budget", opt.time_budget_s,
+                 "seconds per (filter, N) run before it is cut short (flagged 'truncated')")
       ->check(CLI::PositiveNumber);
-  app.add_option("--config", opt.config, "YAML with a 'filter:' section (common options) and one section per filter kind");
+  app.add_option("--config", opt.config,
+                 "YAML with a 'filter:' section (common options) and one section per filter kind");
   app.add_option("--speed", opt.speed, "robot speed (m/s); steps are 0.1 s")->check(CLI::PositiveNumber);
-  app.add_option("--obs-per-step", opt.obs_per_step, "expected observations per step (sets the sensor range)")->check(CLI::PositiveNumber);
+  app.add_option("--obs-per-step", opt.obs_per_step, "expected observations per step (sets the sensor range)")
+      ->check(CLI::PositiveNumber);
   app.add_option("--density", opt.density, "landmarks per m²")->check(CLI::PositiveNumber);
   app.add_flag("--no-fork", opt.no_fork, "run everything in this process (RSS is then cumulative)");
   try {
@@ -303,15 +318,22 @@ int main(int argc, char** argv) {
       for (const auto& f : opt.filters) {
         const auto b = bound.find(parse_spec(f).kind);
         if (b != bound.end() && n > b->second) {
-          rows.push_back({{"filter", f}, {"landmarks", n}, {"skipped", true},
+          rows.push_back({{"filter", f},
+                          {"landmarks", n},
+                          {"skipped", true},
                           {"reason", "N above the --max-landmarks bound " + f + "=" + std::to_string(b->second)},
-                          {"step_us_median", nullptr}, {"step_us_p99", nullptr}, {"rss_mb", nullptr}, {"rmse_position", nullptr}});
+                          {"step_us_median", nullptr},
+                          {"step_us_p99", nullptr},
+                          {"rss_mb", nullptr},
+                          {"rmse_position", nullptr}});
           std::fprintf(stderr, "[bench-estimators] %s N=%d: skipped (bound %d)\n", f.c_str(), n, b->second);
           continue;
         }
         std::fprintf(stderr, "[bench-estimators] %s N=%d ...\n", f.c_str(), n);
         json row = run_isolated(opt, f, n);
-        if (row.contains("error")) std::fprintf(stderr, "[bench-estimators] %s N=%d failed: %s\n", f.c_str(), n, row["error"].get<std::string>().c_str());
+        if (row.contains("error"))
+          std::fprintf(stderr, "[bench-estimators] %s N=%d failed: %s\n", f.c_str(), n,
+                       row["error"].get<std::string>().c_str());
         rows.push_back(std::move(row));
         // Write what we have after every run, so a long benchmark can be inspected (and survives a kill).
         std::ofstream(opt.out) << rows.dump(2) << "\n";
@@ -339,19 +361,20 @@ int main(int argc, char** argv) {
     std::ofstream os(opt.out);
     if (!os) throw std::runtime_error("cannot write '" + opt.out + "'");
     os << rows.dump(2) << "\n";
-    std::fprintf(stderr, "%-8s %8s %12s %12s %12s %9s %10s %10s %10s\n", "filter", "N", "median_us", "p99_us", "cpu_med_us",
-                 "rss_mb", "rmse_m", "ekf/this", "vs_min_N");
+    std::fprintf(stderr, "%-8s %8s %12s %12s %12s %9s %10s %10s %10s\n", "filter", "N", "median_us", "p99_us",
+                 "cpu_med_us", "rss_mb", "rmse_m", "ekf/this", "vs_min_N");
     for (const auto& r : rows) {
       if (r.value("skipped", false) || r.contains("error")) {
         std::fprintf(stderr, "%-8s %8d %12s\n", r["filter"].get<std::string>().c_str(), r["landmarks"].get<int>(),
                      r.contains("error") ? "error" : "skipped");
         continue;
       }
-      std::fprintf(stderr, "%-8s %8d %12.1f %12.1f %12.1f %9.1f %10.4f %10s %10.2f\n", r["filter"].get<std::string>().c_str(),
-                   r["landmarks"].get<int>(), r["step_us_median"].get<double>(), r["step_us_p99"].get<double>(),
-                   r["step_cpu_us_median"].get<double>(), r["rss_mb"].get<double>(), r["rmse_position"].get<double>(),
-                   r.contains("ekf_over_this_median") ? std::to_string(r["ekf_over_this_median"].get<double>()).c_str() : "-",
-                   r.value("median_over_smallest_n", 1.0));
+      std::fprintf(
+          stderr, "%-8s %8d %12.1f %12.1f %12.1f %9.1f %10.4f %10s %10.2f\n", r["filter"].get<std::string>().c_str(),
+          r["landmarks"].get<int>(), r["step_us_median"].get<double>(), r["step_us_p99"].get<double>(),
+          r["step_cpu_us_median"].get<double>(), r["rss_mb"].get<double>(), r["rmse_position"].get<double>(),
+          r.contains("ekf_over_this_median") ? std::to_string(r["ekf_over_this_median"].get<double>()).c_str() : "-",
+          r.value("median_over_smallest_n", 1.0));
     }
     std::fprintf(stderr, "[bench-estimators] wrote %s\n", opt.out.c_str());
     return 0;

@@ -68,8 +68,10 @@ estimation::Control ScaleWorld::step_route_only() {
   truth_ = core::Pose2(truth_.x + u.dt * u.v * c, truth_.y + u.dt * u.v * s, truth_.theta + u.dt * u.w);
   if (std::hypot(wp.x() - truth_.x, wp.y() - truth_.y) < std::max(0.5, 1.5 * opt_.speed * opt_.dt)) {
     // Next waypoint; the route runs back and forth along the lanes.
-    if (direction_ > 0 && next_wp_ + 1 >= waypoints_.size()) direction_ = -1;
-    else if (direction_ < 0 && next_wp_ == 0) direction_ = 1;
+    if (direction_ > 0 && next_wp_ + 1 >= waypoints_.size())
+      direction_ = -1;
+    else if (direction_ < 0 && next_wp_ == 0)
+      direction_ = 1;
     next_wp_ = static_cast<std::size_t>(static_cast<long>(next_wp_) + direction_);
   }
   return u;
@@ -89,8 +91,10 @@ ScaleStep ScaleWorld::step() {
 
 void ScaleWorld::observe(const core::Pose2& r, std::vector<estimation::Observation>& out) {
   out.clear();
-  const long x0 = static_cast<long>(std::floor((r.x - range_) / range_)), x1 = static_cast<long>(std::floor((r.x + range_) / range_));
-  const long y0 = static_cast<long>(std::floor((r.y - range_) / range_)), y1 = static_cast<long>(std::floor((r.y + range_) / range_));
+  const long x0 = static_cast<long>(std::floor((r.x - range_) / range_)),
+             x1 = static_cast<long>(std::floor((r.x + range_) / range_));
+  const long y0 = static_cast<long>(std::floor((r.y - range_) / range_)),
+             y1 = static_cast<long>(std::floor((r.y + range_) / range_));
   const double c = std::cos(r.theta), s = std::sin(r.theta);
   for (long ix = x0; ix <= x1; ++ix) {
     for (long iy = y0; iy <= y1; ++iy) {
@@ -112,7 +116,8 @@ void ScaleWorld::observe(const core::Pose2& r, std::vector<estimation::Observati
         } else {
           o.z = Eigen::Vector2d(d + opt_.sigma_range * n01_(rng_),
                                 core::wrap_angle(std::atan2(by, bx) + opt_.sigma_bearing * n01_(rng_)));
-          o.R = Eigen::Vector2d(opt_.sigma_range * opt_.sigma_range, opt_.sigma_bearing * opt_.sigma_bearing).asDiagonal();
+          o.R = Eigen::Vector2d(opt_.sigma_range * opt_.sigma_range, opt_.sigma_bearing * opt_.sigma_bearing)
+                    .asDiagonal();
         }
         out.push_back(std::move(o));
       }

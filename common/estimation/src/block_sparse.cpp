@@ -148,7 +148,8 @@ Eigen::SparseMatrix<double> BlockSparseInformation<D>::to_sparse_lower() const {
         values[p++] = row.diag(r, c);
       }
       for (std::uint32_t j : lower_nbr[i]) {
-        const MatD& B = row.blocks[find_position(i, j)];  // Ω_ij; column c of m_i, rows of m_j: (Ω_ji)(r, c) = Ω_ij(c, r)
+        const MatD& B =
+            row.blocks[find_position(i, j)];  // Ω_ij; column c of m_i, rows of m_j: (Ω_ji)(r, c) = Ω_ij(c, r)
         const auto oj = static_cast<int>(offset(j));
         for (int r = 0; r < D; ++r) {
           inner[p] = oj + r;
@@ -173,8 +174,7 @@ template <int D>
 std::size_t BlockSparseInformation<D>::memory_bytes() const {
   std::size_t b = rows_.capacity() * sizeof(Row) + pose_nbr_.capacity() * sizeof(std::uint32_t) +
                   pose_blocks_.capacity() * sizeof(Mat3D);
-  for (const auto& r : rows_)
-    b += r.nbr.capacity() * 2 * sizeof(std::uint32_t) + r.blocks.capacity() * sizeof(MatD);
+  for (const auto& r : rows_) b += r.nbr.capacity() * 2 * sizeof(std::uint32_t) + r.blocks.capacity() * sizeof(MatD);
   return b;
 }
 

@@ -21,7 +21,11 @@ void validate_filter_options(const FilterOptions& o, const std::string& where) {
 }
 
 Eif::Eif(const EifOptions& options, std::shared_ptr<const MeasurementModel> model)
-    : opt_(options), model_(std::move(model)), motion_(options.filter.motion), d_(0), gate_(0.0),
+    : opt_(options),
+      model_(std::move(model)),
+      motion_(options.filter.motion),
+      d_(0),
+      gate_(0.0),
       next_auto_id_(options.filter.auto_id_base) {
   if (!model_) throw std::invalid_argument("Eif: null measurement model");
   opt_.validate();
@@ -162,8 +166,8 @@ std::vector<LandmarkEstimate> Eif::landmarks() const {
   return out;
 }
 
-std::optional<Innovation> Eif::innovation_at(const Observation& obs, std::size_t i, MatX3* H_r_out,
-                                             MatX6* H_m_out, bool via_factor) const {
+std::optional<Innovation> Eif::innovation_at(const Observation& obs, std::size_t i, MatX3* H_r_out, MatX6* H_m_out,
+                                             bool via_factor) const {
   if (!detail::observation_ok(obs, model_->z_dim())) return std::nullopt;
   MatX3 H_r;
   MatX6 H_m;

@@ -56,8 +56,8 @@ void SeifOptions::validate() const {
   core::config_check(exact_map_covariance_max >= 0, "seif", "exact_map_covariance_max", "must be >= 0");
   core::config_check(association_cell > 0.0 && std::isfinite(association_cell), "seif", "association_cell",
                      "must be > 0");
-  core::config_check(association_radius >= 0.0 && std::isfinite(association_radius), "seif",
-                     "association_radius", "must be >= 0");
+  core::config_check(association_radius >= 0.0 && std::isfinite(association_radius), "seif", "association_radius",
+                     "must be >= 0");
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -107,10 +107,15 @@ class SeifCore final : public Seif::Impl {
   using VecD = Eigen::Matrix<double, D, 1>;
 
   SeifCore(const SeifOptions& opt, const MeasurementModel& model)
-      : opt_(opt), model_(model), motion_(opt.filter.motion),
+      : opt_(opt),
+        model_(model),
+        motion_(opt.filter.motion),
         gate_(chi2_quantile(opt.filter.association_gate_probability, model.z_dim())),
-        exact_(opt.mean_recovery == "exact"), joint_(opt.recovery_block == "joint"),
-        refine_(opt.refine == "joint" ? Refine::kJoint : opt.refine == "coordinate" ? Refine::kCoordinate : Refine::kNone) {
+        exact_(opt.mean_recovery == "exact"),
+        joint_(opt.recovery_block == "joint"),
+        refine_(opt.refine == "joint"        ? Refine::kJoint
+                : opt.refine == "coordinate" ? Refine::kCoordinate
+                                             : Refine::kNone) {
     initialize(core::Pose2{}, Eigen::Matrix3d::Identity() * 1e-6);
   }
 
@@ -148,7 +153,7 @@ class SeifCore final : public Seif::Impl {
     Eigen::Vector3d f = r1.vector();
     f(2) = mu_r_(2) + core::wrap_angle(r1.theta - mu_r_(2));
     const Eigen::Vector3d b = f - F_r * mu_r_;  // r' = F_r r + b (the linearized motion)
-    const Eigen::Matrix3d A = F_r.inverse();   // I + Ψ restricted to the pose block
+    const Eigen::Matrix3d A = F_r.inverse();    // I + Ψ restricted to the pose block
     const std::size_t na = info_.num_pose_links();
 
     // Φ = (I+Ψ)ᵀ Ω (I+Ψ): only Φ_rr and Φ_ri (i active) differ from Ω.
@@ -393,12 +398,9 @@ class SeifCore final : public Seif::Impl {
       sl.active = info_.linked_to_pose(i);
       s.landmarks.push_back(sl);
     }
-    s.extra = {static_cast<double>(kSnapshotFormat),
-               static_cast<double>(D),
-               static_cast<double>(cursor_),
-               static_cast<double>(step_),
-               static_cast<double>(sparsifications_),
-               static_cast<double>(next_auto_id_ - opt_.filter.auto_id_base),
+    s.extra = {static_cast<double>(kSnapshotFormat),  static_cast<double>(D),
+               static_cast<double>(cursor_),          static_cast<double>(step_),
+               static_cast<double>(sparsifications_), static_cast<double>(next_auto_id_ - opt_.filter.auto_id_base),
                static_cast<double>(meta_.size())};
     for (const auto& m : meta_) s.extra.push_back(static_cast<double>(m.last_seen));
     return s;
@@ -425,7 +427,8 @@ class SeifCore final : public Seif::Impl {
       const auto& sl = s.landmarks[i];
       if (sl.kind != model_.landmark_kind()) fail("landmark kind does not match the measurement model");
       if (sl.id == 0 || !index.emplace(sl.id, i).second) fail("zero or duplicate landmark id " + std::to_string(sl.id));
-      if (sl.active != info.linked_to_pose(i)) fail("active flags do not match the pose links of the information matrix");
+      if (sl.active != info.linked_to_pose(i))
+        fail("active flags do not match the pose links of the information matrix");
       meta[i].id = sl.id;
       meta[i].observations = sl.observations;
       meta[i].last_seen = static_cast<std::int64_t>(s.extra[kExtraHeader + i]);
@@ -486,7 +489,7 @@ class SeifCore final : public Seif::Impl {
   struct Meta {
     std::uint64_t id{0};
     std::uint32_t observations{0};
-    std::int64_t last_seen{0};  // update() count of the last observation
+    std::int64_t last_seen{0};   // update() count of the last observation
     std::int64_t cell{kNoCell};  // association grid cell of the mean
   };
 
@@ -670,7 +673,8 @@ class SeifCore final : public Seif::Impl {
     for (std::size_t a = 0; a < lset_.size(); ++a) muL.segment<D>(3 + D * static_cast<Eigen::Index>(a)) = mu_[lset_[a]];
     const Eigen::VectorXd dxi = Delta * muL;
     xi_r_ += dxi.head<3>();
-    for (std::size_t a = 0; a < lset_.size(); ++a) xi_[lset_[a]] += dxi.segment<D>(3 + D * static_cast<Eigen::Index>(a));
+    for (std::size_t a = 0; a < lset_.size(); ++a)
+      xi_[lset_[a]] += dxi.segment<D>(3 + D * static_cast<Eigen::Index>(a));
 
     // Ω̃: pose block, pose links of m⁺, no pose link for m⁰, landmark blocks over L.
     info_.pose() += Delta.topLeftCorner<3, 3>();
@@ -738,8 +742,8 @@ class SeifCore final : public Seif::Impl {
     return 0.5 * (J + J.transpose());
   }
 
-  std::optional<Innovation> innovation_from(const Observation& obs, std::uint32_t i, const MatX3& H_r,
-                                            const MatX6& H_m, const VecX6& e) const {
+  std::optional<Innovation> innovation_from(const Observation& obs, std::uint32_t i, const MatX3& H_r, const MatX6& H_m,
+                                            const VecX6& e) const {
     const Eigen::Matrix<double, 3 + D, 3 + D> J = blanket_joint(i);
     Eigen::MatrixXd H(model_.z_dim(), 3 + D);
     H << H_r, H_m;
@@ -963,9 +967,15 @@ Seif::Seif(const SeifOptions& options, std::shared_ptr<const MeasurementModel> m
   if (!model_) throw std::invalid_argument("Seif: null measurement model");
   opt_.validate();
   switch (model_->landmark_dim()) {
-    case 2: impl_ = std::make_unique<SeifCore<2>>(opt_, *model_); break;
-    case 3: impl_ = std::make_unique<SeifCore<3>>(opt_, *model_); break;
-    case 6: impl_ = std::make_unique<SeifCore<6>>(opt_, *model_); break;
+    case 2:
+      impl_ = std::make_unique<SeifCore<2>>(opt_, *model_);
+      break;
+    case 3:
+      impl_ = std::make_unique<SeifCore<3>>(opt_, *model_);
+      break;
+    case 6:
+      impl_ = std::make_unique<SeifCore<6>>(opt_, *model_);
+      break;
     default:
       throw std::invalid_argument("Seif: unsupported landmark dimension " + std::to_string(model_->landmark_dim()));
   }

@@ -230,8 +230,8 @@ TEST(SeifSteps, SparsificationMatchesTable12_4) {
   t.seif.predict(u);  // links the three landmarks to each other
   t.seif.observe(t.o1);
 
-  for (const auto& [m0, keep] : std::vector<std::pair<std::uint64_t, std::vector<std::uint64_t>>>{
-           {3, {1, 2}}, {2, {1}}}) {
+  for (const auto& [m0, keep] :
+       std::vector<std::pair<std::uint64_t, std::vector<std::uint64_t>>>{{3, {1, 2}}, {2, {1}}}) {
     const Eigen::MatrixXd Om = dense(t.seif);
     const Eigen::VectorXd xi = t.seif.information_vector();
     const Eigen::VectorXd mu = t.seif.mean_vector();
@@ -286,8 +286,8 @@ TEST(SeifSteps, CoordinateDescentStepAndConvergence) {
   // One sweep = pose then the active landmarks (1, 2), each μ_i = Ω_ii⁻¹ (ξ_i − Σ_{k≠i} Ω_ik μ_k).
   Eigen::VectorXd expect = mu;
   for (long off : {0L, 3L, 6L}) {
-    const Eigen::VectorXd rhs = xi.segment(off, 3) - Om.middleRows(off, 3) * expect +
-                                Om.block(off, off, 3, 3) * expect.segment(off, 3);
+    const Eigen::VectorXd rhs =
+        xi.segment(off, 3) - Om.middleRows(off, 3) * expect + Om.block(off, off, 3, 3) * expect.segment(off, 3);
     expect.segment(off, 3) = Om.block(off, off, 3, 3).inverse() * rhs;
   }
   t.seif.recover_mean_amortized(1, 0);
@@ -326,7 +326,8 @@ TEST(SeifSteps, JointActiveSolveIsExactForTheActiveRows) {
   // Rows of the pose, m1, m2 solved exactly with m3 held; m3 untouched.
   EXPECT_LT((Om * mu - xi).head(9).cwiseAbs().maxCoeff(), 1e-9 * xi.cwiseAbs().maxCoeff());
   EXPECT_EQ(mu.tail(3), before.tail(3));
-  const Eigen::VectorXd expect_head = Om.topLeftCorner(9, 9).ldlt().solve(xi.head(9) - Om.topRightCorner(9, 3) * before.tail(3));
+  const Eigen::VectorXd expect_head =
+      Om.topLeftCorner(9, 9).ldlt().solve(xi.head(9) - Om.topRightCorner(9, 3) * before.tail(3));
   EXPECT_LT((mu.head(9) - expect_head).cwiseAbs().maxCoeff(), 1e-10);
 }
 
@@ -444,8 +445,8 @@ TEST(Seif, SparsifiedEstimateStaysCloseToEifAndConsistent) {
   RecordProperty("rmse_seif", std::to_string(rmse_seif));
   RecordProperty("rmse_eif", std::to_string(rmse_eif));
   RecordProperty("anees_seif", std::to_string(anees));
-  std::printf("small world: position RMSE SEIF %.4f m, EIF %.4f m; SEIF pose ANEES %.2f (dof 3)\n", rmse_seif,
-              rmse_eif, anees);
+  std::printf("small world: position RMSE SEIF %.4f m, EIF %.4f m; SEIF pose ANEES %.2f (dof 3)\n", rmse_seif, rmse_eif,
+              anees);
   EXPECT_LT(rmse_seif, 1.2 * rmse_eif);
   EXPECT_LT(anees, 3.0 * 3.0);  // not grossly overconfident (consistent: ≈ 3)
 }
@@ -486,7 +487,8 @@ TEST(Seif, MapOutputUsesExactRecoveryAndMarginals) {
   s2.restore(seif.snapshot());
   const auto map2 = s2.landmarks();
   for (std::size_t i = 0; i < map2.size(); ++i)
-    EXPECT_LT((Eigen::MatrixXd(map2[i].covariance) - Eigen::MatrixXd(seif.landmark(map2[i].id)->covariance)).norm(), 1e-12);
+    EXPECT_LT((Eigen::MatrixXd(map2[i].covariance) - Eigen::MatrixXd(seif.landmark(map2[i].id)->covariance)).norm(),
+              1e-12);
   EXPECT_GE(min_eigenvalue(P.topLeftCorner<3, 3>() - s2.pose_covariance()), -1e-12);
   // recover_mean_exact() replaces the amortized mean.
   ASSERT_TRUE(seif.recover_mean_exact());
@@ -608,7 +610,8 @@ TEST(Seif, RestoreRejectsInconsistentSnapshots) {
 TEST(SeifOptions, LoadsAndValidates) {
   auto n = core::ConfigNode::from_string(
       "max_active: 7\nsparsify: false\nmean_recovery: exact\nrecovery_batch: 5\nrecovery_sweeps: 3\n"
-      "recovery_block: coordinate\nrefine: joint\ndeactivation: weakest\nblanket_max: 4\nnis: true\npose_covariance: blanket\n"
+      "recovery_block: coordinate\nrefine: joint\ndeactivation: weakest\nblanket_max: 4\nnis: true\npose_covariance: "
+      "blanket\n"
       "exact_map_covariance_max: 10\nassociation_cell: 1.5\nassociation_radius: 2.5\n");
   SeifOptions o;
   o.load(n);
@@ -628,9 +631,9 @@ TEST(SeifOptions, LoadsAndValidates) {
   EXPECT_EQ(o.exact_map_covariance_max, 10);
   EXPECT_DOUBLE_EQ(o.association_cell, 1.5);
   EXPECT_DOUBLE_EQ(o.association_radius, 2.5);
-  for (const char* bad : {"max_active: 0\n", "mean_recovery: fast\n", "association_cell: 0\n", "max_active: 2.5\n",
-                          "pose_covariance: approx\n", "refine: true\n", "recovery_block: all\n",
-                          "deactivation: random\n"}) {
+  for (const char* bad :
+       {"max_active: 0\n", "mean_recovery: fast\n", "association_cell: 0\n", "max_active: 2.5\n",
+        "pose_covariance: approx\n", "refine: true\n", "recovery_block: all\n", "deactivation: random\n"}) {
     auto b = core::ConfigNode::from_string(bad);
     SeifOptions ob;
     EXPECT_THROW(ob.load(b), core::ConfigError) << bad;

@@ -34,8 +34,8 @@ TEST(SeifAccuracy, PaperScenarioSeifWithinBoundOfEkfAndEifEqualsEkf) {
   std::map<std::string, eval::FilterSummary> r;
   for (auto& [k, m] : mc) {
     r[k] = m.summary("paper", k);
-    std::printf("paper %-5s rmse_position %.4f rmse_map %.4f anees %.2f\n", k.c_str(), r[k].rmse_position, r[k].rmse_map,
-                r[k].anees);
+    std::printf("paper %-5s rmse_position %.4f rmse_map %.4f anees %.2f\n", k.c_str(), r[k].rmse_position,
+                r[k].rmse_map, r[k].anees);
   }
   EXPECT_NEAR(r["eif"].rmse_position, r["ekf"].rmse_position, 1e-9);
   EXPECT_NEAR(r["eif"].rmse_map, r["ekf"].rmse_map, 1e-9);

@@ -67,7 +67,8 @@ void drive(SlamPipeline& p, int frames) {
   p.add_odometry(odom_at(0));
   for (int k = 1; k <= frames; ++k) {
     const auto f = frame(static_cast<std::uint64_t>(k), seen);
-    for (core::TimeNs t = p.last_odometry_stamp() + 10 * kMs; t <= f.header.stamp_ns + 10 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+    for (core::TimeNs t = p.last_odometry_stamp() + 10 * kMs; t <= f.header.stamp_ns + 10 * kMs; t += 10 * kMs)
+      p.add_odometry(odom_at(t));
     p.add_frame(f, 0);
   }
 }
@@ -92,7 +93,8 @@ TEST(SeifPipeline, InformationFiltersKeepEveryLandmarkAndSeifEqualsEifThroughThe
   for (SlamPipeline* p : {&seif, &eif, &seif_default}) {
     EXPECT_FALSE(p->filter().supports_archiving()) << p->filter().kind();
     EXPECT_EQ(p->archived_landmarks(), 0u) << p->filter().kind();
-    EXPECT_EQ(p->filter().num_landmarks(), ekf.filter().num_landmarks() + ekf.archived_landmarks()) << p->filter().kind();
+    EXPECT_EQ(p->filter().num_landmarks(), ekf.filter().num_landmarks() + ekf.archived_landmarks())
+        << p->filter().kind();
   }
   EXPECT_GE(seif.filter().num_landmarks(), 20u);
   // The default SEIF sparsifies here (A = 15 < the map) and stays bounded.

@@ -59,7 +59,8 @@ TEST(SeifScaleWorld, BenchmarkToolWritesRowsAndSkipsAboveBounds) {
   const std::string out = dir + "/scale.json";
   const std::string cmd = dvslam::test::bin("dvslam-bench-estimators") +
                           " --landmarks 60,120 --filters seif,eif,seif:max_active=5 --steps 20 --max-landmarks eif=100"
-                          " --out " + out + " 2>/dev/null";
+                          " --out " +
+                          out + " 2>/dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   std::ifstream in(out);
   const auto rows = nlohmann::json::parse(in);
@@ -86,6 +87,12 @@ TEST(SeifScaleWorld, BenchmarkToolWritesRowsAndSkipsAboveBounds) {
   }
   EXPECT_EQ(skipped, 1);
   // Bad arguments are reported, not crashed on.
-  EXPECT_NE(std::system((dvslam::test::bin("dvslam-bench-estimators") + " --filters nope --out " + out + " 2>/dev/null").c_str()), 0);
-  EXPECT_NE(std::system((dvslam::test::bin("dvslam-bench-estimators") + " --filters seif:max_active=0 --out " + out + " 2>/dev/null").c_str()), 0);
+  EXPECT_NE(
+      std::system(
+          (dvslam::test::bin("dvslam-bench-estimators") + " --filters nope --out " + out + " 2>/dev/null").c_str()),
+      0);
+  EXPECT_NE(std::system((dvslam::test::bin("dvslam-bench-estimators") + " --filters seif:max_active=0 --out " + out +
+                         " 2>/dev/null")
+                            .c_str()),
+            0);
 }

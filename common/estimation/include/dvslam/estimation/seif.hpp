@@ -90,9 +90,9 @@ struct SeifOptions {
 struct SeifStats {
   std::size_t landmarks{0};
   std::size_t active{0};
-  std::size_t links{0};        ///< landmark–landmark blocks (pairs)
-  std::size_t max_degree{0};   ///< most links of one landmark
-  std::size_t memory_bytes{0}; ///< approximate heap held by Ω's storage
+  std::size_t links{0};              ///< landmark–landmark blocks (pairs)
+  std::size_t max_degree{0};         ///< most links of one landmark
+  std::size_t memory_bytes{0};       ///< approximate heap held by Ω's storage
   std::uint64_t sparsifications{0};  ///< landmarks deactivated so far
 };
 
