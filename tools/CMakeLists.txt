@@ -2,4 +2,5 @@
 add_subdirectory(features)
 add_subdirectory(place)
 add_subdirectory(sim)
+add_subdirectory(bench_estimators)
 add_subdirectory(world)

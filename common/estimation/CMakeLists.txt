@@ -1,8 +1,11 @@
 dvslam_library(estimation
   SOURCES
+    src/block_sparse.cpp
     src/chi2.cpp
+    src/eif.cpp
     src/measurement_models.cpp
     src/motion_model.cpp
+    src/seif.cpp
     src/slam_pipeline.cpp
     src/odometry_integrator.cpp
     src/slam_state.cpp
