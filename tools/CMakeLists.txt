@@ -1,4 +1,5 @@
-# offline tools; one folder per tool
+# offline tools; one folder per tool (the offline-run library first: tools link it)
+add_subdirectory(offline)
 add_subdirectory(features)
 add_subdirectory(place)
 add_subdirectory(sim)

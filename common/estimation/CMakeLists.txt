@@ -2,6 +2,7 @@ dvslam_library(estimation
   SOURCES
     src/chi2.cpp
     src/measurement_models.cpp
+    src/inverse_depth_model.cpp
     src/motion_model.cpp
     src/slam_pipeline.cpp
     src/odometry_integrator.cpp

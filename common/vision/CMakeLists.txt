@@ -12,5 +12,6 @@ dvslam_library(vision
     src/motion.cpp
     src/image.cpp
     src/frontend.cpp
+    src/odometry_prior.cpp
   PUBLIC dvslam::core Eigen3::Eigen ${OpenCV_LIBS}
   PRIVATE Threads::Threads)

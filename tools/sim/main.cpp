@@ -12,8 +12,8 @@ int main(int argc, char** argv) {
   dvslam::tools::SimAppOptions opt;
   CLI::App app{
       "dvslam-sim: EKF-, SVSF- and ASVSF-SLAM (and every registered filter) on the paper's simulation, an exported\n"
-      "scenario folder or the MRCLAM data set. Writes DIR/metrics.json, comparison.md, trajectory.csv and plots\n"
-      "(trajectory.png, rmse.png, psi.png, nees.png).",
+      "scenario folder, the MRCLAM data set, or (--world / --sequence) the full visual pipeline on a rendered world.\n"
+      "Writes DIR/metrics.json, comparison.md, trajectory.csv and plots (trajectory.png, rmse.png, psi.png, nees.png).",
       "dvslam-sim"};
   app.option_defaults()->always_capture_default();
   app.add_option("--scenario", opt.scenario, "paper | paper-mismatch")->check(CLI::IsMember({"paper", "paper-mismatch"}));
@@ -27,9 +27,17 @@ int main(int argc, char** argv) {
   app.add_option("--from", opt.from_dir, "run on an exported folder instead of generating the scenario");
   app.add_option("--dataset", opt.dataset, "real data: mrclam:PATH (e.g. mrclam:../shared/data/mrclam/MRCLAM_Dataset6)");
   app.add_option("--robot", opt.robots, "MRCLAM robot(s) 1..5 (comma-separated, or 'all')")->delimiter(',');
-  app.add_option("--config", opt.config, "YAML: scenario:, filter:, ekf:, svsf:, asvsf:, ..., mrclam: sections");
+  app.add_option("--config", opt.config, "YAML: scenario:, filter:, ekf:, svsf:, asvsf:, ..., mrclam:, frontend:, pipeline: sections");
   app.add_option("--association", opt.association, "oracle (true ids) | nn (ids removed: Mahalanobis nearest neighbour)")
       ->check(CLI::IsMember({"oracle", "nn"}));
+  app.add_option("--world", opt.world,
+                 "offline visual SLAM on a rendered world (built-in name, e.g. office_loop, or a YAML file): renderer -> "
+                 "stereo front-end -> SlamPipeline per filter");
+  app.add_option("--sequence", opt.sequence, "offline visual SLAM on a sequence rendered by 'dvslam-world render --format euroc'");
+  app.add_option("--laps", opt.laps, "--world: laps of the trajectory (0: the world's)")->check(CLI::Range(0, 1000));
+  app.add_flag("--mono", opt.mono, "--world/--sequence: monocular (left image, inverse-depth landmarks, pixel observations)");
+  app.add_option("--seconds", opt.seconds, "--world/--sequence: process only the first S seconds (0: all)")->check(CLI::NonNegativeNumber);
+  app.add_flag("--no-moving-objects", opt.no_moving_objects, "--world: disable the world's moving objects");
   app.add_flag("--no-plots", opt.no_plots, "skip the PNG plots");
   app.add_option("--log-level", opt.log_level, "trace|debug|info|warn|error");
   app.footer(
@@ -38,6 +46,9 @@ int main(int argc, char** argv) {
       "  dvslam-sim --scenario paper-mismatch --runs 50 --out out/sim/mismatch\n"
       "  dvslam-sim --scenario paper --seed 3 --export out/sim/export && dvslam-sim --from out/sim/export --out out/sim/from\n"
       "  dvslam-sim --dataset mrclam:../shared/data/mrclam/MRCLAM_Dataset6 --robot all --out out/sim/mrclam\n"
+      "  dvslam-sim --world office_loop --filter ekf,asvsf --laps 2 --out out/sim/world\n"
+      "  dvslam-sim --world office_loop --filter ekf --mono --out out/sim/world-mono\n"
+      "  dvslam-world render --world office_loop --seconds 30 --out /tmp/seq && dvslam-sim --sequence /tmp/seq --filter ekf --out out/sim/seq\n"
       "  dvslam-sim --scenario paper --config tools/sim/configs/pinv_covariance.yaml --out out/sim/pinv-cov");
   try {
     app.parse(argc, argv);

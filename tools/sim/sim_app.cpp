@@ -17,6 +17,7 @@
 #include "dvslam/estimation/measurement_models.hpp"
 #include "dvslam/eval/figures.hpp"
 #include "dvslam/eval/report.hpp"
+#include "dvslam/offline/offline_run.hpp"
 #include "dvslam/sim/paper_io.hpp"
 #include "dvslam/sim/paper_scenario.hpp"
 
@@ -34,6 +35,9 @@ struct Config {
   estimation::FilterOptions common_mrclam;
   sim::PaperScenarioOptions scenario;
   datasets::MrclamSequenceOptions mrclam;
+  // --world / --sequence
+  vision::StereoFrontendOptions frontend = offline::OfflineOptions::default_frontend_options();
+  estimation::SlamPipelineOptions pipeline;
 };
 
 std::vector<std::string> resolve_filters(const std::vector<std::string>& requested, const FilterRegistry& reg) {
@@ -85,6 +89,14 @@ Config load_config(const SimAppOptions& opt, const FilterRegistry& reg) {
       estimation::load_filter_options(f, c.common_mrclam);
     }
     c.mrclam.load(n);
+  }
+  if (c.root.has("frontend")) {
+    auto n = c.root.child("frontend");
+    c.frontend.load(n);
+  }
+  if (c.root.has("pipeline")) {
+    auto n = c.root.child("pipeline");
+    c.pipeline.load(n);
   }
   // Read every filter section once (validation; also marks the keys as used).
   auto model = std::make_shared<estimation::StereoPointModel>();
@@ -284,14 +296,60 @@ int run_mrclam(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg)
   return 0;
 }
 
+int run_world(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg) {
+  offline::OfflineOptions o;
+  o.world = opt.world.empty() ? sim::World::default_name() : opt.world;
+  o.sequence = opt.sequence;
+  o.laps = opt.laps;
+  if (opt.no_moving_objects) o.moving_objects = false;
+  o.mono = opt.mono;
+  o.seconds = opt.seconds;
+  o.filters = resolve_filters(opt.filters, reg);
+  o.frontend = cfg.frontend;
+  o.pipeline = cfg.pipeline;
+  o.filter = cfg.common;
+  o.make_filter = [&](const std::string& kind, std::shared_ptr<const estimation::MeasurementModel> model) {
+    return create_filter(cfg, reg, kind, std::move(model), cfg.common);
+  };
+  offline::OfflineRunner runner(o);
+  const std::string what = opt.sequence.empty() ? "world " + o.world : "sequence " + opt.sequence;
+  std::size_t last_pct = 101;
+  runner.set_progress([&](std::size_t done, std::size_t total) {
+    const std::size_t pct = 100 * done / std::max<std::size_t>(1, total);
+    if ((pct == last_pct || pct % 5 != 0) && done != total) return;
+    last_pct = pct;
+    std::fprintf(stderr, "\r[dvslam-sim] %s: frame %zu/%zu (%3zu %%)", what.c_str(), done, total, pct);
+    if (done == total) std::fprintf(stderr, "\n");
+    std::fflush(stderr);
+  });
+  auto res = runner.run();
+  if (!res) throw std::runtime_error(res.error().kind + ": " + res.error().detail);
+  offline::ReportOptions ro;
+  ro.plots = !opt.no_plots;
+  check(offline::write_report(*res, opt.out, ro));
+  const auto rows = offline::summaries(*res);
+  print_table(rows);
+  for (const auto& r : rows)
+    std::fprintf(stderr, "[dvslam-sim] %-8s landmarks %5zu  filter %.2f ms median, %.2f ms at the end  front-end %.1f ms median\n",
+                 r.filter.c_str(), r.extra.value("landmarks", std::size_t{0}), r.extra.value("filter_ms_median", 0.0),
+                 r.extra.value("filter_ms_last_50_frames", 0.0), r.extra.value("frontend_ms_median", 0.0));
+  std::fprintf(stderr, "[dvslam-sim] %.1f s; wrote %s/{metrics.json,comparison.md,trajectory.csv,frames.csv,frontend.csv%s}\n",
+               res->wall_s, opt.out.c_str(), opt.no_plots ? "" : ",trajectory.png,rmse.png");
+  return 0;
+}
+
 }  // namespace
 
 int run_sim_app(const SimAppOptions& opt) {
   core::set_log_level(opt.log_level);
   const FilterRegistry reg = estimation::builtin_filters();
   Config cfg = load_config(opt, reg);
-  const int modes = !opt.export_dir.empty() + !opt.from_dir.empty() + !opt.dataset.empty();
-  if (modes > 1) throw std::invalid_argument("--export, --from and --dataset are exclusive");
+  const int modes = !opt.export_dir.empty() + !opt.from_dir.empty() + !opt.dataset.empty() + !opt.world.empty() +
+                    !opt.sequence.empty();
+  if (modes > 1) throw std::invalid_argument("--export, --from, --dataset, --world and --sequence are exclusive");
+  if (!opt.world.empty() || !opt.sequence.empty()) return run_world(opt, cfg, reg);
+  if (opt.mono || opt.laps || opt.seconds > 0 || opt.no_moving_objects)
+    throw std::invalid_argument("--mono, --laps, --seconds and --no-moving-objects need --world or --sequence");
   if (!opt.export_dir.empty()) return run_export(opt, cfg);
   if (!opt.dataset.empty()) {
     if (opt.dataset.rfind("mrclam:", 0) != 0) throw std::invalid_argument("--dataset must be mrclam:PATH, got '" + opt.dataset + "'");

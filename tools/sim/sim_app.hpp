@@ -19,6 +19,13 @@ struct SimAppOptions {
   std::string association{"oracle"};
   bool no_plots{false};
   std::string log_level{"info"};
+  // Offline visual SLAM (dvslam::offline): a rendered world or a rendered EuRoC-layout sequence.
+  std::string world;     ///< built-in name or YAML path
+  std::string sequence;  ///< folder written by `dvslam-world render --format euroc`
+  int laps{0};           ///< 0: the world's
+  bool mono{false};
+  double seconds{0};     ///< 0: everything
+  bool no_moving_objects{false};
 };
 
 /// Returns the process exit code (0 on success); throws on configuration errors.

@@ -4,6 +4,9 @@
 #include <chrono>
 #include <cmath>
 
+#include "dvslam/estimation/covariance_filter.hpp"
+#include "dvslam/estimation/inverse_depth_model.hpp"
+
 namespace dvslam::estimation {
 
 void SlamPipelineOptions::load(core::ConfigNode& n) {
@@ -20,6 +23,11 @@ void SlamPipelineOptions::load(core::ConfigNode& n) {
   n.get("max_range_m", max_range_m, core::Range{0, 1e6, false, true});
   n.get("measurement_cov_scale", measurement_cov_scale, core::Range{0.01, 1e6});
   n.get("measurement_cov_floor", measurement_cov_floor, core::Range{0, 100});
+  std::string obs = observation == ObservationKind::kMonoPixel ? "mono_pixel" : "stereo_point";
+  n.get("observation", obs, {"stereo_point", "mono_pixel"});
+  observation = obs == "mono_pixel" ? ObservationKind::kMonoPixel : ObservationKind::kStereoPoint;
+  n.get("pixel_sigma", pixel_sigma, core::Range{0, 1000, true});
+  n.get("convert_inverse_depth", convert_inverse_depth);
 }
 
 SlamPipeline::SlamPipeline(std::unique_ptr<SlamFilter> filter, SlamPipelineOptions options)
@@ -156,10 +164,15 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
     bool loop;
   };
   std::vector<Cand> known, fresh;
+  const bool mono = opt_.observation == SlamPipelineOptions::ObservationKind::kMonoPixel;
   for (const auto& feat : f.features) {
-    if (!feat.has_point || feat.track_id == 0) continue;
+    if (feat.track_id == 0) continue;
     if (opt_.skip_dynamic && feat.dynamic) continue;
-    if (!feat.point_B.allFinite() || feat.point_B.norm() > opt_.max_range_m) continue;
+    if (mono) {
+      if (!std::isfinite(feat.u) || !std::isfinite(feat.v)) continue;
+    } else if (!feat.has_point || !feat.point_B.allFinite() || feat.point_B.norm() > opt_.max_range_m) {
+      continue;
+    }
     const std::uint64_t id = landmark_of(feat.track_id);
     const bool loop = id != feat.track_id;
     if (filter_->has_landmark(id)) {
@@ -187,8 +200,13 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
   auto push = [&](const Cand& c) {
     Observation o;
     o.landmark_id = c.id;
-    o.z = c.feat->point_B;
-    o.R = c.feat->cov_B * opt_.measurement_cov_scale + Eigen::Matrix3d::Identity() * opt_.measurement_cov_floor;
+    if (mono) {
+      o.z = Eigen::Vector2d(c.feat->u, c.feat->v);
+      o.R = Eigen::Matrix2d::Identity() * (opt_.pixel_sigma * opt_.pixel_sigma);
+    } else {
+      o.z = c.feat->point_B;
+      o.R = c.feat->cov_B * opt_.measurement_cov_scale + Eigen::Matrix3d::Identity() * opt_.measurement_cov_floor;
+    }
     out.push_back(o);
     loops += c.loop;
   };
@@ -218,6 +236,12 @@ FrameResult SlamPipeline::process(const core::FeatureFrame& f, bool extrapolate)
   if (r.extrapolated) ++counters_.extrapolated;
   auto obs = observations(f, r.candidates, r.loop_observations);
   r.report = filter_->update(obs);
+  if (opt_.observation == SlamPipelineOptions::ObservationKind::kMonoPixel && opt_.convert_inverse_depth) {
+    // §4.2: inverse-depth landmarks that have become linear enough continue as XYZ points.
+    auto* cf = dynamic_cast<CovarianceSlamFilter*>(filter_.get());
+    const auto* idm = dynamic_cast<const InverseDepthModel*>(&filter_->model());
+    if (cf && idm) r.converted = convert_linear_landmarks(*cf, *idm);
+  }
   r.pose = filter_->pose();
   r.P_rr = filter_->pose_covariance();
   r.step_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();

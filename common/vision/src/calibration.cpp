@@ -441,6 +441,22 @@ core::Status StereoRectifier::rectify(const cv::Mat& left, const cv::Mat& right,
   return core::Ok{};
 }
 
+core::Status StereoRectifier::rectify_left(const cv::Mat& left, cv::Mat& left_out) const {
+  const cv::Size size(calib_.left.width, calib_.left.height);
+  if (left.empty()) return core::make_error("bad_image", "rectify: empty image");
+  if (left.size() != size)
+    return core::make_error("size_mismatch", "rectify: image is " + std::to_string(left.cols) + "x" +
+                                                 std::to_string(left.rows) + ", calibration is " +
+                                                 std::to_string(size.width) + "x" + std::to_string(size.height));
+  if (left.depth() != CV_8U) return core::make_error("bad_image", "rectify: expected an 8-bit image");
+  if (identity_) {
+    left_out = left;
+    return core::Ok{};
+  }
+  cv::remap(left, left_out, map_l1_, map_l2_, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+  return core::Ok{};
+}
+
 namespace {
 /// Undistort (core's fixed-point iteration, more precise than cv::undistortPoints' default 5
 /// iterations at EuRoC's corners), rotate by R and project with P.

@@ -46,6 +46,65 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
+core::FeatureFrame StereoFrontend::make_frame(core::TimeNs stamp_ns, bool mono) {
+  const core::StereoRig& rig = rectifier_.rig();
+  core::FeatureFrame frame;
+  frame.header.stamp_ns = stamp_ns;
+  frame.header.frame_id = "base_link";
+  frame.camera_id = options_.camera_id;
+  frame.frame_index = frame_index_++;
+  frame.image_width = static_cast<std::uint32_t>(rig.left.width);
+  frame.image_height = static_cast<std::uint32_t>(rig.left.height);
+  frame.fx = rig.left.fx;
+  frame.fy = rig.left.fy;
+  frame.cx = rig.left.cx;
+  frame.cy = rig.left.cy;
+  frame.baseline = mono ? 0.0 : rig.baseline;
+  frame.T_B_C = rig.T_B_C;
+  return frame;
+}
+
+core::Result<core::FeatureFrame> StereoFrontend::process_mono(const cv::Mat& left, core::TimeNs stamp_ns,
+                                                              const core::Isometry3& T_prev_curr) {
+  timings_ = {};
+  const auto t_start = std::chrono::steady_clock::now();
+  if (!T_prev_curr.matrix().allFinite()) return core::make_error("bad_motion", "front-end: non-finite T_prev_curr");
+  if (auto st = rectifier_.rectify_left(left, left_rect_); !st) return st.error();
+  right_rect_ = cv::Mat();
+  timings_.rectify_ms = ms_since(t_start);
+  auto t0 = std::chrono::steady_clock::now();
+  auto fl = surf_left_.detect_and_describe(left_rect_);
+  if (!fl) return fl.error();
+  left_ = std::move(*fl);
+  right_ = FeatureSet{};
+  matches_.clear();
+  timings_.extract_ms = ms_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  const core::StereoRig& rig = rectifier_.rig();
+  core::FeatureFrame frame = make_frame(stamp_ns, true);
+  const Eigen::Matrix3d R_BC = rig.T_B_C.linear();
+  frame.features.reserve(left_.size());
+  for (std::size_t i = 0; i < left_.size(); ++i) {
+    const Keypoint& k = left_.keypoints[i];
+    core::Feature f;
+    f.u = k.x;
+    f.v = k.y;
+    f.scale = k.scale;
+    f.orientation = k.orientation;
+    f.response = k.response;
+    f.laplacian = k.laplacian;
+    f.descriptor = left_.descriptors[i];
+    f.ray_B = R_BC * rig.left.unproject(Eigen::Vector2d(k.x, k.y));
+    frame.features.push_back(f);
+  }
+  timings_.stereo_ms = ms_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  if (options_.track) tracker_.update(frame.features, T_prev_curr);
+  timings_.tracking_ms = ms_since(t0);
+  timings_.total_ms = ms_since(t_start);
+  return frame;
+}
+
 core::Result<core::FeatureFrame> StereoFrontend::process(const cv::Mat& left, const cv::Mat& right,
                                                          core::TimeNs stamp_ns, const core::Isometry3& T_prev_curr) {
   timings_ = {};
@@ -70,19 +129,7 @@ core::Result<core::FeatureFrame> StereoFrontend::process(const cv::Mat& left, co
   matches_ =
       match_stereo(left_, right_, options_.stereo, gray ? left_rect_ : cv::Mat(), gray ? right_rect_ : cv::Mat());
   const core::StereoRig& rig = rectifier_.rig();
-  core::FeatureFrame frame;
-  frame.header.stamp_ns = stamp_ns;
-  frame.header.frame_id = "base_link";
-  frame.camera_id = options_.camera_id;
-  frame.frame_index = frame_index_++;
-  frame.image_width = static_cast<std::uint32_t>(rig.left.width);
-  frame.image_height = static_cast<std::uint32_t>(rig.left.height);
-  frame.fx = rig.left.fx;
-  frame.fy = rig.left.fy;
-  frame.cx = rig.left.cx;
-  frame.cy = rig.left.cy;
-  frame.baseline = rig.baseline;
-  frame.T_B_C = rig.T_B_C;
+  core::FeatureFrame frame = make_frame(stamp_ns, false);
   std::vector<int> match_of(left_.size(), -1);
   for (std::size_t m = 0; m < matches_.size(); ++m)
     match_of[static_cast<std::size_t>(matches_[m].left)] = static_cast<int>(m);

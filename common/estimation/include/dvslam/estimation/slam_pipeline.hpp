@@ -48,6 +48,16 @@ struct SlamPipelineOptions {
   /// Multiply the front-end's point covariances by this (model mismatch margin) and add a floor (m²).
   double measurement_cov_scale{1.0};
   double measurement_cov_floor{1e-6};
+  /// What a feature becomes (YAML `observation: stereo_point | mono_pixel`): its stereo point in B (§3.1,
+  /// features without a point are skipped), or its rectified left pixel (u, v) for the monocular
+  /// models of §4.2 (inverse_depth_model.hpp; the filter must have been built with one).
+  enum class ObservationKind { kStereoPoint, kMonoPixel };
+  ObservationKind observation{ObservationKind::kStereoPoint};
+  /// Monocular: σ of a pixel observation (px), R = σ² I.
+  double pixel_sigma{1.0};
+  /// Monocular: after each frame, convert inverse-depth landmarks whose linearity index is below the
+  /// model's threshold to XYZ (§4.2; covariance-form filters with an InverseDepthModel only).
+  bool convert_inverse_depth{true};
 
   void load(core::ConfigNode& n);
 };
@@ -64,6 +74,7 @@ struct FrameResult {
   bool extrapolated{false};      ///< odometry did not reach the stamp: last velocity extrapolated
   std::size_t candidates{0};     ///< usable features before the per-frame limits
   std::size_t loop_observations{0};  ///< observations of re-associated (place-match) landmarks
+  std::size_t converted{0};          ///< monocular: inverse-depth landmarks converted to XYZ (§4.2)
 };
 
 /// Counters of the pipeline (mirrored on the status topic by the service).

@@ -88,6 +88,8 @@ class StereoRectifier {
   /// Rectify a raw pair (8-bit, the calibration's size); outputs may share nothing with the inputs.
   /// For the identity rectifier the outputs are shallow copies of the inputs.
   core::Status rectify(const cv::Mat& left, const cv::Mat& right, cv::Mat& left_out, cv::Mat& right_out) const;
+  /// The left image alone (monocular use); same rules as rectify().
+  core::Status rectify_left(const cv::Mat& left, cv::Mat& left_out) const;
   /// A raw left / right pixel in the rectified image (undistort + rotate + project with P1 / P2).
   Eigen::Vector2d rectify_left_point(const Eigen::Vector2d& uv_raw) const;
   Eigen::Vector2d rectify_right_point(const Eigen::Vector2d& uv_raw) const;

@@ -52,6 +52,13 @@ class StereoFrontend {
   core::Result<core::FeatureFrame> process(const cv::Mat& left, const cv::Mat& right, core::TimeNs stamp_ns,
                                            const core::Isometry3& T_prev_curr = core::Isometry3::Identity());
 
+  /// Monocular mode (§4.2): the left image only. Features carry their rectified pixel and ray_B but no
+  /// point (has_point = false, baseline 0 in the frame); tracking predicts each track as a bearing at
+  /// infinite depth rotated by T_prev_curr (search_radius_ray_px), without the §8 labels (they need
+  /// stereo points). Errors as process().
+  core::Result<core::FeatureFrame> process_mono(const cv::Mat& left, core::TimeNs stamp_ns,
+                                                const core::Isometry3& T_prev_curr = core::Isometry3::Identity());
+
   const core::StereoRig& rig() const { return rectifier_.rig(); }
   const StereoRectifier& rectifier() const { return rectifier_; }
   const FrontendTimings& last_timings() const { return timings_; }
@@ -74,6 +81,7 @@ class StereoFrontend {
   FeatureSet left_, right_;
   std::vector<StereoMatch> matches_;
   cv::Mat left_rect_, right_rect_;
+  core::FeatureFrame make_frame(core::TimeNs stamp_ns, bool mono);
 };
 
 }  // namespace dvslam::vision

@@ -1,0 +1,196 @@
+#pragma once
+/// Offline visual SLAM runs (issue #6): world → renderer → vision::StereoFrontend →
+/// estimation::SlamPipeline → metrics, in one process, with exactly the inputs the distributed system
+/// gets: odometry from sim::OdometrySimulator through estimation::OdometryIntegrator (the messages
+/// odometry_bridge publishes), feature frames from the same front-end class the feature_frontend
+/// service wraps, and the estimator service's SlamPipeline. One front-end feeds every selected filter
+/// (one SlamPipeline each), so the filters see identical frames.
+///
+/// Sources: a built-in or YAML world rendered on the fly (OfflineOptions::world), or a sequence
+/// rendered to disk by `dvslam-world render --format euroc` (OfflineOptions::sequence: images,
+/// odometry.csv, groundtruth.csv).
+///
+/// Frames: W world (z up), B robot, poses planar (x, y, θ) in W (m, rad). Times: ns of the source
+/// (the trajectory starts at t = 0).
+///
+/// Loop closure: a PlaceSource is called once per frame, after the filters processed it, with the
+/// frame and the first filter's FrameResult; a match it returns is given to every pipeline through
+/// SlamPipeline::add_place_match (the aliases act from the next frame on), exactly as the estimator
+/// service applies a PlaceMatch message.
+///
+///   offline::OfflineOptions o;           // office_loop, two laps, filters {"ekf"}
+///   o.filters = {"ekf", "asvsf"};
+///   offline::OfflineRunner runner(o);
+///   runner.set_place_source([&](const core::FeatureFrame& f, const estimation::FrameResult& r) {
+///     return my_place_db.query_and_insert(f, r);   // std::optional<core::PlaceMatch>
+///   });
+///   auto result = runner.run();          // core::Result<OfflineResult>
+///   offline::write_report(*result, "out/offline");
+#include <Eigen/Core>
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dvslam/core/error.hpp"
+#include "dvslam/core/messages.hpp"
+#include "dvslam/core/pose2.hpp"
+#include "dvslam/core/time.hpp"
+#include "dvslam/estimation/filter.hpp"
+#include "dvslam/estimation/odometry_integrator.hpp"
+#include "dvslam/estimation/sequence.hpp"
+#include "dvslam/estimation/slam_pipeline.hpp"
+#include "dvslam/eval/metrics.hpp"
+#include "dvslam/eval/report.hpp"
+#include "dvslam/sim/odometry.hpp"
+#include "dvslam/sim/renderer.hpp"
+#include "dvslam/vision/frontend.hpp"
+
+namespace dvslam::offline {
+
+/// A loop-closure source: sees every frame (after the filters) and may return a verified match.
+using PlaceSource =
+    std::function<std::optional<core::PlaceMatch>(const core::FeatureFrame& frame, const estimation::FrameResult& result)>;
+
+/// Builds a filter of `kind` for the pipeline (default: estimation::builtin_filters()).
+using FilterFactory = std::function<std::unique_ptr<estimation::SlamFilter>(
+    const std::string& kind, std::shared_ptr<const estimation::MeasurementModel> model)>;
+
+struct OfflineOptions {
+  /// Built-in world name or YAML path (ignored when `sequence` is set).
+  std::string world{"office_loop"};
+  /// A rendered EuRoC-layout sequence folder (dvslam-world render) instead of rendering.
+  std::string sequence;
+  int laps{2};                          ///< world runs: laps of the trajectory (0: the world's)
+  std::optional<bool> moving_objects;   ///< world runs: override the world's setting
+  double seconds{0};                    ///< process only the first `seconds` s (0: everything)
+  double start_seconds{0};              ///< skip frames before this time (odometry still integrated)
+  /// Filters run side by side on the same frames ("odometry" = dead reckoning through the pipeline).
+  std::vector<std::string> filters{"ekf"};
+  /// Monocular: the left image only, features with rays (no stereo points), inverse-depth landmarks
+  /// (§4.2) and pixel observations.
+  bool mono{false};
+
+  sim::RenderOptions render;          ///< world runs: pixel noise, blur (left/right set by the runner)
+  std::optional<sim::OdometryOptions> odometry;  ///< world runs: default = the world's odometry model
+  /// The integrator's assumed noise (twist covariance of the messages); default from the odometry model.
+  std::optional<estimation::OdometryIntegratorOptions> integrator;
+  vision::StereoFrontendOptions frontend = default_frontend_options();
+  estimation::SlamPipelineOptions pipeline;
+  estimation::FilterOptions filter;
+  FilterFactory make_filter;  ///< empty: estimation::builtin_filters()
+  /// Initial pose covariance (the pose itself is the ground truth at the first frame).
+  Eigen::Matrix3d P0{Eigen::Vector3d(1e-6, 1e-6, 1e-8).asDiagonal()};
+  /// Map error against the true surface points every this many frames (0: only at the end).
+  int map_error_every{10};
+  /// Ray-cast the true surface point of every new track's first observation (landmark truth, and the
+  /// count of landmarks on moving objects). Off: no map metrics.
+  bool landmark_truth{true};
+
+  /// The front-end defaults of offline and live runs on rendered worlds (bounded map; see .cpp).
+  static vision::StereoFrontendOptions default_frontend_options();
+};
+
+/// What one filter did at one frame.
+struct FrameRecord {
+  core::TimeNs t_ns{0};
+  std::uint64_t frame_index{0};
+  core::Pose2 truth;
+  core::Pose2 estimate;
+  Eigen::Matrix3d P_rr{Eigen::Matrix3d::Zero()};
+  double pose_covariance_trace{0};  ///< trace of P_rr (m², m², rad² summed)
+  double filter_ms{0};              ///< SlamPipeline predict + update of this frame (wall, ms)
+  std::size_t landmarks{0};         ///< in the filter after this frame
+  int updates{0}, new_landmarks{0}, rejected{0};
+  std::size_t candidates{0}, loop_observations{0};
+  bool extrapolated{false};
+  double map_rmse{std::numeric_limits<double>::quiet_NaN()};  ///< m, when evaluated at this frame
+  int map_matched{0};
+};
+
+/// What the front-end did at one frame (wall ms of this process).
+struct FrontendRecord {
+  core::TimeNs t_ns{0};
+  double render_ms{0};  ///< world runs: rendering both images; sequence runs: reading them
+  double frontend_ms{0};
+  vision::FrontendTimings timings;
+  std::size_t features{0}, points{0}, tracked{0}, dynamic{0};
+  bool place_match{false};
+  std::size_t place_aliases{0};  ///< aliases the match created in the first pipeline
+};
+
+struct FilterOutcome {
+  std::string filter;
+  std::vector<FrameRecord> frames;
+  std::vector<estimation::LandmarkEstimate> final_map;
+  estimation::PipelineCounters counters;
+  /// The run in eval's terms (one RunStep per frame) with its errors and metrics (common/eval).
+  estimation::RunResult run;
+  eval::ErrorSeries errors;
+  eval::RunMetrics metrics;
+  std::size_t landmarks_on_moving_objects{0};  ///< final-map landmarks whose truth is a moving object
+};
+
+struct OfflineResult {
+  std::string source;    ///< "world:office_loop" or "sequence:<dir>"
+  std::string scenario;  ///< the metrics' scenario name, e.g. "world-office_loop-stereo"
+  bool mono{false};
+  /// Ground truth (every frame), start pose and true landmark points (by landmark id) in eval's terms.
+  estimation::Sequence truth;
+  std::vector<FrontendRecord> frontend;
+  std::vector<FilterOutcome> filters;
+  std::size_t place_matches{0};
+  double wall_s{0};
+};
+
+/// Per-frame observer (tests, tools): everything known at the end of a frame.
+struct FrameContext {
+  const core::FeatureFrame& frame;
+  const sim::StereoFrame* images;  ///< world runs only (nullptr for sequences)
+  core::Pose2 truth;
+  const std::vector<estimation::FrameResult>& results;  ///< per filter, in OfflineOptions::filters order
+  const std::vector<std::unique_ptr<estimation::SlamPipeline>>& pipelines;
+};
+
+class OfflineRunner {
+ public:
+  /// Throws std::invalid_argument / core::ConfigError for bad options (unknown world or filter).
+  explicit OfflineRunner(OfflineOptions options);
+  ~OfflineRunner();
+
+  void set_place_source(PlaceSource source) { place_ = std::move(source); }
+  void set_frame_observer(std::function<void(const FrameContext&)> observer) { observer_ = std::move(observer); }
+  /// Called with (frames done, frames total) after every frame.
+  void set_progress(std::function<void(std::size_t, std::size_t)> progress) { progress_ = std::move(progress); }
+
+  /// Runs the whole source. Errors: "io"/"layout"/"parse" for an unreadable sequence, "frontend" when
+  /// the front-end rejects a frame.
+  core::Result<OfflineResult> run();
+
+  const OfflineOptions& options() const { return opt_; }
+
+ private:
+  OfflineOptions opt_;
+  PlaceSource place_;
+  std::function<void(const FrameContext&)> observer_;
+  std::function<void(std::size_t, std::size_t)> progress_;
+};
+
+struct ReportOptions {
+  bool plots{true};
+  std::string title;  ///< default: the scenario
+};
+
+/// Writes DIR/metrics.json (one row per filter, the paper scenario's format plus extras: landmarks,
+/// filter ms median / at the end, front-end ms median, ...), comparison.md, trajectory.csv,
+/// frames.csv (per filter and frame: pose, truth, covariance trace, filter ms, landmarks) and the
+/// plots trajectory.png and rmse.png.
+core::Status write_report(const OfflineResult& result, const std::string& dir, const ReportOptions& options = {});
+
+/// The metrics.json rows (what write_report writes), for tools that print them.
+std::vector<eval::FilterSummary> summaries(const OfflineResult& result);
+
+}  // namespace dvslam::offline

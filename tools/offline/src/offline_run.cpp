@@ -1,0 +1,395 @@
+// The offline runner: one source (rendered world or EuRoC-layout sequence), one front-end, one
+// SlamPipeline per filter. Inputs are built exactly as the distributed system builds them: the
+// odometry samples go through estimation::OdometryIntegrator (odometry_bridge's messages) into both
+// the front-end's motion prior and every pipeline; each frame is offered to the pipelines after the
+// odometry covering its stamp, so no frame is extrapolated.
+#include "dvslam/offline/offline_run.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <stdexcept>
+#include <unordered_map>
+
+#include "dvslam/datasets/euroc.hpp"
+#include "dvslam/estimation/covariance_filter.hpp"
+#include "dvslam/estimation/filter_factory.hpp"
+#include "dvslam/estimation/inverse_depth_model.hpp"
+#include "dvslam/estimation/measurement_models.hpp"
+#include "dvslam/sim/trajectory.hpp"
+#include "dvslam/sim/world.hpp"
+#include "dvslam/vision/odometry_prior.hpp"
+
+namespace dvslam::offline {
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// Everything the runner needs from a source.
+struct Source {
+  std::string name;
+  core::StereoRig rig;
+  std::vector<core::TimeNs> stamps;  ///< frame times
+  struct Odo {
+    core::TimeNs t_ns;
+    double v, w;
+  };
+  std::vector<Odo> odometry;  ///< measured samples, sorted
+  sim::OdometryOptions odo_model;
+  std::function<core::Pose2(core::TimeNs)> truth;
+  // World runs.
+  std::shared_ptr<const sim::World> world;
+  std::unique_ptr<sim::StereoRenderer> renderer;
+  // Sequence runs.
+  std::optional<datasets::EurocSequence> sequence;
+};
+
+Source open_world(const OfflineOptions& o) {
+  Source s;
+  sim::WorldOverrides ov;
+  if (o.laps > 0) ov.laps = o.laps;
+  ov.moving_objects = o.moving_objects;
+  s.world = sim::World::load(o.world, ov);
+  s.name = "world:" + s.world->name();
+  s.rig = s.world->rig();
+  const core::TimeNs end = s.world->trajectory().duration_ns();
+  s.stamps = sim::frame_times(0, end, s.world->camera_rate_hz());
+  s.odo_model = o.odometry.value_or(s.world->odometry_options());
+  sim::OdometrySimulator odo(s.world->trajectory(), s.odo_model, 0, end);
+  for (const auto& x : odo.generate_all()) s.odometry.push_back({x.t_ns, x.v, x.w});
+  const sim::World* w = s.world.get();
+  s.truth = [w](core::TimeNs t) { return w->trajectory().pose(t); };
+  s.renderer = std::make_unique<sim::StereoRenderer>(s.world);
+  return s;
+}
+
+core::Result<Source> open_sequence(const OfflineOptions& o) {
+  Source s;
+  auto seq = datasets::EurocSequence::open(o.sequence);
+  if (!seq) return seq.error();
+  auto rig = seq->rectified_rig();
+  if (!rig) return rig.error();
+  if (seq->odometry().empty())
+    return core::make_error("layout", o.sequence + ": no odometry.csv (render it with dvslam-world render)");
+  if (seq->ground_truth_2d().size() < 2)
+    return core::make_error("layout", o.sequence + ": no groundtruth.csv (render it with dvslam-world render)");
+  s.name = "sequence:" + o.sequence;
+  s.rig = *rig;
+  for (const auto& f : seq->stereo_frames()) s.stamps.push_back(f.t_ns);
+  for (const auto& r : seq->odometry()) s.odometry.push_back({r.t_ns, r.v, r.w});
+  s.odo_model = o.odometry.value_or(sim::OdometryOptions{});
+  std::vector<estimation::StampedPose> gt;
+  for (const auto& r : seq->ground_truth_2d()) gt.push_back({r.t_ns, r.pose});
+  s.truth = [gt](core::TimeNs t) {
+    if (t <= gt.front().t_ns) return gt.front().pose;
+    if (t >= gt.back().t_ns) return gt.back().pose;
+    return eval::interpolate_pose(gt, t, 1e9).value_or(gt.front().pose);
+  };
+  s.sequence.emplace(std::move(*seq));
+  return s;
+}
+
+/// The XYZ position of a landmark estimate (inverse depth converted, §4.2).
+std::optional<Eigen::Vector3d> landmark_xyz(const estimation::LandmarkEstimate& e) {
+  if (e.kind == estimation::LandmarkKind::kPoint3 && e.mean.size() == 3) return Eigen::Vector3d(e.mean);
+  if (e.kind == estimation::LandmarkKind::kInverseDepth && e.mean.size() == 6) {
+    if (!(e.mean(5) > 1e-6)) return std::nullopt;
+    return Eigen::Vector3d(estimation::InverseDepthModel::to_point(e.mean));
+  }
+  return std::nullopt;
+}
+
+struct LandmarkTruth {
+  Eigen::Vector3d p_W;
+  int object;  ///< −1 static
+};
+
+/// RMS error of the filter's map against the landmarks' true points (static ones only).
+double map_error(const estimation::SlamFilter& f, const std::unordered_map<std::uint64_t, LandmarkTruth>& truth,
+                 int& matched, std::size_t* on_objects = nullptr) {
+  double se = 0;
+  matched = 0;
+  if (on_objects) *on_objects = 0;
+  for (const auto& e : f.landmarks()) {
+    const auto it = truth.find(e.id);
+    if (it == truth.end()) continue;
+    if (it->second.object >= 0) {
+      if (on_objects) ++*on_objects;
+      continue;
+    }
+    const auto p = landmark_xyz(e);
+    if (!p) continue;
+    se += (*p - it->second.p_W).squaredNorm();
+    ++matched;
+  }
+  return matched ? std::sqrt(se / matched) : std::numeric_limits<double>::quiet_NaN();
+}
+
+vision::StereoCalibration calibration_of(const core::StereoRig& rig, const std::string& source) {
+  vision::StereoCalibration c;
+  c.left = rig.left;
+  c.right = rig.left;
+  c.T_R_L = core::Isometry3::Identity();
+  c.T_R_L.translation() = Eigen::Vector3d(-rig.baseline, 0, 0);
+  c.T_B_L = rig.T_B_C;
+  c.rectified = true;
+  c.source = source;
+  return c;
+}
+
+}  // namespace
+
+vision::StereoFrontendOptions OfflineOptions::default_frontend_options() {
+  vision::StereoFrontendOptions o;
+  return o;
+}
+
+OfflineRunner::OfflineRunner(OfflineOptions options) : opt_(std::move(options)) {
+  if (opt_.filters.empty()) throw std::invalid_argument("offline: no filter selected");
+  if (!(opt_.seconds >= 0) || !(opt_.start_seconds >= 0)) throw std::invalid_argument("offline: negative time window");
+  if (opt_.sequence.empty() && opt_.world.empty()) throw std::invalid_argument("offline: neither a world nor a sequence");
+  const auto reg = estimation::builtin_filters();
+  if (!opt_.make_filter)
+    for (const auto& f : opt_.filters)
+      if (!reg.contains(f)) {
+        std::string known;
+        for (const auto& k : reg.kinds()) known += " " + k;
+        throw std::invalid_argument("offline: unknown filter '" + f + "' (known:" + known + ")");
+      }
+}
+
+OfflineRunner::~OfflineRunner() = default;
+
+core::Result<OfflineResult> OfflineRunner::run() {
+  const auto wall0 = std::chrono::steady_clock::now();
+  Source src;
+  if (opt_.sequence.empty()) {
+    src = open_world(opt_);
+  } else {
+    auto s = open_sequence(opt_);
+    if (!s) return s.error();
+    src = std::move(*s);
+  }
+  if (src.stamps.empty()) return core::make_error("layout", src.name + ": no frames");
+  if (src.odometry.empty()) return core::make_error("layout", src.name + ": no odometry");
+
+  // The frames to process.
+  const core::TimeNs t_begin = core::from_seconds(opt_.start_seconds);
+  const core::TimeNs t_end =
+      opt_.seconds > 0 ? t_begin + core::from_seconds(opt_.seconds) : std::numeric_limits<core::TimeNs>::max();
+  std::vector<core::TimeNs> stamps;
+  for (auto t : src.stamps)
+    if (t >= t_begin && t <= t_end && t > src.odometry.front().t_ns && t <= src.odometry.back().t_ns)
+      stamps.push_back(t);
+  if (stamps.empty()) return core::make_error("layout", src.name + ": no frame inside the odometry and the time window");
+
+  // Odometry messages as odometry_bridge publishes them.
+  estimation::OdometryIntegratorOptions iopt;
+  iopt.sigma_v = std::max(1e-4, src.odo_model.sigma_v);
+  iopt.sigma_w = std::max(1e-4, src.odo_model.sigma_w);
+  if (opt_.integrator) iopt = *opt_.integrator;
+  estimation::OdometryIntegrator integrator(iopt);
+  vision::OdometryPrior prior(100000);
+  std::size_t odo_next = 0;
+  auto next_message = [&]() {
+    const auto& s = src.odometry[odo_next++];
+    return integrator.add(s.t_ns, s.v, s.w);
+  };
+
+  // Pipelines, one per filter.
+  std::shared_ptr<const estimation::MeasurementModel> model;
+  if (opt_.mono)
+    model = std::make_shared<estimation::InverseDepthModel>(src.rig.left, src.rig.T_B_C);
+  else
+    model = std::make_shared<estimation::StereoPointModel>();
+  const auto reg = estimation::builtin_filters();
+  std::vector<std::unique_ptr<estimation::SlamPipeline>> pipelines;
+  estimation::SlamPipelineOptions popt = opt_.pipeline;
+  popt.observation = opt_.mono ? estimation::SlamPipelineOptions::ObservationKind::kMonoPixel
+                               : estimation::SlamPipelineOptions::ObservationKind::kStereoPoint;
+  for (const auto& kind : opt_.filters) {
+    auto f = opt_.make_filter ? opt_.make_filter(kind, model) : reg.create(kind, model, opt_.filter);
+    if (!f) return core::make_error("config", "offline: the filter factory returned nothing for '" + kind + "'");
+    if (opt_.mono) {
+      if (auto* cf = dynamic_cast<estimation::CovarianceSlamFilter*>(f.get()))
+        cf->set_model_for_kind(std::make_shared<estimation::MonoPointModel>(src.rig.left, src.rig.T_B_C));
+    }
+    pipelines.push_back(std::make_unique<estimation::SlamPipeline>(std::move(f), popt));
+  }
+
+  // Feed odometry up to the first frame; the pipelines start at the truth of the last sample fed.
+  while (odo_next < src.odometry.size() && src.odometry[odo_next].t_ns <= stamps.front()) {
+    const core::Odometry m = next_message();
+    prior.add(m);
+    if (odo_next == src.odometry.size() || src.odometry[odo_next].t_ns > stamps.front()) {
+      for (auto& p : pipelines) {
+        p->initialize(src.truth(m.header.stamp_ns), opt_.P0);
+        p->add_odometry(m);
+      }
+    }
+  }
+
+  vision::StereoFrontend frontend(opt_.frontend, calibration_of(src.rig, src.name));
+
+  OfflineResult res;
+  res.source = src.name;
+  res.mono = opt_.mono;
+  res.scenario = (src.world ? "world-" + src.world->name() : std::string("sequence")) + (opt_.mono ? "-mono" : "-stereo");
+  res.truth.name = res.scenario;
+  res.truth.t0_ns = stamps.front();
+  res.truth.end_ns = stamps.back();
+  res.truth.start_pose = src.truth(stamps.front());
+  res.truth.start_covariance = opt_.P0;
+  res.filters.resize(pipelines.size());
+  for (std::size_t i = 0; i < pipelines.size(); ++i) {
+    res.filters[i].filter = opt_.filters[i];
+    res.filters[i].run.filter = opt_.filters[i];
+  }
+  std::unordered_map<std::uint64_t, LandmarkTruth> lm_truth;
+
+  sim::RenderOptions ropt = opt_.render;
+  ropt.left = true;
+  ropt.right = !opt_.mono;
+  core::TimeNs t_prev = -1;
+  std::vector<estimation::FrameResult> results(pipelines.size());
+  for (std::size_t k = 0; k < stamps.size(); ++k) {
+    const core::TimeNs t = stamps[k];
+    // Odometry covering the frame's stamp (the first sample at or after it included).
+    while (odo_next < src.odometry.size() && (src.odometry[odo_next].t_ns <= t || prior.newest() < t)) {
+      const core::Odometry m = next_message();
+      prior.add(m);
+      for (auto& p : pipelines) p->add_odometry(m);
+    }
+    FrontendRecord fr;
+    fr.t_ns = t;
+    const auto t0 = std::chrono::steady_clock::now();
+    cv::Mat left, right;
+    sim::StereoFrame images;
+    if (src.renderer) {
+      images = src.renderer->render(t, ropt);
+      left = images.left;
+      right = images.right;
+    } else {
+      auto lr = src.sequence->load_stereo(k);
+      if (!lr) return lr.error();
+      left = lr->first;
+      right = lr->second;
+    }
+    fr.render_ms = ms_since(t0);
+    const core::Isometry3 T_prev_curr =
+        t_prev < 0 ? core::Isometry3::Identity() : prior.relative(t_prev, t).value_or(core::Isometry3::Identity());
+    const auto t1 = std::chrono::steady_clock::now();
+    auto frame = opt_.mono ? frontend.process_mono(left, t, T_prev_curr) : frontend.process(left, right, t, T_prev_curr);
+    fr.frontend_ms = ms_since(t1);
+    if (!frame) return core::make_error("frontend", "frame at " + std::to_string(t) + " ns: " + frame.error().detail);
+    fr.timings = frontend.last_timings();
+    for (const auto& f : frame->features) {
+      fr.features++;
+      fr.points += f.has_point;
+      fr.tracked += f.track_length > 1;
+      fr.dynamic += f.dynamic;
+    }
+    const core::Pose2 truth = src.truth(t);
+    // Landmark truth: the true surface point behind each new track's first pixel (world runs).
+    if (src.renderer && opt_.landmark_truth) {
+      for (const auto& f : frame->features) {
+        if (f.track_id == 0 || lm_truth.count(f.track_id)) continue;
+        if (auto hit = src.renderer->surface_point(t, sim::Eye::kLeft, f.u, f.v))
+          lm_truth[f.track_id] = {hit->point_W, hit->object};
+      }
+    }
+    // Every pipeline processes the frame (odometry covers it, so it is processed now).
+    for (std::size_t i = 0; i < pipelines.size(); ++i) {
+      auto out = pipelines[i]->add_frame(*frame, t);
+      if (out.empty()) out = pipelines[i]->flush();
+      if (out.empty()) return core::make_error("pipeline", "frame at " + std::to_string(t) + " ns was not processed");
+      results[i] = out.back();
+    }
+    // Loop closure source.
+    if (place_) {
+      if (auto match = place_(*frame, results.front())) {
+        fr.place_match = true;
+        ++res.place_matches;
+        for (std::size_t i = 0; i < pipelines.size(); ++i) {
+          const std::size_t a = pipelines[i]->add_place_match(*match);
+          if (i == 0) fr.place_aliases = a;
+        }
+      }
+    }
+    const bool eval_map = opt_.landmark_truth && src.renderer && opt_.map_error_every > 0 &&
+                          (k % static_cast<std::size_t>(opt_.map_error_every) == 0 || k + 1 == stamps.size());
+    for (std::size_t i = 0; i < pipelines.size(); ++i) {
+      const auto& r = results[i];
+      FrameRecord rec;
+      rec.t_ns = t;
+      rec.frame_index = r.frame_index;
+      rec.truth = truth;
+      rec.estimate = r.pose;
+      rec.P_rr = r.P_rr;
+      rec.pose_covariance_trace = r.P_rr.trace();
+      rec.filter_ms = r.step_time_us * 1e-3;
+      rec.landmarks = pipelines[i]->filter().num_landmarks();
+      rec.updates = r.report.updates;
+      rec.new_landmarks = r.report.new_landmarks;
+      rec.rejected = r.report.rejected;
+      rec.candidates = r.candidates;
+      rec.loop_observations = r.loop_observations;
+      rec.extrapolated = r.extrapolated;
+      if (eval_map) rec.map_rmse = map_error(pipelines[i]->filter(), lm_truth, rec.map_matched);
+      estimation::RunStep step;
+      step.t_ns = t;
+      step.pose = r.pose;
+      step.P = r.P_rr;
+      step.updates = r.report.updates;
+      step.new_landmarks = r.report.new_landmarks;
+      step.rejected = r.report.rejected;
+      step.nis_sum = r.report.nis_sum;
+      step.had_frame = true;
+      step.step_ns = static_cast<std::int64_t>(r.step_time_us * 1e3);
+      step.map_rmse = rec.map_rmse;
+      step.map_matched = rec.map_matched;
+      step.psi_diagonal = r.report.psi_diagonal;
+      step.posterior_errors = r.report.posterior_errors;
+      auto& out = res.filters[i];
+      out.run.steps.push_back(std::move(step));
+      out.run.total_updates += r.report.updates;
+      out.run.total_new_landmarks += r.report.new_landmarks;
+      out.run.total_rejected += r.report.rejected;
+      out.frames.push_back(rec);
+    }
+    res.truth.ground_truth.push_back({t, truth});
+    res.frontend.push_back(fr);
+    if (observer_) observer_(FrameContext{*frame, src.renderer ? &images : nullptr, truth, results, pipelines});
+    if (progress_) progress_(k + 1, stamps.size());
+    t_prev = t;
+  }
+
+  // Final maps, landmark truth in eval's terms, metrics.
+  std::map<std::uint64_t, Eigen::Vector3d> truth_points;
+  for (std::size_t i = 0; i < pipelines.size(); ++i) {
+    auto& out = res.filters[i];
+    out.final_map = pipelines[i]->filter().landmarks();
+    out.run.final_map = out.final_map;
+    out.counters = pipelines[i]->counters();
+    if (opt_.landmark_truth && src.renderer) {
+      int matched = 0;
+      map_error(pipelines[i]->filter(), lm_truth, matched, &out.landmarks_on_moving_objects);
+    }
+    for (const auto& e : out.final_map) {
+      const auto it = lm_truth.find(e.id);
+      if (it != lm_truth.end() && it->second.object < 0) truth_points[e.id] = it->second.p_W;
+    }
+  }
+  for (const auto& [id, p] : truth_points) res.truth.landmarks.push_back({id, p});
+  for (auto& out : res.filters) {
+    out.errors = eval::error_series(res.truth, out.run);
+    out.metrics = eval::run_metrics(res.truth, out.run, out.errors);
+  }
+  res.wall_s = ms_since(wall0) * 1e-3;
+  return res;
+}
+
+}  // namespace dvslam::offline

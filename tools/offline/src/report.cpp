@@ -1,0 +1,130 @@
+// Reports of an offline run: the paper scenario's files (common/eval) plus per-frame tables.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "dvslam/core/stats.hpp"
+#include "dvslam/eval/figures.hpp"
+#include "dvslam/eval/report.hpp"
+#include "dvslam/offline/offline_run.hpp"
+
+namespace dvslam::offline {
+namespace {
+
+nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+eval::FilterRun as_filter_run(const FilterOutcome& o) { return eval::FilterRun{o.filter, o.run, o.errors, o.metrics}; }
+
+/// Mean over the last n values.
+double tail_mean(const std::vector<double>& v, std::size_t n) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  n = std::min(n, v.size());
+  double s = 0;
+  for (std::size_t i = v.size() - n; i < v.size(); ++i) s += v[i];
+  return s / static_cast<double>(n);
+}
+
+}  // namespace
+
+std::vector<eval::FilterSummary> summaries(const OfflineResult& res) {
+  std::vector<double> fe_ms, render_ms, features, points, dynamic;
+  for (const auto& f : res.frontend) {
+    fe_ms.push_back(f.frontend_ms);
+    render_ms.push_back(f.render_ms);
+    features.push_back(static_cast<double>(f.features));
+    points.push_back(static_cast<double>(f.points));
+    dynamic.push_back(static_cast<double>(f.dynamic));
+  }
+  std::vector<eval::FilterSummary> rows;
+  for (const auto& o : res.filters) {
+    eval::MonteCarlo mc;
+    mc.add(o.metrics, o.errors);
+    eval::FilterSummary s = mc.summary(res.scenario, o.filter);
+    std::vector<double> ms, trace;
+    std::size_t loops = 0, converted_total = 0;
+    for (const auto& r : o.frames) {
+      ms.push_back(r.filter_ms);
+      trace.push_back(r.pose_covariance_trace);
+      loops += r.loop_observations;
+    }
+    (void)converted_total;
+    s.extra["source"] = res.source;
+    s.extra["mono"] = res.mono;
+    s.extra["frames"] = o.frames.size();
+    s.extra["landmarks"] = o.final_map.size();
+    s.extra["landmarks_on_moving_objects"] = o.landmarks_on_moving_objects;
+    s.extra["map_landmarks_matched"] = o.metrics.map_landmarks;
+    s.extra["filter_ms_median"] = num(ms.empty() ? NAN : core::median(ms));
+    s.extra["filter_ms_p90"] = num(ms.empty() ? NAN : core::percentile(ms, 0.9));
+    s.extra["filter_ms_last_50_frames"] = num(tail_mean(ms, 50));
+    s.extra["pose_covariance_trace_final"] = num(trace.empty() ? NAN : trace.back());
+    s.extra["frontend_ms_median"] = num(fe_ms.empty() ? NAN : core::median(fe_ms));
+    s.extra["render_ms_median"] = num(render_ms.empty() ? NAN : core::median(render_ms));
+    s.extra["features_median"] = num(features.empty() ? NAN : core::median(features));
+    s.extra["stereo_points_median"] = num(points.empty() ? NAN : core::median(points));
+    s.extra["dynamic_median"] = num(dynamic.empty() ? NAN : core::median(dynamic));
+    s.extra["place_matches"] = res.place_matches;
+    s.extra["loop_observations"] = loops;
+    s.extra["final_position_error"] =
+        num(o.errors.epos.empty() ? NAN : o.errors.epos.back());
+    rows.push_back(std::move(s));
+  }
+  return rows;
+}
+
+core::Status write_report(const OfflineResult& res, const std::string& dir, const ReportOptions& opt) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) return core::make_error("io", "cannot create '" + dir + "': " + ec.message());
+  const auto rows = summaries(res);
+  nlohmann::json j = nlohmann::json::array();
+  for (const auto& r : rows) j.push_back(eval::to_json(r));
+  if (auto st = eval::write_json(dir + "/metrics.json", j); !st) return st;
+  const std::string title = opt.title.empty() ? res.scenario + " (" + res.source + ")" : opt.title;
+  if (auto st = eval::write_text(dir + "/comparison.md", eval::comparison_markdown(rows, title)); !st) return st;
+  std::vector<eval::FilterRun> runs;
+  for (const auto& o : res.filters) runs.push_back(as_filter_run(o));
+  if (auto st = eval::write_trajectory_csv(dir + "/trajectory.csv", res.truth, runs); !st) return st;
+  {
+    std::ofstream f(dir + "/frames.csv");
+    if (!f) return core::make_error("io", "cannot write '" + dir + "/frames.csv'");
+    f << "filter,t_ns,frame_index,truth_x,truth_y,truth_theta,x,y,theta,position_error,pose_covariance_trace,filter_ms,"
+         "landmarks,updates,new_landmarks,rejected,candidates,loop_observations,map_rmse\n";
+    char buf[512];
+    for (const auto& o : res.filters)
+      for (const auto& r : o.frames) {
+        std::snprintf(buf, sizeof buf, "%s,%lld,%llu,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6g,%.4f,%zu,%d,%d,%d,%zu,%zu,%.6g\n",
+                      o.filter.c_str(), static_cast<long long>(r.t_ns), static_cast<unsigned long long>(r.frame_index),
+                      r.truth.x, r.truth.y, r.truth.theta, r.estimate.x, r.estimate.y, r.estimate.theta,
+                      std::hypot(r.estimate.x - r.truth.x, r.estimate.y - r.truth.y), r.pose_covariance_trace, r.filter_ms,
+                      r.landmarks, r.updates, r.new_landmarks, r.rejected, r.candidates, r.loop_observations, r.map_rmse);
+        f << buf;
+      }
+  }
+  {
+    std::ofstream f(dir + "/frontend.csv");
+    if (!f) return core::make_error("io", "cannot write '" + dir + "/frontend.csv'");
+    f << "t_ns,render_ms,frontend_ms,extract_ms,stereo_ms,tracking_ms,features,points,tracked,dynamic,place_match\n";
+    char buf[256];
+    for (const auto& r : res.frontend) {
+      std::snprintf(buf, sizeof buf, "%lld,%.3f,%.3f,%.3f,%.3f,%.3f,%zu,%zu,%zu,%zu,%d\n", static_cast<long long>(r.t_ns),
+                    r.render_ms, r.frontend_ms, r.timings.extract_ms, r.timings.stereo_ms, r.timings.tracking_ms,
+                    r.features, r.points, r.tracked, r.dynamic, r.place_match ? 1 : 0);
+      f << buf;
+    }
+  }
+  if (opt.plots) {
+    std::vector<eval::FilterMonteCarlo> mcs;
+    for (std::size_t i = 0; i < res.filters.size(); ++i) {
+      eval::MonteCarlo mc;
+      mc.add(res.filters[i].metrics, res.filters[i].errors);
+      mcs.push_back({res.filters[i].filter, mc.over_time(), rows[i]});
+    }
+    if (auto st = eval::plot_trajectories(dir + "/trajectory.png", res.truth, runs, title); !st) return st;
+    if (auto st = eval::plot_rmse_over_time(dir + "/rmse.png", mcs, title); !st) return st;
+  }
+  return core::Ok{};
+}
+
+}  // namespace dvslam::offline
