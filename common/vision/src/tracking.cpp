@@ -32,6 +32,13 @@ void TrackerOptions::load(core::ConfigNode& n) {
   n.get("ego_max_deviation_rad", ego_max_deviation_rad, core::Range{0.0, 4.0, true});
   n.get("refined_motion_sigma_m", refined_motion_sigma_m, core::Range{0.0, 100.0});
   n.get("refined_motion_sigma_rad", refined_motion_sigma_rad, core::Range{0.0, 10.0});
+  n.get("anchor_test", anchor_test);
+  n.get("anchor_min_frames", anchor_min_frames, core::Range{1, 1000});
+  n.get("anchor_max_frames", anchor_max_frames, core::Range{1, 1000});
+  n.get("anchor_pixel_sigma", anchor_pixel_sigma, core::Range{0.0, 100.0, true});
+  n.get("anchor_disparity_sigma", anchor_disparity_sigma, core::Range{0.0, 100.0, true});
+  n.get("anchor_chi2_gate", anchor_chi2_gate, core::Range{0.0, 1e6, true});
+  if (anchor_min_frames > anchor_max_frames) n.fail("anchor_min_frames", "must not exceed anchor_max_frames");
   if (dynamic_min_votes > dynamic_window) n.fail("dynamic_min_votes", "must not exceed dynamic_window");
 }
 
@@ -81,6 +88,35 @@ Eigen::Matrix2d Tracker::predicted_covariance(const TrackState& t, double sigma_
   return S;
 }
 
+std::optional<double> Tracker::anchor_chi2(const TrackState& t, double u, double v, double d, double sigma_t,
+                                          double sigma_r) const {
+  if (!t.has_anchor) return std::nullopt;
+  const core::Isometry3 T_curr_anchor = t.T_anchor_curr.inverse();
+  const Eigen::Vector3d p_B = T_curr_anchor * t.anchor_point_B;
+  const Eigen::Vector3d p_C = rig_.T_B_C.inverse() * p_B;
+  if (!(p_C.z() > 1e-3)) return std::nullopt;
+  const double fx = rig_.left.fx, fy = rig_.left.fy, b = rig_.baseline;
+  const double X = p_C.x(), Y = p_C.y(), Z = p_C.z();
+  const Eigen::Vector3d pred(rig_.left.cx + fx * X / Z, rig_.left.cy + fy * Y / Z, fx * b / Z);
+  Eigen::Matrix3d J;  // ∂(u, v, d)/∂p_C
+  J << fx / Z, 0, -fx * X / (Z * Z),  //
+      0, fy / Z, -fy * Y / (Z * Z),   //
+      0, 0, -fx * b / (Z * Z);
+  // Motion uncertainty since the anchor (random walk per frame), in B then C.
+  const double k = std::max(1, t.anchor_frames);
+  Eigen::Matrix3d Sigma_B = k * sigma_t * sigma_t * Eigen::Matrix3d::Identity() +
+                            k * sigma_r * sigma_r * (p_B.squaredNorm() * Eigen::Matrix3d::Identity() - p_B * p_B.transpose());
+  const Eigen::Matrix3d R_CB = rig_.T_B_C.linear().transpose();
+  Eigen::Matrix3d S = J * R_CB * Sigma_B * R_CB.transpose() * J.transpose();
+  const double su2 = options_.anchor_pixel_sigma * options_.anchor_pixel_sigma,
+               sd2 = options_.anchor_disparity_sigma * options_.anchor_disparity_sigma;
+  S += Eigen::Vector3d(2 * su2, 2 * su2, 2 * sd2).asDiagonal();
+  const Eigen::Vector3d r = Eigen::Vector3d(u, v, d) - pred;
+  const double c2 = r.dot(S.ldlt().solve(r));
+  if (!std::isfinite(c2)) return std::nullopt;
+  return c2;
+}
+
 TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Isometry3& T_prev_curr) {
   return update(features, T_prev_curr, [this](const TrackState& t) { return predict(t); });
 }
@@ -92,6 +128,8 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
   for (auto& t : tracks_) {
     t.T_last_curr = t.T_last_curr * T_prev_curr;
     ++t.frames_since_last;
+    t.T_anchor_curr = t.T_anchor_curr * T_prev_curr;
+    ++t.anchor_frames;
   }
   // Grid of the current features for the disc searches.
   const double cell = std::max(8.0, std::max(options_.search_radius_px, options_.search_radius_ray_px));
@@ -201,7 +239,10 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
           for (std::size_t k = 0; k < obj.size(); ++k) ransac_outlier[which[k]] = !inlier[k];
           // Re-express every track's motion with the refined last step.
           const core::Isometry3 fix = T_curr_prev * T_ref;  // T_last_curr' = T_last_curr · T_curr_prev · T_ref
-          for (auto& t : tracks_) t.T_last_curr = t.T_last_curr * fix;
+          for (auto& t : tracks_) {
+            t.T_last_curr = t.T_last_curr * fix;
+            t.T_anchor_curr = t.T_anchor_curr * fix;
+          }
         }
       }
     }
@@ -220,6 +261,11 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
         const Eigen::Matrix2d S = predicted_covariance(t, sigma_t, sigma_r);
         violated = violated || r.dot(S.ldlt().solve(r)) > options_.dynamic_chi2_gate;
       }
+      if (options_.anchor_test && f.has_point && t.has_anchor && t.anchor_frames >= options_.anchor_min_frames) {
+        const auto c2 = anchor_chi2(t, f.u, f.v, f.disparity, sigma_t, sigma_r);
+        t.last_anchor_chi2 = c2.value_or(0.0);
+        violated = violated || (c2 && *c2 > options_.anchor_chi2_gate);
+      }
       t.votes.push_back(violated ? 1 : 0);
       while (static_cast<int>(t.votes.size()) > options_.dynamic_window) t.votes.pop_front();
       int v = 0;
@@ -235,6 +281,12 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
     t.cov_B = f.cov_B;
     t.T_last_curr = core::Isometry3::Identity();
     t.frames_since_last = 0;
+    if (f.has_point && (!t.has_anchor || t.anchor_frames > options_.anchor_max_frames)) {
+      t.has_anchor = true;
+      t.anchor_point_B = f.point_B;
+      t.T_anchor_curr = core::Isometry3::Identity();
+      t.anchor_frames = 0;
+    }
     t.missed = 0;
     ++t.length;
     f.track_id = t.id;
@@ -267,6 +319,8 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
     t.has_point = f.has_point;
     t.point_B = f.point_B;
     t.cov_B = f.cov_B;
+    t.has_anchor = f.has_point;
+    t.anchor_point_B = f.point_B;
     f.track_id = t.id;
     f.track_length = 1;
     f.dynamic = false;

@@ -8,3 +8,8 @@ dvslam_gtest(test_features_tool
   SOURCES test_features_tool.cpp
   LIBS nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 add_dependencies(test_features_tool dvslam_features_tool)
+
+# The front-end on rendered frames of the synthetic world (common/sim ground truth).
+dvslam_gtest(test_vision_world
+  SOURCES test_world_frontend.cpp
+  LIBS dvslam::vision dvslam::sim)

@@ -61,6 +61,8 @@ class StereoFrontend {
 
   const core::StereoRig& rig() const { return rectifier_.rig(); }
   const StereoRectifier& rectifier() const { return rectifier_; }
+  /// The tracker (its tracks and their §8 votes) after the last frame.
+  const Tracker& tracker() const { return tracker_; }
   const FrontendTimings& last_timings() const { return timings_; }
   const StereoFrontendOptions& options() const { return options_; }
   /// Intermediate results of the last frame (for tools and diagnostics).

@@ -50,6 +50,20 @@ struct TrackerOptions {
   double refined_motion_sigma_m{0.005};    ///< m, uncertainty of the refined motion
   double refined_motion_sigma_rad{0.001};  ///< rad
 
+  // Anchor test (§8, multi-frame): a point moving slowly, or along the viewing ray (e.g. an object
+  // driving ahead of the robot at its speed), barely violates the frame-to-frame gate, but its
+  // displacement from an older observation keeps growing. Each track keeps an anchor observation
+  // (its first stereo point, renewed after `anchor_max_frames`); the anchor's point, moved by the
+  // composed (refined) ego-motion, is predicted as (u, v, d) in the current rectified pair and
+  // compared with the observation: χ²(3) with Σ = diag(σ_uv², σ_uv², σ_d²)·2 + the motion
+  // uncertainty accumulated since the anchor. A violation counts as a vote like the 2D gate's.
+  bool anchor_test{true};
+  int anchor_min_frames{3};         ///< the test starts this many frames after the anchor
+  int anchor_max_frames{25};        ///< the anchor is renewed after this many frames
+  double anchor_pixel_sigma{1.0};   ///< px, σ_uv per observation (keypoint drift along the surface)
+  double anchor_disparity_sigma{0.3};  ///< px, σ_d per observation (the patch-refined disparity)
+  double anchor_chi2_gate{11.34};   ///< χ²(3) 99 %
+
   void load(core::ConfigNode& n);
 };
 
@@ -69,6 +83,12 @@ struct TrackState {
   int frames_since_last{0};                                  ///< frames composed into T_last_curr
   std::deque<std::uint8_t> votes;  ///< §8 gate violations of the recent observations (1 = violated)
   bool dynamic{false};
+  // Anchor of the multi-frame test (see TrackerOptions::anchor_test).
+  bool has_anchor{false};
+  Eigen::Vector3d anchor_point_B{Eigen::Vector3d::Zero()};     ///< m, robot frame of the anchor observation
+  core::Isometry3 T_anchor_curr{core::Isometry3::Identity()};  ///< current robot frame in the anchor's
+  int anchor_frames{0};                                        ///< frames composed into T_anchor_curr
+  double last_anchor_chi2{0};                                  ///< of the last observation (diagnostics)
 };
 
 struct TrackStats {
@@ -105,6 +125,11 @@ class Tracker {
   Eigen::Matrix2d predicted_covariance(const TrackState& t) const {
     return predicted_covariance(t, options_.motion_sigma_m, options_.motion_sigma_rad);
   }
+  /// The anchor test's normalized residual r ᵀ Σ⁻¹ r of observation (u, v, d) for track t (empty when
+  /// the track has no anchor or its point is not in front of the camera); motion noise σ_t, σ_r per
+  /// frame since the anchor.
+  std::optional<double> anchor_chi2(const TrackState& t, double u, double v, double d, double sigma_t,
+                                    double sigma_r) const;
 
   const std::vector<TrackState>& tracks() const { return tracks_; }
   void reset();
