@@ -32,6 +32,7 @@ void TrackerOptions::load(core::ConfigNode& n) {
   n.get("ego_max_deviation_rad", ego_max_deviation_rad, core::Range{0.0, 4.0, true});
   n.get("refined_motion_sigma_m", refined_motion_sigma_m, core::Range{0.0, 100.0});
   n.get("refined_motion_sigma_rad", refined_motion_sigma_rad, core::Range{0.0, 10.0});
+  n.get("dynamic_hold", dynamic_hold);
   n.get("anchor_test", anchor_test);
   n.get("anchor_min_frames", anchor_min_frames, core::Range{1, 1000});
   n.get("anchor_max_frames", anchor_max_frames, core::Range{1, 1000});
@@ -91,26 +92,41 @@ Eigen::Matrix2d Tracker::predicted_covariance(const TrackState& t, double sigma_
 std::optional<double> Tracker::anchor_chi2(const TrackState& t, double u, double v, double d, double sigma_t,
                                           double sigma_r) const {
   if (!t.has_anchor) return std::nullopt;
+  const double fx = rig_.left.fx, fy = rig_.left.fy, b = rig_.baseline;
+  // ∂(u, v, d)/∂p_C of the rectified rig at p.
+  const auto J_uvd = [&](const Eigen::Vector3d& p) {
+    const double X = p.x(), Y = p.y(), Z = p.z();
+    Eigen::Matrix3d J;
+    J << fx / Z, 0, -fx * X / (Z * Z),  //
+        0, fy / Z, -fy * Y / (Z * Z),   //
+        0, 0, -fx * b / (Z * Z);
+    return J;
+  };
+  const core::Isometry3 T_C_B = rig_.T_B_C.inverse();
+  const Eigen::Vector3d p_Ca = T_C_B * t.anchor_point_B;  // the anchor point in the anchor's camera
   const core::Isometry3 T_curr_anchor = t.T_anchor_curr.inverse();
   const Eigen::Vector3d p_B = T_curr_anchor * t.anchor_point_B;
-  const Eigen::Vector3d p_C = rig_.T_B_C.inverse() * p_B;
-  if (!(p_C.z() > 1e-3)) return std::nullopt;
-  const double fx = rig_.left.fx, fy = rig_.left.fy, b = rig_.baseline;
-  const double X = p_C.x(), Y = p_C.y(), Z = p_C.z();
-  const Eigen::Vector3d pred(rig_.left.cx + fx * X / Z, rig_.left.cy + fy * Y / Z, fx * b / Z);
-  Eigen::Matrix3d J;  // ∂(u, v, d)/∂p_C
-  J << fx / Z, 0, -fx * X / (Z * Z),  //
-      0, fy / Z, -fy * Y / (Z * Z),   //
-      0, 0, -fx * b / (Z * Z);
-  // Motion uncertainty since the anchor (random walk per frame), in B then C.
+  const Eigen::Vector3d p_C = T_C_B * p_B;
+  if (!(p_C.z() > 1e-3) || !(p_Ca.z() > 1e-3)) return std::nullopt;
+  const Eigen::Vector3d pred(rig_.left.cx + fx * p_C.x() / p_C.z(), rig_.left.cy + fy * p_C.y() / p_C.z(),
+                             fx * b / p_C.z());
+  const Eigen::Vector3d D(options_.anchor_pixel_sigma * options_.anchor_pixel_sigma,
+                          options_.anchor_pixel_sigma * options_.anchor_pixel_sigma,
+                          options_.anchor_disparity_sigma * options_.anchor_disparity_sigma);
+  // The anchor observation's (u, v, d) noise as a point covariance in its camera, carried to the
+  // current camera (it grows as the point comes closer), plus the current observation's noise and
+  // the motion uncertainty since the anchor (random walk per frame, in B).
+  const Eigen::Matrix3d Ja_inv = J_uvd(p_Ca).inverse();
+  const Eigen::Matrix3d Sigma_Ca = Ja_inv * D.asDiagonal() * Ja_inv.transpose();
+  const Eigen::Matrix3d R_CB = T_C_B.linear();
+  const Eigen::Matrix3d R_c_a = R_CB * T_curr_anchor.linear() * rig_.T_B_C.linear();
   const double k = std::max(1, t.anchor_frames);
-  Eigen::Matrix3d Sigma_B = k * sigma_t * sigma_t * Eigen::Matrix3d::Identity() +
-                            k * sigma_r * sigma_r * (p_B.squaredNorm() * Eigen::Matrix3d::Identity() - p_B * p_B.transpose());
-  const Eigen::Matrix3d R_CB = rig_.T_B_C.linear().transpose();
-  Eigen::Matrix3d S = J * R_CB * Sigma_B * R_CB.transpose() * J.transpose();
-  const double su2 = options_.anchor_pixel_sigma * options_.anchor_pixel_sigma,
-               sd2 = options_.anchor_disparity_sigma * options_.anchor_disparity_sigma;
-  S += Eigen::Vector3d(2 * su2, 2 * su2, 2 * sd2).asDiagonal();
+  const Eigen::Matrix3d Sigma_B =
+      k * sigma_t * sigma_t * Eigen::Matrix3d::Identity() +
+      k * sigma_r * sigma_r * (p_B.squaredNorm() * Eigen::Matrix3d::Identity() - p_B * p_B.transpose());
+  const Eigen::Matrix3d Jc = J_uvd(p_C);
+  Eigen::Matrix3d S = Jc * (R_c_a * Sigma_Ca * R_c_a.transpose() + R_CB * Sigma_B * R_CB.transpose()) * Jc.transpose();
+  S += D.asDiagonal();
   const Eigen::Vector3d r = Eigen::Vector3d(u, v, d) - pred;
   const double c2 = r.dot(S.ldlt().solve(r));
   if (!std::isfinite(c2)) return std::nullopt;
@@ -262,7 +278,13 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
         violated = violated || r.dot(S.ldlt().solve(r)) > options_.dynamic_chi2_gate;
       }
       if (options_.anchor_test && f.has_point && t.has_anchor && t.anchor_frames >= options_.anchor_min_frames) {
-        const auto c2 = anchor_chi2(t, f.u, f.v, f.disparity, sigma_t, sigma_r);
+        // The observed disparity (features from other sources may leave it unset: from the point's depth).
+        double d_obs = f.disparity;
+        if (!(d_obs > 0)) {
+          const double z_C = (rig_.T_B_C.inverse() * f.point_B).z();
+          d_obs = z_C > 1e-6 ? rig_.left.fx * rig_.baseline / z_C : 0.0;
+        }
+        const auto c2 = anchor_chi2(t, f.u, f.v, d_obs, sigma_t, sigma_r);
         t.last_anchor_chi2 = c2.value_or(0.0);
         violated = violated || (c2 && *c2 > options_.anchor_chi2_gate);
       }
@@ -270,7 +292,7 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
       while (static_cast<int>(t.votes.size()) > options_.dynamic_window) t.votes.pop_front();
       int v = 0;
       for (auto x : t.votes) v += x;
-      t.dynamic = v >= options_.dynamic_min_votes;
+      t.dynamic = v >= options_.dynamic_min_votes || (options_.dynamic_hold && t.dynamic);
     }
     t.uv = Eigen::Vector2d(f.u, f.v);
     t.scale = f.scale;

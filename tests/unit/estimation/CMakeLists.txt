@@ -4,3 +4,7 @@ dvslam_gtest(test_estimation_models
 dvslam_gtest(test_estimation_filters
   SOURCES test_slam_state.cpp test_svsf_gain.cpp test_filters.cpp
   LIBS dvslam::estimation dvslam::sim_paper)
+# Monocular inverse-depth models (§4.2) and the filters on pixel observations.
+dvslam_gtest(test_estimation_mono
+  SOURCES test_inverse_depth.cpp
+  LIBS dvslam::estimation)

@@ -283,6 +283,10 @@ TEST_P(DynamicLabels, MovingObjectTracksAreLabelledDynamic) {
   const bool ransac = GetParam();
   TrackerOptions o;
   o.ego_motion_ransac = ransac;
+  // The anchor test's per-observation noise is this test's: 0.5 px pixels, disparity √2 · 0.5 px
+  // (the defaults describe the front-end's patch-refined disparity).
+  o.anchor_pixel_sigma = 0.5;
+  o.anchor_disparity_sigma = 0.75;
   if (!ransac) {
     // Without the consensus the odometry must be good and its noise stated: perfect odometry here.
     o.motion_sigma_m = 0.002;

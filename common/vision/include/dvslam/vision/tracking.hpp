@@ -36,6 +36,9 @@ struct TrackerOptions {
   double dynamic_chi2_gate{9.21};  ///< χ²(2) 99 %
   int dynamic_window{5};
   int dynamic_min_votes{3};
+  /// Once labelled dynamic, a track stays dynamic [choice]: a point that has moved is no safe landmark,
+  /// even if it looks static for a while (object stopped, or moving along the viewing ray).
+  bool dynamic_hold{true};
   double pixel_sigma{0.7};         ///< px, observation noise in the residual covariance
   double motion_sigma_m{0.02};     ///< m, per-frame translation uncertainty of the odometry T_prev_curr
   double motion_sigma_rad{0.005};  ///< rad, per-frame rotation uncertainty of the odometry T_prev_curr
@@ -55,8 +58,9 @@ struct TrackerOptions {
   // displacement from an older observation keeps growing. Each track keeps an anchor observation
   // (its first stereo point, renewed after `anchor_max_frames`); the anchor's point, moved by the
   // composed (refined) ego-motion, is predicted as (u, v, d) in the current rectified pair and
-  // compared with the observation: χ²(3) with Σ = diag(σ_uv², σ_uv², σ_d²)·2 + the motion
-  // uncertainty accumulated since the anchor. A violation counts as a vote like the 2D gate's.
+  // compared with the observation: χ²(3) with Σ = the anchor's D = diag(σ_uv², σ_uv², σ_d²) carried
+  // through its point to the current camera + D of the current observation + the motion uncertainty
+  // accumulated since the anchor. A violation counts as a vote like the 2D gate's.
   bool anchor_test{true};
   int anchor_min_frames{3};         ///< the test starts this many frames after the anchor
   int anchor_max_frames{25};        ///< the anchor is renewed after this many frames
