@@ -1,5 +1,6 @@
 // dvslam-features frontend: per-frame cost of the whole stereo front-end on one core.
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <nlohmann/json.hpp>
@@ -10,6 +11,8 @@
 
 #include "dvslam/core/stats.hpp"
 #include "dvslam/vision/calibration.hpp"
+#include "dvslam/sim/renderer.hpp"
+#include "dvslam/sim/world.hpp"
 #include "dvslam/vision/frontend.hpp"
 #include "tool.hpp"
 
@@ -22,6 +25,7 @@ struct Source {
   std::string name;
   vision::StereoCalibration calib;
   std::vector<std::pair<cv::Mat, cv::Mat>> frames;  // cycled if fewer than requested
+  std::vector<core::Isometry3> T_prev_curr;          // per frame (rendered worlds), else identity
 };
 
 /// Scale a rectified pair to the target height, centre-crop the width around the principal point, and
@@ -58,7 +62,10 @@ nlohmann::json run(const Source& s, const vision::StereoFrontendOptions& opts, i
   for (int k = 0; k < frames + warmup; ++k) {
     const auto& [l, r] = s.frames[static_cast<std::size_t>(k) % s.frames.size()];
     const double c0 = thread_cpu_ms();
-    auto f = fe.process(l, r, static_cast<core::TimeNs>(k) * 50'000'000);
+    const std::size_t i = static_cast<std::size_t>(k) % s.frames.size();
+    const core::Isometry3 T = i < s.T_prev_curr.size() && i > 0 ? s.T_prev_curr[i] : core::Isometry3::Identity();
+    if (i == 0 && k > 0) fe.reset();  // cycling restarts the sequence
+    auto f = fe.process(l, r, static_cast<core::TimeNs>(k) * 50'000'000, T);
     const double cpu_ms = thread_cpu_ms() - c0;
     if (!f) throw std::runtime_error(f.error().kind + ": " + f.error().detail);
     if (k < warmup) continue;
@@ -97,6 +104,20 @@ nlohmann::json run(const Source& s, const vision::StereoFrontendOptions& opts, i
   j["features_median"] = core::median(nfeat);
   j["stereo_points_median"] = core::median(npts);
   j["tracked_median"] = core::median(ncont);
+  // Baseline in the same run: OpenCV SIFT (detect + describe) on both images of the same frames.
+  cv::setNumThreads(0);
+  auto sift = cv::SIFT::create();
+  std::vector<double> sift_ms;
+  for (std::size_t k = 0; k < s.frames.size() && k < 20; ++k) {
+    std::vector<cv::KeyPoint> kp;
+    cv::Mat d;
+    const double c0 = thread_cpu_ms();
+    sift->detectAndCompute(s.frames[k].first, cv::noArray(), kp, d);
+    sift->detectAndCompute(s.frames[k].second, cv::noArray(), kp, d);
+    sift_ms.push_back(thread_cpu_ms() - c0);
+  }
+  j["sift_both_images_cpu_ms_median"] = core::median(sift_ms);
+  j["cpu_ratio_vs_sift_both_images"] = core::median(cpu) / core::median(sift_ms);
   return j;
 }
 
@@ -144,6 +165,30 @@ int run_frontend(const FrontendArgs& a) {
       s.frames.emplace_back(l, r);
     }
     if (s.frames.empty()) throw std::runtime_error("no EuRoC stereo frames under " + a.euroc);
+    std::cerr << "[features] front-end on " << s.name << ", " << a.frames << " frames ...\n";
+    out.push_back(run(s, opts, a.frames));
+    std::cerr << "[features]   " << out.back().dump() << "\n";
+  }
+  if (!a.world.empty()) {
+    // Consecutive frames of a rendered world (already rectified), with the true motion between them.
+    auto world = sim::World::load(a.world);
+    sim::StereoRenderer ren(world);
+    Source s;
+    const auto& rig = world->rig();
+    s.calib.left = rig.left;
+    s.calib.right = rig.left;
+    s.calib.T_R_L.translation() = Eigen::Vector3d(-rig.baseline, 0, 0);
+    s.calib.T_B_L = rig.T_B_C;
+    s.calib.rectified = true;
+    s.name = "world " + world->name() + " rendered";
+    const double dt = 1.0 / world->camera_rate_hz();
+    core::Isometry3 T_W_B_prev = core::Isometry3::Identity();
+    for (int k = 0; k < a.frames; ++k) {
+      const auto f = ren.render(core::from_seconds(a.world_start_s + k * dt));
+      s.frames.emplace_back(f.left, f.right);
+      s.T_prev_curr.push_back(k == 0 ? core::Isometry3::Identity() : core::Isometry3(T_W_B_prev.inverse() * f.T_W_B));
+      T_W_B_prev = f.T_W_B;
+    }
     std::cerr << "[features] front-end on " << s.name << ", " << a.frames << " frames ...\n";
     out.push_back(run(s, opts, a.frames));
     std::cerr << "[features]   " << out.back().dump() << "\n";

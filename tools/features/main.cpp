@@ -64,6 +64,8 @@ int main(int argc, char** argv) {
   fe->add_option("--size", f.size, "WxH: scale the pair to this height and centre-crop to this width (e.g. 640x480)");
   fe->add_option("--euroc", f.euroc, "a EuRoC mav0 directory: process its stereo sequence")
       ->check(CLI::ExistingDirectory);
+  fe->add_option("--world", f.world, "a synthetic world (e.g. office_loop): consecutive rendered frames (640x480)");
+  fe->add_option("--world-start", f.world_start_s, "--world: first frame time (s)")->capture_default_str()->check(CLI::NonNegativeNumber);
   fe->add_option("--frames", f.frames, "frames timed per input")->capture_default_str()->check(CLI::Range(1, 100000));
   fe->add_option("--config", f.config, "front-end options YAML")->check(CLI::ExistingFile);
   fe->add_option("--out", f.out, "output JSON")->capture_default_str();
@@ -84,8 +86,8 @@ int main(int argc, char** argv) {
       return run_stereo(s);
     }
     if (*fe) {
-      if (fpair.empty() && f.euroc.empty()) {
-        std::cerr << "dvslam-features frontend: give --pair L R --calib FILE and/or --euroc DIR\n";
+      if (fpair.empty() && f.euroc.empty() && f.world.empty()) {
+        std::cerr << "dvslam-features frontend: give --pair L R --calib FILE, --euroc DIR and/or --world NAME\n";
         return 2;
       }
       if (!fpair.empty()) {

@@ -35,6 +35,8 @@ struct FrontendArgs {
   std::string left, right, calib, config;
   std::string size;   // WxH: resize + centre-crop the pair (and its calibration) to this size
   std::string euroc;  // a EuRoC mav0 directory: run its stereo sequence
+  std::string world;  // a synthetic world (built-in name or YAML): render consecutive frames
+  double world_start_s{2.0};
   int frames{30};
   std::string out{"out/bench/frontend.json"};
 };

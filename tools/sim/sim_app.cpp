@@ -38,6 +38,9 @@ struct Config {
   // --world / --sequence
   vision::StereoFrontendOptions frontend = offline::OfflineOptions::default_frontend_options();
   estimation::SlamPipelineOptions pipeline;
+  /// --world / --sequence: known ids (track ids) are gated unless `filter: gate_known_ids` says otherwise
+  /// (front-end tracks carry wrong associations; one 20-px outlier drags an ungated EKF).
+  bool world_gate_known_ids{true};
 };
 
 std::vector<std::string> resolve_filters(const std::vector<std::string>& requested, const FilterRegistry& reg) {
@@ -80,6 +83,7 @@ Config load_config(const SimAppOptions& opt, const FilterRegistry& reg) {
   }
   if (c.root.has("filter")) {
     auto n = c.root.child("filter");
+    if (n.has("gate_known_ids")) c.world_gate_known_ids = false;  // the config decides
     estimation::load_filter_options(n, c.common);
   }
   if (c.root.has("mrclam")) {
@@ -308,8 +312,16 @@ int run_world(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg) 
   o.frontend = cfg.frontend;
   o.pipeline = cfg.pipeline;
   o.filter = cfg.common;
+  if (cfg.world_gate_known_ids) o.filter.gate_known_ids = true;
   o.make_filter = [&](const std::string& kind, std::shared_ptr<const estimation::MeasurementModel> model) {
-    return create_filter(cfg, reg, kind, std::move(model), cfg.common);
+    // SVSF / ASVSF default to the covariance-weighted pseudo-inverse on visual runs (a config section
+    // of the filter's name replaces the default): with the Moore–Penrose H⁺ a measurement corrects
+    // pose and landmark alike, and the runs drift (ASVSF: 10 m RMSE on office_loop).
+    if ((kind == "svsf" || kind == "asvsf") && !cfg.root.has(kind)) {
+      core::ConfigNode section = core::ConfigNode::from_string("pinv: covariance\n", "<visual default>");
+      return reg.create(kind, std::move(model), o.filter, &section);
+    }
+    return create_filter(cfg, reg, kind, std::move(model), o.filter);
   };
   offline::OfflineRunner runner(o);
   const std::string what = opt.sequence.empty() ? "world " + o.world : "sequence " + opt.sequence;
