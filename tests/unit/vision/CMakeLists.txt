@@ -13,3 +13,8 @@ add_dependencies(test_features_tool dvslam_features_tool)
 dvslam_gtest(test_vision_world
   SOURCES test_world_frontend.cpp
   LIBS dvslam::vision dvslam::sim)
+
+# The offline runner (tools/offline: renderer → front-end → SlamPipeline → metrics) on a few seconds.
+dvslam_gtest(test_offline_runner
+  SOURCES test_offline_runner.cpp
+  LIBS dvslam::offline)

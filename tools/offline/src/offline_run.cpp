@@ -211,7 +211,15 @@ core::Result<OfflineResult> OfflineRunner::run() {
   popt.observation = opt_.mono ? estimation::SlamPipelineOptions::ObservationKind::kMonoPixel
                                : estimation::SlamPipelineOptions::ObservationKind::kStereoPoint;
   for (const auto& kind : opt_.filters) {
-    auto f = opt_.make_filter ? opt_.make_filter(kind, model) : reg.create(kind, model, opt_.filter);
+    std::unique_ptr<estimation::SlamFilter> f;
+    if (opt_.make_filter) {
+      f = opt_.make_filter(kind, model);
+    } else if (kind == "svsf" || kind == "asvsf") {
+      core::ConfigNode section = core::ConfigNode::from_string("pinv: covariance\n", "<offline default>");
+      f = reg.create(kind, model, opt_.filter, &section);
+    } else {
+      f = reg.create(kind, model, opt_.filter);
+    }
     if (!f) return core::make_error("config", "offline: the filter factory returned nothing for '" + kind + "'");
     if (opt_.mono) {
       if (auto* cf = dynamic_cast<estimation::CovarianceSlamFilter*>(f.get()))

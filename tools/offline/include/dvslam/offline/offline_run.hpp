@@ -80,8 +80,11 @@ struct OfflineOptions {
   std::optional<estimation::OdometryIntegratorOptions> integrator;
   vision::StereoFrontendOptions frontend = default_frontend_options();
   estimation::SlamPipelineOptions pipeline;
-  estimation::FilterOptions filter;
-  FilterFactory make_filter;  ///< empty: estimation::builtin_filters()
+  /// Default: known ids (track ids) gated (front-end tracks carry a few wrong associations).
+  estimation::FilterOptions filter = default_filter_options();
+  /// Empty: estimation::builtin_filters(), SVSF / ASVSF with `pinv: covariance` (the covariance-weighted
+  /// pseudo-inverse: with the Moore–Penrose H⁺ their visual runs drift).
+  FilterFactory make_filter;
   /// Initial pose covariance (the pose itself is the ground truth at the first frame).
   Eigen::Matrix3d P0{Eigen::Vector3d(1e-6, 1e-6, 1e-8).asDiagonal()};
   /// Map error against the true surface points every this many frames (0: only at the end).
@@ -92,6 +95,11 @@ struct OfflineOptions {
 
   /// The front-end defaults of offline and live runs on rendered worlds (bounded map; see .cpp).
   static vision::StereoFrontendOptions default_frontend_options();
+  static estimation::FilterOptions default_filter_options() {
+    estimation::FilterOptions f;
+    f.gate_known_ids = true;
+    return f;
+  }
 };
 
 /// What one filter did at one frame.
