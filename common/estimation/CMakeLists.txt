@@ -4,6 +4,7 @@ dvslam_library(estimation
     src/chi2.cpp
     src/eif.cpp
     src/measurement_models.cpp
+    src/inverse_depth_model.cpp
     src/motion_model.cpp
     src/seif.cpp
     src/slam_pipeline.cpp

@@ -125,6 +125,7 @@ RunSummary Evaluator::summarize() const {
   s.frontend_hop_ms_p99 = core::percentile(fe, 0.99);
   s.estimator_hop_ms_p50 = core::percentile(es, 0.5);
   s.estimator_hop_ms_p99 = core::percentile(es, 0.99);
+  s.statuses = status_;
   if (auto it = status_.find(camera_service_); it != status_.end()) s.frames_published = it->second.processed;
   if (auto it = status_.find(frontend_service_); it != status_.end()) s.frames_processed = it->second.processed;
   return s;

@@ -39,6 +39,13 @@ std::string summary_json(const RunSummary& s, const std::vector<ServiceReport>& 
                {"capture_to_features_ms_p99", num(s.frontend_hop_ms_p99)},
                {"features_to_pose_ms_p50", num(s.estimator_hop_ms_p50)},
                {"features_to_pose_ms_p99", num(s.estimator_hop_ms_p99)}};
+  j["status"] = nlohmann::json::object();
+  for (const auto& [name, st] : s.statuses) {
+    nlohmann::json c = nlohmann::json::object();
+    for (const auto& [k, v] : st.counters) c[k] = v;
+    j["status"][name] = {{"received", st.received}, {"processed", st.processed}, {"dropped", st.dropped}, {"rejected", st.rejected},
+                         {"counters", c}};
+  }
   j["services"] = nlohmann::json::array();
   for (const auto& r : services) {
     j["services"].push_back({{"name", r.name},

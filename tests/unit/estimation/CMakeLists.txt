@@ -22,3 +22,8 @@ dvslam_gtest(test_estimation_seif_accuracy
   SOURCES test_seif_accuracy.cpp
   LIBS dvslam::estimation dvslam::sim_paper dvslam::datasets_mrclam dvslam::eval
   LABELS accuracy TIMEOUT 900)
+
+# Monocular inverse-depth models (§4.2) and the filters on pixel observations.
+dvslam_gtest(test_estimation_mono
+  SOURCES test_inverse_depth.cpp
+  LIBS dvslam::estimation)

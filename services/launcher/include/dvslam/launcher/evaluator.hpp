@@ -32,6 +32,9 @@ struct RunSummary {
   /// Per hop: capture → features published (image transport + front-end), features published → pose
   /// received (feature transport + estimator + pose transport), over every estimator.
   double frontend_hop_ms_p50{0}, frontend_hop_ms_p99{0}, estimator_hop_ms_p50{0}, estimator_hop_ms_p99{0};
+  /// The last ServiceStatus of every service seen on rt/dvslam/status (received/processed/dropped/
+  /// rejected and the named counters, e.g. rejected.nan).
+  std::map<std::string, core::ServiceStatus> statuses;
 };
 
 class Evaluator {
