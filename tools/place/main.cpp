@@ -1,8 +1,9 @@
 // dvslam-place: the place-recognition vocabulary and database from the command line (ALGORITHMS.md §9).
-//   train  --images DIR... --out vocab.pb [--k 10 --levels 5 --detector kaze|akaze]
+//   train  --images DIR... | --world NAME  --out vocab.pb [--k 10 --levels 5 --detector surf|kaze|akaze]
 //   info   FILE [--vocab vocab.pb]
 //   query  --vocab vocab.pb --images DIR... [--top 5 --gap 20]     (image retrieval, unverified: no depth)
-//   bench  --images DIR... --out place.json [--keyframes 1000]
+//   eval   --world NAME --vocab vocab.pb [--out eval.json]         (precision/recall/timing + loop closure)
+//   bench  --images DIR... | --world NAME  --out place.json [--keyframes 1000]
 // JSON results on stdout (or --out), progress on stderr.
 #include <unistd.h>
 #include <CLI/CLI.hpp>
@@ -15,6 +16,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "bench.hpp"
+#include "eval.hpp"
+#include "world_frames.hpp"
 #include "dvslam/core/stats.hpp"
 #include "dvslam/persist/file.hpp"
 #include "dvslam/place/database.hpp"
@@ -49,42 +52,75 @@ int emit(const nlohmann::json& j, const std::string& out) {
 
 struct TrainArgs {
   std::vector<std::string> images;
+  std::string world;
+  double rate_hz{2.0};
+  int laps{0};
   std::string out;
-  std::string detector{"kaze"};
+  std::string detector{place::default_extractor()};
   int k{10}, levels{5}, iterations{10}, max_features{1000}, max_images{0};
   std::uint64_t seed{1};
 };
 
 int cmd_train(const TrainArgs& a) {
-  auto files = place::list_images(a.images);
-  if (!files) return fail(files.error());
-  if (files->empty()) return fail(core::make_error("io", "no images under the given paths"));
-  if (a.max_images > 0 && static_cast<int>(files->size()) > a.max_images) {
-    // an even subsample over the sequence, not its first frames
-    std::vector<std::string> sub;
-    for (int i = 0; i < a.max_images; ++i)
-      sub.push_back((*files)[static_cast<std::size_t>(i) * files->size() / static_cast<std::size_t>(a.max_images)]);
-    *files = sub;
-  }
+  if (a.images.empty() == a.world.empty()) return fail(core::make_error("usage", "give either --images or --world"));
   auto ex = place::make_extractor(a.detector, a.max_features);
   if (!ex) return fail(ex.error());
   std::vector<std::vector<core::Descriptor>> per_image;
-  std::size_t total = 0, unreadable = 0;
+  std::size_t total = 0, unreadable = 0, sources = 0;
   const auto t0 = Clock::now();
-  for (std::size_t i = 0; i < files->size(); ++i) {
-    const cv::Mat im = cv::imread((*files)[i], cv::IMREAD_GRAYSCALE);
-    if (im.empty()) {
-      ++unreadable;
-      std::fprintf(stderr, "dvslam-place: skipping unreadable image %s\n", (*files)[i].c_str());
-      continue;
+  nlohmann::json source;
+  if (!a.world.empty()) {
+    // Left images of the world rendered along its trajectory at --rate (both laps unless --laps).
+    place::tool::WorldFrameOptions wo;
+    wo.world = a.world;
+    wo.rate_hz = a.rate_hz;
+    if (a.laps > 0) wo.laps = a.laps;
+    wo.frontend = false;
+    std::shared_ptr<const sim::World> world;
+    std::size_t n_frames = 0;
+    auto st = place::tool::for_each_world_frame(
+        wo,
+        [&](place::tool::WorldFrame& wf) {
+          if (n_frames == 0 && world) n_frames = place::tool::world_frame_times(*world, a.rate_hz).size();
+          auto f = (*ex)(wf.left);
+          total += f.descriptors.size();
+          per_image.push_back(std::move(f.descriptors));
+          ++sources;
+          std::fprintf(stderr, "\r[train] %s: rendered frame %zu/%zu (t = %.1f s), %zu descriptors",
+                       a.detector.c_str(), wf.index + 1, n_frames, core::to_seconds(wf.t_ns), total);
+          return a.max_images <= 0 || static_cast<int>(sources) < a.max_images;
+        },
+        &world);
+    std::fprintf(stderr, "\n");
+    if (!st) return fail(st.error());
+    source = {{"world", world->name()}, {"rate_hz", a.rate_hz}, {"laps", world->trajectory().laps()}};
+  } else {
+    auto files = place::list_images(a.images);
+    if (!files) return fail(files.error());
+    if (files->empty()) return fail(core::make_error("io", "no images under the given paths"));
+    if (a.max_images > 0 && static_cast<int>(files->size()) > a.max_images) {
+      // an even subsample over the sequence, not its first frames
+      std::vector<std::string> sub;
+      for (int i = 0; i < a.max_images; ++i)
+        sub.push_back((*files)[static_cast<std::size_t>(i) * files->size() / static_cast<std::size_t>(a.max_images)]);
+      *files = sub;
     }
-    auto f = (*ex)(im);
-    total += f.descriptors.size();
-    per_image.push_back(std::move(f.descriptors));
-    std::fprintf(stderr, "\r[train] %s: %zu/%zu images, %zu descriptors", a.detector.c_str(), i + 1, files->size(),
-                 total);
+    for (std::size_t i = 0; i < files->size(); ++i) {
+      const cv::Mat im = cv::imread((*files)[i], cv::IMREAD_GRAYSCALE);
+      if (im.empty()) {
+        ++unreadable;
+        std::fprintf(stderr, "dvslam-place: skipping unreadable image %s\n", (*files)[i].c_str());
+        continue;
+      }
+      auto f = (*ex)(im);
+      total += f.descriptors.size();
+      per_image.push_back(std::move(f.descriptors));
+      std::fprintf(stderr, "\r[train] %s: %zu/%zu images, %zu descriptors", a.detector.c_str(), i + 1,
+                   files->size(), total);
+    }
+    std::fprintf(stderr, "\n");
+    source = {{"images", a.images}};
   }
-  std::fprintf(stderr, "\n");
   const double extract_s = ms_since(t0) / 1000;
   place::VocabularyOptions o;
   o.branching = a.k;
@@ -101,6 +137,7 @@ int cmd_train(const TrainArgs& a) {
   const double train_s = ms_since(t1) / 1000;
   if (auto s = v->save(a.out); !s) return fail(s.error());
   return emit({{"out", a.out},
+               {"source", source},
                {"images", per_image.size()},
                {"unreadable_images", unreadable},
                {"descriptors", total},
@@ -176,7 +213,7 @@ int cmd_info(const std::string& path, const std::string& vocab_path) {
 struct QueryArgs {
   std::string vocab;
   std::vector<std::string> images;
-  std::string detector{"kaze"};
+  std::string detector{place::default_extractor()};
   int max_features{1000}, top{5}, gap{20};
   std::string save_db;
 };
@@ -236,12 +273,18 @@ int cmd_query(const QueryArgs& a) {
 int main(int argc, char** argv) {
   CLI::App app{
       "dvslam-place: train, inspect, query and benchmark the place-recognition vocabulary and database "
-      "(ALGORITHMS.md §9). Descriptors: KAZE-family 64-D float M-SURF (stand-in for our SURF)."};
+      "(ALGORITHMS.md §9). Descriptors: our 64-D U-SURF (common/vision) by default."};
   app.require_subcommand(1);
 
   TrainArgs ta;
   auto* train = app.add_subcommand("train", "train a vocabulary tree (hierarchical k-means) on images");
-  train->add_option("--images", ta.images, "image directories (searched recursively) or files")->required();
+  train->add_option("--images", ta.images, "image directories (searched recursively) or files");
+  train->add_option("--world", ta.world,
+                    "or: render the left images of a synthetic world (built-in name, e.g. office_loop, or YAML path)");
+  train->add_option("--rate", ta.rate_hz, "--world: frames per second of the trajectory")
+      ->capture_default_str()
+      ->check(CLI::Range(0.01, 100.0));
+  train->add_option("--laps", ta.laps, "--world: laps (0 = the world's)")->capture_default_str()->check(CLI::Range(0, 100));
   train->add_option("--out", ta.out, "output vocabulary file")->required();
   train->add_option("--k", ta.k, "branching factor")->capture_default_str()->check(CLI::Range(2, 255));
   train->add_option("--levels", ta.levels, "depth L")->capture_default_str()->check(CLI::Range(1, 16));
@@ -252,13 +295,15 @@ int main(int argc, char** argv) {
   train
       ->add_option(
           "--detector", ta.detector,
-          "descriptor source: kaze (cv::KAZE, ~1 s/frame) or akaze (AKAZE detector, same M-SURF descriptor, faster)")
+          "descriptor source: surf (ours, U-SURF, as the front-end), kaze (cv::KAZE, ~1 s/frame) or akaze (AKAZE "
+          "detector, KAZE's M-SURF descriptor)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"kaze", "akaze"}));
+      ->check(CLI::IsMember(place::extractor_names()));
   train->add_option("--max-features", ta.max_features, "strongest features kept per image")
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));
-  train->add_option("--max-images", ta.max_images, "use at most this many images, evenly spread (0 = all)")
+  train->add_option("--max-images", ta.max_images,
+                    "use at most this many images, evenly spread (--world: the first ones; 0 = all)")
       ->capture_default_str();
 
   std::string info_path, info_vocab;
@@ -272,11 +317,40 @@ int main(int argc, char** argv) {
   query->add_option("--images", qa.images, "image directories or files, in sequence order")->required();
   query->add_option("--detector", qa.detector, "descriptor source (must match the vocabulary)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"kaze", "akaze"}));
+      ->check(CLI::IsMember(place::extractor_names()));
   query->add_option("--max-features", qa.max_features, "strongest features kept per image")->capture_default_str();
   query->add_option("--top", qa.top, "results per image")->capture_default_str();
   query->add_option("--gap", qa.gap, "the last N images are never reported")->capture_default_str();
   query->add_option("--save-db", qa.save_db, "save the database built from the images");
+
+  place::tool::EvalOptions eo;
+  std::string eval_out;
+  double eval_yaw_deg = 30.0;
+  bool eval_no_objects = false;
+  int eval_laps = 0;
+  auto* evalc = app.add_subcommand(
+      "eval",
+      "render a world, run the stereo front-end, query the place database with every frame and judge the answers "
+      "against the ground truth (precision, recall, query time against the database size)");
+  evalc->add_option("--world", eo.frames.world, "built-in world name or YAML path")->capture_default_str();
+  evalc->add_option("--vocab", eo.vocabulary, "vocabulary file (surf64; dvslam-place train)")->required();
+  evalc->add_option("--config", eo.config, "YAML with the database options (PlaceDatabaseOptions keys)");
+  evalc->add_option("--rate", eo.frames.rate_hz, "frames per second (0 = the world's camera rate)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 100.0));
+  evalc->add_option("--laps", eval_laps, "laps (0 = the world's)")->capture_default_str()->check(CLI::Range(0, 100));
+  evalc->add_flag("--no-moving-objects", eval_no_objects, "render without the moving objects");
+  evalc->add_option("--keyframe-every", eo.keyframe_every, "every n-th frame becomes a keyframe")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
+  evalc->add_option("--revisit-distance", eo.revisit.distance_m, "revisit: within this distance (m)")
+      ->capture_default_str();
+  evalc->add_option("--revisit-yaw", eval_yaw_deg, "revisit: and this heading difference (deg)")->capture_default_str();
+  evalc->add_option("--max-frames", eo.frames.max_frames, "stop after this many frames (0 = all)")->capture_default_str();
+  evalc->add_option("--noise", eo.frames.noise_sigma, "render pixel noise (gray levels)")->capture_default_str();
+  evalc->add_option("--figures", eo.figures_dir, "write PNG figures into this directory");
+  evalc->add_option("--records", eo.records_csv, "write the per-query records (CSV)");
+  evalc->add_option("--out", eval_out, "JSON output file (default: stdout)");
 
   place::tool::BenchOptions bo;
   std::string bench_out;
@@ -288,7 +362,7 @@ int main(int argc, char** argv) {
   bench->add_option("--out", bench_out, "JSON output file (default: stdout)");
   bench->add_option("--detector", bo.detector, "descriptor source")
       ->capture_default_str()
-      ->check(CLI::IsMember({"kaze", "akaze"}));
+      ->check(CLI::IsMember(place::extractor_names()));
   bench->add_option("--keyframes", bo.keyframes, "keyframes in the database")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));
@@ -309,6 +383,14 @@ int main(int argc, char** argv) {
     if (*train) return cmd_train(ta);
     if (*info) return cmd_info(info_path, info_vocab);
     if (*query) return cmd_query(qa);
+    if (*evalc) {
+      eo.revisit.yaw_rad = eval_yaw_deg * M_PI / 180.0;
+      if (eval_laps > 0) eo.frames.laps = eval_laps;
+      if (eval_no_objects) eo.frames.moving_objects = false;
+      auto r = place::tool::run_place_eval(eo);
+      if (!r) return fail(r.error());
+      return emit(*r, eval_out);
+    }
     if (*bench) {
       auto r = place::tool::run_bench(bo);
       std::error_code ec;

@@ -54,7 +54,38 @@ DescriptorExtractor make_akaze_msurf_extractor(const KazeOptions& options) {
   };
 }
 
+DescriptorExtractor make_surf_extractor(const vision::SurfOptions& options) {
+  return [options](const cv::Mat& gray) {
+    ExtractedFeatures out;
+    if (gray.empty() || gray.type() != CV_8UC1) return out;
+    vision::SurfOptions o = options;
+    o.threads = 1;  // a tool that wants parallelism runs one extractor per thread
+    vision::Surf surf(o);
+    auto r = surf.detect_and_describe(gray);
+    if (!r) return out;
+    out.keypoints.reserve(r->size());
+    out.descriptors.reserve(r->size());
+    out.laplacian.reserve(r->size());
+    for (std::size_t i = 0; i < r->size(); ++i) {
+      const vision::Keypoint& k = r->keypoints[i];
+      const core::Descriptor& d = r->descriptors[i];
+      if (!std::all_of(d.begin(), d.end(), [](float x) { return std::isfinite(x); })) continue;
+      out.keypoints.emplace_back(cv::Point2f(k.x, k.y), k.scale, k.orientation, k.response, k.octave);
+      out.descriptors.push_back(d);
+      out.laplacian.push_back(k.laplacian);
+    }
+    return out;
+  };
+}
+
+std::vector<std::string> extractor_names() { return {"surf", "kaze", "akaze"}; }
+
 core::Result<DescriptorExtractor> make_extractor(const std::string& name, int max_features) {
+  if (name == "surf") {
+    vision::SurfOptions o;
+    o.max_features = max_features;
+    return make_surf_extractor(o);
+  }
   if (name == "kaze") {
     KazeOptions o;
     o.max_features = max_features;
@@ -66,7 +97,7 @@ core::Result<DescriptorExtractor> make_extractor(const std::string& name, int ma
     return make_akaze_msurf_extractor(o);
   }
   return core::make_error("unknown_detector",
-                          "unknown detector '" + name + "' (available: kaze, akaze; surf arrives with common/vision)");
+                          "unknown detector '" + name + "' (available: surf, kaze, akaze)");
 }
 
 std::string descriptor_type_of(const std::string& extractor_name) {
@@ -113,7 +144,7 @@ core::FeatureFrame to_feature_frame(const ExtractedFeatures& f, std::uint64_t fr
     x.v = f.keypoints[i].pt.y;
     x.scale = f.keypoints[i].size;
     x.response = f.keypoints[i].response;
-    x.laplacian = 0;  // KAZE gives no Laplacian sign
+    x.laplacian = f.laplacian.size() == f.descriptors.size() ? f.laplacian[i] : 0;  // KAZE gives no sign
     x.descriptor = f.descriptors[i];
     x.track_id = frame_index * 100000 + i;
     fr.features.push_back(x);

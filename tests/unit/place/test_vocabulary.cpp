@@ -220,7 +220,7 @@ TEST(VocabularyFile, RoundTripGivesIdenticalQuantization) {
   ASSERT_TRUE(l) << l.error().detail;
   EXPECT_EQ(l->fingerprint(), v->fingerprint());
   EXPECT_EQ(l->num_words(), v->num_words());
-  EXPECT_EQ(l->descriptor_type(), "kaze64");
+  EXPECT_EQ(l->descriptor_type(), "surf64");
   EXPECT_EQ(l->training_images(), 30u);
   std::mt19937_64 rng(11);
   for (int i = 0; i < 500; ++i) {
@@ -277,7 +277,7 @@ TEST(VocabularyFile, TruncatedBitFlippedAndInconsistentFilesAreRejected) {
 
 // Real images, KAZE-family (M-SURF) 64-D stand-in for SURF: a EuRoC frame retrieves its neighbour frame before any
 // KITTI frame.
-TEST(VocabularyRealImages, KazeRetrievalOnEurocAndKitti) {
+TEST(VocabularyRealImages, SurfRetrievalOnEurocAndKitti) {
   auto euroc = list_images({test::data_path("euroc_v101_micro/mav0/cam0/data")});
   auto kitti = list_images({test::data_path("kitti_snippets/seq06_pyslam")});
   ASSERT_TRUE(euroc && kitti);
@@ -286,13 +286,13 @@ TEST(VocabularyRealImages, KazeRetrievalOnEurocAndKitti) {
   for (const auto& p : *kitti)
     if (p.find("color") == std::string::npos && p.find("-R") == std::string::npos) kitti_gray.push_back(p);
   ASSERT_GE(kitti_gray.size(), 4u);
-  KazeOptions ko;
-  ko.max_features = 300;
-  const auto kaze = make_akaze_msurf_extractor(ko);  // same M-SURF descriptor as KAZE, faster detector
+  vision::SurfOptions so;
+  so.max_features = 300;
+  const auto surf = make_surf_extractor(so);  // our U-SURF, the default descriptor source
   auto describe = [&](const std::string& p) {
     const cv::Mat im = cv::imread(p, cv::IMREAD_GRAYSCALE);
     EXPECT_FALSE(im.empty()) << p;
-    return kaze(im).descriptors;
+    return surf(im).descriptors;
   };
   // train on EuRoC frames 0, 10, .., 50 and 2 KITTI frames; query EuRoC frame 61 against {60, KITTI 3, KITTI 4}
   std::vector<std::vector<Descriptor>> train;
@@ -326,17 +326,28 @@ TEST(VocabularyRealImages, KazeRetrievalOnEurocAndKitti) {
 namespace dvslam::place {
 namespace {
 
-TEST(Extractor, KazeAndAkazeGiveUnitNorm64DDescriptors) {
+TEST(Extractor, SurfKazeAndAkazeGiveUnitNorm64DDescriptors) {
   cv::Mat im = cv::imread(test::data_path("kitti_snippets/seq00_slambook2/000001.png"), cv::IMREAD_GRAYSCALE);
   ASSERT_FALSE(im.empty());
   cv::resize(im, im, cv::Size(), 0.5, 0.5);  // keep KAZE quick
-  for (const std::string name : {"kaze", "akaze"}) {
+  EXPECT_EQ(extractor_names(), (std::vector<std::string>{"surf", "kaze", "akaze"}));
+  EXPECT_EQ(std::string(default_extractor()), "surf");
+  for (const std::string& name : extractor_names()) {
     auto ex = make_extractor(name, 200);
     ASSERT_TRUE(ex);
     const auto f = (*ex)(im);
     EXPECT_GT(f.descriptors.size(), 50u) << name;
     EXPECT_LE(f.descriptors.size(), 200u) << name;
     EXPECT_EQ(f.descriptors.size(), f.keypoints.size());
+    if (name == "surf") {  // SURF carries the Laplacian sign into the FeatureFrame
+      ASSERT_EQ(f.laplacian.size(), f.descriptors.size());
+      EXPECT_TRUE(std::all_of(f.laplacian.begin(), f.laplacian.end(), [](std::int8_t l) { return l == 1 || l == -1; }));
+      const auto fr = to_feature_frame(f, 3, 0);
+      ASSERT_EQ(fr.features.size(), f.descriptors.size());
+      for (std::size_t i = 0; i < fr.features.size(); ++i) EXPECT_EQ(fr.features[i].laplacian, f.laplacian[i]);
+    } else {
+      EXPECT_TRUE(f.laplacian.empty());
+    }
     for (const auto& d : f.descriptors) {
       float n = 0;
       for (float x : d) n += x * x;
@@ -347,6 +358,7 @@ TEST(Extractor, KazeAndAkazeGiveUnitNorm64DDescriptors) {
   }
   EXPECT_EQ(make_extractor("sift", 10).error().kind, "unknown_detector");
   EXPECT_EQ(descriptor_type_of("akaze"), "msurf64");
+  EXPECT_EQ(descriptor_type_of("surf"), "surf64");
   EXPECT_EQ(list_images({"/nonexistent/dir"}).error().kind, "io");
 }
 

@@ -1,9 +1,11 @@
 #pragma once
 /// Pluggable descriptor sources for training and tests: a function from an 8-bit grayscale image to
-/// keypoints + 64-D float descriptors. Until the project's SURF (common/vision) is available, the stand-in
-/// is OpenCV's KAZE with extended = false, whose descriptor is 64-D float, unit-norm and built like
-/// SURF's (M-SURF: Σdx, Σdy, Σ|dx|, Σ|dy| over 4×4 sub-regions) on a nonlinear scale space. A vocabulary
-/// records its descriptor type, so a KAZE tree is never mistaken for a SURF one.
+/// keypoints + 64-D float descriptors. The default is the project's SURF (common/vision, `vision::Surf`,
+/// U-SURF: upright, as the stereo front-end runs it, §7), descriptor type "surf64". The phase-1
+/// stand-ins remain for comparison: OpenCV's KAZE with extended = false (64-D float, unit-norm, built
+/// like SURF's M-SURF: Σdx, Σdy, Σ|dx|, Σ|dy| over 4×4 sub-regions, on a nonlinear scale space) and the
+/// same descriptor on AKAZE's detector. A vocabulary records its descriptor type, so a KAZE tree is
+/// never mistaken for a SURF one.
 #include <functional>
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
@@ -12,12 +14,14 @@
 
 #include "dvslam/core/error.hpp"
 #include "dvslam/core/messages.hpp"
+#include "dvslam/vision/surf.hpp"
 
 namespace dvslam::place {
 
 struct ExtractedFeatures {
   std::vector<cv::KeyPoint> keypoints;        ///< pixel coordinates (px), size = scale (px), response
   std::vector<core::Descriptor> descriptors;  ///< unit-norm 64-D
+  std::vector<std::int8_t> laplacian;         ///< per feature ±1 (SURF: sign of the Hessian trace); empty: unknown
 };
 
 /// Image (CV_8UC1) → features. Must not throw on valid 8-bit input; an empty image gives no features.
@@ -37,7 +41,17 @@ DescriptorExtractor make_kaze_extractor(const KazeOptions& options = {});
 /// (cv::AKAZE::DESCRIPTOR_KAZE_UPRIGHT): 5-10× faster than KAZE, used by the tests and the benchmark.
 DescriptorExtractor make_akaze_msurf_extractor(const KazeOptions& options = {});
 
-/// By name: "kaze", "akaze" (phase 1; "surf" comes with common/vision). Errors: "unknown_detector".
+/// Our SURF (vision::Surf) with the given options (default: U-SURF, the front-end's settings). The
+/// keypoints carry the SURF scale as `size`, the response, and the octave; `laplacian` is filled.
+/// A vision::Surf is created per call (it keeps per-image buffers), so the extractor is reentrant.
+DescriptorExtractor make_surf_extractor(const vision::SurfOptions& options = {});
+
+/// The default extractor name ("surf").
+inline const char* default_extractor() { return "surf"; }
+/// Names make_extractor accepts.
+std::vector<std::string> extractor_names();
+
+/// By name: "surf" (default; U-SURF with max_features), "kaze", "akaze". Errors: "unknown_detector".
 core::Result<DescriptorExtractor> make_extractor(const std::string& name, int max_features);
 /// The descriptor_type string a vocabulary trained with extractor `name` records ("kaze" → "kaze64",
 /// "akaze" → "msurf64": both give M-SURF descriptors, on different detectors; "surf" → "surf64").

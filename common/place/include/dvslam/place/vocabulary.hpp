@@ -45,7 +45,7 @@ struct VocabularyOptions {
   int levels{5};                          ///< L, depth of the leaves, [1, 16]
   int iterations{10};                     ///< Lloyd iterations per node after k-means++ seeding, [1, 1000]
   std::uint64_t seed{1};                  ///< RNG seed: training is deterministic for a given seed and input
-  std::string descriptor_type{"kaze64"};  ///< what the descriptors are; stored, checked by users
+  std::string descriptor_type{"surf64"};  ///< what the descriptors are; stored, checked by users
 
   /// Keys: branching, levels, iterations, seed, descriptor_type.
   void load(core::ConfigNode& n);

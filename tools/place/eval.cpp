@@ -1,0 +1,331 @@
+#include "eval.hpp"
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <cmath>
+#include <map>
+
+#include "dvslam/core/config.hpp"
+#include "dvslam/core/stats.hpp"
+#include "dvslam/eval/plot.hpp"
+#include "dvslam/place/vocabulary.hpp"
+
+namespace dvslam::place::tool {
+namespace {
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+nlohmann::json times_of(const std::vector<double>& v) {
+  if (v.empty()) return {{"n", 0}};
+  return {{"n", v.size()},
+          {"p50_ms", core::median(v)},
+          {"p99_ms", core::percentile(v, 0.99)},
+          {"max_ms", core::percentile(v, 1.0)},
+          {"mean_ms", core::mean(v)}};
+}
+}  // namespace
+
+double planar_distance(const core::Pose2& a, const core::Pose2& b) { return std::hypot(a.x - b.x, a.y - b.y); }
+double yaw_difference(const core::Pose2& a, const core::Pose2& b) {
+  return std::abs(core::wrap_angle(a.theta - b.theta));
+}
+
+PlaceEvaluator::PlaceEvaluator(std::shared_ptr<const Vocabulary> vocabulary, PlaceDatabaseOptions db_options,
+                               int keyframe_every, RevisitOptions revisit)
+    : db_(std::move(vocabulary), std::move(db_options)), keyframe_every_(std::max(1, keyframe_every)),
+      revisit_(revisit) {}
+
+bool PlaceEvaluator::within(const core::Pose2& a, const core::Pose2& b) const {
+  return planar_distance(a, b) <= revisit_.distance_m && yaw_difference(a, b) <= revisit_.yaw_rad;
+}
+
+std::optional<core::PlaceMatch> PlaceEvaluator::on_frame(const core::FeatureFrame& frame, const core::Pose2& truth,
+                                                         const std::optional<core::Pose2>& estimate,
+                                                         const std::vector<std::uint64_t>& landmark_ids) {
+  if (last_truth_) path_length_ += planar_distance(*last_truth_, truth);
+  last_truth_ = truth;
+  QueryRecord r;
+  r.frame = frames_;
+  r.t_s = core::to_seconds(frame.header.stamp_ns);
+  r.database_size = db_.size();
+  r.truth = truth;
+  // Ground truth: is there a keyframe the database may report (its own gaps) within the revisit bounds?
+  const PlaceDatabaseOptions& o = db_.options();
+  const auto min_gap_ns = static_cast<core::TimeNs>(o.min_time_gap_s * 1e9);
+  const std::size_t N = kf_truth_.size();
+  for (std::size_t id = 0; id < N; ++id) {
+    const KeyframeTruth& k = kf_truth_[id];
+    if (N - id < static_cast<std::size_t>(o.min_keyframe_gap)) break;  // later ones are newer still
+    if (frame.header.stamp_ns - k.stamp_ns < min_gap_ns) continue;
+    if (o.min_travel_m > 0 && path_length_ - k.path_length < o.min_travel_m) continue;
+    if (within(truth, k.pose)) {
+      r.revisit = true;
+      break;
+    }
+  }
+  const auto t0 = Clock::now();
+  QueryResult q = db_.query_detailed(frame, estimate);
+  r.query_ms = ms_since(t0);
+  r.outcome = q.outcome;
+  if (q.match) {
+    r.reported = true;
+    r.keyframe_index = q.match->keyframe_index;
+    r.inliers = q.match->inliers;
+    // the entry of the matched keyframe (frame indices are increasing in the database)
+    for (std::size_t id = 0; id < db_.size(); ++id)
+      if (db_.frame_index(id) == q.match->keyframe_index) {
+        r.match_distance_m = planar_distance(truth, kf_truth_[id].pose);
+        r.match_yaw_rad = yaw_difference(truth, kf_truth_[id].pose);
+        r.correct = within(truth, kf_truth_[id].pose);
+        r.match_truth = kf_truth_[id].pose;
+        break;
+      }
+  }
+  if (frames_ % static_cast<std::size_t>(keyframe_every_) == 0) {
+    if (db_.add_keyframe(frame, estimate, landmark_ids))
+      kf_truth_.push_back({truth, frame.header.stamp_ns, path_length_});
+  }
+  ++frames_;
+  records_.push_back(r);
+  return std::move(q.match);
+}
+
+nlohmann::json PlaceEvaluator::summary() const {
+  std::size_t revisits = 0, reported = 0, correct = 0, recalled = 0, false_on_revisit = 0;
+  std::map<std::string, std::size_t> outcomes;
+  std::vector<double> all_ms, ms_1000;
+  double worst_distance = 0, worst_yaw = 0;
+  nlohmann::json false_positives = nlohmann::json::array();
+  for (const auto& r : records_) {
+    ++outcomes[r.outcome];
+    all_ms.push_back(r.query_ms);
+    if (r.database_size >= 1000) ms_1000.push_back(r.query_ms);
+    if (r.revisit) ++revisits;
+    if (r.reported) {
+      ++reported;
+      if (r.correct) {
+        ++correct;
+        worst_distance = std::max(worst_distance, r.match_distance_m);
+        worst_yaw = std::max(worst_yaw, r.match_yaw_rad);
+      } else {
+        if (r.revisit) ++false_on_revisit;
+        false_positives.push_back({{"frame", r.frame},
+                                   {"t_s", r.t_s},
+                                   {"keyframe_index", r.keyframe_index},
+                                   {"true_distance_m", r.match_distance_m},
+                                   {"true_yaw_deg", r.match_yaw_rad * 180 / M_PI},
+                                   {"inliers", r.inliers}});
+      }
+    }
+    if (r.revisit && r.reported && r.correct) ++recalled;
+  }
+  // query time by database size (bins of 250 keyframes)
+  std::map<std::size_t, std::vector<double>> by_size;
+  for (const auto& r : records_) by_size[r.database_size / 250 * 250].push_back(r.query_ms);
+  nlohmann::json bins = nlohmann::json::array();
+  for (const auto& [lo, v] : by_size) {
+    nlohmann::json b = times_of(v);
+    b["database_size_from"] = lo;
+    b["database_size_to"] = lo + 249;
+    bins.push_back(b);
+  }
+  nlohmann::json oc;
+  for (const auto& [k, n] : outcomes) oc[k] = n;
+  return {{"queries", records_.size()},
+          {"keyframes", db_.size()},
+          {"revisit_definition",
+           {{"distance_m", revisit_.distance_m},
+            {"yaw_deg", revisit_.yaw_rad * 180 / M_PI},
+            {"note",
+             "a query is a revisit when its true pose is within these bounds of an earlier keyframe old enough "
+             "for the database (min_keyframe_gap, min_time_gap_s, min_travel_m)"}}},
+          {"revisits", revisits},
+          {"reported", reported},
+          {"correct", correct},
+          {"false_positives", reported - correct},
+          {"false_positives_on_revisits", false_on_revisit},
+          {"recalled_revisits", recalled},
+          {"precision", reported ? static_cast<double>(correct) / static_cast<double>(reported) : 1.0},
+          {"recall", revisits ? static_cast<double>(recalled) / static_cast<double>(revisits) : 0.0},
+          {"worst_correct_match_distance_m", worst_distance},
+          {"worst_correct_match_yaw_deg", worst_yaw * 180 / M_PI},
+          {"false_positive_list", false_positives},
+          {"outcomes", oc},
+          {"query_time", times_of(all_ms)},
+          {"query_time_database_ge_1000", times_of(ms_1000)},
+          {"query_time_by_database_size", bins}};
+}
+
+core::Status write_records_csv(const std::string& path, const std::vector<QueryRecord>& records) {
+  std::ofstream f(path);
+  if (!f) return core::make_error("io", "cannot write " + path);
+  f << "frame,t_s,database_size,query_ms,outcome,revisit,reported,correct,keyframe_index,inliers,"
+       "match_distance_m,match_yaw_deg,x,y,theta\n";
+  for (const auto& r : records)
+    f << r.frame << ',' << r.t_s << ',' << r.database_size << ',' << r.query_ms << ',' << r.outcome << ','
+      << r.revisit << ',' << r.reported << ',' << r.correct << ',' << r.keyframe_index << ',' << r.inliers << ','
+      << r.match_distance_m << ',' << r.match_yaw_rad * 180 / M_PI << ',' << r.truth.x << ',' << r.truth.y << ','
+      << r.truth.theta << '\n';
+  if (!f) return core::make_error("io", "cannot write " + path);
+  return core::Ok{};
+}
+
+namespace {
+
+/// Ground-truth path with the revisit queries, the recalled ones and the matches (query → keyframe).
+core::Status plot_matches(const std::string& path, const std::vector<QueryRecord>& records, const std::string& title) {
+  eval::Axes ax;
+  ax.title = title;
+  ax.xlabel = "x (m)";
+  ax.ylabel = "y (m)";
+  ax.equal_aspect = true;
+  eval::Series gt{"ground truth", {}, {}, cv::Scalar(160, 160, 160), 1};
+  eval::Series missed{"revisit, no match", {}, {}, cv::Scalar(0, 140, 255), 1, eval::Series::Style::kMarkers,
+                      cv::MARKER_TILTED_CROSS, 6};
+  eval::Series hit{"revisit, correct match", {}, {}, cv::Scalar(0, 160, 0), 1, eval::Series::Style::kMarkers,
+                   cv::MARKER_SQUARE, 4};
+  eval::Series wrong{"false match", {}, {}, cv::Scalar(0, 0, 220), 2, eval::Series::Style::kLine};
+  for (const auto& r : records) {
+    gt.x.push_back(r.truth.x);
+    gt.y.push_back(r.truth.y);
+    if (r.revisit && !(r.reported && r.correct)) {
+      missed.x.push_back(r.truth.x);
+      missed.y.push_back(r.truth.y);
+    }
+    if (r.reported && r.correct) {
+      hit.x.push_back(r.truth.x);
+      hit.y.push_back(r.truth.y);
+    }
+    if (r.reported && !r.correct) {
+      wrong.x.insert(wrong.x.end(), {r.truth.x, r.match_truth.x, NAN});
+      wrong.y.insert(wrong.y.end(), {r.truth.y, r.match_truth.y, NAN});
+    }
+  }
+  ax.series = {gt, missed, hit};
+  if (!wrong.x.empty()) ax.series.push_back(wrong);
+  return eval::save_png(path, eval::render_axes(ax, cv::Size(900, 800)));
+}
+
+core::Status plot_query_time(const std::string& path, const std::vector<QueryRecord>& records,
+                             const std::string& title) {
+  eval::Axes ax;
+  ax.title = title;
+  ax.xlabel = "keyframes in the database";
+  ax.ylabel = "query time (ms)";
+  eval::Series all{"query (quantize + inverted file + verification)", {}, {}, cv::Scalar(200, 90, 0), 1,
+                   eval::Series::Style::kMarkers, cv::MARKER_CROSS, 4};
+  eval::Series matched{"verified match reported", {}, {}, cv::Scalar(0, 160, 0), 1, eval::Series::Style::kMarkers,
+                       cv::MARKER_SQUARE, 4};
+  for (const auto& r : records) {
+    (r.reported ? matched : all).x.push_back(static_cast<double>(r.database_size));
+    (r.reported ? matched : all).y.push_back(r.query_ms);
+  }
+  ax.series = {all, matched};
+  ax.hlines.push_back({5.0, cv::Scalar(0, 0, 200), "5 ms", true});
+  return eval::save_png(path, eval::render_axes(ax, cv::Size(900, 600)));
+}
+
+}  // namespace
+
+PlaceDatabaseOptions eval_database_options() {
+  PlaceDatabaseOptions o;
+  // A corridor seen 5 s earlier from a few metres back verifies (it is the same place, seen from
+  // farther): that is no loop. Candidates must be 10 m of odometry behind, and only relative poses
+  // inside the revisit bounds are reported.
+  o.min_travel_m = 10.0;
+  o.max_match_distance_m = 1.0;
+  o.max_match_yaw_rad = 30.0 * M_PI / 180.0;
+  return o;
+}
+
+core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
+  auto v = Vocabulary::load(o.vocabulary);
+  if (!v) return v.error();
+  auto vocab = std::make_shared<const Vocabulary>(std::move(v).value());
+  if (vocab->descriptor_type() != "surf64")
+    return core::make_error("descriptor_type", o.vocabulary + " holds " + vocab->descriptor_type() +
+                                                   " descriptors; the front-end gives surf64 (train with --detector surf)");
+  PlaceDatabaseOptions dbo = eval_database_options();
+  if (!o.config.empty()) {
+    try {
+      auto n = core::ConfigNode::load_file(o.config);
+      dbo.load(n);
+      n.finish();
+    } catch (const std::exception& e) {
+      return core::make_error("config", e.what());
+    }
+  }
+  PlaceEvaluator ev(vocab, dbo, o.keyframe_every, o.revisit);
+  std::shared_ptr<const sim::World> world;
+  std::vector<double> render_ms, frontend_ms;
+  std::vector<double> features;
+  std::size_t n_frames = 0;
+  const auto t_start = Clock::now();
+  auto st = for_each_world_frame(
+      o.frames,
+      [&](WorldFrame& wf) {
+        if (n_frames == 0) n_frames = world_frame_times(*world, o.frames.rate_hz).size();
+        render_ms.push_back(wf.render_ms);
+        frontend_ms.push_back(wf.frontend_ms);
+        features.push_back(static_cast<double>(wf.frame.features.size()));
+        ev.on_frame(wf.frame, wf.truth, wf.odometry);
+        const auto& r = ev.records().back();
+        if (r.reported || wf.index % 50 == 0)
+          std::fprintf(stderr, "[eval] frame %zu/%zu t=%.1fs lap %d: %zu keyframes, query %.2f ms, %s%s\n",
+                       wf.index + 1, n_frames, core::to_seconds(wf.t_ns), wf.lap + 1, r.database_size, r.query_ms,
+                       r.outcome.c_str(), r.reported ? (r.correct ? " (correct)" : " (FALSE)") : "");
+        return true;
+      },
+      &world);
+  if (!st) return st.error();
+  nlohmann::json j;
+  j["world"] = {{"name", world->name()},
+                {"laps", world->trajectory().laps()},
+                {"duration_s", world->trajectory().duration_s()},
+                {"lap_length_m", world->trajectory().lap_length()},
+                {"moving_objects", world->moving_objects_enabled()}};
+  j["frames"] = {{"count", ev.records().size()},
+                 {"rate_hz", o.frames.rate_hz > 0 ? o.frames.rate_hz : world->camera_rate_hz()},
+                 {"keyframe_every", o.keyframe_every},
+                 {"features_per_frame_p50", core::median(features)},
+                 {"render_ms_p50", core::median(render_ms)},
+                 {"frontend_ms_p50", core::median(frontend_ms)},
+                 {"wall_s", ms_since(t_start) / 1000}};
+  j["vocabulary"] = {{"file", o.vocabulary},
+                     {"words", vocab->num_words()},
+                     {"branching", vocab->branching()},
+                     {"levels", vocab->levels()},
+                     {"training_images", vocab->training_images()},
+                     {"descriptor_type", vocab->descriptor_type()}};
+  j["place"] = ev.summary();
+  const auto& d = ev.database().options();
+  j["database_options"] = {{"min_keyframe_gap", d.min_keyframe_gap},
+                           {"min_time_gap_s", d.min_time_gap_s},
+                           {"min_travel_m", d.min_travel_m},
+                           {"max_match_distance_m", d.max_match_distance_m},
+                           {"max_match_yaw_deg", d.max_match_yaw_rad * 180 / M_PI},
+                           {"temporal_consistency", d.temporal_consistency},
+                           {"min_normalized_score", d.min_normalized_score},
+                           {"verification_min_inliers", d.verification.min_inliers},
+                           {"verification_threshold", d.verification.threshold}};
+  if (!o.records_csv.empty())
+    if (auto s = write_records_csv(o.records_csv, ev.records()); !s) return s.error();
+  if (!o.figures_dir.empty()) {
+    std::filesystem::create_directories(o.figures_dir);
+    const auto& p = j["place"];
+    char title[256];
+    std::snprintf(title, sizeof title, "%s: place recognition, precision %.3f, recall %.3f (%d/%d revisits)",
+                  world->name().c_str(), p["precision"].get<double>(), p["recall"].get<double>(),
+                  p["recalled_revisits"].get<int>(), p["revisits"].get<int>());
+    if (auto s = plot_matches(o.figures_dir + "/place_matches.png", ev.records(), title); !s) return s.error();
+    if (auto s = plot_query_time(o.figures_dir + "/place_query_time.png", ev.records(),
+                                 world->name() + ": query time against the database size");
+        !s)
+      return s.error();
+    j["figures"] = {o.figures_dir + "/place_matches.png", o.figures_dir + "/place_query_time.png"};
+  }
+  return j;
+}
+
+}  // namespace dvslam::place::tool
