@@ -98,7 +98,8 @@ core::Result<nlohmann::json> run_bench(const BenchOptions& o) {
   if (per_image.size() < 2) return core::make_error("io", "fewer than 2 usable images");
   out["images"] = per_image.size();
   out["descriptors"] = total;
-  out["detector"] = o.detector + " (64-D float M-SURF descriptor: stand-in until our SURF exists)";
+  out["detector"] = o.detector;
+  out["descriptor_type"] = descriptor_type_of(o.detector);
   out["extract_ms"] = summary(extract_ms);
 
   // 2. Vocabulary: train, save, load (vs reading + verifying the same file without building the tree).

@@ -1,5 +1,5 @@
 #pragma once
-// The phase-1 benchmark of dvslam-place (bench/bench_place.sh): query time with N keyframes in the
+// The benchmark of dvslam-place (bench/bench_place.sh): query time with N keyframes in the
 // database, vocabulary load time, each against a baseline measured in the same run.
 #include <nlohmann/json.hpp>
 #include <string>
@@ -11,7 +11,7 @@ namespace dvslam::place::tool {
 
 struct BenchOptions {
   std::vector<std::string> images;
-  std::string detector{"akaze"};
+  std::string detector{"surf"};  // our U-SURF (common/vision); "akaze"/"kaze": the phase-1 stand-ins
   int max_features{500};
   int keyframes{1000};
   int features_per_keyframe{400};

@@ -258,18 +258,48 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
   }
   PlaceEvaluator ev(vocab, dbo, o.keyframe_every, o.revisit);
   std::shared_ptr<const sim::World> world;
+  std::unique_ptr<LoopClosureComparison> slam;
+  WorldFrameOptions fo = o.frames;
+  if (o.odometry_noise_scale != 1.0) {
+    // the world's odometry model, noisier (the tracker prior and the SLAM runs both see these samples)
+    try {
+      sim::WorldOverrides ov;
+      ov.laps = fo.laps;
+      sim::OdometryOptions odo = sim::World::load(fo.world, ov)->odometry_options();
+      odo.sigma_v *= o.odometry_noise_scale;
+      odo.sigma_w *= o.odometry_noise_scale;
+      fo.odometry = odo;
+    } catch (const std::exception& e) {
+      return core::make_error("config", e.what());
+    }
+  }
+  core::Status slam_status = core::Ok{};
   std::vector<double> render_ms, frontend_ms;
   std::vector<double> features;
   std::size_t n_frames = 0;
   const auto t_start = Clock::now();
   auto st = for_each_world_frame(
-      o.frames,
+      fo,
       [&](WorldFrame& wf) {
         if (n_frames == 0) n_frames = world_frame_times(*world, o.frames.rate_hz).size();
+        if (o.slam && !slam) {
+          try {
+            slam = std::make_unique<LoopClosureComparison>(o.loop_closure,
+                                                           fo.odometry ? *fo.odometry : world->odometry_options());
+          } catch (const std::exception& e) {
+            slam_status = core::make_error("config", e.what());
+            return false;
+          }
+        }
+        if (slam) {
+          slam_status = slam->on_frame(wf.odometry_samples, wf.frame, wf.truth, wf.lap);
+          if (!slam_status) return false;
+        }
         render_ms.push_back(wf.render_ms);
         frontend_ms.push_back(wf.frontend_ms);
         features.push_back(static_cast<double>(wf.frame.features.size()));
-        ev.on_frame(wf.frame, wf.truth, wf.odometry);
+        auto match = ev.on_frame(wf.frame, wf.truth, wf.odometry);
+        if (match && slam) slam->on_place_match(*match);
         const auto& r = ev.records().back();
         if (r.reported || wf.index % 50 == 0)
           std::fprintf(stderr, "[eval] frame %zu/%zu t=%.1fs lap %d: %zu keyframes, query %.2f ms, %s%s\n",
@@ -279,6 +309,7 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
       },
       &world);
   if (!st) return st.error();
+  if (!slam_status) return slam_status.error();
   nlohmann::json j;
   j["world"] = {{"name", world->name()},
                 {"laps", world->trajectory().laps()},
@@ -309,6 +340,14 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
                            {"min_normalized_score", d.min_normalized_score},
                            {"verification_min_inliers", d.verification.min_inliers},
                            {"verification_threshold", d.verification.threshold}};
+  if (slam) {
+    j["slam"] = slam->summary();
+    j["slam"]["odometry"] = {{"noise_scale", o.odometry_noise_scale},
+                             {"sigma_v", fo.odometry ? fo.odometry->sigma_v : world->odometry_options().sigma_v},
+                             {"sigma_w", fo.odometry ? fo.odometry->sigma_w : world->odometry_options().sigma_w}};
+    if (!o.slam_csv.empty())
+      if (auto s = slam->write_csv(o.slam_csv); !s) return s.error();
+  }
   if (!o.records_csv.empty())
     if (auto s = write_records_csv(o.records_csv, ev.records()); !s) return s.error();
   if (!o.figures_dir.empty()) {
@@ -324,6 +363,13 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
         !s)
       return s.error();
     j["figures"] = {o.figures_dir + "/place_matches.png", o.figures_dir + "/place_query_time.png"};
+    if (slam) {
+      if (auto s = slam->plot(o.figures_dir + "/loop_closure.png",
+                              world->name() + ": SLAM pipeline with and without loop closure");
+          !s)
+        return s.error();
+      j["figures"].push_back(o.figures_dir + "/loop_closure.png");
+    }
   }
   return j;
 }

@@ -1,6 +1,7 @@
 #pragma once
 // dvslam-place eval: place recognition on a rendered world, judged against the renderer's ground truth
-// (precision, recall, query time against the database size), then loop closure in the SLAM pipeline.
+// (precision, recall, query time against the database size), and loop closure in the SLAM pipeline
+// (loop_closure.hpp: the same frames through estimation::SlamPipeline with and without the matches).
 //
 // A revisit (issue #7): a query frame whose true pose is within `revisit_distance_m` and
 // `revisit_yaw_rad` of the true pose of an earlier keyframe that the database may report (old enough by
@@ -17,6 +18,7 @@
 #include "dvslam/core/pose2.hpp"
 #include "dvslam/core/error.hpp"
 #include "dvslam/place/database.hpp"
+#include "loop_closure.hpp"
 #include "world_frames.hpp"
 
 namespace dvslam::place::tool {
@@ -91,13 +93,18 @@ struct EvalOptions {
   RevisitOptions revisit;
   std::string figures_dir;       ///< PNG figures (empty: none)
   std::string records_csv;       ///< per-query records (empty: none)
+  bool slam{true};               ///< also run the SLAM pipelines with and without loop closure
+  LoopClosureOptions loop_closure;
+  double odometry_noise_scale{1.0};  ///< multiplies the world's odometry sigma_v, sigma_w (worse wheels)
+  std::string slam_csv;          ///< per-frame records of the SLAM runs (empty: none)
 };
 
 /// The database options of the evaluation before --config: the library defaults plus a 10 m travel gap
 /// and the revisit bounds on the verified relative pose (max_match_distance_m 1, max_match_yaw_rad 30°).
 PlaceDatabaseOptions eval_database_options();
 
-/// Place recognition over the rendered world: every frame queried, judged, timed. Progress on stderr.
+/// Place recognition over the rendered world: every frame queried, judged, timed; with `slam`, the SLAM
+/// pipelines with and without the verified matches on the same frames. Progress on stderr.
 core::Result<nlohmann::json> run_place_eval(const EvalOptions& o);
 
 /// Per-query records as CSV.

@@ -3,7 +3,7 @@
 //   info   FILE [--vocab vocab.pb]
 //   query  --vocab vocab.pb --images DIR... [--top 5 --gap 20]     (image retrieval, unverified: no depth)
 //   eval   --world NAME --vocab vocab.pb [--out eval.json]         (precision/recall/timing + loop closure)
-//   bench  --images DIR... | --world NAME  --out place.json [--keyframes 1000]
+//   bench  --images DIR... --out place.json [--keyframes 1000 --features 400]
 // JSON results on stdout (or --out), progress on stderr.
 #include <unistd.h>
 #include <CLI/CLI.hpp>
@@ -331,7 +331,8 @@ int main(int argc, char** argv) {
   auto* evalc = app.add_subcommand(
       "eval",
       "render a world, run the stereo front-end, query the place database with every frame and judge the answers "
-      "against the ground truth (precision, recall, query time against the database size)");
+      "against the ground truth (precision, recall, query time against the database size), and run the SLAM "
+      "pipeline with and without the verified loop closures (position RMSE, covariance trace)");
   evalc->add_option("--world", eo.frames.world, "built-in world name or YAML path")->capture_default_str();
   evalc->add_option("--vocab", eo.vocabulary, "vocabulary file (surf64; dvslam-place train)")->required();
   evalc->add_option("--config", eo.config, "YAML with the database options (PlaceDatabaseOptions keys)");
@@ -351,6 +352,20 @@ int main(int argc, char** argv) {
   evalc->add_option("--figures", eo.figures_dir, "write PNG figures into this directory");
   evalc->add_option("--records", eo.records_csv, "write the per-query records (CSV)");
   evalc->add_option("--out", eval_out, "JSON output file (default: stdout)");
+  std::string eval_filters = "ekf";
+  bool eval_no_slam = false;
+  evalc->add_option("--filters", eval_filters,
+                    "comma-separated filters run with and without loop closure (ekf, svsf, asvsf, ...)")
+      ->capture_default_str();
+  evalc->add_flag("--no-slam", eval_no_slam, "place recognition only (no SLAM runs)");
+  evalc->add_option("--odometry-noise-scale", eo.odometry_noise_scale,
+                    "multiply the world's odometry noise (sigma_v, sigma_w)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1000.0));
+  evalc->add_option("--max-active-landmarks", eo.loop_closure.pipeline.max_active_landmarks,
+                    "SlamPipeline active window (0 = no window)")
+      ->capture_default_str();
+  evalc->add_option("--slam-csv", eo.slam_csv, "write the per-frame records of the SLAM runs (CSV)");
 
   place::tool::BenchOptions bo;
   std::string bench_out;
@@ -363,6 +378,9 @@ int main(int argc, char** argv) {
   bench->add_option("--detector", bo.detector, "descriptor source")
       ->capture_default_str()
       ->check(CLI::IsMember(place::extractor_names()));
+  bench->add_option("--max-features", bo.max_features, "strongest features extracted per image")
+      ->capture_default_str()
+      ->check(CLI::Range(10, 100000));
   bench->add_option("--keyframes", bo.keyframes, "keyframes in the database")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));
@@ -385,6 +403,13 @@ int main(int argc, char** argv) {
     if (*query) return cmd_query(qa);
     if (*evalc) {
       eo.revisit.yaw_rad = eval_yaw_deg * M_PI / 180.0;
+      eo.slam = !eval_no_slam;
+      eo.loop_closure.filters.clear();
+      for (std::size_t a = 0; a <= eval_filters.size();) {
+        const std::size_t b = std::min(eval_filters.find(',', a), eval_filters.size());
+        if (b > a) eo.loop_closure.filters.push_back(eval_filters.substr(a, b - a));
+        a = b + 1;
+      }
       if (eval_laps > 0) eo.frames.laps = eval_laps;
       if (eval_no_objects) eo.frames.moving_objects = false;
       auto r = place::tool::run_place_eval(eo);

@@ -56,7 +56,15 @@ core::Status for_each_world_frame(const WorldFrameOptions& o, const std::functio
     }
   }
   // The tracker's motion prior: the world's simulated wheel odometry, dead-reckoned between frames.
-  const auto samples = sim::OdometrySimulator(world->trajectory(), world->odometry_options()).generate_all();
+  sim::OdometryOptions odo = o.odometry ? *o.odometry : world->odometry_options();
+  try {
+    odo.validate();
+  } catch (const std::exception& e) {
+    return core::make_error("config", std::string("odometry: ") + e.what());
+  }
+  const auto samples = sim::OdometrySimulator(world->trajectory(), odo).generate_all();
+  if (samples.empty()) return core::make_error("config", "the world's odometry has no samples");
+  std::size_t next_sample = 0;
   const auto dr = sim::dead_reckon(samples, world->trajectory().pose(0));
   auto odom_pose_at = [&](core::TimeNs t) {
     // the last sample at or before t (samples are sorted), advanced with its (v, ω) to t
@@ -84,6 +92,10 @@ core::Status for_each_world_frame(const WorldFrameOptions& o, const std::functio
     wf.render_ms = ms_since(t0);
     const core::Pose2 od = odom_pose_at(times[i]);
     wf.odometry = od;
+    while (next_sample < samples.size()) {
+      wf.odometry_samples.push_back(samples[next_sample++]);
+      if (wf.odometry_samples.back().t_ns >= times[i]) break;
+    }
     if (fe) {
       const core::Isometry3 T_prev_curr =
           prev_odom ? core::Isometry3(core::to_isometry(*prev_odom).inverse() * core::to_isometry(od))

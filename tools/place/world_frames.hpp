@@ -2,8 +2,8 @@
 // Rendered frames of a synthetic world for dvslam-place (train --world, eval --world, bench --world):
 // sim::StereoRenderer at the ground-truth poses, optionally through vision::StereoFrontend (rectified
 // rig → SURF → stereo points with covariances → tracks) with the world's simulated wheel odometry as the
-// tracker's motion prior. This is only the frame source of the place-recognition figures; the SLAM runs
-// of `eval` go through the offline runner (dvslam::offline), not through this.
+// tracker's motion prior. The same odometry samples are handed out with the frames, so `eval` can feed
+// estimation::SlamPipeline exactly as the estimator service is fed (odometry messages, then frames).
 #include <functional>
 #include <memory>
 #include <optional>
@@ -11,6 +11,7 @@
 
 #include "dvslam/core/error.hpp"
 #include "dvslam/core/messages.hpp"
+#include "dvslam/sim/odometry.hpp"
 #include "dvslam/sim/renderer.hpp"
 #include "dvslam/sim/world.hpp"
 #include "dvslam/vision/calibration.hpp"
@@ -28,6 +29,9 @@ struct WorldFrameOptions {
   double noise_sigma{1.0};  ///< render pixel noise (gray levels, 1σ)
   vision::StereoFrontendOptions frontend_options;
   int max_frames{0};  ///< stop after this many (0: the whole trajectory)
+  /// Wheel-odometry model (default: the world's). Its samples drive the tracker's motion prior and are
+  /// handed to the caller with each frame (WorldFrame::odometry_samples).
+  std::optional<sim::OdometryOptions> odometry;
 };
 
 struct WorldFrame {
@@ -36,6 +40,9 @@ struct WorldFrame {
   core::Pose2 truth;         ///< ground-truth T_W_B
   core::Pose2 odometry;      ///< dead-reckoned simulated wheel odometry at t (starts at the true start pose)
   int lap{0};
+  /// Odometry samples not handed out before, up to and including the first one at or after t_ns
+  /// (so a SlamPipeline fed with them can process this frame at once).
+  std::vector<sim::OdometrySample> odometry_samples;
   core::FeatureFrame frame;  ///< front-end output (when WorldFrameOptions::frontend)
   cv::Mat left;              ///< rectified left image (when keep_images or !frontend)
   double render_ms{0}, frontend_ms{0};

@@ -6,3 +6,8 @@ dvslam_gtest(test_place_landmark_store SOURCES test_landmark_store.cpp LIBS dvsl
 dvslam_gtest(test_place_tool SOURCES test_tool.cpp LIBS nlohmann_json::nlohmann_json)
 add_dependencies(test_place_tool dvslam_place_tool)
 dvslam_gtest(test_place_real_kitti SOURCES test_real_kitti.cpp LIBS dvslam::place opencv_imgcodecs)
+dvslam_gtest(test_place_loop_closure SOURCES test_loop_closure.cpp LIBS dvslam::place dvslam::estimation)
+# issue #7 acceptance on the default world's two laps (several minutes): label accuracy
+dvslam_gtest(test_place_eval_two_laps SOURCES test_eval_two_laps.cpp LIBS nlohmann_json::nlohmann_json
+  LABELS accuracy TIMEOUT 1800)
+add_dependencies(test_place_eval_two_laps dvslam_place_tool)

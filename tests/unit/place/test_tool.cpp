@@ -33,11 +33,11 @@ TEST(PlaceTool, TrainInfoQueryAndErrors) {
   const std::string dir = dvslam::test::scratch_dir("place_tool");
   const std::string img = dvslam::test::data_path("kitti_snippets/seq00_slambook2");
   const ToolRun t = run("train --images " + img + "/000001.png " + img + "/000002.png " + img + "/000003.png " + img +
-                        "/000004.png --detector akaze --max-features 300 --k 5 --levels 3 --out " + dir + "/v.pb");
+                        "/000004.png --max-features 300 --k 5 --levels 3 --out " + dir + "/v.pb");  // default: our SURF
   ASSERT_EQ(t.code, 0) << t.out;
   const auto tj = nlohmann::json::parse(t.out);
   EXPECT_EQ(tj["images"], 4);
-  EXPECT_EQ(tj["descriptor_type"], "msurf64");
+  EXPECT_EQ(tj["descriptor_type"], "surf64");
   EXPECT_GT(tj["words"].get<int>(), 20);
   EXPECT_LE(tj["words"].get<int>(), 125);
 
@@ -49,7 +49,7 @@ TEST(PlaceTool, TrainInfoQueryAndErrors) {
   EXPECT_EQ(ij["fingerprint"], tj["fingerprint"]);
 
   // query the same frames in sequence; 000005 is most like 000004, its neighbour
-  const ToolRun q = run("query --vocab " + dir + "/v.pb --detector akaze --max-features 300 --gap 1 --images " + img +
+  const ToolRun q = run("query --vocab " + dir + "/v.pb --max-features 300 --gap 1 --images " + img +
                         "/000001.png " + img + "/000002.png " + img + "/000004.png " + img + "/000005.png --save-db " +
                         dir + "/db.pb");
   ASSERT_EQ(q.code, 0) << q.out;
@@ -71,6 +71,54 @@ TEST(PlaceTool, TrainInfoQueryAndErrors) {
   EXPECT_NE(run("train --images " + img + " --out " + dir + "/x.pb --detector sift").code, 0);
   EXPECT_EQ(run("--help").code, 0);
   EXPECT_EQ(run("train --help").code, 0);
+  std::filesystem::remove_all(dir);
+}
+
+// train --world and eval --world on the first 4 s of the default world: the JSON carries every figure,
+// both SLAM runs see the same frames, and with no place match (no loop yet) loop closure changes nothing.
+TEST(PlaceTool, TrainAndEvalOnARenderedWorld) {
+  const std::string dir = dvslam::test::scratch_dir("place_tool_world");
+  const ToolRun t = run("train --world office_loop --rate 2 --max-images 10 --max-features 300 --k 6 --levels 3 --out " +
+                        dir + "/v.pb");
+  ASSERT_EQ(t.code, 0) << t.out;
+  const auto tj = nlohmann::json::parse(t.out);
+  EXPECT_EQ(tj["images"], 10);
+  EXPECT_EQ(tj["descriptor_type"], "surf64");
+  EXPECT_EQ(tj["source"]["world"], "office_loop");
+  EXPECT_GT(tj["descriptors"].get<int>(), 1000);
+
+  const ToolRun e = run("eval --world office_loop --vocab " + dir + "/v.pb --max-frames 40 --filters ekf --figures " +
+                        dir + "/fig --slam-csv " + dir + "/slam.csv");
+  ASSERT_EQ(e.code, 0) << e.out;
+  const auto ej = nlohmann::json::parse(e.out);
+  const auto& p = ej["place"];
+  EXPECT_EQ(p["queries"], 40);
+  EXPECT_EQ(p["keyframes"], 40);
+  EXPECT_EQ(p["revisits"], 0);  // 2.4 m driven: nothing is 10 m of travel behind
+  EXPECT_EQ(p["reported"], 0);
+  EXPECT_GT(p["query_time"]["p50_ms"].get<double>(), 0.0);
+  EXPECT_TRUE(p["query_time"].contains("p99_ms"));
+  ASSERT_EQ(ej["slam"]["runs"].size(), 2u);
+  const auto& with = ej["slam"]["runs"][0];
+  const auto& without = ej["slam"]["runs"][1];
+  EXPECT_TRUE(with["loop_closure"].get<bool>());
+  EXPECT_FALSE(without["loop_closure"].get<bool>());
+  // frame 0 (stamp 0) is not taken by SlamPipeline; the other 39 are
+  EXPECT_EQ(with["frames"].get<int>() + ej["slam"]["frames_not_processed"].get<int>(), 40);
+  EXPECT_EQ(with["frames"], without["frames"]);
+  EXPECT_EQ(with["position_rmse_m"], without["position_rmse_m"]);
+  EXPECT_EQ(with["final_pose_covariance_trace"], without["final_pose_covariance_trace"]);
+  EXPECT_LT(with["position_rmse_m"].get<double>(), 0.1);  // 4 s of visual odometry + wheels
+  EXPECT_GT(with["final_landmarks_active"].get<int>(), 20);
+  for (const char* f : {"place_matches.png", "place_query_time.png", "loop_closure.png"})
+    EXPECT_TRUE(std::filesystem::exists(dir + "/fig/" + f)) << f;
+  EXPECT_TRUE(std::filesystem::exists(dir + "/slam.csv"));
+
+  // clear errors
+  EXPECT_NE(run("eval --world no_such_world --vocab " + dir + "/v.pb --max-frames 2").code, 0);
+  EXPECT_NE(run("eval --world office_loop --vocab " + dir + "/v.pb --max-frames 2 --filters nofilter").code, 0);
+  EXPECT_NE(run("eval --world office_loop --vocab " + dir + "/missing.pb").code, 0);
+  EXPECT_NE(run("train --world office_loop --images " + dir + " --out " + dir + "/x.pb").code, 0);  // both sources
   std::filesystem::remove_all(dir);
 }
 
