@@ -227,6 +227,7 @@ core::Result<nlohmann::json> run_bench(const BenchOptions& o) {
   // 4. Queries: a new view of a random source image. Timed separately: quantization (BoW vector), the
   // inverted-file top-k, the full verified query, and the baseline scoring against every keyframe.
   std::vector<double> bow_ms, ifile_ms, brute_ms, full_ms, verify_ms;
+  std::vector<double> stage_quantize, stage_score, stage_verify;
   int verified = 0, right_source = 0, retrieval_right = 0, retrieval_top10 = 0;
   std::uniform_int_distribution<std::size_t> pick(0, per_image.size() - 1);
   for (int q = 0; q < o.queries; ++q) {
@@ -255,6 +256,9 @@ core::Result<nlohmann::json> run_bench(const BenchOptions& o) {
     t0 = Clock::now();
     const QueryResult r = db.query_detailed(f);
     full_ms.push_back(ms_since(t0));
+    stage_quantize.push_back(r.quantize_ms);
+    stage_score.push_back(r.score_ms);
+    stage_verify.push_back(r.verify_ms);
     if (r.match) {
       ++verified;
       for (std::size_t e = 0; e < db.size(); ++e)
@@ -268,6 +272,10 @@ core::Result<nlohmann::json> run_bench(const BenchOptions& o) {
                      {"add_keyframe_ms", summary(add_ms)}};
   out["query"] = {{"queries", o.queries},
                   {"full_query_ms", summary(full_ms)},
+                  {"full_query_stages_ms",
+                   {{"copy_and_quantize", summary(stage_quantize)},
+                    {"score_gaps_islands", summary(stage_score)},
+                    {"match_and_ransac", summary(stage_verify)}}},
                   {"bow_transform_ms", summary(bow_ms)},
                   {"inverted_file_top10_ms", summary(ifile_ms)},
                   {"baseline_brute_force_top10_ms", summary(brute_ms)},

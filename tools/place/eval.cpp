@@ -67,6 +67,9 @@ std::optional<core::PlaceMatch> PlaceEvaluator::on_frame(const core::FeatureFram
   const auto t0 = Clock::now();
   QueryResult q = db_.query_detailed(frame, estimate);
   r.query_ms = ms_since(t0);
+  r.quantize_ms = q.quantize_ms;
+  r.score_ms = q.score_ms;
+  r.verify_ms = q.verify_ms;
   r.outcome = q.outcome;
   if (q.match) {
     r.reported = true;
@@ -94,13 +97,18 @@ std::optional<core::PlaceMatch> PlaceEvaluator::on_frame(const core::FeatureFram
 nlohmann::json PlaceEvaluator::summary() const {
   std::size_t revisits = 0, reported = 0, correct = 0, recalled = 0, false_on_revisit = 0;
   std::map<std::string, std::size_t> outcomes;
-  std::vector<double> all_ms, ms_1000;
+  std::vector<double> all_ms, ms_1000, quantize_1000, score_1000, verify_1000;
   double worst_distance = 0, worst_yaw = 0;
   nlohmann::json false_positives = nlohmann::json::array();
   for (const auto& r : records_) {
     ++outcomes[r.outcome];
     all_ms.push_back(r.query_ms);
-    if (r.database_size >= 1000) ms_1000.push_back(r.query_ms);
+    if (r.database_size >= 1000) {
+      ms_1000.push_back(r.query_ms);
+      quantize_1000.push_back(r.quantize_ms);
+      score_1000.push_back(r.score_ms);
+      verify_1000.push_back(r.verify_ms);
+    }
     if (r.revisit) ++revisits;
     if (r.reported) {
       ++reported;
@@ -154,6 +162,10 @@ nlohmann::json PlaceEvaluator::summary() const {
           {"outcomes", oc},
           {"query_time", times_of(all_ms)},
           {"query_time_database_ge_1000", times_of(ms_1000)},
+          {"query_stages_database_ge_1000",
+           {{"copy_and_quantize", times_of(quantize_1000)},
+            {"score_gaps_islands", times_of(score_1000)},
+            {"match_and_ransac", times_of(verify_1000)}}},
           {"query_time_by_database_size", bins}};
 }
 

@@ -34,6 +34,7 @@ struct QueryRecord {
   double t_s{0};
   std::size_t database_size{0};
   double query_ms{0};
+  double quantize_ms{0}, score_ms{0}, verify_ms{0};  ///< QueryResult's stage times
   std::string outcome;
   bool revisit{false};            ///< ground truth: an eligible keyframe within the revisit bounds
   bool reported{false};

@@ -1,6 +1,7 @@
 #include "dvslam/place/database.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numeric>
 
@@ -122,16 +123,26 @@ std::optional<core::PlaceMatch> PlaceDatabase::query(const core::FeatureFrame& f
 QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const std::optional<core::Pose2>& T_W_B) {
   ++queries_;
   QueryResult r;
+  using Clock = std::chrono::steady_clock;
+  auto t_stage = Clock::now();
+  auto lap = [&t_stage](double& into) {
+    const auto now = Clock::now();
+    into += std::chrono::duration<double, std::milli>(now - t_stage).count();
+    t_stage = now;
+  };
   const FeatureSet q = FeatureSet::from_frame(frame);
+  lap(r.quantize_ms);
   auto fail = [&](const char* outcome) {
     consistency_ = {};
     r.outcome = outcome;
+    lap(r.score_ms);
     return r;
   };
   if (q.size() == 0) return fail("no_features");
   if (entries_.empty()) return fail("empty_database");
   std::vector<NodeId> nodes;
   const BowVector v = vocabulary_->transform(q.descriptors, nullptr, index_level_, &nodes);
+  lap(r.quantize_ms);
   if (v.empty()) return fail("uninformative");
   r.previous_score = score_l1(v, entries_.back().bow);
   const bool normalize = options_.normalization == "previous";
@@ -193,6 +204,7 @@ QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const
   consistency_.first = best_first;
   consistency_.last = best_last;
   r.consistency = consistency_.count;
+  lap(r.score_ms);
   if (consistency_.count < options_.temporal_consistency) {
     r.outcome = "inconsistent";
     return r;
@@ -218,11 +230,13 @@ QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const
       r.match = make_match(frame, q, kf, c.score, ver);
       r.verifications.push_back(std::move(ver));
       r.outcome = "match";
+      lap(r.verify_ms);
       return r;
     }
     r.verifications.push_back(std::move(ver));
   }
   r.outcome = "verification_failed";
+  lap(r.verify_ms);
   return r;
 }
 

@@ -67,6 +67,9 @@ struct QueryResult {
   int consistency{0};                             ///< consecutive agreeing queries, this one included
   std::size_t island_first{0}, island_last{0};    ///< entries of the best island (if any)
   std::vector<VerificationResult> verifications;  ///< one per candidate tried
+  /// Wall time (ms, steady clock) of the stages: feature copy + quantization (BoW transform), inverted-file
+  /// scoring + gaps + islands + consistency, descriptor matching + RANSAC of the tried candidates.
+  double quantize_ms{0}, score_ms{0}, verify_ms{0};
 };
 
 class PlaceDatabase {
