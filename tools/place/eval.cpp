@@ -1,9 +1,9 @@
 #include "eval.hpp"
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <cmath>
 #include <map>
 
 #include "dvslam/core/config.hpp"
@@ -33,7 +33,8 @@ double yaw_difference(const core::Pose2& a, const core::Pose2& b) {
 
 PlaceEvaluator::PlaceEvaluator(std::shared_ptr<const Vocabulary> vocabulary, PlaceDatabaseOptions db_options,
                                int keyframe_every, RevisitOptions revisit)
-    : db_(std::move(vocabulary), std::move(db_options)), keyframe_every_(std::max(1, keyframe_every)),
+    : db_(std::move(vocabulary), std::move(db_options)),
+      keyframe_every_(std::max(1, keyframe_every)),
       revisit_(revisit) {}
 
 bool PlaceEvaluator::within(const core::Pose2& a, const core::Pose2& b) const {
@@ -175,8 +176,8 @@ core::Status write_records_csv(const std::string& path, const std::vector<QueryR
   f << "frame,t_s,database_size,query_ms,outcome,revisit,reported,correct,keyframe_index,inliers,"
        "match_distance_m,match_yaw_deg,x,y,theta\n";
   for (const auto& r : records)
-    f << r.frame << ',' << r.t_s << ',' << r.database_size << ',' << r.query_ms << ',' << r.outcome << ','
-      << r.revisit << ',' << r.reported << ',' << r.correct << ',' << r.keyframe_index << ',' << r.inliers << ','
+    f << r.frame << ',' << r.t_s << ',' << r.database_size << ',' << r.query_ms << ',' << r.outcome << ',' << r.revisit
+      << ',' << r.reported << ',' << r.correct << ',' << r.keyframe_index << ',' << r.inliers << ','
       << r.match_distance_m << ',' << r.match_yaw_rad * 180 / M_PI << ',' << r.truth.x << ',' << r.truth.y << ','
       << r.truth.theta << '\n';
   if (!f) return core::make_error("io", "cannot write " + path);
@@ -193,10 +194,10 @@ core::Status plot_matches(const std::string& path, const std::vector<QueryRecord
   ax.ylabel = "y (m)";
   ax.equal_aspect = true;
   eval::Series gt{"ground truth", {}, {}, cv::Scalar(160, 160, 160), 1};
-  eval::Series missed{"revisit, no match", {}, {}, cv::Scalar(0, 140, 255), 1, eval::Series::Style::kMarkers,
+  eval::Series missed{"revisit, no match",     {}, {}, cv::Scalar(0, 140, 255), 1, eval::Series::Style::kMarkers,
                       cv::MARKER_TILTED_CROSS, 6};
   eval::Series hit{"revisit, correct match", {}, {}, cv::Scalar(0, 160, 0), 1, eval::Series::Style::kMarkers,
-                   cv::MARKER_SQUARE, 4};
+                   cv::MARKER_SQUARE,        4};
   eval::Series wrong{"false match", {}, {}, cv::Scalar(0, 0, 220), 2, eval::Series::Style::kLine};
   for (const auto& r : records) {
     gt.x.push_back(r.truth.x);
@@ -225,10 +226,16 @@ core::Status plot_query_time(const std::string& path, const std::vector<QueryRec
   ax.title = title;
   ax.xlabel = "keyframes in the database";
   ax.ylabel = "query time (ms)";
-  eval::Series all{"query (quantize + inverted file + verification)", {}, {}, cv::Scalar(200, 90, 0), 1,
-                   eval::Series::Style::kMarkers, cv::MARKER_CROSS, 4};
+  eval::Series all{"query (quantize + inverted file + verification)",
+                   {},
+                   {},
+                   cv::Scalar(200, 90, 0),
+                   1,
+                   eval::Series::Style::kMarkers,
+                   cv::MARKER_CROSS,
+                   4};
   eval::Series matched{"verified match reported", {}, {}, cv::Scalar(0, 160, 0), 1, eval::Series::Style::kMarkers,
-                       cv::MARKER_SQUARE, 4};
+                       cv::MARKER_SQUARE,         4};
   for (const auto& r : records) {
     (r.reported ? matched : all).x.push_back(static_cast<double>(r.database_size));
     (r.reported ? matched : all).y.push_back(r.query_ms);
@@ -256,8 +263,9 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
   if (!v) return v.error();
   auto vocab = std::make_shared<const Vocabulary>(std::move(v).value());
   if (vocab->descriptor_type() != "surf64")
-    return core::make_error("descriptor_type", o.vocabulary + " holds " + vocab->descriptor_type() +
-                                                   " descriptors; the front-end gives surf64 (train with --detector surf)");
+    return core::make_error("descriptor_type",
+                            o.vocabulary + " holds " + vocab->descriptor_type() +
+                                " descriptors; the front-end gives surf64 (train with --detector surf)");
   PlaceDatabaseOptions dbo = eval_database_options();
   if (!o.config.empty()) {
     try {

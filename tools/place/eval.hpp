@@ -14,9 +14,9 @@
 #include <string>
 #include <vector>
 
+#include "dvslam/core/error.hpp"
 #include "dvslam/core/messages.hpp"
 #include "dvslam/core/pose2.hpp"
-#include "dvslam/core/error.hpp"
 #include "dvslam/place/database.hpp"
 #include "loop_closure.hpp"
 #include "world_frames.hpp"
@@ -36,11 +36,11 @@ struct QueryRecord {
   double query_ms{0};
   double quantize_ms{0}, score_ms{0}, verify_ms{0};  ///< QueryResult's stage times
   std::string outcome;
-  bool revisit{false};            ///< ground truth: an eligible keyframe within the revisit bounds
+  bool revisit{false};  ///< ground truth: an eligible keyframe within the revisit bounds
   bool reported{false};
-  bool correct{false};            ///< reported and the keyframe is within the bounds
+  bool correct{false};              ///< reported and the keyframe is within the bounds
   std::uint64_t keyframe_index{0};  ///< of the reported match
-  double match_distance_m{0};     ///< true distance between query and matched keyframe
+  double match_distance_m{0};       ///< true distance between query and matched keyframe
   double match_yaw_rad{0};
   std::uint32_t inliers{0};
   core::Pose2 truth;        ///< of the query
@@ -87,17 +87,17 @@ class PlaceEvaluator {
 };
 
 struct EvalOptions {
-  WorldFrameOptions frames;      ///< world, rate, laps, moving objects, front-end options
-  std::string vocabulary;        ///< vocabulary file (required)
-  std::string config;            ///< YAML file with the database options (PlaceDatabaseOptions keys), optional
-  int keyframe_every{1};         ///< every n-th frame becomes a keyframe (every frame is queried)
+  WorldFrameOptions frames;  ///< world, rate, laps, moving objects, front-end options
+  std::string vocabulary;    ///< vocabulary file (required)
+  std::string config;        ///< YAML file with the database options (PlaceDatabaseOptions keys), optional
+  int keyframe_every{1};     ///< every n-th frame becomes a keyframe (every frame is queried)
   RevisitOptions revisit;
-  std::string figures_dir;       ///< PNG figures (empty: none)
-  std::string records_csv;       ///< per-query records (empty: none)
-  bool slam{true};               ///< also run the SLAM pipelines with and without loop closure
+  std::string figures_dir;  ///< PNG figures (empty: none)
+  std::string records_csv;  ///< per-query records (empty: none)
+  bool slam{true};          ///< also run the SLAM pipelines with and without loop closure
   LoopClosureOptions loop_closure;
   double odometry_noise_scale{1.0};  ///< multiplies the world's odometry sigma_v, sigma_w (worse wheels)
-  std::string slam_csv;          ///< per-frame records of the SLAM runs (empty: none)
+  std::string slam_csv;              ///< per-frame records of the SLAM runs (empty: none)
 };
 
 /// The database options of the evaluation before --config: the library defaults plus a 10 m travel gap

@@ -16,14 +16,14 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "bench.hpp"
-#include "eval.hpp"
-#include "world_frames.hpp"
 #include "dvslam/core/stats.hpp"
 #include "dvslam/persist/file.hpp"
 #include "dvslam/place/database.hpp"
 #include "dvslam/place/extractor.hpp"
 #include "dvslam/place/landmark_store.hpp"
+#include "eval.hpp"
 #include "place.pb.h"
+#include "world_frames.hpp"
 
 namespace {
 
@@ -86,8 +86,8 @@ int cmd_train(const TrainArgs& a) {
           total += f.descriptors.size();
           per_image.push_back(std::move(f.descriptors));
           ++sources;
-          std::fprintf(stderr, "\r[train] %s: rendered frame %zu/%zu (t = %.1f s), %zu descriptors",
-                       a.detector.c_str(), wf.index + 1, n_frames, core::to_seconds(wf.t_ns), total);
+          std::fprintf(stderr, "\r[train] %s: rendered frame %zu/%zu (t = %.1f s), %zu descriptors", a.detector.c_str(),
+                       wf.index + 1, n_frames, core::to_seconds(wf.t_ns), total);
           return a.max_images <= 0 || static_cast<int>(sources) < a.max_images;
         },
         &world);
@@ -115,8 +115,8 @@ int cmd_train(const TrainArgs& a) {
       auto f = (*ex)(im);
       total += f.descriptors.size();
       per_image.push_back(std::move(f.descriptors));
-      std::fprintf(stderr, "\r[train] %s: %zu/%zu images, %zu descriptors", a.detector.c_str(), i + 1,
-                   files->size(), total);
+      std::fprintf(stderr, "\r[train] %s: %zu/%zu images, %zu descriptors", a.detector.c_str(), i + 1, files->size(),
+                   total);
     }
     std::fprintf(stderr, "\n");
     source = {{"images", a.images}};
@@ -284,7 +284,9 @@ int main(int argc, char** argv) {
   train->add_option("--rate", ta.rate_hz, "--world: frames per second of the trajectory")
       ->capture_default_str()
       ->check(CLI::Range(0.01, 100.0));
-  train->add_option("--laps", ta.laps, "--world: laps (0 = the world's)")->capture_default_str()->check(CLI::Range(0, 100));
+  train->add_option("--laps", ta.laps, "--world: laps (0 = the world's)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 100));
   train->add_option("--out", ta.out, "output vocabulary file")->required();
   train->add_option("--k", ta.k, "branching factor")->capture_default_str()->check(CLI::Range(2, 255));
   train->add_option("--levels", ta.levels, "depth L")->capture_default_str()->check(CLI::Range(1, 16));
@@ -302,8 +304,9 @@ int main(int argc, char** argv) {
   train->add_option("--max-features", ta.max_features, "strongest features kept per image")
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));
-  train->add_option("--max-images", ta.max_images,
-                    "use at most this many images, evenly spread (--world: the first ones; 0 = all)")
+  train
+      ->add_option("--max-images", ta.max_images,
+                   "use at most this many images, evenly spread (--world: the first ones; 0 = all)")
       ->capture_default_str();
 
   std::string info_path, info_vocab;
@@ -347,23 +350,27 @@ int main(int argc, char** argv) {
   evalc->add_option("--revisit-distance", eo.revisit.distance_m, "revisit: within this distance (m)")
       ->capture_default_str();
   evalc->add_option("--revisit-yaw", eval_yaw_deg, "revisit: and this heading difference (deg)")->capture_default_str();
-  evalc->add_option("--max-frames", eo.frames.max_frames, "stop after this many frames (0 = all)")->capture_default_str();
+  evalc->add_option("--max-frames", eo.frames.max_frames, "stop after this many frames (0 = all)")
+      ->capture_default_str();
   evalc->add_option("--noise", eo.frames.noise_sigma, "render pixel noise (gray levels)")->capture_default_str();
   evalc->add_option("--figures", eo.figures_dir, "write PNG figures into this directory");
   evalc->add_option("--records", eo.records_csv, "write the per-query records (CSV)");
   evalc->add_option("--out", eval_out, "JSON output file (default: stdout)");
   std::string eval_filters = "ekf";
   bool eval_no_slam = false;
-  evalc->add_option("--filters", eval_filters,
-                    "comma-separated filters run with and without loop closure (ekf, svsf, asvsf, ...)")
+  evalc
+      ->add_option("--filters", eval_filters,
+                   "comma-separated filters run with and without loop closure (ekf, svsf, asvsf, ...)")
       ->capture_default_str();
   evalc->add_flag("--no-slam", eval_no_slam, "place recognition only (no SLAM runs)");
-  evalc->add_option("--odometry-noise-scale", eo.odometry_noise_scale,
-                    "multiply the world's odometry noise (sigma_v, sigma_w)")
+  evalc
+      ->add_option("--odometry-noise-scale", eo.odometry_noise_scale,
+                   "multiply the world's odometry noise (sigma_v, sigma_w)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1000.0));
-  evalc->add_option("--max-active-landmarks", eo.loop_closure.pipeline.max_active_landmarks,
-                    "SlamPipeline active window (0 = no window)")
+  evalc
+      ->add_option("--max-active-landmarks", eo.loop_closure.pipeline.max_active_landmarks,
+                   "SlamPipeline active window (0 = no window)")
       ->capture_default_str();
   evalc->add_option("--slam-csv", eo.slam_csv, "write the per-frame records of the SLAM runs (CSV)");
 

@@ -24,7 +24,7 @@ struct WorldFrameOptions {
   double rate_hz{0};                 ///< frames per second (0: the world's camera rate)
   std::optional<int> laps;           ///< override the world's laps
   std::optional<bool> moving_objects;
-  bool frontend{true};   ///< run the stereo front-end (false: left images only, e.g. for training)
+  bool frontend{true};      ///< run the stereo front-end (false: left images only, e.g. for training)
   bool keep_images{false};  ///< keep the rendered left image in WorldFrame::left
   double noise_sigma{1.0};  ///< render pixel noise (gray levels, 1σ)
   vision::StereoFrontendOptions frontend_options;
@@ -37,8 +37,8 @@ struct WorldFrameOptions {
 struct WorldFrame {
   std::size_t index{0};
   core::TimeNs t_ns{0};
-  core::Pose2 truth;         ///< ground-truth T_W_B
-  core::Pose2 odometry;      ///< dead-reckoned simulated wheel odometry at t (starts at the true start pose)
+  core::Pose2 truth;     ///< ground-truth T_W_B
+  core::Pose2 odometry;  ///< dead-reckoned simulated wheel odometry at t (starts at the true start pose)
   int lap{0};
   /// Odometry samples not handed out before, up to and including the first one at or after t_ns
   /// (so a SlamPipeline fed with them can process this frame at once).

@@ -96,8 +96,7 @@ core::Result<DescriptorExtractor> make_extractor(const std::string& name, int ma
     o.max_features = max_features;
     return make_akaze_msurf_extractor(o);
   }
-  return core::make_error("unknown_detector",
-                          "unknown detector '" + name + "' (available: surf, kaze, akaze)");
+  return core::make_error("unknown_detector", "unknown detector '" + name + "' (available: surf, kaze, akaze)");
 }
 
 std::string descriptor_type_of(const std::string& extractor_name) {

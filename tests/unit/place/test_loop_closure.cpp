@@ -146,8 +146,9 @@ TEST(LoopClosure, PlaceMatchesReassociateOldLandmarksAndCollapseTheUncertainty) 
     mean_with += r.with[i].trace;
     mean_without += r.without[i].trace;
   }
-  std::printf("mean tr(P) after the closure: %.3g with, %.3g without; final %.3g / %.3g\n", mean_with / (r.with.size() - first),
-              mean_without / (r.with.size() - first), r.with.back().trace, r.without.back().trace);
+  std::printf("mean tr(P) after the closure: %.3g with, %.3g without; final %.3g / %.3g\n",
+              mean_with / (r.with.size() - first), mean_without / (r.with.size() - first), r.with.back().trace,
+              r.without.back().trace);
   EXPECT_LT(mean_with, 0.5 * mean_without);
   EXPECT_LT(r.with.back().trace, 0.3 * r.without.back().trace);
 

@@ -49,9 +49,8 @@ TEST(PlaceTool, TrainInfoQueryAndErrors) {
   EXPECT_EQ(ij["fingerprint"], tj["fingerprint"]);
 
   // query the same frames in sequence; 000005 is most like 000004, its neighbour
-  const ToolRun q = run("query --vocab " + dir + "/v.pb --max-features 300 --gap 1 --images " + img +
-                        "/000001.png " + img + "/000002.png " + img + "/000004.png " + img + "/000005.png --save-db " +
-                        dir + "/db.pb");
+  const ToolRun q = run("query --vocab " + dir + "/v.pb --max-features 300 --gap 1 --images " + img + "/000001.png " +
+                        img + "/000002.png " + img + "/000004.png " + img + "/000005.png --save-db " + dir + "/db.pb");
   ASSERT_EQ(q.code, 0) << q.out;
   const auto qj = nlohmann::json::parse(q.out);
   ASSERT_EQ(qj["results"].size(), 4u);
@@ -78,8 +77,8 @@ TEST(PlaceTool, TrainInfoQueryAndErrors) {
 // both SLAM runs see the same frames, and with no place match (no loop yet) loop closure changes nothing.
 TEST(PlaceTool, TrainAndEvalOnARenderedWorld) {
   const std::string dir = dvslam::test::scratch_dir("place_tool_world");
-  const ToolRun t = run("train --world office_loop --rate 2 --max-images 10 --max-features 300 --k 6 --levels 3 --out " +
-                        dir + "/v.pb");
+  const ToolRun t = run(
+      "train --world office_loop --rate 2 --max-images 10 --max-features 300 --k 6 --levels 3 --out " + dir + "/v.pb");
   ASSERT_EQ(t.code, 0) << t.out;
   const auto tj = nlohmann::json::parse(t.out);
   EXPECT_EQ(tj["images"], 10);
