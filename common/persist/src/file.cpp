@@ -128,28 +128,40 @@ core::Status write_file_atomic(const std::string& path, const std::string& kind,
   return core::Ok{};
 }
 
-core::Result<std::string> read_file_verified(const std::string& path, const std::string& kind, std::uint32_t max_version,
-                                             FileInfo* info) {
-  std::ifstream in(path, std::ios::binary);
+core::Result<std::string> read_file_verified(const std::string& path, const std::string& kind,
+                                             std::uint32_t max_version, FileInfo* info) {
+  std::error_code ec;
+  if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
+    return core::make_error("io", path + ": not a regular file");
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) return io_error("cannot open", path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  const std::string file = ss.str();
+  // One read into a buffer of the file's size (no stream-buffer growth and copies: large vocabularies).
+  const std::streamoff size = in.tellg();
+  if (size < 0) return io_error("cannot read", path);
+  if (static_cast<std::uint64_t>(size) > kMaxEnvelope + 64)
+    return core::make_error("truncated", path + ": implausible size (not a dvslam file)");
+  std::string file(static_cast<std::size_t>(size), '\0');
+  in.seekg(0);
+  if (size > 0 && !in.read(file.data(), size)) return io_error("cannot read", path);
   if (file.size() < sizeof(kMagic) || std::memcmp(file.data(), kMagic, sizeof(kMagic)) != 0)
     return core::make_error("bad_magic", path + ": not a dvslam file (bad magic)");
   if (file.size() < sizeof(kMagic) + 8 + 4) return core::make_error("truncated", path + ": truncated header");
   const std::uint64_t len = get_u64(file.data() + sizeof(kMagic));
   if (len > kMaxEnvelope) return core::make_error("truncated", path + ": implausible length (corrupt header)");
   if (file.size() != sizeof(kMagic) + 8 + len + 4)
-    return core::make_error("truncated", path + ": size " + std::to_string(file.size()) + " does not match header (expected " +
+    return core::make_error("truncated", path + ": size " + std::to_string(file.size()) +
+                                             " does not match header (expected " +
                                              std::to_string(sizeof(kMagic) + 8 + len + 4) + ")");
   const char* body = file.data() + sizeof(kMagic) + 8;
-  if (crc32c(body, len) != get_u32(body + len)) return core::make_error("checksum", path + ": checksum mismatch (corrupt file)");
+  if (crc32c(body, len) != get_u32(body + len))
+    return core::make_error("checksum", path + ": checksum mismatch (corrupt file)");
   pb::FileEnvelope env;
-  if (!env.ParseFromArray(body, static_cast<int>(len))) return core::make_error("parse", path + ": cannot parse envelope");
+  if (!env.ParseFromArray(body, static_cast<int>(len)))
+    return core::make_error("parse", path + ": cannot parse envelope");
   if (crc32c(env.payload().data(), env.payload().size()) != env.payload_crc32c())
     return core::make_error("checksum", path + ": payload checksum mismatch");
-  if (env.kind() != kind) return core::make_error("wrong_kind", path + ": holds '" + env.kind() + "', expected '" + kind + "'");
+  if (env.kind() != kind)
+    return core::make_error("wrong_kind", path + ": holds '" + env.kind() + "', expected '" + kind + "'");
   if (env.schema_version() > max_version)
     return core::make_error("version", path + ": schema version " + std::to_string(env.schema_version()) +
                                            " is newer than supported " + std::to_string(max_version));
@@ -160,7 +172,7 @@ core::Result<std::string> read_file_verified(const std::string& path, const std:
     info->writer = env.writer();
     info->file_size = file.size();
   }
-  return std::string(env.payload());
+  return std::move(*env.mutable_payload());
 }
 
 std::vector<std::string> list_files(const std::string& dir, const std::string& prefix) {
