@@ -1,5 +1,7 @@
 #include "eval.hpp"
 
+#include <time.h>
+
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -15,6 +17,11 @@ namespace dvslam::place::tool {
 namespace {
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+double thread_cpu_ms() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
 
 nlohmann::json times_of(const std::vector<double>& v) {
   if (v.empty()) return {{"n", 0}};
@@ -65,9 +72,11 @@ std::optional<core::PlaceMatch> PlaceEvaluator::on_frame(const core::FeatureFram
       break;
     }
   }
+  const double c0 = thread_cpu_ms();
   const auto t0 = Clock::now();
   QueryResult q = db_.query_detailed(frame, estimate);
   r.query_ms = ms_since(t0);
+  r.query_cpu_ms = thread_cpu_ms() - c0;
   r.quantize_ms = q.quantize_ms;
   r.score_ms = q.score_ms;
   r.verify_ms = q.verify_ms;
@@ -98,14 +107,16 @@ std::optional<core::PlaceMatch> PlaceEvaluator::on_frame(const core::FeatureFram
 nlohmann::json PlaceEvaluator::summary() const {
   std::size_t revisits = 0, reported = 0, correct = 0, recalled = 0, false_on_revisit = 0;
   std::map<std::string, std::size_t> outcomes;
-  std::vector<double> all_ms, ms_1000, quantize_1000, score_1000, verify_1000;
+  std::vector<double> all_ms, ms_1000, quantize_1000, score_1000, verify_1000, cpu_all, cpu_1000;
   double worst_distance = 0, worst_yaw = 0;
   nlohmann::json false_positives = nlohmann::json::array();
   for (const auto& r : records_) {
     ++outcomes[r.outcome];
     all_ms.push_back(r.query_ms);
+    cpu_all.push_back(r.query_cpu_ms);
     if (r.database_size >= 1000) {
       ms_1000.push_back(r.query_ms);
+      cpu_1000.push_back(r.query_cpu_ms);
       quantize_1000.push_back(r.quantize_ms);
       score_1000.push_back(r.score_ms);
       verify_1000.push_back(r.verify_ms);
@@ -163,6 +174,8 @@ nlohmann::json PlaceEvaluator::summary() const {
           {"outcomes", oc},
           {"query_time", times_of(all_ms)},
           {"query_time_database_ge_1000", times_of(ms_1000)},
+          {"query_cpu_time", times_of(cpu_all)},
+          {"query_cpu_time_database_ge_1000", times_of(cpu_1000)},
           {"query_stages_database_ge_1000",
            {{"copy_and_quantize", times_of(quantize_1000)},
             {"score_gaps_islands", times_of(score_1000)},
@@ -173,13 +186,14 @@ nlohmann::json PlaceEvaluator::summary() const {
 core::Status write_records_csv(const std::string& path, const std::vector<QueryRecord>& records) {
   std::ofstream f(path);
   if (!f) return core::make_error("io", "cannot write " + path);
-  f << "frame,t_s,database_size,query_ms,outcome,revisit,reported,correct,keyframe_index,inliers,"
+  f << "frame,t_s,database_size,query_ms,query_cpu_ms,quantize_ms,score_ms,verify_ms,outcome,revisit,reported,correct,"
+       "keyframe_index,inliers,"
        "match_distance_m,match_yaw_deg,x,y,theta\n";
   for (const auto& r : records)
-    f << r.frame << ',' << r.t_s << ',' << r.database_size << ',' << r.query_ms << ',' << r.outcome << ',' << r.revisit
-      << ',' << r.reported << ',' << r.correct << ',' << r.keyframe_index << ',' << r.inliers << ','
-      << r.match_distance_m << ',' << r.match_yaw_rad * 180 / M_PI << ',' << r.truth.x << ',' << r.truth.y << ','
-      << r.truth.theta << '\n';
+    f << r.frame << ',' << r.t_s << ',' << r.database_size << ',' << r.query_ms << ',' << r.query_cpu_ms << ','
+      << r.quantize_ms << ',' << r.score_ms << ',' << r.verify_ms << ',' << r.outcome << ',' << r.revisit << ','
+      << r.reported << ',' << r.correct << ',' << r.keyframe_index << ',' << r.inliers << ',' << r.match_distance_m
+      << ',' << r.match_yaw_rad * 180 / M_PI << ',' << r.truth.x << ',' << r.truth.y << ',' << r.truth.theta << '\n';
   if (!f) return core::make_error("io", "cannot write " + path);
   return core::Ok{};
 }

@@ -33,7 +33,8 @@ struct QueryRecord {
   std::size_t frame{0};
   double t_s{0};
   std::size_t database_size{0};
-  double query_ms{0};
+  double query_ms{0};      ///< wall time (steady clock)
+  double query_cpu_ms{0};  ///< CPU time of the querying thread (excludes preemption on a loaded machine)
   double quantize_ms{0}, score_ms{0}, verify_ms{0};  ///< QueryResult's stage times
   std::string outcome;
   bool revisit{false};  ///< ground truth: an eligible keyframe within the revisit bounds
