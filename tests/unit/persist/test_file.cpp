@@ -100,6 +100,19 @@ TEST(PersistFile, KindVersionAndMissing) {
   auto missing = persist::read_file_verified(dir + "/none.bin", "vocabulary", 5);
   ASSERT_FALSE(missing);
   EXPECT_EQ(missing.error().kind, "io");
+  auto directory = persist::read_file_verified(dir, "vocabulary", 5);  // a directory is no file
+  ASSERT_FALSE(directory);
+  EXPECT_EQ(directory.error().kind, "io");
+  { std::ofstream(dir + "/empty.bin"); }
+  auto empty = persist::read_file_verified(dir + "/empty.bin", "vocabulary", 5);
+  ASSERT_FALSE(empty);
+  EXPECT_EQ(empty.error().kind, "bad_magic");
+  // the payload comes back intact (it is moved out of the envelope)
+  const std::string big(3 << 20, 'x');
+  ASSERT_TRUE(persist::write_file_atomic(dir + "/big.bin", "vocabulary", 5, big));
+  auto back = persist::read_file_verified(dir + "/big.bin", "vocabulary", 5);
+  ASSERT_TRUE(back);
+  EXPECT_EQ(*back, big);
 }
 
 TEST(PersistFile, ListAndPruneNewestFirst) {
