@@ -130,7 +130,8 @@ QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const
     into += std::chrono::duration<double, std::milli>(now - t_stage).count();
     t_stage = now;
   };
-  const FeatureSet q = FeatureSet::from_frame(frame);
+  query_features_.assign(frame);
+  const FeatureSet& q = query_features_;
   lap(r.quantize_ms);
   auto fail = [&](const char* outcome) {
     consistency_ = {};
@@ -140,7 +141,7 @@ QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const
   };
   if (q.size() == 0) return fail("no_features");
   if (entries_.empty()) return fail("empty_database");
-  std::vector<NodeId> nodes;
+  std::vector<NodeId>& nodes = query_nodes_;
   const BowVector v = vocabulary_->transform(q.descriptors, nullptr, index_level_, &nodes);
   lap(r.quantize_ms);
   if (v.empty()) return fail("uninformative");

@@ -22,9 +22,29 @@ void FeatureSet::reserve(std::size_t n) {
   source_index.reserve(n);
 }
 
+void FeatureSet::clear() {
+  descriptors.clear();
+  pixels.clear();
+  laplacian.clear();
+  has_point.clear();
+  points_B.clear();
+  cov_B.clear();
+  track_ids.clear();
+  landmark_ids.clear();
+  source_index.clear();
+}
+
 FeatureSet FeatureSet::from_frame(const core::FeatureFrame& frame, const std::vector<std::uint64_t>& landmark_ids,
                                   std::size_t* rejected) {
   FeatureSet s;
+  s.assign(frame, landmark_ids, rejected);
+  return s;
+}
+
+void FeatureSet::assign(const core::FeatureFrame& frame, const std::vector<std::uint64_t>& landmark_ids,
+                        std::size_t* rejected) {
+  FeatureSet& s = *this;
+  s.clear();
   s.fx = frame.fx;
   s.fy = frame.fy;
   s.cx = frame.cx;
@@ -56,7 +76,6 @@ FeatureSet FeatureSet::from_frame(const core::FeatureFrame& frame, const std::ve
     s.source_index.push_back(static_cast<std::uint32_t>(i));
   }
   if (rejected) *rejected = bad;
-  return s;
 }
 
 DirectIndex::DirectIndex(const std::vector<NodeId>& nodes) {

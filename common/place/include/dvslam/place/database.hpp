@@ -147,6 +147,8 @@ class PlaceDatabase {
   Consistency consistency_;
   std::uint64_t queries_{0};
   mutable std::vector<double> acc_;  // scratch accumulator per entry
+  FeatureSet query_features_;        // scratch of query_detailed (its buffers are reused: no per-query allocation)
+  std::vector<NodeId> query_nodes_;  // scratch: the query features' direct-index nodes
 };
 
 }  // namespace dvslam::place

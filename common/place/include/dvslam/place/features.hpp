@@ -35,6 +35,11 @@ struct FeatureSet {
   /// pixel or point are dropped (counted in `rejected`, if given).
   static FeatureSet from_frame(const core::FeatureFrame& frame, const std::vector<std::uint64_t>& landmark_ids = {},
                                std::size_t* rejected = nullptr);
+  /// The same into this set, reusing its buffers (a per-query scratch set allocates nothing once warm).
+  void assign(const core::FeatureFrame& frame, const std::vector<std::uint64_t>& landmark_ids = {},
+              std::size_t* rejected = nullptr);
+  /// Empty every array (capacity kept).
+  void clear();
 };
 
 /// Direct index (DBoW2): the features of a frame grouped by their vocabulary node at one tree level, so
