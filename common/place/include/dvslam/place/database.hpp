@@ -67,6 +67,9 @@ struct QueryResult {
   int consistency{0};                             ///< consecutive agreeing queries, this one included
   std::size_t island_first{0}, island_last{0};    ///< entries of the best island (if any)
   std::vector<VerificationResult> verifications;  ///< one per candidate tried
+  /// Wall time (ms, steady clock) of the stages: feature copy + quantization (BoW transform), inverted-file
+  /// scoring + gaps + islands + consistency, descriptor matching + RANSAC of the tried candidates.
+  double quantize_ms{0}, score_ms{0}, verify_ms{0};
 };
 
 class PlaceDatabase {
@@ -144,6 +147,8 @@ class PlaceDatabase {
   Consistency consistency_;
   std::uint64_t queries_{0};
   mutable std::vector<double> acc_;  // scratch accumulator per entry
+  FeatureSet query_features_;        // scratch of query_detailed (its buffers are reused: no per-query allocation)
+  std::vector<NodeId> query_nodes_;  // scratch: the query features' direct-index nodes
 };
 
 }  // namespace dvslam::place
