@@ -45,7 +45,7 @@ void SlamPipeline::initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) 
   frames_.clear();
   alias_.clear();
   pending_.clear();
-  last_frame_stamp_ns_ = 0;
+  last_frame_stamp_ns_ = kNoFrame;
 }
 
 void SlamPipeline::add_odometry(const core::Odometry& odom) {

@@ -15,6 +15,7 @@
 ///   uncertainty at a loop closure.
 #include <cstdint>
 #include <deque>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -93,6 +94,7 @@ struct PipelineCounters {
 
 class SlamPipeline {
  public:
+  static constexpr core::TimeNs kNoFrame = std::numeric_limits<core::TimeNs>::min();
   SlamPipeline(std::unique_ptr<SlamFilter> filter, SlamPipelineOptions options = {});
 
   /// Start at r0 (world frame) with covariance P0. The first odometry sample received afterwards
@@ -131,7 +133,7 @@ class SlamPipeline {
     core::TimeNs cursor_stamp_ns{0};
     core::Pose2 cursor_pose;  ///< dead-reckoned odometry pose at the cursor (odom frame)
     double last_v{0}, last_w{0};
-    core::TimeNs last_frame_stamp_ns{0};
+    core::TimeNs last_frame_stamp_ns{kNoFrame};
     std::vector<std::pair<std::uint64_t, std::uint64_t>> aliases;        ///< track → landmark
     std::vector<std::pair<std::uint64_t, std::uint32_t>> pending_tracks;  ///< track → frames seen
     std::vector<LandmarkEstimate> archive;                                ///< landmarks outside the window
@@ -169,7 +171,7 @@ class SlamPipeline {
     core::TimeNs queued_ns;
   };
   std::deque<Pending> frames_;
-  core::TimeNs last_frame_stamp_ns_{0};
+  core::TimeNs last_frame_stamp_ns_{kNoFrame};  ///< kNoFrame before the first frame (a frame may be stamped 0)
   std::map<std::uint64_t, std::uint64_t> alias_;     ///< track id → landmark id
   std::map<std::uint64_t, std::uint32_t> pending_;   ///< track id → frames seen, before it is a landmark
   std::map<std::uint64_t, LandmarkEstimate> archive_;     ///< landmark id → estimate when archived
