@@ -348,6 +348,8 @@ SlamPipeline::State SlamPipeline::state() const {
   s.last_seen.assign(last_seen_.begin(), last_seen_.end());
   std::sort(s.last_seen.begin(), s.last_seen.end());
   s.nominal_dt = nominal_dt_;
+  s.frames = counters_.frames;
+  s.last_M = last_M_;
   return s;
 }
 
@@ -356,6 +358,7 @@ void SlamPipeline::restore(const State& s) {
   odom_.clear();
   frames_.clear();
   odom_cursor_.reset();
+  last_M_ = s.last_M;
   if (s.has_cursor) odom_cursor_ = OdomSample{s.cursor_stamp_ns, s.cursor_pose, last_M_};
   last_v_ = s.last_v;
   last_w_ = s.last_w;
@@ -366,6 +369,7 @@ void SlamPipeline::restore(const State& s) {
   for (const auto& est : s.archive) archive_[est.id] = est;
   last_seen_ = {s.last_seen.begin(), s.last_seen.end()};
   nominal_dt_ = s.nominal_dt;
+  counters_.frames = s.frames;  // last_seen is measured in frames: the clock continues
 }
 
 }  // namespace dvslam::estimation

@@ -126,6 +126,8 @@ class SlamPipeline {
     std::vector<LandmarkEstimate> archive;                                ///< landmarks outside the window
     std::vector<std::pair<std::uint64_t, std::uint64_t>> last_seen;        ///< landmark → frame counter
     double nominal_dt{0};
+    std::uint64_t frames{0};  ///< frame counter: the clock of last_seen (active-window policy)
+    Eigen::Matrix2d last_M{Eigen::Matrix2d::Identity() * 1e-4};  ///< last odometry (v, ω) covariance (extrapolation)
   };
   State state() const;
   void restore(const State& s);
