@@ -2,7 +2,7 @@
 /// Wire traits: for every core message type, the generated DDS type, its TopicDataType, and the
 /// conversions. from_wire() is the validation boundary: anything non-finite, inconsistent with its
 /// header or beyond the limits is rejected with an Error whose `kind` is a stable counter tag
-/// ("nan", "size_mismatch", "bad_encoding", "too_large", "bad_value", "out_of_bounds").
+/// ("nan", "size_mismatch", "bad_encoding", "too_large", "bad_value", "out_of_bounds", "bad_stamp").
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -11,6 +11,7 @@
 #include "dvslam/core/error.hpp"
 #include "dvslam/core/messages.hpp"
 #include "dvslam_msgs/msg/EstimatorDiagnosticsPubSubTypes.h"
+#include "fastcdr/exceptions/Exception.h"
 #include "dvslam_msgs/msg/FeatureFramePubSubTypes.h"
 #include "dvslam_msgs/msg/LandmarkArrayPubSubTypes.h"
 #include "dvslam_msgs/msg/PlaceMatchPubSubTypes.h"
@@ -38,6 +39,23 @@ struct Limits {
 builtin_interfaces::msg::dds_::Time_ to_wire_time(core::TimeNs t);
 core::Result<core::TimeNs> from_wire_time(const builtin_interfaces::msg::dds_::Time_& t);
 
+/// The generated PubSubTypes catch only NotEnoughMemoryException in deserialize(): fastcdr's
+/// BadParamException (e.g. a bool byte other than 0/1 — found by tests/fuzz) escapes it, i.e. out of
+/// DataReader::take_next_sample() in a listener thread, so one malformed sample would terminate the
+/// process. This wrapper turns any fastcdr exception into a failed deserialization, which Fast DDS
+/// drops like any undecodable sample.
+template <class Base>
+class SafePubSubType : public Base {
+ public:
+  bool deserialize(eprosima::fastrtps::rtps::SerializedPayload_t* payload, void* data) override {
+    try {
+      return Base::deserialize(payload, data);
+    } catch (const eprosima::fastcdr::exception::Exception&) {
+      return false;
+    }
+  }
+};
+
 template <class Core>
 struct Wire;  // specialized below
 
@@ -45,7 +63,7 @@ struct Wire;  // specialized below
   template <>                                                                           \
   struct Wire<CORE> {                                                                   \
     using Type = DDS;                                                                   \
-    using PubSubType = PUBSUB;                                                          \
+    using PubSubType = SafePubSubType<PUBSUB>;                                          \
     static constexpr const char* kTypeName = TYPENAME;                                  \
     static Type to_wire(const CORE& m);                                                 \
     static core::Result<CORE> from_wire(const Type& w, const Limits& limits = Limits{}); \

@@ -1,0 +1,5 @@
+odometry: {}
+paper: {}
+texture: {}
+mrclam: {}
+participant: {}

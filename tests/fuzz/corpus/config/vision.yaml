@@ -1,0 +1,9 @@
+surf: {}
+matching: {}
+flann: {}
+stereo: {}
+triangulation: {}
+tracker: {}
+pnp: {}
+frontend: {}
+rectify: {}
