@@ -244,6 +244,18 @@ core::Status restore(const Checkpoint& checkpoint, estimation::SlamPipeline& pip
   if (pipeline.filter().kind() != checkpoint.filter_state.filter)
     return core::make_error("wrong_filter", "checkpoint of a '" + checkpoint.filter_state.filter + "' filter cannot restore a '" +
                                                 pipeline.filter().kind() + "' filter");
+  // One filter has one measurement model, hence one landmark kind: a checkpoint whose landmarks are of
+  // another kind (another model, or a hostile file) would be read with the wrong dimensions.
+  const auto kind = pipeline.filter().model().landmark_kind();
+  for (const auto& s : checkpoint.filter_state.landmarks)
+    if (s.kind != kind)
+      return core::make_error("invalid", "landmark " + std::to_string(s.id) + " is of kind " + std::to_string(static_cast<int>(s.kind)) +
+                                             ", the filter's model uses kind " + std::to_string(static_cast<int>(kind)));
+  for (const auto& a : checkpoint.pipeline.archive)
+    if (a.kind != kind)
+      return core::make_error("invalid", "archived landmark " + std::to_string(a.id) + " is of kind " +
+                                             std::to_string(static_cast<int>(a.kind)) + ", the filter's model uses kind " +
+                                             std::to_string(static_cast<int>(kind)));
   try {
     pipeline.filter().restore(checkpoint.filter_state);
   } catch (const std::exception& e) {

@@ -266,6 +266,24 @@ TEST(Checkpoint, RestoreIntoAnotherFilterKindIsRefused) {
   EXPECT_EQ(st.error().kind, "wrong_filter");
 }
 
+TEST(Checkpoint, RestoreRefusesLandmarksOfAnotherModel) {
+  auto c = sample_checkpoint("ekf");
+  ASSERT_FALSE(c.filter_state.landmarks.empty());
+  // Consistent in itself (point2 slots, mean resized to match) but not for a stereo-point filter.
+  for (auto& s : c.filter_state.landmarks) s.kind = LandmarkKind::kPoint2;
+  const auto n = 3 + 2 * static_cast<Eigen::Index>(c.filter_state.landmarks.size());
+  c.filter_state.mean.conservativeResize(n);
+  c.filter_state.dense = Eigen::MatrixXd::Identity(n, n);
+  ASSERT_TRUE(checkpoint::validate(c));
+  auto p = make_pipeline("ekf");
+  p->initialize({1, 2, 0.5}, Eigen::Matrix3d::Identity());
+  auto st = checkpoint::restore(c, *p);
+  ASSERT_FALSE(st);
+  EXPECT_EQ(st.error().kind, "invalid");
+  EXPECT_NE(st.error().detail.find("kind 2"), std::string::npos) << st.error().detail;
+  EXPECT_EQ(p->filter().pose().x, 1.0) << "nothing restored";
+}
+
 TEST(Checkpoint, CorruptTruncatedAndWrongFilesAreRejected) {
   const auto dir = test::scratch_dir("checkpoint-corrupt");
   const auto c = sample_checkpoint();

@@ -55,8 +55,10 @@ struct Checkpoint {
 Checkpoint capture(const estimation::SlamPipeline& pipeline);
 
 /// Restores filter and pipeline state from a (validated) checkpoint. The pipeline's filter must be of
-/// the checkpoint's kind. Errors: "wrong_filter", "invalid" (the filter refused the snapshot). On
-/// error the pipeline may hold the restored filter but not the pipeline state: re-initialize it.
+/// the checkpoint's kind. Errors: "wrong_filter", "invalid" (landmarks of another kind than the filter's
+/// measurement model, or the filter refused the snapshot). Nothing is changed on "wrong_filter" or a kind
+/// mismatch; on a refused snapshot
+/// the pipeline may hold the restored filter but not the pipeline state: re-initialize it.
 core::Status restore(const Checkpoint& checkpoint, estimation::SlamPipeline& pipeline);
 
 /// Checks the consistency rules above; `what` prefixes the messages (e.g. the file path).
