@@ -26,7 +26,7 @@ dvslam_fuzz_library(dvslam_fuzz_common SOURCES fuzz_common.cpp)
 dvslam_fuzz_library(dvslam_fuzz_wire SOURCES target_wire.cpp LIBS dvslam_fuzz_common dvslam::transport)
 dvslam_fuzz_library(dvslam_fuzz_files SOURCES target_files.cpp
   LIBS dvslam_fuzz_common dvslam::checkpoint dvslam::persist dvslam::estimation dvslam::place)
-dvslam_fuzz_library(dvslam_fuzz_datasets SOURCES target_datasets.cpp LIBS dvslam_fuzz_common dvslam::datasets)
+dvslam_fuzz_library(dvslam_fuzz_datasets SOURCES target_datasets.cpp LIBS dvslam_fuzz_common dvslam::datasets dvslam::datasets_mrclam)
 dvslam_fuzz_library(dvslam_fuzz_config SOURCES target_config.cpp
   LIBS dvslam_fuzz_common dvslam::estimation dvslam::datasets_mrclam dvslam::place dvslam::sim dvslam::sim_paper
     dvslam::vision dvslam::transport)
