@@ -24,14 +24,23 @@ std::string bytes_of(const std::uint8_t* data, std::size_t size) {
 }
 
 const std::string& scratch() {
-  static const std::string dir = [] {
-    const std::filesystem::path base = std::filesystem::exists("/dev/shm") ? std::filesystem::path("/dev/shm")
-                                                                            : std::filesystem::temp_directory_path();
-    const auto p = base / ("dvslam-fuzz-" + std::to_string(::getpid()));
-    std::filesystem::create_directories(p);
-    return p.string();
-  }();
-  return dir;
+  /// Removed at process exit (libFuzzer and the test both exit normally).
+  struct Dir {
+    std::string path;
+    Dir() {
+      const std::filesystem::path base = std::filesystem::exists("/dev/shm") ? std::filesystem::path("/dev/shm")
+                                                                              : std::filesystem::temp_directory_path();
+      const auto p = base / ("dvslam-fuzz-" + std::to_string(::getpid()));
+      std::filesystem::create_directories(p);
+      path = p.string();
+    }
+    ~Dir() {
+      std::error_code ec;
+      std::filesystem::remove_all(path, ec);
+    }
+  };
+  static const Dir dir;
+  return dir.path;
 }
 
 std::string write_temp(const std::string& name, const std::string& bytes) {
