@@ -12,6 +12,7 @@ services:
   - {name: estimator-ekf, program: dvslam-estimator, config: config/estimator_ekf.yaml, restart: on-failure, start_delay_s: 1}
   - {name: estimator-seif, program: dvslam-estimator, config: config/estimator_seif.yaml, restart: on-failure, start_delay_s: 1}
   - {name: estimator-asvsf, program: dvslam-estimator, config: config/estimator_asvsf.yaml, restart: on-failure, start_delay_s: 1}
+  - {name: place, program: dvslam-place-recognition, config: config/place.yaml, restart: on-failure, start_delay_s: 1}
   - {name: frontend, program: dvslam-feature-frontend, config: config/frontend.yaml, restart: on-failure, start_delay_s: 1}
 evaluator:
   enabled: true

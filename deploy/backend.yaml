@@ -10,6 +10,7 @@ services:
   - {name: estimator-ekf, program: dvslam-estimator, config: config/estimator_ekf.yaml, restart: on-failure}
   - {name: estimator-seif, program: dvslam-estimator, config: config/estimator_seif.yaml, restart: on-failure}
   - {name: estimator-asvsf, program: dvslam-estimator, config: config/estimator_asvsf.yaml, restart: on-failure}
+  - {name: place, program: dvslam-place-recognition, config: config/place.yaml, restart: on-failure}
   - {name: frontend, program: dvslam-feature-frontend, config: config/frontend.yaml, restart: on-failure}
 evaluator:
   enabled: true

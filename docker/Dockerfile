@@ -13,6 +13,7 @@ COPY dvslam /opt/dvslam/dvslam
 RUN /opt/dvslam/dvslam deps --runtime && rm -rf /var/lib/apt/lists/*
 COPY --from=build /src/build/bin/ /opt/dvslam/bin/
 COPY --from=build /src/deploy/ /opt/dvslam/deploy/
+COPY --from=build /src/build/share/ /opt/dvslam/build/share/
 ENV PATH=/opt/dvslam/bin:$PATH \
     DVSLAM_QOS_FILE=/opt/dvslam/deploy/qos.xml
 WORKDIR /opt/dvslam

@@ -21,6 +21,9 @@ services:
     networks: [dvslam]
     ports: ["11811:11811/udp"]
     command: [fastdds, discovery, -i, "0", -p, "11811"]
+  place:
+    <<: *dvslam
+    command: [dvslam-place-recognition, --config, deploy/config/place.yaml, --name, place]
   frontend:
     <<: *dvslam
     command: [dvslam-feature-frontend, --config, deploy/config/frontend.yaml, --name, frontend]

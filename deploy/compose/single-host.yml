@@ -21,6 +21,9 @@ services:
   drivers:
     <<: *dvslam
     command: [dvslam-launch, deploy/robot.yaml, --out, /data/out/robot]
+  place:
+    <<: *dvslam
+    command: [dvslam-place-recognition, --config, deploy/config/place.yaml, --name, place]
   frontend:
     <<: *dvslam
     command: [dvslam-feature-frontend, --config, deploy/config/frontend.yaml, --name, frontend]
