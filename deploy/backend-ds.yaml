@@ -8,7 +8,7 @@ deployment:
   startup_delay_s: 2
   stop_timeout_s: 10
 services:
-  - {name: discovery-server, program: fastdds, args: [discovery, -i, "0", -p, "11811"], restart: always}
+  - {name: discovery-server, program: fastdds, args: [discovery, -i, "0", -p, "11811"], service_args: false, restart: always}
   - {name: estimator-ekf, program: dvslam-estimator, config: config/estimator_ekf.yaml, restart: on-failure, start_delay_s: 1}
   - {name: estimator-seif, program: dvslam-estimator, config: config/estimator_seif.yaml, restart: on-failure, start_delay_s: 1}
   - {name: estimator-asvsf, program: dvslam-estimator, config: config/estimator_asvsf.yaml, restart: on-failure, start_delay_s: 1}

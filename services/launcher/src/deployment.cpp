@@ -47,6 +47,7 @@ Deployment Deployment::load(const std::string& path) {
     entry.get("max_restarts", s.max_restarts, core::Range{0, 1000000});
     entry.get("role", s.role, {"worker", "source"});
     entry.get("start_delay_s", s.start_delay_s, core::Range{0, 600});
+    entry.get("service_args", s.service_args);
     entry.get("security_identity", s.security_identity);
     if (s.security_identity.empty()) {
       std::string id = fs::path(s.program).filename().string();

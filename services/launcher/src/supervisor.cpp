@@ -80,7 +80,7 @@ void Supervisor::spawn(Child& c) {
   if (::pipe2(pipefd, O_CLOEXEC) != 0) throw std::runtime_error("pipe: " + std::string(std::strerror(errno)));
   std::vector<std::string> args = {resolve_program(c.spec.program)};
   // Our services take --config/--name; other programs (e.g. `fastdds discovery`) get their args only.
-  const bool ours = std::filesystem::path(c.spec.program).filename().string().rfind("dvslam-", 0) == 0;
+  const bool ours = c.spec.service_args;
   if (ours && !c.spec.config.empty()) {
     args.push_back("--config");
     args.push_back(c.spec.config);

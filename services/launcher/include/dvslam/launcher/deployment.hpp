@@ -16,6 +16,7 @@
 ///       restart: on-failure            # never | on-failure | always
 ///       max_restarts: 10
 ///       role: worker                   # worker | source: the run ends when every source exited cleanly
+///       service_args: true             # pass --config/--name (false for other programs, e.g. fastdds)
 ///   evaluator:
 ///     enabled: true
 ///     estimators: [ekf, seif, asvsf]
@@ -38,6 +39,9 @@ struct ServiceSpec {
   int max_restarts{10};
   std::string role{"worker"};
   double start_delay_s{0.0};
+  /// Pass `--config <config> --name <name>` before `args` (our services); false for other programs
+  /// (e.g. `fastdds discovery`), which get `args` only.
+  bool service_args{true};
   /// DDS Security identity (deploy/security): default derived from the program, e.g.
   /// dvslam-estimator → estimator, dvslam-camera-capture → camera_capture.
   std::string security_identity;
