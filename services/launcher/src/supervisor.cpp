@@ -296,6 +296,14 @@ bool Supervisor::stop_all() {
       on_exit(c, status, ru);
     }
   }
+  // Other programs (service_args: false, e.g. `fastdds discovery`) have no SIGTERM handler: ended by
+  // our own SIGTERM is their clean stop.
+  for (auto& c : children_) {
+    if (!c.spec.service_args && c.report.last_exit_code == 128 + SIGTERM) {
+      c.report.last_exit_code = 0;
+      if (!c.report.exit_codes.empty()) c.report.exit_codes.back() = 0;
+    }
+  }
   bool all_ok = true;
   for (const auto& c : children_) all_ok &= c.report.last_exit_code == 0;
   return all_ok;
