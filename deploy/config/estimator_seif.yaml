@@ -8,7 +8,9 @@ estimator:
   # Tracks from a real front-end contain wrong associations: gate known-id updates with the χ² test
   # (the paper's oracle-id simulation does not need it).
   common: {gate_known_ids: true}
-  # The SEIF's step cost is set mostly by the observations and new landmarks per frame:
-  # the front-end's ~60 observations and 20 new tracks per frame cost 270 ms per step offline on the
-  # default world; 20 observations and 4 new landmarks, 4 ms (dvslam-sim --world office_loop).
+  # The pose covariance is published every frame: its exact recovery is a sparse Cholesky of the whole
+  # Ω (grows with the map: 84 ms per step after 60 s on the default world); the Markov-blanket one is
+  # constant time but optimistic (ANEES ~1200 vs the exact's). With 20 observations and 4 new
+  # landmarks per frame the step stays at 0.85 ms (dvslam-sim --world office_loop --seconds 60).
+  filter_options: {pose_covariance: blanket}
   pipeline: {max_observations: 20, max_new_landmarks: 4}

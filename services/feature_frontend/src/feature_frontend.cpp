@@ -145,7 +145,15 @@ int FeatureFrontend::run(service::Context& ctx) {
     std::optional<core::Pose2> prev_pose, cur_pose;
     {
       std::unique_lock<std::mutex> lock(m);
-      cv.wait_for(lock, std::chrono::milliseconds(100));
+      // Wait only when there is nothing to do: a pair that completed while the last one was being
+      // processed must not wait for a notification that already happened (that cost up to 100 ms).
+      cv.wait_for(lock, std::chrono::milliseconds(100), [&] {
+        if (!frontend && info_left && info_right) return true;
+        if (!frontend) return false;
+        for (const auto& kv : lefts)
+          if (rights.count(kv.first)) return true;
+        return false;
+      });
       if (!frontend && info_left && info_right) {
         auto c = service::calibration_from_camera_infos(*info_left, *info_right, T_B_L);
         if (!c) {
