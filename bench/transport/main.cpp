@@ -23,6 +23,7 @@
 #include "dvslam/transport/participant.hpp"
 #include "dvslam/transport/pubsub.hpp"
 #include "dvslam/transport/topics.hpp"
+#include "dvslam/transport/wire.hpp"
 
 extern char** environ;
 
@@ -63,8 +64,12 @@ core::FeatureFrame make_features(int n) {
   return f;
 }
 
-std::size_t payload_bytes(const core::Image& i) { return i.data.size(); }
-std::size_t payload_bytes(const core::FeatureFrame& f) { return f.features.size() * (5 * 4 + 1 + 64 * 4 + 1 + 15 * 8 + 4 + 8 + 4 + 1); }
+/// The sample's CDR-serialized size (what goes on the wire, without RTPS headers).
+template <class T>
+std::size_t payload_bytes(const T& msg) {
+  using W = transport::Wire<T>;
+  return W::Type::getCdrSerializedSize(W::to_wire(msg));
+}
 
 template <class T>
 int subscribe(transport::Participant& p, const std::string& topic, const std::string& stream, int count, double timeout_s) {

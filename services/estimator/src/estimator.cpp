@@ -194,7 +194,10 @@ int Estimator::run(service::Context& ctx) {
       }
     }
     if (!pipeline_->initialized()) continue;
-    if (fr && fr->msg.header.stamp_ns < start_stamp) fr.reset();  // before the start: nothing to predict from
+    if (fr && fr->msg.header.stamp_ns < start_stamp) {  // before the start: nothing to predict from
+      ctx.counters->dropped("before_start");
+      fr.reset();
+    }
     for (const auto& o : odo) pipeline_->add_odometry(o);
     for (const auto& pm : pms) {
       const auto n = pipeline_->add_place_match(pm);
