@@ -13,6 +13,12 @@ void SlamPipelineOptions::load(core::ConfigNode& n) {
   double wait_s = static_cast<double>(max_odometry_wait_ns) * 1e-9;
   n.get("max_odometry_wait_s", wait_s, core::Range{0, 60});
   max_odometry_wait_ns = static_cast<core::TimeNs>(wait_s * 1e9);
+  double extrapolation_s = static_cast<double>(max_extrapolation_ns) * 1e-9;
+  n.get("max_extrapolation_s", extrapolation_s, core::Range{0, 60});
+  max_extrapolation_ns = static_cast<core::TimeNs>(extrapolation_s * 1e9);
+  double frame_wait_s = static_cast<double>(max_frame_wait_ns) * 1e-9;
+  n.get("max_frame_wait_s", frame_wait_s, core::Range{0, 600});
+  max_frame_wait_ns = static_cast<core::TimeNs>(frame_wait_s * 1e9);
   n.get("min_sigma_v", min_sigma_v, core::Range{0, 10});
   n.get("min_sigma_w", min_sigma_w, core::Range{0, 10});
   n.get("odometry_noise_scale", odometry_noise_scale, core::Range{0.01, 1000});
@@ -92,6 +98,17 @@ namespace {
 core::Pose2 advance(const core::Pose2& p, double v, double w, double T) {
   return {p.x + T * v * std::cos(p.theta), p.y + T * v * std::sin(p.theta), p.theta + T * w};
 }
+/// Sub-steps of a control over T: one per nominal odometry period `step` (one if T ≤ 1.5 step).
+int substeps(double T, double step) {
+  if (step <= 0) return 1;
+  return T > 1.5 * step ? std::clamp(static_cast<int>(std::ceil(T / step - 1e-6)), 1, 10000) : 1;
+}
+/// The odometry-frame pose after (v, ω) for T, integrated exactly as the filter is predicted.
+core::Pose2 advance_substepped(core::Pose2 p, double v, double w, double T, double step) {
+  const int n = substeps(T, step);
+  for (int i = 0; i < n; ++i) p = advance(p, v, w, T / n);
+  return p;
+}
 }  // namespace
 
 void SlamPipeline::predict_to(core::TimeNs t, bool extrapolate, bool& extrapolated) {
@@ -102,8 +119,7 @@ void SlamPipeline::predict_to(core::TimeNs t, bool extrapolate, bool& extrapolat
   // (a random walk), as it would have with every sample received.
   auto apply = [&](double v, double w, double T, const Eigen::Matrix2d& M) {
     if (T <= 0) return;
-    const double step = nominal_dt_ > 0 ? nominal_dt_ : T;
-    const int n = T > 1.5 * step ? std::clamp(static_cast<int>(std::ceil(T / step - 1e-6)), 1, 10000) : 1;
+    const int n = substeps(T, nominal_dt_);
     Control u;
     u.v = v;
     u.w = w;
@@ -128,13 +144,43 @@ void SlamPipeline::predict_to(core::TimeNs t, bool extrapolate, bool& extrapolat
     odom_.pop_front();
     double v = 0, w = 0;
     const double T = segment_velocity(*odom_cursor_, b, v, w);
-    if (nominal_dt_ > 0 && T > 3.0 * nominal_dt_) ++counters_.odometry_gaps;
+    const bool gap = nominal_dt_ > 0 && T > 3.0 * nominal_dt_;
     if (nominal_dt_ <= 0) {
       nominal_dt_ = T;
     } else if (T > 0.5 * nominal_dt_ && T < 1.5 * nominal_dt_) {
       nominal_dt_ = 0.9 * nominal_dt_ + 0.1 * T;
     }
-    apply(v, w, T, b.M);
+    if (gap) {
+      // Lost samples or a restart from a checkpoint: only the dead-reckoned relative pose over the gap
+      // is known, and a constant-curvature arc reproduces it only if the robot drove one (through a
+      // corner followed by a straight it misses the endpoint by a good part of the turn radius).
+      // Rotate toward the chord, drive it, rotate to the final heading: exact for any path, with the
+      // time (hence Q) shared in proportion to each part (1 rad weighs like 1 m).
+      ++counters_.odometry_gaps;
+      const core::Pose2 d = core::Pose2::between(odom_cursor_->pose, b.pose);
+      const double chord = std::hypot(d.x, d.y);
+      double phi1 = chord > 1e-9 ? std::atan2(d.y, d.x) : 0.0;
+      double dist = chord;
+      if (phi1 > 0.5 * M_PI) {  // the chord points backwards: reverse along it
+        phi1 -= M_PI;
+        dist = -chord;
+      } else if (phi1 < -0.5 * M_PI) {
+        phi1 += M_PI;
+        dist = -chord;
+      }
+      const double phi2 = core::wrap_angle(d.theta - phi1);
+      const double weight = std::abs(phi1) + std::abs(phi2) + chord;
+      if (weight < 1e-12) {
+        apply(0.0, 0.0, T, b.M);
+      } else {
+        const double T1 = T * std::abs(phi1) / weight, T2 = T * chord / weight, T3 = T - T1 - T2;
+        if (T1 > 0) apply(0.0, phi1 / T1, T1, b.M);
+        if (T2 > 0) apply(dist / T2, 0.0, T2, b.M);
+        if (T3 > 0) apply(0.0, phi2 / T3, T3, b.M);
+      }
+    } else {
+      apply(v, w, T, b.M);
+    }
     last_v_ = v;
     last_w_ = w;
     last_M_ = b.M;
@@ -147,14 +193,14 @@ void SlamPipeline::predict_to(core::TimeNs t, bool extrapolate, bool& extrapolat
     double v = 0, w = 0;
     segment_velocity(*odom_cursor_, odom_.front(), v, w);
     apply(v, w, T, odom_.front().M);
-    odom_cursor_ = OdomSample{t, advance(odom_cursor_->pose, v, w, T), odom_.front().M};
+    odom_cursor_ = OdomSample{t, advance_substepped(odom_cursor_->pose, v, w, T, nominal_dt_), odom_.front().M};
     return;
   }
   if (!extrapolate) return;
   // No odometry reaches t: extrapolate the last velocity (the next real sample corrects it, since its
   // dead-reckoned pose is differenced against this extrapolated cursor).
   apply(last_v_, last_w_, T, last_M_ * 4.0);
-  odom_cursor_ = OdomSample{t, advance(odom_cursor_->pose, last_v_, last_w_, T), last_M_};
+  odom_cursor_ = OdomSample{t, advance_substepped(odom_cursor_->pose, last_v_, last_w_, T, nominal_dt_), last_M_};
   extrapolated = true;
 }
 
@@ -269,8 +315,18 @@ std::vector<FrameResult> SlamPipeline::poll(core::TimeNs now_ns) {
   if (!initialized_) return out;
   while (!frames_.empty()) {
     const auto& p = frames_.front();
-    const bool waited = now_ns - p.queued_ns >= opt_.max_odometry_wait_ns;
-    if (!ready(p.frame) && !(waited && odom_cursor_)) break;
+    if (!ready(p.frame)) {
+      const core::TimeNs waited = now_ns - p.queued_ns;
+      if (waited < opt_.max_odometry_wait_ns || !odom_cursor_) break;
+      // Extrapolate only a short way: a frame far beyond the odometry (the odometry link is down, or a
+      // restarted estimator has not received any yet) waits for it, up to max_frame_wait_ns.
+      if (p.frame.header.stamp_ns - odom_cursor_->stamp_ns > opt_.max_extrapolation_ns) {
+        if (waited < opt_.max_frame_wait_ns) break;
+        ++counters_.frames_dropped_no_odometry;
+        frames_.pop_front();
+        continue;
+      }
+    }
     out.push_back(process(p.frame, true));
     frames_.pop_front();
   }

@@ -6,6 +6,7 @@
 #include <mutex>
 #include <unordered_map>
 
+#include "dvslam/checkpoint/writer.hpp"
 #include "dvslam/estimation/filter_factory.hpp"
 #include "dvslam/estimation/measurement_models.hpp"
 #include "dvslam/transport/pubsub.hpp"
@@ -13,6 +14,13 @@
 
 namespace dvslam::estimator {
 namespace tp = transport::topics;
+
+void CheckpointOptions::load(core::ConfigNode& n) {
+  n.get("dir", dir);
+  n.get("every_s", every_s, core::Range{0.05, 86400.0});
+  n.get("keep", keep, core::Range{1, 1000});
+  n.get("resume", resume);
+}
 
 void Options::load(core::ConfigNode& n) {
   const auto kinds = estimation::builtin_filters().kinds();
@@ -28,10 +36,25 @@ void Options::load(core::ConfigNode& n) {
   estimation::load_filter_options(c, common);
   auto p = n.child("pipeline");
   pipeline.load(p);
+  auto ck = n.child("checkpoint");
+  checkpoint.load(ck);
   if (initial_pose.size() != 3) n.fail("initial_pose", "expected [x, y, theta]");
   if (initial_sigma.size() != 3) n.fail("initial_sigma", "expected [sigma_x, sigma_y, sigma_theta]");
   for (char ch : instance)
     if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_')) n.fail("instance", "use letters, digits and '_' (it is a topic name part)");
+}
+
+bool ResumeGuard::stale(core::TimeNs odometry_stamp_ns) {
+  if (!active_) return false;
+  if (odometry_stamp_ns + tolerance_ >= cursor_) {  // the stream continues where the checkpoint stopped
+    active_ = false;
+    return false;
+  }
+  if (++behind_ >= limit_) {
+    active_ = false;
+    return true;
+  }
+  return false;
 }
 
 void GroundTruthStart::add_ground_truth(core::TimeNs stamp_ns, const core::Pose2& pose) {
@@ -63,9 +86,13 @@ std::optional<std::size_t> GroundTruthStart::anchor(const std::deque<core::Odome
 
 Estimator::Estimator(const Options& opt, core::ConfigNode& filter_section, service::Context& ctx) : opt_(opt) {
   auto model = std::make_shared<estimation::StereoPointModel>();
-  auto filter = estimation::make_filter(opt_.filter, model, opt_.common, &filter_section);
-  pipeline_ = std::make_unique<estimation::SlamPipeline>(std::move(filter), opt_.pipeline);
-  ctx.log->info("filter {} publishing as rt/dvslam/{}/...", opt_.filter, opt_.instance);
+  auto make = [&] { return std::make_unique<estimation::SlamPipeline>(estimation::make_filter(opt_.filter, model, opt_.common, &filter_section), opt_.pipeline); };
+  pipeline_ = make();
+  checkpoint_dir_ = opt_.checkpoint.dir.empty() ? std::string(std::getenv("DVSLAM_STATE_DIR") ? std::getenv("DVSLAM_STATE_DIR") : "")
+                                                : ctx.resolve(opt_.checkpoint.dir);
+  if (!checkpoint_dir_.empty()) spare_ = make();
+  ctx.log->info("filter {} publishing as rt/dvslam/{}/...; checkpoints: {}", opt_.filter, opt_.instance,
+                checkpoint_dir_.empty() ? std::string("off") : checkpoint_dir_ + "/" + opt_.instance + "-<seq>.ckpt");
 }
 
 int Estimator::run(service::Context& ctx) {
@@ -106,13 +133,74 @@ int Estimator::run(service::Context& ctx) {
   const Eigen::Matrix3d P0 = Eigen::Vector3d(opt_.initial_sigma[0] * opt_.initial_sigma[0], opt_.initial_sigma[1] * opt_.initial_sigma[1],
                                              opt_.initial_sigma[2] * opt_.initial_sigma[2])
                                  .asDiagonal();
-  if (!opt_.initial_pose_from_ground_truth) {
-    pipeline_->initialize({opt_.initial_pose[0], opt_.initial_pose[1], opt_.initial_pose[2]}, P0);
-  } else {
-    ctx.log->info("waiting for the first ground-truth pose to initialize");
-  }
   std::unordered_map<std::uint64_t, core::Descriptor> descriptors;  // landmark id → a descriptor
   std::uint64_t frames = 0;
+  std::uint64_t odometry_received = 0;
+  core::TimeNs start_stamp = 0;
+  ResumeGuard guard;
+  auto start_fresh = [&] {
+    if (!opt_.initial_pose_from_ground_truth) {
+      pipeline_->initialize({opt_.initial_pose[0], opt_.initial_pose[1], opt_.initial_pose[2]}, P0);
+    } else {
+      ctx.log->info("waiting for the first ground-truth pose to initialize");
+    }
+  };
+  bool resumed = false;
+  if (!checkpoint_dir_.empty() && opt_.checkpoint.resume) {
+    auto r = checkpoint::resume(checkpoint_dir_, opt_.instance, *pipeline_);
+    const auto& skipped = r ? r->skipped : std::vector<checkpoint::SkippedFile>{};
+    for (const auto& sk : skipped) {
+      ctx.log->warn("checkpoint {} skipped ({}: {})", sk.path, sk.error.kind, sk.error.detail);
+      ctx.counters->count("checkpoint.skipped." + sk.error.kind);
+    }
+    if (r) {
+      const auto& c = r->checkpoint;
+      for (const auto& d : c.descriptors)
+        if (!d.views.empty()) descriptors.emplace(d.landmark_id, d.views.front());
+      odometry_received = c.last_odometry_sequence;
+      start_stamp = c.stamp_ns == estimation::SlamPipeline::kNoFrame ? 0 : c.stamp_ns;
+      guard = ResumeGuard(c.last_odometry_stamp_ns);
+      resumed = true;
+      ctx.counters->count("checkpoint.resumed");
+      ctx.log->info("resumed from {}: frame {}, t = {:.3f} s, pose ({:.3f}, {:.3f}, {:.3f}), {} landmarks in the filter + {} archived",
+                    r->path, c.pipeline.frames, static_cast<double>(c.stamp_ns) * 1e-9, pipeline_->filter().pose().x,
+                    pipeline_->filter().pose().y, pipeline_->filter().pose().theta, pipeline_->filter().num_landmarks(),
+                    pipeline_->archived_landmarks());
+    } else if (r.error().detail.rfind("no checkpoint", 0) == 0) {
+      ctx.log->info("no checkpoint in {}: starting fresh", checkpoint_dir_);
+    } else {
+      ctx.log->error("{}; starting fresh", r.error().detail);
+      ctx.counters->count("checkpoint.none_usable");
+      std::swap(pipeline_, spare_);  // the refused files may have left a partial filter behind
+    }
+  }
+  if (!resumed) start_fresh();
+
+  std::unique_ptr<checkpoint::AsyncWriter> writer;
+  if (!checkpoint_dir_.empty()) {
+    writer = std::make_unique<checkpoint::AsyncWriter>(checkpoint_dir_, opt_.instance, opt_.checkpoint.keep, [&](const checkpoint::WriteResult& w) {
+      if (w.error) {
+        ctx.counters->count("checkpoint.failed." + w.error->kind);
+        ctx.log->error("checkpoint {} not written ({}: {})", w.sequence, w.error->kind, w.error->detail);
+      } else {
+        ctx.counters->count("checkpoint.written");
+        ctx.log->debug("checkpoint {} written in {:.1f} ms", w.path, w.write_ms);
+      }
+    });
+  }
+  auto make_checkpoint = [&] {
+    auto c = checkpoint::capture(*pipeline_);
+    c.instance = opt_.instance;
+    c.last_odometry_sequence = odometry_received;
+    c.has_descriptors = true;
+    c.descriptors.reserve(descriptors.size());
+    for (const auto& [id, d] : descriptors) c.descriptors.push_back({id, {d}, 1});
+    return c;
+  };
+  const std::uint64_t odometry_received_at_resume = odometry_received;
+  core::TimeNs last_checkpoint_ns = core::steady_now_ns();
+  std::uint64_t frames_at_checkpoint = frames;
+  std::uint64_t dropped_no_odometry = 0;
 
   auto publish = [&](const estimation::FrameResult& r, const core::FeatureFrame* frame) {
     const core::Header h{r.stamp_ns, "map"};
@@ -167,7 +255,6 @@ int Estimator::run(service::Context& ctx) {
   };
 
   std::deque<core::Odometry> pre_start;  // odometry received before the ground-truth start
-  core::TimeNs start_stamp = 0;
   std::deque<core::FeatureFrame> waiting_frames;  // frames kept until their results are published
   while (!ctx.stop.stop_requested()) {
     auto fr = features.wait_take(std::chrono::milliseconds(20));
@@ -198,6 +285,30 @@ int Estimator::run(service::Context& ctx) {
       ctx.counters->dropped("before_start");
       fr.reset();
     }
+    bool stale = false;
+    for (const auto& o : odo) stale = stale || guard.stale(o.header.stamp_ns);
+    if (stale) {
+      // The odometry stream restarted behind the checkpoint (another run's state directory): the
+      // resumed state cannot be continued. Start over; the checkpoint files stay for inspection.
+      ctx.log->error("odometry is stamped before the resumed checkpoint (t = {:.3f} s vs {:.3f} s): the stream restarted; "
+                     "abandoning the checkpoint and starting fresh",
+                     static_cast<double>(odo.back().header.stamp_ns) * 1e-9, static_cast<double>(pipeline_->last_odometry_stamp()) * 1e-9);
+      ctx.counters->count("checkpoint.stale");
+      std::swap(pipeline_, spare_);
+      dropped_no_odometry = 0;
+      descriptors.clear();
+      start_stamp = 0;
+      waiting_frames.clear();
+      start_fresh();
+      std::lock_guard<std::mutex> lock(m);
+      for (auto& o : odo) pre_start.push_back(std::move(o));
+      continue;
+    }
+    if (resumed && odometry_received_at_resume == odometry_received && !odo.empty())
+      ctx.log->info("first odometry after the resume: t = {:.3f} s (checkpoint cursor {:.3f} s); {} samples",
+                    static_cast<double>(odo.front().header.stamp_ns) * 1e-9, static_cast<double>(pipeline_->last_odometry_stamp()) * 1e-9,
+                    odo.size());
+    odometry_received += odo.size();
     for (const auto& o : odo) pipeline_->add_odometry(o);
     for (const auto& pm : pms) {
       const auto n = pipeline_->add_place_match(pm);
@@ -219,8 +330,23 @@ int Estimator::run(service::Context& ctx) {
       publish(r, frame);
       if (frame) waiting_frames.pop_front();
     }
+    if (const auto d = pipeline_->counters().frames_dropped_no_odometry; d > dropped_no_odometry) {
+      ctx.counters->dropped("no_odometry", d - dropped_no_odometry);
+      dropped_no_odometry = d;
+    }
+    if (writer && frames > frames_at_checkpoint &&
+        now - last_checkpoint_ns >= static_cast<core::TimeNs>(opt_.checkpoint.every_s * 1e9)) {
+      writer->submit(make_checkpoint());
+      last_checkpoint_ns = now;
+      frames_at_checkpoint = frames;
+    }
   }
   for (const auto& r : pipeline_->flush()) publish(r, nullptr);
+  if (writer && pipeline_->initialized()) {
+    const auto w = writer->write_now(make_checkpoint());
+    if (!w.error) ctx.log->info("final checkpoint {} ({:.1f} ms)", w.path, w.write_ms);
+    if (writer->superseded() > 0) ctx.log->info("{} background checkpoints superseded by newer ones (slow disk)", writer->superseded());
+  }
   const auto& pc = pipeline_->counters();
   ctx.log->info("{} frames processed; {} landmarks in the filter, {} archived ({} archivings, {} reactivations); odometry: {} samples, "
                 "{} out of order, {} gaps; {} frames extrapolated, {} out of order",

@@ -155,11 +155,17 @@ void Evaluator::write_csvs(const std::string& dir) const {
   for (const auto& name : names_) {
     const auto& f = *filters_.at(name);
     std::ofstream ps(dir + "/poses_" + name + ".csv");
-    ps << "t_ns,x,y,theta,var_x,var_y,var_theta\n" << std::setprecision(10);
+    // rx_wall_ns: when the evaluator received the pose; capture_wall_ns: when the camera captured the
+    // frame (from the estimator's diagnostics; empty if not received). Wall clock, ns since the epoch.
+    ps << "t_ns,x,y,theta,var_x,var_y,var_theta,rx_wall_ns,capture_wall_ns\n" << std::setprecision(10);
     for (const auto& p : f.poses) {
       const auto r = p.pose2();
       const auto P = p.covariance2();
-      ps << p.header.stamp_ns << "," << r.x << "," << r.y << "," << r.theta << "," << P(0, 0) << "," << P(1, 1) << "," << P(2, 2) << "\n";
+      ps << p.header.stamp_ns << "," << r.x << "," << r.y << "," << r.theta << "," << P(0, 0) << "," << P(1, 1) << "," << P(2, 2) << ",";
+      if (auto it = f.pose_rx_wall.find(p.header.stamp_ns); it != f.pose_rx_wall.end()) ps << it->second;
+      ps << ",";
+      if (auto it = f.capture_wall.find(p.header.stamp_ns); it != f.capture_wall.end()) ps << it->second;
+      ps << "\n";
     }
     std::ofstream ms(dir + "/map_" + name + ".csv");
     ms << "id,x,y,z,var_x,var_y,var_z,observations\n" << std::setprecision(10);

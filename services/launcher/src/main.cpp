@@ -21,12 +21,17 @@ void on_signal(int) { g_stop = 1; }
 int main(int argc, char** argv) {
   using namespace dvslam;
   CLI::App app{"dvslam-launch: start, supervise and evaluate the services of a deployment file"};
-  std::string file, out_dir, log_level = "info";
+  std::string file, out_dir, state_dir, log_level = "info";
   std::vector<std::string> only;
   double duration_s = 0, timeout_s = 0;
-  bool no_eval = false, demo = false, check = false;
+  bool no_eval = false, demo = false, check = false, resume = false, no_state = false;
   app.add_option("deployment", file, "deployment file, e.g. deploy/local.yaml")->required()->check(CLI::ExistingFile);
   app.add_option("-o,--out", out_dir, "output folder for logs, summary.json, CSVs and plots (default out/<deployment>)");
+  app.add_option("--state-dir", state_dir,
+                 "persistent state (estimator checkpoints, place database) passed to the services as $DVSLAM_STATE_DIR; "
+                 "they resume from it on every start (default <out>/state, emptied at launch unless --resume)");
+  app.add_flag("--resume", resume, "keep the default state folder of a previous run: the services resume where it stopped");
+  app.add_flag("--no-state", no_state, "no state folder: services keep nothing across restarts");
   app.add_option("--only", only, "start only these services (names)")->delimiter(',');
   app.add_option("--duration", duration_s, "stop after this many seconds (0: when the sources end, or on SIGINT)");
   app.add_option("--timeout", timeout_s, "fail (exit 4) if the run has not ended after this many seconds");
@@ -55,6 +60,16 @@ int main(int argc, char** argv) {
 
     launcher::Supervisor::Options sopt;
     sopt.log_dir = out_dir + "/logs";
+    if (!no_state) {
+      if (state_dir.empty()) {
+        // A new run starts from nothing: the previous run's state (same default folder) is removed
+        // unless --resume. An explicit --state-dir is never emptied.
+        state_dir = out_dir + "/state";
+        if (!resume) std::filesystem::remove_all(state_dir);
+      }
+      std::filesystem::create_directories(state_dir);
+      sopt.state_dir = std::filesystem::absolute(state_dir).string();
+    }
     sopt.only = only;
     launcher::Supervisor sup(dep, sopt);
 
@@ -74,7 +89,7 @@ int main(int argc, char** argv) {
     }
 
     std::cout << "[launcher] deployment '" << dep.name << "' (" << dep.services.size() << " services) from " << file
-              << "; output in " << out_dir << std::endl;
+              << "; output in " << out_dir << (sopt.state_dir.empty() ? std::string() : "; state in " + sopt.state_dir) << std::endl;
     sup.start();
     const auto t0 = std::chrono::steady_clock::now();
     auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(dep.evaluator.progress_period_s));

@@ -104,6 +104,7 @@ void Supervisor::spawn(Child& c) {
     env["DVSLAM_SECURITY_DIR"] = dep_.security_dir;
     env["DVSLAM_SECURITY_IDENTITY"] = c.spec.security_identity;
   }
+  if (!opt_.state_dir.empty()) env["DVSLAM_STATE_DIR"] = opt_.state_dir;
   env["DVSLAM_EPOCH_WALL_NS"] = std::to_string(epoch_ns_);
   env["DVSLAM_RESTART_COUNT"] = std::to_string(c.report.restarts);
   for (const auto& [k, v] : c.spec.env) env[k] = v;

@@ -8,6 +8,9 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <mutex>
+
+#include "dvslam/checkpoint/writer.hpp"
 
 #include "dvslam/checkpoint/checkpoint.hpp"
 #include "dvslam/estimation/filter_factory.hpp"
@@ -449,4 +452,75 @@ TEST(Checkpoint, NewestValidSkipsCorruptNewestAndReportsIt) {
   EXPECT_EQ(none.error().kind, "not_found");
   EXPECT_NE(none.error().detail.find("est-10.ckpt (bad_magic"), std::string::npos) << none.error().detail;
   EXPECT_NE(none.error().detail.find("checksum"), std::string::npos) << none.error().detail;
+}
+
+TEST(CheckpointWriter, BackgroundWritesContinueTheSequenceRotateAndKeepTheNewestState) {
+  const auto dir = test::scratch_dir("checkpoint-writer");
+  auto c = sample_checkpoint();
+  c.sequence = 41;  // a previous run's file: the writer continues after it, never overwrites it
+  ASSERT_TRUE(checkpoint::save_checkpoint(checkpoint::checkpoint_path(dir, "est", 41), c));
+  std::vector<checkpoint::WriteResult> results;
+  std::mutex m;
+  {
+    checkpoint::AsyncWriter w(dir, "est", 2, [&](const checkpoint::WriteResult& r) {
+      std::lock_guard<std::mutex> lock(m);
+      results.push_back(r);
+    });
+    for (std::uint64_t k = 0; k < 20; ++k) {
+      auto ck = c;
+      ck.last_odometry_sequence = 1000 + k;  // marks which state a file holds
+      w.submit(std::move(ck));
+    }
+    auto last = c;
+    last.last_odometry_sequence = 5000;
+    const auto r = w.write_now(std::move(last));
+    ASSERT_FALSE(r.error) << r.error->detail;
+    EXPECT_EQ(r.sequence, 62u);  // 42..61 were handed to submit()
+    // Written or superseded: nothing queued up without bound.
+    std::lock_guard<std::mutex> lock(m);
+    EXPECT_EQ(results.size() + w.superseded(), 21u);
+  }
+  for (const auto& r : results) EXPECT_FALSE(r.error) << r.error->detail;
+  const auto files = checkpoint::list_checkpoints(dir, "est");
+  ASSERT_EQ(files.size(), 2u);  // keep = 2
+  EXPECT_EQ(files[0].sequence, 62u);
+  auto newest = checkpoint::load_checkpoint(files[0].path);
+  ASSERT_TRUE(newest) << newest.error().detail;
+  EXPECT_EQ(newest->last_odometry_sequence, 5000u);
+  EXPECT_EQ(newest->sequence, 62u);
+}
+
+TEST(CheckpointWriter, ResumeSkipsCorruptAndForeignFilesAndContinuesIdentically) {
+  const auto dir = test::scratch_dir("checkpoint-resume");
+  Scenario sc;
+  auto ref = make_pipeline("ekf");
+  ref->initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
+  drive(sc, *ref, 1, 12);
+  auto good = checkpoint::capture(*ref);
+  good.sequence = 3;
+  ASSERT_TRUE(checkpoint::save_checkpoint(checkpoint::checkpoint_path(dir, "est", 3), good));
+  // Newer: a checkpoint of another filter kind (the config changed) and a torn file.
+  auto other = sample_checkpoint("asvsf");
+  ASSERT_TRUE(checkpoint::save_checkpoint(checkpoint::checkpoint_path(dir, "est", 4), other));
+  spit(checkpoint::checkpoint_path(dir, "est", 5), slurp(checkpoint::checkpoint_path(dir, "est", 3)).substr(0, 200));
+
+  auto resumed = make_pipeline("ekf");
+  auto r = checkpoint::resume(dir, "est", *resumed);
+  ASSERT_TRUE(r) << r.error().detail;
+  EXPECT_EQ(r->path, checkpoint::checkpoint_path(dir, "est", 3));
+  ASSERT_EQ(r->skipped.size(), 2u);
+  EXPECT_EQ(r->skipped[0].error.kind, "truncated");
+  EXPECT_EQ(r->skipped[1].error.kind, "wrong_filter");
+  expect_same_pipeline(*ref, *resumed);
+  // Continuing on the same input gives the same result as never stopping.
+  drive(sc, *ref, 13, 20);
+  drive(sc, *resumed, 13, 20);
+  expect_same_pipeline(*ref, *resumed);
+
+  auto empty_dir = test::scratch_dir("checkpoint-resume-none");
+  auto fresh = make_pipeline("ekf");
+  auto none = checkpoint::resume(empty_dir, "est", *fresh);
+  ASSERT_FALSE(none);
+  EXPECT_EQ(none.error().kind, "not_found");
+  EXPECT_FALSE(fresh->initialized());
 }

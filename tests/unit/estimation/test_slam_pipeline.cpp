@@ -115,7 +115,9 @@ TEST(SlamPipeline, ControlsIntegrateToTheDeadReckonedMotionAcrossGapsAndSplits) 
   double max_T = 0;
   for (const auto& u : f->controls) max_T = std::max(max_T, u.dt);
   EXPECT_LT(max_T, 0.0101);
-  EXPECT_EQ(f->controls.size(), 50u + 33u + 40u + 1u);  // 0-500, 900-1230, the gap in 40 steps, the split
+  // 0-500, 900-1230, the split, and the gap in ~40 steps (three parts, each rounded up).
+  EXPECT_GE(f->controls.size(), 50u + 33u + 40u + 1u);
+  EXPECT_LE(f->controls.size(), 50u + 33u + 43u + 1u);
   // The rest of the stream continues from the split point without losing motion.
   auto res2 = p.add_frame(frame_at(2000 * kMs, 2, {}), 0);
   ASSERT_EQ(res2.size(), 1u);
@@ -124,6 +126,73 @@ TEST(SlamPipeline, ControlsIntegrateToTheDeadReckonedMotionAcrossGapsAndSplits) 
   EXPECT_NEAR(res2[0].pose.x, end.x, 1e-5);
   EXPECT_NEAR(res2[0].pose.y, end.y, 1e-5);
   EXPECT_NEAR(res2[0].pose.theta, end.theta, 1e-9);
+}
+
+TEST(SlamPipeline, AGapThroughACornerLosesNoMotion) {
+  // Straight 2 s at 0.5 m/s, a 90° turn in 2 s, straight 2 s; the samples from 1.5 s to 4.8 s are
+  // lost (a backend restart). The pose after the gap must be the dead-reckoned one: a single
+  // constant-curvature arc over the gap would miss it by tens of centimetres.
+  auto dr = [](core::TimeNs t) {
+    core::Pose2 p;
+    const int n = static_cast<int>(t / (10 * kMs));
+    for (int i = 0; i < n; ++i) {
+      const double s = 0.01 * i;
+      const double w = (s >= 2.0 && s < 4.0) ? M_PI / 4.0 : 0.0;
+      p = {p.x + 0.01 * 0.5 * std::cos(p.theta), p.y + 0.01 * 0.5 * std::sin(p.theta), p.theta + 0.01 * w};
+    }
+    core::Odometry o;
+    o.header.stamp_ns = t;
+    o.position = {p.x, p.y, 0};
+    o.orientation = core::yaw_quaternion(p.theta);
+    return o;
+  };
+  auto filt = std::make_unique<RecordingFilter>();
+  SlamPipeline p(std::move(filt));
+  p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
+  for (core::TimeNs t = 0; t <= 6000 * kMs; t += 10 * kMs)
+    if (t <= 1500 * kMs || t >= 4800 * kMs) p.add_odometry(dr(t));
+  auto res = p.add_frame(frame_at(6000 * kMs, 1, {}), 0);
+  ASSERT_EQ(res.size(), 1u);
+  const auto end = dr(6000 * kMs).pose2();
+  EXPECT_NEAR(res[0].pose.x, end.x, 1e-6);
+  EXPECT_NEAR(res[0].pose.y, end.y, 1e-6);
+  EXPECT_NEAR(core::wrap_angle(res[0].pose.theta - end.theta), 0.0, 1e-9);
+  EXPECT_EQ(p.counters().odometry_gaps, 1u);
+}
+
+TEST(SlamPipeline, AFrameFarBeyondTheOdometryWaitsInsteadOfExtrapolating) {
+  // A restarted estimator (or a dropped odometry link): frames 2 s past the last odometry sample must
+  // not be extrapolated with the last velocity (turning, that puts the robot metres off); they wait
+  // for the odometry and are then predicted from it exactly; past max_frame_wait_ns they are dropped.
+  auto filt = std::make_unique<RecordingFilter>();
+  SlamPipelineOptions opt;
+  opt.max_odometry_wait_ns = 100 * kMs;
+  opt.max_extrapolation_ns = 500 * kMs;
+  opt.max_frame_wait_ns = 3000 * kMs;
+  SlamPipeline p(std::move(filt), opt);
+  p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity());
+  for (core::TimeNs t = 0; t <= 1000 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+  EXPECT_TRUE(p.add_frame(frame_at(3000 * kMs, 1, {}), 0).empty());
+  EXPECT_TRUE(p.poll(2000 * kMs).empty());  // waited 2 s > max_odometry_wait: still waiting
+  for (core::TimeNs t = 2900 * kMs; t <= 3100 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+  auto r = p.poll(2100 * kMs);
+  ASSERT_EQ(r.size(), 1u);
+  EXPECT_FALSE(r[0].extrapolated);
+  const auto truth = odom_at(3000 * kMs).pose2();
+  EXPECT_NEAR(r[0].pose.x, truth.x, 1e-6);
+  EXPECT_NEAR(r[0].pose.y, truth.y, 1e-6);
+  EXPECT_NEAR(r[0].pose.theta, truth.theta, 1e-9);
+  // No odometry ever reaches this one: dropped after max_frame_wait_ns, counted; a close one extrapolates.
+  EXPECT_TRUE(p.add_frame(frame_at(5000 * kMs, 2, {}), 3000 * kMs).empty());
+  EXPECT_TRUE(p.poll(5900 * kMs).empty());
+  EXPECT_TRUE(p.poll(6100 * kMs).empty());
+  EXPECT_EQ(p.counters().frames_dropped_no_odometry, 1u);
+  EXPECT_EQ(p.queued_frames(), 0u);
+  auto r3 = p.add_frame(frame_at(3300 * kMs, 3, {}), 7000 * kMs);
+  EXPECT_TRUE(r3.empty());
+  r3 = p.poll(7200 * kMs);
+  ASSERT_EQ(r3.size(), 1u);
+  EXPECT_TRUE(r3[0].extrapolated);
 }
 
 TEST(SlamPipeline, FramesWaitForOdometryThenExtrapolate) {

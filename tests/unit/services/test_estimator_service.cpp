@@ -44,5 +44,26 @@ TEST(GroundTruthStart, AnchorIsTheFirstOdometrySampleTheHistoryCovers) {
   EXPECT_EQ(*g.anchor(odo), *i);
 }
 
+TEST(ResumeGuard, OdometryContinuingTheCheckpointKeepsIt) {
+  ResumeGuard g(10'000'000'000);  // cursor at 10 s
+  EXPECT_TRUE(g.active());
+  EXPECT_FALSE(g.stale(12'500'000'000));  // after a 2.5 s outage: the same stream
+  EXPECT_FALSE(g.active());
+  for (int i = 0; i < 100; ++i) EXPECT_FALSE(g.stale(100'000'000));  // decided: never re-judged
+}
+
+TEST(ResumeGuard, AStreamThatRestartedBehindTheCheckpointIsStale) {
+  ResumeGuard g(500'000'000'000, 50);  // a checkpoint at 500 s; the drivers restarted at 0
+  bool stale = false;
+  int n = 0;
+  for (; n < 100 && !stale; ++n) stale = g.stale(n * 10'000'000LL);
+  EXPECT_TRUE(stale);
+  EXPECT_EQ(n, 50);
+  // Late samples a little before the cursor (reordering within the tolerance) are not stale.
+  ResumeGuard h(10'000'000'000, 3);
+  EXPECT_FALSE(h.stale(9'000'000'000));
+  EXPECT_FALSE(h.active());
+}
+
 }  // namespace
 }  // namespace dvslam::estimator

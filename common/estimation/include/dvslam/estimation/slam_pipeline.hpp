@@ -32,6 +32,11 @@ struct SlamPipelineOptions {
   /// How long (ns of the caller's clock, usually wall time) a frame may wait for odometry covering its
   /// stamp before it is processed with the last velocity extrapolated.
   core::TimeNs max_odometry_wait_ns{300'000'000};
+  /// Extrapolate at most this far beyond the last odometry sample (ns of data time); a frame further
+  /// ahead keeps waiting for odometry (a dropped link, a restarted estimator) and is dropped (counted
+  /// frames_dropped_no_odometry) after `max_frame_wait_ns` of the caller's clock.
+  core::TimeNs max_extrapolation_ns{500'000'000};
+  core::TimeNs max_frame_wait_ns{10'000'000'000};
   /// Floor on the variances of v and ω taken from the odometry twist covariance (m²/s², rad²/s²).
   double min_sigma_v{0.01};
   double min_sigma_w{0.01};
@@ -90,6 +95,7 @@ struct PipelineCounters {
   std::uint64_t frames{0}, odometry{0}, odometry_out_of_order{0}, odometry_gaps{0}, extrapolated{0};
   std::uint64_t frames_out_of_order{0}, place_matches{0}, aliases{0};
   std::uint64_t archived{0}, reactivated{0};
+  std::uint64_t frames_dropped_no_odometry{0};
 };
 
 class SlamPipeline {

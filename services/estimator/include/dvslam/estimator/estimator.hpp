@@ -4,6 +4,14 @@
 /// by side on the same streams, each publishing under its own name: rt/dvslam/<instance>/pose
 /// (PoseWithCovarianceStamped per frame), /map (LandmarkArray every `map_every` frames) and
 /// /diagnostics (NIS, diag Ψ, timings, per frame).
+///
+/// Persistence (DESIGN.md "Persistence and restart"): with a checkpoint directory (`checkpoint.dir`, or
+/// $DVSLAM_STATE_DIR that dvslam-launch sets to <out>/state), the estimator writes
+/// `<dir>/<instance>-<seq>.ckpt` every `checkpoint.every_s` seconds in the background and once more on
+/// shutdown, and on start resumes from the newest usable one (corrupt or foreign files are skipped,
+/// logged and counted as checkpoint.skipped.<kind>). A resumed estimator continues from the checkpoint's
+/// odometry cursor: the first odometry sample it receives carries the whole dead-reckoned motion since,
+/// so a crash loses no motion; the map (filter + archived landmarks + descriptors) is the checkpoint's.
 #include <deque>
 #include <memory>
 #include <optional>
@@ -19,6 +27,14 @@
 
 namespace dvslam::estimator {
 
+struct CheckpointOptions {
+  std::string dir;       ///< "" = $DVSLAM_STATE_DIR if set, else no checkpoints
+  double every_s{1.0};   ///< seconds between background checkpoints (wall clock)
+  int keep{3};           ///< rotated files kept
+  bool resume{true};     ///< resume from the newest usable checkpoint on start
+  void load(core::ConfigNode& n);
+};
+
 struct Options {
   std::string filter{"ekf"};
   std::string instance;  ///< topic name part (default: the filter kind)
@@ -29,8 +45,30 @@ struct Options {
   bool use_place_matches{true};
   estimation::FilterOptions common;                  ///< child `common`
   estimation::SlamPipelineOptions pipeline;          ///< child `pipeline`
+  CheckpointOptions checkpoint;                      ///< child `checkpoint`
 
   void load(core::ConfigNode& n);
+};
+
+/// Detects a checkpoint that belongs to another odometry stream (e.g. an old state directory reused
+/// after the robot's drivers restarted their clock): after a resume, odometry stamped more than
+/// `tolerance_ns` before the checkpoint's cursor is stale; `limit` such samples in a row, with none
+/// newer, mean the stream restarted and the checkpoint must be abandoned.
+class ResumeGuard {
+ public:
+  ResumeGuard() = default;
+  ResumeGuard(core::TimeNs cursor_stamp_ns, int limit = 50, core::TimeNs tolerance_ns = 2'000'000'000)
+      : active_(true), cursor_(cursor_stamp_ns), limit_(limit), tolerance_(tolerance_ns) {}
+  /// Feed each odometry stamp received after the resume; true once the checkpoint is judged stale.
+  bool stale(core::TimeNs odometry_stamp_ns);
+  bool active() const { return active_; }
+
+ private:
+  bool active_{false};
+  core::TimeNs cursor_{0};
+  int limit_{50};
+  core::TimeNs tolerance_{0};
+  int behind_{0};
 };
 
 /// Starting at the ground truth (evaluation convention) without losing motion: the ground-truth and
@@ -58,6 +96,8 @@ class Estimator final : public service::Service {
  private:
   Options opt_;
   std::unique_ptr<estimation::SlamPipeline> pipeline_;
+  std::unique_ptr<estimation::SlamPipeline> spare_;  ///< a fresh pipeline, if a resumed state proves stale
+  std::string checkpoint_dir_;                        ///< resolved; empty = no checkpoints
 };
 
 }  // namespace dvslam::estimator

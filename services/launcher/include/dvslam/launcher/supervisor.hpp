@@ -34,6 +34,7 @@ class Supervisor {
   struct Options {
     std::string bin_dir;      ///< where to look for programs first (default: beside dvslam-launch)
     std::string log_dir;      ///< per-service log files (empty: none)
+    std::string state_dir;    ///< passed to every service as $DVSLAM_STATE_DIR (checkpoints; empty: none)
     std::vector<std::string> only;  ///< start only these services (empty: all)
     bool echo_output{true};   ///< copy children's output, prefixed, to our stdout
     std::ostream* out{nullptr};  ///< where to echo (default std::cout)
