@@ -4,7 +4,7 @@
 #   robot$   DVSLAM_DISCOVERY_SERVER=<backend ip>:11811 dvslam-launch deploy/robot.yaml
 deployment:
   name: backend-ds
-  transport: {profile: dvslam_udp, discovery_server: "127.0.0.1:11811"}
+  transport: {profile: dvslam_wifi, discovery_server: "127.0.0.1:11811"}
   startup_delay_s: 2
   stop_timeout_s: 10
 services:

@@ -3,7 +3,7 @@
 # discovery finds the robot's writers either way (multicast; see backend-ds.yaml without multicast).
 deployment:
   name: backend
-  transport: {profile: dvslam_udp}
+  transport: {profile: dvslam_wifi}
   startup_delay_s: 2
   stop_timeout_s: 10
 services:

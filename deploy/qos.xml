@@ -30,6 +30,17 @@
         <sendBufferSize>4194304</sendBufferSize>
         <receiveBufferSize>4194304</receiveBufferSize>
       </transport_descriptor>
+      <!-- UDP for lossy links (Wi-Fi): every RTPS message fits one Ethernet frame, so a lost packet
+           costs one DATA_FRAG that the reliable protocol repairs, not a whole 64 KB datagram (with
+           10 % packet loss a 45-fragment IP datagram arrives 0.9^45 = 0.9 % of the time). -->
+      <transport_descriptor>
+        <transport_id>dvslam_udp_mtu</transport_id>
+        <type>UDPv4</type>
+        <maxMessageSize>1400</maxMessageSize>
+        <maxInitialPeersRange>64</maxInitialPeersRange>
+        <sendBufferSize>4194304</sendBufferSize>
+        <receiveBufferSize>4194304</receiveBufferSize>
+      </transport_descriptor>
       <transport_descriptor>
         <transport_id>dvslam_shm</transport_id>
         <type>SHM</type>
@@ -80,6 +91,16 @@
       </rtps>
     </participant>
 
+    <participant profile_name="dvslam_wifi">
+      <rtps>
+        <name>dvslam</name>
+        <userTransports>
+          <transport_id>dvslam_udp_mtu</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
+
     <participant profile_name="dvslam_udp">
       <rtps>
         <name>dvslam</name>
@@ -90,17 +111,24 @@
       </rtps>
     </participant>
 
-    <!-- images: latest frames matter, old ones do not (BEST_EFFORT KEEP_LAST 2) -->
+    <!-- images: the latest frames matter, old ones do not. RELIABLE over a short history (KEEP_LAST 4
+         = 0.4 s at 10 Hz) with a 50 ms heartbeat: on a lossy link the missing fragments of the recent
+         frames are repaired (a 300 KB image is ~220 fragments of 1400 bytes on dvslam_wifi: best effort
+         would lose nearly every frame at 10 % packet loss), older frames are let go. Never blocks the
+         camera (KEEP_LAST). -->
     <data_writer profile_name="image_writer">
-      <topic><historyQos><kind>KEEP_LAST</kind><depth>2</depth></historyQos></topic>
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>4</depth></historyQos></topic>
       <qos>
-        <reliability><kind>BEST_EFFORT</kind></reliability>
+        <reliability><kind>RELIABLE</kind></reliability>
         <publishMode><kind>ASYNCHRONOUS</kind></publishMode>
       </qos>
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+      </times>
     </data_writer>
     <data_reader profile_name="image_reader">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>2</depth></historyQos></topic>
-      <qos><reliability><kind>BEST_EFFORT</kind></reliability></qos>
+      <qos><reliability><kind>RELIABLE</kind></reliability></qos>
     </data_reader>
 
     <!-- camera info: latched for late joiners -->
@@ -126,6 +154,11 @@
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <!-- A reliable reader delivers in order: a lost sample holds back the ones after it until it is
+           repaired, and repair waits for a heartbeat (Fast DDS default: every 3 s). -->
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+      </times>
     </data_writer>
     <data_reader profile_name="odometry_reader">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>1000</depth></historyQos></topic>
@@ -142,6 +175,9 @@
         <reliability><kind>RELIABLE</kind></reliability>
         <publishMode><kind>ASYNCHRONOUS</kind></publishMode>
       </qos>
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
     </data_writer>
     <data_reader profile_name="features_reader">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>50</depth></historyQos></topic>
@@ -199,6 +235,9 @@
     <data_writer profile_name="ground_truth_writer">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>500</depth></historyQos></topic>
       <qos><reliability><kind>RELIABLE</kind></reliability></qos>
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
     </data_writer>
     <data_reader profile_name="ground_truth_reader">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>500</depth></historyQos></topic>

@@ -8,7 +8,7 @@
 #   DVSLAM_DISCOVERY_SERVER=<backend ip>:11811 dvslam-launch deploy/robot.yaml
 deployment:
   name: robot
-  transport: {profile: dvslam_udp}
+  transport: {profile: dvslam_wifi}
   startup_delay_s: 1
   stop_timeout_s: 10
 services:

@@ -8,7 +8,7 @@ x-dvslam: &dvslam
   networks: [dvslam]
   depends_on: [discovery]
   environment:
-    DVSLAM_TRANSPORT_PROFILE: dvslam_udp
+    DVSLAM_TRANSPORT_PROFILE: dvslam_wifi
     DVSLAM_DISCOVERY_SERVER: "discovery:11811"
     DVSLAM_QOS_FILE: /opt/dvslam/deploy/qos.xml
   volumes:

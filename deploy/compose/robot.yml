@@ -6,7 +6,7 @@ x-dvslam: &dvslam
   ipc: host
   restart: on-failure
   environment:
-    DVSLAM_TRANSPORT_PROFILE: dvslam_udp
+    DVSLAM_TRANSPORT_PROFILE: dvslam_wifi
     DVSLAM_DISCOVERY_SERVER: "${DVSLAM_BACKEND:?set DVSLAM_BACKEND to the backend's address}:11811"
     DVSLAM_QOS_FILE: /opt/dvslam/deploy/qos.xml
 

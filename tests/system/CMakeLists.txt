@@ -23,3 +23,7 @@ target_link_libraries(rogue_publisher PRIVATE dvslam::build_options dvslam::tran
 set_target_properties(rogue_publisher PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
 dvslam_system_script(system.rogue_publisher test_rogue_publisher.sh)
 add_dependencies(test_security rogue_publisher)
+dvslam_system_script(system.faults test_faults.sh)
+add_executable(linkem linkem.cpp)
+target_link_libraries(linkem PRIVATE dvslam::build_options CLI11::CLI11 Threads::Threads)
+set_target_properties(linkem PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)

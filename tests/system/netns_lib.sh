@@ -41,6 +41,12 @@ netns_setup() {
 
 netns_cleanup() {
   local ns
+  if [[ -n "${LINKEM_PID:-}" ]]; then
+    kill "$LINKEM_PID" 2>/dev/null || true
+    wait "$LINKEM_PID" 2>/dev/null || true
+    LINKEM_PID=""
+    rm -f "${LINKEM_CONTROL:-}"
+  fi
   for ns in "${NS_ROBOT:-}" "${NS_BACKEND:-}"; do
     [[ -n "$ns" ]] || continue
     # Kill whatever is left running inside, then delete the namespace (the veth goes with it).
@@ -65,4 +71,50 @@ link_netem() {
 link_netem_clear() {
   ip netns exec "$NS_ROBOT" tc qdisc del dev "$VETH_R" root 2>/dev/null || true
   ip netns exec "$NS_BACKEND" tc qdisc del dev "$VETH_B" root 2>/dev/null || true
+}
+
+# The same two hosts joined by a TUN device in each namespace and the user-space relay `linkem`
+# (tests/linkem) instead of a veth pair, for tests that need loss and delay where the kernel has no
+# sch_netem (tc netem). Same variables (VETH_R / VETH_B name the TUN devices, so link_down / link_up
+# work unchanged); link_impair LOSS DELAY_MS changes the relay's impairment while it runs; the relay's
+# packet counts are written to ${LINKEM_STATS} when netns_cleanup stops it.
+netns_setup_tun() {
+  local tag="$1"
+  [[ $(id -u) -eq 0 ]] || { echo "netns_lib: system tests need root (ip netns)" >&2; exit 77; }
+  [[ -c /dev/net/tun ]] || { echo "netns_lib: /dev/net/tun missing" >&2; exit 77; }
+  local linkem="${DVSLAM_BINARY_DIR:?}/tests/linkem"
+  [[ -x "$linkem" ]] || { echo "netns_lib: $linkem not built" >&2; exit 1; }
+  local n=$(( ($$ + RANDOM) % 200 + 20 ))
+  NS_ROBOT="dvr${tag}${n}"
+  NS_BACKEND="dvb${tag}${n}"
+  VETH_R="tr${tag}${n}"
+  VETH_B="tb${tag}${n}"
+  local a=$(( 100 + n % 100 )) b=$(( n % 250 ))
+  ROBOT_IP="10.${a}.${b}.1"
+  BACKEND_IP="10.${a}.${b}.2"
+  LINKEM_CONTROL="$(mktemp -u /tmp/linkem.XXXXXX)"
+  LINKEM_STATS="${LINKEM_CONTROL}.stats.json"
+  export NS_ROBOT NS_BACKEND VETH_R VETH_B ROBOT_IP BACKEND_IP LINKEM_CONTROL LINKEM_STATS
+  trap netns_cleanup EXIT
+  ip netns add "$NS_ROBOT"
+  ip netns add "$NS_BACKEND"
+  ip -n "$NS_ROBOT" tuntap add dev "$VETH_R" mode tun
+  ip -n "$NS_BACKEND" tuntap add dev "$VETH_B" mode tun
+  ip -n "$NS_ROBOT" addr add "$ROBOT_IP/24" dev "$VETH_R"
+  ip -n "$NS_BACKEND" addr add "$BACKEND_IP/24" dev "$VETH_B"
+  for ns in "$NS_ROBOT" "$NS_BACKEND"; do ip -n "$ns" link set lo up; done
+  ip -n "$NS_ROBOT" link set "$VETH_R" up multicast on
+  ip -n "$NS_BACKEND" link set "$VETH_B" up multicast on
+  ip -n "$NS_ROBOT" route add 224.0.0.0/4 dev "$VETH_R"
+  ip -n "$NS_BACKEND" route add 224.0.0.0/4 dev "$VETH_B"
+  mkfifo "$LINKEM_CONTROL"
+  "$linkem" --ns-a "$NS_ROBOT" --dev-a "$VETH_R" --ns-b "$NS_BACKEND" --dev-b "$VETH_B" --control "$LINKEM_CONTROL" \
+    --stats "$LINKEM_STATS" --seed "${DVSLAM_LINKEM_SEED:-7}" &
+  LINKEM_PID=$!
+  export LINKEM_PID
+  echo "[netns] robot $NS_ROBOT ($ROBOT_IP) <-> backend $NS_BACKEND ($BACKEND_IP) through linkem (pid $LINKEM_PID)" >&2
+}
+
+link_impair() {  # <loss probability> <delay ms>
+  echo "loss=$1 delay_ms=$2" > "$LINKEM_CONTROL"
 }

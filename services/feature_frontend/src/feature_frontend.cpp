@@ -63,6 +63,20 @@ core::Isometry3 matrix34(const std::vector<double>& v) {
 }
 }  // namespace
 
+std::uint64_t StreamGapCounter::missing(core::TimeNs stamp_ns) {
+  if (!has_last_) {
+    has_last_ = true;
+    last_ = stamp_ns;
+    return 0;
+  }
+  if (stamp_ns <= last_) return 0;
+  const core::TimeNs dt = stamp_ns - last_;
+  last_ = stamp_ns;
+  if (period_ == 0 || dt < period_) period_ = dt;
+  const double n = static_cast<double>(dt) / static_cast<double>(period_);
+  return n > 1.5 ? static_cast<std::uint64_t>(std::llround(n)) - 1 : 0;
+}
+
 int FeatureFrontend::run(service::Context& ctx) {
   std::mutex m;
   std::condition_variable cv;
@@ -74,9 +88,12 @@ int FeatureFrontend::run(service::Context& ctx) {
   std::map<core::TimeNs, Pending> lefts, rights;
   std::optional<core::CameraInfo> info_left, info_right;
   OdometryHistory odom;
+  StreamGapCounter left_gaps;  // left images that never arrived (counted as dropped.lost_in_transit)
   auto on_image = [&](bool left) {
     return [&, left](core::Image&& img, const transport::SampleMeta& meta) {
       std::lock_guard<std::mutex> lock(m);
+      if (left)
+        if (const auto n = left_gaps.missing(img.header.stamp_ns); n > 0) ctx.counters->dropped("lost_in_transit", n);
       (left ? lefts : rights)[img.header.stamp_ns] = Pending{std::move(img), meta.source_wall_ns, core::steady_now_ns()};
       cv.notify_all();
     };

@@ -47,3 +47,22 @@ TEST(CameraInfo, RoundTripsARawStereoCalibration) {
   broken.p = {};
   EXPECT_FALSE(service::calibration_from_camera_infos(left, broken, calib->T_B_L));
 }
+
+TEST(StreamGapCounter, CountsFramesMissingFromAPeriodicStream) {
+  feature_frontend::StreamGapCounter g;
+  const core::TimeNs T = 100'000'000;  // 10 Hz
+  EXPECT_EQ(g.missing(0), 0u);
+  EXPECT_EQ(g.missing(T), 0u);
+  EXPECT_EQ(g.missing(2 * T), 0u);
+  EXPECT_EQ(g.missing(5 * T), 2u);            // 3T and 4T lost
+  EXPECT_EQ(g.missing(5 * T + T + T / 10), 0u);  // jitter is not a loss
+  EXPECT_EQ(g.missing(4 * T), 0u);            // out of order: not counted
+  EXPECT_EQ(g.missing(62 * T), 55u);          // a 5.5 s partition
+  EXPECT_EQ(g.period_ns(), T);
+  // The period is learned from the stream even if it starts with a loss.
+  feature_frontend::StreamGapCounter h;
+  h.missing(0);
+  EXPECT_EQ(h.missing(3 * T), 0u);  // nothing shorter seen yet
+  EXPECT_EQ(h.missing(4 * T), 0u);
+  EXPECT_EQ(h.missing(7 * T), 2u);
+}

@@ -42,6 +42,22 @@ class OdometryHistory {
   std::deque<std::pair<core::TimeNs, core::Pose2>> poses_;
 };
 
+/// Frames lost before they reached us (a lossy or partitioned link, an overloaded camera): counted
+/// from the gaps between the stamps of a periodic stream. The period is learned as the smallest
+/// interval seen (a lost frame only ever makes an interval longer).
+class StreamGapCounter {
+ public:
+  /// The number of frames missing between the previous stamp and this one (0 for the first, for a
+  /// regular interval and for a stamp that is not newer).
+  std::uint64_t missing(core::TimeNs stamp_ns);
+  core::TimeNs period_ns() const { return period_; }
+
+ private:
+  core::TimeNs last_{0};
+  bool has_last_{false};
+  core::TimeNs period_{0};
+};
+
 class FeatureFrontend final : public service::Service {
  public:
   FeatureFrontend(const Options& opt, service::Context& ctx);

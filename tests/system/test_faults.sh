@@ -1,0 +1,224 @@
+#!/usr/bin/env bash
+# Fault tests of the split deployment (issue #9), in two network namespaces this test creates (robot:
+# camera + odometry, deploy/robot.yaml; backend: front-end + estimators + evaluator, generated from
+# deploy/backend.yaml's services). Three runs of DVSLAM_TEST_DURATION seconds:
+#   clean+kill  estimators ekf, ekf_ref (the same config, another instance name) and asvsf on the same
+#               live stream; `kill -9` of ekf at DVSLAM_KILL_AT_S: the launcher restarts it and it resumes
+#               from its newest checkpoint. Asserts: RMSE(ekf) ≤ 1.2 × RMSE(ekf_ref) (the uninterrupted
+#               run on the same data), every landmark of the checkpoint it resumed from is in its final
+#               map. ekf_ref / asvsf are the clean references of the two runs below.
+#   partition   the robot <-> backend link down for 5 s (ip link set down/up): no service restarts or
+#               fails, the estimators publish live poses again within 5 s of the link returning,
+#               RMSE ≤ 1.2 × clean.
+#   netem       10 % packet loss + 50 ms delay each way: poses keep coming, RMSE ≤ 1.5 × clean,
+#               lost frames counted on the status topic (summary.json status counters).
+# The link is a TUN device in each namespace joined by the user-space relay tests/linkem (netns_lib.sh
+# netns_setup_tun): loss and delay without the sch_netem kernel module, which `tc netem` needs and
+# some CI kernels lack. DVSLAM_FAULTS="kill partition netem" selects runs (the reference always runs).
+set -euo pipefail
+HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+SRC="${DVSLAM_SOURCE_DIR:?}"
+BIN="${DVSLAM_BINARY_DIR:?}/bin"
+DURATION="${DVSLAM_TEST_DURATION:-36}"
+KILL_AT="${DVSLAM_KILL_AT_S:-15}"
+PART_AT="${DVSLAM_PARTITION_AT_S:-14}"
+PART_S="${DVSLAM_PARTITION_S:-5}"
+FAULTS="${DVSLAM_FAULTS:-kill partition netem}"
+command -v python3 >/dev/null || { echo "test_faults: python3 missing" >&2; exit 1; }
+source "$HERE/netns_lib.sh"
+netns_setup_tun f
+OUT="${DVSLAM_TEST_OUT:-$(mktemp -d)}"
+mkdir -p "$OUT"
+[[ -n "${DVSLAM_TEST_OUT:-}" ]] || trap 'netns_cleanup; rm -rf "$OUT"' EXIT
+export DVSLAM_DOMAIN_ID="${DVSLAM_TEST_DOMAIN:-$((100 + RANDOM % 100))}"
+now_ns() { date +%s%N; }
+
+# The backend deployment: the real service configs, plus a second EKF instance as the reference.
+mkdir -p "$OUT/cfg"
+sed -e 's/name: estimator-ekf}/name: estimator-ekfref}/' -e 's/instance: ekf$/instance: ekf_ref/' \
+  "$SRC/deploy/config/estimator_ekf.yaml" > "$OUT/cfg/estimator_ekf_ref.yaml"
+grep -q "instance: ekf_ref" "$OUT/cfg/estimator_ekf_ref.yaml" || { echo "FAIL: cannot derive the reference config"; exit 1; }
+backend_file() {  # <file> <estimators...>
+  local f="$1"; shift
+  {
+    echo "deployment: {name: backend-faults, transport: {profile: dvslam_wifi}, startup_delay_s: 2, stop_timeout_s: 10}"
+    echo "services:"
+    for e in "$@"; do
+      case "$e" in
+        ekf_ref) echo "  - {name: estimator-ekfref, program: dvslam-estimator, config: $OUT/cfg/estimator_ekf_ref.yaml, restart: on-failure}" ;;
+        *) echo "  - {name: estimator-$e, program: dvslam-estimator, config: $SRC/deploy/config/estimator_$e.yaml, restart: on-failure}" ;;
+      esac
+    done
+    echo "  - {name: frontend, program: dvslam-feature-frontend, config: $SRC/deploy/config/frontend.yaml, restart: on-failure}"
+    echo "evaluator: {enabled: true, estimators: [$(IFS=,; echo "$*")], camera_service: camera, frontend_service: frontend, drain_s: 3, progress_period_s: 10}"
+  } > "$f"
+}
+
+# run <label> <fault-function> <estimators...>: backend first, then the robot; the fault function runs
+# in the background with the run's start time in T0_NS.
+run() {
+  local label="$1" fault="$2"; shift 2
+  backend_file "$OUT/$label.yaml" "$@"
+  echo "== $label: ${DURATION} s, estimators $*"
+  in_backend "$BIN/dvslam-launch" "$OUT/$label.yaml" --duration $((DURATION + 14)) --timeout $((DURATION + 120)) \
+    --out "$OUT/$label-backend" > "$OUT/$label-backend.log" 2>&1 &
+  local backend_pid=$!
+  sleep 4
+  T0_NS=$(now_ns)
+  export T0_NS
+  local fault_pid=""
+  if [[ "$fault" != none ]]; then "$fault" "$label" & fault_pid=$!; fi
+  if ! in_robot "$BIN/dvslam-launch" "$SRC/deploy/robot.yaml" --duration "$DURATION" --timeout $((DURATION + 60)) \
+      --out "$OUT/$label-robot" > "$OUT/$label-robot.log" 2>&1; then
+    tail -20 "$OUT/$label-robot.log"; echo "FAIL [$label]: robot launcher failed"; exit 1
+  fi
+  [[ -z "$fault_pid" ]] || wait "$fault_pid" || { echo "FAIL [$label]: fault injection failed"; exit 1; }
+  if ! wait "$backend_pid"; then tail -30 "$OUT/$label-backend.log"; echo "FAIL [$label]: backend launcher failed"; exit 1; fi
+}
+
+sleep_until() {  # seconds after T0_NS
+  local target=$(( T0_NS + $1 * 1000000000 ))
+  while (( $(now_ns) < target )); do sleep 0.05; done
+}
+
+kill_ekf() {
+  sleep_until "$KILL_AT"
+  local pid
+  for pid in $(ip netns pids "$NS_BACKEND"); do
+    if tr '\0' '\n' < "/proc/$pid/cmdline" 2>/dev/null | grep -qx -- "$SRC/deploy/config/estimator_ekf.yaml"; then
+      # What a restart can resume from: the newest valid checkpoint at the moment of the crash.
+      kill -9 "$pid"
+      echo "$(now_ns)" > "$OUT/kill_ns"
+      cp -r "$OUT/kill-backend/state" "$OUT/state-at-kill"
+      echo "  [kill] kill -9 estimator-ekf (pid $pid) at $KILL_AT s"
+      return 0
+    fi
+  done
+  echo "  [kill] no estimator-ekf process found in $NS_BACKEND" >&2
+  return 1
+}
+
+partition() {
+  sleep_until "$PART_AT"
+  link_down
+  echo "$(now_ns)" > "$OUT/link_down_ns"
+  echo "  [partition] link down at $PART_AT s"
+  sleep "$PART_S"
+  link_up
+  echo "$(now_ns)" > "$OUT/link_up_ns"
+  echo "  [partition] link up after $PART_S s"
+}
+
+netem() {
+  link_impair 0.1 50
+  cp "$LINKEM_STATS" "$OUT/linkem-before.json" 2>/dev/null || echo '{"a_to_b": {"dropped": 0, "forwarded": 0}, "b_to_a": {"dropped": 0, "forwarded": 0}}' > "$OUT/linkem-before.json"
+  echo "  [netem] 10 % packet loss, 50 ms delay each way (linkem)"
+  sleep_until $((DURATION + 2))
+  sleep 1.5
+  cp "$LINKEM_STATS" "$OUT/linkem-after.json"
+  link_impair 0 0
+}
+
+run kill "$([[ " $FAULTS " == *" kill "* ]] && echo kill_ekf || echo none)" ekf ekf_ref asvsf
+if [[ " $FAULTS " == *" kill "* ]]; then
+  "$BIN/dvslam-checkpoint" info "$OUT/state-at-kill" --prefix ekf --ids > "$OUT/checkpoint-at-kill.json" ||
+    { echo "FAIL [kill]: no valid checkpoint at the time of the kill"; exit 1; }
+fi
+[[ " $FAULTS " != *" partition "* ]] || run partition partition ekf asvsf
+[[ " $FAULTS " != *" netem "* ]] || run netem netem ekf asvsf
+
+python3 - "$OUT" "$DURATION" "$FAULTS" "$PART_S" <<'PY'
+import csv, json, os, sys
+out, duration, faults, part_s = sys.argv[1], float(sys.argv[2]), sys.argv[3].split(), float(sys.argv[4])
+bad = []
+def summary(label):
+    return json.load(open(f"{out}/{label}-backend/summary.json"))
+def est(s, name):
+    for e in s["estimators"]:
+        if e["filter"] == name: return e
+    bad.append(f"no result for {name}"); return {"rmse_position": float("nan"), "poses": 0}
+def services_ok(s, label, allow_restart=()):
+    for svc in s["services"]:
+        if svc["exit_code"] != 0: bad.append(f"[{label}] {svc['name']} exit {svc['exit_code']}")
+        if svc["restarts"] and svc["name"] not in allow_restart: bad.append(f"[{label}] {svc['name']} restarted {svc['restarts']}x")
+def poses(label, name):
+    return list(csv.DictReader(open(f"{out}/{label}-backend/poses_{name}.csv")))
+def status(s, service):
+    for k, v in s.get("status", {}).items():
+        if k == service: return v
+    return {}
+def read_ns(name):
+    return int(open(f"{out}/{name}").read())
+
+ref = summary("kill")
+ref_ekf = est(ref, "ekf_ref")["rmse_position"]
+ref_asvsf = est(ref, "asvsf")["rmse_position"]
+min_poses = int(0.5 * 10 * duration)
+print(f"  [reference] ekf_ref rmse {ref_ekf:.4f} m, asvsf rmse {ref_asvsf:.4f} m, poses {est(ref, 'ekf_ref')['poses']}, "
+      f"latency p50 {est(ref, 'ekf_ref')['latency_ms_p50']:.1f} ms")
+for name in ("ekf_ref", "asvsf"):
+    if est(ref, name)["poses"] < min_poses: bad.append(f"[reference] {name}: {est(ref, name)['poses']} poses < {min_poses}")
+
+if "kill" in faults:
+    services_ok(ref, "kill", allow_restart=("estimator-ekf",))
+    restarts = next(s["restarts"] for s in ref["services"] if s["name"] == "estimator-ekf")
+    if restarts != 1: bad.append(f"[kill] estimator-ekf restarted {restarts}x, expected 1")
+    k = est(ref, "ekf")
+    ratio = k["rmse_position"] / ref_ekf
+    kill_ns = read_ns("kill_ns")
+    after = [int(p["rx_wall_ns"]) for p in poses("kill", "ekf") if p["rx_wall_ns"] and int(p["rx_wall_ns"]) > kill_ns]
+    gap_s = (min(after) - kill_ns) * 1e-9 if after else float("inf")
+    ck = json.load(open(f"{out}/checkpoint-at-kill.json"))
+    ids = set(ck["landmark_ids"])
+    final = {int(r["id"]) for r in csv.DictReader(open(f"{out}/kill-backend/map_ekf.csv"))}
+    ref_final = {int(r["id"]) for r in csv.DictReader(open(f"{out}/kill-backend/map_ekf_ref.csv"))}
+    lost = sorted(ids - final)
+    print(f"  [kill] ekf rmse {k['rmse_position']:.4f} m = {ratio:.2f} x uninterrupted ({ref_ekf:.4f}); {k['poses']} poses; "
+          f"first pose {gap_s:.2f} s after the kill; resumed checkpoint: frame {ck['frames']}, t {ck['stamp_s']:.1f} s, "
+          f"{len(ids)} landmarks ({ck['landmarks_in_filter']} in the filter); lost {len(lost)}; final map {len(final)} vs "
+          f"uninterrupted {len(ref_final)} landmarks")
+    if ratio > 1.2: bad.append(f"[kill] rmse ratio {ratio:.2f} > 1.2")
+    if lost: bad.append(f"[kill] {len(lost)} landmarks of the checkpoint missing from the final map: {lost[:10]}")
+    if not after: bad.append("[kill] no pose after the restart")
+
+if "partition" in faults:
+    s = summary("partition")
+    services_ok(s, "partition")
+    up = read_ns("link_up_ns")
+    for name, clean in (("ekf", ref_ekf), ("asvsf", ref_asvsf)):
+        e = est(s, name)
+        ratio = e["rmse_position"] / clean
+        live = [int(p["rx_wall_ns"]) for p in poses("partition", name)
+                if p["rx_wall_ns"] and p["capture_wall_ns"] and int(p["rx_wall_ns"]) >= up
+                and int(p["capture_wall_ns"]) >= up and int(p["rx_wall_ns"]) - int(p["capture_wall_ns"]) < 500_000_000]
+        catch_up = (min(live) - up) * 1e-9 if live else float("inf")
+        print(f"  [partition] {name}: rmse {e['rmse_position']:.4f} m = {ratio:.2f} x clean; {e['poses']} poses; "
+              f"live again {catch_up:.2f} s after the link returned; latency p50 {e['latency_ms_p50']:.1f} / p99 {e['latency_ms_p99']:.1f} ms")
+        if ratio > 1.2: bad.append(f"[partition] {name} rmse ratio {ratio:.2f} > 1.2")
+        if catch_up > 5.0: bad.append(f"[partition] {name} caught up after {catch_up:.2f} s > 5 s")
+    print(f"  [partition] frames published {s['frames_published']}, processed {s['frames_processed']} (seen from the backend)")
+
+if "netem" in faults:
+    s = summary("netem")
+    services_ok(s, "netem")
+    for name, clean in (("ekf", ref_ekf), ("asvsf", ref_asvsf)):
+        e = est(s, name)
+        ratio = e["rmse_position"] / clean
+        print(f"  [netem] {name}: rmse {e['rmse_position']:.4f} m = {ratio:.2f} x clean; {e['poses']} poses; "
+              f"latency p50 {e['latency_ms_p50']:.1f} / p99 {e['latency_ms_p99']:.1f} ms")
+        if ratio > 1.5: bad.append(f"[netem] {name} rmse ratio {ratio:.2f} > 1.5")
+        if e["poses"] < int(0.25 * 10 * duration): bad.append(f"[netem] {name}: only {e['poses']} poses")
+    fe = status(s, "frontend")
+    counters = {"received": fe.get("received"), "processed": fe.get("processed"), "dropped": fe.get("dropped"), **fe.get("counters", {})}
+    print(f"  [netem] frames published {s['frames_published']}, processed {s['frames_processed']}; frontend status {counters}")
+    before, after = json.load(open(f"{out}/linkem-before.json")), json.load(open(f"{out}/linkem-after.json"))
+    lost = {d: after[d]["dropped"] - before[d]["dropped"] for d in ("a_to_b", "b_to_a")}
+    sent = {d: lost[d] + after[d]["forwarded"] - before[d]["forwarded"] for d in ("a_to_b", "b_to_a")}
+    print(f"  [netem] link: robot->backend {lost['a_to_b']} of {sent['a_to_b']} packets dropped, backend->robot {lost['b_to_a']} of {sent['b_to_a']}")
+    if s["frames_published"] <= s["frames_processed"]: bad.append("[netem] no lost frame (published ≤ processed)")
+    if fe.get("counters", {}).get("dropped.lost_in_transit", 0) == 0: bad.append("[netem] frames lost on the link not counted on the status topic")
+
+if bad:
+    print("FAIL: " + "; ".join(bad)); sys.exit(1)
+print("PASS: faults " + ", ".join(faults))
+PY
