@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <unordered_set>
 
 #include "dvslam/estimation/covariance_filter.hpp"
 #include "dvslam/estimation/inverse_depth_model.hpp"
@@ -270,8 +271,13 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
     pending_.erase(c.feat->track_id);
     ++added;
   }
-  // Bound the pending table: forget tracks that never became landmarks.
-  if (pending_.size() > 20000) pending_.clear();
+  // Forget pending tracks this frame did not continue: a track the front-end lost does not come back,
+  // and one that does carries its length (track_length) anyway. Keeps the table (and checkpoints) at
+  // the size of one frame instead of every short track ever seen.
+  std::unordered_set<std::uint64_t> in_frame;
+  in_frame.reserve(f.features.size());
+  for (const auto& x : f.features) in_frame.insert(x.track_id);
+  for (auto it = pending_.begin(); it != pending_.end();) it = in_frame.count(it->first) ? std::next(it) : pending_.erase(it);
   return out;
 }
 

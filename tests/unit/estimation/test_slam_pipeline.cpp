@@ -368,3 +368,25 @@ TEST(SlamPipeline, ArchivingIsExactMarginalizationOfTheCovarianceState) {
   EXPECT_EQ(filt->landmark_ids(), (std::vector<std::uint64_t>{1, 4}));
   EXPECT_FALSE(filt->insert_landmark(l4));  // already present
 }
+
+TEST(SlamPipeline, PendingTracksAreForgottenWhenTheFrontEndDropsThem) {
+  // Tracks that never become landmarks (here: every frame brings 5 fresh one-frame tracks and the
+  // landmark limit is 0) must not accumulate in the pipeline state (memory, checkpoint size).
+  SlamPipelineOptions opt;
+  opt.max_new_landmarks = 0;
+  SlamPipeline p(std::make_unique<RecordingFilter>(), opt);
+  p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity());
+  for (int k = 1; k <= 200; ++k) {
+    const core::TimeNs t = k * 100 * kMs;
+    for (core::TimeNs s = t - 90 * kMs; s <= t; s += 10 * kMs) p.add_odometry(odom_at(s));
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> tracks;
+    for (std::uint64_t j = 0; j < 5; ++j) tracks.push_back({static_cast<std::uint64_t>(k) * 10 + j, 1});
+    tracks.push_back({7, static_cast<std::uint32_t>(k)});  // one long-lived track
+    ASSERT_EQ(p.add_frame(frame_at(t, static_cast<std::uint64_t>(k), tracks), 0).size(), 1u);
+  }
+  const auto st = p.state();
+  EXPECT_LE(st.pending_tracks.size(), 6u);
+  bool long_track = false;
+  for (const auto& [id, n] : st.pending_tracks) long_track = long_track || (id == 7 && n == 200);
+  EXPECT_TRUE(long_track);
+}
