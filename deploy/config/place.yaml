@@ -5,3 +5,15 @@ service: {name: place}
 place_recognition:
   vocabulary: ../../build/share/vocabulary.pb
   keyframe_every: 5
+  # Persistent state: a snapshot of the database plus a journal of every keyframe added since
+  # (common/place store.hpp). A relative state_dir lies inside the run's state folder: under
+  # dvslam-launch that is <--out folder>/state (default out/<deployment>/state, the demo's
+  # out/demo/state), so this database is out/<deployment>/state/place/. Started by hand, without the
+  # launcher, it is ./state/place ($DVSLAM_STATE_DIR overrides). A restart — by the launcher after a
+  # crash, or a later launch with the same --out — resumes the map: the newest valid snapshot plus the
+  # journal's valid prefix (a crash loses at most the keyframe being written). `dvslam-launch --fresh`
+  # (./dvslam demo uses it) deletes the state first. Remove state_dir to keep the database in memory only.
+  state_dir: place
+  snapshot_every: 200   # keyframes journaled between snapshots (one is also written on shutdown)
+  keep_snapshots: 2     # the previous snapshot (+ its journal) is the fallback if the newest is damaged
+  journal_sync: true    # fdatasync each keyframe record (~300 kB): survives a power loss too

@@ -267,56 +267,124 @@ core::PlaceMatch PlaceDatabase::make_match(const core::FeatureFrame& frame, cons
 
 // ---- persistence ----
 
+void PlaceDatabase::entry_to_pb(std::size_t entry, pb::Keyframe& k) const {
+  const Entry& e = entries_.at(entry);
+  const FeatureSet& f = e.features;
+  const std::size_t n = f.size();
+  k.set_frame_index(e.frame_index);
+  k.set_stamp_ns(e.stamp_ns);
+  k.set_camera_id(e.camera_id);
+  k.set_has_pose(e.pose.has_value());
+  if (e.pose) {
+    k.set_pose_x(e.pose->x);
+    k.set_pose_y(e.pose->y);
+    k.set_pose_theta(e.pose->theta);
+  }
+  k.set_path_length(e.path_length);
+  k.set_fx(f.fx);
+  k.set_fy(f.fy);
+  k.set_cx(f.cx);
+  k.set_cy(f.cy);
+  k.set_baseline(f.baseline);
+  k.set_t_b_c(detail::pack(f.T_B_C.matrix().data(), 16));
+  k.set_num_features(static_cast<std::uint32_t>(n));
+  k.set_descriptors(detail::pack(f.descriptors));
+  k.set_pixels(detail::pack(f.pixels));
+  k.set_laplacian(detail::pack(f.laplacian));
+  k.set_has_point(detail::pack(f.has_point));
+  std::vector<double> pts, cov;
+  pts.reserve(3 * n);
+  cov.reserve(6 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto& p = f.points_B[i];
+    const auto& C = f.cov_B[i];
+    pts.insert(pts.end(), {p.x(), p.y(), p.z()});
+    cov.insert(cov.end(), {C(0, 0), C(0, 1), C(0, 2), C(1, 1), C(1, 2), C(2, 2)});
+  }
+  k.set_points_b(detail::pack(pts));
+  k.set_cov_b(detail::pack(cov));
+  k.set_track_ids(detail::pack(f.track_ids));
+  k.set_landmark_ids(detail::pack(f.landmark_ids));
+  k.set_word_ids(detail::pack(e.words));
+  k.set_node_ids(detail::pack(e.nodes));
+}
+
+core::Status PlaceDatabase::insert_from_pb(const pb::Keyframe& k, std::uint32_t saved_level, const std::string& what) {
+  auto bad = [&](const std::string& why) { return core::make_error("invalid", what + ": " + why); };
+  const std::size_t n = k.num_features();
+  Entry e;
+  e.frame_index = k.frame_index();
+  e.stamp_ns = k.stamp_ns();
+  e.camera_id = k.camera_id();
+  if (k.has_pose()) e.pose = core::Pose2{k.pose_x(), k.pose_y(), k.pose_theta()};
+  e.path_length = k.path_length();
+  if (e.pose && !(std::isfinite(e.pose->x) && std::isfinite(e.pose->y) && std::isfinite(e.pose->theta)))
+    return bad("non-finite pose");
+  if (!std::isfinite(e.path_length)) return bad("non-finite path length");
+  FeatureSet& f = e.features;
+  f.fx = k.fx();
+  f.fy = k.fy();
+  f.cx = k.cx();
+  f.cy = k.cy();
+  f.baseline = k.baseline();
+  std::vector<double> T, pts, cov;
+  if (!detail::unpack(k.t_b_c(), 16, T)) return bad("T_B_C has the wrong size");
+  f.T_B_C.matrix() = Eigen::Map<const Eigen::Matrix4d>(T.data());
+  if (!detail::unpack(k.descriptors(), n, f.descriptors) || !detail::unpack(k.pixels(), n, f.pixels) ||
+      !detail::unpack(k.laplacian(), n, f.laplacian) || !detail::unpack(k.has_point(), n, f.has_point) ||
+      !detail::unpack(k.points_b(), 3 * n, pts) || !detail::unpack(k.cov_b(), 6 * n, cov) ||
+      !detail::unpack(k.track_ids(), n, f.track_ids) || !detail::unpack(k.landmark_ids(), n, f.landmark_ids) ||
+      !detail::unpack(k.word_ids(), n, e.words) || !detail::unpack(k.node_ids(), n, e.nodes))
+    return bad("a feature array does not have " + std::to_string(n) + " elements");
+  f.points_B.resize(n);
+  f.cov_B.resize(n);
+  f.source_index.resize(n);
+  std::iota(f.source_index.begin(), f.source_index.end(), 0u);
+  const bool same_level = saved_level == static_cast<std::uint32_t>(index_level_);
+  for (std::size_t j = 0; j < n; ++j) {
+    f.points_B[j] = Eigen::Vector3d(pts[3 * j], pts[3 * j + 1], pts[3 * j + 2]);
+    const double* c = &cov[6 * j];
+    f.cov_B[j] << c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5];
+    if (e.words[j] >= vocabulary_->num_words()) return bad("word id out of range");
+    if (!f.points_B[j].allFinite() || !f.cov_B[j].allFinite() || !f.pixels[j].allFinite() ||
+        !std::all_of(f.descriptors[j].begin(), f.descriptors[j].end(), [](float x) { return std::isfinite(x); }))
+      return bad("feature " + std::to_string(j) + " has a non-finite value");
+    if (same_level && (e.nodes[j] >= vocabulary_->num_nodes())) return bad("node id out of range");
+  }
+  if (!same_level) {  // saved with another direct-index level: re-derive the nodes
+    for (std::size_t j = 0; j < n; ++j) vocabulary_->quantize(f.descriptors[j], index_level_, &e.nodes[j]);
+  }
+  e.bow = vocabulary_->bow_from_words(e.words);
+  insert(std::move(e));
+  return core::Ok{};
+}
+
+void PlaceDatabase::consistency_to_pb(pb::ConsistencyState& c) const {
+  c.set_valid(consistency_.valid);
+  c.set_island_first(consistency_.first);
+  c.set_island_last(consistency_.last);
+  c.set_count(static_cast<std::uint32_t>(consistency_.count));
+}
+
+core::Status PlaceDatabase::consistency_from_pb(const pb::ConsistencyState& c, std::uint64_t queries,
+                                                const std::string& what) {
+  if (c.valid() && (c.island_first() > c.island_last() || c.island_last() >= entries_.size()))
+    return core::make_error("invalid", what + ": consistency state refers to missing keyframes");
+  if (c.count() > 1000000u) return core::make_error("invalid", what + ": implausible consistency count");
+  consistency_.valid = c.valid();
+  consistency_.first = c.island_first();
+  consistency_.last = c.island_last();
+  consistency_.count = static_cast<int>(c.count());
+  queries_ = queries;
+  return core::Ok{};
+}
+
 core::Status PlaceDatabase::save(const std::string& path) const {
   pb::PlaceDatabase m;
   m.set_vocabulary_fingerprint(vocabulary_->fingerprint());
   m.set_direct_index_level(static_cast<std::uint32_t>(index_level_));
-  for (const Entry& e : entries_) {
-    pb::Keyframe* k = m.add_keyframes();
-    const FeatureSet& f = e.features;
-    const std::size_t n = f.size();
-    k->set_frame_index(e.frame_index);
-    k->set_stamp_ns(e.stamp_ns);
-    k->set_camera_id(e.camera_id);
-    k->set_has_pose(e.pose.has_value());
-    if (e.pose) {
-      k->set_pose_x(e.pose->x);
-      k->set_pose_y(e.pose->y);
-      k->set_pose_theta(e.pose->theta);
-    }
-    k->set_path_length(e.path_length);
-    k->set_fx(f.fx);
-    k->set_fy(f.fy);
-    k->set_cx(f.cx);
-    k->set_cy(f.cy);
-    k->set_baseline(f.baseline);
-    k->set_t_b_c(detail::pack(f.T_B_C.matrix().data(), 16));
-    k->set_num_features(static_cast<std::uint32_t>(n));
-    k->set_descriptors(detail::pack(f.descriptors));
-    k->set_pixels(detail::pack(f.pixels));
-    k->set_laplacian(detail::pack(f.laplacian));
-    k->set_has_point(detail::pack(f.has_point));
-    std::vector<double> pts, cov;
-    pts.reserve(3 * n);
-    cov.reserve(6 * n);
-    for (std::size_t i = 0; i < n; ++i) {
-      const auto& p = f.points_B[i];
-      const auto& C = f.cov_B[i];
-      pts.insert(pts.end(), {p.x(), p.y(), p.z()});
-      cov.insert(cov.end(), {C(0, 0), C(0, 1), C(0, 2), C(1, 1), C(1, 2), C(2, 2)});
-    }
-    k->set_points_b(detail::pack(pts));
-    k->set_cov_b(detail::pack(cov));
-    k->set_track_ids(detail::pack(f.track_ids));
-    k->set_landmark_ids(detail::pack(f.landmark_ids));
-    k->set_word_ids(detail::pack(e.words));
-    k->set_node_ids(detail::pack(e.nodes));
-  }
-  auto* c = m.mutable_consistency();
-  c->set_valid(consistency_.valid);
-  c->set_island_first(consistency_.first);
-  c->set_island_last(consistency_.last);
-  c->set_count(static_cast<std::uint32_t>(consistency_.count));
+  for (std::size_t i = 0; i < entries_.size(); ++i) entry_to_pb(i, *m.add_keyframes());
+  consistency_to_pb(*m.mutable_consistency());
   m.set_queries(queries_);
   return persist::write_message(path, kFileKind, kFileVersion, m, "dvslam-place");
 }
@@ -333,63 +401,12 @@ core::Result<PlaceDatabase> PlaceDatabase::load(const std::string& path, std::sh
                                 std::to_string(m.vocabulary_fingerprint()) + ", given " +
                                 std::to_string(vocabulary->fingerprint()) + ")");
   PlaceDatabase db(vocabulary, std::move(options));
-  const bool same_level = m.direct_index_level() == static_cast<std::uint32_t>(db.index_level_);
-  auto bad = [&](std::size_t i, const std::string& why) {
-    return core::make_error("invalid", path + ": keyframe " + std::to_string(i) + ": " + why);
-  };
   for (int i = 0; i < m.keyframes_size(); ++i) {
-    const pb::Keyframe& k = m.keyframes(i);
-    const auto iu = static_cast<std::size_t>(i);
-    const std::size_t n = k.num_features();
-    Entry e;
-    e.frame_index = k.frame_index();
-    e.stamp_ns = k.stamp_ns();
-    e.camera_id = k.camera_id();
-    if (k.has_pose()) e.pose = core::Pose2{k.pose_x(), k.pose_y(), k.pose_theta()};
-    e.path_length = k.path_length();
-    FeatureSet& f = e.features;
-    f.fx = k.fx();
-    f.fy = k.fy();
-    f.cx = k.cx();
-    f.cy = k.cy();
-    f.baseline = k.baseline();
-    std::vector<double> T, pts, cov;
-    if (!detail::unpack(k.t_b_c(), 16, T)) return bad(iu, "T_B_C has the wrong size");
-    f.T_B_C.matrix() = Eigen::Map<const Eigen::Matrix4d>(T.data());
-    if (!detail::unpack(k.descriptors(), n, f.descriptors) || !detail::unpack(k.pixels(), n, f.pixels) ||
-        !detail::unpack(k.laplacian(), n, f.laplacian) || !detail::unpack(k.has_point(), n, f.has_point) ||
-        !detail::unpack(k.points_b(), 3 * n, pts) || !detail::unpack(k.cov_b(), 6 * n, cov) ||
-        !detail::unpack(k.track_ids(), n, f.track_ids) || !detail::unpack(k.landmark_ids(), n, f.landmark_ids) ||
-        !detail::unpack(k.word_ids(), n, e.words) || !detail::unpack(k.node_ids(), n, e.nodes))
-      return bad(iu, "a feature array does not have " + std::to_string(n) + " elements");
-    f.points_B.resize(n);
-    f.cov_B.resize(n);
-    f.source_index.resize(n);
-    std::iota(f.source_index.begin(), f.source_index.end(), 0u);
-    for (std::size_t j = 0; j < n; ++j) {
-      f.points_B[j] = Eigen::Vector3d(pts[3 * j], pts[3 * j + 1], pts[3 * j + 2]);
-      const double* c = &cov[6 * j];
-      f.cov_B[j] << c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5];
-      if (e.words[j] >= vocabulary->num_words()) return bad(iu, "word id out of range");
-      if (!f.points_B[j].allFinite() || !f.cov_B[j].allFinite() || !f.pixels[j].allFinite() ||
-          !std::all_of(f.descriptors[j].begin(), f.descriptors[j].end(), [](float x) { return std::isfinite(x); }))
-        return bad(iu, "feature " + std::to_string(j) + " has a non-finite value");
-      if (same_level && (e.nodes[j] >= vocabulary->num_nodes())) return bad(iu, "node id out of range");
-    }
-    if (!same_level) {  // saved with another direct-index level: re-derive the nodes
-      for (std::size_t j = 0; j < n; ++j) vocabulary->quantize(f.descriptors[j], db.index_level_, &e.nodes[j]);
-    }
-    e.bow = vocabulary->bow_from_words(e.words);
-    db.insert(std::move(e));
+    if (auto st = db.insert_from_pb(m.keyframes(i), m.direct_index_level(), path + ": keyframe " + std::to_string(i));
+        !st)
+      return st.error();
   }
-  const auto& c = m.consistency();
-  if (c.valid() && (c.island_first() > c.island_last() || c.island_last() >= db.entries_.size()))
-    return core::make_error("invalid", path + ": consistency state refers to missing keyframes");
-  db.consistency_.valid = c.valid();
-  db.consistency_.first = c.island_first();
-  db.consistency_.last = c.island_last();
-  db.consistency_.count = static_cast<int>(c.count());
-  db.queries_ = m.queries();
+  if (auto st = db.consistency_from_pb(m.consistency(), m.queries(), path); !st) return st.error();
   return db;
 }
 

@@ -6,7 +6,7 @@ int main(int argc, char** argv) {
   info.kind = "odometry_bridge";
   info.description = "publishes dead-reckoned wheel odometry (nav_msgs/Odometry) on rt/dvslam/odom";
   info.help_epilog =
-      "Config section `odometry_bridge:` — source: synthetic|csv|mrclam|udp, file, world, seconds, seed,\n"
+      "Config section `odometry_bridge:` — source: synthetic|csv|mrclam|udp, file, world, seconds, laps, seed,\n"
       "udp_bind, udp_port, rate (1 = real time), start_delay_s, sigma_v, sigma_w, exact_arc, max_gap_s.\n"
       "UDP line protocol: datagrams of 't_ns v w' lines (int64 ns, m/s, rad/s).";
   info.make = [](core::ConfigNode& section, core::ConfigNode&, service::Context& ctx) {

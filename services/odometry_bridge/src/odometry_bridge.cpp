@@ -25,6 +25,7 @@ void Options::load(core::ConfigNode& n) {
   n.get("file", file);
   n.get("world", world);
   n.get("seconds", seconds, core::Range{0, 1e7});
+  n.get("laps", laps, core::Range{0, 1000});
   n.get("seed", seed);
   n.get("udp_bind", udp_bind);
   n.get("udp_port", udp_port, core::Range{1, 65535});
@@ -198,6 +199,7 @@ class SyntheticSource final : public VelocitySource {
  public:
   explicit SyntheticSource(const Options& opt) : clock_(opt.rate, opt.start_delay_s) {
     sim::WorldOverrides ov;
+    if (opt.laps > 0) ov.laps = opt.laps;
     world_ = sim::World::load(opt.world, ov);
     sim::OdometryOptions oo = world_->odometry_options();
     oo.seed = opt.seed;

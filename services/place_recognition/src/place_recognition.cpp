@@ -1,5 +1,6 @@
 #include "dvslam/place_recognition/place_recognition.hpp"
 
+#include <cstdlib>
 #include <filesystem>
 
 #include "dvslam/transport/pubsub.hpp"
@@ -10,8 +11,10 @@ namespace tp = transport::topics;
 
 void Options::load(core::ConfigNode& n) {
   n.get("vocabulary", vocabulary);
-  n.get("database", database);
-  n.get("save_every", save_every, core::Range{0, 1000000});
+  n.get("state_dir", state_dir);
+  n.get("snapshot_every", snapshot_every, core::Range{0, 1000000});
+  n.get("keep_snapshots", keep_snapshots, core::Range{1, 100});
+  n.get("journal_sync", journal_sync);
   n.get("keyframe_every", keyframe_every, core::Range{1, 100000});
   n.get("keyframe_travel_m", keyframe_travel_m, core::Range{0, 1000});
   n.get("query_every_frame", query_every_frame);
@@ -22,26 +25,73 @@ void Options::load(core::ConfigNode& n) {
 
 PlaceRecognition::PlaceRecognition(const Options& opt, service::Context& ctx) : opt_(opt) {
   opt_.vocabulary = ctx.resolve(opt_.vocabulary);
-  opt_.database = ctx.resolve(opt_.database);
+  // A relative state_dir lies in the run's state folder, $DVSLAM_STATE_DIR (dvslam-launch: <out>/state
+  // unless --state-dir / --no-state); without one the database stays in memory (as the estimator's
+  // checkpoints are off without it). An absolute state_dir is used as given.
+  if (!opt_.state_dir.empty() && opt_.state_dir[0] != '/') {
+    const char* run_state = std::getenv("DVSLAM_STATE_DIR");
+    opt_.state_dir = run_state && *run_state ? (std::filesystem::path(run_state) / opt_.state_dir).lexically_normal().string()
+                                             : std::string();
+    if (opt_.state_dir.empty())
+      ctx.log->warn("state_dir '{}' is relative but $DVSLAM_STATE_DIR is not set: the place database is kept in memory only",
+                    opt.state_dir);
+  }
   auto vocab = place::Vocabulary::load(opt_.vocabulary);
   if (!vocab) throw std::runtime_error("cannot load vocabulary: " + vocab.error().detail);
   vocabulary_ = std::make_shared<const place::Vocabulary>(std::move(vocab).value());
   ctx.log->info("vocabulary {} loaded", opt_.vocabulary);
-  if (!opt_.database.empty() && std::filesystem::exists(opt_.database)) {
-    auto loaded = place::PlaceDatabase::load(opt_.database, vocabulary_, opt_.db);
-    if (loaded) {
-      db_ = std::make_unique<place::PlaceDatabase>(std::move(loaded).value());
-      ctx.log->info("resumed the place database {} ({} keyframes)", opt_.database, db_->size());
-      ctx.counters->count("database.loaded");
-    } else {
-      // Never loaded half-way: report, keep the file for inspection, start empty.
-      ctx.log->error("place database {} rejected ({}: {}); starting empty", opt_.database, loaded.error().kind, loaded.error().detail);
-      ctx.counters->count("database.rejected." + loaded.error().kind);
-      std::error_code ec;
-      std::filesystem::rename(opt_.database, opt_.database + ".rejected", ec);
-    }
+  db_ = std::make_unique<place::PlaceDatabase>(vocabulary_, opt_.db);
+}
+
+void PlaceRecognition::recover(service::Context& ctx) {
+  place::PlaceStoreOptions so;
+  so.dir = opt_.state_dir;
+  so.keep_snapshots = opt_.keep_snapshots;
+  so.sync_journal = opt_.journal_sync;
+  ctx.log->info("recovering the place database from {}", so.dir);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto rec = place::PlaceStore::open(so, vocabulary_, opt_.db);
+  if (!rec) {
+    ctx.counters->count("state.failed." + rec.error().kind);
+    throw std::runtime_error("place state " + so.dir + " unusable (" + rec.error().kind + "): " + rec.error().detail);
   }
-  if (!db_) db_ = std::make_unique<place::PlaceDatabase>(vocabulary_, opt_.db);
+  const place::RecoveryReport& r = rec->report;
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  db_ = std::make_unique<place::PlaceDatabase>(std::move(rec->database));
+  store_.emplace(std::move(rec->store));
+  auto& c = *ctx.counters;
+  if (!r.snapshot.empty()) c.count("database.loaded");
+  c.count("database.keyframes_recovered", r.keyframes);
+  c.count("journal.replayed", r.replayed);
+  if (r.torn) c.count("journal.torn", r.torn);
+  if (r.duplicates) c.count("journal.duplicates", r.duplicates);
+  if (r.rejected) c.count("journal.rejected", r.rejected);
+  if (r.gap) c.count("journal.gap");
+  for (const auto& f : r.skipped_snapshots) c.count("snapshot.skipped." + f.error.kind);
+  for (const auto& f : r.skipped_journals) c.count("journal.skipped." + f.error.kind);
+  if (r.stale_temporaries) c.count("state.stale_temporaries", r.stale_temporaries);
+  if (r.compacted) c.count("snapshot.written");
+  const bool degraded = !r.skipped_snapshots.empty() || !r.skipped_journals.empty() || r.gap || r.rejected > 0;
+  if (degraded)
+    ctx.log->warn("place database recovered with losses in {:.0f} ms: {}", ms, r.summary());
+  else if (r.torn)
+    ctx.log->warn("place database recovered in {:.0f} ms (the last journal record was torn: a crash mid-write): {}", ms,
+                  r.summary());
+  else
+    ctx.log->info("place database recovered in {:.0f} ms: {}", ms, r.summary());
+}
+
+void PlaceRecognition::compact(service::Context& ctx, const char* why) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (auto st = store_->compact(*db_); st) {
+    ctx.counters->count("snapshot.written");
+    ctx.log->info("{} snapshot {} of the place database ({} keyframes) in {:.0f} ms", why,
+                  store_->snapshot_path(store_->sequence()), db_->size(),
+                  std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  } else {
+    ctx.counters->count("snapshot.failed");
+    ctx.log->error("cannot write a snapshot of the place database ({}); the journal keeps growing", st.error().detail);
+  }
 }
 
 int PlaceRecognition::run(service::Context& ctx) {
@@ -54,20 +104,9 @@ int PlaceRecognition::run(service::Context& ctx) {
                                                odom_pose = o.pose2();
                                              });
   transport::Publisher<core::PlaceMatch> matches(ctx.participant, tp::kPlaceMatch, tp::qos::kPlaceMatch);
+  if (!opt_.state_dir.empty()) recover(ctx);
   std::uint64_t frames_seen = 0;
-  std::size_t since_save = 0;
   std::optional<core::Pose2> last_kf_pose;
-  auto save = [&] {
-    if (opt_.database.empty()) return;
-    if (auto st = db_->save(opt_.database); st) {
-      ctx.counters->count("database.saved");
-      ctx.log->info("saved the place database ({} keyframes) to {}", db_->size(), opt_.database);
-    } else {
-      ctx.counters->count("database.save_failed");
-      ctx.log->error("cannot save the place database: {}", st.error().detail);
-    }
-    since_save = 0;
-  };
   while (!ctx.stop.stop_requested()) {
     auto r = frames.wait_take(std::chrono::milliseconds(100));
     if (!r) continue;
@@ -100,14 +139,22 @@ int PlaceRecognition::run(service::Context& ctx) {
       if (added) {
         last_kf_pose = pose;
         ctx.counters->count("keyframes");
-        if (opt_.save_every > 0 && ++since_save >= static_cast<std::size_t>(opt_.save_every)) save();
+        if (db_->size() % 50 == 0) ctx.log->info("database: {} keyframes", db_->size());
+        if (store_) {
+          if (auto st = store_->append(*db_); !st) {
+            ctx.counters->count("journal.append_failed");
+            ctx.log->error("cannot journal keyframe {}: {}", frame.frame_index, st.error().detail);
+          }
+          if (opt_.snapshot_every > 0 && store_->journal_records() >= static_cast<std::size_t>(opt_.snapshot_every))
+            compact(ctx, "periodic");
+        }
       } else {
         ctx.counters->count("keyframe.rejected." + added.error().kind);
       }
     }
     ctx.counters->processed();
   }
-  save();
+  if (store_ && (store_->journal_records() > 0 || store_->stored_keyframes() < db_->size())) compact(ctx, "shutdown");
   return 0;
 }
 

@@ -2,6 +2,7 @@
 dvslam_gtest(test_place_vocabulary SOURCES test_vocabulary.cpp LIBS dvslam::place dvslam::persist opencv_imgcodecs opencv_imgproc)
 dvslam_gtest(test_place_verification SOURCES test_verification.cpp LIBS dvslam::place)
 dvslam_gtest(test_place_database SOURCES test_database.cpp LIBS dvslam::place dvslam::persist)
+dvslam_gtest(test_place_store SOURCES test_store.cpp LIBS dvslam::place)
 dvslam_gtest(test_place_landmark_store SOURCES test_landmark_store.cpp LIBS dvslam::place)
 dvslam_gtest(test_place_tool SOURCES test_tool.cpp LIBS nlohmann_json::nlohmann_json)
 add_dependencies(test_place_tool dvslam_place_tool)

@@ -23,6 +23,12 @@
 
 namespace dvslam::place {
 
+namespace pb {
+class Keyframe;
+class ConsistencyState;
+}  // namespace pb
+class PlaceStore;
+
 struct PlaceDatabaseOptions {
   int direct_index_level{2};              ///< tree level of the direct index (0 = root: brute-force matching)
   int max_candidates{10};                 ///< best-scoring keyframes kept from the inverted file
@@ -115,6 +121,7 @@ class PlaceDatabase {
   static constexpr std::uint32_t kFileVersion = 1;
 
  private:
+  friend class PlaceStore;  // the journal (store.hpp) writes and replays single keyframes
   struct Entry {
     std::uint64_t frame_index{0};
     core::TimeNs stamp_ns{0};
@@ -138,6 +145,13 @@ class PlaceDatabase {
   double path_length_at(const std::optional<core::Pose2>& T_W_B) const;
   core::PlaceMatch make_match(const core::FeatureFrame& frame, const FeatureSet& q, const Entry& kf, double score,
                               const VerificationResult& v) const;
+  // File codec of one keyframe and of the consistency state (database.cpp; used by save/load and PlaceStore).
+  void entry_to_pb(std::size_t entry, pb::Keyframe& k) const;
+  /// Validate and append a keyframe whose node ids were saved at direct-index level `saved_level`.
+  /// Errors: "invalid" ("<what>: <reason>"); nothing is changed on error.
+  core::Status insert_from_pb(const pb::Keyframe& k, std::uint32_t saved_level, const std::string& what);
+  void consistency_to_pb(pb::ConsistencyState& c) const;
+  core::Status consistency_from_pb(const pb::ConsistencyState& c, std::uint64_t queries, const std::string& what);
 
   std::shared_ptr<const Vocabulary> vocabulary_;
   PlaceDatabaseOptions options_;

@@ -24,6 +24,7 @@ struct Options {
   std::string file;                 ///< csv / mrclam: the file
   std::string world{"default"};     ///< synthetic: world name or YAML path
   double seconds{0.0};              ///< synthetic: sequence length (0 = the world's default route)
+  int laps{0};                      ///< synthetic: laps of the route (0 = the world's default)
   std::uint32_t seed{1};            ///< synthetic: noise seed
   std::string udp_bind{"127.0.0.1"};
   int udp_port{5600};

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# dvslam-place-recognition keeps its keyframe database across crashes and restarts (issue #9): the
+# synthetic camera + front-end + place service of deploy/local.yaml under dvslam-launch;
+#  1. `kill -9` of the place service mid-run: the launcher restarts it and it recovers the keyframes
+#     journaled so far (snapshot + journal replay, at most the record being written lost);
+#  2. a second launch on the same --out resumes exactly the keyframes the first run's shutdown snapshot
+#     held.
+set -euo pipefail
+SRC="${DVSLAM_SOURCE_DIR:?}"
+BIN="${DVSLAM_BINARY_DIR:?}/bin"
+OUT="$(mktemp -d)"
+LAUNCH=""
+trap '[[ -n "$LAUNCH" ]] && kill "$LAUNCH" 2>/dev/null; rm -rf "$OUT"' EXIT
+export DVSLAM_DOMAIN_ID="${DVSLAM_TEST_DOMAIN:-$((100 + RANDOM % 100))}"
+LOG="$OUT/run/logs/place.log"
+launch() {  # <duration s> <log>
+  "$BIN/dvslam-launch" "$SRC/deploy/local.yaml" --only camera,frontend,place --no-evaluator --duration "$1" \
+    --timeout $(($1 + 60)) --out "$OUT/run" > "$2" 2>&1
+}
+fail() { echo "FAIL: $*"; tail -30 "$LOG" 2>/dev/null || true; exit 1; }
+
+echo "run 1: 18 s on domain $DVSLAM_DOMAIN_ID, kill -9 of the place service after ~11 s"
+launch 18 "$OUT/launch1.log" &
+LAUNCH=$!
+sleep 11
+pid="$(pgrep -f -- "dvslam-place-recognition .*--name place" | head -1 || true)"
+[[ -n "$pid" ]] || fail "no place service running"
+kill -9 "$pid"
+echo "  killed place (pid $pid)"
+wait "$LAUNCH" || fail "launcher run 1 exited with $?"
+LAUNCH=""
+grep -q "place: exit 0, restarts 1" "$OUT/launch1.log" || { tail -20 "$OUT/launch1.log"; fail "place was not restarted once"; }
+# the restarted instance's recovery line (the second "recovered" of the log)
+rec="$(grep "place database recovered" "$LOG" | sed -n 2p)"
+[[ -n "$rec" ]] || fail "the restarted place service logged no recovery"
+echo "  after the restart: ${rec#*recovered }"
+n_rec="$(sed -n 's/.* = \([0-9]*\) keyframes.*/\1/p' <<<"$rec")"
+[[ "$n_rec" -ge 5 ]] || fail "only ${n_rec:-0} keyframes recovered after the crash"
+grep -q "recovered with losses" "$LOG" && fail "recovery reported losses (only a torn last record is allowed)"
+shutdown="$(grep "shutdown snapshot" "$LOG" | tail -1)"
+[[ -n "$shutdown" ]] || fail "no shutdown snapshot in run 1"
+n_saved="$(sed -n 's/.*(\([0-9]*\) keyframes).*/\1/p' <<<"$shutdown")"
+[[ "$n_saved" -gt "$n_rec" ]] || fail "the restarted service added no keyframes ($n_saved <= $n_rec)"
+echo "  run 1 ended with $n_saved keyframes (snapshot on shutdown)"
+
+echo "run 2: 6 s on the same output folder"
+launch 6 "$OUT/launch2.log" || fail "launcher run 2 exited with $?"
+rec2="$(grep "place database recovered" "$LOG" | tail -1)"
+echo "  run 2 start: ${rec2#*recovered }"
+n_rec2="$(sed -n 's/.* = \([0-9]*\) keyframes.*/\1/p' <<<"$rec2")"
+[[ "$n_rec2" == "$n_saved" ]] || fail "run 2 recovered ${n_rec2:-?} keyframes, run 1 saved $n_saved"
+[[ "$rec2" == *"+ 0 journal records"* ]] || fail "run 2 should start from the shutdown snapshot alone"
+echo "PASS: $n_rec keyframes recovered after kill -9, $n_saved resumed by the next launch"
