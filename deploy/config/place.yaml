@@ -14,6 +14,9 @@ place_recognition:
   # journal's valid prefix (a crash loses at most the keyframe being written). `dvslam-launch --fresh`
   # (./dvslam demo uses it) deletes the state first. Remove state_dir to keep the database in memory only.
   state_dir: place
-  snapshot_every: 200   # keyframes journaled between snapshots (one is also written on shutdown)
-  keep_snapshots: 2     # the previous snapshot (+ its journal) is the fallback if the newest is damaged
-  journal_sync: true    # fdatasync each keyframe record (~300 kB): survives a power loss too
+  snapshot_every: 200     # a new snapshot once the journal holds this many keyframes ...
+  snapshot_growth: 1.0    # ... and at least this fraction of the last snapshot (geometric: 200, 400, 800, ...)
+  compaction_step: 4      # keyframes written into a running snapshot per frame (it never blocks the loop)
+  keep_snapshots: 2       # the previous snapshot (+ its journal) is the fallback if the newest is damaged
+  journal_sync: true      # fdatasync each keyframe record (~0.36 MB): survives a power loss too
+  snapshot_on_shutdown: false  # the journal is complete; rewriting ~0.36 MB/keyframe could outlast stop_timeout_s

@@ -3,8 +3,7 @@
 # synthetic camera + front-end + place service of deploy/local.yaml under dvslam-launch;
 #  1. `kill -9` of the place service mid-run: the launcher restarts it and it recovers the keyframes
 #     journaled so far (snapshot + journal replay, at most the record being written lost);
-#  2. a second launch on the same --out resumes exactly the keyframes the first run's shutdown snapshot
-#     held.
+#  2. a second launch on the same --out resumes exactly the keyframes the first run ended with.
 set -euo pipefail
 SRC="${DVSLAM_SOURCE_DIR:?}"
 BIN="${DVSLAM_BINARY_DIR:?}/bin"
@@ -47,11 +46,13 @@ echo "  after the restart: ${rec#*recovered }"
 n_rec="$(sed -n 's/.* = \([0-9]*\) keyframes.*/\1/p' <<<"$rec")"
 [[ "$n_rec" -ge 5 ]] || fail "only ${n_rec:-0} keyframes recovered after the crash"
 grep -q "recovered with losses" "$LOG" && fail "recovery reported losses (only a torn last record is allowed)"
-shutdown="$(grep "shutdown snapshot" "$LOG" | tail -1)"
-[[ -n "$shutdown" ]] || fail "no shutdown snapshot in run 1"
-n_saved="$(sed -n 's/.*(\([0-9]*\) keyframes).*/\1/p' <<<"$shutdown")"
+shutdown="$(grep "place database at shutdown" "$LOG" | tail -1)"
+[[ -n "$shutdown" ]] || fail "no shutdown report in run 1"
+n_saved="$(sed -n 's/.*at shutdown: \([0-9]*\) keyframes, \([0-9]*\) on disk.*/\1/p' <<<"$shutdown")"
+n_disk="$(sed -n 's/.*at shutdown: \([0-9]*\) keyframes, \([0-9]*\) on disk.*/\2/p' <<<"$shutdown")"
+[[ "$n_saved" == "$n_disk" ]] || fail "run 1 ended with $n_saved keyframes but $n_disk on disk"
 [[ "$n_saved" -gt "$n_rec" ]] || fail "the restarted service added no keyframes ($n_saved <= $n_rec)"
-echo "  run 1 ended with $n_saved keyframes (snapshot on shutdown)"
+echo "  run 1 ended with $n_saved keyframes, all journaled"
 
 echo "run 2: 5 s on the same output folder"
 "$BIN/dvslam-launch" "$SRC/deploy/local.yaml" --only camera,frontend,place --no-evaluator --duration 5 --timeout 60 \
@@ -60,5 +61,5 @@ rec2="$(grep "place database recovered" "$LOG" | tail -1)"
 echo "  run 2 start: ${rec2#*recovered }"
 n_rec2="$(sed -n 's/.* = \([0-9]*\) keyframes.*/\1/p' <<<"$rec2")"
 [[ "$n_rec2" == "$n_saved" ]] || fail "run 2 recovered ${n_rec2:-?} keyframes, run 1 saved $n_saved"
-[[ "$rec2" == *"+ 0 journal records"* ]] || fail "run 2 should start from the shutdown snapshot alone"
+[[ "$rec2" != *"torn"* && "$rec2" != *"skipped"* ]] || fail "run 2 found damage after a clean shutdown"
 echo "PASS: $n_rec keyframes recovered after kill -9, $n_saved resumed by the next launch"

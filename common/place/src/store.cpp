@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -20,6 +21,7 @@ namespace dvslam::place {
 namespace fs = std::filesystem;
 namespace {
 
+constexpr char kSnapshotMagic[8] = {'D', 'V', 'S', 'L', 'A', 'M', 'S', '1'};
 constexpr char kJournalMagic[8] = {'D', 'V', 'S', 'L', 'A', 'M', 'J', '1'};
 constexpr const char* kSnapshotExt = ".snapshot";
 constexpr const char* kJournalExt = ".journal";
@@ -36,13 +38,25 @@ std::uint32_t get_u32(const char* p) {
   for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(p[i])) << (8 * i);
   return v;
 }
+/// The snapshot trailer's CRC: CRC-32C chained over each record's CRC (little-endian).
+std::uint32_t chain_crc(std::uint32_t chain, std::uint32_t record_crc) {
+  std::string b;
+  put_u32(b, record_crc);
+  return persist::crc32c(b.data(), b.size(), chain);
+}
 
-/// `u32 length | u32 CRC-32C | payload`.
-std::string frame_record(const std::string& payload) {
+/// `u32 length | u32 CRC-32C | payload`; `crc` receives the payload's CRC.
+core::Result<std::string> frame_record(const pb::PlaceStoreRecord& r, std::uint32_t* crc = nullptr) {
+  std::string payload;
+  if (!r.SerializeToString(&payload)) return core::make_error("serialize", "cannot serialize a place store record");
+  if (payload.size() > PlaceStore::kMaxRecordBytes)
+    return core::make_error("invalid", "place store record of " + std::to_string(payload.size()) + " bytes is too large");
+  const std::uint32_t c = persist::crc32c(payload.data(), payload.size());
+  if (crc) *crc = c;
   std::string out;
   out.reserve(8 + payload.size());
   put_u32(out, static_cast<std::uint32_t>(payload.size()));
-  put_u32(out, persist::crc32c(payload.data(), payload.size()));
+  put_u32(out, c);
   out += payload;
   return out;
 }
@@ -105,111 +119,102 @@ std::vector<SeqFile> list_seq(const std::string& dir, const std::string& prefix,
   return out;
 }
 
-/// How one journal's scan ended.
-struct JournalScan {
-  std::optional<core::Error> header_error;  ///< the journal is unusable (magic, header record, kind, ...)
-  pb::PlaceJournalHeader header;
-  std::uint64_t valid_bytes{0};  ///< end of the last complete, verified record
-  std::uint64_t file_size{0};
-  std::size_t records{0};        ///< complete records read (after the header)
-  std::optional<std::string> torn;  ///< why the valid prefix ended before the end of the file
+/// Reads a record log (snapshot or journal) one record at a time.
+class LogReader {
+ public:
+  enum class Next { kRecord, kEnd, kBad };
+
+  LogReader(const std::string& path, const char (&magic)[8]) : path_(path) {
+    std::error_code ec;
+    size_ = fs::file_size(path, ec);
+    in_.open(path, std::ios::binary);
+    if (!in_) {
+      error_ = io_error("cannot open", path);
+      return;
+    }
+    char m[8];
+    if (!in_.read(m, sizeof(m)) || std::memcmp(m, magic, sizeof(m)) != 0) {
+      error_ = core::make_error("bad_magic", path + ": not a place " +
+                                                 std::string(magic[6] == 'S' ? "snapshot" : "journal") + " (bad magic)");
+      return;
+    }
+    offset_ = sizeof(m);
+  }
+  const std::optional<core::Error>& open_error() const { return error_; }
+
+  /// The next record; kBad sets bad() (kind "truncated", "checksum" or "parse" + where).
+  Next next(pb::PlaceStoreRecord& rec) {
+    char head[8];
+    in_.read(head, sizeof(head));
+    const auto got = in_.gcount();
+    if (got == 0) return Next::kEnd;
+    if (got < 8) return fail("truncated", "short record header");
+    const std::uint32_t len = get_u32(head), crc = get_u32(head + 4);
+    if (len > PlaceStore::kMaxRecordBytes || offset_ + 8 + len > size_)
+      return fail("truncated", "record of length " + std::to_string(len) + " runs past the end of the file (" +
+                                   std::to_string(size_) + " bytes)");
+    buf_.resize(len);
+    if (len > 0 && !in_.read(buf_.data(), len)) return fail("truncated", "short record");
+    if (persist::crc32c(buf_.data(), buf_.size()) != crc) return fail("checksum", "checksum mismatch");
+    if (!rec.ParseFromString(buf_)) return fail("parse", "cannot parse the record");
+    offset_ += 8 + len;
+    last_crc_ = crc;
+    return Next::kRecord;
+  }
+  const core::Error& bad() const { return bad_; }
+  std::uint64_t offset() const { return offset_; }  ///< end of the last good record
+  std::uint64_t size() const { return size_; }
+  std::uint32_t last_crc() const { return last_crc_; }
+
+ private:
+  Next fail(const char* kind, const std::string& why) {
+    bad_ = core::make_error(kind, path_ + ": " + why + " at byte " + std::to_string(offset_));
+    return Next::kBad;
+  }
+  std::string path_;
+  std::ifstream in_;
+  std::uint64_t size_{0}, offset_{0};
+  std::uint32_t last_crc_{0};
+  std::string buf_;
+  std::optional<core::Error> error_;
+  core::Error bad_;
 };
 
-enum class Step { kContinue, kStop };
-
-/// Reads `path` record by record; `on_record` gets each verified PlaceJournalRecord and may stop the scan.
-template <class OnRecord>
-JournalScan scan_journal(const std::string& path, std::uint64_t expected_seq, const Vocabulary& vocabulary,
-                         OnRecord&& on_record) {
-  JournalScan s;
-  std::error_code ec;
-  s.file_size = fs::file_size(path, ec);
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    s.header_error = io_error("cannot open", path);
-    return s;
-  }
-  char magic[sizeof(kJournalMagic)];
-  if (!in.read(magic, sizeof(magic)) || std::memcmp(magic, kJournalMagic, sizeof(magic)) != 0) {
-    s.header_error = core::make_error("bad_magic", path + ": not a place journal (bad magic)");
-    return s;
-  }
-  std::uint64_t offset = sizeof(kJournalMagic);
-  std::string payload;
-  // The next record's payload: nullopt at a clean end of file, or sets s.torn.
-  auto next = [&]() -> bool {
-    char head[8];
-    in.read(head, sizeof(head));
-    const auto got = in.gcount();
-    if (got == 0) return false;
-    if (got < 8) {
-      s.torn = "short record header at byte " + std::to_string(offset);
-      return false;
-    }
-    const std::uint32_t len = get_u32(head), crc = get_u32(head + 4);
-    if (len > PlaceStore::kMaxRecordBytes || offset + 8 + len > s.file_size) {
-      s.torn = "record at byte " + std::to_string(offset) + " of length " + std::to_string(len) +
-               " runs past the end of the file (" + std::to_string(s.file_size) + " bytes)";
-      return false;
-    }
-    payload.resize(len);
-    if (len > 0 && !in.read(payload.data(), len)) {
-      s.torn = "short record at byte " + std::to_string(offset);
-      return false;
-    }
-    if (persist::crc32c(payload.data(), payload.size()) != crc) {
-      s.torn = "checksum mismatch in the record at byte " + std::to_string(offset);
-      return false;
-    }
-    offset += 8 + len;
-    return true;
-  };
-  if (!next()) {
-    s.header_error = core::make_error(s.torn ? "truncated" : "invalid", path + ": no header record" +
-                                                                           (s.torn ? " (" + *s.torn + ")" : ""));
-    s.torn.reset();
-    return s;
-  }
-  if (!s.header.ParseFromString(payload)) {
-    s.header_error = core::make_error("parse", path + ": cannot parse the journal header");
-    return s;
-  }
-  const auto& h = s.header;
-  if (h.kind() != PlaceStore::kJournalKind) {
-    s.header_error = core::make_error("wrong_kind", path + ": holds '" + h.kind() + "', expected '" +
-                                                        PlaceStore::kJournalKind + "'");
-    return s;
-  }
-  if (h.schema_version() > PlaceStore::kJournalVersion) {
-    s.header_error = core::make_error("version", path + ": journal version " + std::to_string(h.schema_version()) +
-                                                     " is newer than supported " +
-                                                     std::to_string(PlaceStore::kJournalVersion));
-    return s;
-  }
-  if (h.vocabulary_fingerprint() != vocabulary.fingerprint()) {
-    s.header_error = core::make_error("vocabulary_mismatch", path + ": written with another vocabulary");
-    return s;
-  }
-  if (h.sequence() != expected_seq) {
-    s.header_error = core::make_error("invalid", path + ": header sequence " + std::to_string(h.sequence()) +
-                                                     " does not match the file name");
-    return s;
-  }
-  s.valid_bytes = offset;
-  pb::PlaceJournalRecord rec;
-  while (next()) {
-    if (!rec.ParseFromString(payload)) {
-      offset -= 8 + payload.size();
-      s.torn = "cannot parse the record at byte " + std::to_string(offset);
-      break;
-    }
-    const Step step = on_record(rec, s.header, "record " + std::to_string(s.records));
-    if (step == Step::kStop) break;
-    ++s.records;
-    s.valid_bytes = offset;
-  }
-  return s;
+/// Checks a log's header record. `seq`: expected sequence (from the file name), if known.
+std::optional<core::Error> check_header(const pb::PlaceStoreRecord& r, const std::string& kind,
+                                        std::optional<std::uint64_t> seq, const Vocabulary& vocabulary,
+                                        const std::string& path) {
+  if (!r.has_header()) return core::make_error("invalid", path + ": the first record is not a header");
+  const auto& h = r.header();
+  if (h.kind() != kind) return core::make_error("wrong_kind", path + ": holds '" + h.kind() + "', expected '" + kind + "'");
+  if (h.schema_version() > PlaceStore::kSchemaVersion)
+    return core::make_error("version", path + ": schema version " + std::to_string(h.schema_version()) +
+                                           " is newer than supported " + std::to_string(PlaceStore::kSchemaVersion));
+  if (h.vocabulary_fingerprint() != vocabulary.fingerprint())
+    return core::make_error("vocabulary_mismatch", path + ": written with another vocabulary (fingerprint " +
+                                                       std::to_string(h.vocabulary_fingerprint()) + ", given " +
+                                                       std::to_string(vocabulary.fingerprint()) + ")");
+  if (seq && h.sequence() != *seq)
+    return core::make_error("invalid", path + ": header sequence " + std::to_string(h.sequence()) +
+                                           " does not match the file name");
+  return std::nullopt;
 }
+
+pb::PlaceStoreRecord header_record(const char* kind, const PlaceDatabase& db, std::uint32_t level, std::uint64_t seq,
+                                   std::uint64_t base) {
+  pb::PlaceStoreRecord r;
+  auto* h = r.mutable_header();
+  h->set_kind(kind);
+  h->set_schema_version(PlaceStore::kSchemaVersion);
+  h->set_vocabulary_fingerprint(db.vocabulary().fingerprint());
+  h->set_direct_index_level(level);
+  h->set_sequence(seq);
+  h->set_base_keyframes(base);
+  h->set_written_wall_ns(core::wall_now_ns());
+  return r;
+}
+
+bool is_refusal(const core::Error& e) { return e.kind == "vocabulary_mismatch" || e.kind == "version"; }
 
 }  // namespace
 
@@ -241,6 +246,7 @@ PlaceStore::PlaceStore(PlaceStore&& o) noexcept { *this = std::move(o); }
 
 PlaceStore& PlaceStore::operator=(PlaceStore&& o) noexcept {
   if (this != &o) {
+    abort_compaction();
     close_journal();
     if (lock_fd_ >= 0) ::close(lock_fd_);
     opt_ = std::move(o.opt_);
@@ -249,13 +255,19 @@ PlaceStore& PlaceStore::operator=(PlaceStore&& o) noexcept {
     sequence_ = o.sequence_;
     journal_size_ = o.journal_size_;
     stored_ = o.stored_;
+    snapshot_keyframes_ = o.snapshot_keyframes_;
     journal_records_ = o.journal_records_;
     broken_ = o.broken_;
+    snap_fd_ = std::exchange(o.snap_fd_, -1);
+    snap_tmp_ = std::move(o.snap_tmp_);
+    snap_written_ = o.snap_written_;
+    snap_crc_ = o.snap_crc_;
   }
   return *this;
 }
 
 PlaceStore::~PlaceStore() {
+  abort_compaction();
   close_journal();
   if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the flock
 }
@@ -265,12 +277,58 @@ void PlaceStore::close_journal() {
   journal_fd_ = -1;
 }
 
+core::Result<PlaceDatabase> PlaceStore::load_snapshot(const std::string& path, std::shared_ptr<const Vocabulary> vocabulary,
+                                                      const PlaceDatabaseOptions& db_options) {
+  if (!vocabulary) return core::make_error("invalid", "no vocabulary given to load " + path);
+  LogReader in(path, kSnapshotMagic);
+  if (in.open_error()) return *in.open_error();
+  pb::PlaceStoreRecord r;
+  auto bad_or = [&](LogReader::Next n, const std::string& what) -> core::Error {
+    return n == LogReader::Next::kBad ? in.bad() : core::make_error("truncated", path + ": " + what);
+  };
+  auto n = in.next(r);
+  if (n != LogReader::Next::kRecord) return bad_or(n, "no header record");
+  const auto& fname = fs::path(path).filename().string();
+  std::optional<std::uint64_t> seq;
+  const std::string stem = fname.substr(0, fname.rfind('-') == std::string::npos ? 0 : fname.rfind('-'));
+  if (!stem.empty()) seq = parse_name(fname, stem, kSnapshotExt);
+  if (auto e = check_header(r, kSnapshotKind, seq, *vocabulary, path)) return *e;
+  const std::uint32_t level = r.header().direct_index_level();
+  PlaceDatabase db(vocabulary, db_options);
+  std::uint32_t chain = chain_crc(0, in.last_crc());
+  for (;;) {
+    n = in.next(r);
+    if (n != LogReader::Next::kRecord) return bad_or(n, "no trailer (an incomplete snapshot)");
+    if (r.has_keyframe()) {
+      const auto& k = r.keyframe();
+      if (k.entry() != db.size())
+        return core::make_error("invalid", path + ": keyframe record " + std::to_string(k.entry()) + " where " +
+                                               std::to_string(db.size()) + " was expected");
+      if (auto st = db.insert_from_pb(k.keyframe(), level, path + ": keyframe " + std::to_string(k.entry())); !st)
+        return st.error();
+      chain = chain_crc(chain, in.last_crc());
+      continue;
+    }
+    if (!r.has_trailer()) return core::make_error("invalid", path + ": a second header record");
+    const auto& t = r.trailer();
+    if (t.keyframes() != db.size())
+      return core::make_error("invalid", path + ": the trailer counts " + std::to_string(t.keyframes()) +
+                                             " keyframes, the file holds " + std::to_string(db.size()));
+    if (t.records_crc() != chain) return core::make_error("checksum", path + ": the trailer's record checksum differs");
+    if (auto st = db.consistency_from_pb(t.consistency(), t.queries(), path); !st) return st.error();
+    if (in.next(r) != LogReader::Next::kEnd) return core::make_error("invalid", path + ": data after the trailer");
+    return db;
+  }
+}
+
 core::Result<StoreRecovery> PlaceStore::open(const PlaceStoreOptions& opt, std::shared_ptr<const Vocabulary> vocabulary,
                                              const PlaceDatabaseOptions& db_options) {
   if (opt.dir.empty()) return core::make_error("invalid", "place store: no state folder given");
-  if (opt.prefix.empty() || opt.prefix.find('/') != std::string::npos)
-    return core::make_error("invalid", "place store: bad file prefix '" + opt.prefix + "'");
+  if (opt.prefix.empty() || opt.prefix.find('/') != std::string::npos || opt.prefix.find('-') != std::string::npos)
+    return core::make_error("invalid", "place store: bad file prefix '" + opt.prefix + "' (no '/' or '-')");
   if (opt.keep_snapshots < 1) return core::make_error("invalid", "place store: keep_snapshots must be ≥ 1");
+  if (opt.compact_every < 0 || !(opt.compact_growth >= 0))
+    return core::make_error("invalid", "place store: compact_every and compact_growth must be ≥ 0");
   if (!vocabulary) return core::make_error("invalid", "place store: no vocabulary");
   PlaceStore store;
   store.opt_ = opt;
@@ -298,8 +356,8 @@ core::Result<StoreRecovery> PlaceStore::open(const PlaceStoreOptions& opt, std::
   for (const auto& f : snapshots) max_seq = std::max(max_seq, f.seq);
   for (const auto& f : journals) max_seq = std::max(max_seq, f.seq);
 
-  // A file of another vocabulary or a newer schema is not corruption but a configuration / version
-  // mismatch: refuse to start rather than start over and bury a valid map.
+  // Another vocabulary or a newer schema is a configuration / version mismatch, not corruption: refuse
+  // to start rather than start over and bury a valid map.
   auto refuse = [&](const core::Error& e) {
     return core::make_error(e.kind, e.detail + "; refusing to start over in " + opt.dir +
                                         " (configure the matching vocabulary or another state folder)");
@@ -307,7 +365,7 @@ core::Result<StoreRecovery> PlaceStore::open(const PlaceStoreOptions& opt, std::
   // 1. The newest snapshot that loads.
   std::optional<PlaceDatabase> db;
   for (auto it = snapshots.rbegin(); it != snapshots.rend(); ++it) {
-    auto loaded = PlaceDatabase::load(it->path, vocabulary, db_options);
+    auto loaded = load_snapshot(it->path, vocabulary, db_options);
     if (loaded) {
       db.emplace(std::move(loaded).value());
       report.snapshot = it->path;
@@ -315,7 +373,7 @@ core::Result<StoreRecovery> PlaceStore::open(const PlaceStoreOptions& opt, std::
       report.snapshot_keyframes = db->size();
       break;
     }
-    if (loaded.error().kind == "vocabulary_mismatch" || loaded.error().kind == "version") return refuse(loaded.error());
+    if (is_refusal(loaded.error())) return refuse(loaded.error());
     report.skipped_snapshots.push_back({it->path, loaded.error()});
   }
   if (!db) db.emplace(vocabulary, db_options);
@@ -332,50 +390,74 @@ core::Result<StoreRecovery> PlaceStore::open(const PlaceStoreOptions& opt, std::
   for (const auto& j : journals) {
     if (report.gap) break;
     if (!report.snapshot.empty() && j.seq < report.snapshot_sequence) continue;
-    bool stopped = false;
-    const JournalScan s = scan_journal(
-        j.path, j.seq, *vocabulary,
-        [&](const pb::PlaceJournalRecord& r, const pb::PlaceJournalHeader& h, const std::string& what) {
-          if (r.entry() < db->size()) {
-            ++report.duplicates;
-            return Step::kContinue;
-          }
-          if (r.entry() > db->size()) {
-            report.gap = true;
-            stopped = true;
-            return Step::kStop;
-          }
-          if (auto st = db->insert_from_pb(r.keyframe(), h.direct_index_level(), j.path + ": " + what); !st) {
-            ++report.rejected;
-            stopped = true;
-            return Step::kStop;
-          }
-          // An inconsistent consistency state only forgets the temporal-consistency history.
-          if (!db->consistency_from_pb(r.consistency(), r.queries(), what)) db->reset_consistency();
-          ++report.replayed;
-          return Step::kContinue;
-        });
-    if (s.header_error && (s.header_error->kind == "vocabulary_mismatch" || s.header_error->kind == "version"))
-      return refuse(*s.header_error);
-    if (s.header_error) {
-      report.skipped_journals.push_back({j.path, *s.header_error});
+    LogReader in(j.path, kJournalMagic);
+    pb::PlaceStoreRecord r;
+    std::optional<core::Error> header_error = in.open_error();
+    if (!header_error) {
+      const auto n = in.next(r);
+      if (n != LogReader::Next::kRecord)
+        header_error = n == LogReader::Next::kBad ? in.bad() : core::make_error("truncated", j.path + ": no header");
+      else
+        header_error = check_header(r, kJournalKind, j.seq, *vocabulary, j.path);
+    }
+    if (header_error && is_refusal(*header_error)) return refuse(*header_error);
+    if (header_error) {
+      report.skipped_journals.push_back({j.path, *header_error});
       last = Tail{};
       continue;
     }
     ++report.journals_read;
-    if (s.header.base_keyframes() > db->size() && s.records == 0 && !stopped) {
+    const std::uint32_t level = r.header().direct_index_level();
+    const std::uint64_t base = r.header().base_keyframes();
+    std::uint64_t valid = in.offset();
+    std::size_t records = 0;
+    bool stopped = false, torn = false;
+    for (;;) {
+      const auto n = in.next(r);
+      if (n == LogReader::Next::kEnd) break;
+      if (n == LogReader::Next::kBad) {
+        torn = true;
+        break;
+      }
+      if (!r.has_keyframe()) {  // a header or trailer inside a journal: corrupt
+        torn = true;
+        break;
+      }
+      const auto& k = r.keyframe();
+      if (k.entry() > db->size()) {
+        report.gap = true;
+        stopped = true;
+        break;
+      }
+      if (k.entry() < db->size()) {
+        ++report.duplicates;
+      } else {
+        if (!db->insert_from_pb(k.keyframe(), level, j.path + ": record " + std::to_string(records))) {
+          ++report.rejected;
+          stopped = true;
+          break;
+        }
+        // An inconsistent consistency state only forgets the temporal-consistency history.
+        if (!db->consistency_from_pb(k.consistency(), k.queries(), j.path)) db->reset_consistency();
+        ++report.replayed;
+      }
+      ++records;
+      valid = in.offset();
+    }
+    if (records == 0 && !stopped && !torn && base > db->size()) {
       report.gap = true;  // an empty journal that continues beyond what we have
       stopped = true;
     }
-    if (s.torn || stopped) report.discarded_bytes += s.file_size - s.valid_bytes;
-    if (s.torn) ++report.torn;
-    last = Tail{j.seq, s.valid_bytes, s.records, !stopped, true};
+    if (torn || stopped) report.discarded_bytes += in.size() - valid;
+    if (torn) ++report.torn;
+    last = Tail{j.seq, valid, records, !stopped, true};
   }
   report.keyframes = db->size();
 
   // 3. Continue the newest journal, or start afresh above every sequence number on disk.
   const bool newest_loaded = !report.snapshot.empty() && report.skipped_snapshots.empty() &&
                              report.snapshot_sequence == max_seq && report.skipped_journals.empty();
+  store.snapshot_keyframes_ = report.snapshot_keyframes;
   if (newest_loaded && last.present && last.usable && last.seq == max_seq && !report.gap && report.rejected == 0) {
     const std::string path = store.journal_path(last.seq);
     store.journal_fd_ = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
@@ -394,7 +476,6 @@ core::Result<StoreRecovery> PlaceStore::open(const PlaceStoreOptions& opt, std::
                return j.seq >= report.snapshot_sequence;
              })) {
     // Killed between a compaction's snapshot and its journal: the snapshot holds everything; add the journal.
-    store.sequence_ = report.snapshot_sequence;
     if (auto st = store.start_journal(report.snapshot_sequence, *db); !st) return st.error();
   } else {
     // Set aside the files we moved past, so that rotation never keeps a broken one as the fallback.
@@ -415,17 +496,9 @@ core::Result<StoreRecovery> PlaceStore::open(const PlaceStoreOptions& opt, std::
 }
 
 core::Status PlaceStore::start_journal(std::uint64_t seq, const PlaceDatabase& db) {
-  pb::PlaceJournalHeader h;
-  h.set_kind(kJournalKind);
-  h.set_schema_version(kJournalVersion);
-  h.set_vocabulary_fingerprint(db.vocabulary().fingerprint());
-  h.set_direct_index_level(static_cast<std::uint32_t>(db.index_level_));
-  h.set_sequence(seq);
-  h.set_base_keyframes(db.size());
-  h.set_written_wall_ns(core::wall_now_ns());
-  std::string bytes(kJournalMagic, sizeof(kJournalMagic));
-  bytes += frame_record(h.SerializeAsString());
-
+  auto head = frame_record(header_record(kJournalKind, db, static_cast<std::uint32_t>(db.index_level_), seq, db.size()));
+  if (!head) return head.error();
+  const std::string bytes = std::string(kJournalMagic, sizeof(kJournalMagic)) + *head;
   const std::string path = journal_path(seq);
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
@@ -461,46 +534,134 @@ core::Status PlaceStore::append(const PlaceDatabase& db) {
     return core::make_error("invalid", "place store: the database has fewer keyframes than stored");
   const std::string path = journal_path(sequence_);
   while (stored_ < db.size()) {
-    pb::PlaceJournalRecord r;
-    r.set_entry(stored_);
-    db.entry_to_pb(stored_, *r.mutable_keyframe());
-    db.consistency_to_pb(*r.mutable_consistency());
-    r.set_queries(db.queries_);
-    std::string payload;
-    if (!r.SerializeToString(&payload)) return core::make_error("serialize", "cannot serialize a journal record");
-    if (payload.size() > kMaxRecordBytes)
-      return core::make_error("invalid", "journal record of " + std::to_string(payload.size()) + " bytes is too large");
-    const std::string bytes = frame_record(payload);
-    const bool ok = write_all(journal_fd_, bytes) && (!opt_.sync_journal || ::fdatasync(journal_fd_) == 0);
+    pb::PlaceStoreRecord r;
+    auto* k = r.mutable_keyframe();
+    k->set_entry(stored_);
+    db.entry_to_pb(stored_, *k->mutable_keyframe());
+    db.consistency_to_pb(*k->mutable_consistency());
+    k->set_queries(db.queries_);
+    auto bytes = frame_record(r);
+    if (!bytes) return bytes.error();
+    const bool ok = write_all(journal_fd_, *bytes) && (!opt_.sync_journal || ::fdatasync(journal_fd_) == 0);
     if (!ok) {
-      auto e = io_error("cannot append to", path);
+      auto e = io_error("cannot append to the journal", path);
       // Never leave a torn record in the middle: later records would be unreachable on replay.
       if (::ftruncate(journal_fd_, static_cast<off_t>(journal_size_)) != 0) broken_ = true;
       return e;
     }
-    journal_size_ += bytes.size();
+    journal_size_ += bytes->size();
     ++stored_;
     ++journal_records_;
   }
   return core::Ok{};
 }
 
-core::Status PlaceStore::compact(const PlaceDatabase& db) {
-  // Journal the pending keyframes first, so that journal seq reaches snapshot seq+1's content: if the
-  // new snapshot turns out corrupt, the old snapshot + both journals still recover everything.
-  if (!broken_ && journal_fd_ >= 0 && stored_ < db.size()) (void)append(db);
+bool PlaceStore::wants_compaction() const {
+  if (compacting()) return false;
+  if (broken_ || journal_fd_ < 0) return true;
+  if (opt_.compact_every <= 0) return false;
+  const double need = std::max(static_cast<double>(opt_.compact_every),
+                               std::ceil(opt_.compact_growth * static_cast<double>(snapshot_keyframes_)));
+  return static_cast<double>(journal_records_) >= need;
+}
+
+core::Status PlaceStore::begin_compaction(const PlaceDatabase& db) {
+  if (compacting()) return core::Ok{};
   const std::uint64_t seq = sequence_ + 1;
-  if (auto st = db.save(snapshot_path(seq)); !st) return st.error();
+  snap_tmp_ = snapshot_path(seq) + ".tmp." + std::to_string(::getpid());
+  snap_fd_ = ::open(snap_tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (snap_fd_ < 0) return io_error("cannot create", snap_tmp_);
+  std::uint32_t crc = 0;
+  auto head = frame_record(header_record(kSnapshotKind, db, static_cast<std::uint32_t>(db.index_level_), seq, 0), &crc);
+  if (!head || !write_all(snap_fd_, std::string(kSnapshotMagic, sizeof(kSnapshotMagic)) + *head)) {
+    auto e = head ? io_error("cannot write", snap_tmp_) : head.error();
+    abort_compaction();
+    return e;
+  }
+  snap_written_ = 0;
+  snap_crc_ = chain_crc(0, crc);
+  return core::Ok{};
+}
+
+void PlaceStore::abort_compaction() {
+  if (snap_fd_ < 0) return;
+  ::close(snap_fd_);
+  ::unlink(snap_tmp_.c_str());
+  snap_fd_ = -1;
+  snap_tmp_.clear();
+}
+
+core::Result<bool> PlaceStore::compaction_step(const PlaceDatabase& db, std::size_t max_records) {
+  if (!compacting()) return false;
+  for (std::size_t n = 0; n < max_records && snap_written_ < db.size(); ++n) {
+    pb::PlaceStoreRecord r;
+    auto* k = r.mutable_keyframe();
+    k->set_entry(snap_written_);
+    db.entry_to_pb(snap_written_, *k->mutable_keyframe());
+    std::uint32_t crc = 0;
+    auto bytes = frame_record(r, &crc);
+    if (!bytes || !write_all(snap_fd_, *bytes)) {
+      auto e = bytes ? io_error("cannot write", snap_tmp_) : bytes.error();
+      abort_compaction();
+      return e;
+    }
+    snap_crc_ = chain_crc(snap_crc_, crc);
+    ++snap_written_;
+  }
+  if (snap_written_ < db.size()) return false;
+  if (auto st = finish_compaction(db); !st) return st.error();
+  return true;
+}
+
+core::Status PlaceStore::finish_compaction(const PlaceDatabase& db) {
+  const std::uint64_t seq = sequence_ + 1;
+  pb::PlaceStoreRecord r;
+  auto* t = r.mutable_trailer();
+  t->set_keyframes(snap_written_);
+  db.consistency_to_pb(*t->mutable_consistency());
+  t->set_queries(db.queries_);
+  t->set_records_crc(snap_crc_);
+  auto bytes = frame_record(r);
+  const std::string path = snapshot_path(seq);
+  if (!bytes || !write_all(snap_fd_, *bytes) || ::fsync(snap_fd_) != 0) {
+    auto e = bytes ? io_error("cannot write", snap_tmp_) : bytes.error();
+    abort_compaction();
+    return e;
+  }
+  ::close(snap_fd_);
+  snap_fd_ = -1;
+  if (::rename(snap_tmp_.c_str(), path.c_str()) != 0) {
+    auto e = io_error("cannot rename to", path);
+    ::unlink(snap_tmp_.c_str());
+    snap_tmp_.clear();
+    return e;
+  }
+  snap_tmp_.clear();
+  fsync_dir(opt_.dir);
   // From here on snapshot seq is the newest state: the old journal must not be appended to any more.
   close_journal();
   sequence_ = seq;
   stored_ = db.size();
+  snapshot_keyframes_ = db.size();
+  journal_records_ = 0;
   if (auto st = start_journal(seq, db); !st) {
     broken_ = true;  // the next append retries with a new compaction
     return st.error();
   }
   prune();
   return core::Ok{};
+}
+
+core::Status PlaceStore::compact(const PlaceDatabase& db) {
+  // Journal the pending keyframes first, so that journal seq reaches snapshot seq+1's content: if the
+  // new snapshot turns out damaged, the old snapshot + both journals still recover everything.
+  if (!broken_ && journal_fd_ >= 0 && stored_ < db.size()) (void)append(db);
+  if (auto st = begin_compaction(db); !st) return st;
+  for (;;) {
+    auto done = compaction_step(db, static_cast<std::size_t>(-1));
+    if (!done) return done.error();
+    if (*done) return core::Ok{};
+  }
 }
 
 void PlaceStore::prune() {

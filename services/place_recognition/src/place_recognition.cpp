@@ -13,6 +13,9 @@ void Options::load(core::ConfigNode& n) {
   n.get("vocabulary", vocabulary);
   n.get("state_dir", state_dir);
   n.get("snapshot_every", snapshot_every, core::Range{0, 1000000});
+  n.get("snapshot_growth", snapshot_growth, core::Range{0.0, 100.0});
+  n.get("compaction_step", compaction_step, core::Range{1, 100000});
+  n.get("snapshot_on_shutdown", snapshot_on_shutdown);
   n.get("keep_snapshots", keep_snapshots, core::Range{1, 100});
   n.get("journal_sync", journal_sync);
   n.get("keyframe_every", keyframe_every, core::Range{1, 100000});
@@ -48,6 +51,8 @@ void PlaceRecognition::recover(service::Context& ctx) {
   so.dir = opt_.state_dir;
   so.keep_snapshots = opt_.keep_snapshots;
   so.sync_journal = opt_.journal_sync;
+  so.compact_every = opt_.snapshot_every;
+  so.compact_growth = opt_.snapshot_growth;
   ctx.log->info("recovering the place database from {}", so.dir);
   const auto t0 = std::chrono::steady_clock::now();
   auto rec = place::PlaceStore::open(so, vocabulary_, opt_.db);
@@ -81,16 +86,31 @@ void PlaceRecognition::recover(service::Context& ctx) {
     ctx.log->info("place database recovered in {:.0f} ms: {}", ms, r.summary());
 }
 
-void PlaceRecognition::compact(service::Context& ctx, const char* why) {
-  const auto t0 = std::chrono::steady_clock::now();
-  if (auto st = store_->compact(*db_); st) {
-    ctx.counters->count("snapshot.written");
-    ctx.log->info("{} snapshot {} of the place database ({} keyframes) in {:.0f} ms", why,
-                  store_->snapshot_path(store_->sequence()), db_->size(),
-                  std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-  } else {
+void PlaceRecognition::compaction_work(service::Context& ctx, bool finish) {
+  if (!store_) return;
+  if (!store_->compacting()) {
+    if (!finish && !store_->wants_compaction()) return;
+    if (auto st = store_->begin_compaction(*db_); !st) {
+      ctx.counters->count("snapshot.failed");
+      ctx.log->error("cannot start a snapshot of the place database: {}", st.error().detail);
+      return;
+    }
+    compaction_t0_ = std::chrono::steady_clock::now();
+    ctx.log->info("writing snapshot {} of the place database ({} keyframes, {} per step)",
+                  store_->snapshot_path(store_->sequence() + 1), db_->size(), opt_.compaction_step);
+  }
+  const std::size_t budget = finish ? static_cast<std::size_t>(-1) : static_cast<std::size_t>(opt_.compaction_step);
+  auto done = store_->compaction_step(*db_, budget);
+  if (!done) {
     ctx.counters->count("snapshot.failed");
-    ctx.log->error("cannot write a snapshot of the place database ({}); the journal keeps growing", st.error().detail);
+    ctx.log->error("snapshot of the place database abandoned ({}); the journal keeps everything", done.error().detail);
+    return;
+  }
+  if (*done) {
+    ctx.counters->count("snapshot.written");
+    ctx.log->info("snapshot {} written ({} keyframes) in {:.1f} s; new journal", store_->snapshot_path(store_->sequence()),
+                  store_->snapshot_keyframes(),
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - compaction_t0_).count());
   }
 }
 
@@ -108,6 +128,7 @@ int PlaceRecognition::run(service::Context& ctx) {
   std::uint64_t frames_seen = 0;
   std::optional<core::Pose2> last_kf_pose;
   while (!ctx.stop.stop_requested()) {
+    compaction_work(ctx, false);  // a few keyframes of a running snapshot per iteration, busy or idle
     auto r = frames.wait_take(std::chrono::milliseconds(100));
     if (!r) continue;
     const auto& frame = r->msg;
@@ -145,8 +166,6 @@ int PlaceRecognition::run(service::Context& ctx) {
             ctx.counters->count("journal.append_failed");
             ctx.log->error("cannot journal keyframe {}: {}", frame.frame_index, st.error().detail);
           }
-          if (opt_.snapshot_every > 0 && store_->journal_records() >= static_cast<std::size_t>(opt_.snapshot_every))
-            compact(ctx, "periodic");
         }
       } else {
         ctx.counters->count("keyframe.rejected." + added.error().kind);
@@ -154,7 +173,14 @@ int PlaceRecognition::run(service::Context& ctx) {
     }
     ctx.counters->processed();
   }
-  if (store_ && (store_->journal_records() > 0 || store_->stored_keyframes() < db_->size())) compact(ctx, "shutdown");
+  if (store_) {
+    if (store_->stored_keyframes() < db_->size()) (void)store_->append(*db_);  // retry a failed append
+    if (opt_.snapshot_on_shutdown && (store_->compacting() || store_->journal_records() > 0)) compaction_work(ctx, true);
+    store_->abort_compaction();
+    ctx.log->info("place database at shutdown: {} keyframes, {} on disk ({} in snapshot {}, {} in its journal)",
+                  db_->size(), store_->stored_keyframes(), store_->snapshot_keyframes(), store_->sequence(),
+                  store_->journal_records());
+  }
   return 0;
 }
 

@@ -255,9 +255,11 @@ TEST(PlaceStore, KilledInTheMiddleOfACompactionLeavesALoadableState) {
     EXPECT_EQ(r.database.size(), 30u) << r.report.summary();
     EXPECT_EQ(r.report.stale_temporaries, 2u);
     EXPECT_EQ(r.store.sequence(), seq);
-    // killed after the snapshot's rename, before its journal exists
+    // killed after the snapshot's rename, before its journal exists: run a compaction, remove its journal
     ASSERT_TRUE(feed(r.database, &r.store, 30, 35).size() == 5);
-    ASSERT_TRUE(r.database.save(r.store.snapshot_path(seq + 1)));
+    ASSERT_TRUE(r.store.compact(r.database));
+    ASSERT_EQ(r.store.sequence(), seq + 1);
+    fs::remove(r.store.journal_path(seq + 1));
   }
   {
     auto r = open_ok(dir);
@@ -345,6 +347,100 @@ TEST(PlaceStore, MutatedJournalsRecoverAPrefixAndNeverCrash) {
       EXPECT_EQ(r->database.frame_index(i), fixture().world.frames[i].frame.frame_index) << it;
   }
   fs::remove_all(saved);
+  fs::remove_all(dir);
+}
+
+TEST(PlaceStore, IncrementalCompactionInterleavesWithNewKeyframes) {
+  const std::string dir = test::scratch_dir("placestore_incr");
+  const auto& w = fixture().world;
+  PlaceDatabase reference(fixture().vocab, db_options());
+  feed(reference, nullptr, 0, 70);
+  {
+    auto r = open_ok(dir);
+    feed(r.database, &r.store, 0, 50);
+    ASSERT_TRUE(r.store.begin_compaction(r.database));
+    std::size_t steps = 0;
+    // 4 snapshot keyframes per new keyframe: the snapshot catches up with a growing database
+    for (std::size_t i = 50; i < 70; ++i) {
+      (void)r.database.query_detailed(w.frames[i].frame, w.frames[i].pose);  // as the reference
+      ASSERT_TRUE(r.database.add_keyframe(w.frames[i].frame, w.frames[i].pose));
+      ASSERT_TRUE(r.store.append(r.database));
+      if (!r.store.compacting()) continue;
+      auto done = r.store.compaction_step(r.database, 4);
+      ASSERT_TRUE(done) << done.error().detail;
+      ++steps;
+    }
+    EXPECT_FALSE(r.store.compacting());
+    EXPECT_EQ(r.store.sequence(), 2u);
+    EXPECT_GT(r.store.snapshot_keyframes(), 50u);  // it caught up with keyframes added while it ran
+    EXPECT_EQ(r.store.stored_keyframes(), 70u);
+    EXPECT_GE(steps, 17u);
+  }
+  auto r = open_ok(dir);
+  EXPECT_EQ(r.database.size(), 70u) << r.report.summary();
+  EXPECT_EQ(r.report.snapshot_sequence, 2u);
+  EXPECT_EQ(r.report.snapshot_keyframes + r.report.replayed, 70u);
+  expect_same(feed(reference, nullptr, 70, 128), feed(r.database, nullptr, 70, 128));
+  fs::remove_all(dir);
+}
+
+TEST(PlaceStore, CompactionPolicyGrowsGeometrically) {
+  const std::string dir = test::scratch_dir("placestore_policy");
+  auto o = options_in(dir);
+  o.compact_every = 10;
+  o.compact_growth = 1.0;
+  auto opened = PlaceStore::open(o, fixture().vocab, db_options());
+  ASSERT_TRUE(opened);
+  auto& r = *opened;
+  std::vector<std::size_t> at;  // database sizes at which a compaction was wanted
+  const auto& w = fixture().world;
+  for (std::size_t i = 0; i < 100; ++i) {
+    ASSERT_TRUE(r.database.add_keyframe(w.frames[i].frame, w.frames[i].pose));
+    ASSERT_TRUE(r.store.append(r.database));
+    if (r.store.wants_compaction()) {
+      at.push_back(r.database.size());
+      ASSERT_TRUE(r.store.compact(r.database));
+    }
+  }
+  EXPECT_EQ(at, (std::vector<std::size_t>{10, 20, 40, 80}));
+  fs::remove_all(dir);
+}
+
+TEST(PlaceStore, IncompleteOrDamagedSnapshotsAreRejectedAsAWhole) {
+  const std::string dir = test::scratch_dir("placestore_snapfile");
+  std::string snap;
+  {
+    auto r = open_ok(dir);
+    feed(r.database, &r.store, 0, 8);
+    ASSERT_TRUE(r.store.compact(r.database));
+    snap = r.store.snapshot_path(r.store.sequence());
+  }
+  auto good = PlaceStore::load_snapshot(snap, fixture().vocab, db_options());
+  ASSERT_TRUE(good) << good.error().detail;
+  EXPECT_EQ(good->size(), 8u);
+  std::string bytes;
+  {
+    std::ifstream in(snap, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  auto load_mutated = [&](const std::string& m) {
+    const std::string p = dir + "/m.snapshot";
+    std::ofstream(p, std::ios::binary | std::ios::trunc) << m;
+    return PlaceStore::load_snapshot(p, fixture().vocab, db_options());
+  };
+  // the trailer cut off (killed before the rename can never produce it, a disk can): incomplete
+  auto cut = load_mutated(bytes.substr(0, bytes.size() - 20));
+  ASSERT_FALSE(cut);
+  EXPECT_EQ(cut.error().kind, "truncated");
+  // a whole keyframe record dropped: the entries and the trailer's record checksum disagree
+  std::string tail = bytes + bytes.substr(bytes.size() - 40);
+  auto extra = load_mutated(tail);
+  ASSERT_FALSE(extra);
+  auto flipped = bytes;
+  flipped[bytes.size() / 2] ^= 0x10;
+  EXPECT_EQ(load_mutated(flipped).error().kind, "checksum");
+  EXPECT_EQ(load_mutated("DVSLAMJ1 a journal").error().kind, "bad_magic");
+  EXPECT_EQ(load_mutated("").error().kind, "bad_magic");
   fs::remove_all(dir);
 }
 
