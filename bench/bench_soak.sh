@@ -2,14 +2,13 @@
 # Soak benchmark (issue #9): the local deployment's services (deploy/soak.yaml = deploy/local.yaml with
 # sources that run 12 laps) under dvslam-launch for $DVSLAM_SOAK_S seconds (default 600), sampling the
 # resident set (VmRSS, /proc/<pid>/status) of every service and of the launcher every
-# $DVSLAM_SOAK_PERIOD_S seconds (default 5). Per process: RSS at the end of the warm-up
-# ($DVSLAM_SOAK_WARMUP_S, default 120 s; median of the samples in the 15 s after it), at the end (median
-# of the last 15 s of the run, before the shutdown), the maximum, growth % and pass/fail against 5 %.
-# The place database grows with its keyframes by design: for it the JSON also gives the growth per
-# keyframe, the on-disk bytes per keyframe (snapshot size / keyframes) and the growth left after
-# subtracting the keyframes' database bytes. Plus the run's RMSE / latency from summary.json.
-# Writes $DVSLAM_OUT_DIR/bench/soak.json (and soak_samples.csv); exit 0 even if the bound is missed (a
-# benchmark reports: the JSON says pass/fail), non-zero only if the run itself failed.
+# $DVSLAM_SOAK_PERIOD_S seconds (default 5). bench/soak_report.py turns the samples into soak.json: per
+# process RSS at the end of the warm-up ($DVSLAM_SOAK_WARMUP_S, default 120 s), at half time, at the end,
+# the maximum, growth % and pass/fail against $DVSLAM_SOAK_BOUND_PCT (5 %); for the place database, which
+# grows with its keyframes by design, the growth per keyframe and the growth left after subtracting the
+# keyframes' own bytes; plus the run's RMSE / latency from the launcher's summary.json. Writes
+# $DVSLAM_OUT_DIR/bench/soak.json, soak_samples.csv and soak_summary.json; exits 0 even if the bound is
+# missed (the JSON says pass/fail), non-zero only if the run itself failed.
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 BUILD="${DVSLAM_BUILD_DIR:-$HERE/../build}"
@@ -51,25 +50,25 @@ def children(ppid):
         name = argv[argv.index("--name") + 1] if "--name" in argv[:-1] else os.path.basename(argv[0])
         kids[name] = int(d)
     return kids
-kf_re = re.compile(r"database: (\d+) keyframes")
-def keyframes():
+kf_re = re.compile(r"database: (\d+) keyframes, ([0-9.]+) MB in memory")
+def keyframes():  # the place service's latest "database: N keyframes, M MB in memory" line
     try:
-        last = None
+        last = (None, None)
         for line in open(place_log, errors="replace"):
             m = kf_re.search(line)
-            if m: last = int(m.group(1))
+            if m: last = (int(m.group(1)), float(m.group(2)))
         return last
-    except OSError: return None
+    except OSError: return (None, None)
 t0 = time.monotonic()
 with open(out, "w") as f:
-    f.write("t_s,process,pid,rss_kb,place_keyframes\n")
+    f.write("t_s,process,pid,rss_kb,place_keyframes,place_db_mb\n")
     while rss_kb(launcher) is not None:
         t = time.monotonic() - t0
-        kf = keyframes()
+        kf, db_mb = keyframes()
         procs = {"launcher": launcher, **children(launcher)}
         for name, pid in sorted(procs.items()):
             r = rss_kb(pid)
-            if r is not None: f.write(f"{t:.1f},{name},{pid},{r},{'' if kf is None else kf}\n")
+            if r is not None: f.write(f"{t:.1f},{name},{pid},{r},{'' if kf is None else kf},{'' if db_mb is None else db_mb}\n")
         f.flush()
         time.sleep(period)
 PY
@@ -81,75 +80,8 @@ wait "$SAMPLER" || true
 cp "$RUN/samples.csv" "$OUT/soak_samples.csv"
 if [[ $rc -ne 0 ]]; then tail -30 "$RUN/launch.log" >&2; echo "bench_soak: dvslam-launch exited with $rc" >&2; fi
 
-python3 - "$RUN" "$OUT/soak.json" "$SOAK_S" "$WARMUP_S" "$BOUND_PCT" "$rc" <<'PY'
-import csv, glob, json, os, statistics, sys
-run, out, soak_s, warmup_s, bound, rc = sys.argv[1], sys.argv[2], float(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5]), int(sys.argv[6])
-rows = list(csv.DictReader(open(f"{run}/samples.csv")))
-by = {}
-for r in rows: by.setdefault(r["process"], []).append(r)
-# The run proper ends when the launcher starts stopping the services (shutdown snapshots etc. after it).
-end_t = soak_s - 3  # the sampler's clock starts a little after the launcher's: stay clear of the stop
-win = 15.0
-def median_mb(samples, lo, hi):
-    v = [int(s["rss_kb"]) / 1024 for s in samples if lo <= float(s["t_s"]) <= hi]
-    return statistics.median(v) if v else None
-def kf_at(samples, lo, hi):
-    v = [int(s["place_keyframes"]) for s in samples if lo <= float(s["t_s"]) <= hi and s["place_keyframes"]]
-    return statistics.median(v) if v else None
-summary = {}
-try: summary = json.load(open(f"{run}/soak/summary.json"))
-except OSError: pass
-status = summary.get("status", {})
-snap = sorted(glob.glob(f"{run}/soak/state/place/place-*.snapshot"))
-procs = {}
-for name, samples in sorted(by.items()):
-    inrun = [s for s in samples if float(s["t_s"]) <= end_t]
-    warm = median_mb(inrun, warmup_s, warmup_s + win)
-    end = median_mb(inrun, end_t - win, end_t)
-    mx = max((int(s["rss_kb"]) / 1024 for s in samples), default=None)
-    mx_run = max((int(s["rss_kb"]) / 1024 for s in inrun), default=None)
-    growth = (end - warm) / warm * 100 if warm and end else None
-    pids = sorted({s["pid"] for s in samples})
-    p = {"rss_mb_warmup": warm, "rss_mb_end": end, "rss_mb_max_run": mx_run, "rss_mb_max_incl_shutdown": mx,
-         "growth_pct": growth, "pass": growth is not None and growth < bound, "pids": len(pids), "samples": len(samples)}
-    if name == "place" and growth is not None:
-        k0 = kf_at(by.get("launcher", samples), warmup_s, warmup_s + win)
-        k1 = kf_at(by.get("launcher", samples), end_t - win, end_t)
-        final_kf = status.get("place", {}).get("counters", {}).get("keyframes")
-        p["keyframes_warmup"], p["keyframes_end"], p["keyframes_final"] = k0, k1, final_kf
-        if k0 is not None and k1 is not None and k1 > k0:
-            per_kf = (end - warm) / (k1 - k0)
-            p["growth_mb_per_keyframe"] = per_kf
-            if snap and final_kf:
-                # the database's own bytes per keyframe: the snapshot holds exactly the keyframes' data
-                newest = snap[-1]
-                disk_kf = os.path.getsize(newest) / max(final_kf, 1)
-                p["database_bytes_per_keyframe_on_disk"] = disk_kf
-                resid = (end - warm) - (k1 - k0) * disk_kf / 2**20
-                p["growth_excluding_database_mb"] = resid
-                p["growth_excluding_database_pct"] = resid / warm * 100
-                p["pass_excluding_database"] = resid / warm * 100 < bound
-        p["note"] = ("the keyframe database grows by design (every keyframe's features are kept for "
-                     "verification); growth_excluding_database_pct subtracts the keyframes' snapshot bytes")
-    if name.startswith("estimator"):
-        p["note"] = "the map grows: active landmarks up to the filter's window, archived landmarks are kept"
-    procs[name] = p
-est = [{k: e.get(k) for k in ("filter", "poses", "landmarks", "rmse_position", "final_error_m", "latency_ms_p50", "latency_ms_p99")}
-       for e in summary.get("estimators", [])]
-res = {"deployment": "soak", "seconds": soak_s, "warmup_s": warmup_s, "window_s": win, "bound_pct": bound,
-       "launcher_exit_code": rc, "all_pass": all(p["pass"] for p in procs.values()) and rc == 0,
-       "processes": procs, "estimators": est,
-       "frames_published": summary.get("frames_published"), "frames_processed": summary.get("frames_processed"),
-       "latency_ms_p50": summary.get("latency_ms_p50"), "latency_ms_p99": summary.get("latency_ms_p99"),
-       "services": summary.get("services"), "status": status}
-json.dump(res, open(out, "w"), indent=2)
-for n, p in procs.items():
-    g = p["growth_pct"]
-    extra = f"  ({p['growth_mb_per_keyframe']:.3f} MB/keyframe; excl. database {p['growth_excluding_database_pct']:+.1f} %)" if "growth_excluding_database_pct" in p else ""
-    print(f"  {n:16s} warm-up {p['rss_mb_warmup'] or 0:7.1f} MB  end {p['rss_mb_end'] or 0:7.1f} MB  max {p['rss_mb_max_run'] or 0:7.1f} MB  "
-          f"growth {g if g is not None else float('nan'):+6.1f} %  {'pass' if p['pass'] else 'FAIL'}{extra}", file=sys.stderr)
-for e in est:
-    print(f"  {e['filter']:6s} rmse {e['rmse_position']} m  latency p50 {e['latency_ms_p50']} ms  landmarks {e['landmarks']}", file=sys.stderr)
-PY
+cp "$RUN/soak/summary.json" "$OUT/soak_summary.json" 2>/dev/null || true
+python3 "$HERE/soak_report.py" "$RUN/samples.csv" "$RUN/soak/summary.json" "$RUN/soak/state/place" "$OUT/soak.json" \
+  "$SOAK_S" "$WARMUP_S" "$BOUND_PCT" "$rc"
 echo "bench_soak: wrote $OUT/soak.json" >&2
 exit "$rc"

@@ -75,6 +75,19 @@ core::Result<std::size_t> PlaceDatabase::add_keyframe(const core::FeatureFrame& 
   return entries_.size() - 1;
 }
 
+std::size_t PlaceDatabase::memory_bytes() const {
+  auto cap = [](const auto& v) { return v.capacity() * sizeof(typename std::decay_t<decltype(v)>::value_type); };
+  std::size_t b = cap(entries_) + cap(inverted_);
+  for (const auto& w : inverted_) b += cap(w);
+  for (const Entry& e : entries_) {
+    const FeatureSet& f = e.features;
+    b += cap(f.descriptors) + cap(f.pixels) + cap(f.laplacian) + cap(f.has_point) + cap(f.points_B) + cap(f.cov_B) +
+         cap(f.track_ids) + cap(f.landmark_ids) + cap(f.source_index) + cap(e.words) + cap(e.nodes) + cap(e.bow.entries) +
+         e.nodes.size() * (sizeof(NodeId) + sizeof(std::uint32_t)) + e.camera_id.capacity();
+  }
+  return b;
+}
+
 std::vector<PlaceCandidate> PlaceDatabase::score_top_k(const BowVector& v, std::size_t k) const {
   acc_.assign(entries_.size(), 0.0);
   std::vector<std::uint32_t> touched;

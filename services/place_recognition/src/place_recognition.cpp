@@ -160,7 +160,8 @@ int PlaceRecognition::run(service::Context& ctx) {
       if (added) {
         last_kf_pose = pose;
         ctx.counters->count("keyframes");
-        if (db_->size() % 50 == 0) ctx.log->info("database: {} keyframes", db_->size());
+        if (db_->size() % 50 == 0)
+          ctx.log->info("database: {} keyframes, {:.1f} MB in memory", db_->size(), static_cast<double>(db_->memory_bytes()) / 1048576.0);
         if (store_) {
           if (auto st = store_->append(*db_); !st) {
             ctx.counters->count("journal.append_failed");

@@ -101,6 +101,9 @@ class PlaceDatabase {
   std::vector<PlaceCandidate> score_top_k_brute_force(const BowVector& v, std::size_t k) const;
 
   std::size_t size() const { return entries_.size(); }
+  /// Heap bytes held by the keyframes and the inverted file (vector capacities; the direct index counted
+  /// as its two arrays): what the database itself costs in memory, for the status log and the soak.
+  std::size_t memory_bytes() const;
   const Vocabulary& vocabulary() const { return *vocabulary_; }
   const PlaceDatabaseOptions& options() const { return options_; }
   /// The stored features and bag-of-words vector of an entry.
