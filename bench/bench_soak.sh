@@ -24,7 +24,7 @@ LAUNCH_PID=""
 trap '[[ -n "$LAUNCH_PID" ]] && kill "$LAUNCH_PID" 2>/dev/null; rm -rf "$RUN"' EXIT
 export DVSLAM_DOMAIN_ID="${DVSLAM_BENCH_DOMAIN:-212}"
 echo "bench_soak: deploy/soak.yaml for ${SOAK_S} s (warm-up ${WARMUP_S} s, a sample every ${PERIOD_S} s) ..." >&2
-"$BUILD/bin/dvslam-launch" "$HERE/../deploy/soak.yaml" --duration "$SOAK_S" --timeout $((SOAK_S + 120)) --fresh \
+"$BUILD/bin/dvslam-launch" "$HERE/../deploy/soak.yaml" --duration "$SOAK_S" --timeout $((SOAK_S + 120)) \
   --out "$RUN/soak" > "$RUN/launch.log" 2>&1 &
 LAUNCH_PID=$!
 

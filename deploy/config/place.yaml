@@ -6,13 +6,13 @@ place_recognition:
   vocabulary: ../../build/share/vocabulary.pb
   keyframe_every: 5
   # Persistent state: a snapshot of the database plus a journal of every keyframe added since
-  # (common/place store.hpp). A relative state_dir lies inside the run's state folder: under
-  # dvslam-launch that is <--out folder>/state (default out/<deployment>/state, the demo's
-  # out/demo/state), so this database is out/<deployment>/state/place/. Started by hand, without the
-  # launcher, it is ./state/place ($DVSLAM_STATE_DIR overrides). A restart — by the launcher after a
-  # crash, or a later launch with the same --out — resumes the map: the newest valid snapshot plus the
-  # journal's valid prefix (a crash loses at most the keyframe being written). `dvslam-launch --fresh`
-  # (./dvslam demo uses it) deletes the state first. Remove state_dir to keep the database in memory only.
+  # (common/place store.hpp). A relative state_dir lies inside the run's state folder $DVSLAM_STATE_DIR,
+  # which dvslam-launch sets to <--out folder>/state (emptied at launch unless --resume; --state-dir
+  # chooses another folder, --no-state none): here out/<deployment>/state/place/, next to the
+  # estimators' checkpoints. Without $DVSLAM_STATE_DIR (a service started by hand, --no-state) the
+  # database is kept in memory only; an absolute state_dir is used as given. A restart — by the launcher
+  # after a crash, or `dvslam-launch --resume` — resumes the map: the newest valid snapshot plus the
+  # journal's valid prefix (a crash loses at most the keyframe being written).
   state_dir: place
   snapshot_every: 200     # a new snapshot once the journal holds this many keyframes ...
   snapshot_growth: 1.0    # ... and at least this fraction of the last snapshot (geometric: 200, 400, 800, ...)

@@ -3,7 +3,7 @@
 # synthetic camera + front-end + place service of deploy/local.yaml under dvslam-launch;
 #  1. `kill -9` of the place service mid-run: the launcher restarts it and it recovers the keyframes
 #     journaled so far (snapshot + journal replay, at most the record being written lost);
-#  2. a second launch on the same --out resumes exactly the keyframes the first run ended with.
+#  2. a second launch on the same --out with --resume resumes exactly the keyframes the first run ended with.
 set -euo pipefail
 SRC="${DVSLAM_SOURCE_DIR:?}"
 BIN="${DVSLAM_BINARY_DIR:?}/bin"
@@ -54,8 +54,8 @@ n_disk="$(sed -n 's/.*at shutdown: \([0-9]*\) keyframes, \([0-9]*\) on disk.*/\2
 [[ "$n_saved" -gt "$n_rec" ]] || fail "the restarted service added no keyframes ($n_saved <= $n_rec)"
 echo "  run 1 ended with $n_saved keyframes, all journaled"
 
-echo "run 2: 5 s on the same output folder"
-"$BIN/dvslam-launch" "$SRC/deploy/local.yaml" --only camera,frontend,place --no-evaluator --duration 5 --timeout 60 \
+echo "run 2: 5 s on the same output folder with --resume"
+"$BIN/dvslam-launch" "$SRC/deploy/local.yaml" --only camera,frontend,place --no-evaluator --duration 5 --timeout 60 --resume \
   --out "$OUT/run" > "$OUT/launch2.log" 2>&1 || fail "launcher run 2 exited with $?"
 rec2="$(grep "place database recovered" "$LOG" | tail -1)"
 echo "  run 2 start: ${rec2#*recovered }"
