@@ -29,6 +29,11 @@ void SurfOptions::load(core::ConfigNode& n) {
   n.get("upright", upright);
   n.get("threads", threads, core::Range{1, 256});
   n.get("fine_layer", fine_layer);
+  std::string layout = descriptor == Layout::kModified ? "msurf" : "bay";
+  n.get("descriptor", layout, {"msurf", "bay"});
+  descriptor = layout == "msurf" ? Layout::kModified : Layout::kBay;
+  n.get("subpixel_descriptor", subpixel_descriptor);
+  n.get("interpolation_moves", interpolation_moves, core::Range{0, 5});
 }
 
 int surf_filter_size(int octave, int interval) {
@@ -168,6 +173,72 @@ struct LayerView {
   float at(const float* prow, int c) const { return prow[static_cast<std::ptrdiff_t>(c) * k]; }
 };
 
+struct SampleBounds {
+  int c_lo, c_hi, r_lo, r_hi;
+};
+
+/// The interpolated extremum of the det-of-Hessian around sample (r, c) of inner layer l.
+struct Extremum {
+  double off[3]{0, 0, 0};  ///< (x, y, interval) offsets in samples / intervals, each in (−0.5, 0.5)
+  double value{0};         ///< interpolated response
+};
+
+/// Quadratic interpolation x̂ = −H⁻¹∇ of the response over (x, y, interval) from the 3×3×3 central
+/// differences at sample (r, c) of layer l (Brown & Lowe 2002, as Bay et al. 2008 §4.1 and OpenSURF).
+/// An offset ≥ 0.5 means the extremum is closer to a neighbouring sample: with `max_moves` > 0 the fit
+/// is re-centred there (Lowe 2004 §4, at most max_moves times, staying inside the layers' sample
+/// bounds), else the point is dropped (Bay, OpenSURF). Returns false when dropped or singular.
+template <class Bounds>
+bool interpolate_extremum(const std::vector<LayerView>& layers, int nl, int& l, int& r, int& c, Bounds&& bounds_of,
+                          int max_moves, Extremum& ex) {
+  for (int move = 0;; ++move) {
+    const LayerView& bot = layers[static_cast<std::size_t>(l - 1)];
+    const LayerView& mid = layers[static_cast<std::size_t>(l)];
+    const LayerView& top = layers[static_cast<std::size_t>(l + 1)];
+    const float* m0 = mid.row(r - 1);
+    const float* m1 = mid.row(r);
+    const float* m2 = mid.row(r + 1);
+    const float* t0 = top.row(r - 1);
+    const float* t1 = top.row(r);
+    const float* t2 = top.row(r + 1);
+    const float* b0 = bot.row(r - 1);
+    const float* b1 = bot.row(r);
+    const float* b2 = bot.row(r + 1);
+    const double v = mid.at(m1, c);
+    const double gx = 0.5 * (mid.at(m1, c + 1) - mid.at(m1, c - 1));
+    const double gy = 0.5 * (mid.at(m2, c) - mid.at(m0, c));
+    const double gs = 0.5 * (top.at(t1, c) - bot.at(b1, c));
+    const double hxx = mid.at(m1, c + 1) + mid.at(m1, c - 1) - 2.0 * v;
+    const double hyy = mid.at(m2, c) + mid.at(m0, c) - 2.0 * v;
+    const double hss = top.at(t1, c) + bot.at(b1, c) - 2.0 * v;
+    const double hxy = 0.25 * (mid.at(m2, c + 1) - mid.at(m2, c - 1) - mid.at(m0, c + 1) + mid.at(m0, c - 1));
+    const double hxs = 0.25 * (top.at(t1, c + 1) - top.at(t1, c - 1) - bot.at(b1, c + 1) + bot.at(b1, c - 1));
+    const double hys = 0.25 * (top.at(t2, c) - top.at(t0, c) - bot.at(b2, c) + bot.at(b0, c));
+    // Solve H o = −g by the adjugate (H symmetric).
+    const double a00 = hyy * hss - hys * hys, a01 = hxs * hys - hxy * hss, a02 = hxy * hys - hxs * hyy;
+    const double a11 = hxx * hss - hxs * hxs, a12 = hxy * hxs - hxx * hys, a22 = hxx * hyy - hxy * hxy;
+    const double det = hxx * a00 + hxy * a01 + hxs * a02;
+    if (!(std::fabs(det) > 1e-30)) return false;
+    ex.off[0] = -(a00 * gx + a01 * gy + a02 * gs) / det;
+    ex.off[1] = -(a01 * gx + a11 * gy + a12 * gs) / det;
+    ex.off[2] = -(a02 * gx + a12 * gy + a22 * gs) / det;
+    if (std::fabs(ex.off[0]) < 0.5 && std::fabs(ex.off[1]) < 0.5 && std::fabs(ex.off[2]) < 0.5) {
+      ex.value = v + 0.5 * (gx * ex.off[0] + gy * ex.off[1] + gs * ex.off[2]);
+      return true;
+    }
+    if (move >= max_moves) return false;
+    auto dir = [](double o) { return o >= 0.5 ? 1 : (o <= -0.5 ? -1 : 0); };
+    const int nl_ = l + dir(ex.off[2]);
+    if (nl_ < 1 || nl_ > nl - 2) return false;
+    const SampleBounds sb = bounds_of(nl_);
+    const int nc = c + dir(ex.off[0]), nr = r + dir(ex.off[1]);
+    if (nc < sb.c_lo || nc > sb.c_hi || nr < sb.r_lo || nr > sb.r_hi) return false;
+    l = nl_;
+    c = nc;
+    r = nr;
+  }
+}
+
 // Precomputed Gaussian weights (in units of the scale s).
 struct Tables {
   std::array<float, 20> desc_g{};  // σ = 3.3 (Bay 2008), sample k at (k − 9.5)
@@ -176,7 +247,13 @@ struct Tables {
     float w;
   };
   std::vector<OriSample> ori;  // i² + j² < 36, σ = 2 (Bay 2008)
+  std::array<float, 9> msurf_g1{};  // M-SURF: σ = 2.5 (s units) over a sub-region's 9 samples
+  std::array<float, 4> msurf_g2{};  // M-SURF: σ = 1.5 (sub-region units) over the 4 sub-regions
   Tables() {
+    for (int a = 0; a < 9; ++a)
+      msurf_g1[static_cast<std::size_t>(a)] = static_cast<float>(std::exp(-(a - 4.0) * (a - 4.0) / (2.0 * 2.5 * 2.5)));
+    for (int q = 0; q < 4; ++q)
+      msurf_g2[static_cast<std::size_t>(q)] = static_cast<float>(std::exp(-(q - 1.5) * (q - 1.5) / (2.0 * 1.5 * 1.5)));
     for (int k = 0; k < 20; ++k) {
       const double u = k - 9.5;
       desc_g[static_cast<std::size_t>(k)] = static_cast<float>(std::exp(-u * u / (2.0 * 3.3 * 3.3)));
@@ -238,6 +315,188 @@ void normalize(core::Descriptor& d) {
   if (n2 <= 0) return;
   const float inv = static_cast<float>(1.0 / std::sqrt(n2));
   for (float& v : d) v *= inv;
+}
+
+/// Haar responses of size 2s at the N × N sub-pixel samples kp + ((k − (N−1)/2)·s, (m − (N−1)/2)·s)
+/// (k, m = 0..N−1) without rounding, each box sum taken from the integral image interpolated
+/// bilinearly (exact area weights for pixels partly inside). Every Haar corner lies on one
+/// (N+2) × (N+2) grid g_j = kp + (j − (N+1)/2)·s, so the integral is interpolated once per grid node;
+/// boxes leaving the image are clipped (corners clamped to the table). dx = right − left box (each s
+/// wide, 2s tall), dy = bottom − top; row-major, m the row.
+template <int N>
+void subpixel_haar_grid(const IntegralImage& ii, const Keypoint& kp, std::array<float, N * N>& DX,
+                        std::array<float, N * N>& DY) {
+  constexpr int kG = N + 2;
+  const double s = kp.scale;
+  // Table coordinate of continuous image coordinate u is u + 0.5 (pixel centres at integers).
+  struct Axis {
+    int i0[kG], i1[kG];
+    double f[kG];
+  };
+  auto axis = [&](double c, int size, Axis& a) {
+    for (int j = 0; j < kG; ++j) {
+      const double t = std::clamp(c + (j - 0.5 * (N + 1)) * s + 0.5, 0.0, static_cast<double>(size));
+      const int i = std::min(static_cast<int>(t), size - 1);
+      a.i0[j] = i;
+      a.i1[j] = i + 1;
+      a.f[j] = t - i;
+    }
+  };
+  Axis ax, ay;
+  axis(kp.x, ii.width(), ax);
+  axis(kp.y, ii.height(), ay);
+  // Sums relative to the table entry of the grid's first node (row by, column bx): exact as int32
+  // (modular arithmetic on the uint32 table), so nothing is lost on large images.
+  // T(row, c) = S(row, c) − S(by, c) − (S(row, bx) − S(by, bx)) = Σ over [bx, c) × [by, row).
+  const int bx = ax.i0[0];
+  const std::uint32_t* base_row = ii.row(ay.i0[0]);
+  std::uint32_t cb0[kG], cb1[kG];
+  for (int jx = 0; jx < kG; ++jx) {
+    cb0[jx] = base_row[ax.i0[jx]];
+    cb1[jx] = base_row[ax.i1[jx]];
+  }
+  std::array<double, kG * kG> G;
+  for (int jy = 0; jy < kG; ++jy) {
+    const std::uint32_t* r0 = ii.row(ay.i0[jy]);
+    const std::uint32_t* r1 = ii.row(ay.i1[jy]);
+    const std::uint32_t rb0 = r0[bx] - base_row[bx], rb1 = r1[bx] - base_row[bx];
+    const double fy = ay.f[jy];
+    double* out = G.data() + jy * kG;
+    for (int jx = 0; jx < kG; ++jx) {
+      const double fx = ax.f[jx];
+      const int c0 = ax.i0[jx], c1 = ax.i1[jx];
+      const double l00 = static_cast<std::int32_t>(r0[c0] - cb0[jx] - rb0);
+      const double l01 = static_cast<std::int32_t>(r0[c1] - cb1[jx] - rb0);
+      const double l10 = static_cast<std::int32_t>(r1[c0] - cb0[jx] - rb1);
+      const double l11 = static_cast<std::int32_t>(r1[c1] - cb1[jx] - rb1);
+      const double top = l00 + fx * (l01 - l00);
+      const double bot = l10 + fx * (l11 - l10);
+      out[jx] = top + fy * (bot - top);
+    }
+  }
+  for (int m = 0; m < N; ++m) {
+    const double* g0 = G.data() + m * kG;  // grid rows m, m+1, m+2: top, centre, bottom of the boxes
+    const double* g1 = g0 + kG;
+    const double* g2 = g1 + kG;
+    for (int k = 0; k < N; ++k) {
+      const double dx = (g2[k + 2] - 2.0 * g2[k + 1] + g2[k]) - (g0[k + 2] - 2.0 * g0[k + 1] + g0[k]);
+      const double dy = (g2[k + 2] - g2[k]) - 2.0 * (g1[k + 2] - g1[k]) + (g0[k + 2] - g0[k]);
+      DX[static_cast<std::size_t>(m * N + k)] = static_cast<float>(dx);
+      DY[static_cast<std::size_t>(m * N + k)] = static_cast<float>(dy);
+    }
+  }
+}
+
+/// U-SURF descriptor of Bay et al. 2008 on sub-pixel samples (subpixel_haar_grid): 20s window, 4×4
+/// sub-regions of 5×5 samples, one Gaussian σ = 3.3s centred on the keypoint.
+void describe_upright_subpixel(const IntegralImage& ii, const Keypoint& kp, core::Descriptor& out) {
+  const auto& g = tables().desc_g;
+  std::array<float, 400> DX, DY;
+  subpixel_haar_grid<20>(ii, kp, DX, DY);
+  std::array<float, 64> acc{};
+  for (int m = 0; m < 20; ++m) {
+    const float gm = g[static_cast<std::size_t>(m)];
+    float* sub_row = acc.data() + (m / 5) * 16;
+    for (int k = 0; k < 20; ++k) {
+      const float w = gm * g[static_cast<std::size_t>(k)];
+      const float wx = w * DX[static_cast<std::size_t>(m * 20 + k)], wy = w * DY[static_cast<std::size_t>(m * 20 + k)];
+      float* sub = sub_row + (k / 5) * 4;
+      sub[0] += wx;
+      sub[1] += wy;
+      sub[2] += std::fabs(wx);
+      sub[3] += std::fabs(wy);
+    }
+  }
+  std::copy(acc.begin(), acc.end(), out.begin());
+  normalize(out);
+}
+
+/// M-SURF (Agrawal, Konolige, Blas, "CenSurE", ECCV 2008; the descriptor of OpenSURF) from the 24 × 24
+/// Haar responses (in the keypoint frame) at spacing s over a 24s window: 4×4 sub-regions of 9×9
+/// samples whose centres are 5s apart (neighbours overlap by 4 samples), each sample weighted by a
+/// Gaussian σ = 2.5s centred on its sub-region, each sub-region vector by a Gaussian σ = 1.5
+/// (sub-region units) centred on the keypoint, then unit L2 norm (OpenSURF's constants). [choice] The
+/// samples are symmetric about the keypoint (OpenSURF samples offsets −12..11 and centres its first
+/// Gaussian one sample off the sub-region centre).
+void accumulate_msurf(const std::array<float, 576>& DX, const std::array<float, 576>& DY, core::Descriptor& out) {
+  const auto& g1 = tables().msurf_g1;
+  const auto& g2 = tables().msurf_g2;
+  // The weights are separable and positive (Σ |w·d| = Σ w·|d|): filter each row over the 9 samples of
+  // each sub-region column first, then the columns.
+  std::array<float, 24 * 16> R{};  // [row m][qx][dx, dy, |dx|, |dy|]
+  for (int m = 0; m < 24; ++m) {
+    const float* dxr = DX.data() + m * 24;
+    const float* dyr = DY.data() + m * 24;
+    for (int qx = 0; qx < 4; ++qx) {
+      float sx = 0, sy = 0, ax = 0, ay = 0;
+      for (int b = 0; b < 9; ++b) {
+        const float w = g1[static_cast<std::size_t>(b)];
+        const float dx = dxr[5 * qx + b], dy = dyr[5 * qx + b];
+        sx += w * dx;
+        sy += w * dy;
+        ax += w * std::fabs(dx);
+        ay += w * std::fabs(dy);
+      }
+      float* r = R.data() + m * 16 + qx * 4;
+      r[0] = sx;
+      r[1] = sy;
+      r[2] = ax;
+      r[3] = ay;
+    }
+  }
+  std::array<float, 64> acc{};
+  for (int qy = 0; qy < 4; ++qy) {
+    float* sub = acc.data() + qy * 16;  // 4 sub-regions × 4 values
+    for (int a = 0; a < 9; ++a) {
+      const float w = g1[static_cast<std::size_t>(a)];
+      const float* r = R.data() + (5 * qy + a) * 16;
+      for (int j = 0; j < 16; ++j) sub[j] += w * r[j];
+    }
+    for (int qx = 0; qx < 4; ++qx) {
+      const float w2 = g2[static_cast<std::size_t>(qy)] * g2[static_cast<std::size_t>(qx)];
+      for (int j = 0; j < 4; ++j) sub[qx * 4 + j] *= w2;
+    }
+  }
+  std::copy(acc.begin(), acc.end(), out.begin());
+  normalize(out);
+}
+
+/// Upright M-SURF on exact sub-pixel samples (subpixel_haar_grid).
+void describe_upright_msurf(const IntegralImage& ii, const Keypoint& kp, core::Descriptor& out) {
+  std::array<float, 576> DX, DY;
+  subpixel_haar_grid<24>(ii, kp, DX, DY);
+  accumulate_msurf(DX, DY, out);
+}
+
+/// M-SURF with the samples rounded to pixels and Haar size 2·round(s) (OpenSURF's sampling): the
+/// oriented descriptor (responses rotated into the keypoint frame), or U-SURF without
+/// subpixel_descriptor.
+void describe_msurf_rounded(const IntegralImage& ii, const Keypoint& kp, bool upright, core::Descriptor& out) {
+  const double s = kp.scale;
+  const int h = std::max(2, 2 * round_int(s));  // Haar size 2s, even
+  const int r = h / 2;
+  const float co = upright ? 1.0f : std::cos(kp.orientation), si = upright ? 0.0f : std::sin(kp.orientation);
+  const double ext = 11.5 * std::numbers::sqrt2 * s + r + 1;
+  const bool inside = kp.x - ext >= 0 && kp.y - ext >= 0 && kp.x + ext <= ii.width() && kp.y + ext <= ii.height();
+  const float fs = static_cast<float>(s);
+  std::array<float, 576> DX, DY;
+  for (int m = 0; m < 24; ++m) {
+    const float b = (static_cast<float>(m) - 11.5f) * fs;
+    // Sample (a, b) of the keypoint frame (x along the orientation) in the image, stepping a.
+    float px = kp.x - 11.5f * fs * co - b * si, py = kp.y - 11.5f * fs * si + b * co;
+    const float sx = fs * co, sy = fs * si;
+    for (int k = 0; k < 24; ++k, px += sx, py += sy) {
+      const int x = round_int(px), y = round_int(py);
+      float dx, dy;
+      if (inside)
+        haar_fast(ii, x, y, r, dx, dy);
+      else
+        haar_clipped(ii, x, y, h, dx, dy);
+      DX[static_cast<std::size_t>(m * 24 + k)] = co * dx + si * dy;
+      DY[static_cast<std::size_t>(m * 24 + k)] = -si * dx + co * dy;
+    }
+  }
+  accumulate_msurf(DX, DY, out);
 }
 
 void describe_one(const IntegralImage& ii, const Keypoint& kp, bool upright, core::Descriptor& out) {
@@ -424,6 +683,7 @@ Surf::Surf(SurfOptions options) : options_(options), ws_(std::make_unique<Worksp
   if (options_.max_features < 0) bad("max_features", "must be ≥ 0");
   if (options_.grid_cols < 1 || options_.grid_rows < 1) bad("grid_cols", "grid must be at least 1×1");
   if (options_.threads < 1) bad("threads", "must be ≥ 1");
+  if (options_.interpolation_moves < 0 || options_.interpolation_moves > 5) bad("interpolation_moves", "must be in [0, 5]");
   if (options_.threads > 1) pool_ = std::make_unique<ThreadPool>(options_.threads);
 }
 
@@ -454,6 +714,7 @@ std::vector<Keypoint> Surf::detect_on_integral() {
   const int W = ii_.width(), H = ii_.height();
   const int n = options_.intervals;
   const float thr = static_cast<float>(options_.hessian_threshold);
+  const int recentre = options_.interpolation_moves;
   // Filter sizes of octave o; with fine_layer, octave 0 is extended down by one step of 6 to L = 3.
   auto sizes_of = [&](int o) {
     std::vector<int> s;
@@ -498,14 +759,23 @@ std::vector<Keypoint> Surf::detect_on_integral() {
       layers[static_cast<std::size_t>(i)] = LayerView{m, step / m->step, m->L};
     }
     const int cols = (W - 1) / step + 1, rows = (H - 1) / step + 1;
+    // Sample range of inner layer l where all 27 neighbours are valid: the filter of layer l + 1 fits
+    // at c ± 1, r ± 1.
+    auto bounds_of = [&](int l) {
+      const int b_top = (layers[static_cast<std::size_t>(l + 1)].L - 1) / 2;
+      SampleBounds sb;
+      sb.c_lo = (b_top + step - 1) / step + 1;
+      sb.c_hi = std::min(cols - 2, (W - b_top - 1) / step - 1);
+      sb.r_lo = (b_top + step - 1) / step + 1;
+      sb.r_hi = std::min(rows - 2, (H - b_top - 1) / step - 1);
+      return sb;
+    };
     for (int i = 1; i + 1 < nl; ++i) {
       const LayerView& bot = layers[static_cast<std::size_t>(i - 1)];
       const LayerView& mid = layers[static_cast<std::size_t>(i)];
       const LayerView& top = layers[static_cast<std::size_t>(i + 1)];
-      const int b_top = (top.L - 1) / 2;
-      // All 27 samples valid: the largest filter fits at c ± 1.
-      const int c_lo = (b_top + step - 1) / step + 1, c_hi = std::min(cols - 2, (W - b_top - 1) / step - 1);
-      const int r_lo = (b_top + step - 1) / step + 1, r_hi = std::min(rows - 2, (H - b_top - 1) / step - 1);
+      const SampleBounds sb = bounds_of(i);
+      const int c_lo = sb.c_lo, c_hi = sb.c_hi, r_lo = sb.r_lo, r_hi = sb.r_hi;
       for (int r = r_lo; r <= r_hi; ++r) {
         const float* m0 = mid.row(r - 1);
         const float* m1 = mid.row(r);
@@ -528,46 +798,27 @@ std::vector<Keypoint> Surf::detect_on_integral() {
                      v > bot.at(b0, c + dc) && v > bot.at(b1, c + dc) && v > bot.at(b2, c + dc);
           }
           if (!is_max) continue;
-          // Quadratic interpolation x̂ = −H⁻¹∇ over (x, y, interval) (Brown & Lowe 2002, as Bay 2008).
-          const double gx = 0.5 * (mid.at(m1, c + 1) - mid.at(m1, c - 1));
-          const double gy = 0.5 * (mid.at(m2, c) - mid.at(m0, c));
-          const double gs = 0.5 * (top.at(t1, c) - bot.at(b1, c));
-          const double hxx = mid.at(m1, c + 1) + mid.at(m1, c - 1) - 2.0 * v;
-          const double hyy = mid.at(m2, c) + mid.at(m0, c) - 2.0 * v;
-          const double hss = top.at(t1, c) + bot.at(b1, c) - 2.0 * v;
-          const double hxy = 0.25 * (mid.at(m2, c + 1) - mid.at(m2, c - 1) - mid.at(m0, c + 1) + mid.at(m0, c - 1));
-          const double hxs = 0.25 * (top.at(t1, c + 1) - top.at(t1, c - 1) - bot.at(b1, c + 1) + bot.at(b1, c - 1));
-          const double hys = 0.25 * (top.at(t2, c) - top.at(t0, c) - bot.at(b2, c) + bot.at(b0, c));
-          const double A[3][3] = {{hxx, hxy, hxs}, {hxy, hyy, hys}, {hxs, hys, hss}};
-          const double det = A[0][0] * (A[1][1] * A[2][2] - A[1][2] * A[2][1]) -
-                             A[0][1] * (A[1][0] * A[2][2] - A[1][2] * A[2][0]) +
-                             A[0][2] * (A[1][0] * A[2][1] - A[1][1] * A[2][0]);
-          if (!(std::fabs(det) > 1e-30)) continue;
-          // Cramer's rule for A o = −g.
-          const double g[3] = {-gx, -gy, -gs};
-          double off[3];
-          for (int k = 0; k < 3; ++k) {
-            double M[3][3];
-            for (int a = 0; a < 3; ++a)
-              for (int bb = 0; bb < 3; ++bb) M[a][bb] = (bb == k) ? g[a] : A[a][bb];
-            off[k] =
-                (M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
-                 M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0])) /
-                det;
-          }
-          if (!(std::fabs(off[0]) < 0.5 && std::fabs(off[1]) < 0.5 && std::fabs(off[2]) < 0.5)) continue;
+          // Quadratic interpolation over (x, y, interval), re-centred on the neighbouring sample while
+          // an offset is ≥ 0.5 (see interpolate_extremum).
+          int ri = r, ci = c, li = i;
+          Extremum ex;
+          if (!interpolate_extremum(layers, nl, li, ri, ci, [&](int l) { return bounds_of(l); }, recentre, ex))
+            continue;
+          if ((ri != r || ci != c || li != i) && ex.value <= thr) continue;  // moved: re-check the threshold
+          const double off[3] = {ex.off[0], ex.off[1], ex.off[2]};
+          const LayerView& lay = layers[static_cast<std::size_t>(li)];
           // [choice] The paper's octaves overlap in scale (octave o starts at the second size of o−1), so
           // a blob near the top of octave o−1's range is found again by octave o at a coarser step.
           // Each octave owns the filter-size interval of its inner layers ± half a step; octave o ≥ 1
           // drops what lies in octave o−1's interval (found there, with the finer sampling).
-          const double L_interp = mid.L + off[2] * dL;
+          const double L_interp = lay.L + off[2] * dL;
           if (o > 0 && L_interp < surf_filter_size(o - 1, n - 2) + 0.5 * (6 << (o - 1))) continue;
           Keypoint kp;
-          kp.x = static_cast<float>((c + off[0]) * step);
-          kp.y = static_cast<float>((r + off[1]) * step);
+          kp.x = static_cast<float>((ci + off[0]) * step);
+          kp.y = static_cast<float>((ri + off[1]) * step);
           kp.scale = static_cast<float>(1.2 / 9.0 * L_interp);
-          kp.response = static_cast<float>(v + 0.5 * (gx * off[0] + gy * off[1] + gs * off[2]));
-          const BoxHessian hes = box_hessian(ii_, c * step, r * step, mid.L);
+          kp.response = static_cast<float>(ex.value);
+          const BoxHessian hes = box_hessian(ii_, ci * step, ri * step, lay.L);
           kp.laplacian = hes.trace() >= 0 ? 1 : -1;
           kp.octave = static_cast<std::uint8_t>(o);
           kps.push_back(kp);
@@ -594,9 +845,21 @@ void Surf::assign_orientations(const IntegralImage& ii, std::vector<Keypoint>& k
 void Surf::describe(const IntegralImage& ii, const std::vector<Keypoint>& kps, std::vector<core::Descriptor>& out) {
   out.resize(kps.size());
   const bool upright = options_.upright;
+  const bool subpix = options_.subpixel_descriptor;
+  const bool msurf = options_.descriptor == SurfOptions::Layout::kModified;
   auto fn = [&](int a, int b) {
-    for (int i = a; i < b; ++i)
-      describe_one(ii, kps[static_cast<std::size_t>(i)], upright, out[static_cast<std::size_t>(i)]);
+    for (int i = a; i < b; ++i) {
+      const Keypoint& kp = kps[static_cast<std::size_t>(i)];
+      core::Descriptor& d = out[static_cast<std::size_t>(i)];
+      if (msurf && upright && subpix)
+        describe_upright_msurf(ii, kp, d);
+      else if (msurf)
+        describe_msurf_rounded(ii, kp, upright, d);
+      else if (upright && subpix)
+        describe_upright_subpixel(ii, kp, d);
+      else
+        describe_one(ii, kp, upright, d);
+    }
   };
   if (pool_)
     pool_->parallel_for(0, static_cast<int>(kps.size()), fn);

@@ -122,6 +122,10 @@ TEST(StereoFrontend, ExampleConfigListsEveryKeyAtItsDefault) {
   EXPECT_EQ(o.surf.hessian_threshold, d.surf.hessian_threshold);
   EXPECT_EQ(o.surf.max_features, d.surf.max_features);
   EXPECT_EQ(o.surf.upright, d.surf.upright);
+  EXPECT_EQ(o.surf.fine_layer, d.surf.fine_layer);
+  EXPECT_EQ(o.surf.descriptor, d.surf.descriptor);
+  EXPECT_EQ(o.surf.subpixel_descriptor, d.surf.subpixel_descriptor);
+  EXPECT_EQ(o.surf.interpolation_moves, d.surf.interpolation_moves);
   EXPECT_EQ(o.stereo.row_band_px, d.stereo.row_band_px);
   EXPECT_EQ(o.stereo.patch_radius, d.stereo.patch_radius);
   EXPECT_EQ(o.stereo.require_refinement, d.stereo.require_refinement);

@@ -1,6 +1,7 @@
 // SURF unit tests (ALGORITHMS.md §7).
 #include <gtest/gtest.h>
 
+#include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
@@ -225,6 +226,7 @@ TEST(SurfDetector, FineLayerFindsBlobsBelowThePaperScaleRange) {
   const cv::Mat im = gaussian_blob(96, 96, 48.3, 47.6, sigma, 20, 200);
   SurfOptions o;
   o.hessian_threshold = 5;
+  o.fine_layer = false;
   Surf plain(o);
   auto a = plain.detect(im);
   ASSERT_TRUE(a.ok());
@@ -485,10 +487,166 @@ TEST(SurfDetector, RejectsBadImagesAndAcceptsColour) {
   EXPECT_TRUE(flat->empty());
 }
 
+TEST(SurfDetector, SubPixelLocalisationAtCoarseOctaves) {
+  // Gaussian blobs whose scale falls in octave 0, 1, 2 (sampling step 1, 2, 4 px) at positions between
+  // the octave's samples (phases 0.2…0.8 of a step in x and y): the 3×3×3 quadratic interpolation,
+  // done in samples of the octave's step, must put the keypoint within 0.2·step (in fact ≲ 0.1 px)
+  // of the true centre. Fails if the interpolation is skipped (error up to step/2), uses the wrong
+  // step scaling, or a wrong derivative.
+  SurfOptions o;
+  o.hessian_threshold = 5;
+  o.max_features = 0;
+  const struct {
+    int octave;
+    double sigma;
+  } cases[] = {{0, 3.0}, {1, 6.0}, {2, 12.0}};
+  for (const auto& cs : cases) {
+    const int step = 1 << cs.octave;
+    for (double phase : {0.2, 0.4, 0.65, 0.8}) {
+      const int S = std::max(128, static_cast<int>(cs.sigma * 24)) / 8 * 8;
+      const double x0 = S / 2 + phase * step, y0 = S / 2 + (1.0 - phase) * 0.9 * step;
+      const cv::Mat im = gaussian_blob(S, S, x0, y0, cs.sigma, 20, 200.0);
+      Surf surf(o);
+      auto kps = surf.detect(im);
+      ASSERT_TRUE(kps.ok());
+      ASSERT_FALSE(kps->empty()) << "sigma " << cs.sigma << " phase " << phase;
+      const Keypoint& k = kps->front();
+      EXPECT_EQ(static_cast<int>(k.octave), cs.octave) << "sigma " << cs.sigma;
+      EXPECT_LT(std::fabs(k.x - x0), 0.2 * step) << "sigma " << cs.sigma << " phase " << phase << " x " << k.x;
+      EXPECT_LT(std::fabs(k.y - y0), 0.2 * step) << "sigma " << cs.sigma << " phase " << phase << " y " << k.y;
+    }
+  }
+}
+
+TEST(SurfDetector, RecentringKeepsOffCentreExtremaAndAgreesWhereBothKeep) {
+  // With interpolation_moves the fit moves to the neighbouring sample instead of dropping the point:
+  // never fewer keypoints, and the points found both ways are identical.
+  const cv::Mat im = euroc_image(1);
+  ASSERT_FALSE(im.empty());
+  SurfOptions a = all_features(), b = all_features();
+  b.interpolation_moves = 3;
+  Surf sa(a), sb(b);
+  auto ka = sa.detect(im);
+  auto kb = sb.detect(im);
+  ASSERT_TRUE(ka.ok() && kb.ok());
+  EXPECT_GE(kb->size(), ka->size());
+  int same = 0;
+  for (const auto& p : *ka)
+    for (const auto& q : *kb)
+      if (p.x == q.x && p.y == q.y && p.scale == q.scale) {
+        ++same;
+        break;
+      }
+  EXPECT_GE(same, static_cast<int>(ka->size()) * 99 / 100);
+}
+
+TEST(SurfDescriptor, SubPixelUprightDescriptorIsContinuousInPosition) {
+  // The sub-pixel U-SURF descriptor samples the Haar wavelets at exact positions, so moving the
+  // keypoint by δ changes it smoothly: d(δ) = |desc(x + δ) − desc(x)| grows roughly linearly, and
+  // an exact integer shift of the image with the keypoint gives the same descriptor. The rounded
+  // sampling instead is piecewise constant in δ and jumps where a sample position rounds the other way.
+  const cv::Mat im = euroc_image(2);
+  ASSERT_FALSE(im.empty());
+  for (auto layout : {SurfOptions::Layout::kModified, SurfOptions::Layout::kBay}) {
+    SurfOptions o;
+    o.descriptor = layout;
+    Surf surf(o);
+    auto fs = surf.detect_and_describe(im);
+    ASSERT_TRUE(fs.ok());
+    ASSERT_GT(fs->size(), 200u);
+    std::vector<Keypoint> kps(fs->keypoints.begin(), fs->keypoints.begin() + 200);
+    auto dist_at = [&](double delta) {
+      std::vector<Keypoint> moved = kps;
+      for (auto& k : moved) k.x += static_cast<float>(delta);
+      std::vector<core::Descriptor> d0, d1;
+      surf.describe(surf.integral(), kps, d0);
+      surf.describe(surf.integral(), moved, d1);
+      double sum = 0;
+      for (std::size_t i = 0; i < kps.size(); ++i) sum += std::sqrt(descriptor_distance_sq(d0[i], d1[i]));
+      return sum / static_cast<double>(kps.size());
+    };
+    const double d01 = dist_at(0.1), d02 = dist_at(0.2), d04 = dist_at(0.4);
+    std::printf("layout %d: mean |Δdesc| at δ = 0.1, 0.2, 0.4 px: %.4f %.4f %.4f\n", static_cast<int>(layout), d01,
+                d02, d04);
+    EXPECT_GT(d01, 0.0);  // it does move with a sub-pixel position (the rounded one mostly does not)
+    EXPECT_NEAR(d02 / d01, 2.0, 0.6);
+    EXPECT_NEAR(d04 / d02, 2.0, 0.6);
+    // Exact integer shift of image and keypoints: identical descriptors (away from the border).
+    const cv::Mat shifted = im(cv::Rect(3, 2, im.cols - 3, im.rows - 2)).clone();
+    Surf s2(o);
+    ASSERT_TRUE(s2.detect(shifted).ok());
+    std::vector<Keypoint> inner, inner_shifted;
+    for (const auto& k : kps)
+      if (k.x > 40 && k.y > 40 && k.x < im.cols - 40 && k.y < im.rows - 40 && k.scale < 2.5) {
+        inner.push_back(k);
+        Keypoint ks = k;
+        ks.x -= 3;
+        ks.y -= 2;
+        inner_shifted.push_back(ks);
+      }
+    ASSERT_GT(inner.size(), 50u);
+    std::vector<core::Descriptor> da, db;
+    surf.describe(surf.integral(), inner, da);
+    s2.describe(s2.integral(), inner_shifted, db);
+    for (std::size_t i = 0; i < inner.size(); ++i) EXPECT_LT(descriptor_distance_sq(da[i], db[i]), 1e-8) << i;
+  }
+}
+
+TEST(SurfDescriptor, KittiStereoInlierRatioCloseToSift) {
+  // The bench's stereo inlier ratio (dvslam-features bench): ratio-test matches left → right that lie
+  // within 1 px of the same row with positive disparity, on the two rectified KITTI pairs, for the
+  // default U-SURF (L2 + ratio 0.8 + Laplacian sign) and OpenCV SIFT (L2 + ratio 0.8). Measured
+  // 0.749 / 0.776 (pooled 0.89 × SIFT) with the fine layer, sub-pixel M-SURF; the paper's rounded
+  // descriptor without the fine layer gave 0.678 / 0.692 (0.80 × SIFT).
+  const std::pair<std::string, std::string> pairs[] = {
+      {kitti("seq00_slambook2/left.png"), kitti("seq00_slambook2/right.png")},
+      {kitti("seq06_pyslam/kitti06-12.png"), kitti("seq06_pyslam/kitti06-12-R.png")}};
+  auto inlier = [](cv::Point2f l, cv::Point2f r) { return std::fabs(l.y - r.y) <= 1.0f && l.x - r.x > 0.0f; };
+  std::size_t surf_in = 0, surf_all = 0, sift_in = 0, sift_all = 0;
+  auto sift = cv::SIFT::create();
+  for (const auto& [lf, rf] : pairs) {
+    const cv::Mat L = load_gray(lf), R = load_gray(rf);
+    ASSERT_FALSE(L.empty() || R.empty());
+    Surf surf;
+    auto fl = surf.detect_and_describe(L);
+    auto fr = surf.detect_and_describe(R);
+    ASSERT_TRUE(fl.ok() && fr.ok());
+    std::size_t in = 0;
+    const auto m = match_brute_force(*fl, *fr);
+    for (const auto& x : m) {
+      const auto& a = fl->keypoints[static_cast<std::size_t>(x.query)];
+      const auto& b = fr->keypoints[static_cast<std::size_t>(x.train)];
+      in += inlier({a.x, a.y}, {b.x, b.y});
+    }
+    ASSERT_GT(m.size(), 300u);
+    const double ratio = static_cast<double>(in) / static_cast<double>(m.size());
+    EXPECT_GT(ratio, 0.72) << lf;
+    surf_in += in;
+    surf_all += m.size();
+    std::vector<cv::KeyPoint> kl, kr;
+    cv::Mat dl, dr;
+    sift->detectAndCompute(L, cv::noArray(), kl, dl);
+    sift->detectAndCompute(R, cv::noArray(), kr, dr);
+    std::vector<std::vector<cv::DMatch>> knn;
+    cv::BFMatcher(cv::NORM_L2).knnMatch(dl, dr, knn, 2);
+    for (const auto& k : knn)
+      if (k.size() == 2 && k[0].distance < 0.8f * k[1].distance) {
+        ++sift_all;
+        sift_in += inlier(kl[static_cast<std::size_t>(k[0].queryIdx)].pt, kr[static_cast<std::size_t>(k[0].trainIdx)].pt);
+      }
+    std::printf("%s: usurf %zu / %zu = %.3f\n", lf.c_str(), in, m.size(), ratio);
+  }
+  const double ours = static_cast<double>(surf_in) / static_cast<double>(surf_all);
+  const double theirs = static_cast<double>(sift_in) / static_cast<double>(sift_all);
+  std::printf("pooled stereo inlier ratio: usurf %.3f, sift %.3f, ratio %.3f\n", ours, theirs, ours / theirs);
+  EXPECT_GT(ours / theirs, 0.84);
+}
+
 TEST(SurfOptions, LoadsFromYamlAndRejectsBadValues) {
   auto n = core::ConfigNode::from_string(
       "hessian_threshold: 50\noctaves: 3\nintervals: 4\ninitial_step: 2\nmax_features: 500\n"
-      "grid_cols: 4\ngrid_rows: 3\nupright: false\nthreads: 2\n");
+      "grid_cols: 4\ngrid_rows: 3\nupright: false\nthreads: 2\ndescriptor: bay\nsubpixel_descriptor: false\n"
+      "fine_layer: false\ninterpolation_moves: 2\n");
   SurfOptions o;
   o.load(n);
   n.finish();
@@ -498,6 +656,13 @@ TEST(SurfOptions, LoadsFromYamlAndRejectsBadValues) {
   EXPECT_EQ(o.max_features, 500);
   EXPECT_FALSE(o.upright);
   EXPECT_EQ(o.threads, 2);
+  EXPECT_EQ(o.descriptor, SurfOptions::Layout::kBay);
+  EXPECT_FALSE(o.subpixel_descriptor);
+  EXPECT_FALSE(o.fine_layer);
+  EXPECT_EQ(o.interpolation_moves, 2);
+  auto bad_layout = core::ConfigNode::from_string("descriptor: sift\n", "surf.yaml");
+  SurfOptions bl;
+  EXPECT_THROW(bl.load(bad_layout), core::ConfigError);
   auto bad = core::ConfigNode::from_string("octaves: 9\n", "surf.yaml");
   SurfOptions b;
   EXPECT_THROW(b.load(bad), core::ConfigError);

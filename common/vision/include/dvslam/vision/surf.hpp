@@ -8,14 +8,22 @@
 ///   18..54 | 36..108), so its octaves do not share filters.
 /// - sampling step 2^o × initial_step, initial step 1 (OpenCV: 1; OpenSURF: 2).
 /// - box responses normalized by the filter area L², det = Dxx Dyy − (0.9 Dxy)² (all three).
-/// - interpolation offsets ≥ 0.5 (sample, sample, interval) rejected (paper, OpenSURF; OpenCV accepts
-///   up to 1).
+/// - interpolation: 3×3×3 quadratic fit in (x, y, interval) at every octave, derivatives in samples of
+///   the octave's step (positions = (c + offset)·step), offsets ≥ 0.5 rejected (paper, OpenSURF; OpenCV
+///   accepts up to 1); optionally re-centred on the neighbouring sample first (Lowe 2004,
+///   SurfOptions::interpolation_moves; off by default: no measurable effect on the KITTI pairs).
 /// - scale s = 1.2 L / 9 (all three).
 /// - orientation: Haar 4s at step s within radius 6s, Gaussian σ = 2s (OpenSURF and OpenCV use 2.5s),
 ///   sliding window π/3 moved in 2.5° steps over 2.5° bins (OpenSURF: 0.15 rad steps, OpenCV 5°).
-/// - descriptor: 20s window, 4×4 sub-regions of 5×5 samples at spacing s, Haar 2s, Gaussian σ = 3.3s
-///   centred on the keypoint (paper). OpenSURF uses the modified M-SURF (24s window, overlapping 9×9
-///   sub-regions, two Gaussians); OpenCV resamples a 20×20 patch and takes pixel differences.
+/// - descriptor (SurfOptions::descriptor): default M-SURF (Agrawal et al., ECCV 2008, as OpenSURF: 24s
+///   window, 4×4 overlapping sub-regions of 9×9 samples at spacing s, Haar 2s, Gaussian σ = 2.5s per
+///   sub-region and σ = 1.5 sub-regions over them); or the paper's (20s window, 4×4 sub-regions of 5×5
+///   samples, Gaussian σ = 3.3s centred on the keypoint). OpenCV resamples a 20×20 patch and takes
+///   pixel differences.
+/// - [choice] U-SURF samples the Haar wavelets at exact sub-pixel positions and sizes (bilinear
+///   interpolation of the integral image, SurfOptions::subpixel_descriptor); the paper, OpenSURF and
+///   the oriented descriptor here round sample positions and sizes to pixels, which at s ≈ 1.2…2
+///   makes the 1.2-px sample spacing irregular and the descriptor jump with the sub-pixel position.
 /// - thresholds are in units of the det of the L²-normalized responses on 0..255 intensities (as
 ///   OpenSURF, whose 0.0004 on [0,1] images is 26 here). OpenCV normalizes each lobe by its own area
 ///   l(2l−1) instead of L², so its det is (9l/(2l−1))² ≈ 20…29 × ours: its hessianThreshold 400 ≈
@@ -48,10 +56,20 @@ struct SurfOptions {
   int grid_cols{8};        ///< spreading grid for max_features
   int grid_rows{6};
   bool upright{true};  ///< U-SURF (no orientation): the default for a ground robot
-  /// [choice, off by default] Extend octave 0 down by one filter step (L = 3: the 3-pixel
-  /// finite-difference Hessian) so that L = 9 (s = 1.2) is also searched for maxima. Finer features;
-  /// on the KITTI pairs it moved the stereo inlier ratio by −2…+3 points, so it stays optional.
-  bool fine_layer{false};
+  /// [choice, on by default] Extend octave 0 down by one filter step (L = 3: the 3-pixel
+  /// finite-difference Hessian) so that L = 9 (s = 1.2, the paper's finest filter) is also searched
+  /// for maxima. Finer, better-localized features: with the sub-pixel descriptor it raised the KITTI
+  /// stereo inlier ratio of U-SURF from 0.69/0.70 to 0.73/0.78 (seq 00/06; without it the rounded
+  /// descriptor lost what the finer features gained).
+  bool fine_layer{true};
+  /// Descriptor layout (both 64-D, unit norm): M-SURF (default) or the paper's.
+  enum class Layout { kBay, kModified };
+  Layout descriptor{Layout::kModified};
+  /// U-SURF only: Haar wavelets at exact sub-pixel positions and sizes (see the header comment).
+  bool subpixel_descriptor{true};
+  /// Re-centre the quadratic fit on the neighbouring sample up to this many times while an offset
+  /// is ≥ 0.5 (0 = drop such points, as the paper).
+  int interpolation_moves{0};
   int threads{1};  ///< 1 = single-threaded; > 1 owns a thread pool of that size
 
   /// Reads the keys above (snake_case names); throws core::ConfigError for bad values.
