@@ -12,9 +12,10 @@ surf:                     # Bay et al. 2008 constants; see surf.hpp
   grid_cols: 8
   grid_rows: 6
   upright: true           # U-SURF
-  fine_layer: true         # also search L = 9 (s = 1.2)
-  descriptor: msurf        # msurf (Agrawal 2008 / OpenSURF) | bay (the paper's)
-  subpixel_descriptor: true  # U-SURF: Haar wavelets at exact sub-pixel positions and sizes
+  # The front-end's defaults differ from SurfOptions' here (see frontend_surf_defaults in frontend.hpp):
+  fine_layer: false        # true: also search L = 9 (s = 1.2)
+  descriptor: bay          # bay (the paper's) | msurf (Agrawal 2008 / OpenSURF)
+  subpixel_descriptor: false  # true: U-SURF Haar wavelets at exact sub-pixel positions and sizes
   interpolation_moves: 0   # re-centre the quadratic fit up to this many times (0 = drop, as the paper)
   threads: 1
 stereo:

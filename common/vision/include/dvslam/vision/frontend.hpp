@@ -18,8 +18,23 @@
 
 namespace dvslam::vision {
 
+/// The front-end's SURF defaults: SurfOptions' defaults except fine_layer = false and the paper's
+/// descriptor with rounded sampling (descriptor = kBay, subpixel_descriptor = false), i.e. the detector
+/// and descriptor the front-end was validated with. With SurfOptions' defaults (fine layer, sub-pixel
+/// M-SURF: better KITTI stereo inlier ratio) the §8 moving-object test (test_world_frontend) labelled
+/// 232/248 = 0.935 of the moving tracks dynamic instead of 240/249 = 0.964 (bound 0.95), so the switch
+/// waits for that to be understood; select them with `surf: {fine_layer: true, descriptor: msurf,
+/// subpixel_descriptor: true}`.
+inline SurfOptions frontend_surf_defaults() {
+  SurfOptions o;
+  o.fine_layer = false;
+  o.descriptor = SurfOptions::Layout::kBay;
+  o.subpixel_descriptor = false;
+  return o;
+}
+
 struct StereoFrontendOptions {
-  SurfOptions surf;
+  SurfOptions surf{frontend_surf_defaults()};
   StereoMatchOptions stereo;
   TriangulationOptions triangulation;
   TrackerOptions tracker;
