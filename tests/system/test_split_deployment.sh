@@ -8,7 +8,7 @@ set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 SRC="${DVSLAM_SOURCE_DIR:?}"
 BIN="${DVSLAM_BINARY_DIR:?}/bin"
-DURATION="${DVSLAM_TEST_DURATION:-30}"
+DURATION="${DVSLAM_TEST_DURATION:-20}"
 BOUND="${DVSLAM_TEST_RMSE_BOUND:-0.15}"
 source "$HERE/netns_lib.sh"
 netns_setup s

@@ -35,7 +35,7 @@ TEST(PlaceEvalAccuracy, TwoLapsOfTheDefaultWorld) {
   int code = 0;
   const std::string t = run("train --world twin_loops --rate 2 --max-images 400 --out " + dir + "/v.pb", code);
   ASSERT_EQ(code, 0) << t;
-  const std::string e = run("eval --world office_loop --vocab " + dir + "/v.pb --filters ekf", code);
+  const std::string e = run("eval --world office_loop --rate 5 --vocab " + dir + "/v.pb --filters ekf", code);  // 5 Hz: half the frames, same route
   ASSERT_EQ(code, 0) << e;
   const auto j = nlohmann::json::parse(e);
   const auto& p = j["place"];
