@@ -9,19 +9,32 @@
 # Services select their identity with transport.security_identity (default: the instance name) and the
 # folder with transport.security_dir or $DVSLAM_SECURITY_DIR.
 #
-# usage: deploy/security/make_security.sh OUT_DIR [--days N] [--domain-max N]
+# Identities (what each may publish / subscribe is in the PUB/SUB tables below, taken from the
+# services' code and common/transport topics.hpp):
+#   camera_capture odometry_bridge feature_frontend place_recognition
+#   estimator_<instance>   one per estimator instance of --estimators (only rt/dvslam/<instance>/...)
+#   estimator              any instance (rt/dvslam/*/pose|map|diagnostics); for custom deployments
+#   evaluator              the launcher's evaluator: reads what it evaluates, writes nothing
+#   observer               certified, may only publish/read status (the tests' insider without rights)
+# Re-running keeps the CA and existing keys and re-signs governance and permissions. Keys stay in
+# OUT_DIR (mode 600): generate it outside the repository (e.g. out/security, which ./dvslam demo
+# --secure does) and never commit it.
+#
+# usage: deploy/security/make_security.sh OUT_DIR [--days N] [--domain-max N] [--estimators "ekf seif ..."]
 set -euo pipefail
 
-usage() { sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,25p' "$0" | sed 's/^# \{0,1\}//'; }
 [[ $# -ge 1 ]] || { usage; exit 1; }
 case "$1" in -h|--help) usage; exit 0 ;; esac
 OUT="$1"; shift
 DAYS=3650
 DOMAIN_MAX=232
+ESTIMATORS="ekf svsf asvsf eif seif"
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --days) DAYS="$2"; shift ;;
     --domain-max) DOMAIN_MAX="$2"; shift ;;
+    --estimators) ESTIMATORS="$2"; shift ;;
     *) echo "make_security.sh: unknown option $1" >&2; exit 1 ;;
   esac
   shift
@@ -42,21 +55,37 @@ cp ca_cert.pem identity_ca.pem
 cp ca_cert.pem permissions_ca.pem
 
 # --- roles: identity -> publish topics | subscribe topics ------------------------------------------
-# Topic names are DDS names (ROS 2 convention rt/...); '*' matches any characters.
+# DDS topic names (ROS 2 convention rt/...), exactly the endpoints each service creates; '*' (fnmatch)
+# only where the instance name is not known in advance (the generic estimator identity).
+CAM="rt/dvslam/camera/left/image_raw rt/dvslam/camera/right/image_raw rt/dvslam/camera/left/camera_info rt/dvslam/camera/right/camera_info"
 declare -A PUB SUB
-PUB[camera_capture]="rt/dvslam/camera/* rt/dvslam/ground_truth/pose rt/dvslam/status"
-SUB[camera_capture]=""
+# camera_capture: images, camera infos, ground truth (synthetic source); features only with pace: consumer.
+PUB[camera_capture]="$CAM rt/dvslam/ground_truth/pose rt/dvslam/status"
+SUB[camera_capture]="rt/dvslam/features"
 PUB[odometry_bridge]="rt/dvslam/odom rt/dvslam/status"
 SUB[odometry_bridge]=""
 PUB[feature_frontend]="rt/dvslam/features rt/dvslam/status"
-SUB[feature_frontend]="rt/dvslam/camera/* rt/dvslam/odom"
+SUB[feature_frontend]="$CAM rt/dvslam/odom"
 PUB[place_recognition]="rt/dvslam/place/match rt/dvslam/status"
-SUB[place_recognition]="rt/dvslam/features rt/dvslam/*/map rt/dvslam/odom"
+SUB[place_recognition]="rt/dvslam/features rt/dvslam/odom"
+# estimator: ground truth only for initial_pose_from_ground_truth (the evaluation convention).
+EST_SUB="rt/dvslam/odom rt/dvslam/features rt/dvslam/place/match rt/dvslam/ground_truth/pose"
+EVAL_SUB="rt/dvslam/ground_truth/pose rt/dvslam/status rt/dvslam/features"
+for inst in $ESTIMATORS; do
+  [[ $inst =~ ^[A-Za-z0-9_]+$ ]] || { echo "make_security.sh: bad estimator instance '$inst'" >&2; exit 1; }
+  PUB[estimator_$inst]="rt/dvslam/$inst/pose rt/dvslam/$inst/map rt/dvslam/$inst/diagnostics rt/dvslam/status"
+  SUB[estimator_$inst]="$EST_SUB"
+  EVAL_SUB="$EVAL_SUB rt/dvslam/$inst/pose rt/dvslam/$inst/map rt/dvslam/$inst/diagnostics"
+done
 PUB[estimator]="rt/dvslam/*/pose rt/dvslam/*/map rt/dvslam/*/diagnostics rt/dvslam/status"
-SUB[estimator]="rt/dvslam/odom rt/dvslam/features rt/dvslam/place/match"
-# The launcher's evaluator and monitoring tools: read everything, write nothing.
+SUB[estimator]="$EST_SUB"
+# '*' also matches "ground_truth": a deny rule (checked before the allow rule) keeps it from
+# publishing the ground truth.
+declare -A DENY_PUB
+DENY_PUB[estimator]="rt/dvslam/ground_truth/pose"
+# The launcher's evaluator: reads what it evaluates (of the --estimators instances), writes nothing.
 PUB[evaluator]=""
-SUB[evaluator]="rt/dvslam/*"
+SUB[evaluator]="$EVAL_SUB"
 # A certified participant that may only publish status (used by the tests as an insider without rights).
 PUB[observer]="rt/dvslam/status"
 SUB[observer]="rt/dvslam/status"
@@ -66,7 +95,8 @@ topics_xml() {
   for t in $1; do printf '            <topic>%s</topic>\n' "$t"; done
 }
 
-NOW=$(date -u +%Y-%m-%dT%H:%M:%S)
+# Valid from a day ago: a robot whose clock lags the machine that signed still accepts the grants.
+NOW=$(date -u -d "-1 day" +%Y-%m-%dT%H:%M:%S)
 UNTIL=$(date -u -d "+$DAYS days" +%Y-%m-%dT%H:%M:%S)
 
 for id in "${!PUB[@]}"; do
@@ -84,6 +114,12 @@ for id in "${!PUB[@]}"; do
     echo "    <grant name=\"${id}_grant\">"
     echo "      <subject_name>CN=$id,O=$ORG,C=US</subject_name>"
     echo "      <validity><not_before>$NOW</not_before><not_after>$UNTIL</not_after></validity>"
+    if [[ -n "${DENY_PUB[$id]:-}" ]]; then
+      echo '      <deny_rule>'
+      echo "        <domains><id_range><min>0</min><max>$DOMAIN_MAX</max></id_range></domains>"
+      echo '        <publish><topics>'; topics_xml "${DENY_PUB[$id]}"; echo '        </topics></publish>'
+      echo '      </deny_rule>'
+    fi
     echo '      <allow_rule>'
     echo "        <domains><id_range><min>0</min><max>$DOMAIN_MAX</max></id_range></domains>"
     if [[ -n "${PUB[$id]}" ]]; then

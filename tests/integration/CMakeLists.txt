@@ -35,3 +35,9 @@ set_tests_properties(integration.deploy_files PROPERTIES LABELS integration TIME
 add_test(NAME integration.local_deployment COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_local_deployment.sh)
 set_tests_properties(integration.local_deployment PROPERTIES LABELS integration TIMEOUT 300 RUN_SERIAL TRUE
   ENVIRONMENT "DVSLAM_BINARY_DIR=${PROJECT_BINARY_DIR};DVSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+
+# The secure local deployment (deploy/secure/local.yaml, DDS Security) end to end, with a participant
+# without certificate that must receive nothing while it runs.
+add_test(NAME integration.secure_deployment COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_secure_deployment.sh)
+set_tests_properties(integration.secure_deployment PROPERTIES LABELS integration TIMEOUT 180 RUN_SERIAL TRUE
+  ENVIRONMENT "DVSLAM_BINARY_DIR=${PROJECT_BINARY_DIR};DVSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")

@@ -21,6 +21,26 @@ for f in "$SRC"/deploy/*.yaml; do
   if out="$("$BIN/dvslam-launch" "$f" --check 2>&1)"; then echo "ok   deployment $(basename "$f"): $(echo "$out" | head -1)"
   else echo "FAIL deployment $f: $out"; fail=1; fi
 done
+# The secure variants (deploy/secure): with freshly generated material every file checks (and names
+# an identity per service); without the material --check refuses with the command that creates it.
+sec="$(mktemp -d)"
+"$SRC/deploy/security/make_security.sh" "$sec/security" 2>/dev/null || { echo "FAIL: make_security.sh"; fail=1; }
+for f in "$SRC"/deploy/secure/*.yaml; do
+  if out="$(DVSLAM_SECURITY_DIR="$sec/security" "$BIN/dvslam-launch" "$f" --check 2>&1)" && echo "$out" | head -1 | grep -q ", security $sec/security"; then
+    echo "ok   secure deployment $(basename "$f"): $(echo "$out" | head -1)"
+  else echo "FAIL secure deployment $f: $out"; fail=1; fi
+  if out="$(DVSLAM_SECURITY_DIR="$sec/missing" "$BIN/dvslam-launch" "$f" --check 2>&1)" || ! echo "$out" | grep -q "make_security.sh"; then
+    echo "FAIL: secure deployment $f without its material was accepted: $out"; fail=1
+  fi
+done
+for f in "$SRC"/deploy/*.yaml; do
+  [ -f "$SRC/deploy/secure/$(basename "$f")" ] || { echo "FAIL: no secure variant deploy/secure/$(basename "$f")"; fail=1; }
+done
+for f in "$SRC"/deploy/compose/*.yml; do
+  case "$f" in *-secure.yml) continue ;; esac
+  [ -f "${f%.yml}-secure.yml" ] || { echo "FAIL: no secure variant of compose $(basename "$f")"; fail=1; }
+done
+rm -rf "$sec"
 program_of() {
   case "$(basename "$1")" in
     camera_*) echo dvslam-camera-capture ;;

@@ -1,8 +1,11 @@
 // A DDS participant for the security tests, in its own process so that samples cross the network:
 //   --publish-odom N   publish N odometry samples whose child_frame_id is --marker
 //   --listen-odom S    subscribe to rt/dvslam/odom for S seconds, print "received K"
+//   --listen-pose S    subscribe to --pose-topic (default rt/dvslam/ekf/pose) for S seconds, print
+//                      "pose received K max_matched M" (M: most writers matched at any time)
 // Security comes from --security-dir/--identity (empty --security-dir: a plain participant).
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <fastdds/dds/log/Log.hpp>
 #include <iostream>
 #include <thread>
@@ -16,7 +19,8 @@ using namespace dvslam::transport;
 int main(int argc, char** argv) {
   CLI::App app{"dvslam security test peer"};
   int domain = 0, publish = 0;
-  double listen_s = 0, wait_match_s = 10;
+  double listen_s = 0, wait_match_s = 10, listen_pose_s = 0;
+  std::string pose_topic = topics::estimator_pose("ekf");
   std::string dir, identity, marker = "DVSLAM-PLAINTEXT-MARKER", profile = "dvslam_loopback";
   app.add_option("--domain", domain)->required();
   app.add_option("--security-dir", dir);
@@ -24,6 +28,8 @@ int main(int argc, char** argv) {
   app.add_option("--publish-odom", publish);
   app.add_option("--listen-odom", listen_s);
   app.add_option("--marker", marker);
+  app.add_option("--listen-pose", listen_pose_s);
+  app.add_option("--pose-topic", pose_topic);
   app.add_option("--profile", profile);
   app.add_option("--wait-match", wait_match_s);
   bool verbose = false;
@@ -71,6 +77,16 @@ int main(int argc, char** argv) {
         marked += r->msg.child_frame_id == marker;
       }
       std::cout << "received " << k << " marked " << marked << std::endl;
+    }
+    if (listen_pose_s > 0) {
+      Subscriber<core::PoseWithCovarianceStamped> sub(p, pose_topic, topics::qos::kPose);
+      int max_matched = 0;
+      const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<int>(listen_pose_s * 1000));
+      while (std::chrono::steady_clock::now() < until) {
+        max_matched = std::max(max_matched, sub.matched());
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+      std::cout << "pose received " << sub.accepted() << " max_matched " << max_matched << std::endl;
     }
   } catch (const std::exception& e) {
     std::cout << "participant refused: " << e.what() << std::endl;

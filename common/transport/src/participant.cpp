@@ -81,6 +81,7 @@ void ParticipantOptions::load(core::ConfigNode& n) {
   n.get("profile", profile);
   n.get("name", name);
   n.get("discovery_server", discovery_server);
+  n.get("peers", peers);
   n.get("security_dir", security_dir);
   n.get("security_identity", security_identity);
 }
@@ -99,6 +100,7 @@ ParticipantOptions ParticipantOptions::resolved() const {
   if (o.qos_file.empty()) o.qos_file = env_or("DVSLAM_QOS_FILE", "");
   if (o.profile.empty()) o.profile = env_or("DVSLAM_TRANSPORT_PROFILE", "dvslam_local");
   if (o.discovery_server.empty()) o.discovery_server = env_or("DVSLAM_DISCOVERY_SERVER", "");
+  if (o.peers.empty()) o.peers = env_or("DVSLAM_PEERS", "");
   if (o.security_dir.empty()) o.security_dir = env_or("DVSLAM_SECURITY_DIR", "");
   if (o.security_identity.empty()) o.security_identity = env_or("DVSLAM_SECURITY_IDENTITY", o.name);
   return o;
@@ -128,6 +130,9 @@ Participant::Participant(const ParticipantOptions& options) : opt_(options.resol
   if (factory->get_participant_qos_from_profile(opt_.profile, qos) != ReturnCode_t::RETCODE_OK)
     throw TransportError("participant profile '" + opt_.profile + "' not found in the QoS profiles");
   qos.name(opt_.name);
+  if (!opt_.discovery_server.empty() && !opt_.security_dir.empty())
+    throw TransportError("DDS Security with a Discovery Server is not supported by Fast DDS 2.9 (its secure clients never match "
+                         "and abort); use unicast peers (transport.peers / DVSLAM_PEERS) instead of " + opt_.discovery_server);
   if (!opt_.discovery_server.empty()) {
     auto& dc = qos.wire_protocol().builtin.discovery_config;
     dc.discoveryProtocol = rtps::DiscoveryProtocol_t::CLIENT;
@@ -138,6 +143,21 @@ Participant::Participant(const ParticipantOptions& options) : opt_(options.resol
     }
     // Initial peers of the profile are not used by a client; the server does the discovery.
     qos.wire_protocol().builtin.initialPeersList.clear();
+  }
+  if (opt_.discovery_server.empty() && !opt_.peers.empty()) {
+    // Unicast initial peers (port 0: Fast DDS probes the well-known ports of participant ids
+    // 0..maxInitialPeersRange) on top of this host's loopback.
+    auto& peers = qos.wire_protocol().builtin.initialPeersList;
+    std::stringstream ss("127.0.0.1," + opt_.peers);
+    std::string ip;
+    std::set<std::string> seen;
+    while (std::getline(ss, ip, ',')) {
+      if (ip.empty() || !seen.insert(ip).second) continue;
+      if (!rtps::IPLocator::isIPv4(ip)) throw TransportError("peers '" + opt_.peers + "': '" + ip + "' is not an IPv4 address");
+      rtps::Locator_t loc;
+      rtps::IPLocator::setIPv4(loc, ip);
+      peers.push_back(loc);
+    }
   }
   if (!opt_.security_dir.empty()) add_security(qos, opt_.security_dir, opt_.security_identity);
   participant_ = factory->create_participant(opt_.domain_id, qos);

@@ -19,6 +19,7 @@ Deployment Deployment::load(const std::string& path) {
   tr.get("profile", d.transport_profile);
   tr.get("domain_id", d.domain_id, core::Range{-1, 232});
   tr.get("discovery_server", d.discovery_server);
+  tr.get("peers", d.peers);
   tr.get("security_dir", d.security_dir);
   if (!d.security_dir.empty() && fs::path(d.security_dir).is_relative()) d.security_dir = (base / d.security_dir).string();
 
@@ -72,6 +73,30 @@ Deployment Deployment::load(const std::string& path) {
   ev.get("progress_period_s", d.evaluator.progress_period_s, core::Range{0.5, 3600});
   root.finish();
   return d;
+}
+
+std::vector<std::string> Deployment::security_identities(bool with_evaluator) const {
+  std::vector<std::string> ids;
+  if (security_dir.empty()) return ids;
+  std::set<std::string> seen;
+  for (const auto& s : services)
+    if (s.service_args && seen.insert(s.security_identity).second) ids.push_back(s.security_identity);
+  if (with_evaluator && seen.insert("evaluator").second) ids.push_back("evaluator");
+  return ids;
+}
+
+std::vector<std::string> Deployment::missing_security_files(bool with_evaluator) const {
+  namespace fs = std::filesystem;
+  std::vector<std::string> missing;
+  if (security_dir.empty()) return missing;
+  std::vector<std::string> files = {"identity_ca.pem", "permissions_ca.pem", "governance.p7s"};
+  for (const auto& id : security_identities(with_evaluator))
+    for (const char* suffix : {"_cert.pem", "_key.pem", "_permissions.p7s"}) files.push_back(id + suffix);
+  for (const auto& f : files) {
+    const fs::path p = fs::path(security_dir) / f;
+    if (!fs::exists(p)) missing.push_back(p.string());
+  }
+  return missing;
 }
 
 }  // namespace dvslam::launcher

@@ -2,6 +2,7 @@
 // optionally evaluates the run live, and stops everything on SIGINT/SIGTERM or when the sources end.
 #include <CLI/CLI.hpp>
 #include <csignal>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -34,19 +35,41 @@ int main(int argc, char** argv) {
   app.add_flag("--demo", demo, "print the summary table at the end (used by ./dvslam demo)");
   app.add_option("-l,--log-level", log_level, "launcher log level");
   app.add_flag("--check", check, "validate the deployment file (and that every config it names exists), list its services, exit");
+  app.footer(
+      "Environment: DVSLAM_SECURITY_DIR=<folder of deploy/security/make_security.sh> runs the deployment with DDS Security\n"
+      "(overrides transport.security_dir of the file; see deploy/secure/*.yaml); DVSLAM_PEERS=ip[,ip] overrides transport.peers.");
   CLI11_PARSE(app, argc, argv);
 
   try {
     core::set_log_level(log_level);
     launcher::Deployment dep = launcher::Deployment::load(file);
+    // Like the services, DVSLAM_SECURITY_DIR selects the security material (and overrides the file's).
+    if (const char* sec = std::getenv("DVSLAM_SECURITY_DIR"); sec && *sec) dep.security_dir = std::filesystem::absolute(sec).string();
+    if (const char* peers = std::getenv("DVSLAM_PEERS"); peers && *peers) dep.peers = peers;
+    const bool with_evaluator = dep.evaluator.enabled && !no_eval;
+    const auto missing = dep.missing_security_files(with_evaluator);
     if (check) {
       std::cout << "deployment '" << dep.name << "': " << dep.services.size() << " services";
       if (!dep.transport_profile.empty()) std::cout << ", profile " << dep.transport_profile;
       if (!dep.discovery_server.empty()) std::cout << ", discovery server " << dep.discovery_server;
+      if (!dep.peers.empty()) std::cout << ", peers " << dep.peers;
+      if (!dep.security_dir.empty()) std::cout << ", security " << dep.security_dir;
       std::cout << "\n";
-      for (const auto& s : dep.services) std::cout << "  " << s.name << ": " << s.program << (s.config.empty() ? "" : " --config " + s.config) << "\n";
-      return 0;
+      for (const auto& s : dep.services)
+        std::cout << "  " << s.name << ": " << s.program << (s.config.empty() ? "" : " --config " + s.config)
+                  << (dep.security_dir.empty() || !s.service_args ? "" : " (identity " + s.security_identity + ")") << "\n";
     }
+    if (!dep.security_dir.empty() && !dep.discovery_server.empty()) {
+      std::cerr << "dvslam-launch: DDS Security with a Discovery Server is not supported by Fast DDS 2.9; use transport.peers "
+                   "(deploy/secure/backend-ds.yaml)\n";
+      return 2;
+    }
+    if (!missing.empty()) {
+      std::cerr << "dvslam-launch: DDS Security material missing (" << missing.size() << " files, e.g. " << missing.front()
+                << "); generate it with: deploy/security/make_security.sh " << dep.security_dir << "\n";
+      return 2;
+    }
+    if (check) return 0;
     if (out_dir.empty()) out_dir = "out/" + dep.name;
     std::filesystem::create_directories(out_dir);
     std::signal(SIGINT, on_signal);
@@ -60,12 +83,13 @@ int main(int argc, char** argv) {
 
     std::unique_ptr<transport::Participant> participant;
     std::unique_ptr<launcher::Evaluator> evaluator;
-    if (dep.evaluator.enabled && !no_eval) {
+    if (with_evaluator) {
       transport::ParticipantOptions po;
       po.name = "launcher-evaluator";
       po.profile = dep.transport_profile;
       po.domain_id = dep.domain_id;
       po.discovery_server = dep.discovery_server;
+      po.peers = dep.peers;
       po.security_dir = dep.security_dir;
       if (!po.security_dir.empty()) po.security_identity = "evaluator";
       participant = std::make_unique<transport::Participant>(po);

@@ -100,6 +100,7 @@ void Supervisor::spawn(Child& c) {
   if (!dep_.transport_profile.empty()) env["DVSLAM_TRANSPORT_PROFILE"] = dep_.transport_profile;
   if (dep_.domain_id >= 0) env["DVSLAM_DOMAIN_ID"] = std::to_string(dep_.domain_id);
   if (!dep_.discovery_server.empty()) env["DVSLAM_DISCOVERY_SERVER"] = dep_.discovery_server;
+  if (!dep_.peers.empty()) env["DVSLAM_PEERS"] = dep_.peers;
   if (!dep_.security_dir.empty()) {
     env["DVSLAM_SECURITY_DIR"] = dep_.security_dir;
     env["DVSLAM_SECURITY_IDENTITY"] = c.spec.security_identity;

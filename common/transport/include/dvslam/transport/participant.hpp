@@ -36,6 +36,11 @@ struct ParticipantOptions {
   /// "ip:port" (or "id@ip:port") of a Fast DDS Discovery Server: the participant becomes its CLIENT.
   /// Empty: $DVSLAM_DISCOVERY_SERVER, else multicast/initial-peers discovery from the profile.
   std::string discovery_server;
+  /// Unicast discovery peers "ip[,ip...]" (IPv4; simple discovery without multicast, e.g. with DDS
+  /// Security, which Fast DDS 2.9's Discovery Server does not support). 127.0.0.1 is added so that the
+  /// participants of this host find each other. Ignored with a discovery server. Empty: $DVSLAM_PEERS,
+  /// else the profile's initial peers / multicast.
+  std::string peers;
   /// DDS Security: a folder with identity_ca.pem, permissions_ca.pem, governance.p7s,
   /// <name>_cert.pem, <name>_key.pem, <name>_permissions.p7s (see deploy/security). Empty:
   /// $DVSLAM_SECURITY_DIR, else no security.

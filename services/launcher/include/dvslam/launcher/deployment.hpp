@@ -5,6 +5,9 @@
 ///   deployment:
 ///     name: local
 ///     transport: {profile: dvslam_local, domain_id: 0, discovery_server: ""}   # exported to children
+///     # transport.peers: "ip[,ip...]" unicast discovery without multicast (no discovery server)
+///     # transport.security_dir: DDS Security material (deploy/security/make_security.sh), relative
+///     # to the deployment file; every service gets DVSLAM_SECURITY_DIR/_IDENTITY (deploy/secure/*.yaml)
 ///     startup_delay_s: 2      # common source epoch = launch time + this (sources start in step)
 ///     stop_timeout_s: 10
 ///   services:
@@ -62,6 +65,8 @@ struct Deployment {
   std::string transport_profile;
   int domain_id{-1};
   std::string discovery_server;
+  /// Unicast discovery peers "ip[,ip...]" (transport.peers; DVSLAM_PEERS of the children).
+  std::string peers;
   std::string security_dir;
   double startup_delay_s{2.0};
   double stop_timeout_s{10.0};
@@ -70,6 +75,12 @@ struct Deployment {
 
   /// Parse a deployment file; throws core::ConfigError naming the file and key.
   static Deployment load(const std::string& path);
+
+  /// DDS Security identities this host uses: each of our services (service_args), plus "evaluator"
+  /// when `with_evaluator`. Empty without security_dir.
+  std::vector<std::string> security_identities(bool with_evaluator) const;
+  /// Files of security_dir those identities need that do not exist (empty: complete, or no security).
+  std::vector<std::string> missing_security_files(bool with_evaluator) const;
 };
 
 }  // namespace dvslam::launcher
