@@ -33,6 +33,14 @@ for f in "$SRC"/deploy/secure/*.yaml; do
     echo "FAIL: secure deployment $f without its material was accepted: $out"; fail=1
   fi
 done
+# Secure compose files: every container mounts the generated folder read-only and has the security
+# environment, and each identity it names (or the launcher's secure deployment it runs) exists.
+for f in "$SRC"/deploy/compose/*-secure.yml; do
+  if out="$(DVSLAM_BACKEND=192.0.2.1 DVSLAM_SECURITY_HOST_DIR="$sec/security" docker-compose -f "$f" config |
+             python3 "$SRC/tests/integration/check_secure_compose.py" "$sec/security" "$SRC" 2>&1)"; then
+    echo "ok   secure compose $(basename "$f"): $out"
+  else echo "FAIL secure compose $f: $out"; fail=1; fi
+done
 for f in "$SRC"/deploy/*.yaml; do
   [ -f "$SRC/deploy/secure/$(basename "$f")" ] || { echo "FAIL: no secure variant deploy/secure/$(basename "$f")"; fail=1; }
 done

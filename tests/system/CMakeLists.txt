@@ -23,3 +23,5 @@ target_link_libraries(rogue_publisher PRIVATE dvslam::build_options dvslam::tran
 set_target_properties(rogue_publisher PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
 dvslam_system_script(system.rogue_publisher test_rogue_publisher.sh)
 add_dependencies(test_security rogue_publisher)
+# Secure hosts without multicast: unicast peers (deploy/secure/backend-ds.yaml), in network namespaces.
+dvslam_system_script(system.secure_peers test_secure_peers.sh)
