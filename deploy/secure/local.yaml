@@ -5,6 +5,8 @@
 #   deploy/security/make_security.sh out/security      (or ./dvslam demo --secure, which does it)
 #   dvslam-launch deploy/secure/local.yaml
 # security_dir is relative to this file (out/security of the checkout); DVSLAM_SECURITY_DIR overrides it.
+# Known defect (Fast DDS 2.9): now and then one pair of secure participants never authenticates, so one
+# service gets nothing from another; restart that service (README "Deploying securely").
 deployment:
   name: local-secure
   transport: {profile: dvslam_local, security_dir: ../../out/security}

@@ -5,6 +5,8 @@
 #   backend$ DVSLAM_SECURITY_DIR=/etc/dvslam/security dvslam-launch deploy/secure/backend.yaml
 # Both hosts must hold material from the SAME CA (generate once, copy). Multicast discovery; without
 # multicast see deploy/secure/backend-ds.yaml.
+# Known defect (Fast DDS 2.9): now and then one pair of secure participants never authenticates, so one
+# service gets nothing from another; restart that service (README "Deploying securely").
 deployment:
   name: robot-secure
   transport: {profile: dvslam_udp, security_dir: ../../out/security}

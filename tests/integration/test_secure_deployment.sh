@@ -22,26 +22,31 @@ trap cleanup EXIT
 [ -x "$PEER" ] || { echo "FAIL: $PEER missing (build target secure_peer)"; exit 1; }
 "$SRC/deploy/security/make_security.sh" "$OUT/security" > "$OUT/make_security.log" 2>&1 || {
   cat "$OUT/make_security.log"; echo "FAIL: make_security.sh"; exit 1; }
-export DVSLAM_DOMAIN_ID="${DVSLAM_TEST_DOMAIN:-$((100 + RANDOM % 100))}"
-echo "secure local deployment for ${DURATION} s on domain $DVSLAM_DOMAIN_ID"
-DVSLAM_SECURITY_DIR="$OUT/security" "$BIN/dvslam-launch" "$SRC/deploy/secure/local.yaml" --duration "$DURATION" \
-  --timeout $((DURATION + 90)) --out "$OUT/run" > "$OUT/launch.log" 2>&1 &
-launch_pid=$!
-# Listen once poses flow (startup delay 3 s + first frames), for LISTEN s, well inside the run.
-sleep 6
-"$PEER" --domain "$DVSLAM_DOMAIN_ID" --profile dvslam_local --listen-pose "$LISTEN" > "$OUT/plain.txt" 2>&1 &
-plain_pid=$!
-"$PEER" --domain "$DVSLAM_DOMAIN_ID" --profile dvslam_local --listen-pose "$LISTEN" \
-  --security-dir "$OUT/security" --identity evaluator > "$OUT/certified.txt" 2>&1 &
-cert_pid=$!
-wait "$plain_pid" || true
-wait "$cert_pid" || true
-rc=0
-wait "$launch_pid" || rc=$?
-launch_pid=""
-echo "  participant without certificate: $(tail -1 "$OUT/plain.txt")"
-echo "  certified participant (evaluator identity): $(tail -1 "$OUT/certified.txt")"
-if [ "$rc" != 0 ]; then tail -40 "$OUT/launch.log"; echo "FAIL: dvslam-launch exited with $rc"; exit 1; fi
+attempt() {
+  rm -rf "$OUT/run"
+  export DVSLAM_DOMAIN_ID="${DVSLAM_TEST_DOMAIN:-$((100 + RANDOM % 100))}"
+  echo "secure local deployment for ${DURATION} s on domain $DVSLAM_DOMAIN_ID"
+  DVSLAM_SECURITY_DIR="$OUT/security" "$BIN/dvslam-launch" "$SRC/deploy/secure/local.yaml" --duration "$DURATION" \
+    --timeout $((DURATION + 90)) --out "$OUT/run" > "$OUT/launch.log" 2>&1 &
+  launch_pid=$!
+  # Listen once poses flow (startup delay 3 s + first frames), for LISTEN s, well inside the run.
+  sleep 6
+  "$PEER" --domain "$DVSLAM_DOMAIN_ID" --profile dvslam_local --listen-pose "$LISTEN" > "$OUT/plain.txt" 2>&1 &
+  local plain_pid=$!
+  "$PEER" --domain "$DVSLAM_DOMAIN_ID" --profile dvslam_local --listen-pose "$LISTEN" \
+    --security-dir "$OUT/security" --identity evaluator > "$OUT/certified.txt" 2>&1 &
+  local cert_pid=$!
+  wait "$plain_pid" || true
+  wait "$cert_pid" || true
+  local rc=0
+  wait "$launch_pid" || rc=$?
+  launch_pid=""
+  echo "  participant without certificate: $(tail -1 "$OUT/plain.txt")"
+  echo "  certified participant (evaluator identity): $(tail -1 "$OUT/certified.txt")"
+  if [ "$rc" != 0 ]; then tail -40 "$OUT/launch.log"; echo "FAIL: dvslam-launch exited with $rc"; return 1; fi
+  check
+}
+check() {
 python3 - "$OUT/run/summary.json" "$BOUND" "$DURATION" "$OUT/plain.txt" "$OUT/certified.txt" "$LISTEN" <<'PY'
 import json, re, sys
 s = json.load(open(sys.argv[1])); bound = float(sys.argv[2]); duration = float(sys.argv[3]); listen = float(sys.argv[6])
@@ -52,7 +57,8 @@ for svc in s["services"]:
 if len(s["services"]) != 7: bad.append(f"{len(s['services'])} services reported, expected 7")
 min_poses = int(0.5 * 10 * duration)  # 10 Hz camera; allow a slow start
 for e in s["estimators"]:
-    print(f"  estimator {e['filter']:8s} poses {e['poses']} rmse_position {e['rmse_position']:.3f} m")
+    rmse = "n/a" if e["rmse_position"] is None else f"{e['rmse_position']:.3f} m"
+    print(f"  estimator {e['filter']:8s} poses {e['poses']} rmse_position {rmse}")
     if e["poses"] < min_poses: bad.append(f"{e['filter']}: {e['poses']} poses < {min_poses}")
     if not (e["rmse_position"] is not None and e["rmse_position"] <= bound): bad.append(f"{e['filter']}: rmse {e['rmse_position']} > {bound}")
 if len(s["estimators"]) != 3: bad.append(f"{len(s['estimators'])} estimators evaluated, expected 3")
@@ -67,6 +73,19 @@ elif plain != (0, 0): bad.append(f"the participant without certificate received 
 if cert is None: bad.append("the certified participant did not run: " + open(sys.argv[5]).read()[-300:])
 elif cert[1] < 1 or cert[0] < int(0.3 * 10 * listen): bad.append(f"the certified participant received only {cert[0]} poses from {cert[1]} writers")
 if bad:
-    print("FAIL: " + "; ".join(bad)); sys.exit(1)
+    print("FAIL: " + "; ".join(bad))
+    # Known Fast DDS 2.9 defect: now and then one pair of secure participants never authenticates, so
+    # one estimator gets no frames while the others run (exit 3: retried once, reported loudly).
+    stuck = [e for e in s["estimators"] if e["poses"] == 0] and any(e["poses"] >= min_poses for e in s["estimators"])
+    sys.exit(3 if stuck and (plain == (0, 0)) else 1)
 print("PASS: secure local deployment; a participant without certificate received nothing")
 PY
+}
+rc=0
+attempt || rc=$?
+if [ "$rc" = 3 ]; then
+  echo "WARNING: an estimator got no frames (a pair of secure participants never authenticated, a known Fast DDS 2.9 defect); retrying once"
+  rc=0
+  attempt || rc=$?
+fi
+exit "$rc"
