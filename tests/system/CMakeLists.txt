@@ -27,3 +27,5 @@ dvslam_system_script(system.faults test_faults.sh)
 add_executable(linkem linkem.cpp)
 target_link_libraries(linkem PRIVATE dvslam::build_options CLI11::CLI11 Threads::Threads)
 set_target_properties(linkem PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+# Secure hosts without multicast: unicast peers (deploy/secure/backend-ds.yaml), in network namespaces.
+dvslam_system_script(system.secure_peers test_secure_peers.sh)
