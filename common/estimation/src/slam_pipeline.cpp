@@ -332,11 +332,39 @@ std::vector<FrameResult> SlamPipeline::poll(core::TimeNs now_ns) {
         frames_.pop_front();
         continue;
       }
+    } else if (in_odometry_gap(p.frame.header.stamp_ns)) {
+      // Captured while odometry was missing (the estimator was restarting, the link was down): only
+      // the motion over the whole gap is known, not where in it the robot was at this stamp — a
+      // constant-curvature guess through a corner is decimetres off. Dropped, counted; the motion
+      // itself is integrated exactly by the next frame.
+      ++counters_.frames_dropped_no_odometry;
+      frames_.pop_front();
+      continue;
     }
     out.push_back(process(p.frame, true));
     frames_.pop_front();
   }
   return out;
+}
+
+bool SlamPipeline::in_odometry_gap(core::TimeNs t) const {
+  if (!odom_cursor_ || odom_cursor_->stamp_ns >= t) return false;
+  double nominal = nominal_dt_;
+  if (nominal <= 0) {  // not learned yet: the smallest interval queued
+    core::TimeNs prev = odom_cursor_->stamp_ns;
+    for (const auto& s : odom_) {
+      const double dt = core::to_seconds(s.stamp_ns - prev);
+      if (dt > 0 && (nominal <= 0 || dt < nominal)) nominal = dt;
+      prev = s.stamp_ns;
+    }
+    if (nominal <= 0) return false;
+  }
+  core::TimeNs before = odom_cursor_->stamp_ns;
+  for (const auto& s : odom_) {
+    if (s.stamp_ns >= t) return core::to_seconds(s.stamp_ns - before) > 3.0 * nominal;
+    before = s.stamp_ns;
+  }
+  return false;
 }
 
 std::vector<FrameResult> SlamPipeline::flush() {

@@ -390,3 +390,20 @@ TEST(SlamPipeline, PendingTracksAreForgottenWhenTheFrontEndDropsThem) {
   for (const auto& [id, n] : st.pending_tracks) long_track = long_track || (id == 7 && n == 200);
   EXPECT_TRUE(long_track);
 }
+
+TEST(SlamPipeline, AFrameInsideAnOdometryGapIsDroppedNotGuessed) {
+  // Odometry 0-1 s, then nothing until 3 s (a restart): a frame at 2 s cannot be placed; it is dropped
+  // and counted, and the frame at 3.05 s gets the exact dead-reckoned motion over the gap.
+  SlamPipeline p(std::make_unique<RecordingFilter>());
+  p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
+  for (core::TimeNs t = 0; t <= 1000 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+  for (core::TimeNs t = 3000 * kMs; t <= 3100 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+  EXPECT_TRUE(p.add_frame(frame_at(2000 * kMs, 1, {}), 0).empty());
+  EXPECT_EQ(p.counters().frames_dropped_no_odometry, 1u);
+  auto r = p.add_frame(frame_at(3050 * kMs, 2, {}), 0);
+  ASSERT_EQ(r.size(), 1u);
+  const auto truth = odom_at(3050 * kMs).pose2();
+  EXPECT_NEAR(r[0].pose.x, truth.x, 1e-6);
+  EXPECT_NEAR(r[0].pose.y, truth.y, 1e-6);
+  EXPECT_NEAR(r[0].pose.theta, truth.theta, 1e-9);
+}

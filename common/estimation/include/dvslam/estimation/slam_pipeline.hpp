@@ -95,7 +95,7 @@ struct PipelineCounters {
   std::uint64_t frames{0}, odometry{0}, odometry_out_of_order{0}, odometry_gaps{0}, extrapolated{0};
   std::uint64_t frames_out_of_order{0}, place_matches{0}, aliases{0};
   std::uint64_t archived{0}, reactivated{0};
-  std::uint64_t frames_dropped_no_odometry{0};
+  std::uint64_t frames_dropped_no_odometry{0};  ///< beyond the odometry too long, or inside an odometry gap
 };
 
 class SlamPipeline {
@@ -158,6 +158,8 @@ class SlamPipeline {
     Eigen::Matrix2d M;
   };
   bool ready(const core::FeatureFrame& f) const;
+  /// True if t falls inside an odometry gap (consecutive samples > 3 nominal periods apart).
+  bool in_odometry_gap(core::TimeNs t) const;
   FrameResult process(const core::FeatureFrame& f, bool extrapolate);
   void predict_to(core::TimeNs t, bool extrapolate, bool& extrapolated);
   std::vector<Observation> observations(const core::FeatureFrame& f, std::size_t& candidates, std::size_t& loops);
