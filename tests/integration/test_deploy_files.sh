@@ -42,6 +42,7 @@ for f in "$SRC"/deploy/compose/*-secure.yml; do
   else echo "FAIL secure compose $f: $out"; fail=1; fi
 done
 for f in "$SRC"/deploy/*.yaml; do
+  [ "$(basename "$f")" = soak.yaml ] && continue  # the soak benchmark's fixture (bench/bench_soak.sh), not a user deployment
   [ -f "$SRC/deploy/secure/$(basename "$f")" ] || { echo "FAIL: no secure variant deploy/secure/$(basename "$f")"; fail=1; }
 done
 for f in "$SRC"/deploy/compose/*.yml; do
