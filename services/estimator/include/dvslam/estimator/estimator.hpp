@@ -29,7 +29,7 @@ namespace dvslam::estimator {
 
 struct CheckpointOptions {
   std::string dir;       ///< "" = $DVSLAM_STATE_DIR if set, else no checkpoints
-  double every_s{1.0};   ///< seconds between background checkpoints (wall clock)
+  double every_s{5.0};   ///< seconds between background checkpoints (wall clock); each is a few MB, fsync-ed
   int keep{3};           ///< rotated files kept
   bool resume{true};     ///< resume from the newest usable checkpoint on start
   void load(core::ConfigNode& n);
