@@ -9,15 +9,17 @@
 #   link_netem ARGS...     tc netem on both ends (e.g. "loss 10% delay 50ms"); link_netem_clear
 set -euo pipefail
 
-netns_setup() {
-  local tag="$1"
+# Names and addresses of the two hosts (link devices named <dev prefix>r / <dev prefix>b); creates
+# the namespaces and installs the cleanup trap.
+_netns_hosts() {  # <tag> <device prefix letter>
+  local tag="$1" dev="$2"
   [[ $(id -u) -eq 0 ]] || { echo "netns_lib: system tests need root (ip netns)" >&2; exit 77; }
   command -v ip >/dev/null || { echo "netns_lib: iproute2 missing" >&2; exit 1; }
   local n=$(( ($$ + RANDOM) % 200 + 20 ))
   NS_ROBOT="dvr${tag}${n}"
   NS_BACKEND="dvb${tag}${n}"
-  VETH_R="vr${tag}${n}"
-  VETH_B="vb${tag}${n}"
+  VETH_R="${dev}r${tag}${n}"
+  VETH_B="${dev}b${tag}${n}"
   local a=$(( 100 + n % 100 )) b=$(( n % 250 ))
   ROBOT_IP="10.${a}.${b}.1"
   BACKEND_IP="10.${a}.${b}.2"
@@ -25,6 +27,10 @@ netns_setup() {
   trap netns_cleanup EXIT
   ip netns add "$NS_ROBOT"
   ip netns add "$NS_BACKEND"
+}
+
+netns_setup() {
+  _netns_hosts "$1" v
   ip link add "$VETH_R" type veth peer name "$VETH_B"
   ip link set "$VETH_R" netns "$NS_ROBOT"
   ip link set "$VETH_B" netns "$NS_BACKEND"
@@ -79,25 +85,13 @@ link_netem_clear() {
 # work unchanged); link_impair LOSS DELAY_MS changes the relay's impairment while it runs; the relay's
 # packet counts are written to ${LINKEM_STATS} when netns_cleanup stops it.
 netns_setup_tun() {
-  local tag="$1"
-  [[ $(id -u) -eq 0 ]] || { echo "netns_lib: system tests need root (ip netns)" >&2; exit 77; }
   [[ -c /dev/net/tun ]] || { echo "netns_lib: /dev/net/tun missing" >&2; exit 77; }
   local linkem="${DVSLAM_BINARY_DIR:?}/tests/linkem"
   [[ -x "$linkem" ]] || { echo "netns_lib: $linkem not built" >&2; exit 1; }
-  local n=$(( ($$ + RANDOM) % 200 + 20 ))
-  NS_ROBOT="dvr${tag}${n}"
-  NS_BACKEND="dvb${tag}${n}"
-  VETH_R="tr${tag}${n}"
-  VETH_B="tb${tag}${n}"
-  local a=$(( 100 + n % 100 )) b=$(( n % 250 ))
-  ROBOT_IP="10.${a}.${b}.1"
-  BACKEND_IP="10.${a}.${b}.2"
   LINKEM_CONTROL="$(mktemp -u /tmp/linkem.XXXXXX)"
   LINKEM_STATS="${LINKEM_CONTROL}.stats.json"
-  export NS_ROBOT NS_BACKEND VETH_R VETH_B ROBOT_IP BACKEND_IP LINKEM_CONTROL LINKEM_STATS
-  trap netns_cleanup EXIT
-  ip netns add "$NS_ROBOT"
-  ip netns add "$NS_BACKEND"
+  export LINKEM_CONTROL LINKEM_STATS
+  _netns_hosts "$1" t
   ip -n "$NS_ROBOT" tuntap add dev "$VETH_R" mode tun
   ip -n "$NS_BACKEND" tuntap add dev "$VETH_B" mode tun
   ip -n "$NS_ROBOT" addr add "$ROBOT_IP/24" dev "$VETH_R"

@@ -88,7 +88,10 @@ core::Status write_file_atomic(const std::string& path, const std::string& kind,
   put_u64(file, body.size());
   file += body;
   put_u32(file, crc32c(body.data(), body.size()));
+  return write_bytes_atomic(path, file);
+}
 
+core::Status write_bytes_atomic(const std::string& path, const std::string& file) {
   const std::filesystem::path target(path);
   std::error_code ec;
   if (target.has_parent_path()) std::filesystem::create_directories(target.parent_path(), ec);

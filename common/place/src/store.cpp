@@ -500,22 +500,7 @@ core::Status PlaceStore::start_journal(std::uint64_t seq, const PlaceDatabase& d
   if (!head) return head.error();
   const std::string bytes = std::string(kJournalMagic, sizeof(kJournalMagic)) + *head;
   const std::string path = journal_path(seq);
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) return io_error("cannot create", tmp);
-  if (!write_all(fd, bytes) || ::fsync(fd) != 0) {
-    auto e = io_error("cannot write", tmp);
-    ::close(fd);
-    ::unlink(tmp.c_str());
-    return e;
-  }
-  ::close(fd);
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    auto e = io_error("cannot rename to", path);
-    ::unlink(tmp.c_str());
-    return e;
-  }
-  fsync_dir(opt_.dir);
+  if (auto st = persist::write_bytes_atomic(path, bytes); !st) return st.error();
   const int jfd = ::open(path.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
   if (jfd < 0) return io_error("cannot open", path);
   close_journal();

@@ -29,6 +29,10 @@ struct FileInfo {
 core::Status write_file_atomic(const std::string& path, const std::string& kind, std::uint32_t schema_version,
                                const std::string& payload, const std::string& writer = "dvslam");
 
+/// Write raw `bytes` to `path` the same atomic way (temp sibling, fsync, rename, fsync of the folder),
+/// for formats with their own framing. Errors: "io".
+core::Status write_bytes_atomic(const std::string& path, const std::string& bytes);
+
 /// Read and verify a file. `kind` must match; versions above `max_version` are rejected (written by a
 /// newer program). Errors (Error::kind): "io", "bad_magic", "truncated", "checksum", "parse",
 /// "wrong_kind", "version".
