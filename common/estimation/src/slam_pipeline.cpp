@@ -211,6 +211,7 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
     std::uint64_t id;
     bool known;
     bool loop;
+    bool archived;  ///< an archived landmark: reactivated only when it is used
   };
   std::vector<Cand> known, fresh;
   const bool mono = opt_.observation == SlamPipelineOptions::ObservationKind::kMonoPixel;
@@ -224,15 +225,18 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
     }
     const std::uint64_t id = landmark_of(feat.track_id);
     const bool loop = id != feat.track_id;
-    if (!filter_->has_landmark(id) && archive_.count(id)) reactivate(id);
     if (filter_->has_landmark(id)) {
-      known.push_back({&feat, id, true, loop});
+      known.push_back({&feat, id, true, loop, false});
+      continue;
+    }
+    if (archive_.count(id)) {  // brought back only if it is among the observations used (below)
+      known.push_back({&feat, id, true, loop, true});
       continue;
     }
     if (loop) continue;  // aliased to a landmark this filter does not have
     auto& seen = pending_[feat.track_id];
     seen = std::max<std::uint32_t>(seen + 1, feat.track_length);
-    if (seen >= opt_.min_track_length) fresh.push_back({&feat, id, false, false});
+    if (seen >= opt_.min_track_length) fresh.push_back({&feat, id, false, false, false});
   }
   candidates = known.size() + fresh.size();
   // Known landmarks first (they correct the pose), loop closures before the rest; then new landmarks
@@ -260,8 +264,13 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
     out.push_back(o);
     loops += c.loop;
   };
+  // Archived landmarks come back into the filter only when they are observed: reactivating every
+  // archived landmark a frame sees (also beyond max_observations) filled the window with landmarks
+  // that were then not updated but counted as seen, and the EKF's state grew to 4x the window on the
+  // demo's second lap (647 landmarks, 100-300 ms per frame).
   for (const auto& c : known) {
     if (out.size() >= opt_.max_observations) break;
+    if (c.archived && !filter_->has_landmark(c.id) && !reactivate(c.id)) continue;
     push(c);
   }
   std::size_t added = 0;
@@ -414,10 +423,13 @@ void SlamPipeline::manage_window(const UpdateReport& report) {
   if (filter_->num_landmarks() <= opt_.max_active_landmarks) return;
   // The least recently observed landmarks not seen for archive_unseen_frames leave first, down to 80 %
   // of the bound (so this O(n²) step runs rarely).
+  // Above 1.5x the bound the rule gives way: the least recently observed of those this frame did not
+  // observe leave too (a loop closure can bring back more landmarks than leave in 10 frames).
+  const bool hard = filter_->num_landmarks() > opt_.max_active_landmarks * 3 / 2;
   std::vector<std::pair<std::uint64_t, std::uint64_t>> candidates;  // (last seen, id)
   for (auto id : filter_->landmark_ids()) {
     const std::uint64_t seen = last_seen_.count(id) ? last_seen_[id] : 0;
-    if (counters_.frames >= seen + opt_.archive_unseen_frames) candidates.emplace_back(seen, id);
+    if (counters_.frames >= seen + opt_.archive_unseen_frames || (hard && seen < counters_.frames)) candidates.emplace_back(seen, id);
   }
   std::sort(candidates.begin(), candidates.end());
   const std::size_t target = opt_.max_active_landmarks * 4 / 5;

@@ -339,6 +339,48 @@ TEST(SlamPipeline, ActiveWindowArchivesUnseenLandmarksExactlyAndReactivatesThem)
   EXPECT_EQ(back->observations, archived.observations + 1);
 }
 
+TEST(SlamPipeline, TheActiveWindowStaysBoundedWhenAFrameSeesManyArchivedLandmarks) {
+  // A loop closure: a frame re-observes far more archived landmarks than it can use. Only the ones it
+  // uses come back (before, every one seen was reactivated and then counted as seen, and the demo's
+  // EKF held 4x its window on the second lap); and a window overflowing 1.5x the bound is trimmed
+  // even of landmarks seen a few frames ago.
+  auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
+  const SlamFilter* f = filt.get();
+  SlamPipelineOptions opt;
+  opt.min_track_length = 1;
+  opt.max_active_landmarks = 10;
+  opt.archive_unseen_frames = 100;  // the soft rule alone would never archive in this test
+  opt.max_observations = 8;
+  opt.max_new_landmarks = 8;
+  SlamPipeline p(std::move(filt), opt);
+  p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
+  for (core::TimeNs t = 0; t <= 3000 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+  std::uint64_t k = 0;
+  auto next_frame = [&](std::vector<std::pair<std::uint64_t, std::uint32_t>> tracks) {
+    p.add_frame(frame_at(static_cast<core::TimeNs>(100 * (k + 1)) * kMs, k, std::move(tracks)), 0);
+    ++k;
+  };
+  // Five frames of 8 new landmarks each: 40 landmarks, the window holds at most 1.5 x 10.
+  for (std::uint64_t set = 0; set < 5; ++set) {
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> tracks;
+    for (std::uint64_t id = 1; id <= 8; ++id) tracks.push_back({set * 10 + id, 3});
+    next_frame(tracks);
+    EXPECT_LE(f->num_landmarks(), 15u) << "frame " << k;
+    for (const auto& [id, len] : tracks) EXPECT_TRUE(f->has_landmark(id)) << "this frame's landmark " << id << " was archived";
+  }
+  EXPECT_EQ(p.map().size(), 40u);  // nothing lost
+  ASSERT_GE(p.archived_landmarks(), 25u);
+  // A frame seeing all 32 archived ones (and no active one) brings back only the 8 it observes.
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> all;
+  for (std::uint64_t set = 0; set < 4; ++set)
+    for (std::uint64_t id = 1; id <= 8; ++id) all.push_back({set * 10 + id, 9});
+  const auto reactivated_before = p.counters().reactivated;
+  next_frame(all);
+  EXPECT_EQ(p.counters().reactivated - reactivated_before, 8u);
+  EXPECT_LE(f->num_landmarks(), 15u);
+  EXPECT_EQ(p.map().size(), 40u);
+}
+
 TEST(SlamPipeline, ArchivingIsExactMarginalizationOfTheCovarianceState) {
   // Removing landmarks from a covariance filter keeps the rest of the joint covariance unchanged.
   auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
