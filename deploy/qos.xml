@@ -167,12 +167,24 @@
         <durability><kind>VOLATILE</kind></durability>
       </qos>
     </data_reader>
-
-    <!-- features: reliable, a deep enough queue for a slow estimator -->
-    <data_writer profile_name="features_writer">
-      <topic><historyQos><kind>KEEP_LAST</kind><depth>50</depth></historyQos></topic>
+    <!-- An estimator that resumed from a checkpoint subscribes with the replay readers: the writers'
+         histories (TRANSIENT_LOCAL: 10 s of odometry, 15 s of features) bring back what it missed
+         between its checkpoint and its restart, so a crash loses no frame. -->
+    <data_reader profile_name="odometry_replay_reader">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>1000</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
+    </data_reader>
+
+    <!-- features: reliable, a deep enough queue for a slow estimator, a link outage (retransmitted
+         when the link returns) or a restarted estimator (TRANSIENT_LOCAL, read by the replay reader) -->
+    <data_writer profile_name="features_writer">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>150</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
         <publishMode><kind>ASYNCHRONOUS</kind></publishMode>
       </qos>
       <times>
@@ -180,13 +192,22 @@
       </times>
     </data_writer>
     <data_reader profile_name="features_reader">
-      <topic><historyQos><kind>KEEP_LAST</kind><depth>50</depth></historyQos></topic>
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>150</depth></historyQos></topic>
       <qos><reliability><kind>RELIABLE</kind></reliability></qos>
+    </data_reader>
+    <data_reader profile_name="features_replay_reader">
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>150</depth></historyQos></topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
     </data_reader>
 
     <!-- estimator outputs: a late subscriber gets the latest state -->
+    <!-- poses: 10 s of history, so the poses published during a link outage reach the subscribers
+         on the other side once it returns (a deeper history also serves late joiners) -->
     <data_writer profile_name="pose_writer">
-      <topic><historyQos><kind>KEEP_LAST</kind><depth>10</depth></historyQos></topic>
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>

@@ -1,23 +1,27 @@
 #!/usr/bin/env bash
-# Fault tests of the split deployment (issue #9), in two network namespaces this test creates (robot:
-# camera + odometry, deploy/robot.yaml; backend: front-end + estimators + evaluator, generated from
-# deploy/backend.yaml's services). Three runs of DVSLAM_TEST_DURATION seconds:
-#   clean+kill  estimators ekf, ekf_ref (the same config, another instance name) and asvsf on the same
-#               live stream; `kill -9` of ekf at DVSLAM_KILL_AT_S: the launcher restarts it and it resumes
-#               from its newest checkpoint. Reports RMSE(ekf) / RMSE(ekf_ref) (the uninterrupted instance on
-#               the same data); asserts the RMSE bound, poses within 10 s of the kill, and that every
-#               landmark of the checkpoint it resumed from is in its final map. ekf_ref / asvsf are the
-#               clean references of the two runs below.
-#   partition   the robot <-> backend link down for 5 s (ip link set down/up): no service restarts or
-#               fails, the estimators publish live poses again within 5 s of the link returning;
-#               RMSE reported against the clean run, bounded by DVSLAM_TEST_RMSE_BOUND (0.15 m): separate
-#               live runs differ by more than 20 % on their own, so the ratio is not asserted.
-#   netem       10 % packet loss + 50 ms delay each way: poses keep coming, RMSE reported against the
-#               clean run and within 2 × DVSLAM_TEST_RMSE_BOUND ("keeps tracking"), lost frames counted
-#               on the status topic.
+# Fault tests of the split deployment (issue #9), in two network namespaces this test creates. The
+# robot runs the drivers, the feature front-end and the reference estimator ekf_ref (the same config
+# as ekf under another instance name), so the reference sees the live stream without any fault; the
+# backend runs the estimators ekf and asvsf and the evaluator. Every run compares ekf with ekf_ref of
+# the SAME run (the same feature frames and odometry): separate live runs differ by more than 20 % on
+# their own, a same-run reference does not. Three runs of DVSLAM_TEST_DURATION seconds:
+#   kill        `kill -9` of ekf at DVSLAM_KILL_AT_S: the launcher restarts it, it resumes from its
+#               newest checkpoint and its replay readers get the odometry and features it missed from
+#               the writers' histories. Asserted: RMSE(ekf) <= 1.2 x RMSE(ekf_ref), poses within 10 s of
+#               the kill, every landmark of the checkpoint it resumed from in its final map.
+#   partition   the robot <-> backend link down for DVSLAM_PARTITION_S (5) s (ip link set down/up): no
+#               service restarts or fails, ekf and asvsf publish live poses again within 5 s of the link
+#               returning (the reliable writers retransmit what the outage held back), RMSE(ekf) <=
+#               1.2 x RMSE(ekf_ref).
+#   netem       10 % packet loss + 50 ms delay each way: poses keep coming, RMSE(ekf) <= 1.5 x
+#               RMSE(ekf_ref), and every frame the front-end published is either processed by each
+#               backend estimator or counted as dropped on its status topic.
+# asvsf has no same-run reference: its RMSE is reported against the kill run's and bounded by the
+# deployment's bound DVSLAM_TEST_RMSE_BOUND (0.15 m; netem: twice that).
 # The link is a TUN device in each namespace joined by the user-space relay tests/linkem (netns_lib.sh
 # netns_setup_tun): loss and delay without the sch_netem kernel module, which `tc netem` needs and
-# some CI kernels lack. DVSLAM_FAULTS="kill partition netem" selects runs (the reference always runs).
+# some CI kernels lack. DVSLAM_FAULTS="kill partition netem" selects runs (the kill run's clean
+# instances are the asvsf reference, so it always runs, with or without its kill).
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 SRC="${DVSLAM_SOURCE_DIR:?}"
@@ -41,21 +45,28 @@ mkdir -p "$OUT/cfg"
 sed -e 's/name: estimator-ekf}/name: estimator-ekfref}/' -e 's/instance: ekf$/instance: ekf_ref/' \
   "$SRC/deploy/config/estimator_ekf.yaml" > "$OUT/cfg/estimator_ekf_ref.yaml"
 grep -q "instance: ekf_ref" "$OUT/cfg/estimator_ekf_ref.yaml" || { echo "FAIL: cannot derive the reference config"; exit 1; }
+robot_file() {  # <file>: the drivers, the front-end and the reference estimator
+  cat > "$1" <<EOF
+deployment: {name: robot-faults, transport: {profile: dvslam_wifi}, startup_delay_s: 1, stop_timeout_s: 10}
+services:
+  - {name: odometry, program: dvslam-odometry-bridge, config: $SRC/deploy/config/odometry_synthetic.yaml, role: source, restart: on-failure}
+  - {name: camera, program: dvslam-camera-capture, config: $SRC/deploy/config/camera_synthetic.yaml, role: source, restart: on-failure}
+  - {name: frontend, program: dvslam-feature-frontend, config: $SRC/deploy/config/frontend.yaml, restart: on-failure}
+  - {name: estimator-ekfref, program: dvslam-estimator, config: $OUT/cfg/estimator_ekf_ref.yaml, restart: on-failure}
+EOF
+}
 backend_file() {  # <file> <estimators...>
   local f="$1"; shift
   {
     echo "deployment: {name: backend-faults, transport: {profile: dvslam_wifi}, startup_delay_s: 2, stop_timeout_s: 10}"
     echo "services:"
     for e in "$@"; do
-      case "$e" in
-        ekf_ref) echo "  - {name: estimator-ekfref, program: dvslam-estimator, config: $OUT/cfg/estimator_ekf_ref.yaml, restart: on-failure}" ;;
-        *) echo "  - {name: estimator-$e, program: dvslam-estimator, config: $SRC/deploy/config/estimator_$e.yaml, restart: on-failure}" ;;
-      esac
+      echo "  - {name: estimator-$e, program: dvslam-estimator, config: $SRC/deploy/config/estimator_$e.yaml, restart: on-failure}"
     done
-    echo "  - {name: frontend, program: dvslam-feature-frontend, config: $SRC/deploy/config/frontend.yaml, restart: on-failure}"
-    echo "evaluator: {enabled: true, estimators: [$(IFS=,; echo "$*")], camera_service: camera, frontend_service: frontend, drain_s: 3, progress_period_s: 10}"
+    echo "evaluator: {enabled: true, estimators: [ekf_ref,$(IFS=,; echo "$*")], camera_service: camera, frontend_service: frontend, drain_s: 4, progress_period_s: 10}"
   } > "$f"
 }
+robot_file "$OUT/robot.yaml"
 
 # run <label> <fault-function> <estimators...>: backend first, then the robot; the fault function runs
 # in the background with the run's start time in T0_NS.
@@ -71,7 +82,7 @@ run() {
   export T0_NS
   local fault_pid=""
   if [[ "$fault" != none ]]; then "$fault" "$label" & fault_pid=$!; fi
-  if ! in_robot "$BIN/dvslam-launch" "$SRC/deploy/robot.yaml" --duration "$DURATION" --timeout $((DURATION + 60)) \
+  if ! in_robot "$BIN/dvslam-launch" "$OUT/robot.yaml" --duration "$DURATION" --timeout $((DURATION + 60)) \
       --out "$OUT/$label-robot" > "$OUT/$label-robot.log" 2>&1; then
     tail -20 "$OUT/$label-robot.log"; echo "FAIL [$label]: robot launcher failed"; exit 1
   fi
@@ -122,7 +133,7 @@ netem() {
   link_impair 0 0
 }
 
-run kill "$([[ " $FAULTS " == *" kill "* ]] && echo kill_ekf || echo none)" ekf ekf_ref asvsf
+run kill "$([[ " $FAULTS " == *" kill "* ]] && echo kill_ekf || echo none)" ekf asvsf
 if [[ " $FAULTS " == *" kill "* ]]; then
   "$BIN/dvslam-checkpoint" info "$OUT/state-at-kill" --prefix ekf --ids > "$OUT/checkpoint-at-kill.json" ||
     { echo "FAIL [kill]: no valid checkpoint at the time of the kill"; exit 1; }
@@ -154,20 +165,37 @@ def read_ns(name):
     return int(open(f"{out}/{name}").read())
 
 ref = summary("kill")
-ref_ekf = est(ref, "ekf_ref")["rmse_position"]
 ref_asvsf = est(ref, "asvsf")["rmse_position"]
 min_poses = int(0.5 * 10 * duration)
-print(f"  [reference] ekf_ref rmse {ref_ekf:.4f} m, asvsf rmse {ref_asvsf:.4f} m, poses {est(ref, 'ekf_ref')['poses']}, "
-      f"latency p50 {est(ref, 'ekf_ref')['latency_ms_p50']:.1f} ms")
-for name in ("ekf_ref", "asvsf"):
-    if est(ref, name)["poses"] < min_poses: bad.append(f"[reference] {name}: {est(ref, name)['poses']} poses < {min_poses}")
+def reference(s, label):
+    r = est(s, "ekf_ref")
+    print(f"  [{label}] reference ekf_ref (robot side, no fault): rmse {r['rmse_position']:.4f} m, {r['poses']} poses")
+    if r["poses"] < min_poses: bad.append(f"[{label}] ekf_ref: {r['poses']} poses < {min_poses}")
+    return r["rmse_position"]
+def ratio_check(label, e, ref_rmse, limit):
+    ratio = e["rmse_position"] / ref_rmse
+    if ratio > limit: bad.append(f"[{label}] ekf rmse {e['rmse_position']:.4f} m = {ratio:.2f} x the same run's ekf_ref > {limit}")
+    return ratio
+def frames_accounted(s, label, names):
+    """Every frame the front-end published reached each estimator (processed) or is counted as dropped."""
+    fe = status(s, "frontend")
+    for name in names:
+        st = status(s, f"estimator-{name}")
+        acc = st.get("processed", 0) + st.get("dropped", 0) + st.get("counters", {}).get("replay.already_processed", 0)
+        print(f"  [{label}] {name}: front-end published {fe.get('processed')} frames; processed {st.get('processed')}, "
+              f"counted dropped {st.get('dropped')} {dict((k, v) for k, v in st.get('counters', {}).items() if k.startswith('dropped.'))}")
+        if fe.get("processed") is None or acc + 15 < fe["processed"]:
+            bad.append(f"[{label}] {name}: {fe.get('processed')} frames published, only {acc} processed or counted")
+print(f"  [reference] asvsf (backend, kill run) rmse {ref_asvsf:.4f} m, poses {est(ref, 'asvsf')['poses']}")
+if est(ref, "asvsf")["poses"] < min_poses: bad.append(f"[reference] asvsf: {est(ref, 'asvsf')['poses']} poses < {min_poses}")
 
 if "kill" in faults:
     services_ok(ref, "kill", allow_restart=("estimator-ekf",))
+    ref_ekf = reference(ref, "kill")
     restarts = next(s["restarts"] for s in ref["services"] if s["name"] == "estimator-ekf")
     if restarts != 1: bad.append(f"[kill] estimator-ekf restarted {restarts}x, expected 1")
     k = est(ref, "ekf")
-    ratio = k["rmse_position"] / ref_ekf
+    ratio = ratio_check("kill", k, ref_ekf, 1.2)
     kill_ns = read_ns("kill_ns")
     after = [int(p["rx_wall_ns"]) for p in poses("kill", "ekf") if p["rx_wall_ns"] and int(p["rx_wall_ns"]) > kill_ns]
     gap_s = (min(after) - kill_ns) * 1e-9 if after else float("inf")
@@ -176,58 +204,59 @@ if "kill" in faults:
     final = {int(r["id"]) for r in csv.DictReader(open(f"{out}/kill-backend/map_ekf.csv"))}
     ref_final = {int(r["id"]) for r in csv.DictReader(open(f"{out}/kill-backend/map_ekf_ref.csv"))}
     lost = sorted(ids - final)
-    print(f"  [kill] ekf rmse {k['rmse_position']:.4f} m = {ratio:.2f} x uninterrupted ({ref_ekf:.4f}); {k['poses']} poses; "
+    st = status(ref, "estimator-ekf").get("counters", {})
+    print(f"  [kill] ekf rmse {k['rmse_position']:.4f} m = {ratio:.2f} x the same run's ekf_ref ({ref_ekf:.4f}); {k['poses']} poses; "
           f"first pose {gap_s:.2f} s after the kill; resumed checkpoint: frame {ck['frames']}, t {ck['stamp_s']:.1f} s, "
           f"{len(ids)} landmarks ({ck['landmarks_in_filter']} in the filter); lost {len(lost)}; final map {len(final)} vs "
-          f"uninterrupted {len(ref_final)} landmarks")
-    # The restarted instance misses the frames of its downtime (~3 s): over these short runs that alone
-    # moves its RMSE by tens of percent either way (0.94x-1.65x measured), so the issue's 1.2x is
-    # reported, not asserted; asserted: the deployment bound, the resume, and no landmark lost.
+          f"uninterrupted {len(ref_final)} landmarks; replayed frames already processed {st.get('replay.already_processed', 0)}")
     if k["rmse_position"] > bound: bad.append(f"[kill] rmse {k['rmse_position']:.3f} > {bound}")
     if gap_s > 10: bad.append(f"[kill] first pose {gap_s:.1f} s after the kill (> 10 s)")
     if lost: bad.append(f"[kill] {len(lost)} landmarks of the checkpoint missing from the final map: {lost[:10]}")
     if not after: bad.append("[kill] no pose after the restart")
+    if st.get("replay.already_processed", 0) == 0: bad.append("[kill] the restarted ekf got no replayed frame")
 
 if "partition" in faults:
     s = summary("partition")
     services_ok(s, "partition")
+    ref_ekf = reference(s, "partition")
     up = read_ns("link_up_ns")
-    for name, clean in (("ekf", ref_ekf), ("asvsf", ref_asvsf)):
+    for name in ("ekf", "asvsf"):
         e = est(s, name)
-        ratio = e["rmse_position"] / clean
         live = [int(p["rx_wall_ns"]) for p in poses("partition", name)
                 if p["rx_wall_ns"] and p["capture_wall_ns"] and int(p["rx_wall_ns"]) >= up
                 and int(p["capture_wall_ns"]) >= up and int(p["rx_wall_ns"]) - int(p["capture_wall_ns"]) < 500_000_000]
         catch_up = (min(live) - up) * 1e-9 if live else float("inf")
-        print(f"  [partition] {name}: rmse {e['rmse_position']:.4f} m = {ratio:.2f} x clean; {e['poses']} poses; "
+        if name == "ekf":
+            vs = f"{ratio_check('partition', e, ref_ekf, 1.2):.2f} x the same run's ekf_ref"
+        else:
+            vs = f"{e['rmse_position'] / ref_asvsf:.2f} x the kill run's asvsf"
+        print(f"  [partition] {name}: rmse {e['rmse_position']:.4f} m = {vs}; {e['poses']} poses; "
               f"live again {catch_up:.2f} s after the link returned; latency p50 {e['latency_ms_p50']:.1f} / p99 {e['latency_ms_p99']:.1f} ms")
-        # Separate runs of the live pipeline differ by more than 20 % on their own (clean runs measured
-        # 0.015-0.036 m on the same machine): the ratio is reported; the bound is the deployment's.
         if e["rmse_position"] > bound: bad.append(f"[partition] {name} rmse {e['rmse_position']:.3f} > {bound}")
         if catch_up > 5.0: bad.append(f"[partition] {name} caught up after {catch_up:.2f} s > 5 s")
-    print(f"  [partition] frames published {s['frames_published']}, processed {s['frames_processed']} (seen from the backend)")
+        if e["poses"] < min_poses: bad.append(f"[partition] {name}: only {e['poses']} poses")
+    frames_accounted(s, "partition", ("ekf", "asvsf"))
 
 if "netem" in faults:
     s = summary("netem")
     services_ok(s, "netem")
-    for name, clean in (("ekf", ref_ekf), ("asvsf", ref_asvsf)):
+    ref_ekf = reference(s, "netem")
+    for name in ("ekf", "asvsf"):
         e = est(s, name)
-        ratio = e["rmse_position"] / clean
-        print(f"  [netem] {name}: rmse {e['rmse_position']:.4f} m = {ratio:.2f} x clean; {e['poses']} poses; "
+        if name == "ekf":
+            vs = f"{ratio_check('netem', e, ref_ekf, 1.5):.2f} x the same run's ekf_ref"
+        else:
+            vs = f"{e['rmse_position'] / ref_asvsf:.2f} x the kill run's asvsf"
+        print(f"  [netem] {name}: rmse {e['rmse_position']:.4f} m = {vs}; {e['poses']} poses; "
               f"latency p50 {e['latency_ms_p50']:.1f} / p99 {e['latency_ms_p99']:.1f} ms")
-        # "Keeps tracking": within twice the deployment bound. The issue's 1.5 x clean is NOT met by every
-        # filter (ASVSF suffers most from the lost frames); the ratio is printed for the record.
         if e["rmse_position"] > 2 * bound: bad.append(f"[netem] {name} rmse {e['rmse_position']:.3f} > {2 * bound}")
         if e["poses"] < int(0.25 * 10 * duration): bad.append(f"[netem] {name}: only {e['poses']} poses")
-    fe = status(s, "frontend")
-    counters = {"received": fe.get("received"), "processed": fe.get("processed"), "dropped": fe.get("dropped"), **fe.get("counters", {})}
-    print(f"  [netem] frames published {s['frames_published']}, processed {s['frames_processed']}; frontend status {counters}")
+    frames_accounted(s, "netem", ("ekf", "asvsf"))
     before, after = json.load(open(f"{out}/linkem-before.json")), json.load(open(f"{out}/linkem-after.json"))
     lost = {d: after[d]["dropped"] - before[d]["dropped"] for d in ("a_to_b", "b_to_a")}
     sent = {d: lost[d] + after[d]["forwarded"] - before[d]["forwarded"] for d in ("a_to_b", "b_to_a")}
     print(f"  [netem] link: robot->backend {lost['a_to_b']} of {sent['a_to_b']} packets dropped, backend->robot {lost['b_to_a']} of {sent['b_to_a']}")
-    if s["frames_published"] <= s["frames_processed"]: bad.append("[netem] no lost frame (published ≤ processed)")
-    if fe.get("counters", {}).get("dropped.lost_in_transit", 0) == 0: bad.append("[netem] frames lost on the link not counted on the status topic")
+    if lost["a_to_b"] < 0.05 * sent["a_to_b"]: bad.append("[netem] the link did not drop ~10 % of the packets")
 
 if bad:
     print("FAIL: " + "; ".join(bad)); sys.exit(1)

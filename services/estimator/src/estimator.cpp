@@ -44,13 +44,14 @@ void Options::load(core::ConfigNode& n) {
     if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_')) n.fail("instance", "use letters, digits and '_' (it is a topic name part)");
 }
 
-bool ResumeGuard::stale(core::TimeNs odometry_stamp_ns) {
+bool ResumeGuard::stale(core::TimeNs odometry_stamp_ns, core::TimeNs now_ns) {
   if (!active_) return false;
   if (odometry_stamp_ns + tolerance_ >= cursor_) {  // the stream continues where the checkpoint stopped
     active_ = false;
     return false;
   }
-  if (++behind_ >= limit_) {
+  if (behind_++ == 0) first_behind_ns_ = now_ns;
+  if (behind_ >= limit_ && now_ns - first_behind_ns_ >= window_) {
     active_ = false;
     return true;
   }
@@ -100,36 +101,6 @@ int Estimator::run(service::Context& ctx) {
   std::deque<core::Odometry> odom_in;
   std::deque<core::PlaceMatch> matches_in;
   GroundTruthStart gt_start;
-  transport::Subscriber<core::Odometry> odom(ctx.participant, tp::kOdometry, tp::qos::kOdometry, ctx.counters,
-                                             [&](core::Odometry&& o, const transport::SampleMeta&) {
-                                               std::lock_guard<std::mutex> lock(m);
-                                               odom_in.push_back(std::move(o));
-                                             });
-  transport::Subscriber<core::FeatureFrame> features(ctx.participant, tp::kFeatures, tp::qos::kFeatures, ctx.counters);
-  std::unique_ptr<transport::Subscriber<core::PlaceMatch>> places;
-  if (opt_.use_place_matches) {
-    places = std::make_unique<transport::Subscriber<core::PlaceMatch>>(ctx.participant, tp::kPlaceMatch, tp::qos::kPlaceMatch,
-                                                                       ctx.counters, [&](core::PlaceMatch&& pm, const transport::SampleMeta&) {
-                                                                         std::lock_guard<std::mutex> lock(m);
-                                                                         matches_in.push_back(std::move(pm));
-                                                                       });
-  }
-  std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> gt;
-  if (opt_.initial_pose_from_ground_truth) {
-    transport::SubscriberOptions so;
-    so.check_stamp_order = false;
-    gt = std::make_unique<transport::Subscriber<core::PoseWithCovarianceStamped>>(
-        ctx.participant, tp::kGroundTruth, tp::qos::kGroundTruth, nullptr,
-        [&](core::PoseWithCovarianceStamped&& p, const transport::SampleMeta&) {
-          std::lock_guard<std::mutex> lock(m);
-          gt_start.add_ground_truth(p.header.stamp_ns, p.pose2());
-        },
-        so);
-  }
-  transport::Publisher<core::PoseWithCovarianceStamped> pose_pub(ctx.participant, tp::estimator_pose(opt_.instance), tp::qos::kPose);
-  transport::Publisher<core::LandmarkArray> map_pub(ctx.participant, tp::estimator_map(opt_.instance), tp::qos::kMap);
-  transport::Publisher<core::EstimatorDiagnostics> diag_pub(ctx.participant, tp::estimator_diagnostics(opt_.instance),
-                                                            tp::qos::kDiagnostics);
   const Eigen::Matrix3d P0 = Eigen::Vector3d(opt_.initial_sigma[0] * opt_.initial_sigma[0], opt_.initial_sigma[1] * opt_.initial_sigma[1],
                                              opt_.initial_sigma[2] * opt_.initial_sigma[2])
                                  .asDiagonal();
@@ -175,6 +146,42 @@ int Estimator::run(service::Context& ctx) {
     }
   }
   if (!resumed) start_fresh();
+  // A resumed estimator reads odometry and features with the replay profiles (TRANSIENT_LOCAL): the
+  // writers' histories bring back what it missed between its checkpoint and now; what it already
+  // processed is older than its cursor and is skipped by the pipeline.
+  auto odom = std::make_unique<transport::Subscriber<core::Odometry>>(
+      ctx.participant, tp::kOdometry, resumed ? tp::qos::kOdometryReplay : tp::qos::kOdometry, ctx.counters,
+      [&](core::Odometry&& o, const transport::SampleMeta&) {
+        std::lock_guard<std::mutex> lock(m);
+        odom_in.push_back(std::move(o));
+      });
+  auto features = std::make_unique<transport::Subscriber<core::FeatureFrame>>(
+      ctx.participant, tp::kFeatures, resumed ? tp::qos::kFeaturesReplay : tp::qos::kFeatures, ctx.counters);
+  if (resumed) ctx.log->info("subscribed with the replay profiles: the odometry and features since the checkpoint are delivered again");
+  std::unique_ptr<transport::Subscriber<core::PlaceMatch>> places;
+  if (opt_.use_place_matches) {
+    places = std::make_unique<transport::Subscriber<core::PlaceMatch>>(ctx.participant, tp::kPlaceMatch, tp::qos::kPlaceMatch,
+                                                                       ctx.counters, [&](core::PlaceMatch&& pm, const transport::SampleMeta&) {
+                                                                         std::lock_guard<std::mutex> lock(m);
+                                                                         matches_in.push_back(std::move(pm));
+                                                                       });
+  }
+  std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> gt;
+  if (opt_.initial_pose_from_ground_truth) {
+    transport::SubscriberOptions so;
+    so.check_stamp_order = false;
+    gt = std::make_unique<transport::Subscriber<core::PoseWithCovarianceStamped>>(
+        ctx.participant, tp::kGroundTruth, tp::qos::kGroundTruth, nullptr,
+        [&](core::PoseWithCovarianceStamped&& p, const transport::SampleMeta&) {
+          std::lock_guard<std::mutex> lock(m);
+          gt_start.add_ground_truth(p.header.stamp_ns, p.pose2());
+        },
+        so);
+  }
+  transport::Publisher<core::PoseWithCovarianceStamped> pose_pub(ctx.participant, tp::estimator_pose(opt_.instance), tp::qos::kPose);
+  transport::Publisher<core::LandmarkArray> map_pub(ctx.participant, tp::estimator_map(opt_.instance), tp::qos::kMap);
+  transport::Publisher<core::EstimatorDiagnostics> diag_pub(ctx.participant, tp::estimator_diagnostics(opt_.instance),
+                                                            tp::qos::kDiagnostics);
 
   std::unique_ptr<checkpoint::AsyncWriter> writer;
   if (!checkpoint_dir_.empty()) {
@@ -254,10 +261,20 @@ int Estimator::run(service::Context& ctx) {
                     pipeline_->filter().num_landmarks(), r.step_time_us);
   };
 
+  std::uint64_t last_frame_index = 0;  // of the last feature frame received
+  bool have_frame_index = false;
   std::deque<core::Odometry> pre_start;  // odometry received before the ground-truth start
   std::deque<core::FeatureFrame> waiting_frames;  // frames kept until their results are published
   while (!ctx.stop.stop_requested()) {
-    auto fr = features.wait_take(std::chrono::milliseconds(20));
+    auto fr = features->wait_take(std::chrono::milliseconds(20));
+    if (fr) {
+      // The front-end numbers its frames 0, 1, 2, ...: a gap is frames that never reached this estimator
+      // (a link outage longer than the writer's history, or samples replaced in a full queue).
+      const std::uint64_t idx = fr->msg.frame_index;
+      if (have_frame_index && idx > last_frame_index + 1) ctx.counters->dropped("lost_in_transit", idx - last_frame_index - 1);
+      last_frame_index = idx;
+      have_frame_index = true;
+    }
     std::deque<core::Odometry> odo;
     std::deque<core::PlaceMatch> pms;
     {
@@ -281,12 +298,16 @@ int Estimator::run(service::Context& ctx) {
       }
     }
     if (!pipeline_->initialized()) continue;
-    if (fr && fr->msg.header.stamp_ns < start_stamp) {  // before the start: nothing to predict from
+    if (fr && resumed && fr->msg.header.stamp_ns <= start_stamp) {  // replayed, processed before the crash
+      ctx.counters->count("replay.already_processed");
+      fr.reset();
+    } else if (fr && fr->msg.header.stamp_ns < start_stamp) {  // before the start: nothing to predict from
       ctx.counters->dropped("before_start");
       fr.reset();
     }
     bool stale = false;
-    for (const auto& o : odo) stale = stale || guard.stale(o.header.stamp_ns);
+    const core::TimeNs received_ns = core::steady_now_ns();
+    for (const auto& o : odo) stale = stale || guard.stale(o.header.stamp_ns, received_ns);
     if (stale) {
       // The odometry stream restarted behind the checkpoint (another run's state directory): the
       // resumed state cannot be continued. Start over; the checkpoint files stay for inspection.

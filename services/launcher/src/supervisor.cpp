@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <iostream>
@@ -269,6 +270,15 @@ bool Supervisor::sources_done() const {
   return any;
 }
 
+void Supervisor::dump_stacks(const Child& c) const {
+  // A hung shutdown is rare and hard to reproduce: keep every thread's stack for the next person, if
+  // gdb is installed (logs/<name>.stacks.txt; bounded to 20 s).
+  if (opt_.log_dir.empty() || std::system("command -v gdb >/dev/null 2>&1") != 0) return;
+  const auto path = (fs::path(opt_.log_dir) / (c.spec.name + ".stacks.txt")).string();
+  const std::string cmd = "timeout 20 gdb -p " + std::to_string(c.pid) + " -batch -ex 'thread apply all bt' > '" + path + "' 2>&1";
+  if (std::system(cmd.c_str()) == 0) *opt_.out << "[launcher] " << c.spec.name << ": thread stacks in " << path << std::endl;
+}
+
 bool Supervisor::stop_all() {
   stopping_ = true;
   // A process that was just spawned may not have installed its signal handling yet (a SIGTERM then
@@ -291,6 +301,7 @@ bool Supervisor::stop_all() {
   for (auto& c : children_) {
     if (c.pid > 0) {
       *opt_.out << "[launcher] " << c.spec.name << " did not stop within " << dep_.stop_timeout_s << " s: SIGKILL" << std::endl;
+      dump_stacks(c);
       ::kill(c.pid, SIGKILL);
       int status = 0;
       struct rusage ru {};

@@ -47,22 +47,34 @@ TEST(GroundTruthStart, AnchorIsTheFirstOdometrySampleTheHistoryCovers) {
 TEST(ResumeGuard, OdometryContinuingTheCheckpointKeepsIt) {
   ResumeGuard g(10'000'000'000);  // cursor at 10 s
   EXPECT_TRUE(g.active());
-  EXPECT_FALSE(g.stale(12'500'000'000));  // after a 2.5 s outage: the same stream
+  EXPECT_FALSE(g.stale(12'500'000'000, 0));  // after a 2.5 s outage: the same stream
   EXPECT_FALSE(g.active());
-  for (int i = 0; i < 100; ++i) EXPECT_FALSE(g.stale(100'000'000));  // decided: never re-judged
+  for (int i = 0; i < 100; ++i) EXPECT_FALSE(g.stale(100'000'000, i * 1'000'000'000LL));  // decided: never re-judged
 }
 
 TEST(ResumeGuard, AStreamThatRestartedBehindTheCheckpointIsStale) {
   ResumeGuard g(500'000'000'000, 50);  // a checkpoint at 500 s; the drivers restarted at 0
   bool stale = false;
   int n = 0;
-  for (; n < 100 && !stale; ++n) stale = g.stale(n * 10'000'000LL);
+  // 100 Hz odometry received as it is sampled: stale after 50 samples and 3 s of the caller's clock.
+  for (; n < 1000 && !stale; ++n) stale = g.stale(n * 10'000'000LL, 7'000'000'000LL + n * 10'000'000LL);
   EXPECT_TRUE(stale);
-  EXPECT_EQ(n, 50);
+  EXPECT_EQ(n, 301);
   // Late samples a little before the cursor (reordering within the tolerance) are not stale.
   ResumeGuard h(10'000'000'000, 3);
-  EXPECT_FALSE(h.stale(9'000'000'000));
+  EXPECT_FALSE(h.stale(9'000'000'000, 0));
   EXPECT_FALSE(h.active());
+}
+
+TEST(ResumeGuard, TheReplayOfTheWritersHistoryIsNotARestartedStream) {
+  // A resumed estimator's replay reader gets 10 s of history at once: 1000 samples stamped 5-15 s,
+  // all more than the tolerance behind the cursor at 20 s, within 50 ms; then the stream at the cursor
+  // and beyond. The checkpoint is kept.
+  ResumeGuard g(20'000'000'000, 50);
+  for (int i = 0; i < 1000; ++i) EXPECT_FALSE(g.stale(5'000'000'000LL + i * 10'000'000LL, 5'000'000'000LL + i * 50'000LL));
+  EXPECT_TRUE(g.active());
+  EXPECT_FALSE(g.stale(20'010'000'000, 5'060'000'000));
+  EXPECT_FALSE(g.active());
 }
 
 }  // namespace

@@ -22,11 +22,14 @@ inline std::string estimator_diagnostics(const std::string& instance) { return "
 
 /// QoS profile names in deploy/qos.xml: "<stream>_writer" / "<stream>_reader".
 namespace qos {
-inline constexpr const char* kImage = "image";            ///< BEST_EFFORT, KEEP_LAST 2
+inline constexpr const char* kImage = "image";            ///< RELIABLE, KEEP_LAST 4 (50 ms heartbeat)
 inline constexpr const char* kCameraInfo = "camera_info";  ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1
-inline constexpr const char* kOdometry = "odometry";      ///< RELIABLE, KEEP_LAST 200
-inline constexpr const char* kFeatures = "features";      ///< RELIABLE, KEEP_LAST 50
-inline constexpr const char* kPose = "pose";              ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 10
+inline constexpr const char* kOdometry = "odometry";      ///< RELIABLE, writer TRANSIENT_LOCAL, KEEP_LAST 1000
+inline constexpr const char* kFeatures = "features";      ///< RELIABLE, writer TRANSIENT_LOCAL, KEEP_LAST 150
+/// Readers of a resumed estimator: TRANSIENT_LOCAL, so the writers' histories replay what it missed.
+inline constexpr const char* kOdometryReplay = "odometry_replay";  ///< reader profile only
+inline constexpr const char* kFeaturesReplay = "features_replay";  ///< reader profile only
+inline constexpr const char* kPose = "pose";              ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 100
 inline constexpr const char* kMap = "map";                ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1
 inline constexpr const char* kDiagnostics = "diagnostics";  ///< RELIABLE, KEEP_LAST 50
 inline constexpr const char* kPlaceMatch = "place_match";   ///< RELIABLE, KEEP_LAST 20

@@ -52,15 +52,20 @@ struct Options {
 
 /// Detects a checkpoint that belongs to another odometry stream (e.g. an old state directory reused
 /// after the robot's drivers restarted their clock): after a resume, odometry stamped more than
-/// `tolerance_ns` before the checkpoint's cursor is stale; `limit` such samples in a row, with none
-/// newer, mean the stream restarted and the checkpoint must be abandoned.
+/// `tolerance_ns` before the checkpoint's cursor is behind it; `limit` such samples, with none newer,
+/// over at least `window_ns` of the caller's clock (wall time) mean the stream restarted and the
+/// checkpoint must be abandoned. The window tells it from the replay of the odometry writer's history
+/// (the replay reader of a resumed estimator): that burst of older samples arrives within
+/// milliseconds and is followed by samples at and beyond the cursor.
 class ResumeGuard {
  public:
   ResumeGuard() = default;
-  ResumeGuard(core::TimeNs cursor_stamp_ns, int limit = 50, core::TimeNs tolerance_ns = 2'000'000'000)
-      : active_(true), cursor_(cursor_stamp_ns), limit_(limit), tolerance_(tolerance_ns) {}
-  /// Feed each odometry stamp received after the resume; true once the checkpoint is judged stale.
-  bool stale(core::TimeNs odometry_stamp_ns);
+  ResumeGuard(core::TimeNs cursor_stamp_ns, int limit = 50, core::TimeNs tolerance_ns = 2'000'000'000,
+              core::TimeNs window_ns = 3'000'000'000)
+      : active_(true), cursor_(cursor_stamp_ns), limit_(limit), tolerance_(tolerance_ns), window_(window_ns) {}
+  /// Feed each odometry stamp received after the resume with the time it was received; true once the
+  /// checkpoint is judged stale.
+  bool stale(core::TimeNs odometry_stamp_ns, core::TimeNs now_ns);
   bool active() const { return active_; }
 
  private:
@@ -68,7 +73,9 @@ class ResumeGuard {
   core::TimeNs cursor_{0};
   int limit_{50};
   core::TimeNs tolerance_{0};
+  core::TimeNs window_{0};
   int behind_{0};
+  core::TimeNs first_behind_ns_{0};
 };
 
 /// Starting at the ground truth (evaluation convention) without losing motion: the ground-truth and

@@ -80,6 +80,7 @@ class Supervisor {
   void reap(bool blocking_for_stop);
   void on_exit(Child& c, int status, const ::rusage& ru);
   std::string resolve_program(const std::string& program) const;
+  void dump_stacks(const Child& c) const;  ///< gdb backtraces of a child that would not stop
 
   Deployment dep_;
   Options opt_;
