@@ -11,4 +11,4 @@ dvslam_gtest(test_place_loop_closure SOURCES test_loop_closure.cpp LIBS dvslam::
 # issue #7 acceptance on the default world's two laps (several minutes): label accuracy
 dvslam_gtest(test_place_eval_two_laps SOURCES test_eval_two_laps.cpp LIBS nlohmann_json::nlohmann_json
   LABELS accuracy TIMEOUT 1800)
-add_dependencies(test_place_eval_two_laps dvslam_place_tool)
+add_dependencies(test_place_eval_two_laps dvslam_place_tool dvslam_vocabulary)

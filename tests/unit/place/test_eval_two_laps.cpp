@@ -1,5 +1,5 @@
-// Issue #7 acceptance on the default world (accuracy label, several minutes): a SURF vocabulary trained
-// on the other built-in world (twin_loops), then `dvslam-place eval --world office_loop` over its two
+// Issue #7 acceptance on the default world (accuracy label, ~1-2 minutes): the deployments' SURF
+// vocabulary, trained at build time on the other built-in world (twin_loops), then `dvslam-place eval --world office_loop` over its two
 // laps: no false loop (precision 1.0) at recall ≥ 0.8 of the revisits (within 1 m and 30° of an earlier
 // keyframe), and the SLAM pipeline with loop closure ends with a lower position RMSE and pose covariance
 // than without, its covariance dropping at the first closure.
@@ -31,11 +31,12 @@ std::string run(const std::string& args, int& code) {
 }
 
 TEST(PlaceEvalAccuracy, TwoLapsOfTheDefaultWorld) {
-  const std::string dir = dvslam::test::scratch_dir("place_eval_two_laps");
+  // The deployments' vocabulary (built by the dvslam_vocabulary target: twin_loops, 200 images), the
+  // one place_recognition uses: the figures below are those of the shipped configuration.
+  const std::string vocab = dvslam::test::binary_dir() + "/share/vocabulary.pb";
+  ASSERT_TRUE(std::filesystem::exists(vocab)) << vocab << " missing: build the dvslam_vocabulary target";
   int code = 0;
-  const std::string t = run("train --world twin_loops --rate 2 --max-images 400 --out " + dir + "/v.pb", code);
-  ASSERT_EQ(code, 0) << t;
-  const std::string e = run("eval --world office_loop --rate 5 --vocab " + dir + "/v.pb --filters ekf", code);  // 5 Hz: half the frames, same route
+  const std::string e = run("eval --world office_loop --rate 5 --vocab " + vocab + " --filters ekf", code);  // 5 Hz: half the frames, same route
   ASSERT_EQ(code, 0) << e;
   const auto j = nlohmann::json::parse(e);
   const auto& p = j["place"];
@@ -57,7 +58,6 @@ TEST(PlaceEvalAccuracy, TwoLapsOfTheDefaultWorld) {
   EXPECT_GT(with["reactivated_landmarks"].get<int>(), 10);
   ASSERT_TRUE(with.contains("first_closure"));
   EXPECT_LT(with["first_closure"]["ratio"].get<double>(), 0.9);
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace
