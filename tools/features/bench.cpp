@@ -75,9 +75,16 @@ struct Detector {
   bool binary{false};
 };
 
-Detector make_ours(const std::string& name, bool upright) {
+/// Ours with the library defaults (at most 1000 keypoints, 64-D), or `uncapped_extended`: every
+/// keypoint above the threshold (as the SIFT baseline, which is not capped either) with the 128-D
+/// descriptor (SurfOptions::extended), which the ratio-test matching then uses.
+Detector make_ours(const std::string& name, bool upright, bool uncapped_extended = false) {
   vision::SurfOptions o;
   o.upright = upright;
+  if (uncapped_extended) {
+    o.max_features = 0;
+    o.extended = true;
+  }
   auto surf = std::make_shared<vision::Surf>(o);
   return {name,
           [surf](const cv::Mat& im, std::vector<cv::Point2f>& pts, vision::FeatureSet* fs, cv::Mat*) {
@@ -103,6 +110,10 @@ Detector make_cv(const std::string& name, cv::Ptr<cv::Feature2D> f, bool binary)
           binary};
 }
 
+bool is_ours(const std::string& name) {
+  return name == "surf" || name == "usurf" || name == "surf128" || name == "usurf128";
+}
+
 struct Inliers {
   std::size_t matches{0}, inliers{0};
 };
@@ -124,6 +135,8 @@ int run_bench(const BenchArgs& a) {
   std::vector<Detector> dets;
   dets.push_back(make_ours("surf", false));
   dets.push_back(make_ours("usurf", true));
+  dets.push_back(make_ours("surf128", false, true));
+  dets.push_back(make_ours("usurf128", true, true));
   dets.push_back(make_cv("sift", cv::SIFT::create(), false));
   dets.push_back(make_cv("orb", cv::ORB::create(), true));
   dets.push_back(make_cv("akaze", cv::AKAZE::create(), true));
@@ -184,7 +197,7 @@ int run_bench(const BenchArgs& a) {
           det.run(L, pl, &fl, &dl);
           det.run(R, pr, &fr, &dr);
           std::vector<std::pair<int, int>> m;
-          if (det.name == "surf" || det.name == "usurf") {
+          if (is_ours(det.name)) {
             // SURF matching as specified: L2 + ratio + Laplacian-sign rejection (also reported without the sign test).
             vision::MatchOptions mo;
             mo.ratio = a.ratio;
@@ -208,7 +221,7 @@ int run_bench(const BenchArgs& a) {
         row["stereo_matches"] = acc.matches;
         row["stereo_inlier_ratio"] =
             acc.matches ? static_cast<double>(acc.inliers) / static_cast<double>(acc.matches) : 0.0;
-        if (det.name == "surf" || det.name == "usurf")
+        if (is_ours(det.name))
           row["stereo_inlier_ratio_without_sign_test"] =
               acc_nosign.matches ? static_cast<double>(acc_nosign.inliers) / static_cast<double>(acc_nosign.matches)
                                  : 0.0;

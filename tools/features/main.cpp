@@ -15,7 +15,8 @@ int main(int argc, char** argv) {
   BenchArgs b;
   auto* bench =
       app.add_subcommand("bench",
-                         "time surf, usurf, OpenCV sift, orb, akaze on the same images (one thread) and measure "
+                         "time surf, usurf (defaults: <= 1000 keypoints, 64-D), surf128, usurf128 (uncapped as SIFT, 128-D), OpenCV "
+                         "sift, orb, akaze on the same images (one thread) and measure "
                          "the stereo inlier ratio on rectified pairs; writes a JSON array");
   bench
       ->add_option(

@@ -33,19 +33,38 @@ float descriptor_distance_sq(const core::Descriptor& a, const core::Descriptor& 
 
 namespace {
 
-/// A read-only CV_32F N×64 header over the descriptors (no copy).
-cv::Mat as_mat(const FeatureSet& f) {
+/// Whether both sets carry extended (128-D) descriptors for all their features.
+bool use_extended(const FeatureSet& q, const FeatureSet& t) {
+  return !q.extended.empty() && q.extended.size() == q.descriptors.size() && !t.extended.empty() &&
+         t.extended.size() == t.descriptors.size();
+}
+
+/// A read-only CV_32F N×64 (or N×128 with `ext`) header over the descriptors (no copy).
+cv::Mat as_mat(const FeatureSet& f, bool ext) {
+  if (ext)
+    return cv::Mat(static_cast<int>(f.extended.size()), 128, CV_32F, const_cast<float*>(f.extended[0].data()));
   return cv::Mat(static_cast<int>(f.descriptors.size()), 64, CV_32F, const_cast<float*>(f.descriptors[0].data()));
 }
 
-std::vector<float> squared_norms(const FeatureSet& f) {
-  std::vector<float> n(f.descriptors.size());
+template <class D>
+std::vector<float> squared_norms(const std::vector<D>& ds) {
+  std::vector<float> n(ds.size());
   for (std::size_t i = 0; i < n.size(); ++i) {
     double s = 0;
-    for (float v : f.descriptors[i]) s += static_cast<double>(v) * v;
+    for (float v : ds[i]) s += static_cast<double>(v) * v;
     n[i] = static_cast<float>(s);
   }
   return n;
+}
+
+float extended_distance_sq(const ExtendedDescriptor& a, const ExtendedDescriptor& b) {
+  float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  for (std::size_t i = 0; i < 128; i += 8)
+    for (std::size_t j = 0; j < 8; ++j) {
+      const float d = a[i + j] - b[i + j];
+      acc[j] += d * d;
+    }
+  return ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
 }
 
 struct Best2 {
@@ -76,8 +95,10 @@ std::vector<Match> match_brute_force(const FeatureSet& query, const FeatureSet& 
   std::vector<Match> out;
   const int nq = static_cast<int>(query.descriptors.size()), nt = static_cast<int>(train.descriptors.size());
   if (nq == 0 || nt == 0) return out;
-  const cv::Mat Q = as_mat(query), T = as_mat(train);
-  const std::vector<float> qn = squared_norms(query), tn = squared_norms(train);
+  const bool ext = use_extended(query, train);
+  const cv::Mat Q = as_mat(query, ext), T = as_mat(train, ext);
+  const std::vector<float> qn = ext ? squared_norms(query.extended) : squared_norms(query.descriptors);
+  const std::vector<float> tn = ext ? squared_norms(train.extended) : squared_norms(train.descriptors);
   std::vector<Best2> qbest(static_cast<std::size_t>(nq));
   std::vector<Best2> tbest(options.mutual ? static_cast<std::size_t>(nt) : 0);
   const bool lap = options.check_laplacian && query.keypoints.size() == query.descriptors.size() &&
@@ -106,8 +127,10 @@ std::vector<Match> match_brute_force(const FeatureSet& query, const FeatureSet& 
     if (!passes(b, options)) continue;
     if (options.mutual && tbest[static_cast<std::size_t>(b.i1)].i1 != qi) continue;
     // Recompute the winner's distance exactly (the GEMM form loses a few digits for near-duplicates).
-    const float d2 = descriptor_distance_sq(query.descriptors[static_cast<std::size_t>(qi)],
-                                            train.descriptors[static_cast<std::size_t>(b.i1)]);
+    const float d2 = ext ? extended_distance_sq(query.extended[static_cast<std::size_t>(qi)],
+                                                train.extended[static_cast<std::size_t>(b.i1)])
+                         : descriptor_distance_sq(query.descriptors[static_cast<std::size_t>(qi)],
+                                                  train.descriptors[static_cast<std::size_t>(b.i1)]);
     out.push_back({qi, b.i1, std::sqrt(d2)});
   }
   return out;

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <string>
@@ -34,6 +35,8 @@ void SurfOptions::load(core::ConfigNode& n) {
   descriptor = layout == "msurf" ? Layout::kModified : Layout::kBay;
   n.get("subpixel_descriptor", subpixel_descriptor);
   n.get("interpolation_moves", interpolation_moves, core::Range{0, 5});
+  n.get("extended", extended);
+  n.get("max_peak_width", max_peak_width, core::Range{0.0, 1e6});
 }
 
 int surf_filter_size(int octave, int interval) {
@@ -181,6 +184,7 @@ struct SampleBounds {
 struct Extremum {
   double off[3]{0, 0, 0};  ///< (x, y, interval) offsets in samples / intervals, each in (−0.5, 0.5)
   double value{0};         ///< interpolated response
+  double hxx{0}, hyy{0}, hxy{0}, hss{0};  ///< second derivatives of the fit (samples, intervals)
 };
 
 /// Quadratic interpolation x̂ = −H⁻¹∇ of the response over (x, y, interval) from the 3×3×3 central
@@ -224,6 +228,10 @@ bool interpolate_extremum(const std::vector<LayerView>& layers, int nl, int& l, 
     ex.off[2] = -(a02 * gx + a12 * gy + a22 * gs) / det;
     if (std::fabs(ex.off[0]) < 0.5 && std::fabs(ex.off[1]) < 0.5 && std::fabs(ex.off[2]) < 0.5) {
       ex.value = v + 0.5 * (gx * ex.off[0] + gy * ex.off[1] + gs * ex.off[2]);
+      ex.hxx = hxx;
+      ex.hyy = hyy;
+      ex.hxy = hxy;
+      ex.hss = hss;
       return true;
     }
     if (move >= max_moves) return false;
@@ -237,6 +245,19 @@ bool interpolate_extremum(const std::vector<LayerView>& layers, int nl, int& l, 
     c = nc;
     r = nr;
   }
+}
+
+/// Width (px) of the interpolated response peak along its flattest direction: the square root of the
+/// largest eigenvalue of C = −v H⁻¹ (H the 2×2 spatial Hessian of the fit, samples), times the step.
+/// For a peak v (1 − uᵀu / 2w²) it is w; a wide peak means an uncertain position. Infinite when the
+/// spatial Hessian is not negative definite.
+double peak_width_px(const Extremum& ex, int step) {
+  const double dd = ex.hxx * ex.hyy - ex.hxy * ex.hxy;
+  if (!(dd > 0) || !(ex.hxx < 0) || !(ex.value > 0)) return std::numeric_limits<double>::infinity();
+  const double cxx = -ex.value * ex.hyy / dd, cyy = -ex.value * ex.hxx / dd, cxy = ex.value * ex.hxy / dd;
+  const double half_diff = 0.5 * (cxx - cyy);
+  const double lmax = 0.5 * (cxx + cyy) + std::sqrt(half_diff * half_diff + cxy * cxy);
+  return std::sqrt(std::max(0.0, lmax)) * step;
 }
 
 // Precomputed Gaussian weights (in units of the scale s).
@@ -309,7 +330,8 @@ inline void haar_fast(const IntegralImage& ii, int x, int y, int r, float& dx, f
   dy = static_cast<float>(static_cast<std::int32_t>(bottom - top));
 }
 
-void normalize(core::Descriptor& d) {
+template <std::size_t N>
+void normalize(std::array<float, N>& d) {
   double n2 = 0;
   for (float v : d) n2 += static_cast<double>(v) * v;
   if (n2 <= 0) return;
@@ -418,16 +440,31 @@ void describe_upright_subpixel(const IntegralImage& ii, const Keypoint& kp, core
 /// (sub-region units) centred on the keypoint, then unit L2 norm (OpenSURF's constants). [choice] The
 /// samples are symmetric about the keypoint (OpenSURF samples offsets −12..11 and centres its first
 /// Gaussian one sample off the sub-region centre).
-void accumulate_msurf(const std::array<float, 576>& DX, const std::array<float, 576>& DY, core::Descriptor& out) {
+template <bool kExtended>
+void accumulate_msurf_impl(const std::array<float, 576>& DX, const std::array<float, 576>& DY, core::Descriptor& out,
+                           ExtendedDescriptor* ext) {
   const auto& g1 = tables().msurf_g1;
   const auto& g2 = tables().msurf_g2;
   // The weights are separable and positive (Σ |w·d| = Σ w·|d|): filter each row over the 9 samples of
-  // each sub-region column first, then the columns.
-  std::array<float, 24 * 16> R{};  // [row m][qx][dx, dy, |dx|, |dy|]
+  // each sub-region column first, then the columns. 64-D: per sub-region Σdx, Σdy, Σ|dx|, Σ|dy|.
+  // Extended (Bay et al. 2008 §4.2): Σdx, Σ|dx| over the samples with dy < 0, the same with dy ≥ 0,
+  // then Σdy, Σ|dy| over dx < 0 and over dx ≥ 0; the 64-D values are their pairwise sums. The 64-D
+  // values are accumulated exactly as without it (same results).
+  constexpr int kV = kExtended ? 8 : 4;
+  // Extended: NX = dx where dy < 0 (else 0), NY = dy where dx < 0; the row filter then treats them as
+  // two more channels (elementwise selects vectorize, per-sample branches did not).
+  std::array<float, kExtended ? 576 : 1> NX{}, NY{};
+  if constexpr (kExtended)
+    for (std::size_t i = 0; i < 576; ++i) {
+      NX[i] = DY[i] < 0 ? DX[i] : 0.0f;
+      NY[i] = DX[i] < 0 ? DY[i] : 0.0f;
+    }
+  std::array<float, 24 * 4 * kV> R{};  // [row m][qx][kV sums]
   for (int m = 0; m < 24; ++m) {
     const float* dxr = DX.data() + m * 24;
     const float* dyr = DY.data() + m * 24;
     for (int qx = 0; qx < 4; ++qx) {
+      float* r = R.data() + (m * 4 + qx) * kV;
       float sx = 0, sy = 0, ax = 0, ay = 0;
       for (int b = 0; b < 9; ++b) {
         const float w = g1[static_cast<std::size_t>(b)];
@@ -437,41 +474,88 @@ void accumulate_msurf(const std::array<float, 576>& DX, const std::array<float, 
         ax += w * std::fabs(dx);
         ay += w * std::fabs(dy);
       }
-      float* r = R.data() + m * 16 + qx * 4;
       r[0] = sx;
       r[1] = sy;
       r[2] = ax;
       r[3] = ay;
+      if constexpr (kExtended) {
+        const float* nxr = NX.data() + m * 24;
+        const float* nyr = NY.data() + m * 24;
+        float tx = 0, ty = 0, bx = 0, by = 0;
+        for (int b = 0; b < 9; ++b) {
+          const float w = g1[static_cast<std::size_t>(b)];
+          const float nx = nxr[5 * qx + b], ny = nyr[5 * qx + b];
+          tx += w * nx;
+          ty += w * ny;
+          bx += w * std::fabs(nx);
+          by += w * std::fabs(ny);
+        }
+        r[4] = tx;  // Σdx over dy < 0
+        r[5] = ty;  // Σdy over dx < 0
+        r[6] = bx;  // Σ|dx| over dy < 0
+        r[7] = by;  // Σ|dy| over dx < 0
+      }
     }
   }
-  std::array<float, 64> acc{};
+  std::array<float, 16 * kV> acc{};
   for (int qy = 0; qy < 4; ++qy) {
-    float* sub = acc.data() + qy * 16;  // 4 sub-regions × 4 values
+    float* sub = acc.data() + qy * 4 * kV;  // 4 sub-regions × kV values
     for (int a = 0; a < 9; ++a) {
       const float w = g1[static_cast<std::size_t>(a)];
-      const float* r = R.data() + (5 * qy + a) * 16;
-      for (int j = 0; j < 16; ++j) sub[j] += w * r[j];
+      const float* r = R.data() + (5 * qy + a) * 4 * kV;
+      for (int j = 0; j < 4 * kV; ++j) sub[j] += w * r[j];
     }
     for (int qx = 0; qx < 4; ++qx) {
       const float w2 = g2[static_cast<std::size_t>(qy)] * g2[static_cast<std::size_t>(qx)];
-      for (int j = 0; j < 4; ++j) sub[qx * 4 + j] *= w2;
+      for (int j = 0; j < kV; ++j) sub[qx * kV + j] *= w2;
     }
   }
-  std::copy(acc.begin(), acc.end(), out.begin());
+  if constexpr (kExtended) {
+    // acc per sub-region: Σdx, Σdy, Σ|dx|, Σ|dy| (all samples: the 64-D values), then Σdx, Σdy, Σ|dx|,
+    // Σ|dy| over dy < 0 (for dx) and dx < 0 (for dy); the non-negative parts are the differences.
+    // Extended layout: [Σdx, Σ|dx|]_{dy<0}, [Σdx, Σ|dx|]_{dy≥0}, [Σdy, Σ|dy|]_{dx<0}, [Σdy, Σ|dy|]_{dx≥0}.
+    for (int q = 0; q < 16; ++q) {
+      const float* a = acc.data() + q * kV;
+      float* o = out.data() + q * 4;
+      float* e = ext->data() + q * 8;
+      for (int j = 0; j < 4; ++j) o[j] = a[j];
+      e[0] = a[4];
+      e[1] = a[6];
+      e[2] = a[0] - a[4];
+      e[3] = a[2] - a[6];
+      e[4] = a[5];
+      e[5] = a[7];
+      e[6] = a[1] - a[5];
+      e[7] = a[3] - a[7];
+    }
+    normalize(*ext);
+  } else {
+    std::copy(acc.begin(), acc.end(), out.begin());
+  }
   normalize(out);
 }
 
+void accumulate_msurf(const std::array<float, 576>& DX, const std::array<float, 576>& DY, core::Descriptor& out,
+                      ExtendedDescriptor* ext) {
+  if (ext != nullptr)
+    accumulate_msurf_impl<true>(DX, DY, out, ext);
+  else
+    accumulate_msurf_impl<false>(DX, DY, out, nullptr);
+}
+
 /// Upright M-SURF on exact sub-pixel samples (subpixel_haar_grid).
-void describe_upright_msurf(const IntegralImage& ii, const Keypoint& kp, core::Descriptor& out) {
+void describe_upright_msurf(const IntegralImage& ii, const Keypoint& kp, core::Descriptor& out,
+                            ExtendedDescriptor* ext) {
   std::array<float, 576> DX, DY;
   subpixel_haar_grid<24>(ii, kp, DX, DY);
-  accumulate_msurf(DX, DY, out);
+  accumulate_msurf(DX, DY, out, ext);
 }
 
 /// M-SURF with the samples rounded to pixels and Haar size 2·round(s) (OpenSURF's sampling): the
 /// oriented descriptor (responses rotated into the keypoint frame), or U-SURF without
 /// subpixel_descriptor.
-void describe_msurf_rounded(const IntegralImage& ii, const Keypoint& kp, bool upright, core::Descriptor& out) {
+void describe_msurf_rounded(const IntegralImage& ii, const Keypoint& kp, bool upright, core::Descriptor& out,
+                            ExtendedDescriptor* extended) {
   const double s = kp.scale;
   const int h = std::max(2, 2 * round_int(s));  // Haar size 2s, even
   const int r = h / 2;
@@ -496,7 +580,7 @@ void describe_msurf_rounded(const IntegralImage& ii, const Keypoint& kp, bool up
       DY[static_cast<std::size_t>(m * 24 + k)] = -si * dx + co * dy;
     }
   }
-  accumulate_msurf(DX, DY, out);
+  accumulate_msurf(DX, DY, out, extended);
 }
 
 void describe_one(const IntegralImage& ii, const Keypoint& kp, bool upright, core::Descriptor& out) {
@@ -684,6 +768,7 @@ Surf::Surf(SurfOptions options) : options_(options), ws_(std::make_unique<Worksp
   if (options_.grid_cols < 1 || options_.grid_rows < 1) bad("grid_cols", "grid must be at least 1×1");
   if (options_.threads < 1) bad("threads", "must be ≥ 1");
   if (options_.interpolation_moves < 0 || options_.interpolation_moves > 5) bad("interpolation_moves", "must be in [0, 5]");
+  if (!(options_.max_peak_width >= 0)) bad("max_peak_width", "must be ≥ 0");
   if (options_.threads > 1) pool_ = std::make_unique<ThreadPool>(options_.threads);
 }
 
@@ -715,6 +800,7 @@ std::vector<Keypoint> Surf::detect_on_integral() {
   const int n = options_.intervals;
   const float thr = static_cast<float>(options_.hessian_threshold);
   const int recentre = options_.interpolation_moves;
+  const double max_width = options_.max_peak_width;
   // Filter sizes of octave o; with fine_layer, octave 0 is extended down by one step of 6 to L = 3.
   auto sizes_of = [&](int o) {
     std::vector<int> s;
@@ -813,6 +899,7 @@ std::vector<Keypoint> Surf::detect_on_integral() {
           // drops what lies in octave o−1's interval (found there, with the finer sampling).
           const double L_interp = lay.L + off[2] * dL;
           if (o > 0 && L_interp < surf_filter_size(o - 1, n - 2) + 0.5 * (6 << (o - 1))) continue;
+          if (max_width > 0 && !(peak_width_px(ex, step) <= max_width)) continue;
           Keypoint kp;
           kp.x = static_cast<float>((ci + off[0]) * step);
           kp.y = static_cast<float>((ri + off[1]) * step);
@@ -842,8 +929,11 @@ void Surf::assign_orientations(const IntegralImage& ii, std::vector<Keypoint>& k
     fn(0, static_cast<int>(kps.size()));
 }
 
-void Surf::describe(const IntegralImage& ii, const std::vector<Keypoint>& kps, std::vector<core::Descriptor>& out) {
+void Surf::describe(const IntegralImage& ii, const std::vector<Keypoint>& kps, std::vector<core::Descriptor>& out,
+                    std::vector<ExtendedDescriptor>* extended) {
   out.resize(kps.size());
+  const bool ext = extended != nullptr && options_.extended && options_.descriptor == SurfOptions::Layout::kModified;
+  if (extended != nullptr) extended->resize(ext ? kps.size() : 0);
   const bool upright = options_.upright;
   const bool subpix = options_.subpixel_descriptor;
   const bool msurf = options_.descriptor == SurfOptions::Layout::kModified;
@@ -851,10 +941,11 @@ void Surf::describe(const IntegralImage& ii, const std::vector<Keypoint>& kps, s
     for (int i = a; i < b; ++i) {
       const Keypoint& kp = kps[static_cast<std::size_t>(i)];
       core::Descriptor& d = out[static_cast<std::size_t>(i)];
+      ExtendedDescriptor* e = ext ? &(*extended)[static_cast<std::size_t>(i)] : nullptr;
       if (msurf && upright && subpix)
-        describe_upright_msurf(ii, kp, d);
+        describe_upright_msurf(ii, kp, d, e);
       else if (msurf)
-        describe_msurf_rounded(ii, kp, upright, d);
+        describe_msurf_rounded(ii, kp, upright, d, e);
       else if (upright && subpix)
         describe_upright_subpixel(ii, kp, d);
       else
@@ -876,7 +967,7 @@ core::Result<FeatureSet> Surf::detect_and_describe(const cv::Mat& image) {
   if (auto st = prepare(image); !st) return st.error();
   FeatureSet fs;
   fs.keypoints = detect_on_integral();
-  describe(ii_, fs.keypoints, fs.descriptors);
+  describe(ii_, fs.keypoints, fs.descriptors, &fs.extended);
   return fs;
 }
 

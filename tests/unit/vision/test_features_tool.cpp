@@ -78,7 +78,7 @@ TEST(FeaturesTool, BenchAndFrontendJsonHaveTheDocumentedFields) {
     EXPECT_GT(r, 0.3);
     EXPECT_LE(r, 1.0);
   }
-  EXPECT_EQ(detectors, (std::set<std::string>{"surf", "usurf", "sift", "orb", "akaze"}));
+  EXPECT_EQ(detectors, (std::set<std::string>{"surf", "usurf", "surf128", "usurf128", "sift", "orb", "akaze"}));
   ASSERT_EQ(
       run("frontend --pair " + kitti("seq06_pyslam/kitti06-12.png") + " " + kitti("seq06_pyslam/kitti06-12-R.png") +
           " --calib " + kitti("seq06_pyslam/calib_from_pyslam_KITTI04-12.txt") + " --size 640x480 --frames 3 --out " +

@@ -601,35 +601,45 @@ TEST(SurfDescriptor, SubPixelUprightDescriptorIsContinuousInPosition) {
 
 TEST(SurfDescriptor, KittiStereoInlierRatioCloseToSift) {
   // The bench's stereo inlier ratio (dvslam-features bench): ratio-test matches left → right that lie
-  // within 1 px of the same row with positive disparity, on the two rectified KITTI pairs, for the
-  // default U-SURF (L2 + ratio 0.8 + Laplacian sign) and OpenCV SIFT (L2 + ratio 0.8). Measured
-  // 0.749 / 0.776 (pooled 0.89 × SIFT) with the fine layer, sub-pixel M-SURF; the paper's rounded
-  // descriptor without the fine layer gave 0.678 / 0.692 (0.80 × SIFT).
+  // within 1 px of the same row with positive disparity, on the two rectified KITTI pairs, for U-SURF
+  // (L2 + ratio 0.8 + Laplacian sign) and OpenCV SIFT (L2 + ratio 0.8, uncapped). Two U-SURF settings:
+  // - the defaults (≤ 1000 keypoints, 64-D): measured 0.749 / 0.776 (pooled 0.89 × SIFT);
+  // - uncapped as SIFT with the 128-D descriptor (the bench's usurf128): 0.802 / 0.808 with
+  //   3741 / 3166 left keypoints (SIFT 3206 / 2572), pooled 0.804 = 0.940 × SIFT's 0.856.
   const std::pair<std::string, std::string> pairs[] = {
       {kitti("seq00_slambook2/left.png"), kitti("seq00_slambook2/right.png")},
       {kitti("seq06_pyslam/kitti06-12.png"), kitti("seq06_pyslam/kitti06-12-R.png")}};
   auto inlier = [](cv::Point2f l, cv::Point2f r) { return std::fabs(l.y - r.y) <= 1.0f && l.x - r.x > 0.0f; };
-  std::size_t surf_in = 0, surf_all = 0, sift_in = 0, sift_all = 0;
+  SurfOptions wide;
+  wide.max_features = 0;
+  wide.extended = true;
+  const SurfOptions configs[] = {SurfOptions{}, wide};
+  std::size_t surf_in[2] = {0, 0}, surf_all[2] = {0, 0}, sift_in = 0, sift_all = 0;
   auto sift = cv::SIFT::create();
   for (const auto& [lf, rf] : pairs) {
     const cv::Mat L = load_gray(lf), R = load_gray(rf);
     ASSERT_FALSE(L.empty() || R.empty());
-    Surf surf;
-    auto fl = surf.detect_and_describe(L);
-    auto fr = surf.detect_and_describe(R);
-    ASSERT_TRUE(fl.ok() && fr.ok());
-    std::size_t in = 0;
-    const auto m = match_brute_force(*fl, *fr);
-    for (const auto& x : m) {
-      const auto& a = fl->keypoints[static_cast<std::size_t>(x.query)];
-      const auto& b = fr->keypoints[static_cast<std::size_t>(x.train)];
-      in += inlier({a.x, a.y}, {b.x, b.y});
+    for (int c = 0; c < 2; ++c) {
+      Surf surf(configs[c]);
+      auto fl = surf.detect_and_describe(L);
+      auto fr = surf.detect_and_describe(R);
+      ASSERT_TRUE(fl.ok() && fr.ok());
+      EXPECT_EQ(fl->extended.size(), c == 1 ? fl->size() : 0u);
+      std::size_t in = 0;
+      const auto m = match_brute_force(*fl, *fr);
+      for (const auto& x : m) {
+        const auto& a = fl->keypoints[static_cast<std::size_t>(x.query)];
+        const auto& b = fr->keypoints[static_cast<std::size_t>(x.train)];
+        in += inlier({a.x, a.y}, {b.x, b.y});
+      }
+      ASSERT_GT(m.size(), 300u);
+      const double ratio = static_cast<double>(in) / static_cast<double>(m.size());
+      EXPECT_GT(ratio, c == 0 ? 0.72 : 0.78) << lf << " config " << c;
+      surf_in[c] += in;
+      surf_all[c] += m.size();
+      std::printf("%s: usurf[%s] %zu keypoints, %zu / %zu = %.3f\n", lf.c_str(), c == 0 ? "defaults" : "uncapped, 128-D",
+                  fl->size(), in, m.size(), ratio);
     }
-    ASSERT_GT(m.size(), 300u);
-    const double ratio = static_cast<double>(in) / static_cast<double>(m.size());
-    EXPECT_GT(ratio, 0.72) << lf;
-    surf_in += in;
-    surf_all += m.size();
     std::vector<cv::KeyPoint> kl, kr;
     cv::Mat dl, dr;
     sift->detectAndCompute(L, cv::noArray(), kl, dl);
@@ -641,19 +651,101 @@ TEST(SurfDescriptor, KittiStereoInlierRatioCloseToSift) {
         ++sift_all;
         sift_in += inlier(kl[static_cast<std::size_t>(k[0].queryIdx)].pt, kr[static_cast<std::size_t>(k[0].trainIdx)].pt);
       }
-    std::printf("%s: usurf %zu / %zu = %.3f\n", lf.c_str(), in, m.size(), ratio);
   }
-  const double ours = static_cast<double>(surf_in) / static_cast<double>(surf_all);
   const double theirs = static_cast<double>(sift_in) / static_cast<double>(sift_all);
-  std::printf("pooled stereo inlier ratio: usurf %.3f, sift %.3f, ratio %.3f\n", ours, theirs, ours / theirs);
-  EXPECT_GT(ours / theirs, 0.84);
+  const double ours_default = static_cast<double>(surf_in[0]) / static_cast<double>(surf_all[0]);
+  const double ours_wide = static_cast<double>(surf_in[1]) / static_cast<double>(surf_all[1]);
+  std::printf("pooled stereo inlier ratio: sift %.3f; usurf defaults %.3f (%.3f x sift), uncapped 128-D %.3f (%.3f x sift)\n",
+              theirs, ours_default, ours_default / theirs, ours_wide, ours_wide / theirs);
+  EXPECT_GT(ours_default / theirs, 0.84);
+  EXPECT_GT(ours_wide / theirs, 0.92);
+}
+
+TEST(SurfDescriptor, ExtendedDescriptorSplitsTheSumsBySign) {
+  // The 128-D descriptor (Bay et al. 2008 §4.2) holds per sub-region Σdx, Σ|dx| for dy < 0 and dy ≥ 0,
+  // then Σdy, Σ|dy| for dx < 0 and dx ≥ 0: its pairwise sums are the 64-D values (Σdx, Σdy, Σ|dx|,
+  // Σ|dy|), so the 64-D descriptors are those computed without it, up to the norm.
+  const cv::Mat im = load_gray(kitti("seq06_pyslam/kitti06-12.png"));
+  ASSERT_FALSE(im.empty());
+  for (bool upright : {true, false}) {
+    SurfOptions o;
+    o.upright = upright;
+    o.max_features = 200;
+    Surf plain(o);
+    o.extended = true;
+    Surf ext(o);
+    auto a = plain.detect_and_describe(im);
+    auto b = ext.detect_and_describe(im);
+    ASSERT_TRUE(a.ok() && b.ok());
+    ASSERT_EQ(a->size(), b->size());
+    EXPECT_TRUE(a->extended.empty());
+    ASSERT_EQ(b->extended.size(), b->size());
+    for (std::size_t i = 0; i < a->size(); ++i) {
+      double n2 = 0, sum_abs_neg = 0;
+      for (float v : b->extended[i]) n2 += static_cast<double>(v) * v;
+      EXPECT_NEAR(n2, 1.0, 1e-4);
+      core::Descriptor folded;
+      for (int q = 0; q < 16; ++q) {
+        const float* e = b->extended[i].data() + q * 8;
+        folded[static_cast<std::size_t>(q * 4 + 0)] = e[0] + e[2];
+        folded[static_cast<std::size_t>(q * 4 + 1)] = e[4] + e[6];
+        folded[static_cast<std::size_t>(q * 4 + 2)] = e[1] + e[3];
+        folded[static_cast<std::size_t>(q * 4 + 3)] = e[5] + e[7];
+        // |Σ d| ≤ Σ |d| within each half.
+        for (int j : {0, 2, 4, 6}) EXPECT_LE(std::fabs(e[j]), e[j + 1] + 1e-6f);
+        sum_abs_neg += std::min(0.0f, e[1]) + std::min(0.0f, e[3]) + std::min(0.0f, e[5]) + std::min(0.0f, e[7]);
+      }
+      EXPECT_GT(sum_abs_neg, -1e-5);  // Σ|·| parts are non-negative (up to rounding)
+      double fn = 0;
+      for (float v : folded) fn += static_cast<double>(v) * v;
+      fn = std::sqrt(fn);
+      ASSERT_GT(fn, 0);
+      for (std::size_t j = 0; j < 64; ++j) {
+        EXPECT_NEAR(folded[j] / fn, a->descriptors[i][j], 1e-4) << i << "," << j;
+        EXPECT_NEAR(b->descriptors[i][j], a->descriptors[i][j], 1e-5) << i << "," << j;
+      }
+    }
+    // Matching uses the 128-D descriptors when both sets have them: the reported distance is theirs.
+    const auto m = match_brute_force(*b, *b);
+    ASSERT_FALSE(m.empty());
+    for (const auto& x : m) {
+      EXPECT_EQ(x.query, x.train);
+      EXPECT_NEAR(x.distance, 0.0f, 1e-3f);
+    }
+    FeatureSet half = *b;
+    half.extended.clear();  // one set without: the 64-D descriptors are compared
+    const auto m64 = match_brute_force(*b, half, MatchOptions{});
+    const auto m64ref = match_brute_force(*a, *a, MatchOptions{});
+    EXPECT_EQ(m64.size(), m64ref.size());
+  }
+}
+
+TEST(SurfDetector, MaxPeakWidthDropsPoorlyLocalizedLargeBlobs) {
+  // A Gaussian blob's det-of-Hessian peak is about as wide as the blob: with max_peak_width = 4 px a
+  // σ = 2 blob is kept and a σ = 12 blob (its peak ~σ wide) is dropped; 0 keeps both.
+  SurfOptions o;
+  o.hessian_threshold = 5;
+  o.octaves = 5;
+  for (double sigma : {2.0, 12.0}) {
+    const int S = std::max(128, static_cast<int>(sigma * 30));
+    const cv::Mat im = gaussian_blob(S, S, S / 2 + 0.3, S / 2 - 0.2, sigma, 20, 200.0);
+    for (double w : {0.0, 4.0}) {
+      o.max_peak_width = w;
+      Surf surf(o);
+      auto kps = surf.detect(im);
+      ASSERT_TRUE(kps.ok());
+      bool found = false;
+      for (const auto& k : *kps) found |= std::hypot(k.x - (S / 2 + 0.3), k.y - (S / 2 - 0.2)) < 1.0;
+      EXPECT_EQ(found, w == 0.0 || sigma < 5) << "sigma " << sigma << " max_peak_width " << w;
+    }
+  }
 }
 
 TEST(SurfOptions, LoadsFromYamlAndRejectsBadValues) {
   auto n = core::ConfigNode::from_string(
       "hessian_threshold: 50\noctaves: 3\nintervals: 4\ninitial_step: 2\nmax_features: 500\n"
       "grid_cols: 4\ngrid_rows: 3\nupright: false\nthreads: 2\ndescriptor: bay\nsubpixel_descriptor: false\n"
-      "fine_layer: false\ninterpolation_moves: 2\n");
+      "fine_layer: false\ninterpolation_moves: 2\nextended: true\nmax_peak_width: 3.5\n");
   SurfOptions o;
   o.load(n);
   n.finish();
@@ -667,6 +759,8 @@ TEST(SurfOptions, LoadsFromYamlAndRejectsBadValues) {
   EXPECT_FALSE(o.subpixel_descriptor);
   EXPECT_FALSE(o.fine_layer);
   EXPECT_EQ(o.interpolation_moves, 2);
+  EXPECT_TRUE(o.extended);
+  EXPECT_EQ(o.max_peak_width, 3.5);
   auto bad_layout = core::ConfigNode::from_string("descriptor: sift\n", "surf.yaml");
   SurfOptions bl;
   EXPECT_THROW(bl.load(bad_layout), core::ConfigError);

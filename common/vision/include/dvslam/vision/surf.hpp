@@ -24,6 +24,17 @@
 ///   interpolation of the integral image, SurfOptions::subpixel_descriptor); the paper, OpenSURF and
 ///   the oriented descriptor here round sample positions and sizes to pixels, which at s ≈ 1.2…2
 ///   makes the 1.2-px sample spacing irregular and the descriptor jump with the sub-pixel position.
+/// - optional extended 128-D descriptor (paper §4.2, OpenCV `extended`; SurfOptions::extended), from
+///   the same samples and weights as the 64-D one.
+/// - KITTI stereo inlier ratio (the bench's 1-px row test): the remaining gap to SIFT is mostly
+///   localization, not matching. Of the off-row U-SURF matches on the two pairs ~55 % lie 1–2 px off
+///   the row, and the pairs' rectification itself leaves a position-dependent row offset of −0.6…+1.0 px
+///   (SIFT matches, 4 × 4 image grid; mean +0.2 px). Coarser keypoints are less precise in absolute px
+///   (|Δy| rms 0.8 px in octave 0, 1.2–1.4 px in octaves 1–2): refining their position on the step-1
+///   response (box filter of the same size) did not reduce it, nor did a 5×5×3 least-squares fit
+///   instead of the 3×3×3 one (it rejected most sharp fine-scale peaks), nor suppressing coarse
+///   points that have a finer keypoint within s. Weaker keypoints are no worse: uncapped (all above
+///   the threshold, as the SIFT baseline) gave 0.787/0.789 vs 0.749/0.776 at 1000.
 /// - thresholds are in units of the det of the L²-normalized responses on 0..255 intensities (as
 ///   OpenSURF, whose 0.0004 on [0,1] images is 26 here). OpenCV normalizes each lobe by its own area
 ///   l(2l−1) instead of L², so its det is (9l/(2l−1))² ≈ 20…29 × ours: its hessianThreshold 400 ≈
@@ -33,6 +44,7 @@
 ///   not overlap).
 #include <opencv2/core.hpp>
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -70,6 +82,22 @@ struct SurfOptions {
   /// Re-centre the quadratic fit on the neighbouring sample up to this many times while an offset
   /// is ≥ 0.5 (0 = drop such points, as the paper).
   int interpolation_moves{0};
+  /// Also compute the extended 128-D descriptor (Bay et al. 2008 §4.2, OpenCV's `extended`) into
+  /// FeatureSet::extended; M-SURF layout only (ignored with kBay). The 64-D descriptors are unchanged
+  /// (their values are the pairwise sums of the 128-D ones). More distinctive: on the two KITTI pairs,
+  /// uncapped, the stereo inlier ratio rose from 0.787/0.789 to 0.802/0.808 (seq 00/06) with fewer,
+  /// better ratio-test matches (2034/1785 → 1932/1654). Off by default: the front-end, the tracker, the
+  /// place database and FLANN use the 64-D descriptors only; match_brute_force uses the 128-D ones
+  /// when both sets have them.
+  bool extended{false};
+  /// [choice, off by default] Drop keypoints whose interpolated response peak is wider than this (px)
+  /// along its flattest direction (√ of the largest eigenvalue of −v H⁻¹ from the 3×3×3 fit, H the
+  /// spatial Hessian): a localization-uncertainty test (0 = off). It keeps the well-localized points
+  /// and in practice removes most of octaves ≥ 1 (their peaks are several px wide), i.e. it trades
+  /// scale range for position accuracy: on the KITTI pairs (uncapped, extended) 4 px raised the stereo
+  /// inlier ratio from 0.802/0.808 to 0.817/0.838 and dropped every octave-2/3 point (3741 → 3465
+  /// keypoints on seq 00). Relative to the scale (width / s) it did not help.
+  double max_peak_width{0.0};
   int threads{1};  ///< 1 = single-threaded; > 1 owns a thread pool of that size
 
   /// Reads the keys above (snake_case names); throws core::ConfigError for bad values.
@@ -86,10 +114,17 @@ struct Keypoint {
   std::uint8_t octave{0};
 };
 
+/// The extended SURF descriptor (Bay et al. 2008 §4.2): per sub-region Σdx, Σ|dx| split by the sign
+/// of dy and Σdy, Σ|dy| split by the sign of dx; unit L2 norm.
+using ExtendedDescriptor = std::array<float, 128>;
+
 /// Keypoints with their descriptors (same order; descriptors have unit L2 norm).
 struct FeatureSet {
   std::vector<Keypoint> keypoints;
   std::vector<core::Descriptor> descriptors;
+  /// Empty unless SurfOptions::extended: the 128-D descriptors (same order), which
+  /// match_brute_force uses instead of the 64-D ones when both sets have them.
+  std::vector<ExtendedDescriptor> extended;
   std::size_t size() const { return keypoints.size(); }
   bool empty() const { return keypoints.empty(); }
 };
@@ -140,7 +175,8 @@ class Surf {
   /// computed with describe() on integral().
   core::Result<std::vector<Keypoint>> detect(const cv::Mat& image);
   /// Descriptors for keypoints on an integral image (uses each keypoint's orientation unless upright).
-  void describe(const IntegralImage& ii, const std::vector<Keypoint>& kps, std::vector<core::Descriptor>& out);
+  void describe(const IntegralImage& ii, const std::vector<Keypoint>& kps, std::vector<core::Descriptor>& out,
+                std::vector<ExtendedDescriptor>* extended = nullptr);
   /// Assign the dominant orientation to each keypoint (§7): what detect() does when !upright.
   void assign_orientations(const IntegralImage& ii, std::vector<Keypoint>& kps);
 
