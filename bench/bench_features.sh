@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Feature benchmarks on the shared real data (single-threaded: SURF threads = 1, cv::setNumThreads(0)):
-#  - out/bench/features.json: surf, usurf (ours) vs OpenCV sift, orb, akaze on EuRoC 752×480 frames and
-#    the KITTI pairs: median ms per image, keypoints, stereo inlier ratio on the rectified KITTI pairs,
-#    speed-up and inlier ratio relative to SIFT measured in the same run.
+#  - out/bench/features.json: surf, usurf (ours, library defaults: <= 1000 keypoints, 64-D), surf128,
+#    usurf128 (ours uncapped as the SIFT baseline, 128-D extended descriptor) vs OpenCV sift, orb, akaze
+#    on EuRoC 752×480 frames and the KITTI pairs: median ms per image, keypoints, stereo inlier ratio on
+#    the rectified KITTI pairs, speed-up and inlier ratio relative to SIFT measured in the same run.
 #  - out/bench/frontend.json: per-frame cost of the full stereo front-end (rectify, SURF on both images,
 #    stereo + triangulation, tracking) on a KITTI pair scaled/cropped to 640×480 and on the EuRoC
 #    stereo sequence (752×480, rectified per frame), and on consecutive rendered 640×480 frames of the
