@@ -13,11 +13,11 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
 
   BenchArgs b;
-  auto* bench =
-      app.add_subcommand("bench",
-                         "time surf, usurf (defaults: <= 1000 keypoints, 64-D), surf128, usurf128 (uncapped as SIFT, 128-D), OpenCV "
-                         "sift, orb, akaze on the same images (one thread) and measure "
-                         "the stereo inlier ratio on rectified pairs; writes a JSON array");
+  auto* bench = app.add_subcommand(
+      "bench",
+      "time surf, usurf (defaults: <= 1000 keypoints, 64-D), surf128, usurf128 (uncapped as SIFT, 128-D), OpenCV "
+      "sift, orb, akaze on the same images (one thread) and measure the stereo inlier ratio on rectified pairs; "
+      "writes a JSON array");
   bench
       ->add_option(
           "--images", b.image_dirs,

@@ -41,8 +41,7 @@ bool use_extended(const FeatureSet& q, const FeatureSet& t) {
 
 /// A read-only CV_32F N×64 (or N×128 with `ext`) header over the descriptors (no copy).
 cv::Mat as_mat(const FeatureSet& f, bool ext) {
-  if (ext)
-    return cv::Mat(static_cast<int>(f.extended.size()), 128, CV_32F, const_cast<float*>(f.extended[0].data()));
+  if (ext) return cv::Mat(static_cast<int>(f.extended.size()), 128, CV_32F, const_cast<float*>(f.extended[0].data()));
   return cv::Mat(static_cast<int>(f.descriptors.size()), 64, CV_32F, const_cast<float*>(f.descriptors[0].data()));
 }
 

@@ -184,7 +184,8 @@ struct SampleBounds {
 struct Extremum {
   double off[3]{0, 0, 0};  ///< (x, y, interval) offsets in samples / intervals, each in (−0.5, 0.5)
   double value{0};         ///< interpolated response
-  double hxx{0}, hyy{0}, hxy{0}, hss{0};  ///< second derivatives of the fit (samples, intervals)
+  /// Second derivatives of the fit (samples, intervals).
+  double hxx{0}, hyy{0}, hxy{0}, hss{0};
 };
 
 /// Quadratic interpolation x̂ = −H⁻¹∇ of the response over (x, y, interval) from the 3×3×3 central

@@ -637,8 +637,8 @@ TEST(SurfDescriptor, KittiStereoInlierRatioCloseToSift) {
       EXPECT_GT(ratio, c == 0 ? 0.72 : 0.78) << lf << " config " << c;
       surf_in[c] += in;
       surf_all[c] += m.size();
-      std::printf("%s: usurf[%s] %zu keypoints, %zu / %zu = %.3f\n", lf.c_str(), c == 0 ? "defaults" : "uncapped, 128-D",
-                  fl->size(), in, m.size(), ratio);
+      std::printf("%s: usurf[%s] %zu keypoints, %zu / %zu = %.3f\n", lf.c_str(),
+                  c == 0 ? "defaults" : "uncapped, 128-D", fl->size(), in, m.size(), ratio);
     }
     std::vector<cv::KeyPoint> kl, kr;
     cv::Mat dl, dr;
@@ -655,7 +655,7 @@ TEST(SurfDescriptor, KittiStereoInlierRatioCloseToSift) {
   const double theirs = static_cast<double>(sift_in) / static_cast<double>(sift_all);
   const double ours_default = static_cast<double>(surf_in[0]) / static_cast<double>(surf_all[0]);
   const double ours_wide = static_cast<double>(surf_in[1]) / static_cast<double>(surf_all[1]);
-  std::printf("pooled stereo inlier ratio: sift %.3f; usurf defaults %.3f (%.3f x sift), uncapped 128-D %.3f (%.3f x sift)\n",
+  std::printf("pooled stereo inlier ratio: sift %.3f; usurf defaults %.3f (%.3f x sift), 128-D %.3f (%.3f x sift)\n",
               theirs, ours_default, ours_default / theirs, ours_wide, ours_wide / theirs);
   EXPECT_GT(ours_default / theirs, 0.84);
   EXPECT_GT(ours_wide / theirs, 0.92);
