@@ -14,7 +14,7 @@ ROOT="$HERE/.."
 OUT_DIR="${DVSLAM_OUT_DIR:-$ROOT/out}"
 FUZZ_BUILD="${DVSLAM_FUZZ_BUILD_DIR:-$ROOT/build-fuzz}"
 SECONDS_PER_TARGET="${DVSLAM_FUZZ_SECONDS:-60}"
-TARGETS="${DVSLAM_FUZZ_TARGETS:-wire config persist_file checkpoint place datasets}"
+TARGETS="${DVSLAM_FUZZ_TARGETS:-wire config persist_file checkpoint place datasets place_store}"
 JOBS="${DVSLAM_JOBS:-2}"
 if [[ "${DVSLAM_SKIP_FUZZ:-0}" == 1 ]]; then echo "bench_fuzz: skipped (DVSLAM_SKIP_FUZZ=1)" >&2; exit 0; fi
 command -v clang++ >/dev/null || { echo "bench_fuzz: clang++ not found (./dvslam deps installs clang and libfuzzer-14-dev)" >&2; exit 1; }

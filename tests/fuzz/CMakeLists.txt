@@ -24,8 +24,8 @@ function(dvslam_fuzz_library name)
 endfunction()
 dvslam_fuzz_library(dvslam_fuzz_common SOURCES fuzz_common.cpp)
 dvslam_fuzz_library(dvslam_fuzz_wire SOURCES target_wire.cpp LIBS dvslam_fuzz_common dvslam::transport)
-dvslam_fuzz_library(dvslam_fuzz_files SOURCES target_files.cpp
-  LIBS dvslam_fuzz_common dvslam::checkpoint dvslam::persist dvslam::estimation dvslam::place)
+dvslam_fuzz_library(dvslam_fuzz_files SOURCES target_files.cpp target_place_store.cpp
+  LIBS dvslam_fuzz_common dvslam::checkpoint dvslam::persist dvslam::estimation dvslam::place dvslam::proto)
 dvslam_fuzz_library(dvslam_fuzz_datasets SOURCES target_datasets.cpp LIBS dvslam_fuzz_common dvslam::datasets dvslam::datasets_mrclam)
 dvslam_fuzz_library(dvslam_fuzz_config SOURCES target_config.cpp
   LIBS dvslam_fuzz_common dvslam::estimation dvslam::datasets_mrclam dvslam::place dvslam::sim dvslam::sim_paper
@@ -38,13 +38,14 @@ dvslam_gtest(test_fuzz_decoders SOURCES test_fuzz_decoders.cpp LIBS dvslam_fuzz_
 dvslam_executable(dvslam_fuzz_seeds OUTPUT dvslam-fuzz-seeds SOURCES make_seeds.cpp LIBS dvslam_fuzz_targets CLI11::CLI11)
 
 if(DVSLAM_BUILD_FUZZERS)
-  set(DVSLAM_FUZZ_TARGETS wire config persist_file checkpoint place datasets)
+  set(DVSLAM_FUZZ_TARGETS wire config persist_file checkpoint place datasets place_store)
   set(lib_wire dvslam_fuzz_wire)
   set(lib_config dvslam_fuzz_config)
   set(lib_persist_file dvslam_fuzz_files)
   set(lib_checkpoint dvslam_fuzz_files)
   set(lib_place dvslam_fuzz_files)
   set(lib_datasets dvslam_fuzz_datasets)
+  set(lib_place_store dvslam_fuzz_files)
   foreach(t IN LISTS DVSLAM_FUZZ_TARGETS)
     dvslam_executable(fuzz_${t} OUTPUT fuzz_${t} SOURCES fuzz_main.cpp LIBS ${lib_${t}} dvslam_fuzz_common)
     target_include_directories(fuzz_${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -42,5 +42,6 @@ Seeds seeds_wire();
 Seeds seeds_config();
 Seeds seeds_files(const std::string& target);  // persist_file, checkpoint, place
 Seeds seeds_datasets();
+Seeds seeds_place_store();
 
 }  // namespace dvslam::fuzz::detail

@@ -1,4 +1,5 @@
 #include "fuzz_common.hpp"
+#include "place_fixtures.hpp"
 
 #include <google/protobuf/stubs/logging.h>
 
@@ -19,10 +20,8 @@
 namespace dvslam::fuzz {
 using namespace detail;
 
-namespace {
+namespace detail {
 
-// ------------------------------------------------------------------------------------------- place
-/// A tiny deterministic vocabulary (k = 3, L = 2) shared by the place targets and their seeds.
 std::shared_ptr<const place::Vocabulary> tiny_vocabulary() {
   static const auto v = [] {
     std::mt19937 rng(7);
@@ -43,14 +42,14 @@ std::shared_ptr<const place::Vocabulary> tiny_vocabulary() {
   return v;
 }
 
-core::FeatureFrame place_frame(std::uint32_t seed) {
+core::FeatureFrame place_frame(std::uint32_t seed, int features) {
   test::SampleFactory f(seed);
-  auto fr = f.feature_frame(12);
+  auto fr = f.feature_frame(features);
   for (std::size_t i = 0; i < fr.features.size(); ++i) fr.features[i].descriptor = f.descriptor();
   return fr;
 }
 
-}  // namespace
+}  // namespace detail
 
 int persist_file(const std::uint8_t* data, std::size_t size) {
   const std::string path = write_temp("file.bin", bytes_of(data, size));

@@ -38,6 +38,12 @@ int place(const std::uint8_t* data, std::size_t size);
 /// Text files → the dataset readers (EuRoC ground truth and sensor.yaml, KITTI calib/poses/times, TUM,
 /// odometry and pose CSV, MRCLAM tables). Byte 0 selects the reader.
 int datasets(const std::uint8_t* data, std::size_t size);
+/// A place database state folder → place::PlaceStore::open (snapshot + journal recovery), then a query,
+/// an append and a re-open that must recover it. Byte 0: bits 0-3 = which of snapshot a, journal a,
+/// snapshot b, journal b exist; bit 4 = rewrite the records' CRCs (so mutations get past the checksums);
+/// bit 5 = a stale compaction temporary; bits 6-7 = the sequence numbers of a and b ((1, 2), (1, 3),
+/// (2, 1), (1, 10^18 - 1)). Then each present file in that order as u32 LE length | bytes.
+int place_store(const std::uint8_t* data, std::size_t size);
 
 struct Target {
   const char* name;

@@ -4,7 +4,7 @@
 // numeric edge values (NaN, ±inf, huge, 0xffffffff lengths) and, for text formats, hostile tokens.
 // Each input must give a clean error or a valid result (targets.hpp); a breach is reported with the
 // input saved for replay (`fuzz_<target> <file>` or this test).
-// DVSLAM_FUZZ_ITERATIONS overrides the number of mutations per target.
+// DVSLAM_FUZZ_ITERATIONS overrides the number of mutations per target (place_store runs a fifth of them).
 #include <gtest/gtest.h>
 
 #include <iostream>
@@ -178,7 +178,9 @@ TEST_P(FuzzDecoders, CorpusAndSeededMutationsGiveCleanErrorsOrValidResults) {
     }
   }
   const auto accepted_before = fuzz::accepted_inputs();
-  const int n = iterations();
+  // place_store writes a state folder, opens, appends and re-opens a store per input (≈ 0.5 ms of CPU,
+  // ~10× the other targets): a fifth of the mutations keeps its share at about a second.
+  const int n = name == "place_store" ? iterations() / 5 : iterations();
   for (int i = 0; i < n; ++i) {
     // Mostly mutate a seed; sometimes mutate the previous mutant further (deeper changes).
     static thread_local std::string last;
@@ -195,5 +197,5 @@ TEST_P(FuzzDecoders, CorpusAndSeededMutationsGiveCleanErrorsOrValidResults) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Targets, FuzzDecoders,
-                         ::testing::Values("wire", "config", "persist_file", "checkpoint", "place", "datasets"),
+                         ::testing::Values("wire", "config", "persist_file", "checkpoint", "place", "datasets", "place_store"),
                          [](const auto& param_info) { return param_info.param; });

@@ -25,6 +25,8 @@ constexpr char kSnapshotMagic[8] = {'D', 'V', 'S', 'L', 'A', 'M', 'S', '1'};
 constexpr char kJournalMagic[8] = {'D', 'V', 'S', 'L', 'A', 'M', 'J', '1'};
 constexpr const char* kSnapshotExt = ".snapshot";
 constexpr const char* kJournalExt = ".journal";
+/// The largest sequence number parse_name reads back (18 digits): a compaction must not go beyond it.
+constexpr std::uint64_t kMaxSequence = 999'999'999'999'999'999ull;
 
 core::Error io_error(const std::string& what, const std::string& path) {
   return core::make_error("io", what + " '" + path + "': " + std::strerror(errno));
@@ -552,6 +554,9 @@ bool PlaceStore::wants_compaction() const {
 
 core::Status PlaceStore::begin_compaction(const PlaceDatabase& db) {
   if (compacting()) return core::Ok{};
+  if (sequence_ >= kMaxSequence)  // snapshot seq+1 would be a file that open() never reads: data loss
+    return core::make_error("invalid", "place store: sequence numbers exhausted in " + opt_.dir + " (a file numbered " +
+                                           std::to_string(sequence_) + ")");
   const std::uint64_t seq = sequence_ + 1;
   snap_tmp_ = snapshot_path(seq) + ".tmp." + std::to_string(::getpid());
   snap_fd_ = ::open(snap_tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
