@@ -97,8 +97,13 @@ netns_setup_tun() {
   ip -n "$NS_ROBOT" addr add "$ROBOT_IP/24" dev "$VETH_R"
   ip -n "$NS_BACKEND" addr add "$BACKEND_IP/24" dev "$VETH_B"
   for ns in "$NS_ROBOT" "$NS_BACKEND"; do ip -n "$ns" link set lo up; done
-  ip -n "$NS_ROBOT" link set "$VETH_R" up multicast on
-  ip -n "$NS_BACKEND" link set "$VETH_B" up multicast on
+  # A TUN device queues the packets the relay has not read yet (default 500). A reliable writer's
+  # repair of a large backlog (DVSLAM_FAULTS_FRONTEND=robot: the replay of 15 s of feature frames to
+  # a restarted estimator) is thousands of 1400-byte fragments, which overflow it whenever the relay
+  # is not scheduled within the burst; DVSLAM_TUN_TXQUEUELEN=20000 removes those extra losses.
+  local qlen="${DVSLAM_TUN_TXQUEUELEN:-500}"
+  ip -n "$NS_ROBOT" link set "$VETH_R" up multicast on txqueuelen "$qlen"
+  ip -n "$NS_BACKEND" link set "$VETH_B" up multicast on txqueuelen "$qlen"
   ip -n "$NS_ROBOT" route add 224.0.0.0/4 dev "$VETH_R"
   ip -n "$NS_BACKEND" route add 224.0.0.0/4 dev "$VETH_B"
   mkfifo "$LINKEM_CONTROL"

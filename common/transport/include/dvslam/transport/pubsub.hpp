@@ -59,6 +59,12 @@ class RawWriter {
     }
   }
   ~RawWriter() {
+    // Empty the history in one call first: Fast DDS 2.9's deinit releases a deep history (odometry:
+    // 1000 samples) one sample at a time while the periodic heartbeat computes gaps over the holes it
+    // leaves under the same lock; with readers across a slow link a service's shutdown took > 10 s
+    // (stacks: RTPSWriter::release_change vs StatefulWriter::add_gaps_for_holes_in_history_).
+    std::size_t removed = 0;
+    writer_->clear_history(&removed);
     participant_.publisher()->delete_datawriter(writer_);
     participant_.release_topic(topic_);
   }
