@@ -5,6 +5,10 @@ service: {name: place}
 place_recognition:
   vocabulary: ../../build/share/vocabulary.pb
   keyframe_every: 5
+  # Memory management on repeated routes: a keyframe candidate is not added when a query since the
+  # previous candidate verified a match (the place is already in the database); counted as
+  # keyframes.skipped_revisit. The database grows with the area covered, not with the laps driven.
+  skip_revisit_keyframes: true
   # Persistent state: a snapshot of the database plus a journal of every keyframe added since
   # (common/place store.hpp). A relative state_dir lies inside the run's state folder $DVSLAM_STATE_DIR,
   # which dvslam-launch sets to <--out folder>/state (emptied at launch unless --resume; --state-dir

@@ -39,9 +39,10 @@ double yaw_difference(const core::Pose2& a, const core::Pose2& b) {
 }
 
 PlaceEvaluator::PlaceEvaluator(std::shared_ptr<const Vocabulary> vocabulary, PlaceDatabaseOptions db_options,
-                               int keyframe_every, RevisitOptions revisit)
+                               int keyframe_every, RevisitOptions revisit, bool skip_revisit)
     : db_(std::move(vocabulary), std::move(db_options)),
       keyframe_every_(std::max(1, keyframe_every)),
+      skip_revisit_(skip_revisit),
       revisit_(revisit) {}
 
 bool PlaceEvaluator::within(const core::Pose2& a, const core::Pose2& b) const {
@@ -64,7 +65,7 @@ std::optional<core::PlaceMatch> PlaceEvaluator::on_frame(const core::FeatureFram
   const std::size_t N = kf_truth_.size();
   for (std::size_t id = 0; id < N; ++id) {
     const KeyframeTruth& k = kf_truth_[id];
-    if (N - id < static_cast<std::size_t>(o.min_keyframe_gap)) break;  // later ones are newer still
+    if (candidates_ - k.seq < static_cast<std::size_t>(o.min_keyframe_gap)) break;  // later ones are newer still
     if (frame.header.stamp_ns - k.stamp_ns < min_gap_ns) continue;
     if (o.min_travel_m > 0 && path_length_ - k.path_length < o.min_travel_m) continue;
     if (within(truth, k.pose)) {
@@ -95,9 +96,13 @@ std::optional<core::PlaceMatch> PlaceEvaluator::on_frame(const core::FeatureFram
         break;
       }
   }
+  if (q.match) matched_since_candidate_ = true;
   if (frames_ % static_cast<std::size_t>(keyframe_every_) == 0) {
-    if (db_.add_keyframe(frame, estimate, landmark_ids))
-      kf_truth_.push_back({truth, frame.header.stamp_ns, path_length_});
+    const bool skip = skip_revisit_ && matched_since_candidate_ && db_.skip_keyframe(frame);
+    matched_since_candidate_ = false;
+    const bool added = !skip && db_.add_keyframe(frame, estimate, landmark_ids).ok();
+    if (added) kf_truth_.push_back({truth, frame.header.stamp_ns, path_length_, candidates_});
+    if (skip || added) ++candidates_;
   }
   ++frames_;
   records_.push_back(r);
@@ -290,7 +295,7 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
       return core::make_error("config", e.what());
     }
   }
-  PlaceEvaluator ev(vocab, dbo, o.keyframe_every, o.revisit);
+  PlaceEvaluator ev(vocab, dbo, o.keyframe_every, o.revisit, o.skip_revisit_keyframes);
   std::shared_ptr<const sim::World> world;
   std::unique_ptr<LoopClosureComparison> slam;
   WorldFrameOptions fo = o.frames;
@@ -353,6 +358,9 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
   j["frames"] = {{"count", ev.records().size()},
                  {"rate_hz", o.frames.rate_hz > 0 ? o.frames.rate_hz : world->camera_rate_hz()},
                  {"keyframe_every", o.keyframe_every},
+                 {"skip_revisit_keyframes", o.skip_revisit_keyframes},
+                 {"keyframes", ev.database().size()},
+                 {"keyframes_skipped_revisit", ev.database().skipped_keyframes()},
                  {"features_per_frame_p50", core::median(features)},
                  {"render_ms_p50", core::median(render_ms)},
                  {"frontend_ms_p50", core::median(frontend_ms)},

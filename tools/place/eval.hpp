@@ -53,8 +53,10 @@ struct QueryRecord {
 /// add the frame as a keyframe every `keyframe_every` frames.
 class PlaceEvaluator {
  public:
+  /// `skip_revisit`: the place_recognition service's memory management — a keyframe candidate is
+  /// skipped (PlaceDatabase::skip_keyframe) when a query since the previous candidate verified a match.
   PlaceEvaluator(std::shared_ptr<const Vocabulary> vocabulary, PlaceDatabaseOptions db_options, int keyframe_every,
-                 RevisitOptions revisit = {});
+                 RevisitOptions revisit = {}, bool skip_revisit = false);
 
   /// `truth`: ground-truth T_W_B; `estimate`: the pose given to the database (odometry / filter), if any;
   /// `landmark_ids`: the estimator's landmark per feature for the keyframe (empty: track ids).
@@ -74,14 +76,18 @@ class PlaceEvaluator {
     core::Pose2 pose;
     core::TimeNs stamp_ns;
     double path_length;
+    std::size_t seq;  // keyframe candidates before it (the database's keyframe-gap clock)
   };
   bool within(const core::Pose2& a, const core::Pose2& b) const;
 
   PlaceDatabase db_;
   int keyframe_every_;
+  bool skip_revisit_{false};
+  bool matched_since_candidate_{false};
   RevisitOptions revisit_;
   std::vector<KeyframeTruth> kf_truth_;  // per database entry
   std::size_t frames_{0};
+  std::size_t candidates_{0};  // keyframe candidates, added or skipped
   double path_length_{0};
   std::optional<core::Pose2> last_truth_;
   std::vector<QueryRecord> records_;
@@ -92,6 +98,7 @@ struct EvalOptions {
   std::string vocabulary;    ///< vocabulary file (required)
   std::string config;        ///< YAML file with the database options (PlaceDatabaseOptions keys), optional
   int keyframe_every{1};     ///< every n-th frame becomes a keyframe (every frame is queried)
+  bool skip_revisit_keyframes{false};  ///< the service's policy: no keyframe at an already known place
   RevisitOptions revisit;
   std::string figures_dir;  ///< PNG figures (empty: none)
   std::string records_csv;  ///< per-query records (empty: none)

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <stdexcept>
 
 #include "dvslam/estimation/filter_factory.hpp"
@@ -144,6 +145,17 @@ nlohmann::json LoopClosureComparison::summary() const {
     const auto& c = r.pipeline->counters();
     j["reactivated_landmarks"] = c.reactivated;
     j["archived_landmarks_total"] = c.archived;
+    j["merged_landmarks"] = c.merged;
+    j["culled_landmarks"] = c.culled;
+    {
+      std::map<std::string, std::size_t> hist;  // final map by observation count
+      for (const auto& l : r.pipeline->map())
+        hist[l.observations <= 1 ? "1" : l.observations == 2 ? "2" : l.observations <= 5 ? "3-5" : l.observations <= 20 ? "6-20" : ">20"]++;
+      j["map_observations_histogram"] = hist;
+      j["map_size"] = r.pipeline->map().size();
+    }
+    j["aliases_expired"] = c.aliases_expired;
+    j["alias_table_final"] = r.pipeline->state().aliases.size();
     // The covariance at the first closure: the trace just before the first frame whose update used
     // re-associated landmarks, and its minimum over the next 2 s.
     if (r.loop_closure) {

@@ -347,6 +347,8 @@ int main(int argc, char** argv) {
   evalc->add_option("--keyframe-every", eo.keyframe_every, "every n-th frame becomes a keyframe")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000));
+  evalc->add_flag("--skip-revisit-keyframes", eo.skip_revisit_keyframes,
+                  "the place service's policy: no keyframe where a query since the previous one verified a match");
   evalc->add_option("--revisit-distance", eo.revisit.distance_m, "revisit: within this distance (m)")
       ->capture_default_str();
   evalc->add_option("--revisit-yaw", eval_yaw_deg, "revisit: and this heading difference (deg)")->capture_default_str();
@@ -371,6 +373,10 @@ int main(int argc, char** argv) {
   evalc
       ->add_option("--max-active-landmarks", eo.loop_closure.pipeline.max_active_landmarks,
                    "SlamPipeline active window (0 = no window)")
+      ->capture_default_str();
+  evalc
+      ->add_option("--merge-radius", eo.loop_closure.pipeline.merge_radius_m,
+                   "SlamPipeline: fuse a landmark leaving the window with an archived one this close (m; 0 = off)")
       ->capture_default_str();
   evalc->add_option("--slam-csv", eo.slam_csv, "write the per-frame records of the SLAM runs (CSV)");
 

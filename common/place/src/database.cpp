@@ -52,7 +52,25 @@ void PlaceDatabase::insert(Entry e) {
   const auto id = static_cast<std::uint32_t>(entries_.size());
   for (const auto& [w, weight] : e.bow.entries) inverted_[w].emplace_back(id, weight);
   e.index = DirectIndex(e.nodes);
+  e.seq = candidates_++;
   entries_.push_back(std::move(e));
+  reference_.reset();  // the newest keyframe is the normalization reference again
+}
+
+bool PlaceDatabase::skip_keyframe(const core::FeatureFrame& frame) {
+  if (last_query_valid_ && last_query_frame_ == frame.frame_index && last_query_stamp_ns_ == frame.header.stamp_ns) {
+    if (last_query_bow_.empty()) return false;
+    reference_ = last_query_bow_;
+  } else {
+    query_features_.assign(frame);
+    if (query_features_.size() == 0) return false;
+    BowVector v = vocabulary_->transform(query_features_.descriptors, nullptr, index_level_, &query_nodes_);
+    if (v.empty()) return false;
+    reference_ = std::move(v);
+  }
+  ++skipped_;
+  ++candidates_;
+  return true;
 }
 
 core::Result<std::size_t> PlaceDatabase::add_keyframe(const core::FeatureFrame& frame,
@@ -135,6 +153,7 @@ std::optional<core::PlaceMatch> PlaceDatabase::query(const core::FeatureFrame& f
 
 QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const std::optional<core::Pose2>& T_W_B) {
   ++queries_;
+  last_query_valid_ = false;
   QueryResult r;
   using Clock = std::chrono::steady_clock;
   auto t_stage = Clock::now();
@@ -157,8 +176,12 @@ QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const
   std::vector<NodeId>& nodes = query_nodes_;
   const BowVector v = vocabulary_->transform(q.descriptors, nullptr, index_level_, &nodes);
   lap(r.quantize_ms);
+  last_query_bow_ = v;
+  last_query_frame_ = frame.frame_index;
+  last_query_stamp_ns_ = frame.header.stamp_ns;
+  last_query_valid_ = true;
   if (v.empty()) return fail("uninformative");
-  r.previous_score = score_l1(v, entries_.back().bow);
+  r.previous_score = score_l1(v, reference_ ? *reference_ : entries_.back().bow);
   const bool normalize = options_.normalization == "previous";
   if (normalize && r.previous_score < options_.min_previous_score) return fail("uninformative");
 
@@ -168,7 +191,7 @@ QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const
   const auto min_gap_ns = static_cast<core::TimeNs>(options_.min_time_gap_s * 1e9);
   auto eligible = [&](std::size_t id) {
     const Entry& e = entries_[id];
-    if (N - id < static_cast<std::size_t>(options_.min_keyframe_gap)) return false;
+    if (candidates_ - e.seq < static_cast<std::uint64_t>(options_.min_keyframe_gap)) return false;
     if (frame.header.stamp_ns - e.stamp_ns < min_gap_ns) return false;
     if (options_.min_travel_m > 0 && path_q - e.path_length < options_.min_travel_m) return false;
     return true;

@@ -21,6 +21,7 @@ void Options::load(core::ConfigNode& n) {
   n.get("keyframe_every", keyframe_every, core::Range{1, 100000});
   n.get("keyframe_travel_m", keyframe_travel_m, core::Range{0, 1000});
   n.get("query_every_frame", query_every_frame);
+  n.get("skip_revisit_keyframes", skip_revisit_keyframes);
   auto c = n.child("database_options");
   db.load(c);
   if (vocabulary.empty()) n.fail("vocabulary", "a vocabulary file is required (train one with dvslam-place train)");
@@ -127,6 +128,7 @@ int PlaceRecognition::run(service::Context& ctx) {
   if (!opt_.state_dir.empty()) recover(ctx);
   std::uint64_t frames_seen = 0;
   std::optional<core::Pose2> last_kf_pose;
+  bool revisit = false;  // a verified match since the previous keyframe candidate
   while (!ctx.stop.stop_requested()) {
     compaction_work(ctx, false);  // a few keyframes of a running snapshot per iteration, busy or idle
     auto r = frames.wait_take(std::chrono::milliseconds(100));
@@ -147,6 +149,7 @@ int PlaceRecognition::run(service::Context& ctx) {
       auto q = db_->query_detailed(frame, pose);
       ctx.counters->count("query." + q.outcome);
       if (q.match) {
+        revisit = true;
         q.match->header.stamp_ns = frame.header.stamp_ns;
         if (matches.publish(*q.match)) {
           ctx.log->info("loop: frame {} matches keyframe {} ({} inliers, score {:.3f})", frame.frame_index,
@@ -155,7 +158,16 @@ int PlaceRecognition::run(service::Context& ctx) {
       }
       ctx.counters->latency_ms(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     }
-    if (keyframe) {
+    if (keyframe && opt_.skip_revisit_keyframes && revisit && db_->skip_keyframe(frame)) {
+      // A known place: the database keeps its keyframes of it (see Options::skip_revisit_keyframes).
+      last_kf_pose = pose;
+      revisit = false;
+      ctx.counters->count("keyframes.skipped_revisit");
+      if (db_->skipped_keyframes() % 50 == 0)
+        ctx.log->info("database: {} keyframes, {:.1f} MB in memory; {} revisit keyframes skipped", db_->size(),
+                      static_cast<double>(db_->memory_bytes()) / 1048576.0, db_->skipped_keyframes());
+    } else if (keyframe) {
+      revisit = false;
       auto added = db_->add_keyframe(frame, pose);
       if (added) {
         last_kf_pose = pose;

@@ -127,6 +127,53 @@ TEST(PlaceDatabase, TwoLapsLoopsAreFoundVerifiedAndNeverFalse) {
   EXPECT_GT(checked, 40);
 }
 
+// The place service's memory management (skip_revisit_keyframes): a keyframe whose query verified a
+// match is skipped. Over four laps the database keeps about one lap of keyframes, and the revisits are
+// still found (the skipped frame is the normalization reference, not the stale newest keyframe).
+TEST(PlaceDatabase, SkippingRevisitKeyframesBoundsTheDatabaseAndKeepsRecall) {
+  WorldOptions wo;
+  wo.laps = 4;
+  const World w = testing::make_world(wo);
+  auto vocab = vocabulary_for(w);
+  PlaceDatabase db(vocab, default_options());
+  int revisits_late = 0, found_late = 0, false_loops = 0;
+  std::size_t size_after_lap2 = 0;
+  for (std::size_t i = 0; i < w.frames.size(); ++i) {
+    const auto& f = w.frames[i];
+    QueryResult r = db.query_detailed(f.frame, f.pose);
+    if (r.match && !is_revisit(w.frames[r.match->keyframe_index].pose, f.pose)) ++false_loops;
+    if (f.lap >= 2) {  // laps 3 and 4: every frame is a revisit of lap 1
+      ++revisits_late;
+      found_late += r.match ? 1 : 0;
+    }
+    if (r.match) {
+      EXPECT_TRUE(db.skip_keyframe(f.frame));
+      EXPECT_TRUE(db.reference_is_skipped_frame());
+    } else {
+      ASSERT_TRUE(db.add_keyframe(f.frame, f.pose));
+      EXPECT_FALSE(db.reference_is_skipped_frame());
+    }
+    if (i + 1 == 2 * static_cast<std::size_t>(wo.frames_per_lap)) size_after_lap2 = db.size();
+  }
+  std::printf("four laps, skipping revisits: %zu keyframes (%zu after lap 2), %llu skipped; laps 3-4: %d of %d found\n",
+              db.size(), size_after_lap2, static_cast<unsigned long long>(db.skipped_keyframes()), found_late,
+              revisits_late);
+  EXPECT_EQ(false_loops, 0);
+  EXPECT_EQ(db.size() + db.skipped_keyframes(), w.frames.size());
+  EXPECT_LT(db.size(), static_cast<std::size_t>(1.6 * wo.frames_per_lap));
+  EXPECT_LE(db.size() - size_after_lap2, static_cast<std::size_t>(0.1 * wo.frames_per_lap));  // laps 3-4 add ~nothing
+  EXPECT_GE(found_late, 0.8 * revisits_late);
+  // Without a skip the newest keyframe is the reference again.
+  const std::size_t n = db.size();
+  ASSERT_TRUE(db.add_keyframe(w.frames.back().frame, w.frames.back().pose));
+  EXPECT_EQ(db.size(), n + 1);
+  EXPECT_FALSE(db.reference_is_skipped_frame());
+  core::FeatureFrame empty = w.frames.back().frame;
+  empty.features.clear();
+  ++empty.frame_index;
+  EXPECT_FALSE(db.skip_keyframe(empty));
+}
+
 TEST(PlaceDatabase, VerifiedMatchesFartherAwayAreGeometricallyRight) {
   const World w = testing::make_world(WorldOptions{});
   auto vocab = vocabulary_for(w);

@@ -38,6 +38,7 @@ struct PlaceDatabaseOptions {
   double min_previous_score{0.005};       ///< "previous": a query scoring below this against the newest
                                           ///< keyframe is uninformative (no loop reported)
   int min_keyframe_gap{20};               ///< candidates must be at least this many keyframes older than the query
+                                          ///< (counted in keyframe candidates: skipped ones too, see skip_keyframe)
   double min_time_gap_s{5.0};             ///< s, and at least this much older (by stamp)
   double min_travel_m{0.0};               ///< m, and the robot must have travelled this far since (path length
                                           ///< along the keyframe poses; 0 = off; needs poses)
@@ -89,6 +90,23 @@ class PlaceDatabase {
                                          const std::optional<core::Pose2>& T_W_B = std::nullopt,
                                          const std::vector<std::uint64_t>& landmark_ids = {});
 
+  /// A keyframe candidate that is not added because the robot is at a place the database already holds
+  /// (memory management on repeated routes, as RTAB-Map's: a revisit adds no keyframe). The frame
+  /// becomes the reference of the "previous" normalization (η = s(q, c) / s(q, reference), §9) in place
+  /// of the newest keyframe, which during a revisit lies far behind: without this, queries along a
+  /// revisited route would score "uninformative" against that stale keyframe. The next add_keyframe
+  /// ends it. The reference is not persisted: a database loaded from a file normalizes by its newest
+  /// keyframe again until the next keyframe is added or skipped. A skipped candidate also advances the
+  /// keyframe-gap clock (min_keyframe_gap counts candidates, not entries: otherwise the newest entries
+  /// would stay "too recent" for as long as the robot revisits). Loaded databases count their entries
+  /// (the skips are not persisted either). Returns false (nothing changed) if the frame has no usable
+  /// features.
+  bool skip_keyframe(const core::FeatureFrame& frame);
+  /// Keyframe candidates skipped by skip_keyframe since construction.
+  std::uint64_t skipped_keyframes() const { return skipped_; }
+  /// True while the normalization reference is a skipped frame (not the newest keyframe).
+  bool reference_is_skipped_frame() const { return reference_.has_value(); }
+
   /// Look for a verified loop closure with an older keyframe; nullopt if none.
   std::optional<core::PlaceMatch> query(const core::FeatureFrame& frame,
                                         const std::optional<core::Pose2>& T_W_B = std::nullopt);
@@ -136,6 +154,7 @@ class PlaceDatabase {
     std::vector<NodeId> nodes;  // at options_.direct_index_level (as saved)
     BowVector bow;
     DirectIndex index;
+    std::uint64_t seq{0};  // keyframe candidates (added or skipped) before this one: the keyframe-gap clock
   };
   struct Consistency {
     bool valid{false};
@@ -163,6 +182,14 @@ class PlaceDatabase {
   std::vector<std::vector<std::pair<std::uint32_t, float>>> inverted_;  // word → (entry, weight)
   Consistency consistency_;
   std::uint64_t queries_{0};
+  std::optional<BowVector> reference_;  // the last skipped keyframe candidate's vector (cleared by insert)
+  std::uint64_t skipped_{0};
+  std::uint64_t candidates_{0};  // keyframe candidates so far, added or skipped (entries_.size() without skips)
+  // The last query's vector, reused by skip_keyframe for the same frame (no second quantization).
+  BowVector last_query_bow_;
+  std::uint64_t last_query_frame_{0};
+  core::TimeNs last_query_stamp_ns_{0};
+  bool last_query_valid_{false};
   mutable std::vector<double> acc_;  // scratch accumulator per entry
   FeatureSet query_features_;        // scratch of query_detailed (its buffers are reused: no per-query allocation)
   std::vector<NodeId> query_nodes_;  // scratch: the query features' direct-index nodes

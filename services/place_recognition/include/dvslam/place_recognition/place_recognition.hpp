@@ -2,7 +2,9 @@
 /// place_recognition: the keyframe database as a service (ALGORITHMS.md §9, thesis ch. 3.4). Every
 /// FeatureFrame is queried against the older keyframes; a verified loop is published as a PlaceMatch
 /// (query feature → old landmark correspondences) on rt/dvslam/place/match. Every `keyframe_every`-th
-/// frame (or after `keyframe_travel_m` of odometry travel) becomes a keyframe. With a `state_dir`, the
+/// frame (or after `keyframe_travel_m` of odometry travel) is a keyframe candidate; it is added unless
+/// a verified match since the previous candidate says the place is already in the database
+/// (`skip_revisit_keyframes`). With a `state_dir`, the
 /// database is kept by place::PlaceStore (store.hpp): every keyframe is appended (fdatasync'd) to a
 /// journal; once the journal holds max(snapshot_every, snapshot_growth × snapshot) keyframes a new
 /// snapshot is written incrementally, `compaction_step` keyframes per loop iteration, so frames keep
@@ -35,6 +37,12 @@ struct Options {
   int keyframe_every{5};        ///< every n-th frame is a keyframe ...
   double keyframe_travel_m{0};  ///< ... or after this much odometry travel (m; 0 = off)
   bool query_every_frame{true}; ///< query all frames (false: keyframes only)
+  /// Memory management on repeated routes: a keyframe candidate is not added when a query since the
+  /// previous candidate (this frame's included) verified a match, i.e. the robot is at a place the
+  /// database already holds (counted keyframes.skipped_revisit; PlaceDatabase::skip_keyframe). The
+  /// database then grows with the area covered, not with the time spent in it. false: every
+  /// candidate is added (keyframes per lap, ≈ 0.4 MB each).
+  bool skip_revisit_keyframes{true};
   place::PlaceDatabaseOptions db;  ///< child `database_options`
 
   void load(core::ConfigNode& n);
