@@ -1,5 +1,6 @@
 #include "dvslam/estimation/slam_pipeline.hpp"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -37,6 +38,10 @@ void SlamPipelineOptions::load(core::ConfigNode& n) {
   n.get("convert_inverse_depth", convert_inverse_depth);
   n.get("max_active_landmarks", max_active_landmarks, core::Range{0, 1e7});
   n.get("archive_unseen_frames", archive_unseen_frames, core::Range{1, 1e6});
+  n.get("merge_radius_m", merge_radius_m, core::Range{0, 100});
+  n.get("merge_chi2", merge_chi2, core::Range{0, 1e6});
+  n.get("alias_unseen_frames", alias_unseen_frames, core::Range{1, 1e6});
+  n.get("archive_min_observations", archive_min_observations, core::Range{0, 1e6});
 }
 
 SlamPipeline::SlamPipeline(std::unique_ptr<SlamFilter> filter, SlamPipelineOptions options)
@@ -51,6 +56,7 @@ void SlamPipeline::initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) 
   odom_.clear();
   frames_.clear();
   alias_.clear();
+  alias_seen_.clear();
   pending_.clear();
   last_frame_stamp_ns_ = kNoFrame;
 }
@@ -224,6 +230,7 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
     }
     const std::uint64_t id = landmark_of(feat.track_id);
     const bool loop = id != feat.track_id;
+    if (loop) alias_seen_[feat.track_id] = counters_.frames;
     if (!filter_->has_landmark(id) && archive_.count(id)) reactivate(id);
     if (filter_->has_landmark(id)) {
       known.push_back({&feat, id, true, loop});
@@ -278,6 +285,7 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
   in_frame.reserve(f.features.size());
   for (const auto& x : f.features) in_frame.insert(x.track_id);
   for (auto it = pending_.begin(); it != pending_.end();) it = in_frame.count(it->first) ? std::next(it) : pending_.erase(it);
+  expire_aliases();
   return out;
 }
 
@@ -386,6 +394,7 @@ std::size_t SlamPipeline::add_place_match(const core::PlaceMatch& match) {
     const std::uint64_t target = landmark_of(c.landmark_id);
     if (!filter_->has_landmark(target) && !archive_.count(target)) continue;
     auto [it, inserted] = alias_.emplace(c.track_id, target);
+    alias_seen_[c.track_id] = counters_.frames;
     if (!inserted) {
       if (it->second == target) continue;
       it->second = target;
@@ -422,16 +431,83 @@ void SlamPipeline::manage_window(const UpdateReport& report) {
   std::sort(candidates.begin(), candidates.end());
   const std::size_t target = opt_.max_active_landmarks * 4 / 5;
   std::vector<std::uint64_t> out;
+  std::vector<LandmarkEstimate> archived;
   for (const auto& [seen, id] : candidates) {
     if (filter_->num_landmarks() - out.size() <= target) break;
     if (auto est = filter_->landmark(id)) {
-      archive_[id] = *est;
+      archived.push_back(*est);
       out.push_back(id);
     }
   }
   const std::size_t removed = filter_->remove_landmarks(out);
   for (auto id : out) last_seen_.erase(id);
+  for (const auto& est : archived)
+    if (!filter_->has_landmark(est.id)) archive(est);
   counters_.archived += removed;
+}
+
+void SlamPipeline::archive(const LandmarkEstimate& est) {
+  if (opt_.merge_radius_m > 0 && est.kind == LandmarkKind::kPoint3 && est.mean.size() == 3) {
+    const Eigen::Vector3d p = est.mean.head<3>();
+    const Eigen::Matrix3d P = est.covariance.topLeftCorner<3, 3>();
+    const double r2 = opt_.merge_radius_m * opt_.merge_radius_m;
+    auto best = archive_.end();
+    double best_d2 = opt_.merge_chi2;
+    for (auto it = archive_.begin(); it != archive_.end(); ++it) {
+      const LandmarkEstimate& a = it->second;
+      if (a.kind != LandmarkKind::kPoint3 || a.mean.size() != 3) continue;
+      const Eigen::Vector3d d = a.mean.head<3>() - p;
+      if (d.squaredNorm() > r2) continue;
+      const Eigen::Matrix3d S = P + a.covariance.topLeftCorner<3, 3>();
+      Eigen::LLT<Eigen::Matrix3d> llt(S);
+      if (llt.info() != Eigen::Success) continue;
+      const double d2 = d.dot(llt.solve(d));
+      if (d2 < best_d2) {
+        best_d2 = d2;
+        best = it;
+      }
+    }
+    if (best != archive_.end()) {
+      const LandmarkEstimate& a = best->second;
+      LandmarkEstimate fused = est.covariance.trace() < a.covariance.trace() ? est : a;
+      fused.id = std::min(est.id, a.id);
+      fused.observations = est.observations + a.observations;
+      fused.active = false;
+      const std::uint64_t gone = fused.id == est.id ? a.id : est.id;
+      archive_.erase(best);
+      archive_[fused.id] = fused;
+      for (auto& [track, target] : alias_)
+        if (target == gone) target = fused.id;
+      ++counters_.merged;
+      return;
+    }
+  }
+  if (est.observations < opt_.archive_min_observations) {
+    // Culled: aliases to it are forgotten, so their tracks may start landmarks of their own.
+    for (auto it = alias_.begin(); it != alias_.end();) {
+      if (it->second == est.id) {
+        alias_seen_.erase(it->first);
+        it = alias_.erase(it);
+      } else {
+        ++it;
+      }
+    }
+    ++counters_.culled;
+    return;
+  }
+  archive_[est.id] = est;
+}
+
+void SlamPipeline::expire_aliases() {
+  for (auto it = alias_seen_.begin(); it != alias_seen_.end();) {
+    if (counters_.frames > it->second + opt_.alias_unseen_frames) {
+      alias_.erase(it->first);
+      it = alias_seen_.erase(it);
+      ++counters_.aliases_expired;
+    } else {
+      ++it;
+    }
+  }
 }
 
 std::vector<LandmarkEstimate> SlamPipeline::map() const {
@@ -478,6 +554,8 @@ void SlamPipeline::restore(const State& s) {
   last_w_ = s.last_w;
   last_frame_stamp_ns_ = s.last_frame_stamp_ns;
   alias_ = {s.aliases.begin(), s.aliases.end()};
+  alias_seen_.clear();
+  for (const auto& [track, target] : s.aliases) alias_seen_[track] = s.frames;
   pending_ = {s.pending_tracks.begin(), s.pending_tracks.end()};
   archive_.clear();
   for (const auto& est : s.archive) archive_[est.id] = est;

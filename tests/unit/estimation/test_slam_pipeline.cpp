@@ -407,3 +407,100 @@ TEST(SlamPipeline, AFrameInsideAnOdometryGapIsDroppedNotGuessed) {
   EXPECT_NEAR(r[0].pose.y, truth.y, 1e-6);
   EXPECT_NEAR(r[0].pose.theta, truth.theta, 1e-9);
 }
+
+namespace {
+/// A frame observing fixed world points (W, m) from the true pose of odom_at(t): tracks[i] sees W[i].
+core::FeatureFrame world_frame(core::TimeNs t, std::uint64_t index, const std::vector<std::uint64_t>& tracks,
+                               const std::vector<Eigen::Vector3d>& W) {
+  const core::Odometry o = odom_at(t);
+  const core::Pose2 r = o.pose2();
+  core::FeatureFrame f = frame_at(t, index, {});
+  for (std::size_t i = 0; i < tracks.size(); ++i) {
+    const Eigen::Vector2d d = W[i].head<2>() - Eigen::Vector2d(r.x, r.y);
+    core::Feature feat;
+    feat.has_point = true;
+    feat.point_B = Eigen::Vector3d(std::cos(r.theta) * d.x() + std::sin(r.theta) * d.y(),
+                                   -std::sin(r.theta) * d.x() + std::cos(r.theta) * d.y(), W[i].z());
+    feat.cov_B = Eigen::Matrix3d::Identity() * 1e-4;
+    feat.track_id = tracks[i];
+    feat.track_length = 5;
+    f.features.push_back(feat);
+  }
+  return f;
+}
+}  // namespace
+
+TEST(SlamPipeline, ADuplicateOfAnArchivedLandmarkIsFusedIntoItWhenItLeavesTheWindow) {
+  // A revisit: new tracks (21-24) of points the map already holds as archived landmarks (1-4). When
+  // they leave the window they are fused into the older ids, so the map does not grow with the laps;
+  // aliases to them follow. Distinct points (11-18, 31-38) are never fused.
+  auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
+  SlamPipelineOptions opt;
+  opt.min_track_length = 1;
+  opt.max_active_landmarks = 6;
+  opt.archive_unseen_frames = 2;
+  SlamPipeline p(std::move(filt), opt);
+  p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
+  for (core::TimeNs t = 0; t <= 2000 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+  std::vector<Eigen::Vector3d> same, others_a, others_b;
+  for (int i = 0; i < 4; ++i) same.emplace_back(4.0 + 0.7 * i, -1.0 + 0.6 * i, 0.5);
+  for (int i = 0; i < 8; ++i) others_a.emplace_back(5.0 + 0.6 * i, 2.0 + 0.3 * i, 1.0);
+  for (int i = 0; i < 8; ++i) others_b.emplace_back(3.0 + 0.6 * i, -3.0 - 0.3 * i, 1.5);
+  std::uint64_t k = 0;
+  auto feed = [&](const std::vector<std::uint64_t>& tracks, const std::vector<Eigen::Vector3d>& W) {
+    for (int i = 0; i < 3; ++i, ++k)
+      ASSERT_EQ(p.add_frame(world_frame(static_cast<core::TimeNs>(100 * (k + 1)) * kMs, k, tracks, W), 0).size(), 1u);
+  };
+  feed({1, 2, 3, 4}, same);
+  feed({11, 12, 13, 14, 15, 16, 17, 18}, others_a);
+  feed({21, 22, 23, 24}, same);
+  // a place match aliased track 50 (not seen again yet) to landmark 22, which is fused into 2
+  core::PlaceMatch m;
+  core::Correspondence c;
+  c.track_id = 50;
+  c.landmark_id = 22;
+  m.correspondences.push_back(c);
+  ASSERT_EQ(p.add_place_match(m), 1u);
+  feed({31, 32, 33, 34, 35, 36, 37, 38}, others_b);
+  EXPECT_EQ(p.counters().merged, 4u);
+  std::set<std::uint64_t> ids;
+  for (const auto& l : p.map()) ids.insert(l.id);
+  for (std::uint64_t id : {1, 2, 3, 4, 11, 18, 31, 38}) EXPECT_TRUE(ids.count(id)) << id;
+  for (std::uint64_t id : {21, 22, 23, 24}) EXPECT_FALSE(ids.count(id)) << id;
+  EXPECT_EQ(ids.size(), 20u);  // 4 + 8 + 8 instead of 24
+  EXPECT_EQ(p.landmark_of(50), 2u);
+  for (const auto& l : p.map()) {
+    if (l.id >= 1 && l.id <= 4) {
+      EXPECT_EQ(l.observations, 6u) << l.id;  // 3 + 3
+      EXPECT_LT((l.mean.head<3>() - same[l.id - 1]).norm(), 0.05) << l.id;
+    }
+  }
+}
+
+TEST(SlamPipeline, AliasesAreForgottenOnceTheirTrackIsGone) {
+  SlamPipelineOptions opt;
+  opt.min_track_length = 1;
+  opt.alias_unseen_frames = 5;
+  SlamPipeline p(std::make_unique<RecordingFilter>(), opt);
+  p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity());
+  for (core::TimeNs t = 0; t <= 3000 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+  p.add_frame(frame_at(100 * kMs, 1, {{4, 1}, {5, 1}}), 0);
+  core::PlaceMatch m;
+  core::Correspondence c;
+  c.track_id = 100;  // stays in view
+  c.landmark_id = 4;
+  m.correspondences.push_back(c);
+  c.track_id = 101;  // never seen again
+  c.landmark_id = 5;
+  m.correspondences.push_back(c);
+  ASSERT_EQ(p.add_place_match(m), 2u);
+  for (int k = 2; k <= 20; ++k) p.add_frame(frame_at(k * 100 * kMs, static_cast<std::uint64_t>(k), {{100, 2}}), 0);
+  EXPECT_EQ(p.landmark_of(100), 4u);
+  EXPECT_EQ(p.landmark_of(101), 101u);
+  EXPECT_EQ(p.state().aliases.size(), 1u);
+  EXPECT_EQ(p.counters().aliases_expired, 1u);
+  // restored aliases get a fresh grace period, then expire too once unseen
+  SlamPipeline q(std::make_unique<RecordingFilter>(), opt);
+  q.restore(p.state());
+  EXPECT_EQ(q.landmark_of(100), 4u);
+}

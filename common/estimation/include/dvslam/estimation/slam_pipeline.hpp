@@ -71,6 +71,24 @@ struct SlamPipelineOptions {
   /// them back. 0 = no window. SEIF keeps every landmark (its cost does not grow with the map).
   std::size_t max_active_landmarks{150};
   std::uint32_t archive_unseen_frames{10};
+  /// Duplicate landmarks on a revisited route (§6 [choice]): a landmark that leaves the window is fused
+  /// with an archived one of the same kind (XYZ points) when they are the same point — closer than
+  /// `merge_radius_m` and within the χ²(3) gate `merge_chi2` of their difference under Σ_a + Σ_b. The
+  /// older id survives (keyframes and aliases refer to it; aliases of the other are redirected) with
+  /// the estimate of smaller covariance trace and the summed observation count. The filter's state is
+  /// not touched (archived landmarks are already marginalized out), so the map grows with the places
+  /// seen rather than with the laps driven. 0 = off.
+  double merge_radius_m{0.1};
+  double merge_chi2{11.34};
+  /// Map-point culling (as ORB-SLAM's): a landmark that leaves the window after fewer than this many
+  /// observations (initialization included) and fuses with no archived one is dropped, not archived —
+  /// a point seen in a frame or two, from one place, is no map point a revisit can use. Its
+  /// information stays in the filter (it was marginalized exactly). 0 = keep all.
+  std::uint32_t archive_min_observations{3};
+  /// An alias (a place match's track → old landmark) is forgotten once its track has not been seen for
+  /// this many frames: the front-end does not resume a lost track, so the table stays at the size of
+  /// the live tracks instead of every track ever matched.
+  std::uint32_t alias_unseen_frames{30};
 
   void load(core::ConfigNode& n);
 };
@@ -94,7 +112,7 @@ struct FrameResult {
 struct PipelineCounters {
   std::uint64_t frames{0}, odometry{0}, odometry_out_of_order{0}, odometry_gaps{0}, extrapolated{0};
   std::uint64_t frames_out_of_order{0}, place_matches{0}, aliases{0};
-  std::uint64_t archived{0}, reactivated{0};
+  std::uint64_t archived{0}, reactivated{0}, merged{0}, culled{0}, aliases_expired{0};
   std::uint64_t frames_dropped_no_odometry{0};  ///< beyond the odometry too long, or inside an odometry gap
 };
 
@@ -167,6 +185,10 @@ class SlamPipeline {
   bool reactivate(std::uint64_t id);
   /// Apply the active-window policy after an update.
   void manage_window(const UpdateReport& report);
+  /// Archive `est` (it has left the filter), fused with an archived duplicate if there is one.
+  void archive(const LandmarkEstimate& est);
+  /// Forget aliases whose track was not seen for alias_unseen_frames.
+  void expire_aliases();
 
   std::unique_ptr<SlamFilter> filter_;
   SlamPipelineOptions opt_;
@@ -183,6 +205,7 @@ class SlamPipeline {
   std::deque<Pending> frames_;
   core::TimeNs last_frame_stamp_ns_{kNoFrame};  ///< kNoFrame before the first frame (a frame may be stamped 0)
   std::map<std::uint64_t, std::uint64_t> alias_;     ///< track id → landmark id
+  std::unordered_map<std::uint64_t, std::uint64_t> alias_seen_;  ///< track id → frame counter (not checkpointed)
   std::map<std::uint64_t, std::uint32_t> pending_;   ///< track id → frames seen, before it is a landmark
   std::map<std::uint64_t, LandmarkEstimate> archive_;     ///< landmark id → estimate when archived
   std::unordered_map<std::uint64_t, std::uint64_t> last_seen_;  ///< landmark id → frame counter
