@@ -4,4 +4,4 @@ dvslam_library(launcher
   PRIVATE dvslam::eval nlohmann_json::nlohmann_json)
 dvslam_executable(launcher_main OUTPUT dvslam-launch
   SOURCES src/main.cpp
-  LIBS dvslam::launcher CLI11::CLI11 nlohmann_json::nlohmann_json)
+  LIBS dvslam::launcher dvslam::service CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -1,5 +1,6 @@
 #include "dvslam/launcher/evaluator.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -12,6 +13,36 @@
 namespace dvslam::launcher {
 namespace tp = transport::topics;
 
+namespace {
+using StampPairs = std::vector<std::pair<core::TimeNs, core::TimeNs>>;
+
+/// Sorted by stamp, the first value received per stamp (what std::map::emplace kept).
+StampPairs first_per_stamp(StampPairs v) {
+  std::stable_sort(v.begin(), v.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  v.erase(std::unique(v.begin(), v.end(), [](const auto& a, const auto& b) { return a.first == b.first; }), v.end());
+  return v;
+}
+
+const core::TimeNs* find_stamp(const StampPairs& sorted, core::TimeNs t) {
+  auto it = std::lower_bound(sorted.begin(), sorted.end(), t, [](const auto& a, core::TimeNs s) { return a.first < s; });
+  return it != sorted.end() && it->first == t ? &it->second : nullptr;
+}
+
+PoseRecord record_of(const core::PoseWithCovarianceStamped& m, core::TimeNs rx_wall_ns) {
+  const core::Pose2 p = m.pose2();
+  const Eigen::Matrix3d P = m.covariance2();
+  return PoseRecord{m.header.stamp_ns, p.x, p.y, p.theta, P(0, 0), P(1, 1), P(2, 2), rx_wall_ns};
+}
+
+/// (stamp, reception wall time) of the first pose received per stamp, sorted by stamp.
+StampPairs pose_rx_wall(const std::vector<PoseRecord>& poses) {
+  StampPairs v;
+  v.reserve(poses.size());
+  for (const auto& p : poses) v.emplace_back(p.stamp_ns, p.rx_wall_ns);
+  return first_per_stamp(std::move(v));
+}
+}  // namespace
+
 Evaluator::Evaluator(transport::Participant& participant, std::vector<std::string> estimators, std::string camera_service,
                      std::string frontend_service)
     : names_(std::move(estimators)), camera_service_(std::move(camera_service)), frontend_service_(std::move(frontend_service)) {
@@ -19,9 +50,9 @@ Evaluator::Evaluator(transport::Participant& participant, std::vector<std::strin
   so.check_stamp_order = false;  // a restarted estimator may legitimately re-publish a stamp
   gt_sub_ = std::make_unique<transport::Subscriber<core::PoseWithCovarianceStamped>>(
       participant, tp::kGroundTruth, tp::qos::kGroundTruth, nullptr,
-      [this](core::PoseWithCovarianceStamped&& m, const transport::SampleMeta&) {
+      [this](core::PoseWithCovarianceStamped&& m, const transport::SampleMeta& meta) {
         std::lock_guard<std::mutex> lock(mutex_);
-        gt_[m.header.stamp_ns] = std::move(m);
+        gt_[m.header.stamp_ns] = record_of(m, meta.received_wall_ns);
       },
       so);
   status_sub_ = std::make_unique<transport::Subscriber<core::ServiceStatus>>(
@@ -35,7 +66,8 @@ Evaluator::Evaluator(transport::Participant& participant, std::vector<std::strin
       participant, tp::kFeatures, tp::qos::kFeatures, nullptr,
       [this](core::FeatureFrame&& m, const transport::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex_);
-        if (m.capture_wall_ns > 0 && m.processed_wall_ns > 0) frame_wall_[m.header.stamp_ns] = {m.capture_wall_ns, m.processed_wall_ns};
+        if (m.capture_wall_ns > 0 && m.processed_wall_ns > 0)
+          frame_wall_.push_back({m.header.stamp_ns, m.capture_wall_ns, m.processed_wall_ns});
       },
       so);
   for (const auto& name : names_) {
@@ -45,22 +77,24 @@ Evaluator::Evaluator(transport::Participant& participant, std::vector<std::strin
         participant, tp::estimator_pose(name), tp::qos::kPose, nullptr,
         [this, fp](core::PoseWithCovarianceStamped&& m, const transport::SampleMeta& meta) {
           std::lock_guard<std::mutex> lock(mutex_);
-          fp->pose_rx_wall.emplace(m.header.stamp_ns, meta.received_wall_ns);
-          fp->poses.push_back(std::move(m));
+          fp->poses.push_back(record_of(m, meta.received_wall_ns));
         },
         so);
     f->diag_sub = std::make_unique<transport::Subscriber<core::EstimatorDiagnostics>>(
         participant, tp::estimator_diagnostics(name), tp::qos::kDiagnostics, nullptr,
         [this, fp](core::EstimatorDiagnostics&& m, const transport::SampleMeta&) {
           std::lock_guard<std::mutex> lock(mutex_);
-          if (m.capture_wall_ns > 0) fp->capture_wall.emplace(m.header.stamp_ns, m.capture_wall_ns);
+          if (m.capture_wall_ns > 0) fp->capture_wall.emplace_back(m.header.stamp_ns, m.capture_wall_ns);
         },
         so);
     f->map_sub = std::make_unique<transport::Subscriber<core::LandmarkArray>>(
         participant, tp::estimator_map(name), tp::qos::kMap, nullptr,
         [this, fp](core::LandmarkArray&& m, const transport::SampleMeta&) {
+          std::vector<MapRecord> map;
+          map.reserve(m.landmarks.size());
+          for (const auto& l : m.landmarks) map.push_back({l.id, l.position, l.covariance.diagonal(), l.observations});
           std::lock_guard<std::mutex> lock(mutex_);
-          fp->map = std::move(m);
+          fp->map = std::move(map);
         },
         so);
     filters_[name] = std::move(f);
@@ -71,19 +105,19 @@ EstimatorResult Evaluator::evaluate(const std::string& name, const PerFilter& f)
   EstimatorResult r;
   r.filter = name;
   r.poses = f.poses.size();
-  r.landmarks = f.map.landmarks.size();
+  r.landmarks = f.map.size();
   double se_pos = 0, se_th = 0;
-  std::map<core::TimeNs, const core::PoseWithCovarianceStamped*> latest;  // last pose per stamp
-  for (const auto& p : f.poses) latest[p.header.stamp_ns] = &p;
+  std::map<core::TimeNs, const PoseRecord*> latest;  // last pose per stamp
+  for (const auto& p : f.poses) latest[p.stamp_ns] = &p;
   for (const auto& [stamp, p] : latest) {
     auto it = gt_.find(stamp);
     if (it == gt_.end()) continue;
-    const core::Pose2 e = p->pose2(), g = it->second.pose2();
-    se_pos += (e.x - g.x) * (e.x - g.x) + (e.y - g.y) * (e.y - g.y);
-    const double dth = core::wrap_angle(e.theta - g.theta);
+    const PoseRecord& g = it->second;
+    se_pos += (p->x - g.x) * (p->x - g.x) + (p->y - g.y) * (p->y - g.y);
+    const double dth = core::wrap_angle(p->theta - g.theta);
     se_th += dth * dth;
     ++r.matched;
-    r.final_error_m = std::hypot(e.x - g.x, e.y - g.y);
+    r.final_error_m = std::hypot(p->x - g.x, p->y - g.y);
   }
   if (r.matched > 0) {
     r.rmse_position = std::sqrt(se_pos / static_cast<double>(r.matched));
@@ -92,10 +126,9 @@ EstimatorResult Evaluator::evaluate(const std::string& name, const PerFilter& f)
     r.rmse_position = r.rmse_theta = std::nan("");
   }
   std::vector<double> lat;
-  for (const auto& [stamp, rx] : f.pose_rx_wall) {
-    auto it = f.capture_wall.find(stamp);
-    if (it != f.capture_wall.end()) lat.push_back(static_cast<double>(rx - it->second) * 1e-6);
-  }
+  const StampPairs capture = first_per_stamp(f.capture_wall);
+  for (const auto& [stamp, rx] : pose_rx_wall(f.poses))
+    if (const core::TimeNs* c = find_stamp(capture, stamp)) lat.push_back(static_cast<double>(rx - *c) * 1e-6);
   r.latency_ms_p50 = core::percentile(lat, 0.5);
   r.latency_ms_p99 = core::percentile(lat, 0.99);
   return r;
@@ -105,22 +138,24 @@ RunSummary Evaluator::summarize() const {
   std::lock_guard<std::mutex> lock(mutex_);
   RunSummary s;
   s.ground_truth_poses = gt_.size();
-  std::vector<double> all_lat;
+  std::vector<double> all_lat, fe, es;
+  StampPairs published;  // (stamp, features published wall time), first per stamp
+  for (const auto& w : frame_wall_) {
+    fe.push_back(static_cast<double>(w.published_wall_ns - w.capture_wall_ns) * 1e-6);
+    published.emplace_back(w.stamp_ns, w.published_wall_ns);
+  }
+  published = first_per_stamp(std::move(published));
   for (const auto& name : names_) {
     const auto& f = *filters_.at(name);
     s.estimators.push_back(evaluate(name, f));
-    for (const auto& [stamp, rx] : f.pose_rx_wall) {
-      auto it = f.capture_wall.find(stamp);
-      if (it != f.capture_wall.end()) all_lat.push_back(static_cast<double>(rx - it->second) * 1e-6);
+    const StampPairs capture = first_per_stamp(f.capture_wall);
+    for (const auto& [stamp, rx] : pose_rx_wall(f.poses)) {
+      if (const core::TimeNs* c = find_stamp(capture, stamp)) all_lat.push_back(static_cast<double>(rx - *c) * 1e-6);
+      if (const core::TimeNs* p = find_stamp(published, stamp)) es.push_back(static_cast<double>(rx - *p) * 1e-6);
     }
   }
   s.latency_ms_p50 = core::percentile(all_lat, 0.5);
   s.latency_ms_p99 = core::percentile(all_lat, 0.99);
-  std::vector<double> fe, es;
-  for (const auto& [stamp, w] : frame_wall_) fe.push_back(static_cast<double>(w.second - w.first) * 1e-6);
-  for (const auto& name : names_)
-    for (const auto& [stamp, rx] : filters_.at(name)->pose_rx_wall)
-      if (auto it = frame_wall_.find(stamp); it != frame_wall_.end()) es.push_back(static_cast<double>(rx - it->second.second) * 1e-6);
   s.frontend_hop_ms_p50 = core::percentile(fe, 0.5);
   s.frontend_hop_ms_p99 = core::percentile(fe, 0.99);
   s.estimator_hop_ms_p50 = core::percentile(es, 0.5);
@@ -148,48 +183,45 @@ void Evaluator::write_csvs(const std::string& dir) const {
   std::filesystem::create_directories(dir);
   std::ofstream gt(dir + "/groundtruth.csv");
   gt << "t_ns,x,y,theta\n" << std::setprecision(10);
-  for (const auto& [t, p] : gt_) {
-    const auto r = p.pose2();
-    gt << t << "," << r.x << "," << r.y << "," << r.theta << "\n";
-  }
+  for (const auto& [t, p] : gt_) gt << t << "," << p.x << "," << p.y << "," << p.theta << "\n";
   for (const auto& name : names_) {
     const auto& f = *filters_.at(name);
     std::ofstream ps(dir + "/poses_" + name + ".csv");
     // rx_wall_ns: when the evaluator received the pose; capture_wall_ns: when the camera captured the
     // frame (from the estimator's diagnostics; empty if not received). Wall clock, ns since the epoch.
     ps << "t_ns,x,y,theta,var_x,var_y,var_theta,rx_wall_ns,capture_wall_ns\n" << std::setprecision(10);
+    const StampPairs rx = pose_rx_wall(f.poses), capture = first_per_stamp(f.capture_wall);
     for (const auto& p : f.poses) {
-      const auto r = p.pose2();
-      const auto P = p.covariance2();
-      ps << p.header.stamp_ns << "," << r.x << "," << r.y << "," << r.theta << "," << P(0, 0) << "," << P(1, 1) << "," << P(2, 2) << ",";
-      if (auto it = f.pose_rx_wall.find(p.header.stamp_ns); it != f.pose_rx_wall.end()) ps << it->second;
+      ps << p.stamp_ns << "," << p.x << "," << p.y << "," << p.theta << "," << p.var_x << "," << p.var_y << "," << p.var_theta << ",";
+      if (const core::TimeNs* w = find_stamp(rx, p.stamp_ns)) ps << *w;
       ps << ",";
-      if (auto it = f.capture_wall.find(p.header.stamp_ns); it != f.capture_wall.end()) ps << it->second;
+      if (const core::TimeNs* c = find_stamp(capture, p.stamp_ns)) ps << *c;
       ps << "\n";
     }
     std::ofstream ms(dir + "/map_" + name + ".csv");
     ms << "id,x,y,z,var_x,var_y,var_z,observations\n" << std::setprecision(10);
-    for (const auto& l : f.map.landmarks)
-      ms << l.id << "," << l.position.x() << "," << l.position.y() << "," << l.position.z() << "," << l.covariance(0, 0) << ","
-         << l.covariance(1, 1) << "," << l.covariance(2, 2) << "," << l.observations << "\n";
+    for (const auto& l : f.map)
+      ms << l.id << "," << l.position.x() << "," << l.position.y() << "," << l.position.z() << "," << l.variance.x() << ","
+         << l.variance.y() << "," << l.variance.z() << "," << l.observations << "\n";
   }
 }
 
-std::vector<core::PoseWithCovarianceStamped> Evaluator::ground_truth() const {
+std::vector<PoseRecord> Evaluator::ground_truth() const {
   std::lock_guard<std::mutex> lock(mutex_);
-  std::vector<core::PoseWithCovarianceStamped> out;
+  std::vector<PoseRecord> out;
+  out.reserve(gt_.size());
   for (const auto& [t, p] : gt_) out.push_back(p);
   return out;
 }
 
-std::vector<core::PoseWithCovarianceStamped> Evaluator::poses(const std::string& filter) const {
+std::vector<PoseRecord> Evaluator::poses(const std::string& filter) const {
   std::lock_guard<std::mutex> lock(mutex_);
   return filters_.at(filter)->poses;
 }
 
-std::vector<core::Landmark> Evaluator::map(const std::string& filter) const {
+std::vector<MapRecord> Evaluator::map(const std::string& filter) const {
   std::lock_guard<std::mutex> lock(mutex_);
-  return filters_.at(filter)->map.landmarks;
+  return filters_.at(filter)->map;
 }
 
 std::map<std::string, core::ServiceStatus> Evaluator::statuses() const {

@@ -13,6 +13,7 @@
 #include "dvslam/launcher/evaluator.hpp"
 #include "dvslam/launcher/report.hpp"
 #include "dvslam/launcher/supervisor.hpp"
+#include "dvslam/service/service.hpp"
 
 namespace {
 volatile std::sig_atomic_t g_stop = 0;
@@ -111,6 +112,9 @@ int main(int argc, char** argv) {
       evaluator = std::make_unique<launcher::Evaluator>(*participant, dep.evaluator.estimators, dep.evaluator.camera_service,
                                                         dep.evaluator.frontend_service);
     }
+    // The evaluator's records grow slowly with the run; its transient buffers (DDS samples of the
+    // maps, the progress lines' evaluations) are returned to the OS as in every service.
+    service::MemoryTrimmer trimmer(10.0);
 
     std::cout << "[launcher] deployment '" << dep.name << "' (" << dep.services.size() << " services) from " << file
               << "; output in " << out_dir << (sopt.state_dir.empty() ? std::string() : "; state in " + sopt.state_dir) << std::endl;

@@ -75,11 +75,11 @@ core::Status write_trajectory_plot(const std::string& path, const Evaluator& eva
   eval::Series g;
   g.label = "ground truth";
   for (const auto& p : gt) {
-    g.x.push_back(p.position.x());
-    g.y.push_back(p.position.y());
-    gt_at[p.header.stamp_ns] = p.position.head<2>();
+    g.x.push_back(p.x);
+    g.y.push_back(p.y);
+    gt_at[p.stamp_ns] = Eigen::Vector2d(p.x, p.y);
   }
-  const core::TimeNs t0 = gt.empty() ? 0 : gt.front().header.stamp_ns;
+  const core::TimeNs t0 = gt.empty() ? 0 : gt.front().stamp_ns;
   int colour = 1;
   for (const auto& f : filters) {
     eval::Series lm;
@@ -96,11 +96,11 @@ core::Status write_trajectory_plot(const std::string& path, const Evaluator& eva
     e.label = f;
     tr.color = e.color = eval::palette(colour);
     for (const auto& p : evaluator.poses(f)) {
-      tr.x.push_back(p.position.x());
-      tr.y.push_back(p.position.y());
-      if (auto it = gt_at.find(p.header.stamp_ns); it != gt_at.end()) {
-        e.x.push_back(core::to_seconds(p.header.stamp_ns - t0));
-        e.y.push_back((p.position.head<2>() - it->second).norm());
+      tr.x.push_back(p.x);
+      tr.y.push_back(p.y);
+      if (auto it = gt_at.find(p.stamp_ns); it != gt_at.end()) {
+        e.x.push_back(core::to_seconds(p.stamp_ns - t0));
+        e.y.push_back((Eigen::Vector2d(p.x, p.y) - it->second).norm());
       }
     }
     if (!lm.x.empty()) top.series.push_back(std::move(lm));

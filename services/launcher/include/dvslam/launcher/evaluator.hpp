@@ -2,6 +2,9 @@
 /// Live evaluation of a running deployment: subscribes to the ground truth, every estimator's pose,
 /// diagnostics and map, and the services' status; at the end computes per-estimator RMSE against the
 /// ground truth (poses matched by stamp), capture → pose latency, and writes the run's outputs.
+/// Memory: a run of any length keeps only what the summary, the CSVs and the plot need — per pose
+/// (stamp, x, y, θ, the planar covariance diagonal, reception wall time; 64 bytes, not the 400-byte
+/// message), per frame the wall times in flat arrays, and the newest map without descriptors.
 #include <map>
 #include <memory>
 #include <mutex>
@@ -37,6 +40,22 @@ struct RunSummary {
   std::map<std::string, core::ServiceStatus> statuses;
 };
 
+/// One planar pose as kept by the evaluator (W frame: m, rad; variances m², rad²).
+struct PoseRecord {
+  core::TimeNs stamp_ns{0};
+  double x{0}, y{0}, theta{0};
+  double var_x{0}, var_y{0}, var_theta{0};
+  core::TimeNs rx_wall_ns{0};  ///< when the evaluator received it (wall, ns since the epoch)
+};
+
+/// One map landmark as kept by the evaluator (W frame, m, m²).
+struct MapRecord {
+  std::uint64_t id{0};
+  Eigen::Vector3d position{Eigen::Vector3d::Zero()};
+  Eigen::Vector3d variance{Eigen::Vector3d::Zero()};  ///< diagonal of the covariance
+  std::uint32_t observations{0};
+};
+
 class Evaluator {
  public:
   Evaluator(transport::Participant& participant, std::vector<std::string> estimators, std::string camera_service,
@@ -46,18 +65,17 @@ class Evaluator {
   RunSummary summarize() const;
   /// Write trajectory CSVs (groundtruth.csv, poses_<filter>.csv, map_<filter>.csv) into `dir`.
   void write_csvs(const std::string& dir) const;
-  /// Ground truth and estimated trajectories (for plots).
-  std::vector<core::PoseWithCovarianceStamped> ground_truth() const;
-  std::vector<core::PoseWithCovarianceStamped> poses(const std::string& filter) const;
-  std::vector<core::Landmark> map(const std::string& filter) const;
+  /// Ground truth (by stamp) and estimated trajectories (in reception order), for plots.
+  std::vector<PoseRecord> ground_truth() const;
+  std::vector<PoseRecord> poses(const std::string& filter) const;
+  std::vector<MapRecord> map(const std::string& filter) const;
   std::map<std::string, core::ServiceStatus> statuses() const;
 
  private:
   struct PerFilter {
-    std::vector<core::PoseWithCovarianceStamped> poses;
-    std::map<core::TimeNs, core::TimeNs> pose_rx_wall;   // stamp → reception wall time
-    std::map<core::TimeNs, core::TimeNs> capture_wall;   // stamp → capture wall time (diagnostics)
-    core::LandmarkArray map;
+    std::vector<PoseRecord> poses;  // in reception order (a restarted estimator may repeat a stamp)
+    std::vector<std::pair<core::TimeNs, core::TimeNs>> capture_wall;  // (stamp, capture wall time), diagnostics
+    std::vector<MapRecord> map;  // the newest map
     std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> pose_sub;
     std::unique_ptr<transport::Subscriber<core::EstimatorDiagnostics>> diag_sub;
     std::unique_ptr<transport::Subscriber<core::LandmarkArray>> map_sub;
@@ -67,13 +85,16 @@ class Evaluator {
   mutable std::mutex mutex_;
   std::vector<std::string> names_;
   std::string camera_service_, frontend_service_;
-  std::map<core::TimeNs, core::PoseWithCovarianceStamped> gt_;
+  std::map<core::TimeNs, PoseRecord> gt_;
   std::map<std::string, core::ServiceStatus> status_;
   std::map<std::string, std::unique_ptr<PerFilter>> filters_;
   std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> gt_sub_;
   std::unique_ptr<transport::Subscriber<core::ServiceStatus>> status_sub_;
   std::unique_ptr<transport::Subscriber<core::FeatureFrame>> features_sub_;
-  std::map<core::TimeNs, std::pair<core::TimeNs, core::TimeNs>> frame_wall_;  ///< stamp → (capture, features published)
+  struct FrameWall {
+    core::TimeNs stamp_ns, capture_wall_ns, published_wall_ns;
+  };
+  std::vector<FrameWall> frame_wall_;  ///< per feature frame, in reception order
 };
 
 }  // namespace dvslam::launcher
