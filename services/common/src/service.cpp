@@ -3,15 +3,49 @@
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
+#include <malloc.h>
 #include <pthread.h>
 #include <thread>
+#include <unistd.h>
 
 namespace dvslam::service {
 
 std::string Context::resolve(const std::string& path) const {
   if (path.empty() || path[0] == '/') return path;
   return (std::filesystem::path(config_dir) / path).lexically_normal().string();
+}
+
+namespace {
+long resident_kb() {
+  std::ifstream f("/proc/self/statm");
+  long size = 0, resident = 0;
+  if (!(f >> size >> resident)) return -1;
+  return resident * (::sysconf(_SC_PAGESIZE) / 1024);
+}
+}  // namespace
+
+long MemoryTrimmer::trim_now() {
+  const long before = resident_kb();
+  ::malloc_trim(0);
+  const long after = resident_kb();
+  return before >= 0 && after >= 0 && before > after ? before - after : 0;
+}
+
+MemoryTrimmer::MemoryTrimmer(double period_s) {
+  if (!(period_s > 0)) return;
+  const auto period = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::duration<double>(period_s));
+  thread_ = std::thread([this, period] {
+    while (!stop_.wait_for(period)) {
+      if (const long kb = trim_now(); kb > 0) core::logger("service")->debug("malloc_trim returned {} kB to the OS", kb);
+    }
+  });
+}
+
+MemoryTrimmer::~MemoryTrimmer() {
+  stop_.request_stop();
+  if (thread_.joinable()) thread_.join();
 }
 
 namespace {
@@ -76,8 +110,11 @@ int run_main(int argc, char** argv, const ServiceInfo& info) {
     core::ConfigNode root = config_file.empty() ? core::ConfigNode::empty("<defaults>") : core::ConfigNode::load_file(config_file);
     auto svc = root.child("service");
     std::string cfg_name = info.kind, cfg_level = "info";
+    double memory_trim_s = 10.0;
     svc.get("name", cfg_name);
     svc.get("log_level", cfg_level, {"trace", "debug", "info", "warn", "error", "critical", "off"});
+    // s, how often free heap memory is returned to the OS (MemoryTrimmer; 0 = never)
+    svc.get("memory_trim_s", memory_trim_s, core::Range{0, 3600});
     if (name.empty()) name = cfg_name;
     if (!log_level.empty()) cfg_level = log_level;
     core::set_log_level(cfg_level);
@@ -111,6 +148,7 @@ int run_main(int argc, char** argv, const ServiceInfo& info) {
     log->info("starting {} ({}), pid {}, config {}", name, info.kind, ::getpid(), config_file.empty() ? "<defaults>" : config_file);
     log->info("effective configuration:\n{}", root.effective());
     status.set_state(core::ServiceStatus::State::kRunning, "running");
+    MemoryTrimmer trimmer(memory_trim_s);
     int rc = 0;
     try {
       rc = service->run(ctx);

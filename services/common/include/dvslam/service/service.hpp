@@ -2,7 +2,8 @@
 /// What every service's main() shares: command line (--config, --name, --log-level, --print-config,
 /// --help), YAML config with a `service:` and a `transport:` section plus the service's own section,
 /// SIGINT/SIGTERM handling, the DDS participant, the status reporter, clean shutdown and exit codes
-/// (0 clean, 1 runtime failure, 2 bad configuration, 3 transport failure).
+/// (0 clean, 1 runtime failure, 2 bad configuration, 3 transport failure), and the periodic return
+/// of free heap memory to the OS (`service.memory_trim_s`, MemoryTrimmer).
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -10,6 +11,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <thread>
 
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/log.hpp"
@@ -39,6 +41,26 @@ class StopToken {
   std::atomic<bool> stop_{false};
   std::mutex m_;
   std::condition_variable cv_;
+};
+
+/// Returns the heap's free memory to the OS every `period` (glibc malloc_trim(0): free pages inside
+/// every arena, not only the top of the main heap, are released with madvise). A long-running service
+/// otherwise keeps the high-water mark of its transient allocations resident — a queue of images after
+/// a stall, a SEIF's sparse Cholesky, a checkpoint's serialization buffer — spread over the per-thread
+/// arenas of the DDS and worker threads, so its RSS follows its peaks, not its live memory. Owns one
+/// thread; stops and joins it on destruction. A period ≤ 0 does nothing.
+class MemoryTrimmer {
+ public:
+  explicit MemoryTrimmer(double period_s);
+  ~MemoryTrimmer();
+  MemoryTrimmer(const MemoryTrimmer&) = delete;
+  MemoryTrimmer& operator=(const MemoryTrimmer&) = delete;
+  /// One trim now; returns the resident set released (kB, from /proc/self/statm; 0 if unknown).
+  static long trim_now();
+
+ private:
+  StopToken stop_;
+  std::thread thread_;
 };
 
 /// Everything a service gets from the framework.
