@@ -4,10 +4,10 @@
 # resident set (VmRSS, /proc/<pid>/status) of every service and of the launcher every
 # $DVSLAM_SOAK_PERIOD_S seconds (default 5). bench/soak_report.py turns the samples into soak.json: per
 # process RSS at the end of the warm-up ($DVSLAM_SOAK_WARMUP_S, default 120 s), at half time, at the end,
-# the maximum, growth % and pass/fail against $DVSLAM_SOAK_BOUND_PCT (5 %); for the place database, which
-# grows with its keyframes by design, the growth per keyframe and the growth left after subtracting the
-# keyframes' own bytes; plus the run's RMSE / latency from the launcher's summary.json. Writes
-# $DVSLAM_OUT_DIR/bench/soak.json, soak_samples.csv and soak_summary.json; exits 0 even if the bound is
+# the maximum, growth % (medians over $DVSLAM_SOAK_WINDOW_S = 60 s windows) and a Theil-Sen trend, pass/fail
+# against $DVSLAM_SOAK_BOUND_PCT (5 %); for the place database its keyframes (revisits are skipped) and
+# bytes per keyframe; plus the run's RMSE / latency from the launcher's summary.json. Writes
+# $DVSLAM_OUT_DIR/bench/soak.json, soak_samples.csv, soak_summary.json and soak_logs/; exits 0 even if the bound is
 # missed (the JSON says pass/fail), non-zero only if the run itself failed.
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -81,7 +81,9 @@ cp "$RUN/samples.csv" "$OUT/soak_samples.csv"
 if [[ $rc -ne 0 ]]; then tail -30 "$RUN/launch.log" >&2; echo "bench_soak: dvslam-launch exited with $rc" >&2; fi
 
 cp "$RUN/soak/summary.json" "$OUT/soak_summary.json" 2>/dev/null || true
+rm -rf "$OUT/soak_logs"; cp -r "$RUN/soak/logs" "$OUT/soak_logs" 2>/dev/null || true  # the services' logs (map sizes at shutdown, ...)
+cp "$RUN"/soak/poses_*.csv "$OUT/soak_logs/" 2>/dev/null || true  # per pose: stamp, reception and capture wall times
 python3 "$HERE/soak_report.py" "$RUN/samples.csv" "$RUN/soak/summary.json" "$RUN/soak/state/place" "$OUT/soak.json" \
-  "$SOAK_S" "$WARMUP_S" "$BOUND_PCT" "$rc"
+  "$SOAK_S" "$WARMUP_S" "$BOUND_PCT" "$rc" "${DVSLAM_SOAK_WINDOW_S:-60}"
 echo "bench_soak: wrote $OUT/soak.json" >&2
 exit "$rc"
