@@ -87,13 +87,16 @@ TEST(SeifPipeline, InformationFiltersKeepEveryLandmarkAndSeifEqualsEifThroughThe
   SlamPipeline ekf = make_pipeline(make_filter("ekf", model));
   for (SlamPipeline* p : {&seif, &eif, &seif_default, &ekf}) drive(*p, 24);
 
-  // The covariance filter's window archives; the information filters do not (supports_archiving).
+  // The covariance filter's window archives (fusing duplicates, culling points seen < 3 times); the
+  // information filters do not (supports_archiving).
   EXPECT_GT(ekf.archived_landmarks(), 0u);
   EXPECT_LE(ekf.filter().num_landmarks(), 12u);
   for (SlamPipeline* p : {&seif, &eif, &seif_default}) {
     EXPECT_FALSE(p->filter().supports_archiving()) << p->filter().kind();
     EXPECT_EQ(p->archived_landmarks(), 0u) << p->filter().kind();
-    EXPECT_EQ(p->filter().num_landmarks(), ekf.filter().num_landmarks() + ekf.archived_landmarks())
+    // every landmark the EKF started is in its map, or was fused into an archived one or culled (counted)
+    EXPECT_EQ(p->filter().num_landmarks(), ekf.filter().num_landmarks() + ekf.archived_landmarks() +
+                                               ekf.counters().merged + ekf.counters().culled)
         << p->filter().kind();
   }
   EXPECT_GE(seif.filter().num_landmarks(), 20u);
