@@ -6,8 +6,9 @@
 #               same live stream; `kill -9` of ekf at DVSLAM_KILL_AT_S: the launcher restarts it, it
 #               resumes from its newest checkpoint and its replay readers (TRANSIENT_LOCAL) get the
 #               odometry and feature frames it missed from the writers' histories. Asserted: RMSE(ekf)
-#               <= 1.2 x RMSE(ekf_ref) of the same run (same frames, same odometry), poses within 10 s
-#               of the kill, every landmark of the checkpoint it resumed from in its final map.
+#               <= 1.2 x RMSE(ekf_ref) of the same run (same frames, same odometry), poses within 15 s
+#               of the kill, every landmark of the checkpoint it resumed from in its final map (unless the
+#               map policy fused or culled it in the uninterrupted instance too).
 #   partition   the robot <-> backend link down for DVSLAM_PARTITION_S (5) s (ip link set down/up): no
 #               service restarts or fails, the estimators publish live poses again within 5 s of the
 #               link returning; RMSE within the deployment bound DVSLAM_TEST_RMSE_BOUND (0.15 m).
@@ -217,14 +218,19 @@ if "kill" in faults:
     ids = set(ck["landmark_ids"])
     final = {int(r["id"]) for r in csv.DictReader(open(f"{out}/kill-backend/map_ekf.csv"))}
     ref_final = {int(r["id"]) for r in csv.DictReader(open(f"{out}/kill-backend/map_ekf_ref.csv"))}
-    lost = sorted(ids - final)
+    # The map policy fuses archived duplicates and culls landmarks seen fewer than 3 times in both
+    # instances alike (the same frames): "lost" is what the uninterrupted instance kept and the
+    # restarted one does not have.
+    policy = sorted((ids - ref_final) - final)
+    lost = sorted((ids & ref_final) - final)
     st = status(ref, "estimator-ekf").get("counters", {})
     print(f"  [kill] ekf rmse {k['rmse_position']:.4f} m = {ratio:.2f} x the same run's ekf_ref ({ref_ekf:.4f}); {k['poses']} poses; "
           f"first pose {gap_s:.2f} s after the kill; resumed checkpoint: frame {ck['frames']}, t {ck['stamp_s']:.1f} s, "
-          f"{len(ids)} landmarks ({ck['landmarks_in_filter']} in the filter); lost {len(lost)}; final map {len(final)} vs "
+          f"{len(ids)} landmarks ({ck['landmarks_in_filter']} in the filter); lost {len(lost)} (fused or culled in both instances {len(policy)}); final map {len(final)} vs "
           f"uninterrupted {len(ref_final)} landmarks; replayed frames already processed {st.get('replay.already_processed', 0)}")
     if k["rmse_position"] > bound: bad.append(f"[kill] rmse {k['rmse_position']:.3f} > {bound}")
-    if gap_s > 10: bad.append(f"[kill] first pose {gap_s:.1f} s after the kill (> 10 s)")
+    # restart (< 1 s) + rediscovery of the new participant across the link (2.5-8 s measured) + replay
+    if gap_s > 15: bad.append(f"[kill] first pose {gap_s:.1f} s after the kill (> 15 s)")
     if lost: bad.append(f"[kill] {len(lost)} landmarks of the checkpoint missing from the final map: {lost[:10]}")
     if not after: bad.append("[kill] no pose after the restart")
     if st.get("replay.already_processed", 0) == 0: bad.append("[kill] the restarted ekf got no replayed frame")
