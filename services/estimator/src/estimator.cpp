@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <array>
 #include <deque>
 #include <mutex>
 #include <unordered_map>
@@ -208,6 +209,11 @@ int Estimator::run(service::Context& ctx) {
   core::TimeNs last_checkpoint_ns = core::steady_now_ns();
   std::uint64_t frames_at_checkpoint = frames;
   std::uint64_t dropped_no_odometry = 0;
+  // Pipeline counters already mirrored: archived, reactivated, merged, culled, aliases_expired (from
+  // the resumed state's values: the status counts this process's work).
+  std::array<std::uint64_t, 5> map_counts{pipeline_->counters().archived, pipeline_->counters().reactivated,
+                                          pipeline_->counters().merged, pipeline_->counters().culled,
+                                          pipeline_->counters().aliases_expired};
 
   auto publish = [&](const estimation::FrameResult& r, const core::FeatureFrame* frame) {
     const core::Header h{r.stamp_ns, "map"};
@@ -354,6 +360,16 @@ int Estimator::run(service::Context& ctx) {
     if (const auto d = pipeline_->counters().frames_dropped_no_odometry; d > dropped_no_odometry) {
       ctx.counters->dropped("no_odometry", d - dropped_no_odometry);
       dropped_no_odometry = d;
+    }
+    {  // the map policy (active window, fused duplicates, culled one-off landmarks) on the status topic
+      const auto& pc = pipeline_->counters();
+      const std::array<std::pair<const char*, std::uint64_t>, 5> now_counts{
+          {{"map.archived", pc.archived}, {"map.reactivated", pc.reactivated}, {"map.merged", pc.merged},
+           {"map.culled", pc.culled}, {"map.aliases_expired", pc.aliases_expired}}};
+      for (std::size_t i = 0; i < now_counts.size(); ++i) {
+        if (now_counts[i].second > map_counts[i]) ctx.counters->count(now_counts[i].first, now_counts[i].second - map_counts[i]);
+        map_counts[i] = now_counts[i].second;
+      }
     }
     if (writer && frames > frames_at_checkpoint &&
         now - last_checkpoint_ns >= static_cast<core::TimeNs>(opt_.checkpoint.every_s * 1e9)) {
