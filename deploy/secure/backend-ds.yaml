@@ -6,8 +6,9 @@
 #   backend$ DVSLAM_PEERS=<robot ip>   DVSLAM_SECURITY_DIR=/etc/dvslam/security dvslam-launch deploy/secure/backend-ds.yaml
 #   robot$   DVSLAM_PEERS=<backend ip> DVSLAM_SECURITY_DIR=/etc/dvslam/security dvslam-launch deploy/secure/robot.yaml
 # 192.0.2.20 is a documentation address (RFC 5737): a placeholder that never answers.
-# Known defect (Fast DDS 2.9): now and then one pair of secure participants never authenticates, so one
-# service gets nothing from another; restart that service (README "Deploying securely").
+# Secure participants never use shared memory (common/transport: over SHM, Fast DDS 2.9 handshakes
+# stalled for good between some pairs, silently cutting every topic between them); each service's
+# status counts peers whose authentication never completed (transport.unauthenticated).
 deployment:
   name: backend-ds-secure
   transport: {profile: dvslam_udp, peers: "192.0.2.20", security_dir: ../../out/security}

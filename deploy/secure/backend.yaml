@@ -1,8 +1,9 @@
 # The backend of the split deployment (deploy/backend.yaml) with DDS Security: front-end, place
 # recognition, three estimators and the evaluator, each with its own identity (see robot.yaml):
 #   backend$ DVSLAM_SECURITY_DIR=/etc/dvslam/security dvslam-launch deploy/secure/backend.yaml
-# Known defect (Fast DDS 2.9): now and then one pair of secure participants never authenticates, so one
-# service gets nothing from another; restart that service (README "Deploying securely").
+# Secure participants never use shared memory (common/transport: over SHM, Fast DDS 2.9 handshakes
+# stalled for good between some pairs, silently cutting every topic between them); each service's
+# status counts peers whose authentication never completed (transport.unauthenticated).
 deployment:
   name: backend-secure
   transport: {profile: dvslam_udp, security_dir: ../../out/security}

@@ -5,8 +5,9 @@
 #   deploy/security/make_security.sh out/security      (or ./dvslam demo --secure, which does it)
 #   dvslam-launch deploy/secure/local.yaml
 # security_dir is relative to this file (out/security of the checkout); DVSLAM_SECURITY_DIR overrides it.
-# Known defect (Fast DDS 2.9): now and then one pair of secure participants never authenticates, so one
-# service gets nothing from another; restart that service (README "Deploying securely").
+# Secure participants never use shared memory (common/transport: over SHM, Fast DDS 2.9 handshakes
+# stalled for good between some pairs, silently cutting every topic between them); each service's
+# status counts peers whose authentication never completed (transport.unauthenticated).
 deployment:
   name: local-secure
   transport: {profile: dvslam_local, security_dir: ../../out/security}

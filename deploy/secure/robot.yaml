@@ -5,8 +5,9 @@
 #   backend$ DVSLAM_SECURITY_DIR=/etc/dvslam/security dvslam-launch deploy/secure/backend.yaml
 # Both hosts must hold material from the SAME CA (generate once, copy). Multicast discovery; without
 # multicast see deploy/secure/backend-ds.yaml.
-# Known defect (Fast DDS 2.9): now and then one pair of secure participants never authenticates, so one
-# service gets nothing from another; restart that service (README "Deploying securely").
+# Secure participants never use shared memory (common/transport: over SHM, Fast DDS 2.9 handshakes
+# stalled for good between some pairs, silently cutting every topic between them); each service's
+# status counts peers whose authentication never completed (transport.unauthenticated).
 deployment:
   name: robot-secure
   transport: {profile: dvslam_udp, security_dir: ../../out/security}

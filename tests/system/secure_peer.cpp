@@ -4,9 +4,13 @@
 //   --listen-pose S    subscribe to --pose-topic (default rt/dvslam/ekf/pose) for S seconds, print
 //                      "pose received K max_matched M" (M: most writers matched at any time)
 // Security comes from --security-dir/--identity (empty --security-dir: a plain participant).
+// It prints the transports it runs ("transports udp U shm S builtin B") and, when secure, at the end
+// how many discovered participants never completed authentication ("unauthenticated N").
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <fastdds/dds/log/Log.hpp>
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <iostream>
 #include <thread>
 
@@ -46,6 +50,16 @@ int main(int argc, char** argv) {
     po.security_identity = identity;
     if (dir.empty()) ::unsetenv("DVSLAM_SECURITY_DIR");
     Participant p(po);
+    {
+      // Which transports the participant really runs (with DDS Security: UDP, never shared memory).
+      int udp = 0, shm = 0;
+      const auto tq = p.dds()->get_qos().transport();
+      for (const auto& t : tq.user_transports) {
+        udp += std::dynamic_pointer_cast<eprosima::fastdds::rtps::UDPv4TransportDescriptor>(t) != nullptr;
+        shm += std::dynamic_pointer_cast<eprosima::fastdds::rtps::SharedMemTransportDescriptor>(t) != nullptr;
+      }
+      std::cout << "transports udp " << udp << " shm " << shm << " builtin " << (tq.use_builtin_transports ? 1 : 0) << std::endl;
+    }
     if (publish > 0) {
       std::unique_ptr<Publisher<core::Odometry>> pub;
       try {
@@ -88,6 +102,9 @@ int main(int argc, char** argv) {
       }
       std::cout << "pose received " << sub.accepted() << " max_matched " << max_matched << std::endl;
     }
+    if (!dir.empty())
+      std::cout << "unauthenticated " << p.unauthenticated_participants(std::chrono::seconds(0)).size() << " plain "
+                << p.plain_participants() << std::endl;
   } catch (const std::exception& e) {
     std::cout << "participant refused: " << e.what() << std::endl;
     eprosima::fastdds::dds::Log::Flush();

@@ -60,12 +60,17 @@ std::string Security::dir_;
 
 TEST_F(Security, CertifiedParticipantsExchange) {
   const int d = domain(1);
-  auto listener = run_async(peer(d, "estimator", "--listen-odom 6"));
+  // dvslam_local has shared memory + UDP; secure participants drop the shared memory (Fast DDS 2.9
+  // handshakes stall over it) and still exchange, authenticated, over UDP.
+  auto listener = run_async(peer(d, "estimator", "--listen-odom 6 --profile dvslam_local"));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  const auto pub = run(peer(d, "odometry_bridge", "--publish-odom 10"));
+  const auto pub = run(peer(d, "odometry_bridge", "--publish-odom 10 --profile dvslam_local"));
   const auto lis = listener.get();
   EXPECT_NE(pub.out.find("matched 1"), std::string::npos) << pub.out;
   EXPECT_NE(lis.out.find("received 10 marked 10"), std::string::npos) << lis.out;
+  EXPECT_NE(pub.out.find("transports udp 1 shm 0 builtin 0"), std::string::npos) << pub.out;
+  EXPECT_NE(lis.out.find("transports udp 1 shm 0 builtin 0"), std::string::npos) << lis.out;
+  EXPECT_NE(pub.out.find("unauthenticated 0"), std::string::npos) << pub.out;
   std::cout << "[security] certified exchange: " << lis.out;
 }
 

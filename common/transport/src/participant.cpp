@@ -4,8 +4,11 @@
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
 #include <fastdds/rtps/attributes/ServerAttributes.h>
 #include <fastdds/rtps/common/Locator.h>
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <set>
@@ -71,6 +74,30 @@ void add_security(dds::DomainParticipantQos& qos, const std::string& dir, const 
   props.emplace_back("dds.sec.access.builtin.Access-Permissions.governance", file("governance.p7s"));
   props.emplace_back("dds.sec.access.builtin.Access-Permissions.permissions", file(identity + "_permissions.p7s"));
   props.emplace_back("dds.sec.crypto.plugin", "builtin.AES-GCM-GMAC");
+}
+
+/// With DDS Security, drop the shared-memory transport (UDP carries everything). Fast DDS 2.9's
+/// authentication handshakes stall for good between some pairs of participants over SHM. Measured with
+/// deploy/secure/local.yaml on one host (DVSLAM_LOG_LEVEL=debug logs each discovery and authentication):
+/// with SHM + UDP, 8 pairs (15 of 588 one-sided handshakes, 12 runs) never authenticated — a silent,
+/// permanent loss of every topic between the two; with UDP only, 0 of 1078 (22 runs).
+void without_shared_memory(dds::DomainParticipantQos& qos, const std::string& profile) {
+  namespace ft = eprosima::fastdds::rtps;
+  auto& transports = qos.transport().user_transports;
+  const auto before = transports.size();
+  transports.erase(std::remove_if(transports.begin(), transports.end(),
+                                  [](const auto& t) { return std::dynamic_pointer_cast<ft::SharedMemTransportDescriptor>(t) != nullptr; }),
+                   transports.end());
+  bool changed = transports.size() != before;
+  const bool builtin = qos.transport().use_builtin_transports;  // the builtin set is UDPv4 + SHM
+  const bool has_udp = std::any_of(transports.begin(), transports.end(),
+                                   [](const auto& t) { return std::dynamic_pointer_cast<ft::UDPv4TransportDescriptor>(t) != nullptr; });
+  if (builtin) {
+    qos.transport().use_builtin_transports = false;
+    changed = true;
+  }
+  if (transports.empty() || (builtin && !has_udp)) transports.push_back(std::make_shared<ft::UDPv4TransportDescriptor>());
+  if (changed) core::logger("transport")->debug("profile {}: no shared memory with DDS Security (UDP only)", profile);
 }
 
 }  // namespace
@@ -159,8 +186,12 @@ Participant::Participant(const ParticipantOptions& options) : opt_(options.resol
       peers.push_back(loc);
     }
   }
-  if (!opt_.security_dir.empty()) add_security(qos, opt_.security_dir, opt_.security_identity);
-  participant_ = factory->create_participant(opt_.domain_id, qos);
+  if (!opt_.security_dir.empty()) {
+    add_security(qos, opt_.security_dir, opt_.security_identity);
+    without_shared_memory(qos, opt_.profile);
+  }
+  events_.secure = !opt_.security_dir.empty();
+  participant_ = factory->create_participant(opt_.domain_id, qos, &events_, dds::StatusMask::none());
   if (!participant_) {
     throw TransportError("cannot create DDS participant '" + opt_.name + "' (domain " + std::to_string(opt_.domain_id) +
                          ", profile " + opt_.profile + (opt_.security_dir.empty() ? "" : ", security " + opt_.security_dir) + ")");
@@ -174,6 +205,77 @@ Participant::Participant(const ParticipantOptions& options) : opt_(options.resol
   }
   core::logger("transport")->debug("participant '{}' on domain {} with profile {}{}", opt_.name, opt_.domain_id, opt_.profile,
                                    opt_.discovery_server.empty() ? "" : " (discovery server " + opt_.discovery_server + ")");
+}
+
+void Participant::Events::on_participant_discovery(dds::DomainParticipant*, rtps::ParticipantDiscoveryInfo&& info) {
+  using S = rtps::ParticipantDiscoveryInfo;
+  std::stringstream guid;
+  guid << info.info.m_guid.guidPrefix;
+  const std::string name = info.info.m_participantName.to_string();
+  auto log = core::logger("transport");
+  std::lock_guard<std::mutex> lock(mutex);
+  switch (info.status) {
+    case S::DISCOVERED_PARTICIPANT: {
+      auto& r = remotes[guid.str()];
+      r.name = name;
+      r.discovered = std::chrono::steady_clock::now();
+      r.has_identity = !info.info.identity_token_.is_nil();
+      if (!secure) r.authenticated = true;
+      log->info("discovered participant '{}' ({})", name, guid.str());
+      break;
+    }
+    case S::REMOVED_PARTICIPANT:
+    case S::DROPPED_PARTICIPANT:
+      remotes.erase(guid.str());
+      log->info("lost participant '{}' ({}, {})", name, guid.str(), info.status == S::REMOVED_PARTICIPANT ? "removed" : "lease expired");
+      break;
+    default:
+      break;
+  }
+}
+
+void Participant::Events::onParticipantAuthentication(dds::DomainParticipant*, rtps::ParticipantAuthenticationInfo&& info) {
+  std::stringstream guid;
+  guid << info.guid.guidPrefix;
+  if (info.status == rtps::ParticipantAuthenticationInfo::AUTHORIZED_PARTICIPANT) {
+    std::lock_guard<std::mutex> lock(mutex);
+    auto& r = remotes[guid.str()];
+    if (r.name.empty()) r.discovered = std::chrono::steady_clock::now();
+    r.authenticated = true;
+    r.has_identity = true;
+    core::logger("transport")->debug("authenticated participant '{}' ({})", r.name, guid.str());
+  } else {
+    ++refused;
+    core::logger("transport")->warn("refused participant {} at authentication (certificate or permissions)", guid.str());
+  }
+}
+
+int Participant::remote_participants() const {
+  std::lock_guard<std::mutex> lock(events_.mutex);
+  return static_cast<int>(events_.remotes.size());
+}
+
+int Participant::plain_participants() const {
+  std::lock_guard<std::mutex> lock(events_.mutex);
+  return static_cast<int>(std::count_if(events_.remotes.begin(), events_.remotes.end(),
+                                        [](const auto& kv) { return !kv.second.has_identity; }));
+}
+
+std::vector<std::string> Participant::unauthenticated_participants(std::chrono::steady_clock::duration older_than) {
+  std::vector<std::string> out;
+  const auto now = std::chrono::steady_clock::now();
+  std::lock_guard<std::mutex> lock(events_.mutex);
+  for (auto& [guid, r] : events_.remotes) {
+    if (r.authenticated || !r.has_identity || now - r.discovered < older_than) continue;
+    out.push_back(r.name.empty() ? guid : r.name);
+    if (!r.warned) {
+      r.warned = true;
+      core::logger("transport")->warn("participant '{}' ({}) was discovered {:.0f} s ago and has not completed authentication: "
+                                      "nothing is exchanged with it",
+                                      r.name, guid, std::chrono::duration<double>(now - r.discovered).count());
+    }
+  }
+  return out;
 }
 
 Participant::~Participant() {

@@ -19,4 +19,9 @@ SampleMeta make_meta(const eprosima::fastdds::dds::SampleInfo& info) {
   return m;
 }
 
+void log_match(const std::string& topic, bool reader, int current, int change) {
+  core::logger("transport")->debug("{} {}: {} {} matched ({:+d})", reader ? "reader" : "writer", topic, current,
+                                   reader ? "writers" : "readers", change);
+}
+
 }  // namespace dvslam::transport::detail

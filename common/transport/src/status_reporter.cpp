@@ -30,7 +30,8 @@ std::string host_name() {
 
 StatusReporter::StatusReporter(Participant& participant, std::string service, std::shared_ptr<ServiceCounters> counters,
                                double period_s)
-    : service_(std::move(service)),
+    : participant_(participant),
+      service_(std::move(service)),
       counters_(counters ? std::move(counters) : std::make_shared<ServiceCounters>()),
       publisher_(participant, topics::kStatus, topics::qos::kStatus),
       period_s_(period_s) {
@@ -78,6 +79,12 @@ core::ServiceStatus StatusReporter::current() const {
   s.cpu_s = process_cpu_seconds();
   s.rss_mb = process_rss_mb();
   s.counters = snap.counters;
+  s.counters.emplace_back("transport.peers", static_cast<std::uint64_t>(participant_.remote_participants()));
+  if (participant_.secure()) {
+    s.counters.emplace_back("transport.unauthenticated",
+                            participant_.unauthenticated_participants(std::chrono::seconds(10)).size());
+    s.counters.emplace_back("transport.plain_peers", static_cast<std::uint64_t>(participant_.plain_participants()));
+  }
   return s;
 }
 

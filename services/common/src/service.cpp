@@ -2,6 +2,7 @@
 
 #include <CLI/CLI.hpp>
 #include <csignal>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -94,7 +95,7 @@ int run_main(int argc, char** argv, const ServiceInfo& info) {
   app.add_option("-c,--config", config_file, "YAML config file (sections: service, transport, " + info.kind + ")")
       ->check(CLI::ExistingFile);
   app.add_option("-n,--name", name, "instance name (default: service.name from the config, else " + info.kind + ")");
-  app.add_option("-l,--log-level", log_level, "trace|debug|info|warn|error|critical|off (overrides service.log_level)");
+  app.add_option("-l,--log-level", log_level, "trace|debug|info|warn|error|critical|off (overrides $DVSLAM_LOG_LEVEL, which overrides service.log_level)");
   app.add_flag("--print-config", print_config, "print the effective configuration and exit");
   if (!info.help_epilog.empty()) app.footer(info.help_epilog);
   try {
@@ -116,6 +117,7 @@ int run_main(int argc, char** argv, const ServiceInfo& info) {
     // s, how often free heap memory is returned to the OS (MemoryTrimmer; 0 = never)
     svc.get("memory_trim_s", memory_trim_s, core::Range{0, 3600});
     if (name.empty()) name = cfg_name;
+    if (const char* env_level = std::getenv("DVSLAM_LOG_LEVEL"); env_level && *env_level) cfg_level = env_level;
     if (!log_level.empty()) cfg_level = log_level;
     core::set_log_level(cfg_level);
     core::set_log_pattern_tag(name);

@@ -2,16 +2,20 @@
 /// A DDS domain participant created from a Fast DDS XML profile (deploy/qos.xml), with the topics,
 /// types, publisher and subscriber it owns (RAII: everything is deleted in the destructor).
 #include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
+#include <atomic>
+#include <chrono>
 #include <map>
 #include <mutex>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "dvslam/core/config.hpp"
 
@@ -66,6 +70,20 @@ class Participant {
   eprosima::fastdds::dds::Subscriber* subscriber() { return subscriber_; }
   const ParticipantOptions& options() const { return opt_; }
 
+  /// Remote participants discovered and not gone since (with DDS Security: authenticated or not).
+  int remote_participants() const;
+  /// With DDS Security: remote participants refused at authentication (counted once per event).
+  int refused_participants() const { return events_.refused.load(); }
+  /// With DDS Security: names of the remote participants that announced a security identity, were
+  /// discovered at least `older_than` ago and whose authentication handshake has not completed (nothing
+  /// flows between them and us). The first time a participant shows up here a warning is logged.
+  /// Plain participants (no identity: refused by design) are not listed; see plain_participants().
+  std::vector<std::string> unauthenticated_participants(std::chrono::steady_clock::duration older_than);
+  /// With DDS Security: plain participants (no security identity) seen on the domain and not gone.
+  int plain_participants() const;
+  /// True when this participant runs DDS Security.
+  bool secure() const { return !opt_.security_dir.empty(); }
+
   /// The topic `name` of type `type` (registered on first use); shared between endpoints.
   eprosima::fastdds::dds::Topic* acquire_topic(const std::string& name, eprosima::fastdds::dds::TypeSupport type);
   void release_topic(eprosima::fastdds::dds::Topic* topic);
@@ -75,7 +93,27 @@ class Participant {
   eprosima::fastdds::dds::DataReaderQos reader_qos(const std::string& stream) const;
 
  private:
+  /// Logs (logger "transport") and tracks discovery and authentication events of remote participants.
+  struct Events : eprosima::fastdds::dds::DomainParticipantListener {
+    struct Remote {
+      std::string name;
+      std::chrono::steady_clock::time_point discovered;
+      bool authenticated{false};
+      bool has_identity{false};  ///< it announced a DDS Security identity (a plain participant does not)
+      bool warned{false};
+    };
+    bool secure{false};
+    mutable std::mutex mutex;
+    std::map<std::string, Remote> remotes;  ///< by GUID prefix
+    std::atomic<int> refused{0};
+    void on_participant_discovery(eprosima::fastdds::dds::DomainParticipant*,
+                                  eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override;
+    void onParticipantAuthentication(eprosima::fastdds::dds::DomainParticipant*,
+                                     eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override;
+  };
+
   ParticipantOptions opt_;
+  Events events_;
   eprosima::fastdds::dds::DomainParticipant* participant_{nullptr};
   eprosima::fastdds::dds::Publisher* publisher_{nullptr};
   eprosima::fastdds::dds::Subscriber* subscriber_{nullptr};

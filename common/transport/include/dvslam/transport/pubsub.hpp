@@ -42,6 +42,8 @@ struct SampleMeta {
 namespace detail {
 std::uint64_t guid_hash(const eprosima::fastrtps::rtps::GUID_t& g);
 SampleMeta make_meta(const eprosima::fastdds::dds::SampleInfo& info);
+/// Debug log of a (un)match on an endpoint: "reader rt/dvslam/features: 2 writers matched (+1)".
+void log_match(const std::string& topic, bool reader, int current, int change);
 }  // namespace detail
 
 /// A DataWriter of the generated type `DdsT` on `topic`, with the "<stream>_writer" QoS profile.
@@ -50,6 +52,7 @@ class RawWriter {
  public:
   RawWriter(Participant& participant, const std::string& topic, const std::string& stream)
       : participant_(participant), topic_name_(topic) {
+    listener_.topic = topic;
     topic_ = participant_.acquire_topic(topic, eprosima::fastdds::dds::TypeSupport(new PubSubT()));
     writer_ = participant_.publisher()->create_datawriter(topic_, participant_.writer_qos(stream), &listener_,
                                                           eprosima::fastdds::dds::StatusMask::publication_matched());
@@ -94,10 +97,12 @@ class RawWriter {
 
  private:
   struct Listener : eprosima::fastdds::dds::DataWriterListener {
+    std::string topic;
     std::atomic<int> matched{0};
     void on_publication_matched(eprosima::fastdds::dds::DataWriter*,
                                 const eprosima::fastdds::dds::PublicationMatchedStatus& s) override {
       matched = s.current_count;
+      detail::log_match(topic, false, s.current_count, s.current_count_change);
     }
   };
   Participant& participant_;
@@ -117,6 +122,7 @@ class RawReader {
 
   RawReader(Participant& participant, const std::string& topic, const std::string& stream, Handler handler)
       : participant_(participant), listener_(std::move(handler)) {
+    listener_.topic = topic;
     topic_ = participant_.acquire_topic(topic, eprosima::fastdds::dds::TypeSupport(new PubSubT()));
     reader_ = participant_.subscriber()->create_datareader(
         topic_, participant_.reader_qos(stream), &listener_,
@@ -167,6 +173,7 @@ class RawReader {
     void on_subscription_matched(eprosima::fastdds::dds::DataReader*,
                                  const eprosima::fastdds::dds::SubscriptionMatchedStatus& s) override {
       matched = s.current_count;
+      detail::log_match(topic, true, s.current_count, s.current_count_change);
     }
     void on_sample_lost(eprosima::fastdds::dds::DataReader*, const eprosima::fastdds::dds::SampleLostStatus& s) override {
       lost = static_cast<std::uint64_t>(s.total_count);
@@ -176,6 +183,7 @@ class RawReader {
       alive = s.alive_count;
     }
     Handler handler;
+    std::string topic;
     std::atomic<int> matched{0};
     std::atomic<int> alive{0};
     std::atomic<std::uint64_t> lost{0};

@@ -1,6 +1,9 @@
 #pragma once
 /// Publishes a service's ServiceStatus on rt/dvslam/status at 1 Hz (DDS liveliness lease in the
-/// "status" QoS profile), from its ServiceCounters plus process CPU time and RSS.
+/// "status" QoS profile), from its ServiceCounters plus process CPU time and RSS, and the counters
+/// transport.peers (remote participants discovered) and, with DDS Security,
+/// transport.unauthenticated (peers with a security identity discovered > 10 s ago whose authentication
+/// never completed) and transport.plain_peers (participants without security on the domain: refused).
 #include <atomic>
 #include <condition_variable>
 #include <memory>
@@ -35,6 +38,7 @@ class StatusReporter {
 
  private:
   void run();
+  Participant& participant_;
   std::string service_;
   std::shared_ptr<ServiceCounters> counters_;
   Publisher<core::ServiceStatus> publisher_;
