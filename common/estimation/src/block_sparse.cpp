@@ -163,6 +163,27 @@ Eigen::SparseMatrix<double> BlockSparseInformation<D>::to_sparse_lower() const {
 }
 
 template <int D>
+void BlockSparseInformation<D>::multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const {
+  y.resize(static_cast<Eigen::Index>(dim()));
+  const Eigen::Vector3d x_r = x.head<3>();
+  Eigen::Vector3d y_r = pose_ * x_r;
+  for (std::uint32_t i = 0; i < rows_.size(); ++i) {
+    const Row& row = rows_[i];
+    const auto oi = static_cast<Eigen::Index>(offset(i));
+    VecD s = row.diag * x.segment<D>(oi);
+    for (std::size_t k = 0; k < row.nbr.size(); ++k)
+      s.noalias() += row.blocks[k] * x.segment<D>(static_cast<Eigen::Index>(offset(row.nbr[k])));
+    if (row.pose_slot != kNone) {
+      const Mat3D& B = pose_blocks_[row.pose_slot];  // Ω_ri
+      s.noalias() += B.transpose() * x_r;
+      y_r.noalias() += B * x.segment<D>(oi);
+    }
+    y.segment<D>(oi) = s;
+  }
+  y.head<3>() = y_r;
+}
+
+template <int D>
 Eigen::MatrixXd BlockSparseInformation<D>::to_dense() const {
   const auto n = static_cast<Eigen::Index>(dim());
   Eigen::MatrixXd M = Eigen::MatrixXd::Zero(n, n);

@@ -33,6 +33,9 @@ void SeifOptions::load(core::ConfigNode& n) {
   n.get("nis", nis);
   n.get("pose_covariance", pose_covariance, {"exact", "blanket"});
   n.get("exact_map_covariance_max", exact_map_covariance_max, core::Range{0, 1e9});
+  n.get("exact_cg_min_dim", exact_cg_min_dim, core::Range{0, 1e9});
+  n.get("exact_cg_tolerance", exact_cg_tolerance, core::Range{0.0, 1.0, true, true});
+  n.get("exact_cg_max_iterations", exact_cg_max_iterations, core::Range{0, 1e9});
   n.get("association_cell", association_cell, core::Range{0.0, 1e6, false, true});
   n.get("association_radius", association_radius, core::Range{0.0, 1e6});
 }
@@ -54,6 +57,10 @@ void SeifOptions::validate() const {
   core::config_check(pose_covariance == "exact" || pose_covariance == "blanket", "seif", "pose_covariance",
                      "must be 'exact' or 'blanket'");
   core::config_check(exact_map_covariance_max >= 0, "seif", "exact_map_covariance_max", "must be >= 0");
+  core::config_check(exact_cg_min_dim >= 0, "seif", "exact_cg_min_dim", "must be >= 0");
+  core::config_check(exact_cg_tolerance > 0.0 && exact_cg_tolerance < 1.0, "seif", "exact_cg_tolerance",
+                     "must be in (0, 1)");
+  core::config_check(exact_cg_max_iterations >= 0, "seif", "exact_cg_max_iterations", "must be >= 0");
   core::config_check(association_cell > 0.0 && std::isfinite(association_cell), "seif", "association_cell",
                      "must be > 0");
   core::config_check(association_radius >= 0.0 && std::isfinite(association_radius), "seif", "association_radius",
@@ -346,12 +353,22 @@ class SeifCore final : public Seif::Impl {
   std::vector<LandmarkEstimate> landmarks() const override {
     std::vector<LandmarkEstimate> out;
     if (mu_.empty()) return out;
-    const Eigen::SparseMatrix<double> S = info_.to_sparse_lower();
-    SparseLLT llt(S);
-    const bool ok = llt.info() == Eigen::Success;
+    // Exact covariances need the factorization anyway; the means alone come from CG on a large state.
+    const bool want_cov = mu_.size() <= static_cast<std::size_t>(opt_.exact_map_covariance_max);
+    const Eigen::VectorXd b = full_xi();
     Eigen::VectorXd x;
-    if (ok) x = llt.solve(full_xi());
-    const bool exact_cov = ok && mu_.size() <= static_cast<std::size_t>(opt_.exact_map_covariance_max);
+    bool ok = !want_cov && solve_cg(b, &x);
+    Eigen::SparseMatrix<double> S;
+    SparseLLT llt;
+    bool factored = false;
+    if (!ok) {
+      S = info_.to_sparse_lower();
+      llt.compute(S);
+      ++exact_cholesky_;
+      factored = ok = llt.info() == Eigen::Success;
+      if (ok) x = llt.solve(b);
+    }
+    const bool exact_cov = factored && want_cov;
     out.reserve(mu_.size());
     Eigen::MatrixXd E;
     for (std::uint32_t i = 0; i < mu_.size(); ++i) {
@@ -481,6 +498,11 @@ class SeifCore final : public Seif::Impl {
     for (std::uint32_t i = 0; i < mu_.size(); ++i) st.max_degree = std::max(st.max_degree, info_.degree(i));
     st.memory_bytes = info_.memory_bytes();
     st.sparsifications = sparsifications_;
+    st.exact_cg = exact_cg_;
+    st.exact_cg_failed = exact_cg_failed_;
+    st.exact_cholesky = exact_cholesky_;
+    st.exact_cg_last_iterations = cg_last_iterations_;
+    st.exact_cg_last_residual = cg_last_residual_;
     return st;
   }
 
@@ -502,12 +524,108 @@ class SeifCore final : public Seif::Impl {
     return x;
   }
 
+  /// μ = Ω⁻¹ ξ: conjugate gradients on a large state, the sparse Cholesky factorization otherwise or
+  /// when CG fails.
   bool solve_exact(Eigen::VectorXd* x) const {
+    const Eigen::VectorXd b = full_xi();
+    if (solve_cg(b, x)) return true;
     const Eigen::SparseMatrix<double> S = info_.to_sparse_lower();
     SparseLLT llt(S);
+    ++exact_cholesky_;
     if (llt.info() != Eigen::Success) return false;
-    *x = llt.solve(full_xi());
+    *x = llt.solve(b);
     return x->allFinite();
+  }
+
+  /// Ω x = b by CG (pcg) from the filter's μ, when the state has at least exact_cg_min_dim dimensions.
+  /// False (x unspecified) when the state is smaller or CG failed: the caller factorizes.
+  bool solve_cg(const Eigen::VectorXd& b, Eigen::VectorXd* x) const {
+    if (opt_.exact_cg_min_dim <= 0 || info_.dim() < static_cast<std::size_t>(opt_.exact_cg_min_dim)) return false;
+    *x = mean_vector();
+    if (pcg(b, *x)) {
+      ++exact_cg_;
+      return true;
+    }
+    ++exact_cg_failed_;
+    return false;
+  }
+
+  /// Ω x = b by conjugate gradients, preconditioned with Ω's block diagonal M (the 3×3 pose block and
+  /// every landmark's D×D block, inverted once), matrix-free on the block-sparse storage: one Ω·p
+  /// (O(nnz)) per iteration, O(n) scratch memory reused across calls, started at x. Converged when the
+  /// TRUE residual ‖b − Ω x‖ ≤ exact_cg_tolerance ‖b‖: the recursively updated residual drifts away
+  /// from it in floating point, so when it passes the true one is recomputed, and the iteration
+  /// restarts from it if that does not pass. False on a breakdown (pᵀΩp ≤ 0 or a block of M not
+  /// positive definite: Ω is not PD), non-finite values or exact_cg_max_iterations (0: n) iterations.
+  bool pcg(const Eigen::VectorXd& b, Eigen::VectorXd& x) const {
+    const auto n = static_cast<Eigen::Index>(info_.dim());
+    const auto N = static_cast<std::uint32_t>(mu_.size());
+    cg_last_iterations_ = 0;
+    cg_last_residual_ = std::numeric_limits<double>::infinity();
+    if (b.size() != n || !b.allFinite()) return false;
+    if (x.size() != n || !x.allFinite()) x = Eigen::VectorXd::Zero(n);
+    // M⁻¹ by blocks.
+    const Eigen::LLT<Eigen::Matrix3d> Lr(info_.pose());
+    if (Lr.info() != Eigen::Success) return false;
+    const Eigen::Matrix3d Mr_inv = Lr.solve(Eigen::Matrix3d::Identity());
+    cg_minv_.resize(N);
+    for (std::uint32_t i = 0; i < N; ++i) {
+      const Eigen::LLT<MatD> Li(info_.diag(i));
+      if (Li.info() != Eigen::Success) return false;
+      cg_minv_[i] = Li.solve(MatD::Identity());
+    }
+    auto precondition = [&](const Eigen::VectorXd& r, Eigen::VectorXd& z) {
+      z.resize(n);
+      z.head<3>() = Mr_inv * r.head<3>();
+      for (std::uint32_t i = 0; i < N; ++i) {
+        const auto o = static_cast<Eigen::Index>(Info::offset(i));
+        z.segment<D>(o) = cg_minv_[i] * r.segment<D>(o);
+      }
+    };
+    Eigen::VectorXd& r = cg_r_;
+    Eigen::VectorXd& z = cg_z_;
+    Eigen::VectorXd& p = cg_p_;
+    Eigen::VectorXd& q = cg_q_;
+    const double b_norm = b.norm();
+    if (b_norm == 0.0) {  // Ω PD: μ = 0
+      x.setZero();
+      cg_last_residual_ = 0.0;
+      return true;
+    }
+    const double threshold = opt_.exact_cg_tolerance * b_norm;
+    const int max_it = opt_.exact_cg_max_iterations > 0 ? opt_.exact_cg_max_iterations : static_cast<int>(n);
+    info_.multiply(x, q);
+    r = b - q;
+    double r_norm = r.norm();
+    int it = 0;
+    while (r_norm > threshold && it < max_it) {
+      // (Re)start from the true residual r.
+      precondition(r, z);
+      p = z;
+      double rz = r.dot(z);
+      while (it < max_it) {
+        info_.multiply(p, q);
+        const double pq = p.dot(q);
+        if (!(pq > 0.0) || !std::isfinite(pq)) return false;  // breakdown: Ω not positive definite
+        const double alpha = rz / pq;
+        x.noalias() += alpha * p;
+        r.noalias() -= alpha * q;
+        ++it;
+        if (r.norm() <= threshold) break;  // the recursive residual: verified below
+        precondition(r, z);
+        const double rz_next = r.dot(z);
+        if (!std::isfinite(rz_next)) return false;
+        p = z + (rz_next / rz) * p;
+        rz = rz_next;
+      }
+      info_.multiply(x, q);
+      r = b - q;
+      r_norm = r.norm();
+      if (!std::isfinite(r_norm)) return false;
+    }
+    cg_last_iterations_ = it;
+    cg_last_residual_ = r_norm / b_norm;
+    return r_norm <= threshold && x.allFinite();
   }
 
   LandmarkEstimate estimate_base(std::uint32_t i) const {
@@ -951,6 +1069,12 @@ class SeifCore final : public Seif::Impl {
   mutable std::vector<std::uint32_t> scratch_pos_;  // landmark → position in a gathered set (kNone)
   mutable std::vector<std::uint32_t> blanket_;
   mutable std::vector<std::tuple<int, double, std::uint32_t>> cand_;
+  // Conjugate gradients (pcg): M⁻¹ blocks and the work vectors, O(n), and the counters of SeifStats.
+  mutable std::vector<MatD> cg_minv_;
+  mutable Eigen::VectorXd cg_r_, cg_z_, cg_p_, cg_q_;
+  mutable std::uint64_t exact_cg_{0}, exact_cg_failed_{0}, exact_cholesky_{0};
+  mutable int cg_last_iterations_{0};
+  mutable double cg_last_residual_{0.0};
 
   std::uint64_t version_{0};
   mutable std::uint64_t cov_version_{std::numeric_limits<std::uint64_t>::max()};

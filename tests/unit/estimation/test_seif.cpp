@@ -495,6 +495,160 @@ TEST(Seif, MapOutputUsesExactRecoveryAndMarginals) {
   EXPECT_LT(max_state_diff(seif.mean_vector(), mu_exact), 1e-9);
 }
 
+// ---------------------------------------------------------------------------------------------------
+// Exact recovery by conjugate gradients (exact_cg_min_dim) on a sparsified 63-dimensional state.
+// ---------------------------------------------------------------------------------------------------
+namespace {
+
+// 20 stereo points on a ring, A = 4 (most landmarks passive, their amortized means stale), 320 steps
+// (more than a lap: the loop is closed), n = 3 + 3·N.
+struct CgFixture {
+  std::shared_ptr<const MeasurementModel> model = stereo();
+  FilterSnapshot state;
+  Eigen::VectorXd mu_dense;  // Ω⁻¹ ξ by a dense LDLT: a reference independent of both solvers
+  CgFixture() {
+    const SimProblem p = make_problem(*model, 20, 320, 71);
+    SeifOptions o;
+    o.max_active = 4;
+    Seif s(o, model);
+    s.initialize(p.r0, p.P0);
+    run(s, p, 0, 320);
+    state = s.snapshot();
+    mu_dense = dense(s).ldlt().solve(s.information_vector());
+  }
+  // A filter in the fixture's state with these CG options (exact_map_covariance_max 0: landmarks()
+  // needs the means only).
+  std::unique_ptr<Seif> make(int cg_min_dim, int cg_max_iterations = 0) const {
+    SeifOptions o;
+    o.max_active = 4;
+    o.exact_map_covariance_max = 0;
+    o.exact_cg_min_dim = cg_min_dim;
+    o.exact_cg_max_iterations = cg_max_iterations;
+    auto s = std::make_unique<Seif>(o, model);
+    s->restore(state);
+    return s;
+  }
+};
+
+}  // namespace
+
+TEST(SeifExactCg, ConjugateGradientMeanEqualsTheCholeskyMean) {
+  const CgFixture f;
+  const auto n = f.state.mean.size();
+  ASSERT_GE(n, 45);
+  // Not a trivial solve: the warm start (the filter's amortized μ) is far from the exact mean.
+  ASSERT_GT(max_state_diff(f.state.mean, f.mu_dense), 1e-4);
+  auto cg = f.make(static_cast<int>(n) - 3), chol = f.make(0);
+  // The map output.
+  const auto map_cg = cg->landmarks(), map_chol = chol->landmarks();
+  ASSERT_EQ(map_cg.size(), f.state.landmarks.size());
+  ASSERT_EQ(map_chol.size(), f.state.landmarks.size());
+  double worst = 0;
+  for (std::size_t i = 0; i < map_cg.size(); ++i) {
+    EXPECT_EQ(map_cg[i].id, map_chol[i].id);
+    worst = std::max(worst, (map_cg[i].mean - map_chol[i].mean).cwiseAbs().maxCoeff());
+    EXPECT_EQ(Eigen::MatrixXd(map_cg[i].covariance), Eigen::MatrixXd(map_chol[i].covariance));  // blanket, alike
+  }
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_EQ(cg->mean_vector(), f.state.mean);  // landmarks() leaves the filter alone
+  // recover_mean_exact().
+  ASSERT_TRUE(cg->recover_mean_exact());
+  ASSERT_TRUE(chol->recover_mean_exact());
+  EXPECT_LT(max_state_diff(cg->mean_vector(), chol->mean_vector()), 1e-9);
+  EXPECT_LT(max_state_diff(cg->mean_vector(), f.mu_dense), 1e-9);
+  // The solves really took the paths claimed.
+  const SeifStats a = cg->stats(), b = chol->stats();
+  EXPECT_EQ(a.exact_cg, 2u);
+  EXPECT_EQ(a.exact_cg_failed, 0u);
+  EXPECT_EQ(a.exact_cholesky, 0u);
+  EXPECT_LE(a.exact_cg_last_residual, 1e-12);
+  EXPECT_GT(a.exact_cg_last_iterations, 0);
+  EXPECT_LE(a.exact_cg_last_iterations, n);
+  EXPECT_EQ(b.exact_cg, 0u);
+  EXPECT_EQ(b.exact_cholesky, 2u);
+  // Warm start: from the exact mean now in the filter, (next to) no iteration is needed.
+  cg->landmarks();
+  EXPECT_LE(cg->stats().exact_cg_last_iterations, 1);
+  // Below exact_cg_min_dim: Cholesky.
+  auto small = f.make(static_cast<int>(n) + 1);
+  small->landmarks();
+  EXPECT_EQ(small->stats().exact_cg, 0u);
+  EXPECT_EQ(small->stats().exact_cholesky, 1u);
+}
+
+TEST(SeifExactCg, FallsBackToCholeskyWhenCgDoesNotConverge) {
+  const CgFixture f;
+  // Two iterations cannot reach a relative residual of 1e-12 on this state: CG fails, the Cholesky
+  // answer is returned.
+  auto cg = f.make(static_cast<int>(f.state.mean.size()) - 3, 2), chol = f.make(0);
+  const auto map_cg = cg->landmarks(), map_chol = chol->landmarks();
+  ASSERT_EQ(map_cg.size(), map_chol.size());
+  for (std::size_t i = 0; i < map_cg.size(); ++i) EXPECT_EQ(map_cg[i].mean, map_chol[i].mean);
+  ASSERT_TRUE(cg->recover_mean_exact());
+  ASSERT_TRUE(chol->recover_mean_exact());
+  EXPECT_EQ(cg->mean_vector(), chol->mean_vector());
+  EXPECT_LT(max_state_diff(cg->mean_vector(), f.mu_dense), 1e-9);
+  const SeifStats st = cg->stats();
+  EXPECT_EQ(st.exact_cg, 0u);
+  EXPECT_EQ(st.exact_cg_failed, 2u);
+  EXPECT_EQ(st.exact_cholesky, 2u);
+  EXPECT_EQ(st.exact_cg_last_iterations, 2);
+  EXPECT_GT(st.exact_cg_last_residual, 1e-12);
+}
+
+TEST(SeifExactCg, IndefiniteOmegaIsRejectedByBothSolvers) {
+  const CgFixture f;
+  // A landmark–landmark block far larger than the diagonal blocks it couples: Ω is indefinite (its
+  // diagonal blocks, the preconditioner, stay positive definite). CG breaks down (pᵀΩp ≤ 0) or does not
+  // converge, the Cholesky factorization fails, and nothing is changed.
+  FilterSnapshot bad = f.state;
+  const Eigen::Index o1 = 3 + 3 * 1, o2 = 3 + 3 * 2;
+  bool linked = false;
+  for (auto& t : bad.sparse_triplets) {
+    const bool fwd = t.row() >= o1 && t.row() < o1 + 3 && t.col() >= o2 && t.col() < o2 + 3;
+    const bool back = t.row() >= o2 && t.row() < o2 + 3 && t.col() >= o1 && t.col() < o1 + 3;
+    if (fwd || back) linked = true;
+  }
+  if (!linked) {  // link them (both blocks: the structure must stay symmetric)
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) {
+        bad.sparse_triplets.emplace_back(o1 + r, o2 + c, 0.0);
+        bad.sparse_triplets.emplace_back(o2 + c, o1 + r, 0.0);
+      }
+  }
+  double big = 0;
+  for (const auto& t : bad.sparse_triplets)
+    if (t.row() == t.col()) big = std::max(big, std::abs(t.value()));
+  std::vector<Eigen::Triplet<double>> mod;
+  for (const auto& t : bad.sparse_triplets) {
+    const bool fwd = t.row() >= o1 && t.row() < o1 + 3 && t.col() >= o2 && t.col() < o2 + 3;
+    const bool back = t.row() >= o2 && t.row() < o2 + 3 && t.col() >= o1 && t.col() < o1 + 3;
+    const bool diag_entry = (t.row() - (fwd ? o1 : o2)) == (t.col() - (fwd ? o2 : o1));
+    mod.emplace_back(t.row(), t.col(), (fwd || back) && diag_entry ? 10 * big : t.value());
+  }
+  bad.sparse_triplets = mod;
+  auto make = [&](int cg_min_dim) {
+    SeifOptions o;
+    o.max_active = 4;
+    o.exact_map_covariance_max = 0;
+    o.exact_cg_min_dim = cg_min_dim;
+    auto s = std::make_unique<Seif>(o, f.model);
+    s->restore(bad);
+    return s;
+  };
+  auto s = make(static_cast<int>(bad.mean.size()) - 3);
+  Eigen::MatrixXd Om = dense(*s);
+  ASSERT_LT(min_eigenvalue(Om), 0.0);
+  EXPECT_FALSE(s->recover_mean_exact());
+  EXPECT_EQ(s->mean_vector(), bad.mean);
+  const auto map = s->landmarks();  // the filter's own means
+  for (std::size_t i = 0; i < map.size(); ++i)
+    EXPECT_EQ(Eigen::VectorXd(map[i].mean), bad.mean.segment(3 + 3 * static_cast<Eigen::Index>(i), 3));
+  EXPECT_EQ(s->stats().exact_cg, 0u);
+  EXPECT_EQ(s->stats().exact_cg_failed, 2u);
+  EXPECT_EQ(s->stats().exact_cholesky, 2u);
+}
+
 TEST(Seif, AssociatesIdLessObservationsThroughTheGrid) {
   auto model = stereo();
   const SimProblem p = make_problem(*model, 10, 100, 41);
@@ -612,7 +766,8 @@ TEST(SeifOptions, LoadsAndValidates) {
       "max_active: 7\nsparsify: false\nmean_recovery: exact\nrecovery_batch: 5\nrecovery_sweeps: 3\n"
       "recovery_block: coordinate\nrefine: joint\ndeactivation: weakest\nblanket_max: 4\nnis: true\npose_covariance: "
       "blanket\n"
-      "exact_map_covariance_max: 10\nassociation_cell: 1.5\nassociation_radius: 2.5\n");
+      "exact_map_covariance_max: 10\nassociation_cell: 1.5\nassociation_radius: 2.5\n"
+      "exact_cg_min_dim: 40\nexact_cg_tolerance: 1e-10\nexact_cg_max_iterations: 25\n");
   SeifOptions o;
   o.load(n);
   n.finish();
@@ -631,9 +786,13 @@ TEST(SeifOptions, LoadsAndValidates) {
   EXPECT_EQ(o.exact_map_covariance_max, 10);
   EXPECT_DOUBLE_EQ(o.association_cell, 1.5);
   EXPECT_DOUBLE_EQ(o.association_radius, 2.5);
+  EXPECT_EQ(o.exact_cg_min_dim, 40);
+  EXPECT_DOUBLE_EQ(o.exact_cg_tolerance, 1e-10);
+  EXPECT_EQ(o.exact_cg_max_iterations, 25);
   for (const char* bad :
        {"max_active: 0\n", "mean_recovery: fast\n", "association_cell: 0\n", "max_active: 2.5\n",
-        "pose_covariance: approx\n", "refine: true\n", "recovery_block: all\n", "deactivation: random\n"}) {
+        "pose_covariance: approx\n", "refine: true\n", "recovery_block: all\n", "deactivation: random\n",
+        "exact_cg_min_dim: -1\n", "exact_cg_tolerance: 0\n", "exact_cg_tolerance: 1\n", "exact_cg_max_iterations: -3\n"}) {
     auto b = core::ConfigNode::from_string(bad);
     SeifOptions ob;
     EXPECT_THROW(ob.load(b), core::ConfigError) << bad;

@@ -104,3 +104,15 @@ TEST(BlockSparseInformation, RowProductsUseOnlyTheRowNonZeros) {
   const Eigen::Vector3d expect_r = M.topRows(3) * x - M.topLeftCorner<3, 3>() * mu_r;
   EXPECT_LT((B.pose_off_diagonal_product(mu) - expect_r).norm(), 1e-12);
 }
+
+TEST(BlockSparseInformation, MultiplyIsTheDenseProduct) {
+  for (unsigned seed : {6u, 7u}) {
+    const auto B = random_information(seed);
+    const Eigen::MatrixXd M = B.to_dense();
+    const Eigen::VectorXd x = Eigen::VectorXd::Random(24);
+    Eigen::VectorXd y;
+    B.multiply(x, y);
+    ASSERT_EQ(y.size(), 24);
+    EXPECT_LT((y - M * x).cwiseAbs().maxCoeff(), 1e-12);
+  }
+}

@@ -130,6 +130,11 @@ class BlockSparseInformation {
     return s;
   }
 
+  /// y = Ω x over the whole state (x and y in state order, size dim(); y is resized): one pass over the
+  /// stored blocks, O(nnz), no matrix formed. The product of the matrix-free conjugate gradients of the
+  /// SEIF's exact mean recovery (seif.cpp). x and y must not alias.
+  void multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
+
   // ---- export / import ----
   /// Every stored entry (both triangles, zeros inside stored blocks included), in a canonical order:
   /// pose row (pose block, then pose links in slot order), then per landmark: its pose-link column

@@ -10,9 +10,12 @@
 ///                  → sequential measurement updates
 ///                  (Ω += Hᵀ R⁻¹ H, ξ += Hᵀ R⁻¹ (z − h(μ̄) + H μ̄)) or landmark initializations →
 ///                  sparsification (PR table 12.4) of the least recently observed active landmarks.
-/// Exact recovery (sparse Cholesky, O(fill)) runs on demand: landmarks() (map output),
-/// recover_mean_exact() (before a checkpoint), pose_covariance() (option), and after every
-/// information change when `mean_recovery: exact` (a reference mode for tests).
+/// Exact recovery runs on demand: landmarks() (map output), recover_mean_exact(), pose_covariance()
+/// (option), and after every information change when `mean_recovery: exact` (a reference mode for
+/// tests). The means μ = Ω⁻¹ ξ of a large state (exact_cg_min_dim) come from matrix-free conjugate
+/// gradients on the block-sparse Ω (O(nnz) per iteration, O(n) memory); a small state, exact map
+/// covariances, pose_covariance() and a failed CG use a sparse Cholesky factorization (O(fill) memory:
+/// nearly dense once loop closures couple the map).
 /// Data association of id-less observations (per frame, before the updates, one-to-one like the
 /// covariance filters) and the optional NIS use the approximate marginal of (pose, landmark) from
 /// the landmark's Markov blanket (PR §12.6); candidate landmarks come from a spatial hash grid over
@@ -72,14 +75,30 @@ struct SeifOptions {
   /// landmarks(): exact marginal covariances (one sparse solve per landmark) up to this many
   /// landmarks; Markov-blanket approximations above it.
   int exact_map_covariance_max{500};
+  /// Exact means μ = Ω⁻¹ ξ (recover_mean_exact(), the means of landmarks() when its covariances are not
+  /// exact) on a state of at least this many dimensions (3 + d·N): conjugate gradients on Ω, matrix-free
+  /// over the block-sparse storage, preconditioned by Ω's block diagonal (the pose block and each
+  /// landmark's d×d block), started at the filter's own (amortized) μ. Memory O(n) instead of the
+  /// Cholesky factor's O(fill): on a route driven lap after lap the loop closures couple the whole map
+  /// and the factor becomes nearly dense (n = 4000: ~100 MB allocated and freed per map publication,
+  /// which glibc's heap kept as resident memory in the soak). Below it, and whenever CG fails
+  /// (exact_cg_max_iterations reached, or a breakdown: Ω not positive definite), the sparse Cholesky
+  /// factorization. 0 = always Cholesky.
+  int exact_cg_min_dim{600};
+  /// CG convergence: the true relative residual ‖ξ − Ω μ‖₂ / ‖ξ‖₂ (recomputed from Ω, not the
+  /// recursively updated one) at most this. The means' error is at most ‖ξ − Ω μ‖₂ / λ_min(Ω)
+  /// (λ_min(Ω)⁻¹ = the largest variance of any direction of the state).
+  double exact_cg_tolerance{1e-12};
+  /// CG iterations before giving up (then Cholesky); 0 = the state dimension n.
+  int exact_cg_max_iterations{0};
   /// Spatial hash grid over landmark means (x, y) for association candidates: cell size (m) and the
   /// search radius (m) around the observation's back-projected position.
   double association_cell{2.0};
   double association_radius{3.0};
 
   /// YAML keys: max_active, deactivation, sparsify, mean_recovery, recovery_block, recovery_batch, recovery_sweeps,
-  /// refine, blanket_max, nis, pose_covariance, exact_map_covariance_max,
-  /// association_cell, association_radius. The common FilterOptions are read by load_filter_options
+  /// refine, blanket_max, nis, pose_covariance, exact_map_covariance_max, exact_cg_min_dim,
+  /// exact_cg_tolerance, exact_cg_max_iterations, association_cell, association_radius. The common FilterOptions are read by load_filter_options
   /// (filter_factory.hpp) into `filter`.
   void load(core::ConfigNode& n);
   /// Throws core::ConfigError naming the key.
@@ -94,6 +113,12 @@ struct SeifStats {
   std::size_t max_degree{0};         ///< most links of one landmark
   std::size_t memory_bytes{0};       ///< approximate heap held by Ω's storage
   std::uint64_t sparsifications{0};  ///< landmarks deactivated so far
+  // Exact recoveries of the means (recover_mean_exact(), landmarks()) since construction:
+  std::uint64_t exact_cg{0};        ///< solved by conjugate gradients
+  std::uint64_t exact_cg_failed{0};  ///< CG attempted but failed (then the Cholesky factorization ran)
+  std::uint64_t exact_cholesky{0};  ///< solved by a sparse Cholesky factorization
+  int exact_cg_last_iterations{0};  ///< iterations of the last CG solve
+  double exact_cg_last_residual{0};  ///< its relative residual ‖ξ − Ω μ‖ / ‖ξ‖
 };
 
 class Seif final : public SlamFilter {
@@ -128,7 +153,8 @@ class Seif final : public SlamFilter {
   const MeasurementModel& model() const override { return *model_; }
 
   // ---- SEIF specifics (the step functions of §5.4 are public for tests and tools) ----
-  /// Replaces the filter's μ by the exact μ = Ω⁻¹ ξ (sparse Cholesky). False when Ω is not PD.
+  /// Replaces the filter's μ by the exact μ = Ω⁻¹ ξ (conjugate gradients or sparse Cholesky:
+  /// exact_cg_min_dim). False when Ω is not PD (μ unchanged).
   bool recover_mean_exact();
   /// One amortized recovery pass: the pose and the active landmarks (jointly, or `sweeps` coordinate
   /// sweeps, per recovery_block), then the next `batch` landmarks of the round-robin (coordinate
