@@ -4,7 +4,7 @@ estimator:
   filter: seif
   instance: seif
   initial_pose_from_ground_truth: true   # evaluation convention: start at the true initial pose
-  map_every: 100   # an exact map recovery (sparse Cholesky) per publication
+  map_every: 100   # an exact map recovery per publication (conjugate gradients: seif exact_cg_min_dim)
   # Tracks from a real front-end contain wrong associations: gate known-id updates with the χ² test
   # (the paper's oracle-id simulation does not need it).
   common: {gate_known_ids: true}
