@@ -107,7 +107,7 @@ for name, samples in sorted(by.items()):
                      "the database grows with the area covered; growth_excluding_database_pct is informative only")
     if name.startswith("estimator"):
         p["note"] = ("EKF/SVSF/ASVSF: active window + archive, duplicates fused on archiving (merge_radius_m); "
-                     "SEIF keeps every landmark in the filter")
+                     "SEIF likewise with archiving (deploy/config/estimator_seif.yaml: marginalized out of its information form)")
     if name == "launcher":
         p["note"] = "the evaluator keeps 64 bytes per pose (stamp, x, y, theta, variances, reception time)"
     procs[name] = p

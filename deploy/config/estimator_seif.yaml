@@ -12,5 +12,8 @@ estimator:
   # Ω (grows with the map: 84 ms per step after 60 s on the default world); the Markov-blanket one is
   # constant time but optimistic (ANEES ~1200 vs the exact's). With 20 observations and 4 new
   # landmarks per frame the step stays at 0.85 ms (dvslam-sim --world office_loop --seconds 60).
-  filter_options: {pose_covariance: blanket}
-  pipeline: {max_observations: 20, max_new_landmarks: 4}
+  # archiving: landmarks that leave the pipeline's window (300 here) are marginalized out of (Ω, ξ) and
+  # archived like the covariance filters' (fused with duplicates on repeated routes), so the SEIF's memory
+  # stops growing with the laps (bench/bench_soak.sh); off, it keeps every landmark.
+  filter_options: {pose_covariance: blanket, archiving: true}
+  pipeline: {max_observations: 20, max_new_landmarks: 4, max_active_landmarks: 300}

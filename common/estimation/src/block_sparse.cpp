@@ -1,6 +1,7 @@
 #include "dvslam/estimation/block_sparse.hpp"
 
 #include <algorithm>
+#include <stdexcept>
 
 namespace dvslam::estimation {
 
@@ -31,6 +32,57 @@ std::vector<Eigen::Triplet<double>> BlockSparseInformation<D>::triplets() const 
     }
   }
   return t;
+}
+
+template <int D>
+std::vector<std::uint32_t> BlockSparseInformation<D>::remove_landmarks(const std::vector<bool>& drop) {
+  if (drop.size() != rows_.size()) throw std::logic_error("BlockSparseInformation::remove_landmarks: size mismatch");
+  std::vector<std::uint32_t> new_index(rows_.size(), kNone);
+  std::uint32_t n = 0;
+  for (std::uint32_t i = 0; i < rows_.size(); ++i) {
+    if (!drop[i]) {
+      new_index[i] = n++;
+    } else if (rows_[i].pose_slot != kNone) {
+      throw std::logic_error("BlockSparseInformation::remove_landmarks: landmark linked to the pose");
+    }
+  }
+  // The new position of every kept entry in its row (entries to dropped landmarks vanish; the order of
+  // the others is kept), so that the mirrors can be translated without a search.
+  std::vector<std::vector<std::uint32_t>> new_pos(rows_.size());
+  for (std::uint32_t i = 0; i < rows_.size(); ++i) {
+    if (drop[i]) continue;
+    const Row& row = rows_[i];
+    auto& np = new_pos[i];
+    np.assign(row.nbr.size(), kNone);
+    std::uint32_t m = 0;
+    for (std::size_t k = 0; k < row.nbr.size(); ++k)
+      if (!drop[row.nbr[k]]) np[k] = m++;
+  }
+  std::vector<Row> rows;
+  rows.reserve(n);
+  for (std::uint32_t i = 0; i < rows_.size(); ++i) {
+    if (drop[i]) continue;
+    Row& old = rows_[i];
+    Row r;
+    r.diag = old.diag;
+    r.pose_slot = old.pose_slot;
+    const std::size_t keep = static_cast<std::size_t>(
+        std::count_if(old.nbr.begin(), old.nbr.end(), [&](std::uint32_t j) { return !drop[j]; }));
+    r.nbr.reserve(keep);
+    r.mirror.reserve(keep);
+    r.blocks.reserve(keep);
+    for (std::size_t k = 0; k < old.nbr.size(); ++k) {
+      const std::uint32_t j = old.nbr[k];
+      if (drop[j]) continue;
+      r.nbr.push_back(new_index[j]);
+      r.mirror.push_back(new_pos[j][old.mirror[k]]);
+      r.blocks.push_back(old.blocks[k]);
+    }
+    rows.push_back(std::move(r));
+  }
+  rows_ = std::move(rows);
+  for (auto& j : pose_nbr_) j = new_index[j];
+  return new_index;
 }
 
 template <int D>

@@ -38,6 +38,7 @@ void SeifOptions::load(core::ConfigNode& n) {
   n.get("exact_cg_max_iterations", exact_cg_max_iterations, core::Range{0, 1e9});
   n.get("association_cell", association_cell, core::Range{0.0, 1e6, false, true});
   n.get("association_radius", association_radius, core::Range{0.0, 1e6});
+  n.get("archiving", archiving);
 }
 
 void SeifOptions::validate() const {
@@ -90,6 +91,8 @@ struct Seif::Impl {
   virtual void recover_active_joint() = 0;
   virtual std::uint64_t observe(const Observation& obs) = 0;
   virtual void sparsify(const std::vector<std::uint64_t>& ids) = 0;
+  virtual std::size_t remove_landmarks(const std::vector<std::uint64_t>& ids) = 0;
+  virtual bool insert_landmark(const LandmarkEstimate& landmark) = 0;
   virtual std::vector<std::uint64_t> active_ids() const = 0;
   virtual Eigen::SparseMatrix<double> information_matrix() const = 0;
   virtual Eigen::VectorXd information_vector() const = 0;
@@ -299,6 +302,106 @@ class SeifCore final : public Seif::Impl {
     }
     if (!m0.empty()) sparsify_indices(m0);
     touch();
+  }
+
+  // ---- archiving (the pipeline's active window) ----
+  std::size_t remove_landmarks(const std::vector<std::uint64_t>& ids) override {
+    std::vector<std::uint32_t> out;
+    for (std::uint64_t id : ids) {
+      const auto it = index_.find(id);
+      if (it != index_.end() && std::find(out.begin(), out.end(), it->second) == out.end()) out.push_back(it->second);
+    }
+    if (out.empty()) return 0;
+    std::vector<bool> gone(mu_.size(), false);
+    std::size_t removed = 0;
+    for (std::uint32_t b : out) {
+      const Eigen::LLT<MatD> llt(info_.diag(b));
+      if (llt.info() != Eigen::Success) continue;  // Ω not PD there (never expected): kept
+      const MatD Binv = llt.solve(MatD::Identity());
+      const VecD g = Binv * xi_[b];
+      // The neighbours still in the state and Ω_{j,b} = Ω_{b,j}ᵀ (copied: add_link below grows rows).
+      nbr_.clear();
+      nbr_blocks_.clear();
+      for (std::size_t k = 0; k < info_.degree(b); ++k) {
+        const std::uint32_t j = info_.neighbor(b, k);
+        if (gone[j]) continue;
+        nbr_.push_back(j);
+        nbr_blocks_.push_back(info_.link(b, k).transpose());
+      }
+      for (std::size_t a = 0; a < nbr_.size(); ++a) {
+        const MatD T = nbr_blocks_[a] * Binv;  // Ω_{a,b} Ω_bb⁻¹
+        const MatD Daa = T * nbr_blocks_[a].transpose();
+        info_.diag(nbr_[a]) -= 0.5 * (Daa + Daa.transpose());
+        xi_[nbr_[a]].noalias() -= nbr_blocks_[a] * g;
+        for (std::size_t c = a + 1; c < nbr_.size(); ++c)
+          info_.add_link(nbr_[a], nbr_[c], -(T * nbr_blocks_[c].transpose()));
+      }
+      if (info_.linked_to_pose(b)) {
+        // An active landmark: the pose is one more neighbour. Its neighbours become linked to the pose
+        // (active); the next update's sparsification brings the active set back to max_active.
+        const Mat3D Orb = info_.pose_link(info_.pose_slot(b));
+        const Mat3D T = Orb * Binv;
+        const Eigen::Matrix3d Drr = T * Orb.transpose();
+        info_.pose() -= 0.5 * (Drr + Drr.transpose());
+        xi_r_.noalias() -= Orb * g;
+        for (std::size_t a = 0; a < nbr_.size(); ++a)
+          info_.pose_link(info_.link_pose(nbr_[a])) -= T * nbr_blocks_[a].transpose();
+        info_.unlink_pose(b);
+      }
+      gone[b] = true;
+      ++removed;
+    }
+    if (removed == 0) return 0;
+    const std::vector<std::uint32_t> to = info_.remove_landmarks(gone);
+    std::size_t n = 0, cursor = 0;
+    for (std::uint32_t i = 0; i < to.size(); ++i) {
+      if (to[i] == kNone) {
+        index_.erase(meta_[i].id);
+        continue;
+      }
+      if (i < cursor_) ++cursor;
+      mu_[n] = mu_[i];
+      xi_[n] = xi_[i];
+      meta_[n] = meta_[i];
+      index_[meta_[n].id] = static_cast<std::uint32_t>(n);
+      ++n;
+    }
+    mu_.resize(n);
+    xi_.resize(n);
+    meta_.resize(n);
+    cursor_ = cursor >= n ? 0 : cursor;
+    scratch_pos_.assign(n, kNone);
+    grid_.clear();
+    for (std::uint32_t i = 0; i < n; ++i) {
+      meta_[i].cell = kNoCell;
+      regrid(i);
+    }
+    touch();
+    return removed;
+  }
+
+  bool insert_landmark(const LandmarkEstimate& est) override {
+    if (est.id == 0 || index_.count(est.id) || est.kind != model_.landmark_kind() || est.mean.size() != D ||
+        est.covariance.rows() < D || est.covariance.cols() < D || !est.mean.allFinite())
+      return false;
+    const MatD P = est.covariance.topLeftCorner(D, D);
+    MatD Om;
+    if (!P.allFinite() || !detail::invert_spd(MatD(0.5 * (P + P.transpose())), Om)) return false;
+    const VecD m = est.mean.head(D);
+    const std::uint32_t i = info_.add_landmark();
+    info_.diag(i) = Om;
+    xi_.push_back(Om * m);
+    mu_.push_back(m);
+    Meta meta;
+    meta.id = est.id;
+    meta.observations = est.observations;
+    meta.last_seen = step_;
+    meta_.push_back(meta);
+    index_[est.id] = i;
+    scratch_pos_.push_back(kNone);
+    regrid(i);
+    touch();
+    return true;
   }
 
   // ---- queries ----
@@ -1065,6 +1168,8 @@ class SeifCore final : public Seif::Impl {
   // Scratch buffers reused across steps (no per-step allocation proportional to N).
   std::vector<Mat3D> phi_, wphi_;
   std::vector<std::uint32_t> order_, lset_, jset_;
+  std::vector<std::uint32_t> nbr_;  // remove_landmarks: the neighbours of the landmark marginalized
+  std::vector<MatD> nbr_blocks_;    // and their blocks Ω_{j,b}
   std::vector<double> strength_;
   mutable std::vector<std::uint32_t> scratch_pos_;  // landmark → position in a gathered set (kNone)
   mutable std::vector<std::uint32_t> blanket_;
@@ -1126,6 +1231,10 @@ void Seif::recover_mean_amortized(int sweeps, int batch) { impl_->recover_mean_a
 void Seif::recover_active_joint() { impl_->recover_active_joint(); }
 std::uint64_t Seif::observe(const Observation& obs) { return impl_->observe(obs); }
 void Seif::sparsify(const std::vector<std::uint64_t>& deactivate) { impl_->sparsify(deactivate); }
+std::size_t Seif::remove_landmarks(const std::vector<std::uint64_t>& ids) {
+  return opt_.archiving ? impl_->remove_landmarks(ids) : 0;
+}
+bool Seif::insert_landmark(const LandmarkEstimate& landmark) { return opt_.archiving && impl_->insert_landmark(landmark); }
 std::vector<std::uint64_t> Seif::active_ids() const { return impl_->active_ids(); }
 Eigen::SparseMatrix<double> Seif::information_matrix() const { return impl_->information_matrix(); }
 Eigen::VectorXd Seif::information_vector() const { return impl_->information_vector(); }

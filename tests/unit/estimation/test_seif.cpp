@@ -576,6 +576,146 @@ TEST(SeifExactCg, ConjugateGradientMeanEqualsTheCholeskyMean) {
   EXPECT_EQ(small->stats().exact_cholesky, 1u);
 }
 
+// ---------------------------------------------------------------------------------------------------
+// Archiving (the pipeline's active window): exact marginalization out of (Ω, ξ), re-insertion.
+// ---------------------------------------------------------------------------------------------------
+namespace {
+
+/// Ω and ξ with the state entries of `drop` (landmark indices) marginalized out: the Schur complement.
+std::pair<Eigen::MatrixXd, Eigen::VectorXd> marginalize_dense(const Eigen::MatrixXd& Om, const Eigen::VectorXd& xi,
+                                                             const std::vector<long>& drop, int D) {
+  std::vector<long> keep, gone;
+  for (long r = 0; r < Om.rows(); ++r) {
+    const long lm = r < 3 ? -1 : (r - 3) / D;
+    (std::find(drop.begin(), drop.end(), lm) != drop.end() ? gone : keep).push_back(r);
+  }
+  auto sub = [](const Eigen::MatrixXd& M, const std::vector<long>& a, const std::vector<long>& b) {
+    Eigen::MatrixXd S(static_cast<Eigen::Index>(a.size()), static_cast<Eigen::Index>(b.size()));
+    for (std::size_t i = 0; i < a.size(); ++i)
+      for (std::size_t j = 0; j < b.size(); ++j) S(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = M(a[i], b[j]);
+    return S;
+  };
+  auto subv = [](const Eigen::VectorXd& v, const std::vector<long>& a) {
+    Eigen::VectorXd S(static_cast<Eigen::Index>(a.size()));
+    for (std::size_t i = 0; i < a.size(); ++i) S(static_cast<Eigen::Index>(i)) = v(a[i]);
+    return S;
+  };
+  const Eigen::MatrixXd Okb = sub(Om, keep, gone);
+  const Eigen::LLT<Eigen::MatrixXd> Obb(sub(Om, gone, gone));
+  return {sub(Om, keep, keep) - Okb * Obb.solve(Okb.transpose()), subv(xi, keep) - Okb * Obb.solve(subv(xi, gone))};
+}
+
+std::unique_ptr<Seif> archiving_seif(const CgFixture& f, bool archiving = true) {
+  SeifOptions o;
+  o.max_active = 4;
+  o.archiving = archiving;
+  auto s = std::make_unique<Seif>(o, f.model);
+  s->restore(f.state);
+  return s;
+}
+
+}  // namespace
+
+TEST(SeifArchiving, RemovingLandmarksIsTheirExactMarginalization) {
+  const CgFixture f;
+  auto s = archiving_seif(f);
+  ASSERT_TRUE(s->supports_archiving());
+  const std::vector<std::uint64_t> ids = s->landmark_ids();
+  const std::vector<std::uint64_t> active = s->active_ids();
+  ASSERT_EQ(active.size(), 4u);
+  // Two passive landmarks linked to each other (fill-in between their neighbours), one active one.
+  std::vector<std::uint64_t> out;
+  for (std::uint64_t id : ids)
+    if (std::find(active.begin(), active.end(), id) == active.end() && out.size() < 2) out.push_back(id);
+  out.push_back(active[1]);
+  std::vector<long> drop;
+  for (std::uint64_t id : out) drop.push_back(index_of(*s, id));
+  const Eigen::MatrixXd Om0 = dense(*s);
+  const Eigen::VectorXd xi0 = s->information_vector();
+  const auto [Om_ref, xi_ref] = marginalize_dense(Om0, xi0, drop, 3);
+  const Eigen::VectorXd mu_exact0 = Om0.ldlt().solve(xi0);
+  const Eigen::VectorXd mu_amortized0 = s->mean_vector();
+  const std::size_t links0 = s->stats().links;
+
+  ASSERT_EQ(s->remove_landmarks(out), 3u);
+  EXPECT_EQ(s->num_landmarks(), ids.size() - 3);
+  for (std::uint64_t id : out) EXPECT_FALSE(s->has_landmark(id));
+  // The others keep their order (state order = the reference's kept rows).
+  std::vector<std::uint64_t> kept;
+  for (std::uint64_t id : ids)
+    if (std::find(out.begin(), out.end(), id) == out.end()) kept.push_back(id);
+  EXPECT_EQ(s->landmark_ids(), kept);
+  // (Ω, ξ) are the Schur complement of the dropped rows.
+  EXPECT_LT(rel_diff(dense(*s), Om_ref), 1e-10);
+  EXPECT_LT(rel_diff(s->information_vector(), xi_ref), 1e-10);
+  EXPECT_GE(s->stats().links, links0 / 2);  // fill-in among the neighbours, not a dense matrix
+  // So the exact means of the rest are unchanged, and so are the filter's amortized ones.
+  const Eigen::VectorXd mu_exact1 = dense(*s).ldlt().solve(s->information_vector());
+  std::vector<long> keep_rows;
+  for (long r = 0; r < mu_exact0.size(); ++r)
+    if (r < 3 || std::find(drop.begin(), drop.end(), (r - 3) / 3) == drop.end()) keep_rows.push_back(r);
+  ASSERT_EQ(static_cast<long>(keep_rows.size()), mu_exact1.size());
+  double worst_exact = 0, worst_amortized = 0;
+  for (std::size_t k = 0; k < keep_rows.size(); ++k) {
+    const auto kk = static_cast<Eigen::Index>(k);
+    worst_exact = std::max(worst_exact, std::abs(mu_exact1(kk) - mu_exact0(keep_rows[k])));
+    worst_amortized = std::max(worst_amortized, std::abs(s->mean_vector()(kk) - mu_amortized0(keep_rows[k])));
+  }
+  EXPECT_LT(worst_exact, 1e-9);
+  EXPECT_EQ(worst_amortized, 0.0);
+  // The active landmark's neighbours became active; the next update's sparsification bounds them again,
+  // and the filter goes on (Ω stays PD; a removed id observed again starts a new landmark).
+  EXPECT_GT(s->active_ids().size(), 3u);
+  const SimProblem p = make_problem(*f.model, 20, 360, 71);
+  run(*s, p, 320, 360);
+  EXPECT_LE(s->active_ids().size(), 4u);
+  EXPECT_EQ(Eigen::LLT<Eigen::MatrixXd>(dense(*s)).info(), Eigen::Success);
+  EXPECT_TRUE(s->recover_mean_exact());
+  EXPECT_LT(std::hypot(s->pose().x - p.steps[359].truth.x, s->pose().y - p.steps[359].truth.y), 0.5);
+}
+
+TEST(SeifArchiving, AnInsertedLandmarkCarriesItsMeanAndCovarianceAndNothingElse) {
+  const CgFixture f;
+  auto s = archiving_seif(f);
+  const std::vector<std::uint64_t> active = s->active_ids();
+  std::uint64_t id = 0;
+  for (std::uint64_t c : s->landmark_ids())
+    if (std::find(active.begin(), active.end(), c) == active.end()) id = c;
+  const LandmarkEstimate est = *s->landmark(id);
+  ASSERT_EQ(s->remove_landmarks({id}), 1u);
+  const Eigen::VectorXd mu_before = dense(*s).ldlt().solve(s->information_vector());
+  EXPECT_FALSE(s->insert_landmark(*s->landmark(s->landmark_ids().front())));  // already present
+  LandmarkEstimate bad = est;
+  bad.covariance = -bad.covariance;
+  EXPECT_FALSE(s->insert_landmark(bad));  // not positive definite
+  ASSERT_TRUE(s->insert_landmark(est));
+  ASSERT_TRUE(s->has_landmark(id));
+  const long i = index_of(*s, id);
+  ASSERT_EQ(i, static_cast<long>(s->num_landmarks()) - 1);  // appended
+  const Eigen::MatrixXd Om = dense(*s);
+  const Eigen::Index o = 3 + 3 * i;
+  EXPECT_LT(rel_diff(Om.block(o, o, 3, 3), Eigen::Matrix3d(est.covariance.topLeftCorner(3, 3)).inverse()), 1e-12);
+  EXPECT_EQ(Om.block(o, 0, 3, o).cwiseAbs().maxCoeff(), 0.0);  // no links
+  const Eigen::VectorXd mu = Om.ldlt().solve(s->information_vector());
+  EXPECT_LT((mu.segment(o, 3) - est.mean.head(3)).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT(max_state_diff(mu.head(o), mu_before), 1e-9);
+  EXPECT_LT((s->landmark(id)->mean - est.mean).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(SeifArchiving, OffByDefault) {
+  const CgFixture f;
+  auto s = archiving_seif(f, false);
+  EXPECT_FALSE(s->supports_archiving());
+  const std::uint64_t id = s->landmark_ids().front();
+  const LandmarkEstimate est = *s->landmark(id);
+  EXPECT_EQ(s->remove_landmarks({id}), 0u);
+  EXPECT_TRUE(s->has_landmark(id));
+  LandmarkEstimate other = est;
+  other.id = 987654321;
+  EXPECT_FALSE(s->insert_landmark(other));
+  EXPECT_EQ(s->num_landmarks(), f.state.landmarks.size());
+}
+
 TEST(SeifExactCg, FallsBackToCholeskyWhenCgDoesNotConverge) {
   const CgFixture f;
   // Two iterations cannot reach a relative residual of 1e-12 on this state: CG fails, the Cholesky
@@ -767,7 +907,7 @@ TEST(SeifOptions, LoadsAndValidates) {
       "recovery_block: coordinate\nrefine: joint\ndeactivation: weakest\nblanket_max: 4\nnis: true\npose_covariance: "
       "blanket\n"
       "exact_map_covariance_max: 10\nassociation_cell: 1.5\nassociation_radius: 2.5\n"
-      "exact_cg_min_dim: 40\nexact_cg_tolerance: 1e-10\nexact_cg_max_iterations: 25\n");
+      "exact_cg_min_dim: 40\nexact_cg_tolerance: 1e-10\nexact_cg_max_iterations: 25\narchiving: true\n");
   SeifOptions o;
   o.load(n);
   n.finish();
@@ -789,6 +929,7 @@ TEST(SeifOptions, LoadsAndValidates) {
   EXPECT_EQ(o.exact_cg_min_dim, 40);
   EXPECT_DOUBLE_EQ(o.exact_cg_tolerance, 1e-10);
   EXPECT_EQ(o.exact_cg_max_iterations, 25);
+  EXPECT_TRUE(o.archiving);
   for (const char* bad :
        {"max_active: 0\n", "mean_recovery: fast\n", "association_cell: 0\n", "max_active: 2.5\n",
         "pose_covariance: approx\n", "refine: true\n", "recovery_block: all\n", "deactivation: random\n",

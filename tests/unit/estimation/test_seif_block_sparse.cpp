@@ -116,3 +116,43 @@ TEST(BlockSparseInformation, MultiplyIsTheDenseProduct) {
     EXPECT_LT((y - M * x).cwiseAbs().maxCoeff(), 1e-12);
   }
 }
+
+TEST(BlockSparseInformation, RemovingLandmarksDropsTheirRowsAndKeepsTheRestConsistent) {
+  auto B = random_information(4);
+  const Eigen::MatrixXd M0 = B.to_dense();
+  // Landmarks 0, 2 and 6 go (none is linked to the pose: 5, 1, 3 are).
+  std::vector<bool> drop(7, false);
+  drop[0] = drop[2] = drop[6] = true;
+  const auto to = B.remove_landmarks(drop);
+  const std::vector<std::uint32_t> expected{B.kNone, 0, B.kNone, 1, 2, 3, B.kNone};
+  EXPECT_EQ(to, expected);
+  ASSERT_EQ(B.num_landmarks(), 4u);
+  // The dense matrix is M0 without the dropped rows and columns.
+  std::vector<Eigen::Index> keep{0, 1, 2};
+  for (int i : {1, 3, 4, 5})
+    for (int r = 0; r < 3; ++r) keep.push_back(3 + 3 * i + r);
+  Eigen::MatrixXd ref(15, 15);
+  for (Eigen::Index a = 0; a < 15; ++a)
+    for (Eigen::Index b = 0; b < 15; ++b) ref(a, b) = M0(keep[a], keep[b]);
+  EXPECT_EQ(B.to_dense(), ref);
+  // Pose links renumbered (5 → 3, 1 → 0, 3 → 1), in their order.
+  ASSERT_EQ(B.num_pose_links(), 3u);
+  EXPECT_EQ(B.pose_link_landmark(0), 3u);
+  EXPECT_EQ(B.pose_link_landmark(1), 0u);
+  EXPECT_EQ(B.pose_link_landmark(2), 1u);
+  // The mirrors were rebuilt: updates through either direction land on both, and the structure
+  // round-trips through triplets (from_triplets checks every mirror).
+  for (std::uint32_t i = 0; i < 4; ++i)
+    for (std::uint32_t j = i + 1; j < 4; ++j) B.add_link(i, j, Eigen::Matrix3d::Constant(0.01 * (i + 1) * (j + 2)));
+  const Eigen::MatrixXd M1 = B.to_dense();
+  EXPECT_EQ(M1, M1.transpose());
+  for (std::uint32_t i = 0; i < 4; ++i)
+    for (std::size_t k = 0; k < B.degree(i); ++k) ASSERT_EQ(*B.find(B.neighbor(i, k), i), B.link(i, k).transpose());
+  BlockSparseInformation<3> C;
+  ASSERT_TRUE(C.from_triplets(4, B.triplets()));
+  EXPECT_EQ(C.to_dense(), M1);
+  // A landmark linked to the pose cannot be dropped (it must be marginalized first).
+  std::vector<bool> bad(4, false);
+  bad[3] = true;
+  EXPECT_THROW(B.remove_landmarks(bad), std::logic_error);
+}

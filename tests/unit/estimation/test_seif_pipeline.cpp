@@ -1,6 +1,8 @@
 // The information filters behind the SLAM pipeline (the estimator service's and the offline runs' path):
-// they keep every landmark (no archiving: the SEIF's cost is bounded by sparsity, not by a window), and
-// a SEIF with every landmark active and no sparsification equals the EIF through the pipeline too.
+// by default they keep every landmark (the SEIF's cost is bounded by sparsity, not by a window), and a
+// SEIF with every landmark active and no sparsification equals the EIF through the pipeline too. With
+// SeifOptions::archiving the SEIF's map is bounded by the window like the covariance filters', and its
+// exact marginalization loses nothing the rest of the estimate needs.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -53,9 +55,9 @@ core::FeatureFrame frame(std::uint64_t k, std::map<std::uint64_t, std::uint32_t>
   return f;
 }
 
-SlamPipeline make_pipeline(std::unique_ptr<SlamFilter> f) {
+SlamPipeline make_pipeline(std::unique_ptr<SlamFilter> f, std::size_t max_active_landmarks = 5) {
   SlamPipelineOptions opt;
-  opt.max_active_landmarks = 5;  // far fewer than the map: a covariance filter would archive
+  opt.max_active_landmarks = max_active_landmarks;  // 5: far fewer than the map: a covariance filter archives
   opt.archive_unseen_frames = 1;
   SlamPipeline p(std::move(f), opt);
   p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
@@ -116,4 +118,54 @@ TEST(SeifPipeline, InformationFiltersKeepEveryLandmarkAndSeifEqualsEifThroughThe
     EXPECT_EQ(ms[i].id, me[i].id);
     EXPECT_LT((ms[i].mean - me[i].mean).cwiseAbs().maxCoeff(), 1e-9);
   }
+}
+
+TEST(SeifPipeline, ArchivingSeifBoundsItsMapAndMarginalizesExactly) {
+  auto model = std::make_shared<StereoPointModel>();
+  SeifOptions so;
+  so.max_active = 1000;
+  so.sparsify = false;
+  so.refine = "joint";
+  SeifOptions sa = so;
+  sa.archiving = true;
+  SlamPipeline keep = make_pipeline(std::make_unique<Seif>(so, model));
+  SlamPipeline arch = make_pipeline(std::make_unique<Seif>(sa, model));
+  SeifOptions sd;  // the defaults (sparsified, A = 15) with archiving, as deploy/config/estimator_seif.yaml
+  sd.archiving = true;
+  SlamPipeline arch_default = make_pipeline(std::make_unique<Seif>(sd, model));
+  SlamPipeline ekf = make_pipeline(make_filter("ekf", model));
+  for (SlamPipeline* p : {&keep, &arch, &arch_default, &ekf}) drive(*p, 40);
+
+  EXPECT_EQ(keep.archived_landmarks(), 0u);
+  EXPECT_GE(keep.filter().num_landmarks(), 40u);
+  for (SlamPipeline* p : {&arch, &arch_default}) {
+    EXPECT_TRUE(p->filter().supports_archiving());
+    EXPECT_GT(p->archived_landmarks(), 0u);
+    EXPECT_LE(p->filter().num_landmarks(), 12u);
+    // every landmark is in the filter, the archive, or was fused or culled (counted)
+    EXPECT_EQ(p->filter().num_landmarks() + p->archived_landmarks() + p->counters().merged + p->counters().culled,
+              keep.filter().num_landmarks());
+  }
+  // A landmark leaves the window for good here (frame k sees tracks k..k+5): marginalizing it out is
+  // exact, so the archiving SEIF (no sparsification: every step exact) has the keeping SEIF's pose
+  // posterior, mean and covariance.
+  EXPECT_LT(std::hypot(arch.filter().pose().x - keep.filter().pose().x, arch.filter().pose().y - keep.filter().pose().y),
+            1e-9);
+  EXPECT_LT(std::abs(core::wrap_angle(arch.filter().pose().theta - keep.filter().pose().theta)), 1e-9);
+  EXPECT_LT((arch.filter().pose_covariance() - keep.filter().pose_covariance()).cwiseAbs().maxCoeff(), 1e-9);
+  // and the landmarks still in both filters have the same means.
+  const auto& a = dynamic_cast<const Seif&>(arch.filter());
+  const auto& k = dynamic_cast<const Seif&>(keep.filter());
+  int compared = 0;
+  for (std::uint64_t id : a.landmark_ids()) {
+    const auto la = a.landmark(id), lk = k.landmark(id);
+    ASSERT_TRUE(la && lk) << id;
+    EXPECT_LT((la->mean - lk->mean).cwiseAbs().maxCoeff(), 1e-9) << id;
+    ++compared;
+  }
+  EXPECT_GE(compared, 5);
+  // The sparsified default stays close to the exact one.
+  EXPECT_LT(std::hypot(arch_default.filter().pose().x - keep.filter().pose().x,
+                       arch_default.filter().pose().y - keep.filter().pose().y),
+            0.05);
 }

@@ -114,6 +114,13 @@ class BlockSparseInformation {
     for (std::size_t t = s; t < pose_nbr_.size(); ++t) rows_[pose_nbr_[t]].pose_slot = static_cast<std::uint32_t>(t);
   }
 
+  /// Removes the landmarks with drop[i] set and renumbers the others in order (landmark i becomes
+  /// new_index[i]; dropped ones map to kNone): their diagonal blocks and every link to them go, the
+  /// mirrors of the remaining links are rebuilt. O(nnz). A dropped landmark must not be linked to the
+  /// pose (throws std::logic_error): the caller marginalizes it first (Seif: sparsify, then the Schur
+  /// complement onto its neighbours), after which its links carry no information the rest needs.
+  std::vector<std::uint32_t> remove_landmarks(const std::vector<bool>& drop);
+
   // ---- products over one row (coordinate descent, §5.4 mean recovery) ----
   /// Σ_{k≠i} Ω_ik μ_k over landmark i's row (the pose term included when i is linked to it).
   VecD off_diagonal_product(std::uint32_t i, const Eigen::Vector3d& mu_r, const std::vector<VecD>& mu) const {

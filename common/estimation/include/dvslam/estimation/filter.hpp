@@ -82,8 +82,9 @@ class SlamFilter {
   /// Active window (§6 [choice]): remove landmarks from the filter state — exact marginalization for a
   /// covariance filter (their rows and columns are dropped) — so that the per-update cost stays bounded;
   /// the caller keeps their estimates in its map and may bring one back with insert_landmark (its
-  /// cross-covariances with the rest are then lost: zero). Filters that keep every landmark (SEIF:
-  /// constant time by sparsity) do not support it. Returns the number removed.
+  /// cross-covariances with the rest are then lost: zero). The SEIF marginalizes them out of its
+  /// information form when SeifOptions::archiving is set; the EIF keeps every landmark. Returns the
+  /// number removed.
   virtual std::size_t remove_landmarks(const std::vector<std::uint64_t>& /*ids*/) { return 0; }
   /// Re-insert an archived landmark with its mean and marginal covariance. False if unsupported,
   /// already present or inconsistent.

@@ -95,10 +95,16 @@ struct SeifOptions {
   /// search radius (m) around the observation's back-projected position.
   double association_cell{2.0};
   double association_radius{3.0};
+  /// Let the pipeline's active window archive landmarks (supports_archiving()): remove_landmarks()
+  /// marginalizes them exactly out of (Ω, ξ) — the Schur complement onto their neighbours — and
+  /// insert_landmark() brings one back from its mean and marginal
+  /// covariance (its links are then lost). Off: every landmark stays in the filter (memory grows with
+  /// the map on repeated routes).
+  bool archiving{false};
 
   /// YAML keys: max_active, deactivation, sparsify, mean_recovery, recovery_block, recovery_batch, recovery_sweeps,
   /// refine, blanket_max, nis, pose_covariance, exact_map_covariance_max, exact_cg_min_dim,
-  /// exact_cg_tolerance, exact_cg_max_iterations, association_cell, association_radius. The common FilterOptions are read by load_filter_options
+  /// exact_cg_tolerance, exact_cg_max_iterations, association_cell, association_radius, archiving. The common FilterOptions are read by load_filter_options
   /// (filter_factory.hpp) into `filter`.
   void load(core::ConfigNode& n);
   /// Throws core::ConfigError naming the key.
@@ -151,6 +157,15 @@ class Seif final : public SlamFilter {
   /// or is inconsistent (pose links outside the active set, asymmetric structure, ...).
   void restore(const FilterSnapshot& snapshot) override;
   const MeasurementModel& model() const override { return *model_; }
+  /// Archiving (SeifOptions::archiving): each landmark b is marginalized out exactly,
+  /// Ω_NN −= Ω_Nb Ω_bb⁻¹ Ω_bN and ξ_N −= Ω_Nb Ω_bb⁻¹ ξ_b over its neighbours N (the pose among them
+  /// when b is active: its landmark neighbours then become active, and the next update's
+  /// sparsification restores max_active), so the posterior of the rest — and its means — are unchanged.
+  /// O(Σ degree²) + one O(nnz) renumbering per call. Returns the number removed (0 when off).
+  std::size_t remove_landmarks(const std::vector<std::uint64_t>& ids) override;
+  /// A landmark back from the archive: Ω_ii = Σ⁻¹, ξ_i = Σ⁻¹ μ, no links (independent of the rest).
+  bool insert_landmark(const LandmarkEstimate& landmark) override;
+  bool supports_archiving() const override { return opt_.archiving; }
 
   // ---- SEIF specifics (the step functions of §5.4 are public for tests and tools) ----
   /// Replaces the filter's μ by the exact μ = Ω⁻¹ ξ (conjugate gradients or sparse Cholesky:

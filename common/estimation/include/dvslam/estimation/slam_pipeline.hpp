@@ -68,7 +68,8 @@ struct SlamPipelineOptions {
   /// Active window (§6 [choice]) for filters that support it (EKF, SVSF, ASVSF): once the state holds
   /// more than this many landmarks, those not observed for `archive_unseen_frames` frames leave the
   /// filter (exact marginalization) but stay in the map; a re-observation or a place match brings
-  /// them back. 0 = no window. SEIF keeps every landmark (its cost does not grow with the map).
+  /// them back. 0 = no window. SEIF keeps every landmark (its cost per step does not grow with the map) unless
+  /// SeifOptions::archiving is set (the deployments: memory bounded on repeated routes).
   std::size_t max_active_landmarks{150};
   std::uint32_t archive_unseen_frames{10};
   /// Duplicate landmarks on a revisited route (§6 [choice]): a landmark that leaves the window is fused
