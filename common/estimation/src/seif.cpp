@@ -1234,7 +1234,9 @@ void Seif::sparsify(const std::vector<std::uint64_t>& deactivate) { impl_->spars
 std::size_t Seif::remove_landmarks(const std::vector<std::uint64_t>& ids) {
   return opt_.archiving ? impl_->remove_landmarks(ids) : 0;
 }
-bool Seif::insert_landmark(const LandmarkEstimate& landmark) { return opt_.archiving && impl_->insert_landmark(landmark); }
+bool Seif::insert_landmark(const LandmarkEstimate& landmark) {
+  return opt_.archiving && impl_->insert_landmark(landmark);
+}
 std::vector<std::uint64_t> Seif::active_ids() const { return impl_->active_ids(); }
 Eigen::SparseMatrix<double> Seif::information_matrix() const { return impl_->information_matrix(); }
 Eigen::VectorXd Seif::information_vector() const { return impl_->information_vector(); }

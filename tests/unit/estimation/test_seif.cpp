@@ -583,7 +583,7 @@ namespace {
 
 /// Ω and ξ with the state entries of `drop` (landmark indices) marginalized out: the Schur complement.
 std::pair<Eigen::MatrixXd, Eigen::VectorXd> marginalize_dense(const Eigen::MatrixXd& Om, const Eigen::VectorXd& xi,
-                                                             const std::vector<long>& drop, int D) {
+                                                              const std::vector<long>& drop, int D) {
   std::vector<long> keep, gone;
   for (long r = 0; r < Om.rows(); ++r) {
     const long lm = r < 3 ? -1 : (r - 3) / D;
@@ -592,7 +592,8 @@ std::pair<Eigen::MatrixXd, Eigen::VectorXd> marginalize_dense(const Eigen::Matri
   auto sub = [](const Eigen::MatrixXd& M, const std::vector<long>& a, const std::vector<long>& b) {
     Eigen::MatrixXd S(static_cast<Eigen::Index>(a.size()), static_cast<Eigen::Index>(b.size()));
     for (std::size_t i = 0; i < a.size(); ++i)
-      for (std::size_t j = 0; j < b.size(); ++j) S(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = M(a[i], b[j]);
+      for (std::size_t j = 0; j < b.size(); ++j)
+        S(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = M(a[i], b[j]);
     return S;
   };
   auto subv = [](const Eigen::VectorXd& v, const std::vector<long>& a) {
@@ -930,10 +931,10 @@ TEST(SeifOptions, LoadsAndValidates) {
   EXPECT_DOUBLE_EQ(o.exact_cg_tolerance, 1e-10);
   EXPECT_EQ(o.exact_cg_max_iterations, 25);
   EXPECT_TRUE(o.archiving);
-  for (const char* bad :
-       {"max_active: 0\n", "mean_recovery: fast\n", "association_cell: 0\n", "max_active: 2.5\n",
-        "pose_covariance: approx\n", "refine: true\n", "recovery_block: all\n", "deactivation: random\n",
-        "exact_cg_min_dim: -1\n", "exact_cg_tolerance: 0\n", "exact_cg_tolerance: 1\n", "exact_cg_max_iterations: -3\n"}) {
+  for (const char* bad : {"max_active: 0\n", "mean_recovery: fast\n", "association_cell: 0\n", "max_active: 2.5\n",
+                          "pose_covariance: approx\n", "refine: true\n", "recovery_block: all\n",
+                          "deactivation: random\n", "exact_cg_min_dim: -1\n", "exact_cg_tolerance: 0\n",
+                          "exact_cg_tolerance: 1\n", "exact_cg_max_iterations: -3\n"}) {
     auto b = core::ConfigNode::from_string(bad);
     SeifOptions ob;
     EXPECT_THROW(ob.load(b), core::ConfigError) << bad;

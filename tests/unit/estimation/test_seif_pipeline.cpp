@@ -97,8 +97,8 @@ TEST(SeifPipeline, InformationFiltersKeepEveryLandmarkAndSeifEqualsEifThroughThe
     EXPECT_FALSE(p->filter().supports_archiving()) << p->filter().kind();
     EXPECT_EQ(p->archived_landmarks(), 0u) << p->filter().kind();
     // every landmark the EKF started is in its map, or was fused into an archived one or culled (counted)
-    EXPECT_EQ(p->filter().num_landmarks(), ekf.filter().num_landmarks() + ekf.archived_landmarks() +
-                                               ekf.counters().merged + ekf.counters().culled)
+    EXPECT_EQ(p->filter().num_landmarks(),
+              ekf.filter().num_landmarks() + ekf.archived_landmarks() + ekf.counters().merged + ekf.counters().culled)
         << p->filter().kind();
   }
   EXPECT_GE(seif.filter().num_landmarks(), 20u);
@@ -149,8 +149,9 @@ TEST(SeifPipeline, ArchivingSeifBoundsItsMapAndMarginalizesExactly) {
   // A landmark leaves the window for good here (frame k sees tracks k..k+5): marginalizing it out is
   // exact, so the archiving SEIF (no sparsification: every step exact) has the keeping SEIF's pose
   // posterior, mean and covariance.
-  EXPECT_LT(std::hypot(arch.filter().pose().x - keep.filter().pose().x, arch.filter().pose().y - keep.filter().pose().y),
-            1e-9);
+  EXPECT_LT(
+      std::hypot(arch.filter().pose().x - keep.filter().pose().x, arch.filter().pose().y - keep.filter().pose().y),
+      1e-9);
   EXPECT_LT(std::abs(core::wrap_angle(arch.filter().pose().theta - keep.filter().pose().theta)), 1e-9);
   EXPECT_LT((arch.filter().pose_covariance() - keep.filter().pose_covariance()).cwiseAbs().maxCoeff(), 1e-9);
   // and the landmarks still in both filters have the same means.

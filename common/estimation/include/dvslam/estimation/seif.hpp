@@ -104,8 +104,8 @@ struct SeifOptions {
 
   /// YAML keys: max_active, deactivation, sparsify, mean_recovery, recovery_block, recovery_batch, recovery_sweeps,
   /// refine, blanket_max, nis, pose_covariance, exact_map_covariance_max, exact_cg_min_dim,
-  /// exact_cg_tolerance, exact_cg_max_iterations, association_cell, association_radius, archiving. The common FilterOptions are read by load_filter_options
-  /// (filter_factory.hpp) into `filter`.
+  /// exact_cg_tolerance, exact_cg_max_iterations, association_cell, association_radius, archiving. The common
+  /// FilterOptions are read by load_filter_options (filter_factory.hpp) into `filter`.
   void load(core::ConfigNode& n);
   /// Throws core::ConfigError naming the key.
   void validate() const;
@@ -120,10 +120,10 @@ struct SeifStats {
   std::size_t memory_bytes{0};       ///< approximate heap held by Ω's storage
   std::uint64_t sparsifications{0};  ///< landmarks deactivated so far
   // Exact recoveries of the means (recover_mean_exact(), landmarks()) since construction:
-  std::uint64_t exact_cg{0};        ///< solved by conjugate gradients
+  std::uint64_t exact_cg{0};         ///< solved by conjugate gradients
   std::uint64_t exact_cg_failed{0};  ///< CG attempted but failed (then the Cholesky factorization ran)
-  std::uint64_t exact_cholesky{0};  ///< solved by a sparse Cholesky factorization
-  int exact_cg_last_iterations{0};  ///< iterations of the last CG solve
+  std::uint64_t exact_cholesky{0};   ///< solved by a sparse Cholesky factorization
+  int exact_cg_last_iterations{0};   ///< iterations of the last CG solve
   double exact_cg_last_residual{0};  ///< its relative residual ‖ξ − Ω μ‖ / ‖ξ‖
 };
 
