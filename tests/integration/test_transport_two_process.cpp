@@ -135,3 +135,32 @@ TEST(TransportTwoProcess, EveryWireTypeArrivesIntactAndInvalidSamplesAreRejected
               << counters->get("rejected") << "\n";
   }
 }
+
+// The QoS profiles (deploy/qos.xml, embedded) the streams depend on, as DESIGN.md and the comments in
+// topics.hpp state them: every stream's writer and reader profile exists; the features writer keeps a
+// reliable TRANSIENT_LOCAL history for the estimators (live and replay readers), while the evaluator's
+// monitor reader is best effort, so that after an outage only the estimators' backlog is repaired.
+TEST(TransportProfiles, EveryStreamHasItsProfilesAndTheEvaluatorNeverAsksForRepairs) {
+  ParticipantOptions po;
+  po.domain_id = test::unique_domain();
+  po.profile = "dvslam_loopback";
+  po.name = "profile_test";
+  Participant p(po);
+  namespace dds = eprosima::fastdds::dds;
+  for (const char* s : {tp::qos::kImage, tp::qos::kCameraInfo, tp::qos::kOdometry, tp::qos::kFeatures, tp::qos::kPose,
+                        tp::qos::kMap, tp::qos::kDiagnostics, tp::qos::kPlaceMatch, tp::qos::kGroundTruth, tp::qos::kStatus}) {
+    EXPECT_NO_THROW(p.writer_qos(s)) << s;
+    EXPECT_NO_THROW(p.reader_qos(s)) << s;
+  }
+  const auto w = p.writer_qos(tp::qos::kFeatures);
+  EXPECT_EQ(w.reliability().kind, dds::RELIABLE_RELIABILITY_QOS);
+  EXPECT_EQ(w.durability().kind, dds::TRANSIENT_LOCAL_DURABILITY_QOS);
+  EXPECT_EQ(w.history().depth, 150);
+  for (const char* r : {tp::qos::kFeatures, tp::qos::kFeaturesReplay})
+    EXPECT_EQ(p.reader_qos(r).reliability().kind, dds::RELIABLE_RELIABILITY_QOS) << r;
+  EXPECT_EQ(p.reader_qos(tp::qos::kFeaturesReplay).durability().kind, dds::TRANSIENT_LOCAL_DURABILITY_QOS);
+  const auto m = p.reader_qos(tp::qos::kFeaturesMonitor);
+  EXPECT_EQ(m.reliability().kind, dds::BEST_EFFORT_RELIABILITY_QOS);
+  EXPECT_EQ(m.durability().kind, dds::VOLATILE_DURABILITY_QOS);
+  EXPECT_THROW(p.reader_qos("no_such_stream"), TransportError);
+}

@@ -63,7 +63,7 @@ Evaluator::Evaluator(transport::Participant& participant, std::vector<std::strin
       },
       so);
   features_sub_ = std::make_unique<transport::Subscriber<core::FeatureFrame>>(
-      participant, tp::kFeatures, tp::qos::kFeatures, nullptr,
+      participant, tp::kFeatures, tp::qos::kFeaturesMonitor, nullptr,
       [this](core::FeatureFrame&& m, const transport::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex_);
         if (m.capture_wall_ns > 0 && m.processed_wall_ns > 0)
