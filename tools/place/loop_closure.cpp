@@ -41,6 +41,16 @@ LoopClosureComparison::LoopClosureComparison(LoopClosureOptions options, const s
   if (opt_.filters.empty()) throw std::invalid_argument("loop closure: no filter");
   const auto reg = estimation::builtin_filters();
   auto model = std::make_shared<estimation::StereoPointModel>();
+  core::ConfigNode filter_options = core::ConfigNode::empty();
+  if (!opt_.estimator_config.empty()) {
+    core::ConfigNode root = core::ConfigNode::load_file(opt_.estimator_config);
+    core::ConfigNode est = root.child("estimator");
+    core::ConfigNode common = est.child("common");
+    estimation::load_filter_options(common, opt_.filter);
+    core::ConfigNode pipeline = est.child("pipeline");
+    opt_.pipeline.load(pipeline);
+    filter_options = est.child("filter_options");
+  }
   for (const auto& kind : opt_.filters) {
     if (!reg.contains(kind)) {
       std::string known;
@@ -51,7 +61,8 @@ LoopClosureComparison::LoopClosureComparison(LoopClosureOptions options, const s
       Run r;
       r.filter = kind;
       r.loop_closure = lc;
-      r.pipeline = std::make_unique<estimation::SlamPipeline>(reg.create(kind, model, opt_.filter), opt_.pipeline);
+      r.pipeline = std::make_unique<estimation::SlamPipeline>(
+          reg.create(kind, model, opt_.filter, opt_.estimator_config.empty() ? nullptr : &filter_options), opt_.pipeline);
       runs_.push_back(std::move(r));
     }
   }
@@ -193,6 +204,12 @@ nlohmann::json LoopClosureComparison::summary() const {
                         {"loop_closure_lowers_final_covariance", ratio("final_pose_covariance_trace") < 1.0}};
   }
   return {{"runs", runs},
+          {"estimator_config", opt_.estimator_config},
+          {"pipeline",
+           {{"max_active_landmarks", opt_.pipeline.max_active_landmarks},
+            {"max_observations", opt_.pipeline.max_observations},
+            {"max_new_landmarks", opt_.pipeline.max_new_landmarks},
+            {"merge_radius_m", opt_.pipeline.merge_radius_m}}},
           {"frames_not_processed", skipped_ / std::max<std::size_t>(1, runs_.size())},
           {"with_vs_without", comparison},
           {"note",

@@ -34,6 +34,11 @@ struct LoopClosureOptions {
   Eigen::Matrix3d P0{Eigen::Vector3d(1e-6, 1e-6, 1e-8).asDiagonal()};
   /// Assumed odometry noise of the integrator's messages (m/s, rad/s); ≤ 0: the odometry model's sigmas.
   double sigma_v{0}, sigma_w{0};
+  /// An estimator service config (deploy/config/estimator_<inst>.yaml): its estimator.common,
+  /// estimator.pipeline and estimator.filter_options sections are applied to every filter run, on top
+  /// of the options above; empty: library defaults. Lets the offline comparison run exactly the
+  /// deployed filters (e.g. the ASVSF's pinv: covariance, gamma 0.8).
+  std::string estimator_config;
 };
 
 /// One processed frame of one run.

@@ -379,6 +379,11 @@ int main(int argc, char** argv) {
                    "SlamPipeline: fuse a landmark leaving the window with an archived one this close (m; 0 = off)")
       ->capture_default_str();
   evalc->add_option("--slam-csv", eo.slam_csv, "write the per-frame records of the SLAM runs (CSV)");
+  evalc
+      ->add_option("--estimator-config", eo.loop_closure.estimator_config,
+                   "estimator service YAML (e.g. deploy/config/estimator_asvsf.yaml): its common, pipeline and "
+                   "filter_options sections apply to the SLAM runs (default: library defaults)")
+      ->check(CLI::ExistingFile);
 
   place::tool::BenchOptions bo;
   std::string bench_out;

@@ -113,6 +113,23 @@ TEST(PlaceTool, TrainAndEvalOnARenderedWorld) {
     EXPECT_TRUE(std::filesystem::exists(dir + "/fig/" + f)) << f;
   EXPECT_TRUE(std::filesystem::exists(dir + "/slam.csv"));
 
+  // The deployed estimator's options (--estimator-config): the SEIF's pipeline limits and filter options.
+  const ToolRun s = run("eval --world office_loop --vocab " + dir + "/v.pb --max-frames 12 --filters seif "
+                        "--estimator-config " + dvslam::test::source_dir() + "/deploy/config/estimator_seif.yaml");
+  ASSERT_EQ(s.code, 0) << s.out;
+  const auto sj = nlohmann::json::parse(s.out);
+  EXPECT_EQ(sj["slam"]["pipeline"]["max_observations"], 20);
+  EXPECT_EQ(sj["slam"]["pipeline"]["max_new_landmarks"], 4);
+  EXPECT_EQ(sj["slam"]["pipeline"]["max_active_landmarks"], 300);
+  EXPECT_EQ(ej["slam"]["pipeline"]["max_observations"], 60);  // the library defaults without it
+  const int seif_landmarks = sj["slam"]["runs"][0]["final_landmarks_active"].get<int>();
+  EXPECT_GT(seif_landmarks, 0);
+  EXPECT_LE(seif_landmarks, 4 * 11);  // at most 4 new landmarks per processed frame
+  EXPECT_NE(run("eval --world office_loop --vocab " + dir + "/v.pb --max-frames 2 --estimator-config " + dir +
+                "/no_such.yaml")
+                .code,
+            0);
+
   // clear errors
   EXPECT_NE(run("eval --world no_such_world --vocab " + dir + "/v.pb --max-frames 2").code, 0);
   EXPECT_NE(run("eval --world office_loop --vocab " + dir + "/v.pb --max-frames 2 --filters nofilter").code, 0);
