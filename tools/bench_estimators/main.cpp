@@ -10,7 +10,6 @@
 // step_us_* is wall time of predict + update; step_cpu_us_* the thread's CPU time over the same calls
 // (robust to other processes taking the core on a shared machine).
 #include <sys/resource.h>
-#include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
 #include <CLI/CLI.hpp>
@@ -31,6 +30,7 @@
 #include "dvslam/estimation/filter_factory.hpp"
 #include "dvslam/estimation/measurement_models.hpp"
 #include "dvslam/estimation/seif.hpp"
+#include "isolated.hpp"
 #include "scale_world.hpp"
 
 namespace {
@@ -203,39 +203,10 @@ json run_one(const BenchOptions& opt, const std::string& name, int n) {
 
 json run_isolated(const BenchOptions& opt, const std::string& kind, int n) {
   if (opt.no_fork) return run_one(opt, kind, n);
-  int fd[2];
-  if (pipe(fd) != 0) throw std::runtime_error("pipe failed");
-  const pid_t pid = fork();
-  if (pid < 0) throw std::runtime_error("fork failed");
-  if (pid == 0) {
-    close(fd[0]);
-    std::string text;
-    try {
-      text = run_one(opt, kind, n).dump();
-    } catch (const std::exception& e) {
-      text = json{{"filter", kind}, {"landmarks", n}, {"error", e.what()}}.dump();
-    }
-    std::size_t off = 0;
-    while (off < text.size()) {
-      const ssize_t w = write(fd[1], text.data() + off, text.size() - off);
-      if (w <= 0) break;
-      off += static_cast<std::size_t>(w);
-    }
-    close(fd[1]);
-    _exit(0);
-  }
-  close(fd[1]);
-  std::string text;
-  char buf[4096];
-  ssize_t r;
-  while ((r = read(fd[0], buf, sizeof buf)) > 0) text.append(buf, static_cast<std::size_t>(r));
-  close(fd[0]);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  if (text.empty())
-    return json{
-        {"filter", kind}, {"landmarks", n}, {"error", "child process died (status " + std::to_string(status) + ")"}};
-  return json::parse(text);
+  return dvslam::tools::bench::run_in_child([&] { return run_one(opt, kind, n); },
+                                            [&](const std::string& e) {
+                                              return json{{"filter", kind}, {"landmarks", n}, {"error", e}};
+                                            });
 }
 
 }  // namespace

@@ -10,9 +10,7 @@
 // largest difference of the two methods' means (m). A third child measures the same way what the
 // estimator does at every checkpoint with this state (snapshot + checkpoint::save_checkpoint).
 // JSON on stdout (or --out), progress on stderr.
-#include <sys/wait.h>
 #include <time.h>
-#include <unistd.h>
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
@@ -20,8 +18,8 @@
 #include <cstdio>
 #include <fstream>
 #include <memory>
-#include <stdexcept>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -29,6 +27,7 @@
 #include "dvslam/core/stats.hpp"
 #include "dvslam/estimation/measurement_models.hpp"
 #include "dvslam/estimation/seif.hpp"
+#include "isolated.hpp"
 
 namespace {
 
@@ -141,8 +140,9 @@ json run_method(const checkpoint::Checkpoint& ck, const std::string& method, int
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"dvslam-bench-seif-recovery: one exact SEIF mean recovery on a checkpointed state, conjugate "
-               "gradients vs sparse Cholesky (time, transient memory, difference of the means)"};
+  CLI::App app{
+      "dvslam-bench-seif-recovery: one exact SEIF mean recovery on a checkpointed state, conjugate "
+      "gradients vs sparse Cholesky (time, transient memory, difference of the means)"};
   std::string path, out;
   int repeat = 3;
   double tolerance = 1e-12;
@@ -183,7 +183,8 @@ int main(int argc, char** argv) {
     result["frames"] = c->pipeline.frames;
     result["links"] = st.links;
     result["max_degree"] = st.max_degree;
-    result["mean_degree"] = snap.landmarks.empty() ? 0.0 : 2.0 * static_cast<double>(st.links) / static_cast<double>(snap.landmarks.size());
+    result["mean_degree"] =
+        snap.landmarks.empty() ? 0.0 : 2.0 * static_cast<double>(st.links) / static_cast<double>(snap.landmarks.size());
     result["omega_storage_mb"] = static_cast<double>(st.memory_bytes) / (1024.0 * 1024.0);
     std::printf("%s\n", result.dump(2).c_str());
     return 0;
@@ -199,43 +200,19 @@ int main(int argc, char** argv) {
     return 0;
   }
   const std::string scratch = "/tmp/dvslam-bench-seif-recovery-" + std::to_string(::getpid()) + ".ckpt";
+  int rc = 0;
   for (const std::string method : {"cholesky", "cg", "checkpoint"}) {
     // A child per method: its peak RSS is its own.
-    int fd[2];
-    if (pipe(fd) != 0) return 1;
-    const pid_t pid = fork();
-    if (pid == 0) {
-      close(fd[0]);
-      std::string s;
-      try {
-        s = run_method(*c, method, repeat, tolerance, scratch).dump();
-      } catch (const std::exception& e) {
-        s = json{{"method", method}, {"error", e.what()}}.dump();
-      }
-      const char* p = s.data();
-      std::size_t left = s.size();
-      while (left > 0) {
-        const ssize_t w = write(fd[1], p, left);
-        if (w <= 0) break;
-        p += w;
-        left -= static_cast<std::size_t>(w);
-      }
-      close(fd[1]);
-      _exit(0);
+    json r = dvslam::tools::bench::run_in_child([&] { return run_method(*c, method, repeat, tolerance, scratch); },
+                                                [&](const std::string& e) {
+                                                  return json{{"method", method}, {"error", e}};
+                                                });
+    if (r.contains("error")) {
+      std::fprintf(stderr, "dvslam-bench-seif-recovery: %s: %s\n", method.c_str(),
+                   r["error"].get<std::string>().c_str());
+      rc = 1;
     }
-    close(fd[1]);
-    std::string s;
-    char buf[65536];
-    ssize_t r;
-    while ((r = read(fd[0], buf, sizeof buf)) > 0) s.append(buf, static_cast<std::size_t>(r));
-    close(fd[0]);
-    int status = 0;
-    waitpid(pid, &status, 0);
-    if (s.empty()) {
-      std::fprintf(stderr, "dvslam-bench-seif-recovery: the %s child failed\n", method.c_str());
-      return 1;
-    }
-    runs.push_back(json::parse(s));
+    runs.push_back(std::move(r));
   }
   std::remove(scratch.c_str());
   double worst = 0;
@@ -256,5 +233,5 @@ int main(int argc, char** argv) {
   } else {
     std::ofstream(out) << text << "\n";
   }
-  return 0;
+  return rc;
 }

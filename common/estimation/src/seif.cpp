@@ -370,12 +370,7 @@ class SeifCore final : public Seif::Impl {
     xi_.resize(n);
     meta_.resize(n);
     cursor_ = cursor >= n ? 0 : cursor;
-    scratch_pos_.assign(n, kNone);
-    grid_.clear();
-    for (std::uint32_t i = 0; i < n; ++i) {
-      meta_[i].cell = kNoCell;
-      regrid(i);
-    }
+    rebuild_scratch_and_grid();
     touch();
     return removed;
   }
@@ -571,12 +566,7 @@ class SeifCore final : public Seif::Impl {
     next_auto_id_ = opt_.filter.auto_id_base + static_cast<std::uint64_t>(std::max(0.0, s.extra[5]));
     for (const auto& m : meta_)
       if (m.id >= opt_.filter.auto_id_base) next_auto_id_ = std::max(next_auto_id_, m.id + 1);
-    scratch_pos_.assign(N, kNone);
-    grid_.clear();
-    for (std::uint32_t i = 0; i < N; ++i) {
-      meta_[i].cell = kNoCell;
-      regrid(i);
-    }
+    rebuild_scratch_and_grid();
     touch();
   }
 
@@ -805,6 +795,16 @@ class SeifCore final : public Seif::Impl {
     const auto ix = static_cast<std::int64_t>(std::floor(x / c));
     const auto iy = static_cast<std::int64_t>(std::floor(y / c));
     return (ix << 32) ^ (iy & 0xffffffffLL);
+  }
+  /// After the landmarks were renumbered (restore, remove_landmarks): the per-landmark scratch and the
+  /// association grid from the current means.
+  void rebuild_scratch_and_grid() {
+    scratch_pos_.assign(mu_.size(), kNone);
+    grid_.clear();
+    for (std::uint32_t i = 0; i < mu_.size(); ++i) {
+      meta_[i].cell = kNoCell;
+      regrid(i);
+    }
   }
   void regrid(std::uint32_t i) {
     if (!mu_[i].allFinite()) return;
