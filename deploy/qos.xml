@@ -160,11 +160,14 @@
         <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
       </times>
     </data_writer>
+    <!-- TRANSIENT_LOCAL: an estimator that matches the writer late still gets the samples since the
+         start (up to the writer's 10 s), so instances started side by side begin at the same sample
+         whatever their discovery order. -->
     <data_reader profile_name="odometry_reader">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>1000</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
-        <durability><kind>VOLATILE</kind></durability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_reader>
     <!-- An estimator that resumed from a checkpoint subscribes with the replay readers: the writers'
@@ -260,16 +263,24 @@
       <qos><reliability><kind>RELIABLE</kind></reliability></qos>
     </data_reader>
 
+    <!-- ground truth: TRANSIENT_LOCAL, so a late subscriber (an estimator initialized from the ground
+         truth, the evaluator) gets the start of the run too -->
     <data_writer profile_name="ground_truth_writer">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>500</depth></historyQos></topic>
-      <qos><reliability><kind>RELIABLE</kind></reliability></qos>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
       <times>
         <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
       </times>
     </data_writer>
     <data_reader profile_name="ground_truth_reader">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>500</depth></historyQos></topic>
-      <qos><reliability><kind>RELIABLE</kind></reliability></qos>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+      </qos>
     </data_reader>
 
     <!-- status: 1 Hz heartbeat with a liveliness lease, so a dead service is noticed within 3 s -->

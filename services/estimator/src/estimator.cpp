@@ -296,8 +296,10 @@ int Estimator::run(service::Context& ctx) {
           const auto r0 = *gt_start.at(pre_start[*i].header.stamp_ns);
           pipeline_->initialize(r0, P0);
           start_stamp = pre_start[*i].header.stamp_ns;
-          ctx.log->info("initialized at the ground-truth pose ({:.3f}, {:.3f}, {:.3f}) at t = {:.3f} s (first odometry sample it covers)",
-                        r0.x, r0.y, r0.theta, static_cast<double>(start_stamp) * 1e-9);
+          ctx.log->info("initialized at the ground-truth pose ({:.3f}, {:.3f}, {:.3f}) at t = {:.3f} s (first odometry sample it "
+                        "covers; odometry held from t = {:.3f} s, ground truth from t = {:.3f} s)",
+                        r0.x, r0.y, r0.theta, static_cast<double>(start_stamp) * 1e-9,
+                        static_cast<double>(pre_start.front().header.stamp_ns) * 1e-9, static_cast<double>(gt_start.first_stamp()) * 1e-9);
           odo.assign(pre_start.begin() + static_cast<std::ptrdiff_t>(*i), pre_start.end());
           pre_start.clear();
         }

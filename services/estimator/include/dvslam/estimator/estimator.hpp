@@ -89,6 +89,8 @@ class GroundTruthStart {
   std::optional<core::Pose2> at(core::TimeNs t, core::TimeNs tolerance_ns = 60'000'000) const;
   /// Index of the first sample in `odometry` (stamp order) that the history covers.
   std::optional<std::size_t> anchor(const std::deque<core::Odometry>& odometry) const;
+  /// Stamp of the oldest sample held (0 when empty).
+  core::TimeNs first_stamp() const { return history_.empty() ? 0 : history_.front().first; }
 
  private:
   std::deque<std::pair<core::TimeNs, core::Pose2>> history_;  ///< stamp order, bounded
