@@ -51,10 +51,9 @@ inline ValidSet make_valid_set(std::uint32_t seed, int n) {
 /// Expected rejection kinds, per topic, of the invalid samples published after the valid ones.
 inline const std::vector<std::pair<std::string, std::string>>& expected_rejections() {
   static const std::vector<std::pair<std::string, std::string>> k = {
-      {"image", "size_mismatch"},    {"odometry", "nan"},      {"odometry", "out_of_order"},
-      {"features", "out_of_bounds"}, {"features", "duplicate"}, {"pose", "bad_value"},
-      {"camera_info", "bad_value"},  {"map", "nan"},           {"place", "nan"},
-      {"status", "bad_value"},       {"diagnostics", "nan"},
+      {"image", "size_mismatch"}, {"odometry", "nan"},     {"odometry", "out_of_order"}, {"features", "out_of_bounds"},
+      {"features", "duplicate"},  {"pose", "bad_value"},   {"camera_info", "bad_value"}, {"map", "nan"},
+      {"place", "nan"},           {"status", "bad_value"}, {"diagnostics", "nan"},
   };
   return k;
 }

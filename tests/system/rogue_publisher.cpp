@@ -66,7 +66,8 @@ int main(int argc, char** argv) {
   double duration_s = 20, period_s = 0.2;
   std::string profile = "dvslam_local";
   app.add_option("--duration", duration_s, "seconds to keep sending")->capture_default_str();
-  app.add_option("--period", period_s, "seconds between rounds (one sample of every kind per round)")->capture_default_str();
+  app.add_option("--period", period_s, "seconds between rounds (one sample of every kind per round)")
+      ->capture_default_str();
   app.add_option("--profile", profile, "participant profile")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   try {
@@ -76,7 +77,8 @@ int main(int argc, char** argv) {
     transport::Participant p(po);
     Raw<core::Odometry> odom(p, tp::kOdometry, tp::qos::kOdometry);
     Raw<core::Image> left(p, tp::kLeftImage, tp::qos::kImage), right(p, tp::kRightImage, tp::qos::kImage);
-    Raw<core::CameraInfo> info_l(p, tp::kLeftCameraInfo, tp::qos::kCameraInfo), info_r(p, tp::kRightCameraInfo, tp::qos::kCameraInfo);
+    Raw<core::CameraInfo> info_l(p, tp::kLeftCameraInfo, tp::qos::kCameraInfo),
+        info_r(p, tp::kRightCameraInfo, tp::qos::kCameraInfo);
     Raw<core::FeatureFrame> feats(p, tp::kFeatures, tp::qos::kFeatures);
     Raw<core::PlaceMatch> place(p, tp::kPlaceMatch, tp::qos::kPlaceMatch);
     Raw<core::PoseWithCovarianceStamped> gt(p, tp::kGroundTruth, tp::qos::kGroundTruth);

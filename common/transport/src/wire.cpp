@@ -71,12 +71,14 @@ Eigen::Vector3d from_vector3(const gm::Vector3_& p) { return {p.x(), p.y(), p.z(
 core::Result<core::Header> header_from_wire(const std_msgs::msg::dds_::Header_& h, const Limits& lim) {
   auto t = from_wire_time(h.stamp());
   if (!t) return t.error();
-  if (h.frame_id().size() > lim.max_string) return make_error("too_large", "frame_id longer than " + std::to_string(lim.max_string));
+  if (h.frame_id().size() > lim.max_string)
+    return make_error("too_large", "frame_id longer than " + std::to_string(lim.max_string));
   return core::Header{*t, h.frame_id()};
 }
 
 core::Result<Eigen::Quaterniond> from_quaternion(const gm::Quaternion_& q) {
-  if (!finite(q.x()) || !finite(q.y()) || !finite(q.z()) || !finite(q.w())) return make_error("nan", "quaternion is not finite");
+  if (!finite(q.x()) || !finite(q.y()) || !finite(q.z()) || !finite(q.w()))
+    return make_error("nan", "quaternion is not finite");
   const Eigen::Quaterniond e(q.w(), q.x(), q.y(), q.z());
   const double n = e.norm();
   if (n < 0.9 || n > 1.1) return make_error("bad_value", "quaternion norm " + std::to_string(n) + " is not ~1");
@@ -122,7 +124,8 @@ builtin_interfaces::msg::dds_::Time_ to_wire_time(core::TimeNs t) {
 }
 
 core::Result<core::TimeNs> from_wire_time(const builtin_interfaces::msg::dds_::Time_& t) {
-  if (t.nanosec() >= 1'000'000'000u) return make_error("bad_stamp", "nanosec " + std::to_string(t.nanosec()) + " ≥ 1e9");
+  if (t.nanosec() >= 1'000'000'000u)
+    return make_error("bad_stamp", "nanosec " + std::to_string(t.nanosec()) + " ≥ 1e9");
   if (t.sec() < 0) return make_error("bad_stamp", "negative stamp");
   return static_cast<core::TimeNs>(t.sec()) * core::kNsPerSec + t.nanosec();
 }
@@ -155,11 +158,13 @@ core::Result<core::Image> Wire<core::Image>::from_wire(const Type& w, const Limi
   if (bpp == 0) return make_error("bad_encoding", "unsupported encoding '" + w.encoding().substr(0, 32) + "'");
   if (w.width() == 0 || w.height() == 0) return make_error("size_mismatch", "empty image (width or height 0)");
   if (w.width() > lim.max_image_side || w.height() > lim.max_image_side)
-    return make_error("too_large", "image " + std::to_string(w.width()) + "x" + std::to_string(w.height()) + " exceeds limit");
+    return make_error("too_large",
+                      "image " + std::to_string(w.width()) + "x" + std::to_string(w.height()) + " exceeds limit");
   if (static_cast<std::uint64_t>(w.step()) < static_cast<std::uint64_t>(w.width()) * bpp)
     return make_error("size_mismatch", "step " + std::to_string(w.step()) + " < width × bytes per pixel");
   const std::uint64_t expected = static_cast<std::uint64_t>(w.step()) * w.height();
-  if (expected > lim.max_image_bytes) return make_error("too_large", "image of " + std::to_string(expected) + " bytes exceeds limit");
+  if (expected > lim.max_image_bytes)
+    return make_error("too_large", "image of " + std::to_string(expected) + " bytes exceeds limit");
   if (w.data().size() != expected)
     return make_error("size_mismatch", "data has " + std::to_string(w.data().size()) + " bytes, header says " +
                                            std::to_string(expected) + " (step × height)");
@@ -203,8 +208,10 @@ core::Result<core::CameraInfo> Wire<core::CameraInfo>::from_wire(const Type& w, 
   auto h = header_from_wire(w.header(), lim);
   if (!h) return h.error();
   if (w.width() == 0 || w.height() == 0) return make_error("size_mismatch", "camera info with zero image size");
-  if (w.width() > lim.max_image_side || w.height() > lim.max_image_side) return make_error("too_large", "camera info image size exceeds limit");
-  if (!all_finite(w.k()) || !all_finite(w.r()) || !all_finite(w.p())) return make_error("nan", "camera matrix is not finite");
+  if (w.width() > lim.max_image_side || w.height() > lim.max_image_side)
+    return make_error("too_large", "camera info image size exceeds limit");
+  if (!all_finite(w.k()) || !all_finite(w.r()) || !all_finite(w.p()))
+    return make_error("nan", "camera matrix is not finite");
   for (double x : w.d())
     if (!std::isfinite(x)) return make_error("nan", "distortion is not finite");
   if (!(w.k()[0] > 0) || !(w.k()[4] > 0)) return make_error("bad_value", "focal lengths must be positive");
@@ -212,7 +219,9 @@ core::Result<core::CameraInfo> Wire<core::CameraInfo>::from_wire(const Type& w, 
   const std::size_t nd = w.d().size();
   const bool d_ok = nd == 0 || (dm_name == "plumb_bob" && nd == 5) || (dm_name == "rational_polynomial" && nd == 8) ||
                     (dm_name == "equidistant" && nd == 4);
-  if (!d_ok) return make_error("size_mismatch", "distortion model '" + dm_name.substr(0, 32) + "' with " + std::to_string(nd) + " coefficients");
+  if (!d_ok)
+    return make_error("size_mismatch",
+                      "distortion model '" + dm_name.substr(0, 32) + "' with " + std::to_string(nd) + " coefficients");
   core::CameraInfo m;
   m.header = *h;
   m.height = w.height();
@@ -291,7 +300,7 @@ Wire<core::PoseWithCovarianceStamped>::Type Wire<core::PoseWithCovarianceStamped
 }
 
 core::Result<core::PoseWithCovarianceStamped> Wire<core::PoseWithCovarianceStamped>::from_wire(const Type& w,
-                                                                                           const Limits& lim) {
+                                                                                               const Limits& lim) {
   auto h = header_from_wire(w.header(), lim);
   if (!h) return h.error();
   auto pose = from_pose(w.pose().pose());
@@ -355,10 +364,12 @@ core::Result<core::FeatureFrame> Wire<core::FeatureFrame>::from_wire(const Type&
   if (!h) return h.error();
   if (w.camera_id().size() > lim.max_string) return make_error("too_large", "camera_id too long");
   if (w.features().size() > lim.max_features)
-    return make_error("too_large", std::to_string(w.features().size()) + " features exceed the limit of " + std::to_string(lim.max_features));
+    return make_error("too_large", std::to_string(w.features().size()) + " features exceed the limit of " +
+                                       std::to_string(lim.max_features));
   if (!finite(w.fx()) || !finite(w.fy()) || !finite(w.cx()) || !finite(w.cy()) || !finite(w.baseline()))
     return make_error("nan", "intrinsics are not finite");
-  if (!(w.fx() > 0) || !(w.fy() > 0) || w.baseline() < 0) return make_error("bad_value", "focal lengths must be positive, baseline ≥ 0");
+  if (!(w.fx() > 0) || !(w.fy() > 0) || w.baseline() < 0)
+    return make_error("bad_value", "focal lengths must be positive, baseline ≥ 0");
   auto cam = from_pose(w.camera_pose());
   if (!cam) return cam.error();
   core::FeatureFrame m;
@@ -383,9 +394,11 @@ core::Result<core::FeatureFrame> Wire<core::FeatureFrame>::from_wire(const Type&
         !finite(f.disparity()))
       return make_error("nan", "feature " + std::to_string(i) + " has non-finite keypoint values");
     if (m.image_width > 0 && m.image_height > 0 &&
-        (f.u() < -1.0f || f.v() < -1.0f || f.u() > static_cast<float>(m.image_width) || f.v() > static_cast<float>(m.image_height)))
+        (f.u() < -1.0f || f.v() < -1.0f || f.u() > static_cast<float>(m.image_width) ||
+         f.v() > static_cast<float>(m.image_height)))
       return make_error("out_of_bounds", "feature " + std::to_string(i) + " lies outside the image");
-    if (f.laplacian() != 1 && f.laplacian() != -1) return make_error("bad_value", "feature " + std::to_string(i) + " laplacian sign not ±1");
+    if (f.laplacian() != 1 && f.laplacian() != -1)
+      return make_error("bad_value", "feature " + std::to_string(i) + " laplacian sign not ±1");
     for (float x : f.descriptor())
       if (!std::isfinite(x)) return make_error("nan", "feature " + std::to_string(i) + " descriptor is not finite");
     o.u = f.u();
@@ -450,7 +463,8 @@ core::Result<core::LandmarkArray> Wire<core::LandmarkArray>::from_wire(const Typ
     auto& o = m.landmarks[i];
     o.id = l.id();
     o.position = from_point(l.position());
-    if (!o.position.allFinite()) return make_error("nan", "landmark " + std::to_string(l.id()) + " position is not finite");
+    if (!o.position.allFinite())
+      return make_error("nan", "landmark " + std::to_string(l.id()) + " position is not finite");
     auto c = from_covariance<3>(l.covariance(), "landmark");
     if (!c) return c.error();
     o.covariance = *c;
@@ -514,7 +528,8 @@ core::Result<core::PlaceMatch> Wire<core::PlaceMatch>::from_wire(const Type& w, 
     o.landmark_id = c.landmark_id();
     o.query_point = from_point(c.query_point());
     o.old_point = from_point(c.old_point());
-    if (!o.query_point.allFinite() || !o.old_point.allFinite()) return make_error("nan", "correspondence point is not finite");
+    if (!o.query_point.allFinite() || !o.old_point.allFinite())
+      return make_error("nan", "correspondence point is not finite");
   }
   return m;
 }
@@ -555,7 +570,8 @@ core::Result<core::ServiceStatus> Wire<core::ServiceStatus>::from_wire(const Typ
   if (w.service().size() > lim.max_string || w.host().size() > lim.max_string || w.message().size() > lim.max_string)
     return make_error("too_large", "status strings too long");
   if (w.counters().size() > lim.max_counters) return make_error("too_large", "too many counters");
-  if (w.state() > static_cast<std::uint8_t>(core::ServiceStatus::State::kError)) return make_error("bad_value", "unknown state");
+  if (w.state() > static_cast<std::uint8_t>(core::ServiceStatus::State::kError))
+    return make_error("bad_value", "unknown state");
   for (double x : {w.rate_in_hz(), w.rate_out_hz(), w.latency_ms_p50(), w.latency_ms_p99(), w.cpu_s(), w.rss_mb()})
     if (!std::isfinite(x)) return make_error("nan", "status value is not finite");
   core::ServiceStatus m;

@@ -1,8 +1,8 @@
 #include "dvslam/estimator/estimator.hpp"
 
 #include <algorithm>
-#include <cstdlib>
 #include <array>
+#include <cstdlib>
 #include <deque>
 #include <mutex>
 #include <unordered_map>
@@ -42,7 +42,8 @@ void Options::load(core::ConfigNode& n) {
   if (initial_pose.size() != 3) n.fail("initial_pose", "expected [x, y, theta]");
   if (initial_sigma.size() != 3) n.fail("initial_sigma", "expected [sigma_x, sigma_y, sigma_theta]");
   for (char ch : instance)
-    if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_')) n.fail("instance", "use letters, digits and '_' (it is a topic name part)");
+    if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_'))
+      n.fail("instance", "use letters, digits and '_' (it is a topic name part)");
 }
 
 bool ResumeGuard::stale(core::TimeNs odometry_stamp_ns, core::TimeNs now_ns) {
@@ -67,13 +68,15 @@ void GroundTruthStart::add_ground_truth(core::TimeNs stamp_ns, const core::Pose2
 
 std::optional<core::Pose2> GroundTruthStart::at(core::TimeNs t, core::TimeNs tolerance_ns) const {
   if (history_.empty()) return std::nullopt;
-  auto it = std::lower_bound(history_.begin(), history_.end(), t, [](const auto& a, core::TimeNs x) { return a.first < x; });
+  auto it =
+      std::lower_bound(history_.begin(), history_.end(), t, [](const auto& a, core::TimeNs x) { return a.first < x; });
   if (it != history_.end() && it->first == t) return it->second;
   if (it != history_.end() && it != history_.begin()) {
     const auto& [t0, p0] = *(it - 1);
     const auto& [t1, p1] = *it;
     const double a = static_cast<double>(t - t0) / static_cast<double>(t1 - t0);
-    return core::Pose2{p0.x + a * (p1.x - p0.x), p0.y + a * (p1.y - p0.y), core::wrap_angle(p0.theta + a * core::wrap_angle(p1.theta - p0.theta))};
+    return core::Pose2{p0.x + a * (p1.x - p0.x), p0.y + a * (p1.y - p0.y),
+                       core::wrap_angle(p0.theta + a * core::wrap_angle(p1.theta - p0.theta))};
   }
   const auto& nearest = it == history_.end() ? history_.back() : history_.front();
   if (std::llabs(nearest.first - t) <= tolerance_ns) return nearest.second;
@@ -88,10 +91,14 @@ std::optional<std::size_t> GroundTruthStart::anchor(const std::deque<core::Odome
 
 Estimator::Estimator(const Options& opt, core::ConfigNode& filter_section, service::Context& ctx) : opt_(opt) {
   auto model = std::make_shared<estimation::StereoPointModel>();
-  auto make = [&] { return std::make_unique<estimation::SlamPipeline>(estimation::make_filter(opt_.filter, model, opt_.common, &filter_section), opt_.pipeline); };
+  auto make = [&] {
+    return std::make_unique<estimation::SlamPipeline>(
+        estimation::make_filter(opt_.filter, model, opt_.common, &filter_section), opt_.pipeline);
+  };
   pipeline_ = make();
-  checkpoint_dir_ = opt_.checkpoint.dir.empty() ? std::string(std::getenv("DVSLAM_STATE_DIR") ? std::getenv("DVSLAM_STATE_DIR") : "")
-                                                : ctx.resolve(opt_.checkpoint.dir);
+  checkpoint_dir_ = opt_.checkpoint.dir.empty()
+                        ? std::string(std::getenv("DVSLAM_STATE_DIR") ? std::getenv("DVSLAM_STATE_DIR") : "")
+                        : ctx.resolve(opt_.checkpoint.dir);
   if (!checkpoint_dir_.empty()) spare_ = make();
   ctx.log->info("filter {} publishing as rt/dvslam/{}/...; checkpoints: {}", opt_.filter, opt_.instance,
                 checkpoint_dir_.empty() ? std::string("off") : checkpoint_dir_ + "/" + opt_.instance + "-<seq>.ckpt");
@@ -102,9 +109,10 @@ int Estimator::run(service::Context& ctx) {
   std::deque<core::Odometry> odom_in;
   std::deque<core::PlaceMatch> matches_in;
   GroundTruthStart gt_start;
-  const Eigen::Matrix3d P0 = Eigen::Vector3d(opt_.initial_sigma[0] * opt_.initial_sigma[0], opt_.initial_sigma[1] * opt_.initial_sigma[1],
-                                             opt_.initial_sigma[2] * opt_.initial_sigma[2])
-                                 .asDiagonal();
+  const Eigen::Matrix3d P0 =
+      Eigen::Vector3d(opt_.initial_sigma[0] * opt_.initial_sigma[0], opt_.initial_sigma[1] * opt_.initial_sigma[1],
+                      opt_.initial_sigma[2] * opt_.initial_sigma[2])
+          .asDiagonal();
   std::unordered_map<std::uint64_t, core::Descriptor> descriptors;  // landmark id → a descriptor
   std::uint64_t frames = 0;
   std::uint64_t odometry_received = 0;
@@ -134,10 +142,12 @@ int Estimator::run(service::Context& ctx) {
       guard = ResumeGuard(c.last_odometry_stamp_ns);
       resumed = true;
       ctx.counters->count("checkpoint.resumed");
-      ctx.log->info("resumed from {}: frame {}, t = {:.3f} s, pose ({:.3f}, {:.3f}, {:.3f}), {} landmarks in the filter + {} archived",
-                    r->path, c.pipeline.frames, static_cast<double>(c.stamp_ns) * 1e-9, pipeline_->filter().pose().x,
-                    pipeline_->filter().pose().y, pipeline_->filter().pose().theta, pipeline_->filter().num_landmarks(),
-                    pipeline_->archived_landmarks());
+      ctx.log->info(
+          "resumed from {}: frame {}, t = {:.3f} s, pose ({:.3f}, {:.3f}, {:.3f}), {} landmarks in the filter + {} "
+          "archived",
+          r->path, c.pipeline.frames, static_cast<double>(c.stamp_ns) * 1e-9, pipeline_->filter().pose().x,
+          pipeline_->filter().pose().y, pipeline_->filter().pose().theta, pipeline_->filter().num_landmarks(),
+          pipeline_->archived_landmarks());
     } else if (r.error().detail.rfind("no checkpoint", 0) == 0) {
       ctx.log->info("no checkpoint in {}: starting fresh", checkpoint_dir_);
     } else {
@@ -158,14 +168,17 @@ int Estimator::run(service::Context& ctx) {
       });
   auto features = std::make_unique<transport::Subscriber<core::FeatureFrame>>(
       ctx.participant, tp::kFeatures, resumed ? tp::qos::kFeaturesReplay : tp::qos::kFeatures, ctx.counters);
-  if (resumed) ctx.log->info("subscribed with the replay profiles: the odometry and features since the checkpoint are delivered again");
+  if (resumed)
+    ctx.log->info(
+        "subscribed with the replay profiles: the odometry and features since the checkpoint are delivered again");
   std::unique_ptr<transport::Subscriber<core::PlaceMatch>> places;
   if (opt_.use_place_matches) {
-    places = std::make_unique<transport::Subscriber<core::PlaceMatch>>(ctx.participant, tp::kPlaceMatch, tp::qos::kPlaceMatch,
-                                                                       ctx.counters, [&](core::PlaceMatch&& pm, const transport::SampleMeta&) {
-                                                                         std::lock_guard<std::mutex> lock(m);
-                                                                         matches_in.push_back(std::move(pm));
-                                                                       });
+    places = std::make_unique<transport::Subscriber<core::PlaceMatch>>(
+        ctx.participant, tp::kPlaceMatch, tp::qos::kPlaceMatch, ctx.counters,
+        [&](core::PlaceMatch&& pm, const transport::SampleMeta&) {
+          std::lock_guard<std::mutex> lock(m);
+          matches_in.push_back(std::move(pm));
+        });
   }
   std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> gt;
   if (opt_.initial_pose_from_ground_truth) {
@@ -179,22 +192,24 @@ int Estimator::run(service::Context& ctx) {
         },
         so);
   }
-  transport::Publisher<core::PoseWithCovarianceStamped> pose_pub(ctx.participant, tp::estimator_pose(opt_.instance), tp::qos::kPose);
+  transport::Publisher<core::PoseWithCovarianceStamped> pose_pub(ctx.participant, tp::estimator_pose(opt_.instance),
+                                                                 tp::qos::kPose);
   transport::Publisher<core::LandmarkArray> map_pub(ctx.participant, tp::estimator_map(opt_.instance), tp::qos::kMap);
   transport::Publisher<core::EstimatorDiagnostics> diag_pub(ctx.participant, tp::estimator_diagnostics(opt_.instance),
                                                             tp::qos::kDiagnostics);
 
   std::unique_ptr<checkpoint::AsyncWriter> writer;
   if (!checkpoint_dir_.empty()) {
-    writer = std::make_unique<checkpoint::AsyncWriter>(checkpoint_dir_, opt_.instance, opt_.checkpoint.keep, [&](const checkpoint::WriteResult& w) {
-      if (w.error) {
-        ctx.counters->count("checkpoint.failed." + w.error->kind);
-        ctx.log->error("checkpoint {} not written ({}: {})", w.sequence, w.error->kind, w.error->detail);
-      } else {
-        ctx.counters->count("checkpoint.written");
-        ctx.log->debug("checkpoint {} written in {:.1f} ms", w.path, w.write_ms);
-      }
-    });
+    writer = std::make_unique<checkpoint::AsyncWriter>(
+        checkpoint_dir_, opt_.instance, opt_.checkpoint.keep, [&](const checkpoint::WriteResult& w) {
+          if (w.error) {
+            ctx.counters->count("checkpoint.failed." + w.error->kind);
+            ctx.log->error("checkpoint {} not written ({}: {})", w.sequence, w.error->kind, w.error->detail);
+          } else {
+            ctx.counters->count("checkpoint.written");
+            ctx.log->debug("checkpoint {} written in {:.1f} ms", w.path, w.write_ms);
+          }
+        });
   }
   auto make_checkpoint = [&] {
     auto c = checkpoint::capture(*pipeline_);
@@ -263,13 +278,13 @@ int Estimator::run(service::Context& ctx) {
       map_pub.publish(map);
     }
     if (frames % 100 == 0)
-      ctx.log->info("{} frames: pose ({:.2f}, {:.2f}, {:.2f}), {} landmarks, {:.0f} µs/frame", frames, r.pose.x, r.pose.y, r.pose.theta,
-                    pipeline_->filter().num_landmarks(), r.step_time_us);
+      ctx.log->info("{} frames: pose ({:.2f}, {:.2f}, {:.2f}), {} landmarks, {:.0f} µs/frame", frames, r.pose.x,
+                    r.pose.y, r.pose.theta, pipeline_->filter().num_landmarks(), r.step_time_us);
   };
 
   std::uint64_t last_frame_index = 0;  // of the last feature frame received
   bool have_frame_index = false;
-  std::deque<core::Odometry> pre_start;  // odometry received before the ground-truth start
+  std::deque<core::Odometry> pre_start;           // odometry received before the ground-truth start
   std::deque<core::FeatureFrame> waiting_frames;  // frames kept until their results are published
   while (!ctx.stop.stop_requested()) {
     auto fr = features->wait_take(std::chrono::milliseconds(20));
@@ -277,7 +292,8 @@ int Estimator::run(service::Context& ctx) {
       // The front-end numbers its frames 0, 1, 2, ...: a gap is frames that never reached this estimator
       // (a link outage longer than the writer's history, or samples replaced in a full queue).
       const std::uint64_t idx = fr->msg.frame_index;
-      if (have_frame_index && idx > last_frame_index + 1) ctx.counters->dropped("lost_in_transit", idx - last_frame_index - 1);
+      if (have_frame_index && idx > last_frame_index + 1)
+        ctx.counters->dropped("lost_in_transit", idx - last_frame_index - 1);
       last_frame_index = idx;
       have_frame_index = true;
     }
@@ -296,10 +312,12 @@ int Estimator::run(service::Context& ctx) {
           const auto r0 = *gt_start.at(pre_start[*i].header.stamp_ns);
           pipeline_->initialize(r0, P0);
           start_stamp = pre_start[*i].header.stamp_ns;
-          ctx.log->info("initialized at the ground-truth pose ({:.3f}, {:.3f}, {:.3f}) at t = {:.3f} s (first odometry sample it "
-                        "covers; odometry held from t = {:.3f} s, ground truth from t = {:.3f} s)",
-                        r0.x, r0.y, r0.theta, static_cast<double>(start_stamp) * 1e-9,
-                        static_cast<double>(pre_start.front().header.stamp_ns) * 1e-9, static_cast<double>(gt_start.first_stamp()) * 1e-9);
+          ctx.log->info(
+              "initialized at the ground-truth pose ({:.3f}, {:.3f}, {:.3f}) at t = {:.3f} s (first odometry sample it "
+              "covers; odometry held from t = {:.3f} s, ground truth from t = {:.3f} s)",
+              r0.x, r0.y, r0.theta, static_cast<double>(start_stamp) * 1e-9,
+              static_cast<double>(pre_start.front().header.stamp_ns) * 1e-9,
+              static_cast<double>(gt_start.first_stamp()) * 1e-9);
           odo.assign(pre_start.begin() + static_cast<std::ptrdiff_t>(*i), pre_start.end());
           pre_start.clear();
         }
@@ -319,9 +337,11 @@ int Estimator::run(service::Context& ctx) {
     if (stale) {
       // The odometry stream restarted behind the checkpoint (another run's state directory): the
       // resumed state cannot be continued. Start over; the checkpoint files stay for inspection.
-      ctx.log->error("odometry is stamped before the resumed checkpoint (t = {:.3f} s vs {:.3f} s): the stream restarted; "
-                     "abandoning the checkpoint and starting fresh",
-                     static_cast<double>(odo.back().header.stamp_ns) * 1e-9, static_cast<double>(pipeline_->last_odometry_stamp()) * 1e-9);
+      ctx.log->error(
+          "odometry is stamped before the resumed checkpoint (t = {:.3f} s vs {:.3f} s): the stream restarted; "
+          "abandoning the checkpoint and starting fresh",
+          static_cast<double>(odo.back().header.stamp_ns) * 1e-9,
+          static_cast<double>(pipeline_->last_odometry_stamp()) * 1e-9);
       ctx.counters->count("checkpoint.stale");
       std::swap(pipeline_, spare_);
       dropped_no_odometry = 0;
@@ -335,8 +355,8 @@ int Estimator::run(service::Context& ctx) {
     }
     if (resumed && odometry_received_at_resume == odometry_received && !odo.empty())
       ctx.log->info("first odometry after the resume: t = {:.3f} s (checkpoint cursor {:.3f} s); {} samples",
-                    static_cast<double>(odo.front().header.stamp_ns) * 1e-9, static_cast<double>(pipeline_->last_odometry_stamp()) * 1e-9,
-                    odo.size());
+                    static_cast<double>(odo.front().header.stamp_ns) * 1e-9,
+                    static_cast<double>(pipeline_->last_odometry_stamp()) * 1e-9, odo.size());
     odometry_received += odo.size();
     for (const auto& o : odo) pipeline_->add_odometry(o);
     for (const auto& pm : pms) {
@@ -355,7 +375,8 @@ int Estimator::run(service::Context& ctx) {
     for (const auto& r : results) {
       const core::FeatureFrame* frame = nullptr;
       while (!waiting_frames.empty() && waiting_frames.front().header.stamp_ns < r.stamp_ns) waiting_frames.pop_front();
-      if (!waiting_frames.empty() && waiting_frames.front().header.stamp_ns == r.stamp_ns) frame = &waiting_frames.front();
+      if (!waiting_frames.empty() && waiting_frames.front().header.stamp_ns == r.stamp_ns)
+        frame = &waiting_frames.front();
       publish(r, frame);
       if (frame) waiting_frames.pop_front();
     }
@@ -366,10 +387,14 @@ int Estimator::run(service::Context& ctx) {
     {  // the map policy (active window, fused duplicates, culled one-off landmarks) on the status topic
       const auto& pc = pipeline_->counters();
       const std::array<std::pair<const char*, std::uint64_t>, 5> now_counts{
-          {{"map.archived", pc.archived}, {"map.reactivated", pc.reactivated}, {"map.merged", pc.merged},
-           {"map.culled", pc.culled}, {"map.aliases_expired", pc.aliases_expired}}};
+          {{"map.archived", pc.archived},
+           {"map.reactivated", pc.reactivated},
+           {"map.merged", pc.merged},
+           {"map.culled", pc.culled},
+           {"map.aliases_expired", pc.aliases_expired}}};
       for (std::size_t i = 0; i < now_counts.size(); ++i) {
-        if (now_counts[i].second > map_counts[i]) ctx.counters->count(now_counts[i].first, now_counts[i].second - map_counts[i]);
+        if (now_counts[i].second > map_counts[i])
+          ctx.counters->count(now_counts[i].first, now_counts[i].second - map_counts[i]);
         map_counts[i] = now_counts[i].second;
       }
     }
@@ -384,13 +409,16 @@ int Estimator::run(service::Context& ctx) {
   if (writer && pipeline_->initialized()) {
     const auto w = writer->write_now(make_checkpoint());
     if (!w.error) ctx.log->info("final checkpoint {} ({:.1f} ms)", w.path, w.write_ms);
-    if (writer->superseded() > 0) ctx.log->info("{} background checkpoints superseded by newer ones (slow disk)", writer->superseded());
+    if (writer->superseded() > 0)
+      ctx.log->info("{} background checkpoints superseded by newer ones (slow disk)", writer->superseded());
   }
   const auto& pc = pipeline_->counters();
-  ctx.log->info("{} frames processed; {} landmarks in the filter, {} archived ({} archivings, {} reactivations); odometry: {} samples, "
-                "{} out of order, {} gaps; {} frames extrapolated, {} out of order",
-                frames, pipeline_->filter().num_landmarks(), pipeline_->archived_landmarks(), pc.archived, pc.reactivated, pc.odometry,
-                pc.odometry_out_of_order, pc.odometry_gaps, pc.extrapolated, pc.frames_out_of_order);
+  ctx.log->info(
+      "{} frames processed; {} landmarks in the filter, {} archived ({} archivings, {} reactivations); odometry: {} "
+      "samples, "
+      "{} out of order, {} gaps; {} frames extrapolated, {} out of order",
+      frames, pipeline_->filter().num_landmarks(), pipeline_->archived_landmarks(), pc.archived, pc.reactivated,
+      pc.odometry, pc.odometry_out_of_order, pc.odometry_gaps, pc.extrapolated, pc.frames_out_of_order);
   return 0;
 }
 

@@ -22,7 +22,8 @@ void Options::load(core::ConfigNode& n) {
   n.get("frontend_config", frontend_config);
   auto f = n.child("frontend");
   frontend.load(f);
-  if (!T_B_L.empty() && T_B_L.size() != 12) n.fail("T_B_L", "expected 12 numbers (row-major 3x4), got " + std::to_string(T_B_L.size()));
+  if (!T_B_L.empty() && T_B_L.size() != 12)
+    n.fail("T_B_L", "expected 12 numbers (row-major 3x4), got " + std::to_string(T_B_L.size()));
 }
 
 void OdometryHistory::add(core::TimeNs t, const core::Pose2& p, double keep_s) {
@@ -38,7 +39,8 @@ std::optional<core::Pose2> OdometryHistory::at(core::TimeNs t) const {
     if (core::to_seconds(t - poses_.back().first) > 0.2) return std::nullopt;
     return poses_.back().second;
   }
-  auto it = std::lower_bound(poses_.begin(), poses_.end(), t, [](const auto& a, core::TimeNs s) { return a.first < s; });
+  auto it =
+      std::lower_bound(poses_.begin(), poses_.end(), t, [](const auto& a, core::TimeNs s) { return a.first < s; });
   if (it->first == t) return it->second;  // exact stamp (also the very first sample)
   const auto& b = *it;
   const auto& a = *(it - 1);
@@ -48,8 +50,10 @@ std::optional<core::Pose2> OdometryHistory::at(core::TimeNs t) const {
 }
 
 FeatureFrontend::FeatureFrontend(const Options& opt, service::Context& ctx) : opt_(opt) {
-  if (!opt_.frontend_config.empty()) opt_.frontend = vision::StereoFrontendOptions::from_file(ctx.resolve(opt_.frontend_config));
-  if (opt_.calibration != "camera_info" && opt_.calibration.rfind("world:", 0) != 0) opt_.calibration = ctx.resolve(opt_.calibration);
+  if (!opt_.frontend_config.empty())
+    opt_.frontend = vision::StereoFrontendOptions::from_file(ctx.resolve(opt_.frontend_config));
+  if (opt_.calibration != "camera_info" && opt_.calibration.rfind("world:", 0) != 0)
+    opt_.calibration = ctx.resolve(opt_.calibration);
 }
 
 namespace {
@@ -94,28 +98,33 @@ int FeatureFrontend::run(service::Context& ctx) {
       std::lock_guard<std::mutex> lock(m);
       if (left)
         if (const auto n = left_gaps.missing(img.header.stamp_ns); n > 0) ctx.counters->dropped("lost_in_transit", n);
-      (left ? lefts : rights)[img.header.stamp_ns] = Pending{std::move(img), meta.source_wall_ns, core::steady_now_ns()};
+      (left ? lefts : rights)[img.header.stamp_ns] =
+          Pending{std::move(img), meta.source_wall_ns, core::steady_now_ns()};
       cv.notify_all();
     };
   };
-  transport::Subscriber<core::Image> left_sub(ctx.participant, tp::kLeftImage, tp::qos::kImage, ctx.counters, on_image(true));
-  transport::Subscriber<core::Image> right_sub(ctx.participant, tp::kRightImage, tp::qos::kImage, ctx.counters, on_image(false));
+  transport::Subscriber<core::Image> left_sub(ctx.participant, tp::kLeftImage, tp::qos::kImage, ctx.counters,
+                                              on_image(true));
+  transport::Subscriber<core::Image> right_sub(ctx.participant, tp::kRightImage, tp::qos::kImage, ctx.counters,
+                                               on_image(false));
   transport::SubscriberOptions latched;
   latched.check_stamp_order = false;
-  transport::Subscriber<core::CameraInfo> li(ctx.participant, tp::kLeftCameraInfo, tp::qos::kCameraInfo, nullptr,
-                                             [&](core::CameraInfo&& c, const transport::SampleMeta&) {
-                                               std::lock_guard<std::mutex> lock(m);
-                                               info_left = std::move(c);
-                                               cv.notify_all();
-                                             },
-                                             latched);
-  transport::Subscriber<core::CameraInfo> ri(ctx.participant, tp::kRightCameraInfo, tp::qos::kCameraInfo, nullptr,
-                                             [&](core::CameraInfo&& c, const transport::SampleMeta&) {
-                                               std::lock_guard<std::mutex> lock(m);
-                                               info_right = std::move(c);
-                                               cv.notify_all();
-                                             },
-                                             latched);
+  transport::Subscriber<core::CameraInfo> li(
+      ctx.participant, tp::kLeftCameraInfo, tp::qos::kCameraInfo, nullptr,
+      [&](core::CameraInfo&& c, const transport::SampleMeta&) {
+        std::lock_guard<std::mutex> lock(m);
+        info_left = std::move(c);
+        cv.notify_all();
+      },
+      latched);
+  transport::Subscriber<core::CameraInfo> ri(
+      ctx.participant, tp::kRightCameraInfo, tp::qos::kCameraInfo, nullptr,
+      [&](core::CameraInfo&& c, const transport::SampleMeta&) {
+        std::lock_guard<std::mutex> lock(m);
+        info_right = std::move(c);
+        cv.notify_all();
+      },
+      latched);
   transport::Subscriber<core::Odometry> odom_sub(ctx.participant, tp::kOdometry, tp::qos::kOdometry, nullptr,
                                                  [&](core::Odometry&& o, const transport::SampleMeta&) {
                                                    std::lock_guard<std::mutex> lock(m);
@@ -128,8 +137,8 @@ int FeatureFrontend::run(service::Context& ctx) {
   auto make_frontend = [&](const vision::StereoCalibration& c) {
     frontend = std::make_unique<vision::StereoFrontend>(opt_.frontend, c);
     const auto& rig = frontend->rig();
-    ctx.log->info("calibration from {}: {}x{}, fx {:.1f}, baseline {:.3f} m{}", c.source, rig.left.width, rig.left.height, rig.left.fx,
-                  rig.baseline, c.rectified ? " (rectified)" : " (rectifying)");
+    ctx.log->info("calibration from {}: {}x{}, fx {:.1f}, baseline {:.3f} m{}", c.source, rig.left.width,
+                  rig.left.height, rig.left.fx, rig.baseline, c.rectified ? " (rectified)" : " (rectifying)");
   };
   core::Isometry3 T_B_L = core::Isometry3::Identity();
   if (!opt_.T_B_L.empty()) {
@@ -223,8 +232,10 @@ int FeatureFrontend::run(service::Context& ctx) {
       continue;
     }
     core::Isometry3 T_prev_curr = core::Isometry3::Identity();
-    if (prev_pose && cur_pose) T_prev_curr = core::to_isometry(core::Pose2::between(*prev_pose, *cur_pose));
-    else if (prev_stamp) ctx.counters->count("no_odometry_prediction");
+    if (prev_pose && cur_pose)
+      T_prev_curr = core::to_isometry(core::Pose2::between(*prev_pose, *cur_pose));
+    else if (prev_stamp)
+      ctx.counters->count("no_odometry_prediction");
     const core::TimeNs stamp = L.image.header.stamp_ns;
     if (prev_stamp && stamp <= *prev_stamp) {
       ctx.counters->rejected("out_of_order");
@@ -241,11 +252,14 @@ int FeatureFrontend::run(service::Context& ctx) {
       if (f.track_id != 0) f.track_id += id_base;
     frame->capture_wall_ns = L.capture_wall_ns;
     frame->processed_wall_ns = core::wall_now_ns();
-    if (pub.publish(*frame)) ctx.counters->processed();
-    else ctx.counters->dropped("publish_failed");
+    if (pub.publish(*frame))
+      ctx.counters->processed();
+    else
+      ctx.counters->dropped("publish_failed");
     ctx.counters->latency_ms(static_cast<double>(frame->processed_wall_ns - frame->capture_wall_ns) * 1e-6);
     if (++frames % 100 == 0)
-      ctx.log->info("{} frames, {} features in the last ({:.1f} ms)", frames, frame->features.size(), frontend->last_timings().total_ms);
+      ctx.log->info("{} frames, {} features in the last ({:.1f} ms)", frames, frame->features.size(),
+                    frontend->last_timings().total_ms);
   }
   return 0;
 }

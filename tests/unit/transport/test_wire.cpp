@@ -43,15 +43,42 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 TEST(WireRoundTrip, EveryTypeFieldByField) {
   test::SampleFactory f(42);
   for (int i = 0; i < 5; ++i) {
-    { auto m = f.image(); EXPECT_EQ(test::diff(m, through_the_wire(m)), ""); }
-    { auto m = f.camera_info(); EXPECT_EQ(test::diff(m, through_the_wire(m)), ""); }
-    { auto m = f.odometry(); EXPECT_EQ(test::diff(m, through_the_wire(m)), ""); }
-    { auto m = f.pose(); EXPECT_EQ(test::diff(m, through_the_wire(m)), ""); }
-    { auto m = f.feature_frame(); EXPECT_EQ(test::diff(m, through_the_wire(m)), ""); }
-    { auto m = f.landmarks(); EXPECT_EQ(test::diff(m, through_the_wire(m)), ""); }
-    { auto m = f.place_match(); EXPECT_EQ(test::diff(m, through_the_wire(m)), ""); }
-    { auto m = f.status(); EXPECT_EQ(test::diff(m, through_the_wire(m)), ""); }
-    { auto m = f.diagnostics(); EXPECT_EQ(test::diff(m, through_the_wire(m)), ""); }
+    {
+      auto m = f.image();
+      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
+    }
+    {
+      auto m = f.camera_info();
+      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
+    }
+    {
+      auto m = f.odometry();
+      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
+    }
+    {
+      auto m = f.pose();
+      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
+    }
+    {
+      auto m = f.feature_frame();
+      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
+    }
+    {
+      auto m = f.landmarks();
+      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
+    }
+    {
+      auto m = f.place_match();
+      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
+    }
+    {
+      auto m = f.status();
+      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
+    }
+    {
+      auto m = f.diagnostics();
+      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
+    }
   }
 }
 

@@ -18,25 +18,27 @@ inline constexpr const char* kStatus = "rt/dvslam/status";
 /// Per estimator instance (several run side by side): rt/dvslam/<instance>/{pose,map,diagnostics}.
 inline std::string estimator_pose(const std::string& instance) { return "rt/dvslam/" + instance + "/pose"; }
 inline std::string estimator_map(const std::string& instance) { return "rt/dvslam/" + instance + "/map"; }
-inline std::string estimator_diagnostics(const std::string& instance) { return "rt/dvslam/" + instance + "/diagnostics"; }
+inline std::string estimator_diagnostics(const std::string& instance) {
+  return "rt/dvslam/" + instance + "/diagnostics";
+}
 
 /// QoS profile names in deploy/qos.xml: "<stream>_writer" / "<stream>_reader".
 namespace qos {
-inline constexpr const char* kImage = "image";            ///< RELIABLE, KEEP_LAST 4 (50 ms heartbeat)
+inline constexpr const char* kImage = "image";             ///< RELIABLE, KEEP_LAST 4 (50 ms heartbeat)
 inline constexpr const char* kCameraInfo = "camera_info";  ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1
-inline constexpr const char* kOdometry = "odometry";      ///< RELIABLE, writer TRANSIENT_LOCAL, KEEP_LAST 1000
-inline constexpr const char* kFeatures = "features";      ///< RELIABLE, writer TRANSIENT_LOCAL, KEEP_LAST 150
+inline constexpr const char* kOdometry = "odometry";       ///< RELIABLE, writer TRANSIENT_LOCAL, KEEP_LAST 1000
+inline constexpr const char* kFeatures = "features";       ///< RELIABLE, writer TRANSIENT_LOCAL, KEEP_LAST 150
 /// Readers of a resumed estimator: TRANSIENT_LOCAL, so the writers' histories replay what it missed.
 inline constexpr const char* kOdometryReplay = "odometry_replay";  ///< reader profile only
 inline constexpr const char* kFeaturesReplay = "features_replay";  ///< reader profile only
 /// The evaluator's reader of frame wall times: BEST_EFFORT, KEEP_LAST 20 (never repaired after an outage).
 inline constexpr const char* kFeaturesMonitor = "features_monitor";  ///< reader profile only
-inline constexpr const char* kPose = "pose";              ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 100
-inline constexpr const char* kMap = "map";                ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1
-inline constexpr const char* kDiagnostics = "diagnostics";  ///< RELIABLE, KEEP_LAST 50
-inline constexpr const char* kPlaceMatch = "place_match";   ///< RELIABLE, KEEP_LAST 20
-inline constexpr const char* kGroundTruth = "ground_truth";  ///< RELIABLE, KEEP_LAST 200
-inline constexpr const char* kStatus = "status";            ///< RELIABLE, KEEP_LAST 1, liveliness lease
+inline constexpr const char* kPose = "pose";                         ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 100
+inline constexpr const char* kMap = "map";                           ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1
+inline constexpr const char* kDiagnostics = "diagnostics";           ///< RELIABLE, KEEP_LAST 50
+inline constexpr const char* kPlaceMatch = "place_match";            ///< RELIABLE, KEEP_LAST 20
+inline constexpr const char* kGroundTruth = "ground_truth";          ///< RELIABLE, KEEP_LAST 200
+inline constexpr const char* kStatus = "status";                     ///< RELIABLE, KEEP_LAST 1, liveliness lease
 }  // namespace qos
 
 }  // namespace dvslam::transport::topics

@@ -11,11 +11,11 @@
 #include "dvslam/core/error.hpp"
 #include "dvslam/core/messages.hpp"
 #include "dvslam_msgs/msg/EstimatorDiagnosticsPubSubTypes.h"
-#include "fastcdr/exceptions/Exception.h"
 #include "dvslam_msgs/msg/FeatureFramePubSubTypes.h"
 #include "dvslam_msgs/msg/LandmarkArrayPubSubTypes.h"
 #include "dvslam_msgs/msg/PlaceMatchPubSubTypes.h"
 #include "dvslam_msgs/msg/ServiceStatusPubSubTypes.h"
+#include "fastcdr/exceptions/Exception.h"
 #include "geometry_msgs/msg/PoseWithCovarianceStampedPubSubTypes.h"
 #include "nav_msgs/msg/OdometryPubSubTypes.h"
 #include "sensor_msgs/msg/CameraInfoPubSubTypes.h"
@@ -59,32 +59,32 @@ class SafePubSubType : public Base {
 template <class Core>
 struct Wire;  // specialized below
 
-#define DVSLAM_DECLARE_WIRE(CORE, DDS, PUBSUB, TYPENAME)                                \
-  template <>                                                                           \
-  struct Wire<CORE> {                                                                   \
-    using Type = DDS;                                                                   \
-    using PubSubType = SafePubSubType<PUBSUB>;                                          \
-    static constexpr const char* kTypeName = TYPENAME;                                  \
-    static Type to_wire(const CORE& m);                                                 \
+#define DVSLAM_DECLARE_WIRE(CORE, DDS, PUBSUB, TYPENAME)                                 \
+  template <>                                                                            \
+  struct Wire<CORE> {                                                                    \
+    using Type = DDS;                                                                    \
+    using PubSubType = SafePubSubType<PUBSUB>;                                           \
+    static constexpr const char* kTypeName = TYPENAME;                                   \
+    static Type to_wire(const CORE& m);                                                  \
     static core::Result<CORE> from_wire(const Type& w, const Limits& limits = Limits{}); \
-    static std::optional<core::TimeNs> stamp(const CORE& m);                            \
+    static std::optional<core::TimeNs> stamp(const CORE& m);                             \
   };
 
 DVSLAM_DECLARE_WIRE(core::Image, sensor_msgs::msg::dds_::Image_, sensor_msgs::msg::dds_::Image_PubSubType,
                     "sensor_msgs::msg::dds_::Image_")
-DVSLAM_DECLARE_WIRE(core::CameraInfo, sensor_msgs::msg::dds_::CameraInfo_, sensor_msgs::msg::dds_::CameraInfo_PubSubType,
-                    "sensor_msgs::msg::dds_::CameraInfo_")
+DVSLAM_DECLARE_WIRE(core::CameraInfo, sensor_msgs::msg::dds_::CameraInfo_,
+                    sensor_msgs::msg::dds_::CameraInfo_PubSubType, "sensor_msgs::msg::dds_::CameraInfo_")
 DVSLAM_DECLARE_WIRE(core::Odometry, nav_msgs::msg::dds_::Odometry_, nav_msgs::msg::dds_::Odometry_PubSubType,
                     "nav_msgs::msg::dds_::Odometry_")
 DVSLAM_DECLARE_WIRE(core::PoseWithCovarianceStamped, geometry_msgs::msg::dds_::PoseWithCovarianceStamped_,
                     geometry_msgs::msg::dds_::PoseWithCovarianceStamped_PubSubType,
                     "geometry_msgs::msg::dds_::PoseWithCovarianceStamped_")
-DVSLAM_DECLARE_WIRE(core::FeatureFrame, dvslam_msgs::msg::dds_::FeatureFrame_, dvslam_msgs::msg::dds_::FeatureFrame_PubSubType,
-                    "dvslam_msgs::msg::dds_::FeatureFrame_")
+DVSLAM_DECLARE_WIRE(core::FeatureFrame, dvslam_msgs::msg::dds_::FeatureFrame_,
+                    dvslam_msgs::msg::dds_::FeatureFrame_PubSubType, "dvslam_msgs::msg::dds_::FeatureFrame_")
 DVSLAM_DECLARE_WIRE(core::LandmarkArray, dvslam_msgs::msg::dds_::LandmarkArray_,
                     dvslam_msgs::msg::dds_::LandmarkArray_PubSubType, "dvslam_msgs::msg::dds_::LandmarkArray_")
-DVSLAM_DECLARE_WIRE(core::PlaceMatch, dvslam_msgs::msg::dds_::PlaceMatch_, dvslam_msgs::msg::dds_::PlaceMatch_PubSubType,
-                    "dvslam_msgs::msg::dds_::PlaceMatch_")
+DVSLAM_DECLARE_WIRE(core::PlaceMatch, dvslam_msgs::msg::dds_::PlaceMatch_,
+                    dvslam_msgs::msg::dds_::PlaceMatch_PubSubType, "dvslam_msgs::msg::dds_::PlaceMatch_")
 DVSLAM_DECLARE_WIRE(core::ServiceStatus, dvslam_msgs::msg::dds_::ServiceStatus_,
                     dvslam_msgs::msg::dds_::ServiceStatus_PubSubType, "dvslam_msgs::msg::dds_::ServiceStatus_")
 DVSLAM_DECLARE_WIRE(core::EstimatorDiagnostics, dvslam_msgs::msg::dds_::EstimatorDiagnostics_,

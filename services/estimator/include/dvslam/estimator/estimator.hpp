@@ -28,24 +28,24 @@
 namespace dvslam::estimator {
 
 struct CheckpointOptions {
-  std::string dir;       ///< "" = $DVSLAM_STATE_DIR if set, else no checkpoints
-  double every_s{5.0};   ///< seconds between background checkpoints (wall clock); each is a few MB, fsync-ed
-  int keep{3};           ///< rotated files kept
-  bool resume{true};     ///< resume from the newest usable checkpoint on start
+  std::string dir;      ///< "" = $DVSLAM_STATE_DIR if set, else no checkpoints
+  double every_s{5.0};  ///< seconds between background checkpoints (wall clock); each is a few MB, fsync-ed
+  int keep{3};          ///< rotated files kept
+  bool resume{true};    ///< resume from the newest usable checkpoint on start
   void load(core::ConfigNode& n);
 };
 
 struct Options {
   std::string filter{"ekf"};
-  std::string instance;  ///< topic name part (default: the filter kind)
-  std::vector<double> initial_pose{0, 0, 0};         ///< x, y (m), θ (rad)
+  std::string instance;                       ///< topic name part (default: the filter kind)
+  std::vector<double> initial_pose{0, 0, 0};  ///< x, y (m), θ (rad)
   std::vector<double> initial_sigma{1e-3, 1e-3, 1e-3};
-  bool initial_pose_from_ground_truth{false};        ///< start at the first rt/dvslam/ground_truth/pose
-  int map_every{10};                                 ///< frames between map publications (0: never)
+  bool initial_pose_from_ground_truth{false};  ///< start at the first rt/dvslam/ground_truth/pose
+  int map_every{10};                           ///< frames between map publications (0: never)
   bool use_place_matches{true};
-  estimation::FilterOptions common;                  ///< child `common`
-  estimation::SlamPipelineOptions pipeline;          ///< child `pipeline`
-  CheckpointOptions checkpoint;                      ///< child `checkpoint`
+  estimation::FilterOptions common;          ///< child `common`
+  estimation::SlamPipelineOptions pipeline;  ///< child `pipeline`
+  CheckpointOptions checkpoint;              ///< child `checkpoint`
 
   void load(core::ConfigNode& n);
 };
@@ -106,7 +106,7 @@ class Estimator final : public service::Service {
   Options opt_;
   std::unique_ptr<estimation::SlamPipeline> pipeline_;
   std::unique_ptr<estimation::SlamPipeline> spare_;  ///< a fresh pipeline, if a resumed state proves stale
-  std::string checkpoint_dir_;                        ///< resolved; empty = no checkpoints
+  std::string checkpoint_dir_;                       ///< resolved; empty = no checkpoints
 };
 
 }  // namespace dvslam::estimator
