@@ -35,7 +35,7 @@ inline ValidSet make_valid_set(std::uint32_t seed, int n) {
     s.odometry.back().header.stamp_ns = t;
     s.poses.push_back(f.pose());
     s.poses.back().header.stamp_ns = t;
-    s.features.push_back(f.feature_frame());
+    s.features.push_back(transport::wire_rounded(f.feature_frame()));  // compact encoding: exact from here on
     s.features.back().header.stamp_ns = t;
     s.maps.push_back(f.landmarks());
     s.maps.back().header.stamp_ns = t;

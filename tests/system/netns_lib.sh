@@ -101,13 +101,17 @@ netns_setup_tun() {
   # repair of a large backlog (DVSLAM_FAULTS_FRONTEND=robot: the replay of 15 s of feature frames to
   # a restarted estimator) is thousands of 1400-byte fragments, which overflow it whenever the relay
   # is not scheduled within the burst; DVSLAM_TUN_TXQUEUELEN=20000 removes those extra losses.
-  local qlen="${DVSLAM_TUN_TXQUEUELEN:-500}"
+  # The default here is 2000 (~2.8 MB, a few image pairs): with the system saturated (two front-ends and
+  # three estimators on 2 cores), 500 overflowed while the relay waited for a core, and the frames lost
+  # that way are the test machine's, not the link's.
+  local qlen="${DVSLAM_TUN_TXQUEUELEN:-2000}"
   ip -n "$NS_ROBOT" link set "$VETH_R" up multicast on txqueuelen "$qlen"
   ip -n "$NS_BACKEND" link set "$VETH_B" up multicast on txqueuelen "$qlen"
   ip -n "$NS_ROBOT" route add 224.0.0.0/4 dev "$VETH_R"
   ip -n "$NS_BACKEND" route add 224.0.0.0/4 dev "$VETH_B"
   mkfifo "$LINKEM_CONTROL"
-  "$linkem" --ns-a "$NS_ROBOT" --dev-a "$VETH_R" --ns-b "$NS_BACKEND" --dev-b "$VETH_B" --control "$LINKEM_CONTROL" \
+  # The relay is the link: it runs ahead of the services it carries (nice -10), as a NIC would.
+  nice -n -10 "$linkem" --ns-a "$NS_ROBOT" --dev-a "$VETH_R" --ns-b "$NS_BACKEND" --dev-b "$VETH_B" --control "$LINKEM_CONTROL" \
     --stats "$LINKEM_STATS" --seed "${DVSLAM_LINKEM_SEED:-7}" &
   LINKEM_PID=$!
   export LINKEM_PID

@@ -148,10 +148,10 @@ int main(int argc, char** argv) {
       // more features than the limit, and a well-formed frame with an ancient stamp (out of order).
       auto wf = transport::Wire<core::FeatureFrame>::to_wire(valid_frame(1'000'000, 5));
       auto bf = wf;
-      bf.features()[0].point().x(kNaN);
+      bf.features()[0].point()[0] = std::numeric_limits<float>::quiet_NaN();
       sent += feats.write(bf);
       bf = wf;
-      bf.features()[1].descriptor()[3] = std::numeric_limits<float>::quiet_NaN();
+      bf.features()[1].descriptor()[3] = 0x7e00;  // half-precision NaN
       sent += feats.write(bf);
       bf = wf;
       bf.features()[2].u(5000);

@@ -1,30 +1,36 @@
 #!/usr/bin/env bash
-# Fault tests of the split deployment (issue #9), in two network namespaces this test creates (robot:
-# camera + odometry, deploy/robot.yaml; backend: front-end + estimators + evaluator, the services of
-# deploy/backend.yaml). Three runs of DVSLAM_TEST_DURATION seconds:
-#   kill        estimators ekf, ekf_ref (the same config under another instance name) and asvsf on the
-#               same live stream; `kill -9` of ekf at DVSLAM_KILL_AT_S: the launcher restarts it, it
-#               resumes from its newest checkpoint and its replay readers (TRANSIENT_LOCAL) get the
-#               odometry and feature frames it missed from the writers' histories. Asserted: RMSE(ekf)
-#               <= 1.2 x RMSE(ekf_ref) of the same run (same frames, same odometry), poses within 15 s
-#               of the kill, every landmark of the checkpoint it resumed from in its final map (unless the
-#               map policy fused or culled it in the uninterrupted instance too).
-#   partition   the robot <-> backend link down for DVSLAM_PARTITION_S (5) s (ip link set down/up): no
-#               service restarts or fails, the estimators publish live poses again within 5 s of the
-#               link returning; RMSE within the deployment bound DVSLAM_TEST_RMSE_BOUND (0.15 m).
-#   netem       10 % packet loss + 50 ms delay each way: poses keep coming, RMSE within twice the bound
-#               ("keeps tracking"), the frames lost on the link counted on the status topic.
-# Partition and netem have no uninterrupted instance in their own run (the images cross the faulty
-# link before any estimator sees them): their RMSE is reported against the kill run's clean
-# instances, which are another live run (separate live runs differ by more than 20 % on their own), so
-# the issue's 1.2x / 1.5x is reported there, not asserted. DVSLAM_FAULTS_FRONTEND=robot runs partition
-# and netem with the front-end and a reference EKF on the robot instead: then the ratio to the same
-# run's reference is asserted (1.2x / 1.5x), but the backlog of feature frames a partition leaves is
-# retransmitted slowly (catch-up measured 10.7 s, so that layout fails the 5 s catch-up).
+# Fault tests of the split deployment (issue #9), in two network namespaces this test creates, joined
+# by one link (robot: the drivers of deploy/robot.yaml; backend: the estimators and the evaluator).
+# Three runs of DVSLAM_TEST_DURATION seconds; the camera starts 3 s after the robot's services, so
+# every instance that is compared begins at frame 0 (the pipeline is deterministic: two instances on the
+# same frames agree to the last digit until a fault).
+#   kill        front-end on the backend (deploy/backend.yaml); estimators ekf, ekf_ref (the same
+#               config under another instance name) and asvsf on the same live stream; `kill -9` of ekf
+#               at DVSLAM_KILL_AT_S: the launcher restarts it, it resumes from its newest checkpoint and
+#               its replay readers (TRANSIENT_LOCAL) get the odometry and feature frames it missed from
+#               the writers' histories. Asserted: RMSE(ekf) <= 1.2 x RMSE(ekf_ref) of the same run, poses
+#               within 15 s of the kill, every landmark of the checkpoint it resumed from in its final map
+#               (unless the map policy fused or culled it in the uninterrupted instance too).
+#   partition   the link down for DVSLAM_PARTITION_S (5) s (ip link set down/up): no service restarts
+#               or fails, the estimators publish live poses again within 5 s of the link returning,
+#               RMSE(ekf) <= 1.2 x the same run's uninterrupted ekf_ref and within
+#               DVSLAM_TEST_RMSE_BOUND (0.15 m).
+#   netem       10 % packet loss + 50 ms delay each way: poses keep coming, RMSE(ekf) <= 1.5 x ekf_ref
+#               and within twice the bound, every frame published reached the estimators or is counted
+#               as dropped on the status topic.
+# Layout of partition and netem (DVSLAM_FAULTS_FRONTEND):
+#   robot (default)  the front-end and ekf_ref on the robot, ekf and asvsf on the backend: the compact
+#               feature frames (~210 B a feature) cross the link, reliable with 15 s of history, so an
+#               outage delays frames but loses none, and ekf_ref, which sees the same frames without the
+#               link, is the uninterrupted run.
+#   backend     the DESIGN default, front-end on the backend, plus a reference front-end and ekf_ref on
+#               the robot on their own topic (rt/dvslam/ref/features): the raw images cross the link and
+#               the ones of an outage are gone (KEEP_LAST 4: 6 MB/s is not worth buffering), so ekf
+#               dead-reckons through it; the ratio is reported, not asserted (1.65x / 1.91x measured).
 # The link is a TUN device in each namespace joined by the user-space relay tests/linkem (netns_lib.sh
 # netns_setup_tun): loss and delay without the sch_netem kernel module, which `tc netem` needs and
 # some CI kernels lack. DVSLAM_FAULTS="kill partition netem" selects runs (the kill run's clean
-# instances are the reference, so it always runs, with or without its kill).
+# instances are asvsf's reference, so it always runs, with or without its kill).
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 SRC="${DVSLAM_SOURCE_DIR:?}"
@@ -48,27 +54,43 @@ mkdir -p "$OUT/cfg"
 sed -e 's/name: estimator-ekf}/name: estimator-ekfref}/' -e 's/instance: ekf$/instance: ekf_ref/' \
   "$SRC/deploy/config/estimator_ekf.yaml" > "$OUT/cfg/estimator_ekf_ref.yaml"
 grep -q "instance: ekf_ref" "$OUT/cfg/estimator_ekf_ref.yaml" || { echo "FAIL: cannot derive the reference config"; exit 1; }
-FRONTEND_SIDE="${DVSLAM_FAULTS_FRONTEND:-backend}"
+# The camera's first frame is due 3 s after the robot's launcher started (start_delay_s; its odometry
+# starts at once): by then every front-end and estimator has matched the streams, so the instances that
+# are compared all begin at frame 0.
+{ cat "$SRC/deploy/config/camera_synthetic.yaml"; echo "  start_delay_s: 3"; } > "$OUT/cfg/camera.yaml"
+# The same-run reference of the partition and netem runs in the DESIGN layout: a second front-end and the
+# reference EKF on the robot, on their own features topic, so their images never cross the faulty link.
+REF_TOPIC=rt/dvslam/ref/features
+sed -e 's/name: frontend}/name: frontend-ref}/' -e "s|^feature_frontend:|feature_frontend:\n  features_topic: $REF_TOPIC|" \
+  "$SRC/deploy/config/frontend.yaml" > "$OUT/cfg/frontend_ref.yaml"
+sed -e "s|^estimator:|estimator:\n  features_topic: $REF_TOPIC|" "$OUT/cfg/estimator_ekf_ref.yaml" > "$OUT/cfg/estimator_ekf_ref_own.yaml"
+grep -q "features_topic: $REF_TOPIC" "$OUT/cfg/frontend_ref.yaml" && grep -q "features_topic: $REF_TOPIC" "$OUT/cfg/estimator_ekf_ref_own.yaml" ||
+  { echo "FAIL: cannot derive the reference front-end config"; exit 1; }
+FRONTEND_SIDE="${DVSLAM_FAULTS_FRONTEND:-robot}"
 [[ "$FRONTEND_SIDE" == backend || "$FRONTEND_SIDE" == robot ]] || { echo "test_faults: DVSLAM_FAULTS_FRONTEND=backend|robot" >&2; exit 2; }
 svc() {  # <name> <program> <config>
   echo "  - {name: $1, program: $2, config: $3, restart: on-failure}"
 }
-robot_file() {  # <file> <with_frontend 0|1>: the drivers (+ the front-end and the reference estimator)
+robot_file() {  # <file> <0|1|ref>: the drivers (1: + the front-end and the reference estimator; ref: + the
+               # reference front-end and estimator on REF_TOPIC)
   {
     echo "deployment: {name: robot-faults, transport: {profile: dvslam_wifi}, startup_delay_s: 1, stop_timeout_s: 10}"
     echo "services:"
     echo "  - {name: odometry, program: dvslam-odometry-bridge, config: $SRC/deploy/config/odometry_synthetic.yaml, role: source, restart: on-failure}"
-    echo "  - {name: camera, program: dvslam-camera-capture, config: $SRC/deploy/config/camera_synthetic.yaml, role: source, restart: on-failure}"
+    echo "  - {name: camera, program: dvslam-camera-capture, config: $OUT/cfg/camera.yaml, role: source, restart: on-failure}"
     if [[ "$2" == 1 ]]; then
       svc frontend dvslam-feature-frontend "$SRC/deploy/config/frontend.yaml"
       svc estimator-ekfref dvslam-estimator "$OUT/cfg/estimator_ekf_ref.yaml"
+    elif [[ "$2" == ref ]]; then
+      svc frontend-ref dvslam-feature-frontend "$OUT/cfg/frontend_ref.yaml"
+      svc estimator-ekfref dvslam-estimator "$OUT/cfg/estimator_ekf_ref_own.yaml"
     fi
   } > "$1"
 }
-backend_file() {  # <file> <with_frontend 0|1> <estimators...> (ekf_ref: the reference instance)
-  local f="$1" fe="$2"; shift 2
+backend_file() {  # <file> <with_frontend 0|1> <ekf_ref on the robot 0|1> <estimators...> (ekf_ref: the reference instance)
+  local f="$1" fe="$2" ref_on_robot="$3"; shift 3
   local evaluated="$*"
-  [[ "$fe" == 1 ]] || evaluated="ekf_ref $*"
+  [[ "$ref_on_robot" == 0 ]] || evaluated="ekf_ref $*"
   {
     echo "deployment: {name: backend-faults, transport: {profile: dvslam_wifi}, startup_delay_s: 2, stop_timeout_s: 10}"
     echo "services:"
@@ -83,12 +105,16 @@ backend_file() {  # <file> <with_frontend 0|1> <estimators...> (ekf_ref: the ref
 
 # run <label> <fault-function> <estimators...>: backend first, then the robot; the fault function runs
 # in the background with the run's start time in T0_NS.
-run() {  # <label> <fault-function> <frontend side> <estimators...>
+run() {  # <label> <fault-function> <frontend side: backend|robot|backend+ref> <estimators...>
   local label="$1" fault="$2" side="$3"; shift 3
-  local fe_robot=0; [[ "$side" == robot ]] && fe_robot=1
-  robot_file "$OUT/$label-robot.yaml" "$fe_robot"
-  backend_file "$OUT/$label.yaml" "$((1 - fe_robot))" "$@"
-  echo "== $label: ${DURATION} s, front-end on the $side, estimators $*$([[ $fe_robot == 1 ]] && echo ' (+ ekf_ref on the robot)')"
+  local fe_robot=0 robot_extra=0 note=""
+  case "$side" in
+    robot) fe_robot=1; robot_extra=1; note=" (+ ekf_ref on the robot)" ;;
+    backend+ref) robot_extra=ref; note=" (+ frontend-ref and ekf_ref on the robot, on $REF_TOPIC)" ;;
+  esac
+  robot_file "$OUT/$label-robot.yaml" "$robot_extra"
+  backend_file "$OUT/$label.yaml" "$((1 - fe_robot))" "$([[ $robot_extra == 0 ]] && echo 0 || echo 1)" "$@"
+  echo "== $label: ${DURATION} s, front-end on the ${side%+ref}, estimators $*$note"
   in_backend "$BIN/dvslam-launch" "$OUT/$label.yaml" --duration $((DURATION + 14)) --timeout $((DURATION + 120)) \
     --out "$OUT/$label-backend" > "$OUT/$label-backend.log" 2>&1 &
   local backend_pid=$!
@@ -153,12 +179,14 @@ if [[ " $FAULTS " == *" kill "* ]]; then
   "$BIN/dvslam-checkpoint" info "$OUT/state-at-kill" --prefix ekf --ids > "$OUT/checkpoint-at-kill.json" ||
     { echo "FAIL [kill]: no valid checkpoint at the time of the kill"; exit 1; }
 fi
-[[ " $FAULTS " != *" partition "* ]] || run partition partition "$FRONTEND_SIDE" ekf asvsf
-[[ " $FAULTS " != *" netem "* ]] || run netem netem "$FRONTEND_SIDE" ekf asvsf
+FAULT_LAYOUT="$FRONTEND_SIDE"; [[ "$FRONTEND_SIDE" == robot ]] || FAULT_LAYOUT=backend+ref
+[[ " $FAULTS " != *" partition "* ]] || run partition partition "$FAULT_LAYOUT" ekf asvsf
+[[ " $FAULTS " != *" netem "* ]] || run netem netem "$FAULT_LAYOUT" ekf asvsf
 
-python3 - "$OUT" "$DURATION" "$FAULTS" "$PART_S" "${DVSLAM_TEST_RMSE_BOUND:-0.15}" <<'PY'
+python3 - "$OUT" "$DURATION" "$FAULTS" "$PART_S" "${DVSLAM_TEST_RMSE_BOUND:-0.15}" "$FRONTEND_SIDE" <<'PY'
 import csv, json, os, sys
 out, duration, faults, part_s, bound = sys.argv[1], float(sys.argv[2]), sys.argv[3].split(), float(sys.argv[4]), float(sys.argv[5])
+frontend_side = sys.argv[6]
 bad = []
 def summary(label):
     return json.load(open(f"{out}/{label}-backend/summary.json"))
@@ -238,10 +266,15 @@ if "kill" in faults:
 kill_ref_ekf = est(ref, "ekf_ref")["rmse_position"]
 def has(s, name): return any(e["filter"] == name for e in s["estimators"])
 def compare(s, label, name, limit):
-    """Same-run reference (front-end on the robot): ratio asserted; else reported against the kill run."""
+    """ekf against the same run's ekf_ref: asserted with the front-end on the robot (the features are
+    buffered across the outage), reported with it on the backend (the images of the outage are gone);
+    asvsf against the kill run's asvsf, another run: reported."""
     e = est(s, name)
     if name == "ekf" and has(s, "ekf_ref"):
-        return f"{ratio_check(label, e, reference(s, label), limit):.2f} x the same run's ekf_ref"
+        r = reference(s, label)
+        if frontend_side == "robot":
+            return f"{ratio_check(label, e, r, limit):.2f} x the same run's ekf_ref"
+        return f"{e['rmse_position'] / r:.2f} x the same run's ekf_ref (images lost on the link: reported, not asserted)"
     clean = kill_ref_ekf if name == "ekf" else ref_asvsf
     return f"{e['rmse_position'] / clean:.2f} x the kill run's {'ekf_ref' if name == 'ekf' else name} (another run: reported)"
 
@@ -260,7 +293,7 @@ if "partition" in faults:
         if e["rmse_position"] > bound: bad.append(f"[partition] {name} rmse {e['rmse_position']:.3f} > {bound}")
         if catch_up > 5.0: bad.append(f"[partition] {name} caught up after {catch_up:.2f} s > 5 s")
     print(f"  [partition] frames published {s['frames_published']}, processed {s['frames_processed']}")
-    if has(s, "ekf_ref"): frames_accounted(s, "partition", ("ekf", "asvsf"))
+    if frontend_side == "robot": frames_accounted(s, "partition", ("ekf", "asvsf"))
 
 if "netem" in faults:
     s = summary("netem")
@@ -274,7 +307,7 @@ if "netem" in faults:
     fe = status(s, "frontend")
     counters = {"received": fe.get("received"), "processed": fe.get("processed"), "dropped": fe.get("dropped"), **fe.get("counters", {})}
     print(f"  [netem] frames published {s['frames_published']}, processed {s['frames_processed']}; frontend status {counters}")
-    if has(s, "ekf_ref"):
+    if frontend_side == "robot":
         frames_accounted(s, "netem", ("ekf", "asvsf"))
     else:  # the images cross the lossy link: frames are lost before the front-end, and counted there
         if s["frames_published"] <= s["frames_processed"]: bad.append("[netem] no lost frame (published <= processed)")

@@ -1,6 +1,9 @@
 #include "dvslam/transport/wire.hpp"
 
+#include <Eigen/Core>
+
 #include <cmath>
+#include <cstdint>
 #include <string>
 
 namespace dvslam::transport {
@@ -66,6 +69,26 @@ bool all_finite(const std::array<double, N>& a) {
   return true;
 }
 Eigen::Vector3d from_point(const gm::Point_& p) { return {p.x(), p.y(), p.z()}; }
+
+// The compact FeatureFrame encodings (Feature.idl): half-precision descriptors, float vectors and the
+// upper triangle of a symmetric 3×3 in float.
+std::uint16_t to_half(float x) { return Eigen::numext::bit_cast<std::uint16_t>(Eigen::half(x)); }
+float from_half(std::uint16_t bits) { return static_cast<float>(Eigen::numext::bit_cast<Eigen::half>(bits)); }
+std::array<float, 3> to_float3(const Eigen::Vector3d& v) {
+  return {static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z())};
+}
+Eigen::Vector3d from_float3(const std::array<float, 3>& a) { return {a[0], a[1], a[2]}; }
+std::array<float, 6> to_upper6(const Eigen::Matrix3d& m) {
+  return {static_cast<float>(m(0, 0)),
+          static_cast<float>(0.5 * (m(0, 1) + m(1, 0))),
+          static_cast<float>(0.5 * (m(0, 2) + m(2, 0))),
+          static_cast<float>(m(1, 1)),
+          static_cast<float>(0.5 * (m(1, 2) + m(2, 1))),
+          static_cast<float>(m(2, 2))};
+}
+std::array<double, 9> from_upper6(const std::array<float, 6>& u) {
+  return {u[0], u[1], u[2], u[1], u[3], u[4], u[2], u[4], u[5]};
+}
 Eigen::Vector3d from_vector3(const gm::Vector3_& p) { return {p.x(), p.y(), p.z()}; }
 
 core::Result<core::Header> header_from_wire(const std_msgs::msg::dds_::Header_& h, const Limits& lim) {
@@ -346,11 +369,11 @@ Wire<core::FeatureFrame>::Type Wire<core::FeatureFrame>::to_wire(const core::Fea
     o.orientation(f.orientation);
     o.response(f.response);
     o.laplacian(f.laplacian);
-    o.descriptor(f.descriptor);
+    for (std::size_t k = 0; k < f.descriptor.size(); ++k) o.descriptor()[k] = to_half(f.descriptor[k]);
     o.has_point(f.has_point);
-    o.point(to_point(f.point_B));
-    o.covariance(to_array<9>(f.cov_B));
-    o.ray(to_vector3(f.ray_B));
+    o.point(to_float3(f.point_B));
+    o.covariance(to_upper6(f.cov_B));
+    o.ray(to_float3(f.ray_B));
     o.disparity(f.disparity);
     o.track_id(f.track_id);
     o.track_length(f.track_length);
@@ -399,18 +422,20 @@ core::Result<core::FeatureFrame> Wire<core::FeatureFrame>::from_wire(const Type&
       return make_error("out_of_bounds", "feature " + std::to_string(i) + " lies outside the image");
     if (f.laplacian() != 1 && f.laplacian() != -1)
       return make_error("bad_value", "feature " + std::to_string(i) + " laplacian sign not ±1");
-    for (float x : f.descriptor())
-      if (!std::isfinite(x)) return make_error("nan", "feature " + std::to_string(i) + " descriptor is not finite");
+    for (std::size_t k = 0; k < o.descriptor.size(); ++k) {
+      o.descriptor[k] = from_half(f.descriptor()[k]);
+      if (!std::isfinite(o.descriptor[k]))
+        return make_error("nan", "feature " + std::to_string(i) + " descriptor is not finite");
+    }
     o.u = f.u();
     o.v = f.v();
     o.scale = f.scale();
     o.orientation = f.orientation();
     o.response = f.response();
     o.laplacian = f.laplacian();
-    o.descriptor = f.descriptor();
     o.has_point = f.has_point();
-    o.point_B = from_point(f.point());
-    o.ray_B = from_vector3(f.ray());
+    o.point_B = from_float3(f.point());
+    o.ray_B = from_float3(f.ray());
     o.disparity = f.disparity();
     o.track_id = f.track_id();
     o.track_length = f.track_length();
@@ -418,7 +443,7 @@ core::Result<core::FeatureFrame> Wire<core::FeatureFrame>::from_wire(const Type&
     if (!o.ray_B.allFinite()) return make_error("nan", "feature " + std::to_string(i) + " ray is not finite");
     if (o.has_point) {
       if (!o.point_B.allFinite()) return make_error("nan", "feature " + std::to_string(i) + " point is not finite");
-      auto c = from_covariance<3>(f.covariance(), "feature point");
+      auto c = from_covariance<3>(from_upper6(f.covariance()), "feature point");
       if (!c) return c.error();
       o.cov_B = *c;
     } else {

@@ -33,6 +33,8 @@ void Options::load(core::ConfigNode& n) {
   n.get("initial_pose_from_ground_truth", initial_pose_from_ground_truth);
   n.get("map_every", map_every, core::Range{0, 1000000});
   n.get("use_place_matches", use_place_matches);
+  n.get("features_topic", features_topic);
+  if (auto why = transport::topics::check_name(features_topic); !why.empty()) n.fail("features_topic", why);
   auto c = n.child("common");
   estimation::load_filter_options(c, common);
   auto p = n.child("pipeline");
@@ -167,7 +169,7 @@ int Estimator::run(service::Context& ctx) {
         odom_in.push_back(std::move(o));
       });
   auto features = std::make_unique<transport::Subscriber<core::FeatureFrame>>(
-      ctx.participant, tp::kFeatures, resumed ? tp::qos::kFeaturesReplay : tp::qos::kFeatures, ctx.counters);
+      ctx.participant, opt_.features_topic, resumed ? tp::qos::kFeaturesReplay : tp::qos::kFeatures, ctx.counters);
   if (resumed)
     ctx.log->info(
         "subscribed with the replay profiles: the odometry and features since the checkpoint are delivered again");

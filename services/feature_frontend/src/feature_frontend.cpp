@@ -19,7 +19,10 @@ void Options::load(core::ConfigNode& n) {
   n.get("queue_depth", queue_depth, core::Range{1, 1000});
   n.get("pair_timeout_s", pair_timeout_s, core::Range{0.01, 60});
   n.get("odometry_history_s", odometry_history_s, core::Range{0.1, 3600});
+  n.get("max_odometry_wait_s", max_odometry_wait_s, core::Range{0.0, 5.0});
   n.get("frontend_config", frontend_config);
+  n.get("features_topic", features_topic);
+  if (auto why = tp::check_name(features_topic); !why.empty()) n.fail("features_topic", why);
   auto f = n.child("frontend");
   frontend.load(f);
   if (!T_B_L.empty() && T_B_L.size() != 12)
@@ -129,8 +132,9 @@ int FeatureFrontend::run(service::Context& ctx) {
                                                  [&](core::Odometry&& o, const transport::SampleMeta&) {
                                                    std::lock_guard<std::mutex> lock(m);
                                                    odom.add(o.header.stamp_ns, o.pose2(), opt_.odometry_history_s);
+                                                   cv.notify_one();  // a pair may be waiting for this sample
                                                  });
-  transport::Publisher<core::FeatureFrame> pub(ctx.participant, tp::kFeatures, tp::qos::kFeatures);
+  transport::Publisher<core::FeatureFrame> pub(ctx.participant, opt_.features_topic, tp::qos::kFeatures);
 
   // The calibration: from a file or a world right away, from camera_info once both arrived.
   std::unique_ptr<vision::StereoFrontend> frontend;
@@ -173,12 +177,27 @@ int FeatureFrontend::run(service::Context& ctx) {
       std::unique_lock<std::mutex> lock(m);
       // Wait only when there is nothing to do: a pair that completed while the last one was being
       // processed must not wait for a notification that already happened (that cost up to 100 ms).
-      cv.wait_for(lock, std::chrono::milliseconds(100), [&] {
+      // A pair is ready when the odometry covers its stamp or it has waited max_odometry_wait_s; an
+      // overflowing queue does not wait.
+      auto pair_ready = [&] {
+        std::size_t complete = 0;
+        std::optional<core::TimeNs> oldest;
+        for (const auto& kv : lefts)
+          if (rights.count(kv.first)) {
+            if (!oldest) oldest = kv.first;
+            ++complete;
+          }
+        if (!oldest) return false;
+        if (complete > static_cast<std::size_t>(opt_.queue_depth)) return true;
+        const auto newest = odom.newest();
+        if (newest && *newest >= *oldest) return true;
+        const core::TimeNs arrived = std::max(lefts.at(*oldest).arrived_ns, rights.at(*oldest).arrived_ns);
+        return core::to_seconds(core::steady_now_ns() - arrived) >= opt_.max_odometry_wait_s;
+      };
+      cv.wait_for(lock, std::chrono::milliseconds(20), [&] {
         if (!frontend && info_left && info_right) return true;
         if (!frontend) return false;
-        for (const auto& kv : lefts)
-          if (rights.count(kv.first)) return true;
-        return false;
+        return pair_ready();
       });
       if (!frontend && info_left && info_right) {
         auto c = service::calibration_from_camera_infos(*info_left, *info_right, T_B_L);
@@ -207,7 +226,7 @@ int FeatureFrontend::run(service::Context& ctx) {
       std::vector<core::TimeNs> complete;
       for (const auto& [t, p] : lefts)
         if (rights.count(t)) complete.push_back(t);
-      if (complete.empty() || !frontend) continue;
+      if (complete.empty() || !frontend || !pair_ready()) continue;
       while (complete.size() > static_cast<std::size_t>(opt_.queue_depth)) {
         lefts.erase(complete.front());
         rights.erase(complete.front());
@@ -222,6 +241,7 @@ int FeatureFrontend::run(service::Context& ctx) {
       // Anything older than this pair can never be completed now.
       lefts.erase(lefts.begin(), lefts.lower_bound(t));
       rights.erase(rights.begin(), rights.lower_bound(t));
+      if (const auto newest = odom.newest(); !newest || *newest < t) ctx.counters->count("odometry_late");
       cur_pose = odom.at(t);
       if (prev_stamp) prev_pose = odom.at(*prev_stamp);
     }

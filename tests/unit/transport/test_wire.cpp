@@ -59,8 +59,8 @@ TEST(WireRoundTrip, EveryTypeFieldByField) {
       auto m = f.pose();
       EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
     }
-    {
-      auto m = f.feature_frame();
+    {  // the compact feature encoding rounds (next test) and is then exact: it is idempotent
+      auto m = transport::wire_rounded(f.feature_frame());
       EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
     }
     {
@@ -80,6 +80,49 @@ TEST(WireRoundTrip, EveryTypeFieldByField) {
       EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
     }
   }
+}
+
+TEST(WireRoundTrip, CompactFeaturesKeepTheirPrecisionAndAreSmall) {
+  // Full-precision features through the compact encoding: descriptors to half precision, points,
+  // rays and covariances to float, the covariance symmetric; and a feature costs ≤ 220 bytes on the
+  // wire (it was ~430 with float descriptors and double geometry).
+  test::SampleFactory f(7);
+  const auto m = f.feature_frame(200);
+  const auto back = through_the_wire(m);
+  ASSERT_EQ(back.features.size(), m.features.size());
+  double worst_desc = 0, worst_point = 0, worst_cov = 0;
+  for (std::size_t i = 0; i < m.features.size(); ++i) {
+    const auto& a = m.features[i];
+    const auto& b = back.features[i];
+    for (std::size_t k = 0; k < a.descriptor.size(); ++k)
+      worst_desc = std::max(worst_desc, std::abs(static_cast<double>(a.descriptor[k]) - b.descriptor[k]) /
+                                            std::max(1e-3, std::abs(static_cast<double>(a.descriptor[k]))));
+    EXPECT_EQ(a.has_point, b.has_point);
+    EXPECT_EQ(a.track_id, b.track_id);
+    EXPECT_EQ(a.track_length, b.track_length);
+    EXPECT_EQ(a.dynamic, b.dynamic);
+    EXPECT_EQ(a.u, b.u);
+    worst_point =
+        std::max({worst_point, (a.point_B - b.point_B).norm() / a.point_B.norm(), (a.ray_B - b.ray_B).norm()});
+    if (a.has_point) {
+      worst_cov = std::max(worst_cov, (a.cov_B - b.cov_B).norm() / a.cov_B.norm());
+      EXPECT_EQ((b.cov_B - b.cov_B.transpose()).norm(), 0.0);
+    }
+  }
+  EXPECT_LE(worst_desc, std::ldexp(1.0, -11));  // half: 11 significant bits, round to nearest
+  EXPECT_GT(worst_desc, 0.0);                   // it is rounded (the test data is not half-exact)
+  EXPECT_LE(worst_point, 1e-6);
+  EXPECT_LE(worst_cov, 1e-6);
+  typename Wire<core::FeatureFrame>::Type w = Wire<core::FeatureFrame>::to_wire(m);
+  typename Wire<core::FeatureFrame>::PubSubType type;
+  auto empty = m;
+  empty.features.clear();
+  auto we = Wire<core::FeatureFrame>::to_wire(empty);
+  const double per_feature =
+      static_cast<double>(type.getSerializedSizeProvider(&w)() - type.getSerializedSizeProvider(&we)()) /
+      static_cast<double>(m.features.size());
+  EXPECT_LE(per_feature, 220.0);
+  EXPECT_GE(per_feature, 180.0);
 }
 
 TEST(WireRoundTrip, DiffDetectsChanges) {
@@ -164,14 +207,24 @@ TEST(WireValidation, FeatureFrame) {
   w.features()[2].u(2000.0f);
   EXPECT_EQ(reject_kind<core::FeatureFrame>(w), "out_of_bounds");
   w = good;
-  w.features()[4].descriptor()[5] = std::numeric_limits<float>::quiet_NaN();
+  w.features()[4].descriptor()[5] = 0x7e00;  // half-precision NaN
+  EXPECT_EQ(reject_kind<core::FeatureFrame>(w), "nan");
+  w = good;
+  w.features()[4].descriptor()[9] = 0xfc00;  // half-precision -inf
   EXPECT_EQ(reject_kind<core::FeatureFrame>(w), "nan");
   w = good;
   w.features()[1].laplacian(0);
   EXPECT_EQ(reject_kind<core::FeatureFrame>(w), "bad_value");
   w = good;
   w.features()[1].has_point(true);
-  w.features()[1].point().z(kNaN);
+  w.features()[1].point()[2] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_EQ(reject_kind<core::FeatureFrame>(w), "nan");
+  w = good;
+  w.features()[1].has_point(true);
+  w.features()[1].covariance()[3] = -1.0f;  // yy
+  EXPECT_EQ(reject_kind<core::FeatureFrame>(w), "bad_value");
+  w = good;
+  w.features()[3].ray()[0] = std::numeric_limits<float>::infinity();
   EXPECT_EQ(reject_kind<core::FeatureFrame>(w), "nan");
   w = good;
   w.fx(-1.0);

@@ -5,6 +5,7 @@
 /// ("nan", "size_mismatch", "bad_encoding", "too_large", "bad_value", "out_of_bounds", "bad_stamp").
 #include <cstdint>
 #include <optional>
+#include <stdexcept>
 #include <string>
 
 #include "builtin_interfaces/msg/TimePubSubTypes.h"
@@ -95,5 +96,15 @@ DVSLAM_DECLARE_WIRE(core::EstimatorDiagnostics, dvslam_msgs::msg::dds_::Estimato
 
 /// Bytes per pixel of an image encoding, or 0 for an encoding we do not accept.
 int bytes_per_pixel(const std::string& encoding);
+
+/// What a message is after one trip through the wire: the compact FeatureFrame encoding rounds
+/// (half-precision descriptors, float geometry, a symmetric covariance); every other type is exact.
+/// Throws std::invalid_argument when the message does not validate.
+template <class T>
+T wire_rounded(const T& m) {
+  auto r = Wire<T>::from_wire(Wire<T>::to_wire(m));
+  if (!r.ok()) throw std::invalid_argument("wire_rounded: " + r.error().kind + ": " + r.error().detail);
+  return r.value();
+}
 
 }  // namespace dvslam::transport

@@ -24,6 +24,7 @@
 #include "dvslam/estimation/filter.hpp"
 #include "dvslam/estimation/slam_pipeline.hpp"
 #include "dvslam/service/service.hpp"
+#include "dvslam/transport/topics.hpp"
 
 namespace dvslam::estimator {
 
@@ -43,6 +44,8 @@ struct Options {
   bool initial_pose_from_ground_truth{false};  ///< start at the first rt/dvslam/ground_truth/pose
   int map_every{10};                           ///< frames between map publications (0: never)
   bool use_place_matches{true};
+  /// The feature frames it consumes (a reference instance fed by its own front-end: that one's topic).
+  std::string features_topic{transport::topics::kFeatures};
   estimation::FilterOptions common;          ///< child `common`
   estimation::SlamPipelineOptions pipeline;  ///< child `pipeline`
   CheckpointOptions checkpoint;              ///< child `checkpoint`

@@ -12,6 +12,7 @@
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/pose2.hpp"
 #include "dvslam/service/service.hpp"
+#include "dvslam/transport/topics.hpp"
 #include "dvslam/vision/frontend.hpp"
 
 namespace dvslam::feature_frontend {
@@ -25,8 +26,13 @@ struct Options {
   int queue_depth{2};                      ///< pairs waiting beyond this are dropped (counted "overload")
   double pair_timeout_s{1.0};              ///< an image without its partner after this is dropped
   double odometry_history_s{10.0};
-  std::string frontend_config;             ///< YAML file of vision::StereoFrontendOptions (optional)
-  vision::StereoFrontendOptions frontend;  ///< or inline: child `frontend`
+  /// A complete pair waits up to this long for the odometry to cover its stamp, so the tracking
+  /// prediction interpolates instead of holding the newest sample; it is what makes two front-ends on
+  /// different hosts (odometry arriving late over a link, or early) produce the same tracks.
+  double max_odometry_wait_s{0.1};
+  std::string frontend_config;                               ///< YAML file of vision::StereoFrontendOptions (optional)
+  std::string features_topic{transport::topics::kFeatures};  ///< where the frames go (a reference front-end: its own)
+  vision::StereoFrontendOptions frontend;                    ///< or inline: child `frontend`
 
   void load(core::ConfigNode& n);
 };
@@ -37,6 +43,10 @@ class OdometryHistory {
   void add(core::TimeNs t, const core::Pose2& p, double keep_s);
   std::optional<core::Pose2> at(core::TimeNs t) const;
   std::size_t size() const { return poses_.size(); }
+  /// Stamp of the newest sample (nullopt when empty).
+  std::optional<core::TimeNs> newest() const {
+    return poses_.empty() ? std::nullopt : std::optional<core::TimeNs>(poses_.back().first);
+  }
 
  private:
   std::deque<std::pair<core::TimeNs, core::Pose2>> poses_;
