@@ -8,6 +8,7 @@ int main(int argc, char** argv) {
   info.help_epilog =
       "Config section `estimator:` — filter, instance (topic part: rt/dvslam/<instance>/pose|map|diagnostics),\n"
       "initial_pose [x,y,theta], initial_sigma, initial_pose_from_ground_truth, map_every, use_place_matches,\n"
+      "features_topic (default rt/dvslam/features),\n"
       "common: {association_gate_probability, gate_known_ids, motion: {...}}, pipeline: {...}, filter_options: {...}.";
   info.make = [](core::ConfigNode& section, core::ConfigNode&, service::Context& ctx) {
     estimator::Options opt;

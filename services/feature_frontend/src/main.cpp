@@ -7,8 +7,9 @@ int main(int argc, char** argv) {
   info.description = "stereo images → SURF features, 3D points with covariance, tracks (FeatureFrame on rt/dvslam/features)";
   info.help_epilog =
       "Config section `feature_frontend:` — calibration: camera_info | world:<name> | <file>, T_B_L (12 numbers),\n"
-      "T_B_L_world, queue_depth, pair_timeout_s, odometry_history_s, frontend_config (file), frontend: {surf, stereo,\n"
-      "triangulation, tracker, rectify, keep_unmatched, track, camera_id}.";
+      "T_B_L_world, queue_depth, pair_timeout_s, odometry_history_s, max_odometry_wait_s, features_topic,\n"
+      "frontend_config (file), frontend: {surf, stereo, triangulation, tracker, rectify, keep_unmatched, track,\n"
+      "camera_id}.";
   info.make = [](core::ConfigNode& section, core::ConfigNode&, service::Context& ctx) {
     feature_frontend::Options opt;
     opt.load(section);
