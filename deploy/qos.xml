@@ -198,13 +198,6 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>150</depth></historyQos></topic>
       <qos><reliability><kind>RELIABLE</kind></reliability></qos>
     </data_reader>
-    <!-- the launcher's evaluator: it reads only the frames' wall times (latency per hop), so it is
-         best effort — a reliable writer does not repair its backlog after an outage (in the robot-side
-         front-end layout the evaluator was a third reliable reader of every 0.6 MB frame across the link) -->
-    <data_reader profile_name="features_monitor_reader">
-      <topic><historyQos><kind>KEEP_LAST</kind><depth>20</depth></historyQos></topic>
-      <qos><reliability><kind>BEST_EFFORT</kind></reliability></qos>
-    </data_reader>
     <data_reader profile_name="features_replay_reader">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>150</depth></historyQos></topic>
       <qos>

@@ -140,7 +140,7 @@ TEST(TransportTwoProcess, EveryWireTypeArrivesIntactAndInvalidSamplesAreRejected
 // topics.hpp state them: every stream's writer and reader profile exists; the features writer keeps a
 // reliable TRANSIENT_LOCAL history for the estimators (live and replay readers), while the evaluator's
 // monitor reader is best effort, so that after an outage only the estimators' backlog is repaired.
-TEST(TransportProfiles, EveryStreamHasItsProfilesAndTheEvaluatorNeverAsksForRepairs) {
+TEST(TransportProfiles, EveryStreamHasItsProfilesWithTheDurabilityItNeeds) {
   ParticipantOptions po;
   po.domain_id = test::unique_domain();
   po.profile = "dvslam_loopback";
@@ -159,8 +159,8 @@ TEST(TransportProfiles, EveryStreamHasItsProfilesAndTheEvaluatorNeverAsksForRepa
   for (const char* r : {tp::qos::kFeatures, tp::qos::kFeaturesReplay})
     EXPECT_EQ(p.reader_qos(r).reliability().kind, dds::RELIABLE_RELIABILITY_QOS) << r;
   EXPECT_EQ(p.reader_qos(tp::qos::kFeaturesReplay).durability().kind, dds::TRANSIENT_LOCAL_DURABILITY_QOS);
-  const auto m = p.reader_qos(tp::qos::kFeaturesMonitor);
-  EXPECT_EQ(m.reliability().kind, dds::BEST_EFFORT_RELIABILITY_QOS);
-  EXPECT_EQ(m.durability().kind, dds::VOLATILE_DURABILITY_QOS);
+  // Late joiners get the start of the run (instances side by side begin at the same sample).
+  for (const char* r : {tp::qos::kOdometry, tp::qos::kGroundTruth})
+    EXPECT_EQ(p.reader_qos(r).durability().kind, dds::TRANSIENT_LOCAL_DURABILITY_QOS) << r;
   EXPECT_THROW(p.reader_qos("no_such_stream"), TransportError);
 }

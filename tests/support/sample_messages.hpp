@@ -188,6 +188,7 @@ class SampleFactory {
     for (int i = 0; i < 9; ++i) m.psi_diagonal.push_back(real(0, 30));
     for (int i = 0; i < 9; ++i) m.posterior_errors.push_back(real(-1, 1));
     m.capture_wall_ns = stamp();
+    m.features_wall_ns = stamp();
     return m;
   }
 
@@ -337,6 +338,7 @@ inline std::string diff(const core::EstimatorDiagnostics& a, const core::Estimat
   DVSLAM_CMP(a.psi_diagonal == b.psi_diagonal, "psi_diagonal");
   DVSLAM_CMP(a.posterior_errors == b.posterior_errors, "posterior_errors");
   DVSLAM_CMP(a.capture_wall_ns == b.capture_wall_ns, "capture_wall_ns");
+  DVSLAM_CMP(a.features_wall_ns == b.features_wall_ns, "features_wall_ns");
   return "";
 }
 #undef DVSLAM_CMP

@@ -304,6 +304,7 @@ FrameResult SlamPipeline::process(const core::FeatureFrame& f, bool extrapolate)
   r.stamp_ns = f.header.stamp_ns;
   r.frame_index = f.frame_index;
   r.capture_wall_ns = f.capture_wall_ns;
+  r.features_wall_ns = f.processed_wall_ns;
   predict_to(f.header.stamp_ns, extrapolate, r.extrapolated);
   if (r.extrapolated) ++counters_.extrapolated;
   auto obs = observations(f, r.candidates, r.loop_observations);

@@ -644,6 +644,7 @@ Wire<core::EstimatorDiagnostics>::Type Wire<core::EstimatorDiagnostics>::to_wire
   w.psi_diagonal(m.psi_diagonal);
   w.posterior_errors(m.posterior_errors);
   w.capture_wall_ns(m.capture_wall_ns);
+  w.features_wall_ns(m.features_wall_ns);
   return w;
 }
 
@@ -674,6 +675,7 @@ core::Result<core::EstimatorDiagnostics> Wire<core::EstimatorDiagnostics>::from_
   m.psi_diagonal = w.psi_diagonal();
   m.posterior_errors = w.posterior_errors();
   m.capture_wall_ns = w.capture_wall_ns();
+  m.features_wall_ns = w.features_wall_ns();
   return m;
 }
 

@@ -251,6 +251,7 @@ int Estimator::run(service::Context& ctx) {
     for (const auto& e : r.report.posterior_errors)
       for (int i = 0; i < e.size(); ++i) d.posterior_errors.push_back(e(i));
     d.capture_wall_ns = r.capture_wall_ns;
+    d.features_wall_ns = r.features_wall_ns;
     diag_pub.publish(d);
     if (frame) {
       // Remember a descriptor of every landmark the frame updated or created (for the map output).

@@ -62,14 +62,6 @@ Evaluator::Evaluator(transport::Participant& participant, std::vector<std::strin
         status_[m.service] = std::move(m);
       },
       so);
-  features_sub_ = std::make_unique<transport::Subscriber<core::FeatureFrame>>(
-      participant, tp::kFeatures, tp::qos::kFeaturesMonitor, nullptr,
-      [this](core::FeatureFrame&& m, const transport::SampleMeta&) {
-        std::lock_guard<std::mutex> lock(mutex_);
-        if (m.capture_wall_ns > 0 && m.processed_wall_ns > 0)
-          frame_wall_.push_back({m.header.stamp_ns, m.capture_wall_ns, m.processed_wall_ns});
-      },
-      so);
   for (const auto& name : names_) {
     auto f = std::make_unique<PerFilter>();
     PerFilter* fp = f.get();
@@ -85,6 +77,10 @@ Evaluator::Evaluator(transport::Participant& participant, std::vector<std::strin
         [this, fp](core::EstimatorDiagnostics&& m, const transport::SampleMeta&) {
           std::lock_guard<std::mutex> lock(mutex_);
           if (m.capture_wall_ns > 0) fp->capture_wall.emplace_back(m.header.stamp_ns, m.capture_wall_ns);
+          // The front-end hop from the estimators' diagnostics, not from the feature frames: a
+          // subscription to those would pull every frame across the robot's uplink once more.
+          if (m.capture_wall_ns > 0 && m.features_wall_ns > 0)
+            frame_wall_.push_back({m.header.stamp_ns, m.capture_wall_ns, m.features_wall_ns});
         },
         so);
     f->map_sub = std::make_unique<transport::Subscriber<core::LandmarkArray>>(
@@ -139,12 +135,13 @@ RunSummary Evaluator::summarize() const {
   RunSummary s;
   s.ground_truth_poses = gt_.size();
   std::vector<double> all_lat, fe, es;
-  StampPairs published;  // (stamp, features published wall time), first per stamp
+  StampPairs published, hop;  // per stamp (each estimator reports every frame it got): publish wall time, hop
   for (const auto& w : frame_wall_) {
-    fe.push_back(static_cast<double>(w.published_wall_ns - w.capture_wall_ns) * 1e-6);
     published.emplace_back(w.stamp_ns, w.published_wall_ns);
+    hop.emplace_back(w.stamp_ns, w.published_wall_ns - w.capture_wall_ns);
   }
   published = first_per_stamp(std::move(published));
+  for (const auto& [stamp, ns] : first_per_stamp(std::move(hop))) fe.push_back(static_cast<double>(ns) * 1e-6);
   for (const auto& name : names_) {
     const auto& f = *filters_.at(name);
     s.estimators.push_back(evaluate(name, f));

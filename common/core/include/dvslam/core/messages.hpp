@@ -182,6 +182,7 @@ struct EstimatorDiagnostics {
   std::vector<double> psi_diagonal;
   std::vector<double> posterior_errors;
   TimeNs capture_wall_ns{0};
+  TimeNs features_wall_ns{0};  ///< the frame's processed_wall_ns: when the front-end published it
 };
 
 }  // namespace dvslam::core

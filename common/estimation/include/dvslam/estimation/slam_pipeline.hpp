@@ -99,6 +99,7 @@ struct FrameResult {
   core::TimeNs stamp_ns{0};
   std::uint64_t frame_index{0};
   core::TimeNs capture_wall_ns{0};
+  core::TimeNs features_wall_ns{0};  ///< the frame's processed_wall_ns (front-end publish time)
   core::Pose2 pose;
   Eigen::Matrix3d P_rr{Eigen::Matrix3d::Zero()};
   UpdateReport report;

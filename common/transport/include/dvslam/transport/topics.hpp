@@ -49,8 +49,6 @@ inline constexpr const char* kFeatures = "features";       ///< RELIABLE, writer
 /// Readers of a resumed estimator: TRANSIENT_LOCAL, so the writers' histories replay what it missed.
 inline constexpr const char* kOdometryReplay = "odometry_replay";  ///< reader profile only
 inline constexpr const char* kFeaturesReplay = "features_replay";  ///< reader profile only
-/// The evaluator's reader of frame wall times: BEST_EFFORT, KEEP_LAST 20 (never repaired after an outage).
-inline constexpr const char* kFeaturesMonitor = "features_monitor";  ///< reader profile only
 inline constexpr const char* kPose = "pose";                         ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 100
 inline constexpr const char* kMap = "map";                           ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1
 inline constexpr const char* kDiagnostics = "diagnostics";           ///< RELIABLE, KEEP_LAST 50

@@ -90,11 +90,10 @@ class Evaluator {
   std::map<std::string, std::unique_ptr<PerFilter>> filters_;
   std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> gt_sub_;
   std::unique_ptr<transport::Subscriber<core::ServiceStatus>> status_sub_;
-  std::unique_ptr<transport::Subscriber<core::FeatureFrame>> features_sub_;
   struct FrameWall {
     core::TimeNs stamp_ns, capture_wall_ns, published_wall_ns;
   };
-  std::vector<FrameWall> frame_wall_;  ///< per feature frame, in reception order
+  std::vector<FrameWall> frame_wall_;  ///< per feature frame and estimator (from the diagnostics), in reception order
 };
 
 }  // namespace dvslam::launcher
