@@ -161,7 +161,9 @@ int Estimator::run(service::Context& ctx) {
   if (!resumed) start_fresh();
   // A resumed estimator reads odometry and features with the replay profiles (TRANSIENT_LOCAL): the
   // writers' histories bring back what it missed between its checkpoint and now; what it already
-  // processed is older than its cursor and is skipped by the pipeline.
+  // processed is older than its cursor and is skipped by the pipeline. A fresh one reads the features
+  // with the replay profile too: one that matches the front-end late (discovery across a lossy link
+  // took > 3 s in system.faults netem) still begins at the first frame its odometry covers.
   auto odom = std::make_unique<transport::Subscriber<core::Odometry>>(
       ctx.participant, tp::kOdometry, resumed ? tp::qos::kOdometryReplay : tp::qos::kOdometry, ctx.counters,
       [&](core::Odometry&& o, const transport::SampleMeta&) {
@@ -169,7 +171,7 @@ int Estimator::run(service::Context& ctx) {
         odom_in.push_back(std::move(o));
       });
   auto features = std::make_unique<transport::Subscriber<core::FeatureFrame>>(
-      ctx.participant, opt_.features_topic, resumed ? tp::qos::kFeaturesReplay : tp::qos::kFeatures, ctx.counters);
+      ctx.participant, opt_.features_topic, tp::qos::kFeaturesReplay, ctx.counters);
   if (resumed)
     ctx.log->info(
         "subscribed with the replay profiles: the odometry and features since the checkpoint are delivered again");
