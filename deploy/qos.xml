@@ -170,16 +170,6 @@
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_reader>
-    <!-- An estimator that resumed from a checkpoint subscribes with the replay readers: the writers'
-         histories (TRANSIENT_LOCAL: 10 s of odometry, 15 s of features) bring back what it missed
-         between its checkpoint and its restart, so a crash loses no frame. -->
-    <data_reader profile_name="odometry_replay_reader">
-      <topic><historyQos><kind>KEEP_LAST</kind><depth>1000</depth></historyQos></topic>
-      <qos>
-        <reliability><kind>RELIABLE</kind></reliability>
-        <durability><kind>TRANSIENT_LOCAL</kind></durability>
-      </qos>
-    </data_reader>
 
     <!-- features: reliable, a deep enough queue for a slow estimator, a link outage (retransmitted
          when the link returns) or a restarted estimator (TRANSIENT_LOCAL, read by the replay reader) -->
@@ -198,6 +188,10 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>150</depth></historyQos></topic>
       <qos><reliability><kind>RELIABLE</kind></reliability></qos>
     </data_reader>
+    <!-- The estimators' features reader (TRANSIENT_LOCAL): the writer's 15 s history brings a resumed
+         estimator what it missed between its checkpoint and its restart (a crash loses no frame), and
+         one that matched the front-end late the frames since the start. The other readers (place
+         recognition) take the stream from when they join. -->
     <data_reader profile_name="features_replay_reader">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>150</depth></historyQos></topic>
       <qos>

@@ -27,6 +27,12 @@ for e in s["estimators"]:
     if not (e["rmse_position"] is not None and e["rmse_position"] <= bound): bad.append(f"{e['filter']}: rmse {e['rmse_position']} > {bound}")
 if len(s["estimators"]) < 2: bad.append("fewer than 2 estimators evaluated")
 print(f"  frames published {s['frames_published']} processed {s['frames_processed']}, latency p50 {s['latency_ms_p50']:.1f} ms")
+# The per-hop latencies (the front-end hop comes from the estimators' diagnostics): both measured, and
+# neither longer than the whole capture -> pose latency.
+h = s["hops"]
+print(f"  hops p50: capture -> features {h['capture_to_features_ms_p50']} ms, features -> pose {h['features_to_pose_ms_p50']} ms")
+for k in ("capture_to_features_ms_p50", "features_to_pose_ms_p50"):
+    if not (isinstance(h[k], (int, float)) and 0 < h[k] <= s["latency_ms_p50"]): bad.append(f"hops.{k} = {h[k]} (end to end {s['latency_ms_p50']})")
 if bad:
     print("FAIL: " + "; ".join(bad)); sys.exit(1)
 print("PASS: local deployment")

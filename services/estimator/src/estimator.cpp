@@ -159,13 +159,13 @@ int Estimator::run(service::Context& ctx) {
     }
   }
   if (!resumed) start_fresh();
-  // A resumed estimator reads odometry and features with the replay profiles (TRANSIENT_LOCAL): the
-  // writers' histories bring back what it missed between its checkpoint and now; what it already
-  // processed is older than its cursor and is skipped by the pipeline. A fresh one reads the features
-  // with the replay profile too: one that matches the front-end late (discovery across a lossy link
-  // took > 3 s in system.faults netem) still begins at the first frame its odometry covers.
+  // Odometry and features are read TRANSIENT_LOCAL (odometry_reader, features_replay_reader): the
+  // writers' histories bring a resumed estimator what it missed between its checkpoint and now (what
+  // it already processed is older than its cursor and is skipped by the pipeline), and one that
+  // matched the drivers or the front-end late (discovery across a lossy link took > 3 s in
+  // system.faults netem) the samples since the start.
   auto odom = std::make_unique<transport::Subscriber<core::Odometry>>(
-      ctx.participant, tp::kOdometry, resumed ? tp::qos::kOdometryReplay : tp::qos::kOdometry, ctx.counters,
+      ctx.participant, tp::kOdometry, tp::qos::kOdometry, ctx.counters,
       [&](core::Odometry&& o, const transport::SampleMeta&) {
         std::lock_guard<std::mutex> lock(m);
         odom_in.push_back(std::move(o));

@@ -35,6 +35,13 @@ void OdometryHistory::add(core::TimeNs t, const core::Pose2& p, double keep_s) {
   while (!poses_.empty() && core::to_seconds(t - poses_.front().first) > keep_s) poses_.pop_front();
 }
 
+bool pair_ready(std::size_t complete_pairs, int queue_depth, core::TimeNs pair_stamp, core::TimeNs arrived_ns,
+                std::optional<core::TimeNs> newest_odometry, core::TimeNs now_ns, double max_wait_s) {
+  if (complete_pairs > static_cast<std::size_t>(queue_depth)) return true;
+  if (newest_odometry && *newest_odometry >= pair_stamp) return true;
+  return core::to_seconds(now_ns - arrived_ns) >= max_wait_s;
+}
+
 std::optional<core::Pose2> OdometryHistory::at(core::TimeNs t) const {
   if (poses_.empty() || t < poses_.front().first) return std::nullopt;
   if (t >= poses_.back().first) {
@@ -112,22 +119,17 @@ int FeatureFrontend::run(service::Context& ctx) {
                                                on_image(false));
   transport::SubscriberOptions latched;
   latched.check_stamp_order = false;
-  transport::Subscriber<core::CameraInfo> li(
-      ctx.participant, tp::kLeftCameraInfo, tp::qos::kCameraInfo, nullptr,
-      [&](core::CameraInfo&& c, const transport::SampleMeta&) {
-        std::lock_guard<std::mutex> lock(m);
-        info_left = std::move(c);
-        cv.notify_all();
-      },
-      latched);
-  transport::Subscriber<core::CameraInfo> ri(
-      ctx.participant, tp::kRightCameraInfo, tp::qos::kCameraInfo, nullptr,
-      [&](core::CameraInfo&& c, const transport::SampleMeta&) {
-        std::lock_guard<std::mutex> lock(m);
-        info_right = std::move(c);
-        cv.notify_all();
-      },
-      latched);
+  auto on_info = [&](std::optional<core::CameraInfo>& slot) {
+    return [&m, &cv, target = &slot](core::CameraInfo&& c, const transport::SampleMeta&) {
+      std::lock_guard<std::mutex> lock(m);
+      *target = std::move(c);
+      cv.notify_all();
+    };
+  };
+  transport::Subscriber<core::CameraInfo> li(ctx.participant, tp::kLeftCameraInfo, tp::qos::kCameraInfo, nullptr,
+                                             on_info(info_left), latched);
+  transport::Subscriber<core::CameraInfo> ri(ctx.participant, tp::kRightCameraInfo, tp::qos::kCameraInfo, nullptr,
+                                             on_info(info_right), latched);
   transport::Subscriber<core::Odometry> odom_sub(ctx.participant, tp::kOdometry, tp::qos::kOdometry, nullptr,
                                                  [&](core::Odometry&& o, const transport::SampleMeta&) {
                                                    std::lock_guard<std::mutex> lock(m);
@@ -177,9 +179,7 @@ int FeatureFrontend::run(service::Context& ctx) {
       std::unique_lock<std::mutex> lock(m);
       // Wait only when there is nothing to do: a pair that completed while the last one was being
       // processed must not wait for a notification that already happened (that cost up to 100 ms).
-      // A pair is ready when the odometry covers its stamp or it has waited max_odometry_wait_s; an
-      // overflowing queue does not wait.
-      auto pair_ready = [&] {
+      auto oldest_pair_ready = [&] {
         std::size_t complete = 0;
         std::optional<core::TimeNs> oldest;
         for (const auto& kv : lefts)
@@ -188,16 +188,14 @@ int FeatureFrontend::run(service::Context& ctx) {
             ++complete;
           }
         if (!oldest) return false;
-        if (complete > static_cast<std::size_t>(opt_.queue_depth)) return true;
-        const auto newest = odom.newest();
-        if (newest && *newest >= *oldest) return true;
-        const core::TimeNs arrived = std::max(lefts.at(*oldest).arrived_ns, rights.at(*oldest).arrived_ns);
-        return core::to_seconds(core::steady_now_ns() - arrived) >= opt_.max_odometry_wait_s;
+        return pair_ready(complete, opt_.queue_depth, *oldest,
+                          std::max(lefts.at(*oldest).arrived_ns, rights.at(*oldest).arrived_ns), odom.newest(),
+                          core::steady_now_ns(), opt_.max_odometry_wait_s);
       };
       cv.wait_for(lock, std::chrono::milliseconds(20), [&] {
         if (!frontend && info_left && info_right) return true;
         if (!frontend) return false;
-        return pair_ready();
+        return oldest_pair_ready();
       });
       if (!frontend && info_left && info_right) {
         auto c = service::calibration_from_camera_infos(*info_left, *info_right, T_B_L);
@@ -226,7 +224,7 @@ int FeatureFrontend::run(service::Context& ctx) {
       std::vector<core::TimeNs> complete;
       for (const auto& [t, p] : lefts)
         if (rights.count(t)) complete.push_back(t);
-      if (complete.empty() || !frontend || !pair_ready()) continue;
+      if (complete.empty() || !frontend || !oldest_pair_ready()) continue;
       while (complete.size() > static_cast<std::size_t>(opt_.queue_depth)) {
         lefts.erase(complete.front());
         rights.erase(complete.front());

@@ -66,3 +66,34 @@ TEST(StreamGapCounter, CountsFramesMissingFromAPeriodicStream) {
   EXPECT_EQ(h.missing(4 * T), 0u);
   EXPECT_EQ(h.missing(7 * T), 2u);
 }
+
+TEST(PairReady, WaitsForTheOdometryToCoverThePairButNotForever) {
+  using feature_frontend::pair_ready;
+  const core::TimeNs stamp = 5'000'000'000, arrived = 1'000'000'000, ms = 1'000'000;
+  // Odometry behind the pair: wait (the prediction would hold a stale sample) ...
+  EXPECT_FALSE(pair_ready(1, 2, stamp, arrived, stamp - 30 * ms, arrived + 10 * ms, 0.1));
+  EXPECT_FALSE(pair_ready(1, 2, stamp, arrived, std::nullopt, arrived + 99 * ms, 0.1));
+  // ... until a sample covers it, or max_wait_s has passed since the pair completed.
+  EXPECT_TRUE(pair_ready(1, 2, stamp, arrived, stamp, arrived + 10 * ms, 0.1));
+  EXPECT_TRUE(pair_ready(1, 2, stamp, arrived, stamp + 5 * ms, arrived + 10 * ms, 0.1));
+  EXPECT_TRUE(pair_ready(1, 2, stamp, arrived, stamp - 30 * ms, arrived + 100 * ms, 0.1));
+  EXPECT_TRUE(pair_ready(1, 2, stamp, arrived, std::nullopt, arrived + 100 * ms, 0.1));
+  // An overflowing queue never waits; max_wait_s 0 is the old behaviour (no wait).
+  EXPECT_TRUE(pair_ready(3, 2, stamp, arrived, std::nullopt, arrived, 0.1));
+  EXPECT_TRUE(pair_ready(1, 2, stamp, arrived, std::nullopt, arrived, 0.0));
+}
+
+TEST(FrontendOptions, FeaturesTopicIsValidatedAndTheOdometryWaitBounded) {
+  auto load = [](const std::string& yaml) {
+    auto root = core::ConfigNode::from_string(yaml);
+    feature_frontend::Options o;
+    o.load(root);
+    return o;
+  };
+  EXPECT_EQ(load("{}").features_topic, "rt/dvslam/features");
+  EXPECT_EQ(load("{features_topic: rt/dvslam/ref/features}").features_topic, "rt/dvslam/ref/features");
+  EXPECT_DOUBLE_EQ(load("{max_odometry_wait_s: 0.25}").max_odometry_wait_s, 0.25);
+  for (const char* bad : {"{features_topic: dvslam/features}", "{features_topic: rt/}", "{features_topic: rt/a//b}",
+                          "{features_topic: rt/a/b/}", "{features_topic: 'rt/a b'}", "{max_odometry_wait_s: -1}"})
+    EXPECT_THROW(load(bad), core::ConfigError) << bad;
+}

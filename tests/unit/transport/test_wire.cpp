@@ -42,43 +42,18 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 TEST(WireRoundTrip, EveryTypeFieldByField) {
   test::SampleFactory f(42);
+  const auto exact = [](const auto& m) { EXPECT_EQ(test::diff(m, through_the_wire(m)), ""); };
   for (int i = 0; i < 5; ++i) {
-    {
-      auto m = f.image();
-      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
-    }
-    {
-      auto m = f.camera_info();
-      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
-    }
-    {
-      auto m = f.odometry();
-      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
-    }
-    {
-      auto m = f.pose();
-      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
-    }
-    {  // the compact feature encoding rounds (next test) and is then exact: it is idempotent
-      auto m = transport::wire_rounded(f.feature_frame());
-      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
-    }
-    {
-      auto m = f.landmarks();
-      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
-    }
-    {
-      auto m = f.place_match();
-      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
-    }
-    {
-      auto m = f.status();
-      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
-    }
-    {
-      auto m = f.diagnostics();
-      EXPECT_EQ(test::diff(m, through_the_wire(m)), "");
-    }
+    exact(f.image());
+    exact(f.camera_info());
+    exact(f.odometry());
+    exact(f.pose());
+    // The compact feature encoding rounds (next test) and is then exact: it is idempotent.
+    exact(transport::wire_rounded(f.feature_frame()));
+    exact(f.landmarks());
+    exact(f.place_match());
+    exact(f.status());
+    exact(f.diagnostics());
   }
 }
 

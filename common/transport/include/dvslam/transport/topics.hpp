@@ -46,8 +46,8 @@ inline constexpr const char* kImage = "image";             ///< RELIABLE, KEEP_L
 inline constexpr const char* kCameraInfo = "camera_info";  ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1
 inline constexpr const char* kOdometry = "odometry";       ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1000
 inline constexpr const char* kFeatures = "features";       ///< RELIABLE, writer TRANSIENT_LOCAL, KEEP_LAST 150
-/// Readers of a resumed estimator: TRANSIENT_LOCAL, so the writers' histories replay what it missed.
-inline constexpr const char* kOdometryReplay = "odometry_replay";  ///< reader profile only
+/// The estimators' features reader: TRANSIENT_LOCAL, so the writer's history replays what a resumed or
+/// late estimator missed.
 inline constexpr const char* kFeaturesReplay = "features_replay";  ///< reader profile only
 inline constexpr const char* kPose = "pose";                         ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 100
 inline constexpr const char* kMap = "map";                           ///< RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1

@@ -52,6 +52,13 @@ class OdometryHistory {
   std::deque<std::pair<core::TimeNs, core::Pose2>> poses_;
 };
 
+/// Whether the oldest complete stereo pair may be processed now: the queue overflows (more than
+/// `queue_depth` complete pairs: never wait), the odometry covers its stamp (`newest_odometry` ≥
+/// `pair_stamp`: the tracking prediction interpolates), or it has waited `max_wait_s` since its later
+/// image arrived (then the prediction holds the newest sample, counted `odometry_late`).
+bool pair_ready(std::size_t complete_pairs, int queue_depth, core::TimeNs pair_stamp, core::TimeNs arrived_ns,
+                std::optional<core::TimeNs> newest_odometry, core::TimeNs now_ns, double max_wait_s);
+
 /// Frames lost before they reached us (a lossy or partitioned link, an overloaded camera): counted
 /// from the gaps between the stamps of a periodic stream. The period is learned as the smallest
 /// interval seen (a lost frame only ever makes an interval longer).
