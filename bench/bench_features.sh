@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Feature benchmarks on the shared real data (single-threaded: SURF threads = 1, cv::setNumThreads(0)):
-#  - out/bench/features.json: surf, usurf (ours, library defaults: <= 1000 keypoints, 64-D), surf128,
+#  - out/bench/features.json: surf, usurf (ours, library defaults: <= 1000 keypoints, 64-D, detection
+#    on the image enlarged 1.5x as SIFT doubles it; descriptors on the image itself), surf128,
 #    usurf128 (ours uncapped as the SIFT baseline, 128-D extended descriptor) vs OpenCV sift, orb, akaze
 #    on EuRoC 752×480 frames and the KITTI pairs: median ms per image, keypoints, stereo inlier ratio on
 #    the rectified KITTI pairs, speed-up and inlier ratio relative to SIFT measured in the same run.

@@ -75,9 +75,9 @@ struct Detector {
   bool binary{false};
 };
 
-/// Ours with the library defaults (at most 1000 keypoints, 64-D), or `uncapped_extended`: every
-/// keypoint above the threshold (as the SIFT baseline, which is not capped either) with the 128-D
-/// descriptor (SurfOptions::extended), which the ratio-test matching then uses.
+/// Ours with the library defaults (at most 1000 keypoints, 64-D, detection on the 1.5× image), or
+/// `uncapped_extended`: every keypoint above the threshold (as the SIFT baseline, which is not capped
+/// either) with the 128-D descriptor (SurfOptions::extended), which the ratio-test matching then uses.
 Detector make_ours(const std::string& name, bool upright, bool uncapped_extended = false) {
   vision::SurfOptions o;
   o.upright = upright;

@@ -84,6 +84,7 @@ core::Result<DescriptorExtractor> make_extractor(const std::string& name, int ma
   if (name == "surf") {
     vision::SurfOptions o;
     o.max_features = max_features;
+    o.upsample = 1.0;  // the place database was validated on detection at the image's own size
     return make_surf_extractor(o);
   }
   if (name == "kaze") {

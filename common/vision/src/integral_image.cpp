@@ -12,7 +12,9 @@ core::Status IntegralImage::compute(const cv::Mat& gray) {
                                              std::to_string(gray.type()));
   w_ = gray.cols;
   h_ = gray.rows;
-  data_.assign(static_cast<std::size_t>(stride()) * static_cast<std::size_t>(h_ + 1), 0u);
+  data_.resize(static_cast<std::size_t>(stride()) * static_cast<std::size_t>(h_ + 1));  // reused: no zero fill
+  std::fill(data_.begin(), data_.begin() + stride(), 0u);                               // row 0
+  // Per row: the running sum (a serial chain of adds), then the row above added (vectorized).
   for (int y = 0; y < h_; ++y) {
     const std::uint8_t* src = gray.ptr<std::uint8_t>(y);
     const std::uint32_t* above = row(y);
@@ -21,8 +23,9 @@ core::Status IntegralImage::compute(const cv::Mat& gray) {
     out[0] = 0;
     for (int x = 0; x < w_; ++x) {
       run += src[x];
-      out[x + 1] = above[x + 1] + run;
+      out[x + 1] = run;
     }
+    for (int x = 1; x <= w_; ++x) out[x] += above[x];
   }
   return core::Ok{};
 }

@@ -1,8 +1,11 @@
 // SURF (ALGORITHMS.md §7), constants of Bay et al. 2008 — see surf.hpp for where OpenSURF and OpenCV
 // differ. Speed notes: responses are computed only at the sampled positions of each octave, each
-// filter size once at the finest step that uses it (octaves share sizes), from row pointers and
-// constant offsets into the uint32 integral image, so the step-1 rows vectorize; descriptors use
-// precomputed Gaussian weights and 8 table reads per sample.
+// searched filter size once at the finest step that searches it (octaves share sizes), from row
+// pointers and constant offsets into the uint32 integral image, so the step-1 rows vectorize (steps 2
+// and 4 use the step-1 kernel and keep every 2nd / 4th value); sizes only needed as an octave's bottom
+// or top are evaluated around the candidates only; the non-maximum suppression first marks the
+// in-layer maxima branch-free; descriptors use precomputed Gaussian weights, and at small scales
+// interpolate the integral image row by row.
 #include "dvslam/vision/surf.hpp"
 
 #include <opencv2/imgproc.hpp>
@@ -10,6 +13,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <numbers>
@@ -37,6 +41,7 @@ void SurfOptions::load(core::ConfigNode& n) {
   n.get("interpolation_moves", interpolation_moves, core::Range{0, 5});
   n.get("extended", extended);
   n.get("max_peak_width", max_peak_width, core::Range{0.0, 1e6});
+  n.get("upsample", upsample, core::Range{1.0, 4.0});
 }
 
 int surf_filter_size(int octave, int interval) {
@@ -81,6 +86,17 @@ LobeOffsets lobe_offsets(std::ptrdiff_t stride, int L) {
 
 inline std::uint32_t box4(const std::uint32_t* p, const std::ptrdiff_t o[4]) {
   return p[o[0]] - p[o[1]] - p[o[2]] + p[o[3]];
+}
+
+/// The det of one sample, with the arithmetic of the row kernels below (so the same float value).
+inline float det_at(const std::uint32_t* p, const LobeOffsets& o, float inv_area) {
+  const std::uint32_t xx = box4(p, o.xx_o) - 3u * box4(p, o.xx_m);
+  const std::uint32_t yy = box4(p, o.yy_o) - 3u * box4(p, o.yy_m);
+  const std::uint32_t xy = box4(p, o.tl) + box4(p, o.br) - box4(p, o.tr) - box4(p, o.bl);
+  const float dxx = static_cast<float>(static_cast<std::int32_t>(xx)) * inv_area;
+  const float dyy = static_cast<float>(static_cast<std::int32_t>(yy)) * inv_area;
+  const float dxy = static_cast<float>(static_cast<std::int32_t>(xy)) * inv_area;
+  return dxx * dyy - 0.81f * dxy * dxy;
 }
 
 // The row kernels. Written with the offsets hoisted into locals so that the step-1 variant compiles to
@@ -137,22 +153,44 @@ void compute_response_map(const IntegralImage& ii, int L, int step, ResponseMap&
   const int W = ii.width(), H = ii.height(), s = m.step, b = (L - 1) / 2;
   m.cols = (W - 1) / s + 1;
   m.rows = (H - 1) / s + 1;
-  m.det.assign(static_cast<std::size_t>(m.cols) * static_cast<std::size_t>(m.rows), 0.0f);
-  if (L < 3 || L % 3 != 0 || (L / 3) % 2 == 0) return;  // not a box-Hessian size (odd multiple of 3)
+  const std::size_t n = static_cast<std::size_t>(m.cols) * static_cast<std::size_t>(m.rows);
   // The filter fits when b ≤ x and x + b + 1 ≤ W (table indices x − b … x + b + 1).
   const int c0 = (b + s - 1) / s, c1 = (W - b - 1) / s;
   const int r0 = (b + s - 1) / s, r1 = (H - b - 1) / s;
-  if (c1 < c0 || r1 < r0) return;
+  if (L < 3 || L % 3 != 0 || (L / 3) % 2 == 0 || c1 < c0 || r1 < r0) {  // not a box-Hessian size, or no room
+    m.det.assign(n, 0.0f);
+    return;
+  }
+  // Only the border where the filter does not fit is zeroed (the buffer is reused across images).
+  m.det.resize(n);
+  float* det = m.det.data();
+  const auto cols = static_cast<std::size_t>(m.cols);
+  std::fill(det, det + static_cast<std::size_t>(r0) * cols, 0.0f);
+  std::fill(det + static_cast<std::size_t>(r1 + 1) * cols, det + n, 0.0f);
+  for (int r = r0; r <= r1; ++r) {
+    float* row = det + static_cast<std::size_t>(r) * cols;
+    std::fill(row, row + c0, 0.0f);
+    std::fill(row + c1 + 1, row + cols, 0.0f);
+  }
   const LobeOffsets o = lobe_offsets(ii.stride(), L);
   const float inv_area = 1.0f / static_cast<float>(L * L);
+  // Steps 2 and 4: the vectorized step-1 kernel over the row's pixel span, then every s-th value (same
+  // arithmetic, so the same values); 2–4× the evaluations but several times cheaper than the scalar
+  // strided loop. Coarser steps keep the strided loop.
+  const bool via_step1 = s == 2 || s == 4;
   auto rows_fn = [&](int ra, int rb) {
+    std::vector<float> tmp(via_step1 ? static_cast<std::size_t>((c1 - c0) * s + 1) : 0);
     for (int r = ra; r < rb; ++r) {
       const std::uint32_t* prow = ii.row(r * s);
-      float* out = m.det.data() + static_cast<std::size_t>(r) * static_cast<std::size_t>(m.cols);
-      if (s == 1)
+      float* out = det + static_cast<std::size_t>(r) * cols;
+      if (s == 1) {
         response_row_step1(prow, c0, c1, o, inv_area, out);
-      else
+      } else if (via_step1) {
+        response_row_step1(prow + static_cast<std::ptrdiff_t>(c0) * s, 0, (c1 - c0) * s, o, inv_area, tmp.data());
+        for (int c = c0; c <= c1; ++c) out[c] = tmp[static_cast<std::size_t>((c - c0) * s)];
+      } else {
         response_row_strided(prow, c0, c1, s, o, inv_area, out);
+      }
     }
   };
   if (pool != nullptr)
@@ -165,15 +203,31 @@ namespace {
 
 /// A layer of an octave read from a map computed at a finer (or equal) step: factor k = octave step /
 /// map step.
+/// Or, for a layer that is only ever the bottom or top of an octave (never searched at that step), no
+/// map: its values are evaluated at the few samples the non-maximum suppression and the interpolation
+/// read (map == nullptr), equal to what compute_response_map would store there.
 struct LayerView {
   const ResponseMap* map{nullptr};
   int k{1};
   int L{0};
+  // On-demand evaluation (map == nullptr): at pixel (c·step, r·step) of `ii`.
+  const IntegralImage* ii{nullptr};
+  int step{1};
+  LobeOffsets lobes{};
+  float inv_area{0};
+  /// Map-backed layers only.
   const float* row(int r) const {
     return map->det.data() +
            static_cast<std::size_t>(r) * static_cast<std::size_t>(k) * static_cast<std::size_t>(map->cols);
   }
   float at(const float* prow, int c) const { return prow[static_cast<std::ptrdiff_t>(c) * k]; }
+  /// Sample (r, c) of the octave, either way (0 where the filter does not fit, as in a map).
+  float value(int r, int c) const {
+    if (map != nullptr) return at(row(r), c);
+    const int x = c * step, y = r * step, b = (L - 1) / 2;
+    if (x < b || y < b || x + b + 1 > ii->width() || y + b + 1 > ii->height()) return 0.0f;
+    return det_at(ii->row(y) + x, lobes, inv_area);
+  }
 };
 
 struct SampleBounds {
@@ -200,25 +254,19 @@ bool interpolate_extremum(const std::vector<LayerView>& layers, int nl, int& l, 
     const LayerView& bot = layers[static_cast<std::size_t>(l - 1)];
     const LayerView& mid = layers[static_cast<std::size_t>(l)];
     const LayerView& top = layers[static_cast<std::size_t>(l + 1)];
-    const float* m0 = mid.row(r - 1);
-    const float* m1 = mid.row(r);
-    const float* m2 = mid.row(r + 1);
-    const float* t0 = top.row(r - 1);
-    const float* t1 = top.row(r);
-    const float* t2 = top.row(r + 1);
-    const float* b0 = bot.row(r - 1);
-    const float* b1 = bot.row(r);
-    const float* b2 = bot.row(r + 1);
-    const double v = mid.at(m1, c);
-    const double gx = 0.5 * (mid.at(m1, c + 1) - mid.at(m1, c - 1));
-    const double gy = 0.5 * (mid.at(m2, c) - mid.at(m0, c));
-    const double gs = 0.5 * (top.at(t1, c) - bot.at(b1, c));
-    const double hxx = mid.at(m1, c + 1) + mid.at(m1, c - 1) - 2.0 * v;
-    const double hyy = mid.at(m2, c) + mid.at(m0, c) - 2.0 * v;
-    const double hss = top.at(t1, c) + bot.at(b1, c) - 2.0 * v;
-    const double hxy = 0.25 * (mid.at(m2, c + 1) - mid.at(m2, c - 1) - mid.at(m0, c + 1) + mid.at(m0, c - 1));
-    const double hxs = 0.25 * (top.at(t1, c + 1) - top.at(t1, c - 1) - bot.at(b1, c + 1) + bot.at(b1, c - 1));
-    const double hys = 0.25 * (top.at(t2, c) - top.at(t0, c) - bot.at(b2, c) + bot.at(b0, c));
+    auto M = [&](int dr, int dc) -> double { return mid.value(r + dr, c + dc); };
+    auto T = [&](int dr, int dc) -> double { return top.value(r + dr, c + dc); };
+    auto B = [&](int dr, int dc) -> double { return bot.value(r + dr, c + dc); };
+    const double v = M(0, 0);
+    const double gx = 0.5 * (M(0, 1) - M(0, -1));
+    const double gy = 0.5 * (M(1, 0) - M(-1, 0));
+    const double gs = 0.5 * (T(0, 0) - B(0, 0));
+    const double hxx = M(0, 1) + M(0, -1) - 2.0 * v;
+    const double hyy = M(1, 0) + M(-1, 0) - 2.0 * v;
+    const double hss = T(0, 0) + B(0, 0) - 2.0 * v;
+    const double hxy = 0.25 * (M(1, 1) - M(1, -1) - M(-1, 1) + M(-1, -1));
+    const double hxs = 0.25 * (T(0, 1) - T(0, -1) - B(0, 1) + B(0, -1));
+    const double hys = 0.25 * (T(1, 0) - T(-1, 0) - B(1, 0) + B(-1, 0));
     // Solve H o = −g by the adjugate (H symmetric).
     const double a00 = hyy * hss - hys * hys, a01 = hxs * hys - hxy * hss, a02 = hxy * hys - hxs * hyy;
     const double a11 = hxx * hss - hxs * hxs, a12 = hxy * hxs - hxx * hys, a22 = hxx * hyy - hxy * hxy;
@@ -245,6 +293,18 @@ bool interpolate_extremum(const std::vector<LayerView>& layers, int nl, int& l, 
     l = nl_;
     c = nc;
     r = nr;
+  }
+}
+
+/// cand[c] = 1 where row m1 of a response map exceeds `thr` and its 8 neighbours in rows m0, m1, m2
+/// (c_lo ≤ c ≤ c_hi), else 0: the branch-free first pass of the non-maximum suppression.
+DVSLAM_TARGET_CLONES
+void candidates_row(const float* m0, const float* m1, const float* m2, int c_lo, int c_hi, float thr,
+                    std::uint8_t* cand) {
+  for (int c = c_lo; c <= c_hi; ++c) {
+    const float v = m1[c];
+    cand[c] = static_cast<std::uint8_t>((v > thr) & (v > m1[c - 1]) & (v > m1[c + 1]) & (v > m0[c - 1]) & (v > m0[c]) &
+                                        (v > m0[c + 1]) & (v > m2[c - 1]) & (v > m2[c]) & (v > m2[c + 1]));
   }
 }
 
@@ -347,8 +407,8 @@ void normalize(std::array<float, N>& d) {
 /// boxes leaving the image are clipped (corners clamped to the table). dx = right − left box (each s
 /// wide, 2s tall), dy = bottom − top; row-major, m the row.
 template <int N>
-void subpixel_haar_grid(const IntegralImage& ii, const Keypoint& kp, std::array<float, N * N>& DX,
-                        std::array<float, N * N>& DY) {
+[[gnu::always_inline]] inline void subpixel_haar_grid(const IntegralImage& ii, const Keypoint& kp,
+                                                      std::array<float, N * N>& DX, std::array<float, N * N>& DY) {
   constexpr int kG = N + 2;
   const double s = kp.scale;
   // Table coordinate of continuous image coordinate u is u + 0.5 (pixel centres at integers).
@@ -378,6 +438,50 @@ void subpixel_haar_grid(const IntegralImage& ii, const Keypoint& kp, std::array<
     cb0[jx] = base_row[ax.i0[jx]];
     cb1[jx] = base_row[ax.i1[jx]];
   }
+  // The Haar responses from the grid values (rows m, m+1, m+2: top, centre, bottom of the boxes).
+  auto haar_from = [&](const auto& G) {
+    for (int m = 0; m < N; ++m) {
+      const auto* g0 = G.data() + m * kG;
+      const auto* g1 = g0 + kG;
+      const auto* g2 = g1 + kG;
+      for (int k = 0; k < N; ++k) {
+        const auto dx = (g2[k + 2] - 2 * g2[k + 1] + g2[k]) - (g0[k + 2] - 2 * g0[k + 1] + g0[k]);
+        const auto dy = (g2[k + 2] - g2[k]) - 2 * (g1[k + 2] - g1[k]) + (g0[k + 2] - g0[k]);
+        DX[static_cast<std::size_t>(m * N + k)] = static_cast<float>(dx);
+        DY[static_cast<std::size_t>(m * N + k)] = static_cast<float>(dy);
+      }
+    }
+  };
+  // The grid's columns span table columns bx … ax.i1[kG − 1]. When that span is short (small scales:
+  // about N·s + 2 columns), each grid row is interpolated along y over the whole span first (contiguous,
+  // vectorized), then each node along x from it, in float: the sums relative to the first node are
+  // below (4·kG)²·255 < 2^22 there, so float keeps them to 1/4 and the Haar responses (boxes of ≥ 1 px,
+  // sums of ~10²…10⁴) to ~10⁻⁴ relative. Else each node reads its four table entries, in double.
+  const int span = ax.i1[kG - 1] - bx + 1;
+  constexpr int kMaxSpan = 4 * kG;
+  if (span <= kMaxSpan) {
+    std::array<float, kG * kG> G;
+    std::array<float, kMaxSpan> v;
+    for (int jy = 0; jy < kG; ++jy) {
+      const std::uint32_t* r0 = ii.row(ay.i0[jy]) + bx;
+      const std::uint32_t* r1 = ii.row(ay.i1[jy]) + bx;
+      const std::uint32_t* b = base_row + bx;
+      const std::uint32_t rb0 = r0[0] - b[0], rb1 = r1[0] - b[0];
+      const auto fy = static_cast<float>(ay.f[jy]);
+      for (int i = 0; i < span; ++i) {
+        const auto t0 = static_cast<float>(static_cast<std::int32_t>(r0[i] - b[i] - rb0));
+        const auto t1 = static_cast<float>(static_cast<std::int32_t>(r1[i] - b[i] - rb1));
+        v[static_cast<std::size_t>(i)] = t0 + fy * (t1 - t0);
+      }
+      float* out = G.data() + jy * kG;
+      for (int jx = 0; jx < kG; ++jx) {
+        const auto i = static_cast<std::size_t>(ax.i0[jx] - bx);
+        out[jx] = v[i] + static_cast<float>(ax.f[jx]) * (v[i + 1] - v[i]);
+      }
+    }
+    haar_from(G);
+    return;
+  }
   std::array<double, kG * kG> G;
   for (int jy = 0; jy < kG; ++jy) {
     const std::uint32_t* r0 = ii.row(ay.i0[jy]);
@@ -397,17 +501,7 @@ void subpixel_haar_grid(const IntegralImage& ii, const Keypoint& kp, std::array<
       out[jx] = top + fy * (bot - top);
     }
   }
-  for (int m = 0; m < N; ++m) {
-    const double* g0 = G.data() + m * kG;  // grid rows m, m+1, m+2: top, centre, bottom of the boxes
-    const double* g1 = g0 + kG;
-    const double* g2 = g1 + kG;
-    for (int k = 0; k < N; ++k) {
-      const double dx = (g2[k + 2] - 2.0 * g2[k + 1] + g2[k]) - (g0[k + 2] - 2.0 * g0[k + 1] + g0[k]);
-      const double dy = (g2[k + 2] - g2[k]) - 2.0 * (g1[k + 2] - g1[k]) + (g0[k + 2] - g0[k]);
-      DX[static_cast<std::size_t>(m * N + k)] = static_cast<float>(dx);
-      DY[static_cast<std::size_t>(m * N + k)] = static_cast<float>(dy);
-    }
-  }
+  haar_from(G);
 }
 
 /// U-SURF descriptor of Bay et al. 2008 on sub-pixel samples (subpixel_haar_grid): 20s window, 4×4
@@ -442,8 +536,9 @@ void describe_upright_subpixel(const IntegralImage& ii, const Keypoint& kp, core
 /// samples are symmetric about the keypoint (OpenSURF samples offsets −12..11 and centres its first
 /// Gaussian one sample off the sub-region centre).
 template <bool kExtended>
-void accumulate_msurf_impl(const std::array<float, 576>& DX, const std::array<float, 576>& DY, core::Descriptor& out,
-                           ExtendedDescriptor* ext) {
+[[gnu::always_inline]] inline void accumulate_msurf_impl(const std::array<float, 576>& DX,
+                                                         const std::array<float, 576>& DY, core::Descriptor& out,
+                                                         ExtendedDescriptor* ext) {
   const auto& g1 = tables().msurf_g1;
   const auto& g2 = tables().msurf_g2;
   // The weights are separable and positive (Σ |w·d| = Σ w·|d|): filter each row over the 9 samples of
@@ -536,8 +631,8 @@ void accumulate_msurf_impl(const std::array<float, 576>& DX, const std::array<fl
   normalize(out);
 }
 
-void accumulate_msurf(const std::array<float, 576>& DX, const std::array<float, 576>& DY, core::Descriptor& out,
-                      ExtendedDescriptor* ext) {
+[[gnu::always_inline]] inline void accumulate_msurf(const std::array<float, 576>& DX, const std::array<float, 576>& DY,
+                                                    core::Descriptor& out, ExtendedDescriptor* ext) {
   if (ext != nullptr)
     accumulate_msurf_impl<true>(DX, DY, out, ext);
   else
@@ -545,6 +640,7 @@ void accumulate_msurf(const std::array<float, 576>& DX, const std::array<float, 
 }
 
 /// Upright M-SURF on exact sub-pixel samples (subpixel_haar_grid).
+DVSLAM_TARGET_CLONES
 void describe_upright_msurf(const IntegralImage& ii, const Keypoint& kp, core::Descriptor& out,
                             ExtendedDescriptor* ext) {
   std::array<float, 576> DX, DY;
@@ -770,6 +866,7 @@ Surf::Surf(SurfOptions options) : options_(options), ws_(std::make_unique<Worksp
   if (options_.threads < 1) bad("threads", "must be ≥ 1");
   if (options_.interpolation_moves < 0 || options_.interpolation_moves > 5) bad("interpolation_moves", "must be in [0, 5]");
   if (!(options_.max_peak_width >= 0)) bad("max_peak_width", "must be ≥ 0");
+  if (!(options_.upsample >= 1.0 && options_.upsample <= 4.0)) bad("upsample", "must be in [1, 4]");
   if (options_.threads > 1) pool_ = std::make_unique<ThreadPool>(options_.threads);
 }
 
@@ -793,11 +890,18 @@ core::Status Surf::prepare(const cv::Mat& image) {
   if (image.cols < 16 || image.rows < 16)
     return core::make_error(
         "bad_image", "SURF: image too small (" + std::to_string(image.cols) + "x" + std::to_string(image.rows) + ")");
-  return ii_.compute(*gray);
+  if (auto st = ii_.compute(*gray); !st) return st;
+  if (options_.upsample > 1.0) {
+    cv::resize(*gray, up_, cv::Size(), options_.upsample, options_.upsample, cv::INTER_LINEAR);
+    return ii_up_.compute(up_);
+  }
+  return core::Ok{};
 }
 
 std::vector<Keypoint> Surf::detect_on_integral() {
-  const int W = ii_.width(), H = ii_.height();
+  const bool up = options_.upsample > 1.0;
+  const IntegralImage& ii = up ? ii_up_ : ii_;
+  const int W = ii.width(), H = ii.height();
   const int n = options_.intervals;
   const float thr = static_cast<float>(options_.hessian_threshold);
   const int recentre = options_.interpolation_moves;
@@ -809,7 +913,11 @@ std::vector<Keypoint> Surf::detect_on_integral() {
     for (int i = 0; i < n; ++i) s.push_back(surf_filter_size(o, i));
     return s;
   };
-  // Each distinct filter size at the finest step of the octaves that use it.
+  // A map for each filter size that some octave searches (an inner layer), at the finest step of the
+  // octaves that search it; an octave reads it at a coarser step too. Sizes only ever used as an
+  // octave's bottom or top at a step no map serves are evaluated on demand (LayerView): they are read
+  // only around the candidates, a few thousand samples instead of a full map (octave 0's L = 3 and
+  // its top, L = 27, which octave 1 searches at step 2).
   std::map<int, int> step_of;  // L → step
   int octaves = 0;
   for (int o = 0; o < options_.octaves; ++o) {
@@ -818,8 +926,9 @@ std::vector<Keypoint> Surf::detect_on_integral() {
     // The octave needs room for its largest filter plus one sample of NMS neighbourhood on each side.
     if (L_top + 2 * step >= std::min(W, H)) break;
     ++octaves;
-    for (int L : sizes_of(o))
-      if (!step_of.count(L)) step_of[L] = step;
+    const std::vector<int> sizes = sizes_of(o);
+    for (std::size_t i = 1; i + 1 < sizes.size(); ++i)
+      if (!step_of.count(sizes[i])) step_of[sizes[i]] = step;
   }
   auto& maps = ws_->maps;
   maps.resize(step_of.size());
@@ -827,7 +936,7 @@ std::vector<Keypoint> Surf::detect_on_integral() {
   {
     std::size_t i = 0;
     for (const auto& [L, step] : step_of) {
-      compute_response_map(ii_, L, step, maps[i], pool_.get());
+      compute_response_map(ii, L, step, maps[i], pool_.get());
       by_L[L] = &maps[i];
       ++i;
     }
@@ -835,6 +944,7 @@ std::vector<Keypoint> Surf::detect_on_integral() {
 
   std::vector<Keypoint> kps;
   std::vector<LayerView> layers;
+  std::vector<std::uint8_t> candidate;
   for (int o = 0; o < octaves; ++o) {
     const int step = options_.initial_step << o;
     const int dL = 6 << o;
@@ -842,8 +952,20 @@ std::vector<Keypoint> Surf::detect_on_integral() {
     const int nl = static_cast<int>(sizes.size());
     layers.resize(sizes.size());
     for (int i = 0; i < nl; ++i) {
-      const ResponseMap* m = by_L.at(sizes[static_cast<std::size_t>(i)]);
-      layers[static_cast<std::size_t>(i)] = LayerView{m, step / m->step, m->L};
+      const int L = sizes[static_cast<std::size_t>(i)];
+      LayerView& lv = layers[static_cast<std::size_t>(i)];
+      lv = LayerView{};
+      lv.L = L;
+      const auto it = by_L.find(L);
+      if (it != by_L.end() && step % it->second->step == 0) {
+        lv.map = it->second;
+        lv.k = step / it->second->step;
+      } else {
+        lv.ii = &ii;
+        lv.step = step;
+        lv.lobes = lobe_offsets(ii.stride(), L);
+        lv.inv_area = 1.0f / static_cast<float>(L * L);
+      }
     }
     const int cols = (W - 1) / step + 1, rows = (H - 1) / step + 1;
     // Sample range of inner layer l where all 27 neighbours are valid: the filter of layer l + 1 fits
@@ -867,22 +989,38 @@ std::vector<Keypoint> Surf::detect_on_integral() {
         const float* m0 = mid.row(r - 1);
         const float* m1 = mid.row(r);
         const float* m2 = mid.row(r + 1);
+        // Candidates first, branch-free (vectorized when the layer is read at its own step): above the
+        // threshold and above both row neighbours (all 8 in-layer neighbours at the layer's own step);
+        // the rest of the test runs on the few that pass.
+        if (c_hi < c_lo) continue;
+        candidate.resize(static_cast<std::size_t>(c_hi - c_lo + 1));
+        std::uint8_t* cand = candidate.data() - c_lo;
+        if (mid.k == 1) {
+          candidates_row(m0, m1, m2, c_lo, c_hi, thr, cand);
+        } else {
+          for (int c = c_lo; c <= c_hi; ++c) {
+            const float v = mid.at(m1, c);
+            cand[c] = static_cast<std::uint8_t>((v > thr) & (v > mid.at(m1, c - 1)) & (v > mid.at(m1, c + 1)));
+          }
+        }
         for (int c = c_lo; c <= c_hi; ++c) {
+          if (c + 8 <= c_hi + 1) {  // skip runs of 8 non-candidates at once
+            std::uint64_t word;
+            std::memcpy(&word, cand + c, sizeof word);
+            if (word == 0) {
+              c += 7;
+              continue;
+            }
+          }
+          if (cand[c] == 0) continue;
           const float v = mid.at(m1, c);
-          if (v <= thr) continue;
           // 3×3×3 non-maximum suppression (strict maximum).
           bool is_max = v > mid.at(m1, c - 1) && v > mid.at(m1, c + 1) && v > mid.at(m0, c - 1) && v > mid.at(m0, c) &&
                         v > mid.at(m0, c + 1) && v > mid.at(m2, c - 1) && v > mid.at(m2, c) && v > mid.at(m2, c + 1);
           if (!is_max) continue;
-          const float* t0 = top.row(r - 1);
-          const float* t1 = top.row(r);
-          const float* t2 = top.row(r + 1);
-          const float* b0 = bot.row(r - 1);
-          const float* b1 = bot.row(r);
-          const float* b2 = bot.row(r + 1);
           for (int dc = -1; dc <= 1 && is_max; ++dc) {
-            is_max = v > top.at(t0, c + dc) && v > top.at(t1, c + dc) && v > top.at(t2, c + dc) &&
-                     v > bot.at(b0, c + dc) && v > bot.at(b1, c + dc) && v > bot.at(b2, c + dc);
+            is_max = v > top.value(r - 1, c + dc) && v > top.value(r, c + dc) && v > top.value(r + 1, c + dc) &&
+                     v > bot.value(r - 1, c + dc) && v > bot.value(r, c + dc) && v > bot.value(r + 1, c + dc);
           }
           if (!is_max) continue;
           // Quadratic interpolation over (x, y, interval), re-centred on the neighbouring sample while
@@ -906,7 +1044,7 @@ std::vector<Keypoint> Surf::detect_on_integral() {
           kp.y = static_cast<float>((ri + off[1]) * step);
           kp.scale = static_cast<float>(1.2 / 9.0 * L_interp);
           kp.response = static_cast<float>(ex.value);
-          const BoxHessian hes = box_hessian(ii_, ci * step, ri * step, lay.L);
+          const BoxHessian hes = box_hessian(ii, ci * step, ri * step, lay.L);
           kp.laplacian = hes.trace() >= 0 ? 1 : -1;
           kp.octave = static_cast<std::uint8_t>(o);
           kps.push_back(kp);
@@ -914,7 +1052,16 @@ std::vector<Keypoint> Surf::detect_on_integral() {
       }
     }
   }
-  select_spread(kps, options_.max_features, options_.grid_cols, options_.grid_rows, W, H);
+  if (up) {
+    // Back to the input image: pixel centres at integers in both, so x = (x' + ½) / f − ½.
+    const float f = static_cast<float>(options_.upsample);
+    for (auto& k : kps) {
+      k.x = (k.x + 0.5f) / f - 0.5f;
+      k.y = (k.y + 0.5f) / f - 0.5f;
+      k.scale /= f;
+    }
+  }
+  select_spread(kps, options_.max_features, options_.grid_cols, options_.grid_rows, ii_.width(), ii_.height());
   if (!options_.upright) assign_orientations(ii_, kps);
   return kps;
 }

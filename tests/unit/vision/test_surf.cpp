@@ -7,6 +7,7 @@
 #include <cmath>
 #include <functional>
 #include <numbers>
+#include <optional>
 #include <random>
 #include <set>
 
@@ -194,9 +195,12 @@ TEST(SurfDetector, GaussianBlobDetectedAtDerivedScale) {
   // the blob centre is (box_dxx_on_blob)², which peaks at L* ≈ 5.0 σ (continuum: exactly 5.05 σ), i.e.
   // s* = 1.2 L*/9 ≈ 0.67 σ (0.70 σ for small blobs, where the 2l − 1 lobe height matters). The
   // detector, interpolating between its discrete sizes, must find s* and the centre.
+  // On the image itself (upsample = 1: the octaves' filter sizes and steps in input pixels; the
+  // σ values avoid the scale-grid positions where the fit is ~10 % off, see the sweep below).
   const double k_continuum = predicted_blob_scale(1000.0) / 1000.0;
   EXPECT_NEAR(k_continuum, 0.673, 0.005);
   SurfOptions o;
+  o.upsample = 1.0;
   o.hessian_threshold = 5;
   o.octaves = 5;
   for (double sigma : {3.0, 4.0, 6.0, 8.0, 12.0}) {
@@ -223,8 +227,10 @@ TEST(SurfDetector, FineLayerFindsBlobsBelowThePaperScaleRange) {
   // σ = 2 peaks at L* ≈ 10 (s* ≈ 1.4): below octave 0's inner sizes 15, 21, so only the optional
   // L = 3 layer makes L = 9 searchable.
   const double sigma = 2.0;
+  // On the image itself (upsample = 1; at 1.5× the blob is σ = 3 and octave 0 finds it anyway).
   const cv::Mat im = gaussian_blob(96, 96, 48.3, 47.6, sigma, 20, 200);
   SurfOptions o;
+  o.upsample = 1.0;
   o.hessian_threshold = 5;
   o.fine_layer = false;
   Surf plain(o);
@@ -239,6 +245,61 @@ TEST(SurfDetector, FineLayerFindsBlobsBelowThePaperScaleRange) {
   EXPECT_NEAR(b->front().x, 48.3, 0.1);
   EXPECT_NEAR(b->front().y, 47.6, 0.1);
   EXPECT_NEAR(b->front().scale / predicted_blob_scale(sigma), 1.0, 0.08);
+}
+
+TEST(SurfDetector, UpsampledDetectionIsInInputPixelsAndReachesFinerBlobs) {
+  // SurfOptions::upsample (default 1.5): detection on the enlarged image, keypoints reported in the
+  // input image's pixels and scales. A sweep of Gaussian blobs σ = 1…14 px (every 0.25) at an
+  // off-grid centre: the blob's keypoint (the strongest within σ of the centre) is found at all but
+  // at most 3 of the 53 σ (measured: 2 missed, σ = 7.25 and 7.75; without upsampling 1, σ = 6.25),
+  // within 0.2 px of the centre (measured ≤ 0.16; fails if the ½-pixel convention of the mapping
+  // x = (x' + ½)/f − ½ is dropped: error 1/6 px, or if x' is not divided by f), and its scale within
+  // [0.97, 1.15] × the box-filter optimum s* for σ ≥ 1.25 (measured 1.00…1.13; fails if the scale is
+  // not divided by f). Without upsampling the finest searched filter is L = 9 (s = 1.2): a σ = 1 blob
+  // (s* = 0.84) comes out at 1.44 s*; at 1.5× the finest is s = 0.8 and it comes out within 13 %.
+  auto blob_keypoint = [](double up, double sigma, double x0, double y0, int S) -> std::optional<Keypoint> {
+    SurfOptions o;
+    o.upsample = up;
+    o.hessian_threshold = 5;
+    o.octaves = 5;
+    o.max_features = 0;
+    Surf surf(o);
+    auto kps = surf.detect(gaussian_blob(S, S, x0, y0, sigma, 20, 200.0));
+    if (!kps.ok()) return std::nullopt;
+    std::optional<Keypoint> best;
+    for (const auto& q : *kps)
+      if (std::hypot(q.x - x0, q.y - y0) < std::max(1.0, sigma) && (!best || q.response > best->response)) best = q;
+    return best;
+  };
+  int swept = 0, missed = 0;
+  for (double sigma = 1.0; sigma <= 14.0; sigma += 0.25) {
+    const int S = std::max(96, static_cast<int>(sigma * 30));
+    const double x0 = S / 2 + 0.3, y0 = S / 2 - 0.2;
+    const auto k = blob_keypoint(1.5, sigma, x0, y0, S);
+    ++swept;
+    if (!k) {
+      // The known gap of the coarse octaves (see SubPixelLocalisationAtCoarseOctaves): where the
+      // blob's centre falls between two step-4 samples the fit's offset reaches ½ and the paper's
+      // rule drops it (σ = 7.25: offset 0.50 in y at octave 2).
+      ++missed;
+      std::printf("sigma %.2f: blob centre not detected\n", sigma);
+      continue;
+    }
+    EXPECT_NEAR(k->x, x0, 0.2) << "sigma " << sigma;
+    EXPECT_NEAR(k->y, y0, 0.2) << "sigma " << sigma;
+    const double ratio = k->scale / predicted_blob_scale(sigma);
+    if (sigma >= 1.25) {
+      EXPECT_GT(ratio, 0.97) << "sigma " << sigma;
+      EXPECT_LT(ratio, 1.15) << "sigma " << sigma;
+    }
+  }
+  EXPECT_LE(missed, 3) << "of " << swept;
+  const double s_star = predicted_blob_scale(1.0);
+  const auto native = blob_keypoint(1.0, 1.0, 48.3, 47.8, 96);
+  const auto enlarged = blob_keypoint(1.5, 1.0, 48.3, 47.8, 96);
+  ASSERT_TRUE(native.has_value() && enlarged.has_value());
+  EXPECT_GT(native->scale / s_star, 1.3) << "native detection cannot go below s = 1.2";
+  EXPECT_LT(enlarged->scale / s_star, 1.15);
 }
 
 TEST(SurfDetector, NmsKeepsOneResponsePerBlobAndSeparatesNeighbours) {
@@ -492,8 +553,10 @@ TEST(SurfDetector, SubPixelLocalisationAtCoarseOctaves) {
   // the octave's samples (phases 0.2…0.8 of a step in x and y): the 3×3×3 quadratic interpolation,
   // done in samples of the octave's step, must put the keypoint within 0.2·step (in fact ≲ 0.1 px)
   // of the true centre. Fails if the interpolation is skipped (error up to step/2), uses the wrong
-  // step scaling, or a wrong derivative.
+  // step scaling, or a wrong derivative. On the image itself (upsample = 1), where the octaves' steps
+  // are 1, 2, 4 input pixels.
   SurfOptions o;
+  o.upsample = 1.0;
   o.hessian_threshold = 5;
   o.max_features = 0;
   const struct {
@@ -602,10 +665,13 @@ TEST(SurfDescriptor, SubPixelUprightDescriptorIsContinuousInPosition) {
 TEST(SurfDescriptor, KittiStereoInlierRatioCloseToSift) {
   // The bench's stereo inlier ratio (dvslam-features bench): ratio-test matches left → right that lie
   // within 1 px of the same row with positive disparity, on the two rectified KITTI pairs, for U-SURF
-  // (L2 + ratio 0.8 + Laplacian sign) and OpenCV SIFT (L2 + ratio 0.8, uncapped). Two U-SURF settings:
-  // - the defaults (≤ 1000 keypoints, 64-D): measured 0.749 / 0.776 (pooled 0.89 × SIFT);
-  // - uncapped as SIFT with the 128-D descriptor (the bench's usurf128): 0.802 / 0.808 with
-  //   3741 / 3166 left keypoints (SIFT 3206 / 2572), pooled 0.804 = 0.940 × SIFT's 0.856.
+  // (L2 + ratio 0.8 + Laplacian sign) and OpenCV SIFT (L2 + ratio 0.8, uncapped). Two U-SURF settings,
+  // both with the default detection on the 1.5× image:
+  // - the defaults (≤ 1000 keypoints, 64-D): measured 0.745 / 0.795 (pooled 0.90 × SIFT);
+  // - uncapped as SIFT with the 128-D descriptor (the bench's usurf128): 0.842 / 0.836 with
+  //   4930 / 4053 left keypoints = 0.972 / 0.992 × SIFT's 0.866 / 0.843 on the same pair: issue #6's
+  //   bound is ≥ 0.95 × on each. Detecting on the image itself it was 0.802 / 0.808 = 0.926 / 0.958 ×
+  //   (fails the bound on seq 00): the coarser keypoints' row error, not the matching.
   const std::pair<std::string, std::string> pairs[] = {
       {kitti("seq00_slambook2/left.png"), kitti("seq00_slambook2/right.png")},
       {kitti("seq06_pyslam/kitti06-12.png"), kitti("seq06_pyslam/kitti06-12-R.png")}};
@@ -619,6 +685,22 @@ TEST(SurfDescriptor, KittiStereoInlierRatioCloseToSift) {
   for (const auto& [lf, rf] : pairs) {
     const cv::Mat L = load_gray(lf), R = load_gray(rf);
     ASSERT_FALSE(L.empty() || R.empty());
+    std::vector<cv::KeyPoint> kl, kr;
+    cv::Mat dl, dr;
+    sift->detectAndCompute(L, cv::noArray(), kl, dl);
+    sift->detectAndCompute(R, cv::noArray(), kr, dr);
+    std::vector<std::vector<cv::DMatch>> knn;
+    cv::BFMatcher(cv::NORM_L2).knnMatch(dl, dr, knn, 2);
+    std::size_t pair_sift_in = 0, pair_sift_all = 0;
+    for (const auto& k : knn)
+      if (k.size() == 2 && k[0].distance < 0.8f * k[1].distance) {
+        ++pair_sift_all;
+        pair_sift_in +=
+            inlier(kl[static_cast<std::size_t>(k[0].queryIdx)].pt, kr[static_cast<std::size_t>(k[0].trainIdx)].pt);
+      }
+    sift_in += pair_sift_in;
+    sift_all += pair_sift_all;
+    const double pair_sift = static_cast<double>(pair_sift_in) / static_cast<double>(pair_sift_all);
     for (int c = 0; c < 2; ++c) {
       Surf surf(configs[c]);
       auto fl = surf.detect_and_describe(L);
@@ -634,31 +716,24 @@ TEST(SurfDescriptor, KittiStereoInlierRatioCloseToSift) {
       }
       ASSERT_GT(m.size(), 300u);
       const double ratio = static_cast<double>(in) / static_cast<double>(m.size());
-      EXPECT_GT(ratio, c == 0 ? 0.72 : 0.78) << lf << " config " << c;
+      EXPECT_GT(ratio, c == 0 ? 0.72 : 0.82) << lf << " config " << c;
+      if (c == 1) {
+        EXPECT_GE(ratio / pair_sift, 0.95) << lf << ": issue #6's bound";
+      }
       surf_in[c] += in;
       surf_all[c] += m.size();
-      std::printf("%s: usurf[%s] %zu keypoints, %zu / %zu = %.3f\n", lf.c_str(),
-                  c == 0 ? "defaults" : "uncapped, 128-D", fl->size(), in, m.size(), ratio);
+      std::printf("%s: usurf[%s] %zu keypoints, %zu / %zu = %.3f (%.3f x sift's %.3f)\n", lf.c_str(),
+                  c == 0 ? "defaults" : "uncapped, 128-D", fl->size(), in, m.size(), ratio, ratio / pair_sift,
+                  pair_sift);
     }
-    std::vector<cv::KeyPoint> kl, kr;
-    cv::Mat dl, dr;
-    sift->detectAndCompute(L, cv::noArray(), kl, dl);
-    sift->detectAndCompute(R, cv::noArray(), kr, dr);
-    std::vector<std::vector<cv::DMatch>> knn;
-    cv::BFMatcher(cv::NORM_L2).knnMatch(dl, dr, knn, 2);
-    for (const auto& k : knn)
-      if (k.size() == 2 && k[0].distance < 0.8f * k[1].distance) {
-        ++sift_all;
-        sift_in += inlier(kl[static_cast<std::size_t>(k[0].queryIdx)].pt, kr[static_cast<std::size_t>(k[0].trainIdx)].pt);
-      }
   }
   const double theirs = static_cast<double>(sift_in) / static_cast<double>(sift_all);
   const double ours_default = static_cast<double>(surf_in[0]) / static_cast<double>(surf_all[0]);
   const double ours_wide = static_cast<double>(surf_in[1]) / static_cast<double>(surf_all[1]);
   std::printf("pooled stereo inlier ratio: sift %.3f; usurf defaults %.3f (%.3f x sift), 128-D %.3f (%.3f x sift)\n",
               theirs, ours_default, ours_default / theirs, ours_wide, ours_wide / theirs);
-  EXPECT_GT(ours_default / theirs, 0.84);
-  EXPECT_GT(ours_wide / theirs, 0.92);
+  EXPECT_GT(ours_default / theirs, 0.87);
+  EXPECT_GT(ours_wide / theirs, 0.96);
 }
 
 TEST(SurfDescriptor, ExtendedDescriptorSplitsTheSumsBySign) {
@@ -745,7 +820,7 @@ TEST(SurfOptions, LoadsFromYamlAndRejectsBadValues) {
   auto n = core::ConfigNode::from_string(
       "hessian_threshold: 50\noctaves: 3\nintervals: 4\ninitial_step: 2\nmax_features: 500\n"
       "grid_cols: 4\ngrid_rows: 3\nupright: false\nthreads: 2\ndescriptor: bay\nsubpixel_descriptor: false\n"
-      "fine_layer: false\ninterpolation_moves: 2\nextended: true\nmax_peak_width: 3.5\n");
+      "fine_layer: false\ninterpolation_moves: 2\nextended: true\nmax_peak_width: 3.5\nupsample: 2\n");
   SurfOptions o;
   o.load(n);
   n.finish();
@@ -761,6 +836,15 @@ TEST(SurfOptions, LoadsFromYamlAndRejectsBadValues) {
   EXPECT_EQ(o.interpolation_moves, 2);
   EXPECT_TRUE(o.extended);
   EXPECT_EQ(o.max_peak_width, 3.5);
+  EXPECT_EQ(o.upsample, 2.0);
+  for (const char* v : {"upsample: 0.5\n", "upsample: 5\n"}) {
+    auto bad_up = core::ConfigNode::from_string(v, "surf.yaml");
+    SurfOptions bu;
+    EXPECT_THROW(bu.load(bad_up), core::ConfigError) << v;
+  }
+  SurfOptions inv_up;
+  inv_up.upsample = 0.9;
+  EXPECT_THROW(Surf{inv_up}, core::ConfigError);
   auto bad_layout = core::ConfigNode::from_string("descriptor: sift\n", "surf.yaml");
   SurfOptions bl;
   EXPECT_THROW(bl.load(bad_layout), core::ConfigError);

@@ -24,9 +24,12 @@ namespace dvslam::vision {
 /// M-SURF: better KITTI stereo inlier ratio) the §8 moving-object test (test_world_frontend) labelled
 /// 232/248 = 0.935 of the moving tracks dynamic instead of 240/249 = 0.964 (bound 0.95), so the switch
 /// waits for that to be understood; select them with `surf: {fine_layer: true, descriptor: msurf,
-/// subpixel_descriptor: true}`.
+/// subpixel_descriptor: true}`. Detection runs on the image itself (upsample = 1): the 1.5× detection
+/// of the library default costs about 2.4× per image, and the front-end's per-frame budget is for both
+/// images.
 inline SurfOptions frontend_surf_defaults() {
   SurfOptions o;
+  o.upsample = 1.0;
   o.fine_layer = false;
   o.descriptor = SurfOptions::Layout::kBay;
   o.subpixel_descriptor = false;

@@ -26,15 +26,18 @@
 ///   makes the 1.2-px sample spacing irregular and the descriptor jump with the sub-pixel position.
 /// - optional extended 128-D descriptor (paper §4.2, OpenCV `extended`; SurfOptions::extended), from
 ///   the same samples and weights as the 64-D one.
-/// - KITTI stereo inlier ratio (the bench's 1-px row test): the remaining gap to SIFT is mostly
-///   localization, not matching. Of the off-row U-SURF matches on the two pairs ~55 % lie 1–2 px off
-///   the row, and the pairs' rectification itself leaves a position-dependent row offset of −0.6…+1.0 px
-///   (SIFT matches, 4 × 4 image grid; mean +0.2 px). Coarser keypoints are less precise in absolute px
-///   (|Δy| rms 0.8 px in octave 0, 1.2–1.4 px in octaves 1–2): refining their position on the step-1
-///   response (box filter of the same size) did not reduce it, nor did a 5×5×3 least-squares fit
-///   instead of the 3×3×3 one (it rejected most sharp fine-scale peaks), nor suppressing coarse
-///   points that have a finer keypoint within s. Weaker keypoints are no worse: uncapped (all above
-///   the threshold, as the SIFT baseline) gave 0.787/0.789 vs 0.749/0.776 at 1000.
+/// - [choice] detection on the image enlarged 1.5× (SurfOptions::upsample; SIFT doubles its input for
+///   the same reason, Lowe 2004 §3.3): the finest searched filter then stands for s = 0.8 input px and
+///   every octave samples 1.5× finer. KITTI stereo inlier ratio (the bench's 1-px row test, uncapped,
+///   128-D): the gap to SIFT was localization, not matching. Detecting on the image itself, U-SURF's
+///   row error on correct matches was twice SIFT's at the same scale (rms 0.45 vs 0.28 px at
+///   s ≈ 1.2, after removing the pairs' own position-dependent rectification offset of −0.6…+1.0 px)
+///   and ~11 % of its matches lay 1–2 px off the row; 0.802 / 0.808 (0.926 / 0.958 × SIFT, seq
+///   00 / 06). At 1.5×: 0.842 / 0.836 (0.972 / 0.992 ×), at 1.25× 0.950 ×, at 2× no better than 1.5×.
+///   What did not help: pre-smoothing (σ 0.5–1 px), refining coarse positions on the step-1 response,
+///   a 5×5×3 least-squares fit, suppressing coarse points near finer ones, re-centring
+///   (interpolation_moves), max_peak_width. Cost on a 752×480 frame: ~2.2× the detector time; the
+///   descriptors are computed on the input image, so their cost is unchanged.
 /// - thresholds are in units of the det of the L²-normalized responses on 0..255 intensities (as
 ///   OpenSURF, whose 0.0004 on [0,1] images is 26 here). OpenCV normalizes each lobe by its own area
 ///   l(2l−1) instead of L², so its det is (9l/(2l−1))² ≈ 20…29 × ours: its hessianThreshold 400 ≈
@@ -98,6 +101,11 @@ struct SurfOptions {
   /// inlier ratio from 0.802/0.808 to 0.817/0.838 and dropped every octave-2/3 point (3741 → 3465
   /// keypoints on seq 00). Relative to the scale (width / s) it did not help.
   double max_peak_width{0.0};
+  /// [choice] Detect on the image enlarged by this factor (bilinear; 1 = off), as SIFT doubles its
+  /// input (Lowe 2004 §3.3): the finest box filter L = 9 then stands for s = 1.2 / factor and every
+  /// octave samples 1 / factor times finer. Keypoints are reported in the input image's pixels and
+  /// scales, and orientations and descriptors are computed on the input image.
+  double upsample{1.5};
   int threads{1};  ///< 1 = single-threaded; > 1 owns a thread pool of that size
 
   /// Reads the keys above (snake_case names); throws core::ConfigError for bad values.
@@ -181,7 +189,7 @@ class Surf {
   void assign_orientations(const IntegralImage& ii, std::vector<Keypoint>& kps);
 
   const SurfOptions& options() const { return options_; }
-  /// The integral image of the last detected image.
+  /// The integral image of the last detected image (at its own size, whatever SurfOptions::upsample).
   const IntegralImage& integral() const { return ii_; }
 
  private:
@@ -191,7 +199,8 @@ class Surf {
 
   SurfOptions options_;
   IntegralImage ii_;
-  cv::Mat gray_;
+  IntegralImage ii_up_;  ///< of the enlarged image (SurfOptions::upsample > 1)
+  cv::Mat gray_, up_;
   std::unique_ptr<Workspace> ws_;
   std::unique_ptr<ThreadPool> pool_;
 };
