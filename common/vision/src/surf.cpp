@@ -254,9 +254,10 @@ bool interpolate_extremum(const std::vector<LayerView>& layers, int nl, int& l, 
     const LayerView& bot = layers[static_cast<std::size_t>(l - 1)];
     const LayerView& mid = layers[static_cast<std::size_t>(l)];
     const LayerView& top = layers[static_cast<std::size_t>(l + 1)];
-    auto M = [&](int dr, int dc) -> double { return mid.value(r + dr, c + dc); };
-    auto T = [&](int dr, int dc) -> double { return top.value(r + dr, c + dc); };
-    auto B = [&](int dr, int dc) -> double { return bot.value(r + dr, c + dc); };
+    // The samples in float: the differences below are taken in float, then widened.
+    auto M = [&](int dr, int dc) { return mid.value(r + dr, c + dc); };
+    auto T = [&](int dr, int dc) { return top.value(r + dr, c + dc); };
+    auto B = [&](int dr, int dc) { return bot.value(r + dr, c + dc); };
     const double v = M(0, 0);
     const double gx = 0.5 * (M(0, 1) - M(0, -1));
     const double gy = 0.5 * (M(1, 0) - M(-1, 0));

@@ -88,8 +88,9 @@ struct SurfOptions {
   /// Also compute the extended 128-D descriptor (Bay et al. 2008 §4.2, OpenCV's `extended`) into
   /// FeatureSet::extended; M-SURF layout only (ignored with kBay). The 64-D descriptors are unchanged
   /// (their values are the pairwise sums of the 128-D ones). More distinctive: on the two KITTI pairs,
-  /// uncapped, the stereo inlier ratio rose from 0.787/0.789 to 0.802/0.808 (seq 00/06) with fewer,
-  /// better ratio-test matches (2034/1785 → 1932/1654). Off by default: the front-end, the tracker, the
+  /// uncapped, the stereo inlier ratio rose from 0.787/0.789 to 0.802/0.808 (seq 00/06, detection on
+  /// the image itself) with fewer, better ratio-test matches (2034/1785 → 1932/1654); with the 1.5×
+  /// detection from 0.823/0.819 to 0.842/0.836. Off by default: the front-end, the tracker, the
   /// place database and FLANN use the 64-D descriptors only; match_brute_force uses the 128-D ones
   /// when both sets have them.
   bool extended{false};
@@ -97,8 +98,8 @@ struct SurfOptions {
   /// along its flattest direction (√ of the largest eigenvalue of −v H⁻¹ from the 3×3×3 fit, H the
   /// spatial Hessian): a localization-uncertainty test (0 = off). It keeps the well-localized points
   /// and in practice removes most of octaves ≥ 1 (their peaks are several px wide), i.e. it trades
-  /// scale range for position accuracy: on the KITTI pairs (uncapped, extended) 4 px raised the stereo
-  /// inlier ratio from 0.802/0.808 to 0.817/0.838 and dropped every octave-2/3 point (3741 → 3465
+  /// scale range for position accuracy: on the KITTI pairs (uncapped, extended, detection on the image
+  /// itself) 4 px raised the stereo inlier ratio from 0.802/0.808 to 0.817/0.838 and dropped every octave-2/3 point (3741 → 3465
   /// keypoints on seq 00). Relative to the scale (width / s) it did not help.
   double max_peak_width{0.0};
   /// [choice] Detect on the image enlarged by this factor (bilinear; 1 = off), as SIFT doubles its
