@@ -37,7 +37,7 @@ struct Config {
   datasets::MrclamSequenceOptions mrclam;
   // --world / --sequence
   vision::StereoFrontendOptions frontend = offline::OfflineOptions::default_frontend_options();
-  estimation::SlamPipelineOptions pipeline = offline::OfflineOptions::default_pipeline_options();
+  estimation::SlamPipelineOptions pipeline;
   /// --world / --sequence: known ids (track ids) are gated unless `filter: gate_known_ids` says otherwise
   /// (front-end tracks carry wrong associations; one 20-px outlier drags an ungated EKF).
   bool world_gate_known_ids{true};

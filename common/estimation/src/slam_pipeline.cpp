@@ -12,15 +12,17 @@
 namespace dvslam::estimation {
 
 void SlamPipelineOptions::load(core::ConfigNode& n) {
+  // The waits are read in seconds and kept in ns, rounded (truncating made 0.3 s 299999999 ns, so a
+  // config that only named other keys still changed the waits by 1 ns).
   double wait_s = static_cast<double>(max_odometry_wait_ns) * 1e-9;
   n.get("max_odometry_wait_s", wait_s, core::Range{0, 60});
-  max_odometry_wait_ns = static_cast<core::TimeNs>(wait_s * 1e9);
+  max_odometry_wait_ns = core::from_seconds(wait_s);
   double extrapolation_s = static_cast<double>(max_extrapolation_ns) * 1e-9;
   n.get("max_extrapolation_s", extrapolation_s, core::Range{0, 60});
-  max_extrapolation_ns = static_cast<core::TimeNs>(extrapolation_s * 1e9);
+  max_extrapolation_ns = core::from_seconds(extrapolation_s);
   double frame_wait_s = static_cast<double>(max_frame_wait_ns) * 1e-9;
   n.get("max_frame_wait_s", frame_wait_s, core::Range{0, 600});
-  max_frame_wait_ns = static_cast<core::TimeNs>(frame_wait_s * 1e9);
+  max_frame_wait_ns = core::from_seconds(frame_wait_s);
   n.get("min_sigma_v", min_sigma_v, core::Range{0, 10});
   n.get("min_sigma_w", min_sigma_w, core::Range{0, 10});
   n.get("odometry_noise_scale", odometry_noise_scale, core::Range{0.01, 1000});

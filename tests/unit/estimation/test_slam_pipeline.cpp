@@ -548,3 +548,23 @@ TEST(SlamPipeline, AliasesAreForgottenOnceTheirTrackIsGone) {
   q.restore(p.state());
   EXPECT_EQ(q.landmark_of(100), 4u);
 }
+
+TEST(SlamPipelineOptions, LoadKeepsTheWaitsToTheNanosecond) {
+  // The waits are configured in seconds and kept in ns: a config that does not name them leaves
+  // them exactly as they were (truncation made the default 0.3 s 299999999 ns, and dvslam-sim --world
+  // gave other results with any config file than without), and 0.3 s reads as 300000000 ns.
+  const SlamPipelineOptions defaults;
+  auto other = core::ConfigNode::from_string("max_observations: 60\n", "pipeline.yaml");
+  SlamPipelineOptions a;
+  a.load(other);
+  EXPECT_EQ(a.max_odometry_wait_ns, defaults.max_odometry_wait_ns);
+  EXPECT_EQ(a.max_extrapolation_ns, defaults.max_extrapolation_ns);
+  EXPECT_EQ(a.max_frame_wait_ns, defaults.max_frame_wait_ns);
+  auto named = core::ConfigNode::from_string(
+      "max_odometry_wait_s: 0.3\nmax_extrapolation_s: 0.7\nmax_frame_wait_s: 2.9\n", "pipeline.yaml");
+  SlamPipelineOptions b;
+  b.load(named);
+  EXPECT_EQ(b.max_odometry_wait_ns, 300'000'000);
+  EXPECT_EQ(b.max_extrapolation_ns, 700'000'000);
+  EXPECT_EQ(b.max_frame_wait_ns, 2'900'000'000);
+}

@@ -79,7 +79,7 @@ struct OfflineOptions {
   /// The integrator's assumed noise (twist covariance of the messages); default from the odometry model.
   std::optional<estimation::OdometryIntegratorOptions> integrator;
   vision::StereoFrontendOptions frontend = default_frontend_options();
-  estimation::SlamPipelineOptions pipeline = default_pipeline_options();
+  estimation::SlamPipelineOptions pipeline;
   /// Default: known ids (track ids) gated (front-end tracks carry a few wrong associations).
   estimation::FilterOptions filter = default_filter_options();
   /// Empty: estimation::builtin_filters(), SVSF / ASVSF with `pinv: covariance` (the covariance-weighted
@@ -95,16 +95,6 @@ struct OfflineOptions {
 
   /// The front-end defaults of offline and live runs on rendered worlds (bounded map; see .cpp).
   static vision::StereoFrontendOptions default_frontend_options();
-  /// The pipeline defaults of offline runs: SlamPipelineOptions' except map-point culling off
-  /// (archive_min_observations = 0). Culling bounds the archive of a deployment that runs for hours;
-  /// an offline run is bounded anyway, and culling costs accuracy: a culled landmark whose track comes
-  /// back starts again from one observation instead of being reactivated. office_loop, two laps:
-  /// ASVSF position RMSE 0.369 m with culling, 0.085 m without (EKF 0.065 / 0.060 m).
-  static estimation::SlamPipelineOptions default_pipeline_options() {
-    estimation::SlamPipelineOptions p;
-    p.archive_min_observations = 0;
-    return p;
-  }
   static estimation::FilterOptions default_filter_options() {
     estimation::FilterOptions f;
     f.gate_known_ids = true;
