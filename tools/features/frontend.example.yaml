@@ -17,6 +17,7 @@ surf:                     # Bay et al. 2008 constants; see surf.hpp
   descriptor: bay          # bay (the paper's) | msurf (Agrawal 2008 / OpenSURF)
   subpixel_descriptor: false  # true: U-SURF Haar wavelets at exact sub-pixel positions and sizes
   interpolation_moves: 0   # re-centre the quadratic fit up to this many times (0 = drop, as the paper)
+  upsample: 1.0            # detect on the image enlarged this much (SurfOptions' default 1.5; 1 = off)
   threads: 1
 stereo:
   row_band_px: 1.5

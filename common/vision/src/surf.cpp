@@ -434,11 +434,6 @@ template <int N>
   // T(row, c) = S(row, c) − S(by, c) − (S(row, bx) − S(by, bx)) = Σ over [bx, c) × [by, row).
   const int bx = ax.i0[0];
   const std::uint32_t* base_row = ii.row(ay.i0[0]);
-  std::uint32_t cb0[kG], cb1[kG];
-  for (int jx = 0; jx < kG; ++jx) {
-    cb0[jx] = base_row[ax.i0[jx]];
-    cb1[jx] = base_row[ax.i1[jx]];
-  }
   // The Haar responses from the grid values (rows m, m+1, m+2: top, centre, bottom of the boxes).
   auto haar_from = [&](const auto& G) {
     for (int m = 0; m < N; ++m) {
@@ -482,6 +477,11 @@ template <int N>
     }
     haar_from(G);
     return;
+  }
+  std::uint32_t cb0[kG], cb1[kG];
+  for (int jx = 0; jx < kG; ++jx) {
+    cb0[jx] = base_row[ax.i0[jx]];
+    cb1[jx] = base_row[ax.i1[jx]];
   }
   std::array<double, kG * kG> G;
   for (int jy = 0; jy < kG; ++jy) {

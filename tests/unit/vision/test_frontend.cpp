@@ -126,6 +126,11 @@ TEST(StereoFrontend, ExampleConfigListsEveryKeyAtItsDefault) {
   EXPECT_EQ(o.surf.descriptor, d.surf.descriptor);
   EXPECT_EQ(o.surf.subpixel_descriptor, d.surf.subpixel_descriptor);
   EXPECT_EQ(o.surf.interpolation_moves, d.surf.interpolation_moves);
+  EXPECT_EQ(o.surf.upsample, d.surf.upsample);
+  // The front-end detects at the image's own size (its budget is for both images per frame), unlike
+  // SurfOptions' default 1.5.
+  EXPECT_EQ(d.surf.upsample, 1.0);
+  EXPECT_GT(SurfOptions{}.upsample, 1.0);
   EXPECT_EQ(o.stereo.row_band_px, d.stereo.row_band_px);
   EXPECT_EQ(o.stereo.patch_radius, d.stereo.patch_radius);
   EXPECT_EQ(o.stereo.require_refinement, d.stereo.require_refinement);

@@ -168,15 +168,22 @@ TEST(SurfFilters, ResponseMapEqualsPointwiseHessianAtEveryStep) {
   const cv::Mat im = random_image(97, 61, 4);
   IntegralImage ii;
   ASSERT_TRUE(ii.compute(im).ok());
+  // A map buffer reused from a larger image (as Surf reuses its workspace): only the border where the
+  // filter does not fit is zeroed, so a stale value left there would show as a difference.
+  IntegralImage big;
+  ASSERT_TRUE(big.compute(random_image(131, 90, 5)).ok());
   ThreadPool pool(3);
   for (int L : {3, 9, 15, 27, 51})
     for (int step : {1, 2, 3, 4}) {
-      ResponseMap m, mp;
+      ResponseMap m, mp, reused;
+      compute_response_map(big, 3, 1, reused);
       compute_response_map(ii, L, step, m);
       compute_response_map(ii, L, step, mp, &pool);
+      compute_response_map(ii, L, step, reused);
       ASSERT_EQ(m.cols, (97 - 1) / step + 1);
       ASSERT_EQ(m.rows, (61 - 1) / step + 1);
       ASSERT_EQ(m.det, mp.det) << "thread pool changed the result";
+      ASSERT_EQ(m.det, reused.det) << "a reused buffer kept stale values, L=" << L << " step=" << step;
       const int b = (L - 1) / 2;
       for (int r = 0; r < m.rows; ++r)
         for (int c = 0; c < m.cols; ++c) {
