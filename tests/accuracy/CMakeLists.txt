@@ -5,3 +5,7 @@ dvslam_gtest(test_estimation_accuracy
   LABELS accuracy TIMEOUT 600)
 # dvslam-sim is run by the test: build it first.
 add_dependencies(test_estimation_accuracy dvslam_sim_tool)
+dvslam_gtest(test_offline_accuracy
+  SOURCES test_offline_accuracy.cpp
+  LIBS dvslam::offline
+  LABELS accuracy TIMEOUT 600)

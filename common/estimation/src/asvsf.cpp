@@ -12,7 +12,7 @@ namespace {
 
 void AsvsfOptions::load(core::ConfigNode& n) {
   n.get("gamma", gamma, core::Range{0.0, 1.0, true});
-  n.get("psi_min", psi_min, core::Range{0.0, 1e12, false, true});
+  n.get("psi_min", psi_min, core::Range{0.0, 1e12});
   n.get("psi_max", psi_max, core::Range{0.0, 1e12, false, true});
   n.get("epsilon", epsilon, core::Range{0.0, 1.0, false, true});
   std::string p = to_string(pinv);
@@ -25,8 +25,8 @@ void AsvsfOptions::load(core::ConfigNode& n) {
 
 void AsvsfOptions::validate() const {
   if (!(gamma >= 0.0 && gamma < 1.0)) fail("gamma", "must be in [0, 1)");
-  if (!(psi_min > 0.0)) fail("psi_min", "must be > 0");
-  if (!(psi_max >= psi_min) || !std::isfinite(psi_max)) fail("psi_max", "must be finite and >= psi_min");
+  if (!(psi_min >= 0.0)) fail("psi_min", "must be >= 0");
+  if (!(psi_max > 0.0 && psi_max >= psi_min) || !std::isfinite(psi_max)) fail("psi_max", "must be finite, > 0 and >= psi_min");
   if (!(epsilon > 0.0)) fail("epsilon", "must be > 0");
   if (!(reacquire_after_s >= 0.0)) fail("reacquire_after_s", "must be >= 0");
 }

@@ -44,10 +44,14 @@ AdaptiveGain asvsf_gain(const VecX6& e, const VecX6& a, const MatX6& HPHt, const
   VecX6 a_floor = a.cwiseMax(opt.epsilon);
   // Ψ = (Ā⁻¹ H P Hᵀ S⁻¹)⁻¹ = S (H P Hᵀ)⁺ Ā  (§5.3, eq. 26 of the paper).
   out.Psi = S * pseudo_inverse(HPHt) * a_floor.asDiagonal();
+  // The clamp (the paper's guard) bounds the layer widths: the positive diagonal entries. Ψ is a full,
+  // non-symmetric matrix, and with correlated measurement axes (a stereo point's x/y/z) its diagonal is
+  // negative in most updates: such an entry is no width and is left as it is. Rewriting it (to +ψ_min,
+  // or to −ψ_max) gives another Ψ, and inside the layer Ā Ψ⁻¹ is then no longer H P Hᵀ S⁻¹.
   for (int i = 0; i < m; ++i) {
     double& p = out.Psi(i, i);
     if (!std::isfinite(p)) p = opt.psi_max;
-    p = std::clamp(p, opt.psi_min, opt.psi_max);
+    if (p > 0.0) p = std::clamp(p, opt.psi_min, opt.psi_max);
   }
   for (int i = 0; i < m; ++i)
     for (int j = 0; j < m; ++j)

@@ -182,6 +182,49 @@ TEST(CovarianceFilters, ZeroInnovationChangesNothing) {
   }
 }
 
+TEST(CovarianceFilters, AsvsfWithTheCovariancePseudoInverseIsTheEkfInsideTheLayer) {
+  // §5.3 with H⁺_P = P Hᵀ (H P Hᵀ)⁻¹: inside the boundary layer (every |w_i| ≤ 1) the ASVSF's
+  // correction and gain are the EKF's, also when Ψ has negative diagonal entries. The covariances are
+  // those of an update of office_loop (stereo point, metres, uncertain along the viewing ray: x/y/z
+  // correlated); ASVSF and EKF from the same state, one update. The preconditions (a negative Ψ_ii, no
+  // saturation) are checked on the filter's own innovation.
+  auto model = std::make_shared<StereoPointModel>();
+  auto node = core::ConfigNode::from_string("pinv: covariance\ngamma: 0\n");
+  MatX6 P_m(3, 3), R(3, 3);
+  P_m << 0.004346, -0.002934, 0.000947, -0.002934, 0.001991, -0.0006386, 0.000947, -0.0006386, 0.0002126;
+  R << 0.004822, -0.003135, 0.001088, -0.003135, 0.002043, -0.0007074, 0.001088, -0.0007074, 0.0002532;
+  const Eigen::Vector3d point(2.5, -1.6, 0.5), e(-0.005726, 0.003405, -0.001124);
+  auto ekf = make_filter("ekf", model);
+  auto asvsf = make_filter("asvsf", model, {}, &node);
+  for (auto* f : {ekf.get(), asvsf.get()}) {
+    f->initialize(core::Pose2(), Eigen::Vector3d(2e-7, 1e-7, 1e-8).asDiagonal());
+    Observation o;
+    o.landmark_id = 1;
+    o.z = point;
+    o.R = P_m;
+    f->update({o});
+  }
+  Observation o;
+  o.landmark_id = 1;
+  o.z = point + e;
+  o.R = R;
+  const auto inn = asvsf->innovation(o, 1);
+  ASSERT_TRUE(inn);
+  const AdaptiveGain g = asvsf_gain(inn->e, inn->e.cwiseAbs(), inn->S - R, inn->S, {});
+  ASSERT_LT(g.Psi.diagonal().minCoeff(), 0.0);
+  ASSERT_LT(g.w.cwiseAbs().maxCoeff(), 1.0);
+  const auto before = ekf->snapshot();
+  ASSERT_EQ(ekf->update({o}).updates, 1);
+  ASSERT_EQ(asvsf->update({o}).updates, 1);
+  const auto a = ekf->snapshot(), b = asvsf->snapshot();
+  const double moved = (a.mean - before.mean).norm(), shrunk = (before.dense - a.dense).norm();
+  EXPECT_GT(moved, 1e-3);
+  EXPECT_LT((b.mean - a.mean).norm(), 1e-8 * moved);
+  EXPECT_LT((b.dense - a.dense).norm(), 1e-8 * shrunk);
+  std::printf("ASVSF vs EKF after one update: mean %.3g m (EKF moved %.3g m), covariance %.3g (EKF changed it by %.3g)\n",
+              (b.mean - a.mean).norm(), moved, (b.dense - a.dense).norm(), shrunk);
+}
+
 TEST(CovarianceFilters, TinyInnovationComponentsStayFinite) {
   auto model = std::make_shared<StereoPointModel>();
   for (const std::string kind : {"svsf", "asvsf"}) {

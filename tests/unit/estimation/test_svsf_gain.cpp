@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -77,6 +79,38 @@ TEST(AsvsfGain, ReducesToTheKalmanGainInsideTheLayer) {
   EXPECT_LT((g.G * e - g.correction).norm(), 1e-14);
 }
 
+TEST(AsvsfGain, NegativeDiagonalOfPsiIsKeptSoTheGainIsTheKalmanGainInsideTheLayer) {
+  // An update of office_loop (stereo point, metres): H P Hᵀ nearly rank 1 (the pose's uncertainty seen
+  // through correlated x/y/z), a millimetre innovation. Ψ = S (H P Hᵀ)⁻¹ Ā then has a negative diagonal
+  // entry; inside the layer the correction must still be the EKF's, H P Hᵀ S⁻¹ e.
+  MatX6 HPH(3, 3), R(3, 3);
+  HPH << 0.004346, -0.002934, 0.000947, -0.002934, 0.001991, -0.0006386, 0.000947, -0.0006386, 0.0002126;
+  R << 0.004822, -0.003135, 0.001088, -0.003135, 0.002043, -0.0007074, 0.001088, -0.0007074, 0.0002532;
+  const MatX6 S = HPH + R;
+  const VecX6 e = v3(-0.005726, 0.003405, -0.001124);
+  const VecX6 a = e.cwiseAbs();
+  const MatX6 G_ekf = HPH * S.inverse();
+  const AdaptiveGain g = asvsf_gain(e, a, HPH, S, {});
+  // The case this test is about: a negative Ψ_ii, every |w_i| ≤ 1.
+  EXPECT_LT(g.Psi.diagonal().minCoeff(), 0.0);
+  EXPECT_LE(g.w.cwiseAbs().maxCoeff(), 1.0);
+  EXPECT_LT((g.G - G_ekf).norm(), 1e-9 * G_ekf.norm());
+  EXPECT_LT((g.correction - G_ekf * e).norm(), 1e-9 * (G_ekf * e).norm());
+  // A floor ψ_min and the bound ψ_max apply to the positive entries (widths) only: a negative entry is
+  // not rewritten, whatever its magnitude.
+  AdaptiveGainOptions bounds;
+  bounds.psi_min = 1e-3;
+  bounds.psi_max = 0.5 * std::abs(g.Psi.diagonal().minCoeff());
+  const AdaptiveGain gb = asvsf_gain(e, a, HPH, S, bounds);
+  for (int i = 0; i < 3; ++i) {
+    if (g.Psi(i, i) < 0.0) {
+      EXPECT_EQ(gb.Psi(i, i), g.Psi(i, i)) << i;
+    } else {
+      EXPECT_EQ(gb.Psi(i, i), std::clamp(g.Psi(i, i), bounds.psi_min, bounds.psi_max)) << i;
+    }
+  }
+}
+
 TEST(AsvsfGain, PsiClampAndGuards) {
   AdaptiveGainOptions opt;
   opt.psi_min = 0.01;
@@ -92,7 +126,8 @@ TEST(AsvsfGain, PsiClampAndGuards) {
   EXPECT_DOUBLE_EQ(g.Psi(0, 0), 30.0);
   EXPECT_TRUE(g.g.allFinite() && g.G.allFinite() && g.correction.allFinite() && g.Psi_inv.allFinite());
   EXPECT_NEAR(g.correction(0), 0.5 * 0.5 / 30.0, 1e-12);  // a sat(e/ψ_max)
-  // Large H P Hᵀ relative to R with a tiny Ā ⇒ Ψ below ψ_min ⇒ clamped up.
+  // Large H P Hᵀ relative to R with a tiny Ā ⇒ Ψ below ψ_min ⇒ clamped up (no floor by default).
+  EXPECT_EQ(AdaptiveGainOptions{}.psi_min, 0.0);
   HPH = v3(10, 10, 10).asDiagonal();
   S = HPH + MatX6(v3(1e-6, 1e-6, 1e-6).asDiagonal());
   g = asvsf_gain(v3(1e-6, 1e-6, 1e-6), v3(1e-6, 1e-6, 1e-6), HPH, S, opt);
