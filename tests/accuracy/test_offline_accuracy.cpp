@@ -25,9 +25,13 @@ TEST(OfflineAccuracy, TwoLapsOfTheDefaultWorldEkfAndAsvsfWithinBound) {
   EXPECT_GT(res->frontend.size(), 1500u);  // two laps of office_loop at 10 Hz
   EXPECT_EQ(res->place_matches, 0u);
   for (const auto& f : res->filters) {
-    std::printf("[offline] %s: position RMSE %.4f m, ATE %.4f m, final error %.4f m, %zu frames, %zu landmarks\n",
+    const auto& c = f.counters;
+    std::printf("[offline] %s: position RMSE %.4f m, ATE %.4f m, final error %.4f m, mean NEES %.1f, %zu frames, "
+                "%zu landmarks (archived %llu, reactivated %llu, merged %llu, culled %llu)\n",
                 f.filter.c_str(), f.metrics.rmse_position, f.metrics.ate_position_rmse,
-                f.errors.epos.empty() ? -1.0 : f.errors.epos.back(), f.frames.size(), f.final_map.size());
+                f.errors.epos.empty() ? -1.0 : f.errors.epos.back(), f.metrics.mean_nees, f.frames.size(), f.final_map.size(),
+                static_cast<unsigned long long>(c.archived), static_cast<unsigned long long>(c.reactivated),
+                static_cast<unsigned long long>(c.merged), static_cast<unsigned long long>(c.culled));
     EXPECT_EQ(f.frames.size(), res->frontend.size()) << f.filter;
     EXPECT_LE(f.metrics.rmse_position, 0.15) << f.filter;
   }
