@@ -450,6 +450,13 @@ TEST(FilterFactory, KindsOptionsAndErrors) {
   AsvsfOptions ao;
   ao.psi_max = 0.0;
   EXPECT_THROW(ao.validate(), core::ConfigError);
+  // psi_min = 0 (no floor, the default) is valid; a negative floor or a bound below it is not.
+  auto no_floor = core::ConfigNode::from_string("psi_min: 0\npsi_max: 30\n");
+  EXPECT_EQ(dynamic_cast<AsvsfSlam&>(*make_filter("asvsf", model, {}, &no_floor)).asvsf_options().psi_min, 0.0);
+  for (const char* text : {"psi_min: -1e-3\n", "psi_min: 2\npsi_max: 1\n"}) {
+    auto node_bad = core::ConfigNode::from_string(text);
+    EXPECT_THROW(make_filter("asvsf", model, {}, &node_bad), core::ConfigError) << text;
+  }
   auto common = core::ConfigNode::from_string("gate_known_ids: true\nmotion:\n  exact_arc: true\n");
   FilterOptions fo;
   load_filter_options(common, fo);

@@ -41,8 +41,9 @@ struct AdaptiveGainOptions {
   double psi_max{30.0};   ///< bound of the positive Ψ_ii: the paper's limit "30"
   double epsilon{1e-9};   ///< floor of Ā's diagonal and the |e_i| below which g_i takes its limit
 };
-/// Ψ = (Ā⁻¹ H P Hᵀ S⁻¹)⁻¹ = S (H P Hᵀ)⁺ Ā with Ā = diag(max(a, ε)); the positive Ψ_ii
-/// clamped to [ψ_min, ψ_max] (negative ones kept: no widths, see asvsf_gain()); w = Ψ⁺ e; g_i = a_i sat(w_i)/e_i, or a_i (Ψ⁺)_ii where |e_i| < ε; G as above.
+/// Ψ = (Ā⁻¹ H P Hᵀ S⁻¹)⁻¹ = S (H P Hᵀ)⁺ Ā with Ā = diag(max(a, ε)); the positive Ψ_ii (the layer
+/// widths) clamped to [ψ_min, ψ_max], negative ones kept (correlated axes; see AsvsfOptions::psi_min);
+/// w = Ψ⁺ e; g_i = a_i sat(w_i)/e_i, or a_i (Ψ⁺)_ii where |e_i| < ε; G as above.
 AdaptiveGain asvsf_gain(const VecX6& e, const VecX6& a, const MatX6& HPHt, const MatX6& S, const AdaptiveGainOptions& opt);
 
 }  // namespace dvslam::estimation
