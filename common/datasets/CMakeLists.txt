@@ -6,6 +6,7 @@ dvslam_library(datasets
     src/tum.cpp
     src/euroc.cpp
     src/kitti.cpp
+    src/kitti_raw.cpp
     src/odometry_csv.cpp
   PUBLIC dvslam::core Eigen3::Eigen opencv_core
   PRIVATE opencv_imgcodecs opencv_imgproc yaml-cpp)

@@ -9,6 +9,7 @@ dvslam_library(estimation
     src/seif.cpp
     src/slam_pipeline.cpp
     src/odometry_integrator.cpp
+    src/visual_motion.cpp
     src/slam_state.cpp
     src/covariance_filter.cpp
     src/data_association.cpp

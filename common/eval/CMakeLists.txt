@@ -5,5 +5,6 @@ dvslam_library(eval
     src/report.cpp
     src/plot.cpp
     src/figures.cpp
+    src/trajectory_metrics.cpp
   PUBLIC dvslam::core dvslam::estimation nlohmann_json::nlohmann_json opencv_core opencv_imgproc
   PRIVATE opencv_imgcodecs)

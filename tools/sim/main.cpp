@@ -27,13 +27,23 @@ int main(int argc, char** argv) {
   app.add_option("--from", opt.from_dir, "run on an exported folder instead of generating the scenario");
   app.add_option("--dataset", opt.dataset, "real data: mrclam:PATH (e.g. mrclam:../shared/data/mrclam/MRCLAM_Dataset6)");
   app.add_option("--robot", opt.robots, "MRCLAM robot(s) 1..5 (comma-separated, or 'all')")->delimiter(',');
-  app.add_option("--config", opt.config, "YAML: scenario:, filter:, ekf:, svsf:, asvsf:, ..., mrclam:, frontend:, pipeline: sections");
+  app.add_option("--config", opt.config, "YAML: scenario:, filter:, ekf:, svsf:, asvsf:, ..., mrclam:, frontend:, pipeline:, oxts: sections");
   app.add_option("--association", opt.association, "oracle (true ids) | nn (ids removed: Mahalanobis nearest neighbour)")
       ->check(CLI::IsMember({"oracle", "nn"}));
   app.add_option("--world", opt.world,
                  "offline visual SLAM on a rendered world (built-in name, e.g. office_loop, or a YAML file): renderer -> "
                  "stereo front-end -> SlamPipeline per filter");
-  app.add_option("--sequence", opt.sequence, "offline visual SLAM on a sequence rendered by 'dvslam-world render --format euroc'");
+  app.add_option("--sequence", opt.sequence,
+                 "offline visual SLAM on a sequence: kitti:DIR (a KITTI odometry or raw folder) or a folder rendered by "
+                 "'dvslam-world render --format euroc'");
+  app.add_option("--odometry", opt.odometry,
+                 "--world/--sequence motion source: wheel (the world's / odometry.csv), oxts (KITTI raw GPS/INS speed and yaw "
+                 "rate as wheel odometry), visual (none: the frames' visual motion), none (constant velocity); default wheel, "
+                 "visual for kitti:")
+      ->check(CLI::IsMember({"wheel", "oxts", "visual", "none"}));
+  app.add_option("--odometry-dropout", opt.odometry_dropouts,
+                 "A:B (s): withhold the wheel odometry in [A, B) (repeatable); with pipeline: {visual_fallback: true} the "
+                 "visual motion bridges it");
   app.add_option("--laps", opt.laps, "--world: laps of the trajectory (0: the world's)")->check(CLI::Range(0, 1000));
   app.add_flag("--mono", opt.mono, "--world/--sequence: monocular (left image, inverse-depth landmarks, pixel observations)");
   app.add_option("--seconds", opt.seconds, "--world/--sequence: process only the first S seconds (0: all)")->check(CLI::NonNegativeNumber);
@@ -48,6 +58,8 @@ int main(int argc, char** argv) {
       "  dvslam-sim --dataset mrclam:../shared/data/mrclam/MRCLAM_Dataset6 --robot all --out out/sim/mrclam\n"
       "  dvslam-sim --world office_loop --filter ekf,asvsf --laps 2 --out out/sim/world\n"
       "  dvslam-sim --world office_loop --filter ekf --mono --out out/sim/world-mono\n"
+      "  dvslam-sim --sequence kitti:../shared/data/kitti_odometry_06_first51 --filter all --out out/sim/kitti06\n"
+      "  dvslam-sim --sequence kitti:../shared/data/kitti_raw_0005_stereo --odometry oxts --filter ekf --out out/sim/kitti0005\n"
       "  dvslam-world render --world office_loop --seconds 30 --out /tmp/seq && dvslam-sim --sequence /tmp/seq --filter ekf --out out/sim/seq\n"
       "  dvslam-sim --scenario paper --config tools/sim/configs/pinv_covariance.yaml --out out/sim/pinv-cov");
   try {

@@ -12,6 +12,7 @@
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/log.hpp"
 #include "dvslam/core/stats.hpp"
+#include "dvslam/datasets/kitti_raw.hpp"
 #include "dvslam/datasets/mrclam_sequence.hpp"
 #include "dvslam/estimation/filter_factory.hpp"
 #include "dvslam/estimation/measurement_models.hpp"
@@ -38,6 +39,7 @@ struct Config {
   // --world / --sequence
   vision::StereoFrontendOptions frontend = offline::OfflineOptions::default_frontend_options();
   estimation::SlamPipelineOptions pipeline;
+  datasets::OxtsOdometryOptions oxts;  ///< --odometry oxts: the wheel-odometry errors added to OXTS
   /// --world / --sequence: known ids (track ids) are gated unless `filter: gate_known_ids` says otherwise
   /// (front-end tracks carry wrong associations; one 20-px outlier drags an ungated EKF).
   bool world_gate_known_ids{true};
@@ -101,6 +103,10 @@ Config load_config(const SimAppOptions& opt, const FilterRegistry& reg) {
   if (c.root.has("pipeline")) {
     auto n = c.root.child("pipeline");
     c.pipeline.load(n);
+  }
+  if (c.root.has("oxts")) {
+    auto n = c.root.child("oxts");
+    c.oxts.load(n);
   }
   // Read every filter section once (validation; also marks the keys as used).
   auto model = std::make_shared<estimation::StereoPointModel>();
@@ -303,7 +309,25 @@ int run_mrclam(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg)
 int run_world(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg) {
   offline::OfflineOptions o;
   o.world = opt.world.empty() ? sim::World::default_name() : opt.world;
-  o.sequence = opt.sequence;
+  if (opt.sequence.rfind("kitti:", 0) == 0) o.kitti = opt.sequence.substr(6);
+  else o.sequence = opt.sequence;
+  if (o.kitti.empty() && opt.sequence.rfind("kitti", 0) == 0 && opt.sequence.find(':') == std::string::npos && !fs::exists(opt.sequence))
+    throw std::invalid_argument("--sequence: write kitti:DIR for a KITTI folder");
+  o.odometry_source = opt.odometry;
+  for (const auto& d : opt.odometry_dropouts) {
+    const auto colon = d.find(':');
+    double a = 0, b = 0;
+    try {
+      if (colon == std::string::npos) throw std::invalid_argument(d);
+      a = std::stod(d.substr(0, colon));
+      b = std::stod(d.substr(colon + 1));
+    } catch (const std::exception&) {
+      throw std::invalid_argument("--odometry-dropout: expected A:B in seconds, got '" + d + "'");
+    }
+    if (!(b > a)) throw std::invalid_argument("--odometry-dropout: B must exceed A in '" + d + "'");
+    o.odometry_dropouts.emplace_back(a, b);
+  }
+  o.oxts = cfg.oxts;
   o.laps = opt.laps;
   if (opt.no_moving_objects) o.moving_objects = false;
   o.mono = opt.mono;
@@ -362,6 +386,8 @@ int run_sim_app(const SimAppOptions& opt) {
   if (!opt.world.empty() || !opt.sequence.empty()) return run_world(opt, cfg, reg);
   if (opt.mono || opt.laps || opt.seconds > 0 || opt.no_moving_objects)
     throw std::invalid_argument("--mono, --laps, --seconds and --no-moving-objects need --world or --sequence");
+  if (!opt.odometry.empty() || !opt.odometry_dropouts.empty())
+    throw std::invalid_argument("--odometry and --odometry-dropout need --world or --sequence");
   if (!opt.export_dir.empty()) return run_export(opt, cfg);
   if (!opt.dataset.empty()) {
     if (opt.dataset.rfind("mrclam:", 0) != 0) throw std::invalid_argument("--dataset must be mrclam:PATH, got '" + opt.dataset + "'");

@@ -21,7 +21,9 @@ struct SimAppOptions {
   std::string log_level{"info"};
   // Offline visual SLAM (dvslam::offline): a rendered world or a rendered EuRoC-layout sequence.
   std::string world;     ///< built-in name or YAML path
-  std::string sequence;  ///< folder written by `dvslam-world render --format euroc`
+  std::string sequence;  ///< folder written by `dvslam-world render --format euroc`, or kitti:DIR
+  std::string odometry;  ///< wheel | oxts | visual | none (empty: wheel for worlds, visual for KITTI)
+  std::vector<std::string> odometry_dropouts;  ///< "A:B" (s): wheel odometry withheld in [A, B)
   int laps{0};           ///< 0: the world's
   bool mono{false};
   double seconds{0};     ///< 0: everything

@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "dvslam/datasets/kitti_raw.hpp"
 #include "text_io.hpp"
 
 namespace fs = std::filesystem;
@@ -227,48 +228,129 @@ std::map<int, std::string> list_frames(const fs::path& dir) {
 }
 }  // namespace
 
+namespace {
+/// The stereo image folders of a sequence: odometry (image_0 + image_1, or the colour image_2 +
+/// image_3) or raw (image_00/data + image_01/data, or image_02/data + image_03/data).
+struct ImageFolders {
+  std::string left, right, layout;
+};
+std::optional<ImageFolders> find_image_folders(const fs::path& d) {
+  std::error_code ec;
+  for (const auto& [l, r] : {std::pair<const char*, const char*>{"image_0", "image_1"}, {"image_2", "image_3"}})
+    if (fs::is_directory(d / l, ec) && fs::is_directory(d / r, ec)) return ImageFolders{(d / l).string(), (d / r).string(), "odometry"};
+  for (const auto& [l, r] : {std::pair<const char*, const char*>{"image_00", "image_01"}, {"image_02", "image_03"}})
+    if (fs::is_directory(d / l / "data", ec) && fs::is_directory(d / r / "data", ec))
+      return ImageFolders{(d / l / "data").string(), (d / r / "data").string(), "raw"};
+  return std::nullopt;
+}
+
+/// calib.txt (odometry form), else the raw layout's calib_cam_to_cam.txt (here or one folder up).
+core::Result<KittiCalib> read_sequence_calib(const fs::path& d, const KittiOptions& opt) {
+  std::error_code ec;
+  if (!opt.calib_path.empty()) {
+    if (opt.calib_path.find("cam_to_cam") == std::string::npos) return read_kitti_calib(opt.calib_path);
+  } else if (fs::is_regular_file(d / "calib.txt", ec)) {
+    return read_kitti_calib((d / "calib.txt").string());
+  }
+  std::string c2c = opt.calib_path;
+  if (c2c.empty())
+    for (const fs::path& dir : {d, d.parent_path()})
+      if (fs::is_regular_file(dir / "calib_cam_to_cam.txt", ec)) {
+        c2c = (dir / "calib_cam_to_cam.txt").string();
+        break;
+      }
+  if (c2c.empty()) return core::make_error("layout", d.string() + ": no calib.txt and no calib_cam_to_cam.txt");
+  auto cc = read_kitti_cam_to_cam(c2c);
+  if (!cc) return cc.error();
+  KittiCalib c;
+  c.P[0] = cc->P_rect_00;
+  c.P[1] = cc->P_rect_01;
+  c.P[2] = c.P[0];
+  c.P[3] = c.P[1];
+  c.num_P = 2;
+  c.camera.fx = c.P[0](0, 0);
+  c.camera.fy = c.P[0](1, 1);
+  c.camera.cx = c.P[0](0, 2);
+  c.camera.cy = c.P[0](1, 2);
+  c.camera.width = cc->width;
+  c.camera.height = cc->height;
+  c.baseline = -(c.P[1](0, 3) - c.P[0](0, 3)) / c.P[1](0, 0);
+  if (!(c.camera.fx > 0) || !(c.baseline > 0)) return core::make_error("calib", c2c + ": P_rect_00 / P_rect_01 give no positive focal length and baseline");
+  return c;
+}
+
+/// times.txt (seconds), else the raw layout's <left>/../timestamps.txt (dates), relative to its first line.
+core::Result<std::vector<core::TimeNs>> read_sequence_times(const fs::path& d, const ImageFolders& f, const KittiOptions& opt) {
+  std::error_code ec;
+  const std::string times = opt.times_path.empty() ? (d / "times.txt").string() : opt.times_path;
+  if (fs::is_regular_file(times, ec)) return read_kitti_times(times);
+  const fs::path raw = fs::path(f.left).parent_path() / "timestamps.txt";
+  if (f.layout == "raw" && fs::is_regular_file(raw, ec)) {
+    auto t = read_kitti_timestamps(raw.string());
+    if (!t) return t.error();
+    const core::TimeNs t0 = t->front();
+    for (auto& x : *t) x -= t0;
+    return t;
+  }
+  return std::vector<core::TimeNs>{};
+}
+
+std::string find_poses(const fs::path& d, const KittiOptions& opt) {
+  if (!opt.poses_path.empty()) return opt.poses_path;
+  std::error_code ec;
+  for (const char* name : {"poses.txt", "poses_cam0_from_oxts.txt"})
+    if (fs::is_regular_file(d / name, ec)) return (d / name).string();
+  const fs::path up = d.parent_path().parent_path() / "poses" / (d.filename().string() + ".txt");
+  if (fs::is_regular_file(up, ec)) return up.string();
+  return {};
+}
+}  // namespace
+
 core::Result<KittiSequence> KittiSequence::open(const std::string& dir, const KittiOptions& opt) {
   const fs::path d(dir);
   std::error_code ec;
   KittiSequence s;
   s.dir_ = dir;
-  for (const auto& [l, r] : {std::pair<const char*, const char*>{"image_0", "image_1"}, {"image_2", "image_3"}}) {
-    if (fs::is_directory(d / l, ec) && fs::is_directory(d / r, ec)) {
-      s.left_dir_ = (d / l).string();
-      s.right_dir_ = (d / r).string();
-      break;
-    }
-  }
-  if (s.left_dir_.empty()) return core::make_error("layout", dir + ": no image_0/ + image_1/ (or image_2/ + image_3/) folders");
+  const auto folders = find_image_folders(d);
+  if (!folders)
+    return core::make_error("layout", dir + ": no image_0/ + image_1/ (odometry) or image_00/data/ + image_01/data/ (raw) folders");
+  s.left_dir_ = folders->left;
+  s.right_dir_ = folders->right;
+  s.layout_ = folders->layout;
   const auto left = list_frames(s.left_dir_), right = list_frames(s.right_dir_);
-  for (const auto& [i, p] : left)
+  for (const auto& [i, p] : left) {
     if (right.count(i)) s.frames_.push_back(i);
-  if (s.frames_.empty()) return core::make_error("layout", dir + ": no stereo pair of %06d.png images");
-  auto calib = read_kitti_calib(opt.calib_path.empty() ? (d / "calib.txt").string() : opt.calib_path);
+    else s.missing_.push_back(i);
+  }
+  for (const auto& [i, p] : right)
+    if (!left.count(i)) s.missing_.push_back(i);
+  std::sort(s.missing_.begin(), s.missing_.end());
+  if (s.frames_.empty()) return core::make_error("layout", dir + ": no stereo pair of numbered .png images");
+  auto calib = read_sequence_calib(d, opt);
   if (!calib) return calib.error();
   s.calib_ = *calib;
+  auto img = load_gray_image(s.left_path(0));
+  if (!img) return img.error();
   if (s.calib_.camera.width == 0) {
-    auto img = load_gray_image(s.left_path(0));
-    if (!img) return img.error();
     s.calib_.camera.width = img->cols;
     s.calib_.camera.height = img->rows;
+  } else if (s.calib_.camera.width != img->cols || s.calib_.camera.height != img->rows) {
+    return core::make_error("calib", dir + ": the calibration is for " + std::to_string(s.calib_.camera.width) + "x" +
+                                         std::to_string(s.calib_.camera.height) + " images, " + s.left_path(0) + " is " +
+                                         std::to_string(img->cols) + "x" + std::to_string(img->rows));
   }
-  const std::string times = opt.times_path.empty() ? (d / "times.txt").string() : opt.times_path;
-  if (fs::is_regular_file(times, ec)) {
-    auto t = read_kitti_times(times);
-    if (!t) return t.error();
-    s.times_ = std::move(*t);
-    if (static_cast<std::size_t>(s.frames_.back()) >= s.times_.size())
-      return core::make_error("layout", times + ": " + std::to_string(s.times_.size()) + " time stamps, but frame " +
-                                            std::to_string(s.frames_.back()) + " exists");
-  }
-  std::string poses = opt.poses_path;
-  if (poses.empty()) {
-    if (fs::is_regular_file(d / "poses.txt", ec)) poses = (d / "poses.txt").string();
-    else if (fs::is_regular_file(d.parent_path().parent_path() / "poses" / (d.filename().string() + ".txt"), ec))
-      poses = (d.parent_path().parent_path() / "poses" / (d.filename().string() + ".txt")).string();
-  }
-  if (!poses.empty()) {
+  if (!(s.calib_.camera.cx > 0 && s.calib_.camera.cx < img->cols && s.calib_.camera.cy > 0 && s.calib_.camera.cy < img->rows))
+    return core::make_error("calib", dir + ": the principal point (" + std::to_string(s.calib_.camera.cx) + ", " +
+                                         std::to_string(s.calib_.camera.cy) + ") lies outside the " + std::to_string(img->cols) +
+                                         "x" + std::to_string(img->rows) + " images: calibration of another camera?");
+  auto t = read_sequence_times(d, *folders, opt);
+  if (!t) return t.error();
+  s.times_ = std::move(*t);
+  const std::size_t last = static_cast<std::size_t>(std::max(s.frames_.back(), s.missing_.empty() ? 0 : s.missing_.back()));
+  if (!s.times_.empty() && last >= s.times_.size())
+    return core::make_error("layout", dir + ": " + std::to_string(s.times_.size()) + " time stamps, but frame " + std::to_string(last) +
+                                          " exists");
+  if (const std::string poses = find_poses(d, opt); !poses.empty()) {
     auto p = read_kitti_poses(poses);
     if (!p) return p.error();
     s.poses_ = std::move(*p);
@@ -276,6 +358,22 @@ core::Result<KittiSequence> KittiSequence::open(const std::string& dir, const Ki
       return core::make_error("layout", poses + ": " + std::to_string(s.poses_.size()) + " poses, but frame " +
                                             std::to_string(s.frames_.back()) + " exists");
   }
+  if (fs::is_directory(d / "oxts" / "data", ec)) {
+    const core::TimeNs t0 = 0;  // oxts stamps on the images' clock: relative to image 0's raw stamp
+    const fs::path raw_left = fs::path(s.left_dir_).parent_path() / "timestamps.txt";
+    core::TimeNs image0 = t0;
+    if (fs::is_regular_file(raw_left, ec)) {
+      auto rt = read_kitti_timestamps(raw_left.string());
+      if (!rt) return rt.error();
+      image0 = rt->front();
+    }
+    auto o = read_kitti_oxts((d / "oxts").string(), image0);
+    if (!o) return o.error();
+    s.oxts_ = std::move(*o);
+  }
+  auto imu = read_kitti_imu_to_cam(dir);
+  if (!imu) return imu.error();
+  s.T_C0_imu_ = *imu;
   if (fs::is_regular_file(d / "odometry.csv", ec)) {
     auto o = read_odometry_csv((d / "odometry.csv").string());
     if (!o) return o.error();
@@ -296,13 +394,13 @@ core::TimeNs KittiSequence::time(std::size_t i) const {
 
 std::string KittiSequence::left_path(std::size_t i) const {
   char name[32];
-  std::snprintf(name, sizeof name, "%06d.png", frames_[i]);
+  std::snprintf(name, sizeof name, layout_ == "raw" ? "%010d.png" : "%06d.png", frames_[i]);
   return (fs::path(left_dir_) / name).string();
 }
 
 std::string KittiSequence::right_path(std::size_t i) const {
   char name[32];
-  std::snprintf(name, sizeof name, "%06d.png", frames_[i]);
+  std::snprintf(name, sizeof name, layout_ == "raw" ? "%010d.png" : "%06d.png", frames_[i]);
   return (fs::path(right_dir_) / name).string();
 }
 

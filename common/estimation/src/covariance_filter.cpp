@@ -44,11 +44,11 @@ const MeasurementModel* CovarianceSlamFilter::model_for(LandmarkKind kind) const
 
 void CovarianceSlamFilter::predict(const Control& u) {
   // §2/§5.1: the mean goes through the non-linear model, F_r only propagates P.
-  if (!(u.dt > 0.0) || !std::isfinite(u.dt) || !std::isfinite(u.v) || !std::isfinite(u.w) || !u.M.allFinite()) return;
+  if (!(u.dt > 0.0) || !std::isfinite(u.dt) || !std::isfinite(u.v) || !std::isfinite(u.w) || !std::isfinite(u.vy) || !(u.var_vy >= 0.0) || !u.M.allFinite()) return;
   Eigen::Matrix3d F_r;
   Eigen::Matrix<double, 3, 2> F_u;
   const core::Pose2 r_new = motion_.predict(state_.pose(), u, &F_r, &F_u);
-  state_.apply_motion(r_new, F_r, motion_.process_noise(F_u, u.M));
+  state_.apply_motion(r_new, F_r, motion_.process_noise(F_u, u, state_.pose().theta));
   time_ += u.dt;
 }
 

@@ -49,11 +49,11 @@ void Eif::initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) {
 }
 
 void Eif::predict(const Control& u) {
-  if (!(u.dt > 0.0) || !std::isfinite(u.v) || !std::isfinite(u.w) || !u.M.allFinite()) return;
+  if (!(u.dt > 0.0) || !std::isfinite(u.v) || !std::isfinite(u.w) || !std::isfinite(u.vy) || !(u.var_vy >= 0.0) || !u.M.allFinite()) return;
   Eigen::Matrix3d F_r;
   Eigen::Matrix<double, 3, 2> F_u;
   const core::Pose2 r1 = motion_.predict(pose(), u, &F_r, &F_u);
-  const Eigen::Matrix3d Q = motion_.process_noise(F_u, u.M);
+  const Eigen::Matrix3d Q = motion_.process_noise(F_u, u, pose().theta);
   // §5.4 (PR table 12.2) in dense form: Φ = (I+Ψ)ᵀ Ω (I+Ψ) with I + Ψ = blockdiag(F_r⁻¹, I), i.e. only the
   // pose rows and columns change; Ω̄ = Φ − Φ F_xᵀ W F_x Φ with W = (Q⁻¹ + F_x Φ F_xᵀ)⁻¹.
   const Eigen::Matrix3d A = F_r.inverse();

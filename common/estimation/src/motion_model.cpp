@@ -8,6 +8,13 @@ core::Pose2 UnicycleModel::predict(const core::Pose2& r, const Control& u, Eigen
                                    Eigen::Matrix<double, 3, 2>* F_u) const {
   const double T = u.dt, v = u.v, w = u.w, th = r.theta;
   const double c = std::cos(th), s = std::sin(th);
+  if (u.vy != 0.0) {
+    // With a lateral velocity (visual motion): Euler form of the body velocity (v, vy).
+    const double vy = u.vy;
+    if (F_r) *F_r << 1, 0, -T * (v * s + vy * c), 0, 1, T * (v * c - vy * s), 0, 0, 1;
+    if (F_u) *F_u << T * c, 0, T * s, 0, 0, T;
+    return {r.x + T * (v * c - vy * s), r.y + T * (v * s + vy * c), th + T * w};
+  }
   if (!opt_.exact_arc || std::abs(w * T) < 1e-9) {
     // Euler form (§2): also the limit of the arc form for ω → 0.
     if (F_r) *F_r << 1, 0, -T * v * s, 0, 1, T * v * c, 0, 0, 1;
@@ -32,6 +39,15 @@ Eigen::Matrix3d UnicycleModel::process_noise(const Eigen::Matrix<double, 3, 2>& 
   Q(0, 0) += opt_.q_floor_xy;
   Q(1, 1) += opt_.q_floor_xy;
   Q(2, 2) += opt_.q_floor_theta;
+  return Q;
+}
+
+Eigen::Matrix3d UnicycleModel::process_noise(const Eigen::Matrix<double, 3, 2>& F_u, const Control& u, double theta) const {
+  Eigen::Matrix3d Q = process_noise(F_u, u.M);
+  if (u.var_vy > 0.0) {
+    const Eigen::Vector3d F_vy(-u.dt * std::sin(theta), u.dt * std::cos(theta), 0.0);
+    Q += u.var_vy * F_vy * F_vy.transpose();
+  }
   return Q;
 }
 

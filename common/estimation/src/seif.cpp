@@ -154,11 +154,11 @@ class SeifCore final : public Seif::Impl {
 
   // ---- motion update (§5.4, PR table 12.2): O(A²) ----
   void predict(const Control& u) override {
-    if (!(u.dt > 0.0) || !std::isfinite(u.v) || !std::isfinite(u.w) || !u.M.allFinite()) return;
+    if (!(u.dt > 0.0) || !std::isfinite(u.v) || !std::isfinite(u.w) || !std::isfinite(u.vy) || !(u.var_vy >= 0.0) || !u.M.allFinite()) return;
     Eigen::Matrix3d F_r;
     Eigen::Matrix<double, 3, 2> F_u;
     const core::Pose2 r1 = motion_.predict(pose(), u, &F_r, &F_u);
-    const Eigen::Matrix3d Q = motion_.process_noise(F_u, u.M);
+    const Eigen::Matrix3d Q = motion_.process_noise(F_u, u, pose().theta);
     // f(μ_r) on the same branch of θ as μ_r (the wrap is applied to μ and ξ together below).
     Eigen::Vector3d f = r1.vector();
     f(2) = mu_r_(2) + core::wrap_angle(r1.theta - mu_r_(2));

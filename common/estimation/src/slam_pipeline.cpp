@@ -5,6 +5,8 @@
 #include <chrono>
 #include <cmath>
 #include <unordered_set>
+#include <cstdio>
+#include <cstdlib>
 
 #include "dvslam/estimation/covariance_filter.hpp"
 #include "dvslam/estimation/inverse_depth_model.hpp"
@@ -33,6 +35,7 @@ void SlamPipelineOptions::load(core::ConfigNode& n) {
   n.get("max_range_m", max_range_m, core::Range{0, 1e6, false, true});
   n.get("measurement_cov_scale", measurement_cov_scale, core::Range{0.01, 1e6});
   n.get("measurement_cov_floor", measurement_cov_floor, core::Range{0, 100});
+  n.get("tilt_sigma_rad", tilt_sigma_rad, core::Range{0, 0.5});
   std::string obs = observation == ObservationKind::kMonoPixel ? "mono_pixel" : "stereo_point";
   n.get("observation", obs, {"stereo_point", "mono_pixel"});
   observation = obs == "mono_pixel" ? ObservationKind::kMonoPixel : ObservationKind::kStereoPoint;
@@ -44,6 +47,15 @@ void SlamPipelineOptions::load(core::ConfigNode& n) {
   n.get("merge_chi2", merge_chi2, core::Range{0, 1e6});
   n.get("alias_unseen_frames", alias_unseen_frames, core::Range{1, 1e6});
   n.get("archive_min_observations", archive_min_observations, core::Range{0, 1e6});
+  std::string odo = odometry == OdometrySource::kVisual ? "visual" : odometry == OdometrySource::kNone ? "none" : "wheel";
+  n.get("odometry", odo, {"wheel", "visual", "none"});
+  odometry = odo == "visual" ? OdometrySource::kVisual : odo == "none" ? OdometrySource::kNone : OdometrySource::kWheel;
+  n.get("visual_fallback", visual_fallback);
+  auto v = n.child("visual");
+  visual.load(v);
+  n.get("constant_velocity_sigma_v", constant_velocity_sigma_v, core::Range{0, 100, true});
+  n.get("constant_velocity_sigma_w", constant_velocity_sigma_w, core::Range{0, 100, true});
+  n.get("visual_substeps", visual_substeps, core::Range{1, 1000});
 }
 
 SlamPipeline::SlamPipeline(std::unique_ptr<SlamFilter> filter, SlamPipelineOptions options)
@@ -61,6 +73,11 @@ void SlamPipeline::initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) 
   alias_seen_.clear();
   pending_.clear();
   last_frame_stamp_ns_ = kNoFrame;
+  prev_points_.clear();
+  used_tracks_.clear();
+  last_motion_ = core::Isometry3::Identity();
+  last_motion_dt_ = 0;
+  wheel_anchored_ = true;
 }
 
 void SlamPipeline::add_odometry(const core::Odometry& odom) {
@@ -74,6 +91,7 @@ void SlamPipeline::add_odometry(const core::Odometry& odom) {
   ++counters_.odometry;
   if (!odom_cursor_) {
     odom_cursor_ = s;  // anchors the odometry frame: no motion before the first sample
+    last_sample_ns_ = s.stamp_ns;
     last_M_ = s.M;
     return;
   }
@@ -97,6 +115,7 @@ void SlamPipeline::add_odometry(const core::Odometry& odom) {
 }
 
 bool SlamPipeline::ready(const core::FeatureFrame& f) const {
+  if (opt_.odometry != SlamPipelineOptions::OdometrySource::kWheel) return true;  // needs no odometry
   if (!odom_cursor_) return false;
   if (odom_cursor_->stamp_ns >= f.header.stamp_ns) return true;
   return !odom_.empty() && odom_.back().stamp_ns >= f.header.stamp_ns;
@@ -153,12 +172,17 @@ void SlamPipeline::predict_to(core::TimeNs t, bool extrapolate, bool& extrapolat
     odom_.pop_front();
     double v = 0, w = 0;
     const double T = segment_velocity(*odom_cursor_, b, v, w);
-    const bool gap = nominal_dt_ > 0 && T > 3.0 * nominal_dt_;
+    // The sample period is learned from real samples only: after a frame split the interval to the
+    // next sample is a fraction of it (10 Hz odometry at the camera rate learned 4 ms and then took
+    // every interval for a gap).
+    const double Ts = core::to_seconds(b.stamp_ns - last_sample_ns_);
+    const bool gap = nominal_dt_ > 0 && Ts > 3.0 * nominal_dt_;
     if (nominal_dt_ <= 0) {
-      nominal_dt_ = T;
-    } else if (T > 0.5 * nominal_dt_ && T < 1.5 * nominal_dt_) {
-      nominal_dt_ = 0.9 * nominal_dt_ + 0.1 * T;
+      nominal_dt_ = Ts;
+    } else if (Ts > 0.5 * nominal_dt_ && Ts < 1.5 * nominal_dt_) {
+      nominal_dt_ = 0.9 * nominal_dt_ + 0.1 * Ts;
     }
+    last_sample_ns_ = b.stamp_ns;
     if (gap) {
       // Lost samples or a restart from a checkpoint: only the dead-reckoned relative pose over the gap
       // is known, and a constant-curvature arc reproduces it only if the robot drove one (through a
@@ -260,6 +284,7 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
   });
   std::vector<Observation> out;
   loops = 0;
+  const bool track_visual = opt_.odometry != SlamPipelineOptions::OdometrySource::kWheel || opt_.visual_fallback;
   auto push = [&](const Cand& c) {
     Observation o;
     o.landmark_id = c.id;
@@ -269,9 +294,15 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
     } else {
       o.z = c.feat->point_B;
       o.R = c.feat->cov_B * opt_.measurement_cov_scale + Eigen::Matrix3d::Identity() * opt_.measurement_cov_floor;
+      if (opt_.tilt_sigma_rad > 0) {
+        const Eigen::Vector3d& q = c.feat->point_B;
+        const Eigen::Vector3d a(0, -q.z(), q.y()), b(q.z(), 0, -q.x());  // e_x × q, e_y × q
+        o.R += opt_.tilt_sigma_rad * opt_.tilt_sigma_rad * (a * a.transpose() + b * b.transpose());
+      }
     }
     out.push_back(o);
     loops += c.loop;
+    if (track_visual) used_tracks_.insert(c.feat->track_id);
   };
   // Archived landmarks come back into the filter only when they are observed: reactivating every
   // archived landmark a frame sees (also beyond max_observations) filled the window with landmarks
@@ -307,9 +338,19 @@ FrameResult SlamPipeline::process(const core::FeatureFrame& f, bool extrapolate)
   r.frame_index = f.frame_index;
   r.capture_wall_ns = f.capture_wall_ns;
   r.features_wall_ns = f.processed_wall_ns;
-  predict_to(f.header.stamp_ns, extrapolate, r.extrapolated);
-  if (r.extrapolated) ++counters_.extrapolated;
-  auto obs = observations(f, r.candidates, r.loop_observations);
+  std::vector<Observation> obs;
+  const bool wheel = opt_.odometry == SlamPipelineOptions::OdometrySource::kWheel;
+  if (wheel && (!opt_.visual_fallback || wheel_covers(f))) {
+    predict_to(f.header.stamp_ns, extrapolate, r.extrapolated);
+    if (r.extrapolated) ++counters_.extrapolated;
+    obs = observations(f, r.candidates, r.loop_observations);
+  } else {
+    // The observations first: the visual motion must not use the tracks they update with.
+    obs = observations(f, r.candidates, r.loop_observations);
+    if (wheel) ++counters_.visual_fallback;
+    predict_visual(f, r);
+    if (wheel) reanchor_wheel(f.header.stamp_ns);
+  }
   r.report = filter_->update(obs);
   if (opt_.observation == SlamPipelineOptions::ObservationKind::kMonoPixel && opt_.convert_inverse_depth) {
     // §4.2: inverse-depth landmarks that have become linear enough continue as XYZ points.
@@ -318,12 +359,162 @@ FrameResult SlamPipeline::process(const core::FeatureFrame& f, bool extrapolate)
     if (cf && idm) r.converted = convert_linear_landmarks(*cf, *idm);
   }
   manage_window(r.report);
+  if (!wheel || opt_.visual_fallback) remember_points(f);
   r.pose = filter_->pose();
   r.P_rr = filter_->pose_covariance();
   r.step_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
   last_frame_stamp_ns_ = f.header.stamp_ns;
   ++counters_.frames;
   return r;
+}
+
+void SlamPipeline::apply_control(double v, double w, double T, const Eigen::Matrix2d& M, int n, double vy, double var_vy) {
+  if (!(T > 0)) return;
+  n = std::max(1, n);
+  Control u;
+  u.v = v;
+  u.w = w;
+  u.vy = vy;
+  u.dt = T / n;
+  // Q of one step ∝ dt² M: n steps of dt/n with n·M give the covariance of one step over T.
+  u.M = M * static_cast<double>(n);
+  u.var_vy = var_vy * static_cast<double>(n);
+  for (int i = 0; i < n; ++i) filter_->predict(u);
+}
+
+void SlamPipeline::predict_visual(const core::FeatureFrame& f, FrameResult& r) {
+  r.motion = "none";
+  if (last_frame_stamp_ns_ == kNoFrame) return;  // the first frame: nothing to move from
+  const double T = core::to_seconds(f.header.stamp_ns - last_frame_stamp_ns_);
+  if (!(T > 0)) return;
+  if (opt_.odometry != SlamPipelineOptions::OdometrySource::kNone) {
+    std::vector<MotionPoint> pts;
+    pts.reserve(f.features.size());
+    for (const auto& feat : f.features) {
+      if (feat.track_id == 0 || feat.dynamic || used_tracks_.count(feat.track_id)) continue;
+      // A landmark's track (also one not updated in this frame, or marked before a restore) is the filter's.
+      const std::uint64_t id = landmark_of(feat.track_id);
+      if (filter_->has_landmark(id) || archive_.count(id)) continue;
+      const auto it = prev_points_.find(feat.track_id);
+      if (it == prev_points_.end()) continue;
+      MotionPoint m = it->second;
+      m.uv = Eigen::Vector2d(feat.u, feat.v);
+      m.disparity = feat.has_point ? feat.disparity : 0.0;
+      m.q = feat.point_B;
+      pts.push_back(m);
+    }
+    core::StereoRig rig;
+    rig.left.fx = f.fx;
+    rig.left.fy = f.fy;
+    rig.left.cx = f.cx;
+    rig.left.cy = f.cy;
+    rig.left.width = static_cast<int>(f.image_width);
+    rig.left.height = static_cast<int>(f.image_height);
+    rig.baseline = f.baseline;
+    rig.T_B_C = f.T_B_C;
+    // Initial guess: the last velocity over this interval.
+    core::Pose2 guess;
+    const int n = std::max(1, opt_.visual_substeps);
+    for (int i = 0; i < n; ++i) {
+      const double c = std::cos(guess.theta), sn = std::sin(guess.theta);
+      guess = {guess.x + T / n * (last_v_ * c - last_vy_ * sn), guess.y + T / n * (last_v_ * sn + last_vy_ * c),
+               guess.theta + T / n * last_w_};
+    }
+    auto m = estimate_visual_motion(pts, rig, core::to_isometry(guess), opt_.visual);
+    if (m) {
+      const core::Pose2 d = core::to_pose2(m->T_prev_curr);
+      if (std::getenv("DVSLAM_DEBUG_VO"))
+        std::fprintf(stderr, "VO %lld dx %.4f dy %.4f dth %.5f n %zu/%zu chi2 %.2f sx %.4f sth %.5f\n", (long long)f.header.stamp_ns, d.x, d.y, d.theta,
+                     m->inliers, m->correspondences, m->reduced_chi2, std::sqrt(m->planar_covariance(0, 0)), std::sqrt(m->planar_covariance(2, 2)));
+      // The constant body velocity (v, vy) and yaw rate ω that reach (Δx, Δy, Δθ) over T (SE(2)
+      // exponential: [Δx, Δy] = V(Δθ) [v, vy] T, V = [[sin θ, −(1 − cos θ)], [1 − cos θ, sin θ]] / θ),
+      // so that the prediction ends where the visual motion does, also when the robot frame's origin
+      // is not on the rear axle (KITTI: under the camera) and slides sideways in a turn.
+      const double th = d.theta;
+      double a = 1.0, b = 0.0;  // V = [[a, −b], [b, a]]
+      if (std::abs(th) > 1e-9) {
+        a = std::sin(th) / th;
+        b = (1.0 - std::cos(th)) / th;
+      }
+      const double det = a * a + b * b;
+      const double v = (a * d.x + b * d.y) / (det * T), vy = (-b * d.x + a * d.y) / (det * T), w = th / T;
+      const Eigen::Matrix3d& Pp = m->planar_covariance;
+      const Eigen::Matrix2d M = Eigen::Vector2d(Pp(0, 0) / (T * T), Pp(2, 2) / (T * T)).asDiagonal();
+      static const bool novy = std::getenv("VO_NOVY") != nullptr;
+      if (novy) apply_control(v, w, T, M, opt_.visual_substeps); else
+      apply_control(v, w, T, M, opt_.visual_substeps, vy, Pp(1, 1) / (T * T));
+      last_v_ = v;
+      last_vy_ = vy;
+      last_w_ = w;
+      last_M_ = M;
+      last_motion_ = m->T_prev_curr;
+      last_motion_dt_ = T;
+      ++counters_.visual_motion;
+      r.motion = "visual";
+      r.motion_points = m->inliers;
+      return;
+    }
+    ++counters_.visual_motion_failed;
+    if (std::getenv("DVSLAM_DEBUG_VO"))
+      std::fprintf(stderr, "VOFAIL %lld %s (%zu pairs)\n", (long long)f.header.stamp_ns, m.error().detail.c_str(), pts.size());
+  }
+  const Eigen::Matrix2d M = Eigen::Vector2d(opt_.constant_velocity_sigma_v * opt_.constant_velocity_sigma_v,
+                                            opt_.constant_velocity_sigma_w * opt_.constant_velocity_sigma_w)
+                                .asDiagonal();
+  apply_control(last_v_, last_w_, T, M, opt_.visual_substeps, last_vy_, M(0, 0));
+  ++counters_.constant_velocity;
+  r.motion = "constant_velocity";
+}
+
+bool SlamPipeline::wheel_covers(const core::FeatureFrame& f) const {
+  return wheel_anchored_ && ready(f) && !in_odometry_gap(f.header.stamp_ns);
+}
+
+void SlamPipeline::reanchor_wheel(core::TimeNs t) {
+  // The samples that bracket t (the last at or before it, the first after it), if no gap lies between.
+  std::optional<OdomSample> a;
+  while (!odom_.empty() && odom_.front().stamp_ns <= t) {
+    a = odom_.front();
+    odom_.pop_front();
+  }
+  if (!a && odom_cursor_ && wheel_anchored_ && odom_cursor_->stamp_ns <= t) a = odom_cursor_;
+  const double gap_s = 3.0 * (nominal_dt_ > 0 ? nominal_dt_ : 0.1);
+  if (a && !odom_.empty() && core::to_seconds(odom_.front().stamp_ns - a->stamp_ns) <= gap_s) {
+    const OdomSample& b = odom_.front();
+    const double s = static_cast<double>(t - a->stamp_ns) / static_cast<double>(b.stamp_ns - a->stamp_ns);
+    const core::Pose2 d = core::Pose2::between(a->pose, b.pose);
+    const core::Pose2 p = a->pose * core::Pose2(s * d.x, s * d.y, s * d.theta);
+    odom_cursor_ = OdomSample{t, p, b.M};
+    last_sample_ns_ = a->stamp_ns;
+    wheel_anchored_ = true;
+    return;
+  }
+  if (a && a->stamp_ns == t) {
+    odom_cursor_ = OdomSample{t, a->pose, a->M};
+    last_sample_ns_ = t;
+    wheel_anchored_ = true;
+    return;
+  }
+  // Not covered (yet): the next frames stay visual until the odometry brackets one of them.
+  if (odom_cursor_) odom_cursor_->stamp_ns = t;
+  wheel_anchored_ = false;
+}
+
+void SlamPipeline::remember_points(const core::FeatureFrame& f) {
+  prev_points_.clear();
+  std::unordered_set<std::uint64_t> in_frame;
+  in_frame.reserve(f.features.size());
+  for (const auto& feat : f.features) {
+    if (feat.track_id == 0) continue;
+    in_frame.insert(feat.track_id);
+    if (!feat.has_point || feat.dynamic || !feat.point_B.allFinite() || !feat.cov_B.allFinite()) continue;
+    MotionPoint m;
+    m.p = feat.point_B;
+    m.C = feat.cov_B * opt_.measurement_cov_scale + Eigen::Matrix3d::Identity() * opt_.measurement_cov_floor;
+    prev_points_[feat.track_id] = m;
+  }
+  // A track the front-end lost does not come back: forget its "used" mark.
+  for (auto it = used_tracks_.begin(); it != used_tracks_.end();) it = in_frame.count(*it) ? std::next(it) : used_tracks_.erase(it);
 }
 
 std::vector<FrameResult> SlamPipeline::add_frame(core::FeatureFrame frame, core::TimeNs now_ns) {
@@ -341,6 +532,14 @@ std::vector<FrameResult> SlamPipeline::poll(core::TimeNs now_ns) {
   if (!initialized_) return out;
   while (!frames_.empty()) {
     const auto& p = frames_.front();
+    if (opt_.visual_fallback && opt_.odometry == SlamPipelineOptions::OdometrySource::kWheel &&
+        ((!ready(p.frame) && now_ns - p.queued_ns >= opt_.max_odometry_wait_ns) ||
+         (ready(p.frame) && in_odometry_gap(p.frame.header.stamp_ns)))) {
+      // The wheel odometry does not cover it (dropped out, or a gap): the visual motion does.
+      out.push_back(process(p.frame, false));
+      frames_.pop_front();
+      continue;
+    }
     if (!ready(p.frame)) {
       const core::TimeNs waited = now_ns - p.queued_ns;
       if (waited < opt_.max_odometry_wait_ns || !odom_cursor_) break;
@@ -371,7 +570,7 @@ bool SlamPipeline::in_odometry_gap(core::TimeNs t) const {
   if (!odom_cursor_ || odom_cursor_->stamp_ns >= t) return false;
   double nominal = nominal_dt_;
   if (nominal <= 0) {  // not learned yet: the smallest interval queued
-    core::TimeNs prev = odom_cursor_->stamp_ns;
+    core::TimeNs prev = last_sample_ns_;
     for (const auto& s : odom_) {
       const double dt = core::to_seconds(s.stamp_ns - prev);
       if (dt > 0 && (nominal <= 0 || dt < nominal)) nominal = dt;
@@ -379,7 +578,7 @@ bool SlamPipeline::in_odometry_gap(core::TimeNs t) const {
     }
     if (nominal <= 0) return false;
   }
-  core::TimeNs before = odom_cursor_->stamp_ns;
+  core::TimeNs before = last_sample_ns_;
   for (const auto& s : odom_) {
     if (s.stamp_ns >= t) return core::to_seconds(s.stamp_ns - before) > 3.0 * nominal;
     before = s.stamp_ns;
@@ -390,8 +589,9 @@ bool SlamPipeline::in_odometry_gap(core::TimeNs t) const {
 std::vector<FrameResult> SlamPipeline::flush() {
   std::vector<FrameResult> out;
   if (!initialized_) return out;
+  const bool any_motion = opt_.odometry != SlamPipelineOptions::OdometrySource::kWheel || opt_.visual_fallback;
   while (!frames_.empty()) {
-    if (odom_cursor_) out.push_back(process(frames_.front().frame, true));
+    if (odom_cursor_ || any_motion) out.push_back(process(frames_.front().frame, true));
     frames_.pop_front();
   }
   return out;
@@ -565,6 +765,7 @@ void SlamPipeline::restore(const State& s) {
   odom_cursor_.reset();
   last_M_ = s.last_M;
   if (s.has_cursor) odom_cursor_ = OdomSample{s.cursor_stamp_ns, s.cursor_pose, last_M_};
+  last_sample_ns_ = s.has_cursor ? s.cursor_stamp_ns : 0;
   last_v_ = s.last_v;
   last_w_ = s.last_w;
   last_frame_stamp_ns_ = s.last_frame_stamp_ns;
@@ -577,6 +778,10 @@ void SlamPipeline::restore(const State& s) {
   last_seen_ = {s.last_seen.begin(), s.last_seen.end()};
   nominal_dt_ = s.nominal_dt;
   counters_.frames = s.frames;  // last_seen is measured in frames: the clock continues
+  // The visual motion restarts from the next two frames (constant velocity in between).
+  prev_points_.clear();
+  used_tracks_.clear();
+  wheel_anchored_ = true;
 }
 
 }  // namespace dvslam::estimation

@@ -16,6 +16,7 @@ void StereoFrontendOptions::load(core::ConfigNode& n) {
   auto rc = n.child("rectify");
   rectify.load(rc);
   n.get("keep_unmatched", keep_unmatched);
+  n.get("bootstrap_search_scale", bootstrap_search_scale, core::Range{1.0, 100.0});
   n.get("track", track);
   n.get("camera_id", camera_id);
 }
@@ -38,6 +39,46 @@ StereoFrontend::StereoFrontend(StereoFrontendOptions options, const StereoCalibr
 void StereoFrontend::reset() {
   tracker_.reset();
   frame_index_ = 0;
+  motion_.reset();
+  velocity_.reset();
+  last_stamp_.reset();
+}
+
+void StereoFrontend::track(core::FeatureFrame& frame, const core::Isometry3& T_prev_curr, bool bootstrap) {
+  TrackSearch search;
+  if (bootstrap) {
+    search.radius_scale = options_.bootstrap_search_scale;
+    search.any_motion = true;
+  }
+  const core::TimeNs stamp = frame.header.stamp_ns;
+  track_stats_ = tracker_.update(frame.features, T_prev_curr, [this](const TrackState& t) { return tracker_.predict(t); }, search);
+  motion_.reset();
+  if (track_stats_.ego_motion_refined && last_stamp_ && stamp > *last_stamp_) {
+    Motion m;
+    m.T_prev_curr = track_stats_.T_prev_curr;
+    m.dt_s = core::to_seconds(stamp - *last_stamp_);
+    m.inliers = track_stats_.ego_inliers;
+    m.rms_px = track_stats_.ego_rms_px;
+    motion_ = m;
+    velocity_ = m;
+  } else if (bootstrap || !track_stats_.ego_motion_refined) {
+    velocity_.reset();  // no motion to continue: the next predicted frame bootstraps again
+  }
+  last_stamp_ = stamp;
+}
+
+core::Result<core::FeatureFrame> StereoFrontend::process_predicted(const cv::Mat& left, const cv::Mat& right, core::TimeNs stamp_ns) {
+  core::Isometry3 T = core::Isometry3::Identity();
+  bool bootstrap = true;
+  if (velocity_ && last_stamp_ && stamp_ns > *last_stamp_ && velocity_->dt_s > 0) {
+    // Constant velocity: the last motion's twist over this interval.
+    const double s = core::to_seconds(stamp_ns - *last_stamp_) / velocity_->dt_s;
+    const Eigen::AngleAxisd aa(velocity_->T_prev_curr.linear());
+    T.linear() = Eigen::AngleAxisd(aa.angle() * s, aa.axis()).toRotationMatrix();
+    T.translation() = velocity_->T_prev_curr.translation() * s;
+    bootstrap = false;
+  }
+  return process_impl(left, right, stamp_ns, T, bootstrap);
 }
 
 namespace {
@@ -107,6 +148,12 @@ core::Result<core::FeatureFrame> StereoFrontend::process_mono(const cv::Mat& lef
 
 core::Result<core::FeatureFrame> StereoFrontend::process(const cv::Mat& left, const cv::Mat& right,
                                                          core::TimeNs stamp_ns, const core::Isometry3& T_prev_curr) {
+  return process_impl(left, right, stamp_ns, T_prev_curr, false);
+}
+
+core::Result<core::FeatureFrame> StereoFrontend::process_impl(const cv::Mat& left, const cv::Mat& right,
+                                                              core::TimeNs stamp_ns, const core::Isometry3& T_prev_curr,
+                                                              bool bootstrap) {
   timings_ = {};
   const auto t_start = std::chrono::steady_clock::now();
   if (!T_prev_curr.matrix().allFinite()) return core::make_error("bad_motion", "front-end: non-finite T_prev_curr");
@@ -161,7 +208,7 @@ core::Result<core::FeatureFrame> StereoFrontend::process(const cv::Mat& left, co
   timings_.stereo_ms = ms_since(t0);
 
   t0 = std::chrono::steady_clock::now();
-  if (options_.track) tracker_.update(frame.features, T_prev_curr);
+  if (options_.track) track(frame, T_prev_curr, bootstrap);
   timings_.tracking_ms = ms_since(t0);
   timings_.total_ms = ms_since(t_start);
   return frame;

@@ -139,6 +139,11 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
 
 TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Isometry3& T_prev_curr,
                            const Predictor& predict_fn) {
+  return update(features, T_prev_curr, predict_fn, TrackSearch{});
+}
+
+TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Isometry3& T_prev_curr,
+                           const Predictor& predict_fn, const TrackSearch& search) {
   TrackStats st;
   st.features = features.size();
   for (auto& t : tracks_) {
@@ -148,7 +153,9 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
     ++t.anchor_frames;
   }
   // Grid of the current features for the disc searches.
-  const double cell = std::max(8.0, std::max(options_.search_radius_px, options_.search_radius_ray_px));
+  const double radius_px = options_.search_radius_px * search.radius_scale;
+  const double radius_ray_px = options_.search_radius_ray_px * search.radius_scale;
+  const double cell = std::max(8.0, std::max(radius_px, radius_ray_px));
   auto key = [cell](double u, double v) {
     const auto cx = static_cast<std::int64_t>(std::floor(u / cell)),
                cy = static_cast<std::int64_t>(std::floor(v / cell));
@@ -170,7 +177,7 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
     const TrackState& t = tracks_[static_cast<std::size_t>(ti)];
     const auto pred = predict_fn(t);
     if (!pred || !pred->allFinite()) continue;
-    const double radius = t.has_point ? options_.search_radius_px : options_.search_radius_ray_px;
+    const double radius = t.has_point ? radius_px : radius_ray_px;
     float d1 = std::numeric_limits<float>::infinity(), d2 = d1;
     int best = -1;
     const auto cx0 = static_cast<std::int64_t>(std::floor((pred->x() - radius) / cell)),
@@ -244,9 +251,11 @@ TrackStats Tracker::update(std::vector<core::Feature>& features, const core::Iso
         const core::Isometry3 T_ref = rig_.T_B_C * r->T_cur_ref.inverse() * T_C_B;
         const core::Isometry3 dT = T_prev_curr.inverse() * T_ref;
         const double dang = Eigen::AngleAxisd(dT.linear()).angle();
-        if (dT.translation().norm() <= options_.ego_max_deviation_m && dang <= options_.ego_max_deviation_rad) {
+        if (search.any_motion ||
+            (dT.translation().norm() <= options_.ego_max_deviation_m && dang <= options_.ego_max_deviation_rad)) {
           st.ego_motion_refined = true;
           st.ego_inliers = r->inliers.size();
+          st.ego_rms_px = r->rms_px;
           st.T_prev_curr = T_ref;
           sigma_t = options_.refined_motion_sigma_m;
           sigma_r = options_.refined_motion_sigma_rad;

@@ -137,9 +137,16 @@ TEST(Kitti, CorruptFilesAreRejected) {
   cv::imwrite(dir + "/s/image_1/000000.png", cv::Mat(8, 8, CV_8UC1, cv::Scalar(1)));
   cv::imwrite(dir + "/s/image_0/000001.png", cv::Mat(8, 8, CV_8UC1, cv::Scalar(1)));
   cv::imwrite(dir + "/s/image_1/000001.png", cv::Mat(8, 8, CV_8UC1, cv::Scalar(1)));
+  // A calibration of another camera: its principal point lies outside these 8x8 images.
   std::ofstream(dir + "/s/calib.txt") << "fx=700 cx=600 cy=180 bf=300\n";
-  std::ofstream(dir + "/s/times.txt") << "0.0\n";
+  std::ofstream(dir + "/s/times.txt") << "0.0\n0.1\n";
   auto r = datasets::KittiSequence::open(dir + "/s");
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().kind, "calib");
+  EXPECT_NE(r.error().detail.find("outside the 8x8 images"), std::string::npos) << r.error().detail;
+  std::ofstream(dir + "/s/calib.txt") << "fx=700 cx=4 cy=4 bf=300\n";
+  std::ofstream(dir + "/s/times.txt") << "0.0\n";
+  r = datasets::KittiSequence::open(dir + "/s");
   ASSERT_FALSE(r);
   EXPECT_EQ(r.error().kind, "layout");
   std::ofstream(dir + "/s/times.txt") << "0.0\n0.1\n";

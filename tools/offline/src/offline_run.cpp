@@ -13,6 +13,7 @@
 #include <unordered_map>
 
 #include "dvslam/datasets/euroc.hpp"
+#include "dvslam/datasets/kitti.hpp"
 #include "dvslam/estimation/covariance_filter.hpp"
 #include "dvslam/estimation/filter_factory.hpp"
 #include "dvslam/estimation/inverse_depth_model.hpp"
@@ -45,6 +46,13 @@ struct Source {
   std::unique_ptr<sim::StereoRenderer> renderer;
   // Sequence runs.
   std::optional<datasets::EurocSequence> sequence;
+  // KITTI runs.
+  std::optional<datasets::KittiSequence> kitti;
+  std::vector<core::Isometry3> truth_W_B;  ///< per source frame (W = B at frame 0); empty without poses
+  std::string extrinsics;
+  bool has_truth{true};
+  /// The source frame index of each stamp.
+  std::vector<std::size_t> index;
 };
 
 Source open_world(const OfflineOptions& o) {
@@ -89,6 +97,79 @@ core::Result<Source> open_sequence(const OfflineOptions& o) {
     return eval::interpolate_pose(gt, t, 1e9).value_or(gt.front().pose);
   };
   s.sequence.emplace(std::move(*seq));
+  return s;
+}
+
+vision::StereoCalibration calibration_of(const core::StereoRig& rig, const std::string& source);
+
+/// The robot frame of a KITTI camera: the option, the raw calibration's IMU frame, else the ground plane.
+core::Result<core::Isometry3> kitti_extrinsics(const OfflineOptions& o, const datasets::KittiSequence& seq,
+                                               const core::StereoRig& rig, std::string& how) {
+  if (o.T_B_C) {
+    how = "option";
+    return *o.T_B_C;
+  }
+  if (o.extrinsics == "calibration" && seq.T_C0_imu()) {
+    how = "raw calibration (OXTS/IMU frame)";
+    return seq.T_C0_imu()->inverse();
+  }
+  auto pair = seq.load_stereo(0);
+  if (!pair) return pair.error();
+  auto g = vision::estimate_ground_plane(calibration_of(rig, "kitti"), pair->first, pair->second, o.ground);
+  if (!g) return core::make_error(g.error().kind, "KITTI " + o.kitti + ": no calibrated robot frame and " + g.error().detail);
+  char buf[200];
+  // Camera pitch (optical axis above the plane, +up) and roll from the plane's normal in C.
+  const double pitch = std::asin(std::clamp(g->normal_C.z(), -1.0, 1.0)) * 180.0 / M_PI;
+  const double roll = std::atan2(g->normal_C.x(), -g->normal_C.y()) * 180.0 / M_PI;
+  std::snprintf(buf, sizeof buf, "ground plane of frame 0 (camera %.3f m above it, pitch %.2f deg, roll %.2f deg; %zu of %zu points, rms %.3f m)",
+                g->height_m, pitch, roll, g->inliers, g->candidates, g->rms_m);
+  how = buf;
+  core::Isometry3 T = g->T_B_C;
+  if (const char* e = std::getenv("KITTI_SHIFT_X")) T.translation().x() += std::atof(e);
+  return T;
+}
+
+core::Result<Source> open_kitti(const OfflineOptions& o) {
+  Source s;
+  auto seq = datasets::KittiSequence::open(o.kitti);
+  if (!seq) return seq.error();
+  s.name = "kitti:" + o.kitti;
+  s.rig = seq->calib().rig();
+  auto T_B_C = kitti_extrinsics(o, *seq, s.rig, s.extrinsics);
+  if (!T_B_C) return T_B_C.error();
+  s.rig.T_B_C = *T_B_C;
+  for (std::size_t i = 0; i < seq->size(); ++i) {
+    // Without times.txt: 10 Hz, KITTI's rate.
+    s.stamps.push_back(seq->time(i) != 0 || i == 0 ? seq->time(i) : static_cast<core::TimeNs>(seq->index(i)) * 100'000'000);
+    s.index.push_back(i);
+  }
+  if (o.odometry_source == "oxts") {
+    if (seq->oxts().empty()) return core::make_error("layout", o.kitti + ": --odometry oxts needs oxts/ (the raw layout)");
+    for (const auto& x : datasets::oxts_odometry(seq->oxts(), o.oxts)) s.odometry.push_back({x.t_ns, x.v, x.w});
+    // The noise the filters assume (the messages' twist covariance): the white noise plus the scale
+    // error at the sequence's mean speed and the yaw-rate bias, as if they were white.
+    double speed = 0;
+    for (const auto& r : seq->oxts()) speed += std::abs(r.vf) / static_cast<double>(seq->oxts().size());
+    s.odo_model.sigma_v = std::hypot(o.oxts.sigma_v, o.oxts.scale_v * speed);
+    s.odo_model.sigma_w = std::hypot(o.oxts.sigma_w, o.oxts.bias_w);
+  }
+  s.has_truth = seq->has_poses();
+  if (s.has_truth) {
+    const core::Isometry3 T_B_C0 = *T_B_C;
+    const core::Isometry3 T_C_B = T_B_C->inverse();
+    const core::Isometry3 first = seq->pose(0);
+    for (std::size_t i = 0; i < seq->size(); ++i) s.truth_W_B.push_back(T_B_C0 * first.inverse() * seq->pose(i) * T_C_B);
+    std::vector<estimation::StampedPose> gt;
+    for (std::size_t i = 0; i < seq->size(); ++i) gt.push_back({s.stamps[i], core::to_pose2(s.truth_W_B[i])});
+    s.truth = [gt](core::TimeNs t) {
+      if (t <= gt.front().t_ns) return gt.front().pose;
+      if (t >= gt.back().t_ns) return gt.back().pose;
+      return eval::interpolate_pose(gt, t, 10.0).value_or(gt.front().pose);
+    };
+  } else {
+    s.truth = [](core::TimeNs) { return core::Pose2(); };
+  }
+  s.kitti.emplace(std::move(*seq));
   return s;
 }
 
@@ -163,10 +244,96 @@ OfflineRunner::OfflineRunner(OfflineOptions options) : opt_(std::move(options)) 
 
 OfflineRunner::~OfflineRunner() = default;
 
+namespace {
+
+/// The motion source of a run (OfflineOptions::odometry resolved and checked against the source).
+core::Result<std::string> resolve_odometry(const OfflineOptions& o, const Source& src) {
+  const std::string mode = o.odometry_source.empty() ? (src.kitti ? "visual" : "wheel") : o.odometry_source;
+  if (mode != "wheel" && mode != "oxts" && mode != "visual" && mode != "none")
+    return core::make_error("config", "offline: unknown odometry '" + mode + "' (wheel | oxts | visual | none)");
+  if (mode == "wheel" && src.kitti) return core::make_error("config", "offline: KITTI has no wheel odometry (use oxts, visual or none)");
+  if (mode == "oxts" && !src.kitti) return core::make_error("config", "offline: --odometry oxts needs a KITTI raw sequence");
+  if ((mode == "wheel" || mode == "oxts") && src.odometry.empty()) return core::make_error("layout", src.name + ": no odometry");
+  return mode;
+}
+
+bool in_dropout(const OfflineOptions& o, core::TimeNs t) {
+  const double ts = core::to_seconds(t);
+  for (const auto& [a, b] : o.odometry_dropouts)
+    if (ts >= a && ts < b) return true;
+  return false;
+}
+
+/// One FrameRecord + RunStep of filter i at frame t.
+void record_frame(FilterOutcome& out, const estimation::FrameResult& r, const estimation::SlamPipeline& pipeline,
+                  core::TimeNs t, const core::Pose2& truth, double map_rmse, int map_matched) {
+  FrameRecord rec;
+  rec.t_ns = t;
+  rec.frame_index = r.frame_index;
+  rec.truth = truth;
+  rec.estimate = r.pose;
+  rec.P_rr = r.P_rr;
+  rec.pose_covariance_trace = r.P_rr.trace();
+  rec.filter_ms = r.step_time_us * 1e-3;
+  rec.landmarks = pipeline.filter().num_landmarks();
+  rec.updates = r.report.updates;
+  rec.new_landmarks = r.report.new_landmarks;
+  rec.rejected = r.report.rejected;
+  rec.candidates = r.candidates;
+  rec.loop_observations = r.loop_observations;
+  rec.extrapolated = r.extrapolated;
+  rec.motion = r.motion;
+  rec.motion_points = r.motion_points;
+  rec.map_rmse = map_rmse;
+  rec.map_matched = map_matched;
+  estimation::RunStep step;
+  step.t_ns = t;
+  step.pose = r.pose;
+  step.P = r.P_rr;
+  step.updates = r.report.updates;
+  step.new_landmarks = r.report.new_landmarks;
+  step.rejected = r.report.rejected;
+  step.nis_sum = r.report.nis_sum;
+  step.had_frame = true;
+  step.step_ns = static_cast<std::int64_t>(r.step_time_us * 1e3);
+  step.map_rmse = rec.map_rmse;
+  step.map_matched = rec.map_matched;
+  step.psi_diagonal = r.report.psi_diagonal;
+  step.posterior_errors = r.report.posterior_errors;
+  out.run.steps.push_back(std::move(step));
+  out.run.total_updates += r.report.updates;
+  out.run.total_new_landmarks += r.report.new_landmarks;
+  out.run.total_rejected += r.report.rejected;
+  out.frames.push_back(rec);
+}
+
+/// KITTI: every input frame's camera pose per filter (held over skipped frames) and the metrics.
+void kitti_outputs(OfflineResult& res, const Source& src, const std::vector<core::TimeNs>& stamps,
+                   const std::vector<std::size_t>& index) {
+  const core::Isometry3 T_B_C = src.rig.T_B_C, T_C_B = T_B_C.inverse();
+  if (src.has_truth)
+    for (std::size_t k = 0; k < stamps.size(); ++k) res.truth_camera.push_back(T_C_B * src.truth_W_B[index[k]] * T_B_C);
+  for (auto& out : res.filters) {
+    std::size_t j = 0;
+    core::Pose2 pose = res.truth.start_pose;
+    for (std::size_t k = 0; k < stamps.size(); ++k) {
+      while (j < out.frames.size() && out.frames[j].t_ns <= stamps[k]) pose = out.frames[j++].estimate;
+      out.camera_poses.push_back(T_C_B * core::to_isometry(pose) * T_B_C);
+    }
+    if (src.has_truth && stamps.size() >= 2) out.trajectory = eval::trajectory_metrics(res.truth_camera, out.camera_poses);
+  }
+}
+
+}  // namespace
+
 core::Result<OfflineResult> OfflineRunner::run() {
   const auto wall0 = std::chrono::steady_clock::now();
   Source src;
-  if (opt_.sequence.empty()) {
+  if (!opt_.kitti.empty()) {
+    auto s = open_kitti(opt_);
+    if (!s) return s.error();
+    src = std::move(*s);
+  } else if (opt_.sequence.empty()) {
     src = open_world(opt_);
   } else {
     auto s = open_sequence(opt_);
@@ -174,16 +341,24 @@ core::Result<OfflineResult> OfflineRunner::run() {
     src = std::move(*s);
   }
   if (src.stamps.empty()) return core::make_error("layout", src.name + ": no frames");
-  if (src.odometry.empty()) return core::make_error("layout", src.name + ": no odometry");
+  auto mode = resolve_odometry(opt_, src);
+  if (!mode) return mode.error();
+  const bool wheel = *mode == "wheel" || *mode == "oxts";
 
-  // The frames to process.
+  // The frames to process (wheel runs: inside the odometry, so that none is extrapolated).
   const core::TimeNs t_begin = core::from_seconds(opt_.start_seconds);
   const core::TimeNs t_end =
       opt_.seconds > 0 ? t_begin + core::from_seconds(opt_.seconds) : std::numeric_limits<core::TimeNs>::max();
   std::vector<core::TimeNs> stamps;
-  for (auto t : src.stamps)
-    if (t >= t_begin && t <= t_end && t > src.odometry.front().t_ns && t <= src.odometry.back().t_ns)
-      stamps.push_back(t);
+  std::vector<std::size_t> index;  // source frame of each stamp
+  for (std::size_t i = 0; i < src.stamps.size(); ++i) {
+    const core::TimeNs t = src.stamps[i];
+    if (t < t_begin || t > t_end) continue;
+    if (wheel && !src.kitti && !(t > src.odometry.front().t_ns && t <= src.odometry.back().t_ns)) continue;
+    if (wheel && src.kitti && t < src.odometry.front().t_ns) continue;
+    stamps.push_back(t);
+    index.push_back(src.index.empty() ? i : src.index[i]);
+  }
   if (stamps.empty()) return core::make_error("layout", src.name + ": no frame inside the odometry and the time window");
 
   // Odometry messages as odometry_bridge publishes them.
@@ -210,6 +385,8 @@ core::Result<OfflineResult> OfflineRunner::run() {
   estimation::SlamPipelineOptions popt = opt_.pipeline;
   popt.observation = opt_.mono ? estimation::SlamPipelineOptions::ObservationKind::kMonoPixel
                                : estimation::SlamPipelineOptions::ObservationKind::kStereoPoint;
+  using Source_ = estimation::SlamPipelineOptions::OdometrySource;
+  popt.odometry = wheel ? Source_::kWheel : *mode == "visual" ? Source_::kVisual : Source_::kNone;
   for (const auto& kind : opt_.filters) {
     std::unique_ptr<estimation::SlamFilter> f;
     if (opt_.make_filter) {
@@ -228,16 +405,20 @@ core::Result<OfflineResult> OfflineRunner::run() {
     pipelines.push_back(std::make_unique<estimation::SlamPipeline>(std::move(f), popt));
   }
 
-  // Feed odometry up to the first frame; the pipelines start at the truth of the last sample fed.
-  while (odo_next < src.odometry.size() && src.odometry[odo_next].t_ns <= stamps.front()) {
-    const core::Odometry m = next_message();
-    prior.add(m);
-    if (odo_next == src.odometry.size() || src.odometry[odo_next].t_ns > stamps.front()) {
-      for (auto& p : pipelines) {
-        p->initialize(src.truth(m.header.stamp_ns), opt_.P0);
-        p->add_odometry(m);
+  if (wheel) {
+    // Feed odometry up to the first frame; the pipelines start at the truth of the last sample fed.
+    while (odo_next < src.odometry.size() && src.odometry[odo_next].t_ns <= stamps.front()) {
+      const core::Odometry m = next_message();
+      prior.add(m);
+      if (odo_next == src.odometry.size() || src.odometry[odo_next].t_ns > stamps.front()) {
+        for (auto& p : pipelines) {
+          p->initialize(src.truth(m.header.stamp_ns), opt_.P0);
+          p->add_odometry(m);
+        }
       }
     }
+  } else {
+    for (auto& p : pipelines) p->initialize(src.truth(stamps.front()), opt_.P0);
   }
 
   vision::StereoFrontend frontend(opt_.frontend, calibration_of(src.rig, src.name));
@@ -245,7 +426,13 @@ core::Result<OfflineResult> OfflineRunner::run() {
   OfflineResult res;
   res.source = src.name;
   res.mono = opt_.mono;
-  res.scenario = (src.world ? "world-" + src.world->name() : std::string("sequence")) + (opt_.mono ? "-mono" : "-stereo");
+  res.kitti = src.kitti.has_value();
+  res.odometry = *mode;
+  res.T_B_C = src.rig.T_B_C;
+  res.extrinsics = src.extrinsics;
+  res.input_frames = stamps.size();
+  res.scenario = (src.world ? "world-" + src.world->name() : std::string(src.kitti ? "kitti" : "sequence")) +
+                 (opt_.mono ? "-mono" : "-stereo");
   res.truth.name = res.scenario;
   res.truth.t0_ns = stamps.front();
   res.truth.end_ns = stamps.back();
@@ -265,8 +452,15 @@ core::Result<OfflineResult> OfflineRunner::run() {
   std::vector<estimation::FrameResult> results(pipelines.size());
   for (std::size_t k = 0; k < stamps.size(); ++k) {
     const core::TimeNs t = stamps[k];
-    // Odometry covering the frame's stamp (the first sample at or after it included).
-    while (odo_next < src.odometry.size() && (src.odometry[odo_next].t_ns <= t || prior.newest() < t)) {
+    // Odometry covering the frame's stamp (the first sample at or after it included); samples inside
+    // a dropout are withheld, and none is fed from beyond one (a live estimator would not have it).
+    while (wheel && odo_next < src.odometry.size() &&
+           (src.odometry[odo_next].t_ns <= t ||
+            (prior.newest() < t && src.odometry[odo_next].t_ns - t <= 500'000'000))) {
+      if (in_dropout(opt_, src.odometry[odo_next].t_ns)) {
+        ++odo_next;
+        continue;
+      }
       const core::Odometry m = next_message();
       prior.add(m);
       for (auto& p : pipelines) p->add_odometry(m);
@@ -280,20 +474,46 @@ core::Result<OfflineResult> OfflineRunner::run() {
       images = src.renderer->render(t, ropt);
       left = images.left;
       right = images.right;
+    } else if (src.kitti) {
+      auto lr = src.kitti->load_stereo(index[k]);
+      if (!lr) {  // a corrupt or missing image: counted and skipped, the run goes on
+        ++res.frames_skipped;
+        res.skipped.push_back("frame " + std::to_string(src.kitti->index(index[k])) + ": " + lr.error().detail);
+        continue;
+      }
+      left = lr->first;
+      right = lr->second;
     } else {
-      auto lr = src.sequence->load_stereo(k);
+      auto lr = src.sequence->load_stereo(index[k]);
       if (!lr) return lr.error();
       left = lr->first;
       right = lr->second;
     }
     fr.render_ms = ms_since(t0);
-    const core::Isometry3 T_prev_curr =
-        t_prev < 0 ? core::Isometry3::Identity() : prior.relative(t_prev, t).value_or(core::Isometry3::Identity());
+    // The front-end's motion prior: the odometry where it covers the interval, else its own.
+    std::optional<core::Isometry3> T_prev_curr;
+    if (t_prev < 0) T_prev_curr = core::Isometry3::Identity();
+    else if (wheel) T_prev_curr = prior.relative(t_prev, t);
     const auto t1 = std::chrono::steady_clock::now();
-    auto frame = opt_.mono ? frontend.process_mono(left, t, T_prev_curr) : frontend.process(left, right, t, T_prev_curr);
+    core::Result<core::FeatureFrame> frame = core::make_error("frontend", "not processed");
+    if (opt_.mono) frame = frontend.process_mono(left, t, T_prev_curr.value_or(core::Isometry3::Identity()));
+    else if (wheel && T_prev_curr) frame = frontend.process(left, right, t, *T_prev_curr);
+    else frame = frontend.process_predicted(left, right, t);
     fr.frontend_ms = ms_since(t1);
-    if (!frame) return core::make_error("frontend", "frame at " + std::to_string(t) + " ns: " + frame.error().detail);
+    if (!frame) {
+      if (src.kitti) {
+        ++res.frames_skipped;
+        res.skipped.push_back("frame " + std::to_string(src.kitti->index(index[k])) + ": " + frame.error().detail);
+        continue;
+      }
+      return core::make_error("frontend", "frame at " + std::to_string(t) + " ns: " + frame.error().detail);
+    }
     fr.timings = frontend.last_timings();
+    if (std::getenv("DVSLAM_DEBUG_VO") && frontend.last_motion()) {
+      const auto d = core::to_pose2(frontend.last_motion()->T_prev_curr);
+      std::fprintf(stderr, "\nFE %lld dx %.4f dy %.4f dth %.5f n %zu rms %.2f\n", (long long)t, d.x, d.y, d.theta,
+                   frontend.last_motion()->inliers, frontend.last_motion()->rms_px);
+    }
     for (const auto& f : frame->features) {
       fr.features++;
       fr.points += f.has_point;
@@ -330,43 +550,9 @@ core::Result<OfflineResult> OfflineRunner::run() {
     const bool eval_map = opt_.landmark_truth && src.renderer && opt_.map_error_every > 0 &&
                           (k % static_cast<std::size_t>(opt_.map_error_every) == 0 || k + 1 == stamps.size());
     for (std::size_t i = 0; i < pipelines.size(); ++i) {
-      const auto& r = results[i];
-      FrameRecord rec;
-      rec.t_ns = t;
-      rec.frame_index = r.frame_index;
-      rec.truth = truth;
-      rec.estimate = r.pose;
-      rec.P_rr = r.P_rr;
-      rec.pose_covariance_trace = r.P_rr.trace();
-      rec.filter_ms = r.step_time_us * 1e-3;
-      rec.landmarks = pipelines[i]->filter().num_landmarks();
-      rec.updates = r.report.updates;
-      rec.new_landmarks = r.report.new_landmarks;
-      rec.rejected = r.report.rejected;
-      rec.candidates = r.candidates;
-      rec.loop_observations = r.loop_observations;
-      rec.extrapolated = r.extrapolated;
-      if (eval_map) rec.map_rmse = map_error(pipelines[i]->filter(), lm_truth, rec.map_matched);
-      estimation::RunStep step;
-      step.t_ns = t;
-      step.pose = r.pose;
-      step.P = r.P_rr;
-      step.updates = r.report.updates;
-      step.new_landmarks = r.report.new_landmarks;
-      step.rejected = r.report.rejected;
-      step.nis_sum = r.report.nis_sum;
-      step.had_frame = true;
-      step.step_ns = static_cast<std::int64_t>(r.step_time_us * 1e3);
-      step.map_rmse = rec.map_rmse;
-      step.map_matched = rec.map_matched;
-      step.psi_diagonal = r.report.psi_diagonal;
-      step.posterior_errors = r.report.posterior_errors;
-      auto& out = res.filters[i];
-      out.run.steps.push_back(std::move(step));
-      out.run.total_updates += r.report.updates;
-      out.run.total_new_landmarks += r.report.new_landmarks;
-      out.run.total_rejected += r.report.rejected;
-      out.frames.push_back(rec);
+      int matched = 0;
+      const double map_rmse = eval_map ? map_error(pipelines[i]->filter(), lm_truth, matched) : std::numeric_limits<double>::quiet_NaN();
+      record_frame(res.filters[i], results[i], *pipelines[i], t, truth, map_rmse, matched);
     }
     res.truth.ground_truth.push_back({t, truth});
     res.frontend.push_back(fr);
@@ -374,6 +560,7 @@ core::Result<OfflineResult> OfflineRunner::run() {
     if (progress_) progress_(k + 1, stamps.size());
     t_prev = t;
   }
+  if (res.frontend.empty()) return core::make_error("layout", src.name + ": no frame could be processed");
 
   // Final maps, landmark truth in eval's terms, metrics.
   std::map<std::uint64_t, Eigen::Vector3d> truth_points;
@@ -396,6 +583,7 @@ core::Result<OfflineResult> OfflineRunner::run() {
     out.errors = eval::error_series(res.truth, out.run);
     out.metrics = eval::run_metrics(res.truth, out.run, out.errors);
   }
+  if (src.kitti) kitti_outputs(res, src, stamps, index);
   res.wall_s = ms_since(wall0) * 1e-3;
   return res;
 }

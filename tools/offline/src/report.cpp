@@ -6,6 +6,7 @@
 
 #include "dvslam/core/stats.hpp"
 #include "dvslam/eval/figures.hpp"
+#include "dvslam/eval/plot.hpp"
 #include "dvslam/eval/report.hpp"
 #include "dvslam/offline/offline_run.hpp"
 
@@ -68,10 +69,107 @@ std::vector<eval::FilterSummary> summaries(const OfflineResult& res) {
     s.extra["loop_observations"] = loops;
     s.extra["final_position_error"] =
         num(o.errors.epos.empty() ? NAN : o.errors.epos.back());
+    s.extra["odometry"] = res.odometry;
+    std::size_t visual = 0, cv = 0, failed = 0;
+    for (const auto& r : o.frames) {
+      visual += r.motion == "visual";
+      cv += r.motion == "constant_velocity";
+    }
+    failed = o.counters.visual_motion_failed;
+    s.extra["frames_visual_motion"] = visual;
+    s.extra["frames_constant_velocity"] = cv;
+    s.extra["visual_motion_failed"] = failed;
+    s.extra["visual_fallback"] = o.counters.visual_fallback;
+    if (res.kitti) {
+      // Time per frame: the front-end plus this filter (one core each, in this process).
+      std::vector<double> per_frame;
+      for (std::size_t i = 0; i < o.frames.size() && i < res.frontend.size(); ++i)
+        per_frame.push_back(res.frontend[i].frontend_ms + o.frames[i].filter_ms);
+      s.extra["ms_per_frame_p50"] = num(per_frame.empty() ? NAN : core::median(per_frame));
+      s.extra["input_frames"] = res.input_frames;
+      s.extra["frames_skipped"] = res.frames_skipped;
+      s.extra["extrinsics"] = res.extrinsics;
+      if (o.trajectory) {
+        const auto& t = *o.trajectory;
+        s.extra["ate_rmse_m"] = num(t.ate_rmse_m);
+        s.extra["ate_se3_rmse_m"] = num(t.ate_se3_rmse_m);
+        s.extra["rpe_trans_pct"] = num(t.rpe_trans_pct);
+        s.extra["rpe_rot_deg_m"] = num(t.rpe_rot_deg_m);
+        s.extra["rpe_segments"] = t.rpe_segments;
+        s.extra["final_err_pct"] = num(t.final_err_pct);
+        s.extra["final_err_m"] = num(t.final_err_m);
+        s.extra["path_length_m"] = num(t.path_length_m);
+      }
+    }
     rows.push_back(std::move(s));
   }
   return rows;
 }
+
+namespace {
+
+/// KITTI's trajectory format: one line per frame, 12 numbers (row-major 3×4 T_C0_Ck).
+core::Status write_kitti_trajectory(const std::string& path, const std::vector<core::Isometry3>& poses) {
+  std::ofstream f(path);
+  if (!f) return core::make_error("io", "cannot write '" + path + "'");
+  char buf[40];
+  for (const auto& T : poses) {
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) {
+        std::snprintf(buf, sizeof buf, "%s%.9e", (r == 0 && c == 0) ? "" : " ", T.matrix()(r, c));
+        f << buf;
+      }
+    f << "\n";
+  }
+  return f ? core::Status(core::Ok{}) : core::make_error("io", "write failed: '" + path + "'");
+}
+
+/// Top view (x right, z forward of the first camera) against the truth, and the error over distance.
+core::Status plot_kitti(const OfflineResult& res, const std::string& dir, const std::string& title) {
+  eval::Axes top;
+  top.title = title + ": top view (first camera: x right, z forward)";
+  top.xlabel = "x (m)";
+  top.ylabel = "z (m)";
+  top.equal_aspect = true;
+  eval::Axes err;
+  err.title = "position error over distance";
+  err.xlabel = "distance along the ground truth (m)";
+  err.ylabel = "error (m)";
+  if (!res.truth_camera.empty()) {
+    eval::Series g;
+    g.label = "ground truth";
+    g.thickness = 2;
+    for (const auto& T : res.truth_camera) {
+      g.x.push_back(T.translation().x());
+      g.y.push_back(T.translation().z());
+    }
+    top.series.push_back(g);
+  }
+  for (const auto& o : res.filters) {
+    eval::Series e;
+    e.label = o.filter;
+    e.color = eval::filter_color(o.filter);
+    for (const auto& T : o.camera_poses) {
+      e.x.push_back(T.translation().x());
+      e.y.push_back(T.translation().z());
+    }
+    top.series.push_back(e);
+    if (o.trajectory) {
+      eval::Series d;
+      d.label = o.filter;
+      d.color = e.color;
+      d.x = o.trajectory->distance_m;
+      d.y = o.trajectory->error_m;
+      err.series.push_back(d);
+    }
+  }
+  if (auto st = eval::save_png(dir + "/kitti_top.png", eval::render_axes(top, cv::Size(900, 900))); !st) return st;
+  if (!err.series.empty())
+    if (auto st = eval::save_png(dir + "/kitti_error.png", eval::render_axes(err, cv::Size(900, 500))); !st) return st;
+  return core::Ok{};
+}
+
+}  // namespace
 
 core::Status write_report(const OfflineResult& res, const std::string& dir, const ReportOptions& opt) {
   std::error_code ec;
@@ -113,6 +211,14 @@ core::Status write_report(const OfflineResult& res, const std::string& dir, cons
                     r.features, r.points, r.tracked, r.dynamic, r.place_match ? 1 : 0);
       f << buf;
     }
+  }
+  if (res.kitti) {
+    for (const auto& o : res.filters)
+      if (auto st = write_kitti_trajectory(dir + "/trajectory_" + o.filter + ".txt", o.camera_poses); !st) return st;
+    if (!res.truth_camera.empty())
+      if (auto st = write_kitti_trajectory(dir + "/trajectory_groundtruth.txt", res.truth_camera); !st) return st;
+    if (opt.plots)
+      if (auto st = plot_kitti(res, dir, title); !st) return st;
   }
   if (opt.plots) {
     std::vector<eval::FilterMonteCarlo> mcs;

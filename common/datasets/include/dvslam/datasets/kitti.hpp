@@ -1,7 +1,9 @@
 #pragma once
-/// KITTI odometry layout, read and written.
+/// KITTI odometry layout, read and written; the raw layout (kitti_raw.hpp) read.
 ///
 ///   <seq>/image_0/%06d.png, <seq>/image_1/%06d.png   rectified left / right grayscale (cam0, cam1)
+///   (raw: <drive>/image_00/data/%010d.png, image_01/data/%010d.png, image_00/timestamps.txt,
+///    calib_cam_to_cam.txt, oxts/; see kitti_raw.hpp)
 ///   <seq>/times.txt                                  one time stamp per frame (s)
 ///   <seq>/calib.txt                                  `P0: 12 numbers` … `P3:` (3×4 projection matrices,
 ///                                                    row-major; P1 = K [I | (−b, 0, 0)]), optional `Tr:`
@@ -23,6 +25,7 @@
 #include "dvslam/core/error.hpp"
 #include "dvslam/core/se3.hpp"
 #include "dvslam/core/time.hpp"
+#include "dvslam/datasets/kitti_raw.hpp"
 #include "dvslam/datasets/odometry_csv.hpp"
 
 namespace dvslam::datasets {
@@ -58,15 +61,24 @@ core::Result<cv::Mat> load_gray_image(const std::string& path);
 struct KittiOptions {
   std::string calib_path;   ///< default <seq>/calib.txt
   std::string times_path;   ///< default <seq>/times.txt
-  std::string poses_path;   ///< default <seq>/poses.txt, then <seq>/../../poses/<seq name>.txt; optional
+  /// default <seq>/poses.txt, <seq>/poses_cam0_from_oxts.txt, then <seq>/../../poses/<seq name>.txt; optional
+  std::string poses_path;
 };
 
 class KittiSequence {
  public:
-  /// Errors: "layout" (no image_0 + image_1 pair), and the readers' errors. Frames are the indices
-  /// present in both image folders; times and poses, when present, must cover every frame index.
+  /// Errors: "layout" (no image_0 + image_1 pair, nor image_00/data + image_01/data), "calib" (the
+  /// calibration's image size or principal point does not fit the images), and the readers' errors.
+  /// Frames are the indices present in both image folders (an image without its partner is listed by
+  /// missing_frames()); times and poses, when present, must cover every frame index. Times: times.txt
+  /// (s), else the raw image_00/timestamps.txt relative to its first stamp. Calibration: calib.txt, else
+  /// calib_cam_to_cam.txt (here or one folder up).
   static core::Result<KittiSequence> open(const std::string& dir, const KittiOptions& options = {});
 
+  /// "odometry" or "raw".
+  const std::string& layout() const { return layout_; }
+  /// File indices that have only one of the two images (skipped).
+  const std::vector<int>& missing_frames() const { return missing_; }
   std::size_t size() const { return frames_.size(); }
   /// The file index of frame i (the %06d number).
   int index(std::size_t i) const { return frames_[i]; }
@@ -80,10 +92,18 @@ class KittiSequence {
   core::Result<std::pair<cv::Mat, cv::Mat>> load_stereo(std::size_t i) const;
   const std::vector<OdometryRecord>& odometry() const { return odometry_; }  ///< <seq>/odometry.csv if present
   const std::vector<Pose2Record>& ground_truth_2d() const { return gt2d_; }   ///< <seq>/groundtruth.csv if present
+  /// Raw layout: <drive>/oxts (stamps on the images' clock), empty otherwise.
+  const std::vector<OxtsRecord>& oxts() const { return oxts_; }
+  /// Raw layout: the OXTS/IMU body frame (x forward, y left, z up) in the rectified left camera, when
+  /// the drive's three calibration files are there.
+  const std::optional<core::Isometry3>& T_C0_imu() const { return T_C0_imu_; }
+  const std::string& dir() const { return dir_; }
 
  private:
-  std::string dir_, left_dir_, right_dir_;
-  std::vector<int> frames_;
+  std::string dir_, left_dir_, right_dir_, layout_;
+  std::vector<int> frames_, missing_;
+  std::vector<OxtsRecord> oxts_;
+  std::optional<core::Isometry3> T_C0_imu_;
   std::vector<core::TimeNs> times_;
   std::vector<core::Isometry3> poses_;
   KittiCalib calib_;

@@ -19,12 +19,16 @@ class UnicycleModel {
  public:
   explicit UnicycleModel(MotionModelOptions options = {}) : opt_(options) {}
 
-  /// r_k+1 = f(r_k, u). Optional Jacobians: F_r = ∂f/∂r (3×3), F_u = ∂f/∂(v, ω) (3×2).
+  /// r_k+1 = f(r_k, u). Optional Jacobians: F_r = ∂f/∂r (3×3), F_u = ∂f/∂(v, ω) (3×2). A lateral
+  /// velocity u.vy adds T vy (−sin θ, cos θ) to the position (Euler, in both forms).
   core::Pose2 predict(const core::Pose2& r, const Control& u, Eigen::Matrix3d* F_r = nullptr,
                       Eigen::Matrix<double, 3, 2>* F_u = nullptr) const;
 
   /// Process noise in state space: Q = F_u M F_uᵀ + floor (§2).
   Eigen::Matrix3d process_noise(const Eigen::Matrix<double, 3, 2>& F_u, const Eigen::Matrix2d& M) const;
+  /// The same plus the lateral velocity's: Q += F_vy var_vy F_vyᵀ, F_vy = T (−sin θ, cos θ, 0), θ the
+  /// heading before the step (bitwise the above when var_vy = 0).
+  Eigen::Matrix3d process_noise(const Eigen::Matrix<double, 3, 2>& F_u, const Control& u, double theta) const;
 
   const MotionModelOptions& options() const { return opt_; }
 

@@ -10,6 +10,12 @@
 /// - A frame (dvslam_msgs/FeatureFrame) is processed once odometry reaches its stamp (or, after
 ///   `max_odometry_wait_ns` of waiting, by extrapolating the last velocity); its stereo points become
 ///   §3.1 observations, identified by the front-end's track ids (through the loop-closure aliases).
+/// - Without wheel odometry (`odometry: visual`) the motion between two frames is the visual motion
+///   of visual_motion.hpp, estimated from the stereo points of tracks this filter never updates with
+///   (so no measurement counts twice); if it fails, or with `odometry: none`, a constant-velocity
+///   prediction (the last velocity, with a random-walk covariance). With wheel odometry and
+///   `visual_fallback`, a frame the odometry does not cover (a dropout, a gap) is predicted by the
+///   visual motion, and the odometry is re-anchored when it returns.
 /// - A place match (dvslam_msgs/PlaceMatch) makes the matched new tracks observations of the old
 ///   landmarks they re-observe (thesis ch. 3.4): an ordinary update, which is what collapses the
 ///   uncertainty at a loop closure.
@@ -20,11 +26,13 @@
 #include <memory>
 #include <optional>
 #include <unordered_map>
+#include <unordered_set>
 #include <vector>
 
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/messages.hpp"
 #include "dvslam/estimation/filter.hpp"
+#include "dvslam/estimation/visual_motion.hpp"
 
 namespace dvslam::estimation {
 
@@ -55,6 +63,11 @@ struct SlamPipelineOptions {
   /// Multiply the front-end's point covariances by this (model mismatch margin) and add a floor (m²).
   double measurement_cov_scale{1.0};
   double measurement_cov_floor{1e-6};
+  /// The planar state's blind spot on a real road (§1, 2.5D model): the body pitches and rolls by up to
+  /// a degree or two (camber, bumps, braking) about the plane of frame 0, which moves a point p of B by
+  /// δ × p. With σ_tilt (rad) per axis, R += σ_tilt² (a aᵀ + b bᵀ), a = e_x × p (roll), b = e_y × p
+  /// (pitch). 0 = off (the rendered worlds are planar).
+  double tilt_sigma_rad{0.0};
   /// What a feature becomes (YAML `observation: stereo_point | mono_pixel`): its stereo point in B (§3.1,
   /// features without a point are skipped), or its rectified left pixel (u, v) for the monocular
   /// models of §4.2 (inverse_depth_model.hpp; the filter must have been built with one).
@@ -91,6 +104,23 @@ struct SlamPipelineOptions {
   /// the live tracks instead of every track ever matched.
   std::uint32_t alias_unseen_frames{30};
 
+  /// The motion between frames (YAML `odometry: wheel | visual | none`): wheel odometry messages
+  /// (add_odometry), the frames' own visual motion (visual_motion.hpp), or constant velocity.
+  enum class OdometrySource { kWheel, kVisual, kNone };
+  OdometrySource odometry{OdometrySource::kWheel};
+  /// Wheel odometry: a frame it does not cover after max_odometry_wait (a dropout), or that falls into
+  /// an odometry gap, is predicted by the visual motion instead of being extrapolated or dropped; the
+  /// odometry is re-anchored at the first frame it covers again.
+  bool visual_fallback{false};
+  VisualMotionOptions visual;  ///< YAML `visual: {...}`
+  /// Constant-velocity prediction (odometry: none, and when the visual motion fails): the last
+  /// velocity, with velocity noise of σ_v (m/s) and σ_ω (rad/s) over each frame interval.
+  double constant_velocity_sigma_v{1.0};
+  double constant_velocity_sigma_w{0.2};
+  /// Sub-steps of a visual / constant-velocity prediction over one frame interval (the Euler form
+  /// follows the arc; the control covariance is scaled so that the interval's total stays the same).
+  int visual_substeps{8};
+
   void load(core::ConfigNode& n);
 };
 
@@ -105,6 +135,10 @@ struct FrameResult {
   UpdateReport report;
   double step_time_us{0};        ///< predict + update time of this frame (µs)
   bool extrapolated{false};      ///< odometry did not reach the stamp: last velocity extrapolated
+  /// How the motion to this frame was predicted: "wheel", "visual", "constant_velocity" or "none"
+  /// (the first frame of a visual run).
+  const char* motion{"wheel"};
+  std::size_t motion_points{0};  ///< visual: inliers of the visual motion
   std::size_t candidates{0};     ///< usable features before the per-frame limits
   std::size_t loop_observations{0};  ///< observations of re-associated (place-match) landmarks
   std::size_t converted{0};          ///< monocular: inverse-depth landmarks converted to XYZ (§4.2)
@@ -116,6 +150,10 @@ struct PipelineCounters {
   std::uint64_t frames_out_of_order{0}, place_matches{0}, aliases{0};
   std::uint64_t archived{0}, reactivated{0}, merged{0}, culled{0}, aliases_expired{0};
   std::uint64_t frames_dropped_no_odometry{0};  ///< beyond the odometry too long, or inside an odometry gap
+  std::uint64_t visual_motion{0};         ///< frames predicted by the visual motion
+  std::uint64_t visual_motion_failed{0};  ///< ... whose visual motion failed (constant velocity used)
+  std::uint64_t visual_fallback{0};       ///< frames the wheel odometry did not cover (visual_fallback)
+  std::uint64_t constant_velocity{0};     ///< frames predicted at constant velocity
 };
 
 class SlamPipeline {
@@ -182,6 +220,16 @@ class SlamPipeline {
   bool in_odometry_gap(core::TimeNs t) const;
   FrameResult process(const core::FeatureFrame& f, bool extrapolate);
   void predict_to(core::TimeNs t, bool extrapolate, bool& extrapolated);
+  /// Predict over [last frame, f] by the visual motion (or constant velocity); sets r.motion.
+  void predict_visual(const core::FeatureFrame& f, FrameResult& r);
+  /// Apply (v, ω[, vy]) over T in `n` Euler sub-steps with the total covariance of one step of M (var_vy).
+  void apply_control(double v, double w, double T, const Eigen::Matrix2d& M, int n, double vy = 0.0, double var_vy = 0.0);
+  /// Whether the wheel odometry covers [last frame, f] (visual_fallback: otherwise visual motion).
+  bool wheel_covers(const core::FeatureFrame& f) const;
+  /// After a visual step at t: re-anchor the wheel odometry at t if its samples bracket t.
+  void reanchor_wheel(core::TimeNs t);
+  /// Keep this frame's stereo points for the next visual motion; forget tracks that ended.
+  void remember_points(const core::FeatureFrame& f);
   std::vector<Observation> observations(const core::FeatureFrame& f, std::size_t& candidates, std::size_t& loops);
   /// Bring an archived landmark back into the filter; false if it is not archived or cannot be.
   bool reactivate(std::uint64_t id);
@@ -196,6 +244,7 @@ class SlamPipeline {
   SlamPipelineOptions opt_;
   bool initialized_{false};
   std::optional<OdomSample> odom_cursor_;   ///< where the filter's prediction stands in odometry
+  core::TimeNs last_sample_ns_{0};          ///< stamp of the last real sample consumed (not a split point)
   std::deque<OdomSample> odom_;             ///< received, not yet consumed (sorted)
   double last_v_{0}, last_w_{0};
   double nominal_dt_{0};  ///< typical odometry interval (s), learned from the stream
@@ -212,6 +261,13 @@ class SlamPipeline {
   std::map<std::uint64_t, LandmarkEstimate> archive_;     ///< landmark id → estimate when archived
   std::unordered_map<std::uint64_t, std::uint64_t> last_seen_;  ///< landmark id → frame counter
   PipelineCounters counters_;
+  // Visual motion.
+  std::unordered_map<std::uint64_t, MotionPoint> prev_points_;  ///< track id → point of the last frame
+  std::unordered_set<std::uint64_t> used_tracks_;  ///< tracks whose measurements a filter update used
+  core::Isometry3 last_motion_{core::Isometry3::Identity()};  ///< last visual T_prev_curr (initial guess)
+  double last_motion_dt_{0};
+  double last_vy_{0};  ///< lateral velocity of the last visual motion (m/s)
+  bool wheel_anchored_{true};  ///< false after a visual_fallback step until the odometry re-anchors
 };
 
 }  // namespace dvslam::estimation

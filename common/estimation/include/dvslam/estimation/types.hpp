@@ -23,6 +23,10 @@ struct Control {
   double w{0.0};   ///< rotational velocity (rad/s), about z
   double dt{0.0};  ///< interval T = t_k+1 − t_k (s)
   Eigen::Matrix2d M{Eigen::Matrix2d::Identity() * 1e-4};  ///< covariance of (v, w) noise (m²/s², rad²/s²)
+  /// Lateral velocity (m/s, body y) and its variance (m²/s²): 0 for wheel odometry (a wheeled robot does
+  /// not slide sideways); the visual motion of a point that is not on the rear axle has some (§2 ext.).
+  double vy{0.0};
+  double var_vy{0.0};
 };
 
 /// Landmark parameterizations (§4).

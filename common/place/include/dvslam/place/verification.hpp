@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "dvslam/core/config.hpp"
+#include "dvslam/core/rigid_fit.hpp"
 #include "dvslam/core/messages.hpp"
 #include "dvslam/place/features.hpp"
 
@@ -64,11 +65,8 @@ std::vector<FeatureMatch> match_features(const FeatureSet& query, const std::vec
                                          const FeatureSet& kf, const DirectIndex& kf_index,
                                          const VerificationOptions& options);
 
-/// Rigid transform T minimizing Σ w_i ‖dst_i - T src_i‖² (Umeyama 1991 without scale; reflection-safe).
-/// nullopt for fewer than 3 points or a degenerate (collinear) set.
-std::optional<core::Isometry3> fit_rigid(const std::vector<Eigen::Vector3d>& src,
-                                         const std::vector<Eigen::Vector3d>& dst,
-                                         const std::vector<double>& weights = {});
+/// Rigid transform T minimizing Σ w_i ‖dst_i - T src_i‖² (core/rigid_fit.hpp).
+using core::fit_rigid;
 
 struct RansacResult {
   core::Isometry3 T{core::Isometry3::Identity()};  ///< dst ≈ T src

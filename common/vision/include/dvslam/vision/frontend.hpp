@@ -4,6 +4,7 @@
 /// core::FeatureFrame. A service wraps it; tests and offline tools call it in-process.
 #include <opencv2/core.hpp>
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -43,6 +44,8 @@ struct StereoFrontendOptions {
   TrackerOptions tracker;
   RectifyOptions rectify;
   bool keep_unmatched{true};  ///< publish left features without a stereo point (bearing only)
+  /// process_predicted before a motion is known: search radii × this, any refined motion accepted.
+  double bootstrap_search_scale{6.0};
   bool track{true};
   std::string camera_id{"stereo"};
 
@@ -69,6 +72,25 @@ class StereoFrontend {
   /// capture_wall_ns / processed_wall_ns are left to the caller (the service knows them).
   core::Result<core::FeatureFrame> process(const cv::Mat& left, const cv::Mat& right, core::TimeNs stamp_ns,
                                            const core::Isometry3& T_prev_curr = core::Isometry3::Identity());
+
+  /// As process(), with the front-end's own motion prior instead of odometry's (a camera without
+  /// wheel odometry, or while it has dropped out): constant velocity of the last ego-motion the
+  /// tracker refined (§8 consensus), scaled to this frame's interval. Until a motion is known (the
+  /// first frames, or after the consensus failed) the tracker searches `bootstrap_search_scale` times
+  /// wider and accepts any refined motion.
+  core::Result<core::FeatureFrame> process_predicted(const cv::Mat& left, const cv::Mat& right, core::TimeNs stamp_ns);
+
+  /// The motion of the last frame: the tracker's refined ego-motion T_prev_curr (robot frame, m) when
+  /// the consensus succeeded; nullopt otherwise.
+  struct Motion {
+    core::Isometry3 T_prev_curr{core::Isometry3::Identity()};
+    double dt_s{0};          ///< interval to the previous frame
+    std::size_t inliers{0};  ///< consensus inliers
+    double rms_px{0};
+  };
+  const std::optional<Motion>& last_motion() const { return motion_; }
+  /// What the tracker did in the last frame.
+  const TrackStats& last_track_stats() const { return track_stats_; }
 
   /// Monocular mode (§4.2): the left image only. Features carry their rectified pixel and ray_B but no
   /// point (has_point = false, baseline 0 in the frame); tracking predicts each track as a bearing at
@@ -101,7 +123,15 @@ class StereoFrontend {
   FeatureSet left_, right_;
   std::vector<StereoMatch> matches_;
   cv::Mat left_rect_, right_rect_;
+  TrackStats track_stats_;
+  std::optional<Motion> motion_;            ///< of the last frame
+  std::optional<Motion> velocity_;          ///< the last refined motion (the constant-velocity prior)
+  std::optional<core::TimeNs> last_stamp_;
   core::FeatureFrame make_frame(core::TimeNs stamp_ns, bool mono);
+  /// Tracks the frame's features under T_prev_curr (wide search when `bootstrap`) and keeps its motion.
+  void track(core::FeatureFrame& frame, const core::Isometry3& T_prev_curr, bool bootstrap);
+  core::Result<core::FeatureFrame> process_impl(const cv::Mat& left, const cv::Mat& right, core::TimeNs stamp_ns,
+                                                const core::Isometry3& T_prev_curr, bool bootstrap);
 };
 
 }  // namespace dvslam::vision

@@ -103,8 +103,16 @@ struct TrackStats {
   std::size_t dynamic{0};    ///< features labelled dynamic
   bool ego_motion_refined{false};
   std::size_t ego_inliers{0};
+  double ego_rms_px{0};
   /// The motion the residuals were taken against: the refined one, or the odometry's.
   core::Isometry3 T_prev_curr{core::Isometry3::Identity()};
+};
+
+/// Per-frame search settings: a prior that is not known yet (no odometry, the first frames) needs a
+/// wider search and has no motion the consensus could be checked against.
+struct TrackSearch {
+  double radius_scale{1.0};  ///< multiplies search_radius_px and search_radius_ray_px
+  bool any_motion{false};    ///< accept the refined ego-motion whatever its deviation from T_prev_curr
 };
 
 class Tracker {
@@ -120,6 +128,8 @@ class Tracker {
   /// Same with a caller-supplied prediction (T_prev_curr still composes the tracks' motion, e.g. for a
   /// later rig-based prediction; pass identity for pure image-space tracking).
   TrackStats update(std::vector<core::Feature>& features, const core::Isometry3& T_prev_curr, const Predictor& predict);
+  TrackStats update(std::vector<core::Feature>& features, const core::Isometry3& T_prev_curr, const Predictor& predict,
+                    const TrackSearch& search);
 
   /// The rig/motion prediction of a track (what update() uses by default).
   std::optional<Eigen::Vector2d> predict(const TrackState& t) const;

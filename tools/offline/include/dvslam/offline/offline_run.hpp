@@ -6,9 +6,15 @@
 /// service wraps, and the estimator service's SlamPipeline. One front-end feeds every selected filter
 /// (one SlamPipeline each), so the filters see identical frames.
 ///
-/// Sources: a built-in or YAML world rendered on the fly (OfflineOptions::world), or a sequence
+/// Sources: a built-in or YAML world rendered on the fly (OfflineOptions::world), a sequence
 /// rendered to disk by `dvslam-world render --format euroc` (OfflineOptions::sequence: images,
-/// odometry.csv, groundtruth.csv).
+/// odometry.csv, groundtruth.csv), or a real KITTI sequence (OfflineOptions::kitti: the odometry or
+/// the raw layout, datasets/kitti.hpp; odometry from the raw layout's OXTS, or none: visual motion).
+///
+/// KITTI frames: C0 = the left camera of frame 0 (KITTI's world); the robot frame B is the raw
+/// calibration's IMU frame, else the ground plane under the camera at frame 0 (vision/ground_plane.hpp),
+/// else OfflineOptions::T_B_C; W = B at frame 0, so T_W_C0 = T_B_C and a planar estimate r_k becomes
+/// the camera pose T_C0_Ck = T_B_C⁻¹ · T(r_k) · T_B_C.
 ///
 /// Frames: W world (z up), B robot, poses planar (x, y, θ) in W (m, rad). Times: ns of the source
 /// (the trajectory starts at t = 0).
@@ -44,10 +50,13 @@
 #include "dvslam/estimation/sequence.hpp"
 #include "dvslam/estimation/slam_pipeline.hpp"
 #include "dvslam/eval/metrics.hpp"
+#include "dvslam/datasets/kitti.hpp"
 #include "dvslam/eval/report.hpp"
+#include "dvslam/eval/trajectory_metrics.hpp"
 #include "dvslam/sim/odometry.hpp"
 #include "dvslam/sim/renderer.hpp"
 #include "dvslam/vision/frontend.hpp"
+#include "dvslam/vision/ground_plane.hpp"
 
 namespace dvslam::offline {
 
@@ -60,10 +69,27 @@ using FilterFactory = std::function<std::unique_ptr<estimation::SlamFilter>(
     const std::string& kind, std::shared_ptr<const estimation::MeasurementModel> model)>;
 
 struct OfflineOptions {
-  /// Built-in world name or YAML path (ignored when `sequence` is set).
+  /// Built-in world name or YAML path (ignored when `sequence` or `kitti` is set).
   std::string world{"office_loop"};
   /// A rendered EuRoC-layout sequence folder (dvslam-world render) instead of rendering.
   std::string sequence;
+  /// A KITTI sequence folder (odometry layout: image_0/, image_1/, calib.txt, times.txt[, poses.txt];
+  /// raw layout: image_00/data/, image_01/data/, timestamps, calib_*.txt, oxts/[, poses_cam0_from_oxts.txt]).
+  std::string kitti;
+  /// Where the motion between frames comes from: "wheel" (world: the simulated odometry; rendered
+  /// sequence: odometry.csv), "oxts" (KITTI raw: OXTS speed and yaw rate as wheel odometry, with the
+  /// errors of `oxts`), "visual" (no odometry: the frames' visual motion, slam_pipeline.hpp) or "none"
+  /// (constant velocity). Empty: "wheel" for worlds and rendered sequences, "visual" for KITTI.
+  std::string odometry_source;
+  datasets::OxtsOdometryOptions oxts;
+  /// Wheel odometry dropouts (s of the sequence clock, [begin, end)): its samples there are withheld.
+  std::vector<std::pair<double, double>> odometry_dropouts;
+  /// KITTI: the left camera in the robot frame (overrides the calibration / the ground plane).
+  std::optional<core::Isometry3> T_B_C;
+  /// KITTI without T_B_C: "ground" (the road plane of frame 0, x = the optical axis projected) or
+  /// "calibration" (the raw layout's IMU frame; falls back to the ground plane without it).
+  std::string extrinsics{"ground"};
+  vision::GroundPlaneOptions ground;
   int laps{2};                          ///< world runs: laps of the trajectory (0: the world's)
   std::optional<bool> moving_objects;   ///< world runs: override the world's setting
   double seconds{0};                    ///< process only the first `seconds` s (0: everything)
@@ -115,6 +141,8 @@ struct FrameRecord {
   int updates{0}, new_landmarks{0}, rejected{0};
   std::size_t candidates{0}, loop_observations{0};
   bool extrapolated{false};
+  std::string motion;              ///< how the motion to this frame was predicted (FrameResult::motion)
+  std::size_t motion_points{0};
   double map_rmse{std::numeric_limits<double>::quiet_NaN()};  ///< m, when evaluated at this frame
   int map_matched{0};
 };
@@ -140,6 +168,10 @@ struct FilterOutcome {
   eval::ErrorSeries errors;
   eval::RunMetrics metrics;
   std::size_t landmarks_on_moving_objects{0};  ///< final-map landmarks whose truth is a moving object
+  /// KITTI: the left camera's pose T_C0_Ck at every input frame (KITTI's trajectory format; a frame
+  /// that could not be processed keeps the previous pose), and the KITTI metrics when there is truth.
+  std::vector<core::Isometry3> camera_poses;
+  std::optional<eval::TrajectoryMetrics> trajectory;
 };
 
 struct OfflineResult {
@@ -152,6 +184,15 @@ struct OfflineResult {
   std::vector<FilterOutcome> filters;
   std::size_t place_matches{0};
   double wall_s{0};
+  // KITTI runs.
+  bool kitti{false};
+  std::string odometry;               ///< the motion source used (OfflineOptions::odometry resolved)
+  core::Isometry3 T_B_C{core::Isometry3::Identity()};
+  std::string extrinsics;             ///< where T_B_C came from
+  std::size_t input_frames{0};        ///< frames of the source in the time window
+  std::size_t frames_skipped{0};      ///< unreadable images (counted, not processed)
+  std::vector<std::string> skipped;   ///< why, one line each
+  std::vector<core::Isometry3> truth_camera;  ///< T_C0_Ck of every input frame (empty without truth)
 };
 
 /// Per-frame observer (tests, tools): everything known at the end of a frame.
@@ -195,7 +236,9 @@ struct ReportOptions {
 /// Writes DIR/metrics.json (one row per filter, the paper scenario's format plus extras: landmarks,
 /// filter ms median / at the end, front-end ms median, ...), comparison.md, trajectory.csv,
 /// frames.csv (per filter and frame: pose, truth, covariance trace, filter ms, landmarks) and the
-/// plots trajectory.png and rmse.png.
+/// plots trajectory.png and rmse.png. KITTI runs also write DIR/trajectory_<filter>.txt (KITTI's
+/// format) and, with ground truth, the KITTI metrics in each row (ate_rmse_m, ate_se3_rmse_m,
+/// rpe_trans_pct, rpe_rot_deg_m, final_err_pct, ms_per_frame_p50) and kitti_top.png / kitti_error.png.
 core::Status write_report(const OfflineResult& result, const std::string& dir, const ReportOptions& options = {});
 
 /// The metrics.json rows (what write_report writes), for tools that print them.
