@@ -10,6 +10,7 @@ dvslam_library(estimation
     src/slam_pipeline.cpp
     src/odometry_integrator.cpp
     src/visual_motion.cpp
+    src/visual_odometry.cpp
     src/slam_state.cpp
     src/covariance_filter.cpp
     src/data_association.cpp

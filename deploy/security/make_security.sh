@@ -60,17 +60,17 @@ cp ca_cert.pem permissions_ca.pem
 CAM="rt/dvslam/camera/left/image_raw rt/dvslam/camera/right/image_raw rt/dvslam/camera/left/camera_info rt/dvslam/camera/right/camera_info"
 declare -A PUB SUB
 # camera_capture: images, camera infos, ground truth (synthetic source); features only with pace: consumer.
-PUB[camera_capture]="$CAM rt/dvslam/ground_truth/pose rt/dvslam/status"
+PUB[camera_capture]="$CAM rt/dvslam/camera/extrinsics rt/dvslam/ground_truth/pose rt/dvslam/status"
 SUB[camera_capture]="rt/dvslam/features"
 PUB[odometry_bridge]="rt/dvslam/odom rt/dvslam/status"
 SUB[odometry_bridge]=""
-PUB[feature_frontend]="rt/dvslam/features rt/dvslam/status"
-SUB[feature_frontend]="$CAM rt/dvslam/odom"
+PUB[feature_frontend]="rt/dvslam/features rt/dvslam/visual_odom rt/dvslam/status"
+SUB[feature_frontend]="$CAM rt/dvslam/camera/extrinsics rt/dvslam/odom"
 PUB[place_recognition]="rt/dvslam/place/match rt/dvslam/status"
 SUB[place_recognition]="rt/dvslam/features rt/dvslam/odom"
 # estimator: ground truth only for initial_pose_from_ground_truth (the evaluation convention).
 EST_SUB="rt/dvslam/odom rt/dvslam/features rt/dvslam/place/match rt/dvslam/ground_truth/pose"
-EVAL_SUB="rt/dvslam/ground_truth/pose rt/dvslam/status rt/dvslam/features"
+EVAL_SUB="rt/dvslam/ground_truth/pose rt/dvslam/camera/extrinsics rt/dvslam/status rt/dvslam/features"
 for inst in $ESTIMATORS; do
   [[ $inst =~ ^[A-Za-z0-9_]+$ ]] || { echo "make_security.sh: bad estimator instance '$inst'" >&2; exit 1; }
   PUB[estimator_$inst]="rt/dvslam/$inst/pose rt/dvslam/$inst/map rt/dvslam/$inst/diagnostics rt/dvslam/status"

@@ -1,7 +1,9 @@
 #include "dvslam/vision/ground_plane.hpp"
 
 #include <Eigen/SVD>
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include <opencv2/calib3d.hpp>
@@ -142,6 +144,27 @@ core::Result<GroundPlane> estimate_ground_plane(const StereoCalibration& calibra
       if (auto p = rig.triangulate(u, v, d)) pts.push_back(*p);
     }
   return fit_ground_plane(pts, opt);
+}
+
+core::Result<core::Isometry3> camera_mounting(const StereoCalibration& calibration, const std::optional<core::Isometry3>& T_C_body,
+                                             bool use_body, const cv::Mat& left, const cv::Mat& right,
+                                             const GroundPlaneOptions& options, std::string* how) {
+  if (use_body && T_C_body) {
+    if (how) *how = "calibrated body frame";
+    return T_C_body->inverse();
+  }
+  auto g = estimate_ground_plane(calibration, left, right, options);
+  if (!g) return g.error();
+  if (how) {
+    // Camera pitch (optical axis above the plane, +up) and roll from the plane's normal in C.
+    const double pitch = std::asin(std::clamp(g->normal_C.z(), -1.0, 1.0)) * 180.0 / M_PI;
+    const double roll = std::atan2(g->normal_C.x(), -g->normal_C.y()) * 180.0 / M_PI;
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "ground plane (camera %.3f m above it, pitch %.2f deg, roll %.2f deg; %zu of %zu points, rms %.3f m)",
+                  g->height_m, pitch, roll, g->inliers, g->candidates, g->rms_m);
+    *how = buf;
+  }
+  return g->T_B_C;
 }
 
 }  // namespace dvslam::vision

@@ -1,6 +1,7 @@
 #include "dvslam/camera_capture/camera_capture.hpp"
 
 #include <condition_variable>
+#include <cstdlib>
 
 #include "dvslam/service/source_clock.hpp"
 #include "dvslam/transport/pubsub.hpp"
@@ -11,6 +12,8 @@ namespace dvslam::camera_capture {
 namespace tp = transport::topics;
 
 CameraCapture::CameraCapture(const Options& opt, service::Context& ctx) : opt_(opt) {
+  // One deployment file for any sequence folder (./dvslam demo --sequence kitti:DIR sets it).
+  if (const char* dir = std::getenv("DVSLAM_SEQUENCE_DIR"); dir && *dir && opt_.source == "kitti") opt_.path = dir;
   opt_.path = ctx.resolve(opt_.path);
   opt_.right_path = ctx.resolve(opt_.right_path);
   opt_.calibration = ctx.resolve(opt_.calibration);
@@ -29,6 +32,16 @@ int CameraCapture::run(service::Context& ctx) {
   ci_right.header.frame_id = "camera_right";
   left_info.publish(ci_left);  // latched (TRANSIENT_LOCAL): late subscribers get it
   right_info.publish(ci_right);
+  std::unique_ptr<transport::Publisher<core::PoseWithCovarianceStamped>> extrinsics;
+  if (const auto T_B_C = source->mounting()) {
+    extrinsics = std::make_unique<transport::Publisher<core::PoseWithCovarianceStamped>>(ctx.participant, tp::kCameraExtrinsics,
+                                                                                          tp::qos::kCameraInfo);
+    core::PoseWithCovarianceStamped m;
+    m.header = {0, "base_link"};
+    m.position = T_B_C->translation();
+    m.orientation = Eigen::Quaterniond(T_B_C->linear());
+    extrinsics->publish(m);  // latched, like camera_info
+  }
 
   // Consumer pacing: wait until the front-end published the features of the previous frame.
   std::mutex m;

@@ -8,7 +8,10 @@ int main(int argc, char** argv) {
   info.help_epilog =
       "Config section `camera_capture:` — source: synthetic|euroc|kitti|folder|video|v4l2, world, laps, seconds,\n"
       "moving_objects, noise_sigma, frame_rate, path, right_path, calibration, device, layout: mono|side_by_side,\n"
-      "rate (1 = real time), pace: realtime|consumer, start_delay_s, consumer_timeout_s, publish_ground_truth.";
+      "rate (1 = real time), pace: realtime|consumer, start_delay_s, consumer_timeout_s, publish_ground_truth,\n"
+      "extrinsics: ground|calibration (kitti: the mounting published on rt/dvslam/camera/extrinsics).\n"
+      "kitti: path = a KITTI odometry (image_0/, image_1/) or raw (image_00/data/, image_01/data/) folder; the\n"
+      "environment variable DVSLAM_SEQUENCE_DIR overrides it.";
   info.make = [](core::ConfigNode& section, core::ConfigNode&, service::Context& ctx) {
     camera_capture::Options opt;
     opt.load(section);

@@ -11,6 +11,7 @@
 #include "dvslam/sim/renderer.hpp"
 #include "dvslam/sim/trajectory.hpp"
 #include "dvslam/sim/world.hpp"
+#include "dvslam/vision/ground_plane.hpp"
 
 namespace dvslam::camera_capture {
 namespace fs = std::filesystem;
@@ -33,6 +34,7 @@ void Options::load(core::ConfigNode& n) {
   n.get("start_delay_s", start_delay_s, core::Range{0, 3600});
   n.get("consumer_timeout_s", consumer_timeout_s, core::Range{0.01, 600});
   n.get("publish_ground_truth", publish_ground_truth);
+  n.get("extrinsics", extrinsics, {"ground", "calibration"});
   const bool needs_path = source == "euroc" || source == "kitti" || source == "folder" || source == "video";
   if (needs_path && path.empty()) n.fail("path", "source '" + source + "' needs a path");
   if ((source == "folder" || source == "video" || source == "v4l2") && calibration.empty())
@@ -89,6 +91,7 @@ class SyntheticSource final : public Source {
     return times_[i_] - times_.front();
   }
   const vision::StereoCalibration& calibration() const override { return calib_; }
+  std::optional<core::Isometry3> mounting() const override { return world_->rig().T_B_C; }
 
  private:
   std::shared_ptr<const sim::World> world_;
@@ -147,29 +150,57 @@ class EurocSource final : public Source {
   core::TimeNs end_{0};
 };
 
+/// KITTI odometry or raw layout (datasets::KittiSequence): rectified pairs at the sequence's stamps,
+/// the mounting from the ground plane of the first pair (or the raw calibration), and the ground
+/// truth as the robot frame B in W = B at frame 0 (T_W_Bk = T_B_C · T_C0_Ck · T_C_B).
 class KittiSource final : public Source {
  public:
-  KittiSource(const Options& opt, service::Context& ctx) : seq_(open(opt.path)) {
-    const std::string cal = opt.calibration.empty() ? (fs::path(opt.path) / "calib.txt").string() : opt.calibration;
+  KittiSource(const Options& opt, service::Context& ctx) : seq_(open(opt.path)), counters_(ctx.counters) {
     auto first = seq_.load_stereo(0);
     if (!first) throw std::runtime_error("kitti: " + first.error().detail);
-    auto c = vision::load_stereo_calibration(cal, first->first.cols, first->first.rows);
-    if (!c) throw std::runtime_error("kitti calibration: " + c.error().detail);
-    calib_ = *c;
+    if (!opt.calibration.empty()) {
+      auto c = vision::load_stereo_calibration(opt.calibration, first->first.cols, first->first.rows);
+      if (!c) throw std::runtime_error("kitti calibration: " + c.error().detail);
+      calib_ = *c;
+    } else {
+      const auto& k = seq_.calib();
+      calib_.left = calib_.right = k.camera;
+      calib_.T_R_L = core::Isometry3::Identity();
+      calib_.T_R_L.translation() = Eigen::Vector3d(-k.baseline, 0, 0);
+      calib_.rectified = true;
+      calib_.source = opt.path;
+    }
+    std::string how;
+    auto T = vision::camera_mounting(calib_, seq_.T_C0_imu(), opt.extrinsics == "calibration", first->first, first->second,
+                                     vision::GroundPlaneOptions{}, &how);
+    if (!T) throw std::runtime_error("kitti " + opt.path + ": no robot frame: " + T.error().detail);
+    T_B_C_ = *T;
+    calib_.T_B_L = T_B_C_;
     end_ = opt.seconds > 0 ? core::from_seconds(opt.seconds) : std::numeric_limits<core::TimeNs>::max();
-    ctx.log->info("KITTI {}: {} frames", opt.path, seq_.size());
+    ctx.log->info("KITTI {} ({} layout): {} stereo pairs{}, mounting: {} of frame 0", opt.path, seq_.layout(), seq_.size(),
+                  seq_.has_poses() ? " with ground truth" : "", how);
+    if (!seq_.missing_frames().empty()) {
+      ctx.log->warn("KITTI {}: {} frames have only one of the two images (skipped; first: {})", opt.path, seq_.missing_frames().size(),
+                    seq_.missing_frames().front());
+      ctx.counters->dropped("missing_image", seq_.missing_frames().size());
+    }
   }
   std::optional<Capture> next() override {
     while (i_ < seq_.size()) {
       const std::size_t i = i_++;
       if (seq_.time(i) - seq_.time(0) > end_) return std::nullopt;
       auto pair = seq_.load_stereo(i);
-      if (!pair) continue;
+      if (!pair) {
+        core::logger("camera_capture")->warn("skipping KITTI frame {}: {}", seq_.index(i), pair.error().detail);
+        counters_->rejected("unreadable_image");
+        continue;
+      }
       Capture c;
       c.stamp_ns = seq_.time(i);
       c.left = pair->first;
       c.right = pair->second;
-      if (seq_.has_poses()) c.ground_truth = gt_message(c.stamp_ns, seq_.pose(i));
+      if (seq_.has_poses())
+        c.ground_truth = gt_message(c.stamp_ns, T_B_C_ * seq_.pose(0).inverse() * seq_.pose(i) * T_B_C_.inverse());
       return c;
     }
     return std::nullopt;
@@ -179,6 +210,7 @@ class KittiSource final : public Source {
     return seq_.time(i_) - seq_.time(0);
   }
   const vision::StereoCalibration& calibration() const override { return calib_; }
+  std::optional<core::Isometry3> mounting() const override { return T_B_C_; }
 
  private:
   static datasets::KittiSequence open(const std::string& path) {
@@ -187,7 +219,9 @@ class KittiSource final : public Source {
     return std::move(s).value();
   }
   datasets::KittiSequence seq_;
+  std::shared_ptr<transport::ServiceCounters> counters_;
   vision::StereoCalibration calib_;
+  core::Isometry3 T_B_C_{core::Isometry3::Identity()};
   std::size_t i_{0};
   core::TimeNs end_{0};
 };

@@ -230,9 +230,10 @@ int Estimator::run(service::Context& ctx) {
   std::uint64_t dropped_no_odometry = 0;
   // Pipeline counters already mirrored: archived, reactivated, merged, culled, aliases_expired (from
   // the resumed state's values: the status counts this process's work).
-  std::array<std::uint64_t, 5> map_counts{pipeline_->counters().archived, pipeline_->counters().reactivated,
-                                          pipeline_->counters().merged, pipeline_->counters().culled,
-                                          pipeline_->counters().aliases_expired};
+  const auto& c0 = pipeline_->counters();
+  std::array<std::uint64_t, 9> map_counts{c0.archived,      c0.reactivated,          c0.merged,
+                                          c0.culled,        c0.aliases_expired,      c0.visual_motion,
+                                          c0.visual_motion_failed, c0.visual_fallback, c0.constant_velocity};
 
   auto publish = [&](const estimation::FrameResult& r, const core::FeatureFrame* frame) {
     const core::Header h{r.stamp_ns, "map"};
@@ -328,6 +329,16 @@ int Estimator::run(service::Context& ctx) {
         }
       }
     }
+    if (!pipeline_->initialized() && fr && opt_.pipeline.odometry != estimation::SlamPipelineOptions::OdometrySource::kWheel) {
+      // No wheel odometry to anchor on: start at the ground truth of the first frame it covers.
+      std::lock_guard<std::mutex> lock(m);
+      if (auto r0 = gt_start.at(fr->msg.header.stamp_ns)) {
+        pipeline_->initialize(*r0, P0);
+        start_stamp = fr->msg.header.stamp_ns;
+        ctx.log->info("initialized at the ground-truth pose ({:.3f}, {:.3f}, {:.3f}) of the first frame (t = {:.3f} s)", r0->x, r0->y,
+                      r0->theta, core::to_seconds(start_stamp));
+      }
+    }
     if (!pipeline_->initialized()) continue;
     if (fr && resumed && fr->msg.header.stamp_ns <= start_stamp) {  // replayed, processed before the crash
       ctx.counters->count("replay.already_processed");
@@ -391,12 +402,16 @@ int Estimator::run(service::Context& ctx) {
     }
     {  // the map policy (active window, fused duplicates, culled one-off landmarks) on the status topic
       const auto& pc = pipeline_->counters();
-      const std::array<std::pair<const char*, std::uint64_t>, 5> now_counts{
+      const std::array<std::pair<const char*, std::uint64_t>, 9> now_counts{
           {{"map.archived", pc.archived},
            {"map.reactivated", pc.reactivated},
            {"map.merged", pc.merged},
            {"map.culled", pc.culled},
-           {"map.aliases_expired", pc.aliases_expired}}};
+           {"map.aliases_expired", pc.aliases_expired},
+           {"motion.visual", pc.visual_motion},
+           {"motion.visual_failed", pc.visual_motion_failed},
+           {"motion.visual_fallback", pc.visual_fallback},
+           {"motion.constant_velocity", pc.constant_velocity}}};
       for (std::size_t i = 0; i < now_counts.size(); ++i) {
         if (now_counts[i].second > map_counts[i])
           ctx.counters->count(now_counts[i].first, now_counts[i].second - map_counts[i]);

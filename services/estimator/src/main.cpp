@@ -9,7 +9,10 @@ int main(int argc, char** argv) {
       "Config section `estimator:` — filter, instance (topic part: rt/dvslam/<instance>/pose|map|diagnostics),\n"
       "initial_pose [x,y,theta], initial_sigma, initial_pose_from_ground_truth, map_every, use_place_matches,\n"
       "features_topic (default rt/dvslam/features),\n"
-      "common: {association_gate_probability, gate_known_ids, motion: {...}}, pipeline: {...}, filter_options: {...}.";
+      "common: {association_gate_probability, gate_known_ids, motion: {...}}, pipeline: {...}, filter_options: {...}.\n"
+      "pipeline.odometry: wheel|visual|none — wheel: rt/dvslam/odom; visual: the frames' own visual motion from the\n"
+      "tracks the filter does not update with (no wheel odometry needed); none: constant velocity;\n"
+      "pipeline.visual_fallback: frames the wheel odometry does not cover (a dropout) use the visual motion.";
   info.make = [](core::ConfigNode& section, core::ConfigNode&, service::Context& ctx) {
     estimator::Options opt;
     opt.load(section);

@@ -3,6 +3,7 @@
 #include <map>
 #include <mutex>
 
+#include "dvslam/estimation/visual_odometry.hpp"
 #include "dvslam/service/camera_info.hpp"
 #include "dvslam/sim/world.hpp"
 #include "dvslam/transport/pubsub.hpp"
@@ -22,6 +23,11 @@ void Options::load(core::ConfigNode& n) {
   n.get("max_odometry_wait_s", max_odometry_wait_s, core::Range{0.0, 5.0});
   n.get("frontend_config", frontend_config);
   n.get("features_topic", features_topic);
+  n.get("T_B_L_from", T_B_L_from, {"config", "camera"});
+  n.get("motion_prior", motion_prior, {"auto", "odometry", "visual"});
+  n.get("publish_visual_odom", publish_visual_odom);
+  auto vn = n.child("visual");
+  visual.load(vn);
   if (auto why = tp::check_name(features_topic); !why.empty()) n.fail("features_topic", why);
   auto f = n.child("frontend");
   frontend.load(f);
@@ -33,6 +39,18 @@ void OdometryHistory::add(core::TimeNs t, const core::Pose2& p, double keep_s) {
   if (!poses_.empty() && t <= poses_.back().first) return;
   poses_.emplace_back(t, p);
   while (!poses_.empty() && core::to_seconds(t - poses_.front().first) > keep_s) poses_.pop_front();
+}
+
+PriorChoice choose_prior(const std::string& mode, bool covered, bool first) {
+  if (mode == "visual") return PriorChoice::kPredicted;
+  if (covered) return PriorChoice::kOdometry;
+  if (mode == "auto" && !first) return PriorChoice::kPredicted;
+  return PriorChoice::kIdentity;
+}
+
+bool waits_for_odometry(const std::string& mode, bool any_odometry) {
+  if (mode == "visual") return false;
+  return mode == "odometry" || any_odometry;
 }
 
 bool pair_ready(std::size_t complete_pairs, int queue_depth, core::TimeNs pair_stamp, core::TimeNs arrived_ns,
@@ -136,7 +154,22 @@ int FeatureFrontend::run(service::Context& ctx) {
                                                    odom.add(o.header.stamp_ns, o.pose2(), opt_.odometry_history_s);
                                                    cv.notify_one();  // a pair may be waiting for this sample
                                                  });
+  std::optional<core::Isometry3> camera_T_B_L;  // from the camera's extrinsics (T_B_L_from: camera)
+  std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> extrinsics;
+  if (opt_.T_B_L_from == "camera")
+    extrinsics = std::make_unique<transport::Subscriber<core::PoseWithCovarianceStamped>>(
+        ctx.participant, tp::kCameraExtrinsics, tp::qos::kCameraInfo, nullptr,
+        [&](core::PoseWithCovarianceStamped&& p, const transport::SampleMeta&) {
+          std::lock_guard<std::mutex> lock(m);
+          camera_T_B_L = core::make_isometry(p.position, p.orientation);
+          cv.notify_all();
+        },
+        latched);
   transport::Publisher<core::FeatureFrame> pub(ctx.participant, opt_.features_topic, tp::qos::kFeatures);
+  std::unique_ptr<transport::Publisher<core::Odometry>> vo_pub;
+  if (opt_.publish_visual_odom)
+    vo_pub = std::make_unique<transport::Publisher<core::Odometry>>(ctx.participant, tp::kVisualOdometry, tp::qos::kOdometry);
+  estimation::VisualOdometry visual_odometry(opt_.visual);
 
   // The calibration: from a file or a world right away, from camera_info once both arrived.
   std::unique_ptr<vision::StereoFrontend> frontend;
@@ -188,17 +221,19 @@ int FeatureFrontend::run(service::Context& ctx) {
             ++complete;
           }
         if (!oldest) return false;
+        const double wait_s = waits_for_odometry(opt_.motion_prior, odom.newest().has_value()) ? opt_.max_odometry_wait_s : 0.0;
         return pair_ready(complete, opt_.queue_depth, *oldest,
                           std::max(lefts.at(*oldest).arrived_ns, rights.at(*oldest).arrived_ns), odom.newest(),
-                          core::steady_now_ns(), opt_.max_odometry_wait_s);
+                          core::steady_now_ns(), wait_s);
       };
+      const bool calibration_ready = info_left && info_right && (opt_.T_B_L_from != "camera" || camera_T_B_L);
       cv.wait_for(lock, std::chrono::milliseconds(20), [&] {
-        if (!frontend && info_left && info_right) return true;
+        if (!frontend && info_left && info_right && (opt_.T_B_L_from != "camera" || camera_T_B_L)) return true;
         if (!frontend) return false;
         return oldest_pair_ready();
       });
-      if (!frontend && info_left && info_right) {
-        auto c = service::calibration_from_camera_infos(*info_left, *info_right, T_B_L);
+      if (!frontend && calibration_ready) {
+        auto c = service::calibration_from_camera_infos(*info_left, *info_right, camera_T_B_L.value_or(T_B_L));
         if (!c) {
           ctx.counters->rejected("calibration");
           ctx.log->error("unusable camera_info: {}", c.error().detail);
@@ -239,7 +274,7 @@ int FeatureFrontend::run(service::Context& ctx) {
       // Anything older than this pair can never be completed now.
       lefts.erase(lefts.begin(), lefts.lower_bound(t));
       rights.erase(rights.begin(), rights.lower_bound(t));
-      if (const auto newest = odom.newest(); !newest || *newest < t) ctx.counters->count("odometry_late");
+      if (const auto newest = odom.newest(); newest && *newest < t) ctx.counters->count("odometry_late");
       cur_pose = odom.at(t);
       if (prev_stamp) prev_pose = odom.at(*prev_stamp);
     }
@@ -249,17 +284,22 @@ int FeatureFrontend::run(service::Context& ctx) {
       ctx.counters->rejected(lm ? rm.error().kind : lm.error().kind);
       continue;
     }
-    core::Isometry3 T_prev_curr = core::Isometry3::Identity();
-    if (prev_pose && cur_pose)
-      T_prev_curr = core::to_isometry(core::Pose2::between(*prev_pose, *cur_pose));
-    else if (prev_stamp)
-      ctx.counters->count("no_odometry_prediction");
     const core::TimeNs stamp = L.image.header.stamp_ns;
     if (prev_stamp && stamp <= *prev_stamp) {
       ctx.counters->rejected("out_of_order");
       continue;
     }
-    auto frame = frontend->process(*lm, *rm, stamp, T_prev_curr);
+    const PriorChoice prior = choose_prior(opt_.motion_prior, prev_pose && cur_pose, !prev_stamp);
+    core::Result<core::FeatureFrame> frame = core::make_error("frontend", "not processed");
+    if (prior == PriorChoice::kPredicted) {
+      ctx.counters->count("visual_prior");
+      frame = frontend->process_predicted(*lm, *rm, stamp);
+    } else {
+      core::Isometry3 T_prev_curr = core::Isometry3::Identity();
+      if (prior == PriorChoice::kOdometry) T_prev_curr = core::to_isometry(core::Pose2::between(*prev_pose, *cur_pose));
+      else if (prev_stamp) ctx.counters->count("no_odometry_prediction");
+      frame = frontend->process(*lm, *rm, stamp, T_prev_curr);
+    }
     if (!frame) {
       ctx.counters->rejected(frame.error().kind);
       ctx.log->warn("frame {} rejected: {}", stamp, frame.error().detail);
@@ -270,6 +310,11 @@ int FeatureFrontend::run(service::Context& ctx) {
       if (f.track_id != 0) f.track_id += id_base;
     frame->capture_wall_ns = L.capture_wall_ns;
     frame->processed_wall_ns = core::wall_now_ns();
+    if (vo_pub) {
+      const std::uint64_t failed = visual_odometry.failures();
+      if (auto o = visual_odometry.add(*frame)) vo_pub->publish(*o);
+      if (visual_odometry.failures() > failed) ctx.counters->count("visual_odom_failed");
+    }
     if (pub.publish(*frame))
       ctx.counters->processed();
     else

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "dvslam/core/stats.hpp"
+#include "dvslam/eval/trajectory_metrics.hpp"
 #include "dvslam/transport/topics.hpp"
 
 namespace dvslam::launcher {
@@ -53,6 +54,14 @@ Evaluator::Evaluator(transport::Participant& participant, std::vector<std::strin
       [this](core::PoseWithCovarianceStamped&& m, const transport::SampleMeta& meta) {
         std::lock_guard<std::mutex> lock(mutex_);
         gt_[m.header.stamp_ns] = record_of(m, meta.received_wall_ns);
+        gt3_[m.header.stamp_ns] = core::make_isometry(m.position, m.orientation);
+      },
+      so);
+  extrinsics_sub_ = std::make_unique<transport::Subscriber<core::PoseWithCovarianceStamped>>(
+      participant, tp::kCameraExtrinsics, tp::qos::kCameraInfo, nullptr,
+      [this](core::PoseWithCovarianceStamped&& m, const transport::SampleMeta&) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        T_B_C_ = core::make_isometry(m.position, m.orientation);
       },
       so);
   status_sub_ = std::make_unique<transport::Subscriber<core::ServiceStatus>>(
@@ -120,6 +129,15 @@ EstimatorResult Evaluator::evaluate(const std::string& name, const PerFilter& f)
     r.rmse_theta = std::sqrt(se_th / static_cast<double>(r.matched));
   } else {
     r.rmse_position = r.rmse_theta = std::nan("");
+  }
+  if (T_B_C_ && gt3_.size() >= 2 && !latest.empty()) {
+    const auto m = eval::trajectory_metrics(camera_trajectory(""), camera_trajectory(name));
+    r.has_trajectory_metrics = true;
+    r.ate_rmse_m = m.ate_rmse_m;
+    r.ate_se3_rmse_m = m.ate_se3_rmse_m;
+    r.rpe_trans_pct = m.rpe_trans_pct;
+    r.rpe_rot_deg_m = m.rpe_rot_deg_m;
+    r.final_err_pct = m.final_err_pct;
   }
   std::vector<double> lat;
   const StampPairs capture = first_per_stamp(f.capture_wall);
@@ -201,6 +219,35 @@ void Evaluator::write_csvs(const std::string& dir) const {
       ms << l.id << "," << l.position.x() << "," << l.position.y() << "," << l.position.z() << "," << l.variance.x() << ","
          << l.variance.y() << "," << l.variance.z() << "," << l.observations << "\n";
   }
+}
+
+std::vector<core::Isometry3> Evaluator::camera_trajectory(const std::string& name) const {
+  std::vector<core::Isometry3> out;
+  if (!T_B_C_ || gt3_.empty()) return out;
+  const core::Isometry3 T_C0_W = (gt3_.begin()->second * *T_B_C_).inverse();
+  if (name.empty()) {
+    for (const auto& [t, T_W_B] : gt3_) out.push_back(T_C0_W * T_W_B * *T_B_C_);
+    return out;
+  }
+  std::map<core::TimeNs, core::Pose2> est;  // last pose per stamp
+  for (const auto& p : filters_.at(name)->poses) est[p.stamp_ns] = core::Pose2(p.x, p.y, p.theta);
+  if (est.empty()) return out;
+  core::Pose2 held = est.begin()->second;
+  auto it = est.begin();
+  for (const auto& [t, T_W_B] : gt3_) {
+    while (it != est.end() && it->first <= t) held = (it++)->second;
+    out.push_back(T_C0_W * core::to_isometry(held) * *T_B_C_);
+  }
+  return out;
+}
+
+std::vector<std::pair<std::string, std::vector<core::Isometry3>>> Evaluator::camera_trajectories() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<std::pair<std::string, std::vector<core::Isometry3>>> out;
+  if (!T_B_C_ || gt3_.empty()) return out;
+  out.emplace_back("groundtruth", camera_trajectory(""));
+  for (const auto& name : names_) out.emplace_back(name, camera_trajectory(name));
+  return out;
 }
 
 std::vector<PoseRecord> Evaluator::ground_truth() const {

@@ -29,6 +29,18 @@ std::string summary_json(const RunSummary& s, const std::vector<ServiceReport>& 
                                {"landmarks", e.landmarks},
                                {"latency_ms_p50", num(e.latency_ms_p50)},
                                {"latency_ms_p99", num(e.latency_ms_p99)}});
+    if (e.has_trajectory_metrics) {
+      // The camera trajectory's metrics under the offline runner's names (metrics.json of dvslam-sim);
+      // ms_per_frame_p50 is here the capture → pose latency (the estimator and front-end run in
+      // separate processes).
+      auto& r = j["estimators"].back();
+      r["ate_rmse_m"] = num(e.ate_rmse_m);
+      r["ate_se3_rmse_m"] = num(e.ate_se3_rmse_m);
+      r["rpe_trans_pct"] = num(e.rpe_trans_pct);
+      r["rpe_rot_deg_m"] = num(e.rpe_rot_deg_m);
+      r["final_err_pct"] = num(e.final_err_pct);
+      r["ms_per_frame_p50"] = num(e.latency_ms_p50);
+    }
   }
   j["frames_published"] = s.frames_published;
   j["frames_processed"] = s.frames_processed;
@@ -117,6 +129,15 @@ void write_run_outputs(const std::string& dir, const RunSummary& s, const std::v
                        const Evaluator& evaluator) {
   std::ofstream(dir + "/summary.json") << summary_json(s, services) << "\n";
   evaluator.write_csvs(dir);
+  for (const auto& [name, poses] : evaluator.camera_trajectories()) {  // KITTI's trajectory format
+    std::ofstream f(dir + "/trajectory_" + name + ".txt");
+    f << std::setprecision(9) << std::scientific;
+    for (const auto& T : poses) {
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) f << (r == 0 && c == 0 ? "" : " ") << T.matrix()(r, c);
+      f << "\n";
+    }
+  }
   std::vector<std::string> filters;
   for (const auto& e : s.estimators) filters.push_back(e.filter);
   if (!evaluator.ground_truth().empty()) {
@@ -133,6 +154,17 @@ std::string summary_table(const RunSummary& s, const std::vector<ServiceReport>&
     t << "  " << std::left << std::setw(10) << e.filter << std::right << std::setprecision(3) << std::setw(14) << e.rmse_position
       << std::setw(18) << e.rmse_theta << std::setw(7) << e.poses << std::setw(11) << e.landmarks << std::setprecision(1)
       << std::setw(12) << e.latency_ms_p50 << " / " << e.latency_ms_p99 << "\n";
+  }
+  bool camera_metrics = false;
+  for (const auto& e : s.estimators) camera_metrics = camera_metrics || e.has_trajectory_metrics;
+  if (camera_metrics) {
+    t << "\n  camera trajectory  ATE [m]  ATE SE(3) [m]  RPE [%]  RPE [deg/m]  final [%]\n";
+    for (const auto& e : s.estimators) {
+      if (!e.has_trajectory_metrics) continue;
+      t << "  " << std::left << std::setw(16) << e.filter << std::right << std::setprecision(3) << std::setw(9) << e.ate_rmse_m
+        << std::setw(15) << e.ate_se3_rmse_m << std::setprecision(2) << std::setw(9) << e.rpe_trans_pct << std::setprecision(4)
+        << std::setw(13) << e.rpe_rot_deg_m << std::setprecision(2) << std::setw(11) << e.final_err_pct << "\n";
+    }
   }
   t << "\n  frames published " << s.frames_published << ", processed " << s.frames_processed << "; capture -> pose latency p50 "
     << std::setprecision(1) << s.latency_ms_p50 << " ms, p99 " << s.latency_ms_p99 << " ms\n"

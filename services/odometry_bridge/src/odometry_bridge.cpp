@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -21,7 +22,7 @@
 namespace dvslam::odometry_bridge {
 
 void Options::load(core::ConfigNode& n) {
-  n.get("source", source, {"synthetic", "csv", "mrclam", "udp"});
+  n.get("source", source, {"synthetic", "csv", "mrclam", "udp", "kitti_oxts"});
   n.get("file", file);
   n.get("world", world);
   n.get("seconds", seconds, core::Range{0, 1e7});
@@ -37,7 +38,14 @@ void Options::load(core::ConfigNode& n) {
   n.get("max_gap_s", max_gap_s, core::Range{0, 3600, false, true});
   n.get("frame_id", frame_id);
   n.get("child_frame_id", child_frame_id);
-  if ((source == "csv" || source == "mrclam") && file.empty()) n.fail("file", "source '" + source + "' needs a file");
+  auto ox = n.child("oxts");
+  oxts.load(ox);
+  n.get("dropout_s", dropout_s);
+  if (dropout_s.size() % 2 != 0) n.fail("dropout_s", "expected pairs [begin, end, ...] (s)");
+  for (std::size_t i = 0; i + 1 < dropout_s.size(); i += 2)
+    if (!(dropout_s[i + 1] > dropout_s[i])) n.fail("dropout_s", "each interval's end must exceed its begin");
+  if ((source == "csv" || source == "mrclam" || source == "kitti_oxts") && file.empty())
+    n.fail("file", "source '" + source + "' needs a file" + std::string(source == "kitti_oxts" ? " (the KITTI raw drive folder)" : ""));
 }
 
 // ---------------------------------------------------------------- parsing
@@ -130,6 +138,34 @@ std::vector<VelocitySample> read_mrclam(const std::string& path, transport::Serv
     out.push_back({t_ns, v, w});
   }
   if (out.empty()) throw std::runtime_error("MRCLAM odometry file '" + path + "' holds no samples");
+  return out;
+}
+
+/// KITTI raw OXTS records as wheel odometry, on the images' clock (relative to image_00's first stamp).
+std::vector<VelocitySample> read_kitti_oxts(const Options& opt) {
+  namespace fs = std::filesystem;
+  const fs::path drive = fs::path(opt.file).filename() == "oxts" ? fs::path(opt.file).parent_path() : fs::path(opt.file);
+  core::TimeNs t0 = 0;
+  for (const char* cam : {"image_00", "image_02"}) {
+    std::error_code ec;
+    if (!fs::is_regular_file(drive / cam / "timestamps.txt", ec)) continue;
+    auto t = datasets::read_kitti_timestamps((drive / cam / "timestamps.txt").string());
+    if (!t) throw std::runtime_error("kitti_oxts: " + t.error().detail);
+    t0 = t->front();
+    break;
+  }
+  auto recs = datasets::read_kitti_oxts((drive / "oxts").string(), t0);
+  if (!recs) throw std::runtime_error("kitti_oxts: " + recs.error().detail);
+  if (t0 == 0 && !recs->empty()) {  // no image stamps: the first OXTS sample is t = 0
+    const core::TimeNs first = recs->front().t_ns;
+    for (auto& r : *recs) r.t_ns -= first;
+  }
+  std::vector<VelocitySample> out;
+  for (const auto& s : datasets::oxts_odometry(*recs, opt.oxts)) out.push_back({s.t_ns, s.v, s.w});
+  if (out.empty()) throw std::runtime_error("kitti_oxts: " + opt.file + " holds no OXTS records");
+  core::logger("odometry_bridge")->info("KITTI OXTS {}: {} samples over {:.1f} s (scale_v {}, bias_w {} rad/s, sigma_v {}, sigma_w {})",
+                                        opt.file, out.size(), core::to_seconds(out.back().t_ns - out.front().t_ns), opt.oxts.scale_v,
+                                        opt.oxts.bias_w, opt.oxts.sigma_v, opt.oxts.sigma_w);
   return out;
 }
 
@@ -228,11 +264,16 @@ std::unique_ptr<VelocitySource> make_source(const Options& opt, transport::Servi
   if (opt.source == "csv") return std::make_unique<FileSource>(read_csv(opt.file, counters), opt);
   if (opt.source == "mrclam") return std::make_unique<FileSource>(read_mrclam(opt.file, counters), opt);
   if (opt.source == "udp") return std::make_unique<UdpSource>(opt, counters);
+  if (opt.source == "kitti_oxts") return std::make_unique<FileSource>(read_kitti_oxts(opt), opt);
   return std::make_unique<SyntheticSource>(opt);
 }
 
 // ---------------------------------------------------------------- service
-OdometryBridge::OdometryBridge(const Options& opt, service::Context&) : opt_(opt) {}
+OdometryBridge::OdometryBridge(const Options& opt, service::Context& ctx) : opt_(opt) {
+  // One deployment file for any KITTI raw drive (./dvslam demo --sequence kitti:DIR --odometry oxts).
+  if (const char* dir = std::getenv("DVSLAM_SEQUENCE_DIR"); dir && *dir && opt_.source == "kitti_oxts") opt_.file = dir;
+  if (opt_.source == "kitti_oxts") opt_.file = ctx.resolve(opt_.file);
+}
 
 int OdometryBridge::run(service::Context& ctx) {
   transport::Publisher<core::Odometry> pub(ctx.participant, transport::topics::kOdometry, transport::topics::qos::kOdometry);
@@ -242,6 +283,13 @@ int OdometryBridge::run(service::Context& ctx) {
   std::uint64_t published = 0;
   while (auto s = source->next(ctx.stop)) {
     if (opt_.source != "udp") ctx.counters->received();
+    bool withheld = false;
+    for (std::size_t i = 0; i + 1 < opt_.dropout_s.size(); i += 2)
+      withheld = withheld || (core::to_seconds(s->t_ns) >= opt_.dropout_s[i] && core::to_seconds(s->t_ns) < opt_.dropout_s[i + 1]);
+    if (withheld) {
+      ctx.counters->dropped("dropout");
+      continue;
+    }
     if (last && core::to_seconds(s->t_ns - *last) > opt_.max_gap_s) ctx.counters->dropped("gap");
     last = s->t_ns;
     if (pub.publish(reckoner.add(s->t_ns, s->v, s->w))) {

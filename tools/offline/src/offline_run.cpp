@@ -102,31 +102,23 @@ core::Result<Source> open_sequence(const OfflineOptions& o) {
 
 vision::StereoCalibration calibration_of(const core::StereoRig& rig, const std::string& source);
 
-/// The robot frame of a KITTI camera: the option, the raw calibration's IMU frame, else the ground plane.
+/// The robot frame of a KITTI camera: the option, else vision::camera_mounting (the raw calibration's
+/// IMU frame with `extrinsics: calibration`, else the ground plane of frame 0).
 core::Result<core::Isometry3> kitti_extrinsics(const OfflineOptions& o, const datasets::KittiSequence& seq,
                                                const core::StereoRig& rig, std::string& how) {
   if (o.T_B_C) {
     how = "option";
     return *o.T_B_C;
   }
-  if (o.extrinsics == "calibration" && seq.T_C0_imu()) {
-    how = "raw calibration (OXTS/IMU frame)";
-    return seq.T_C0_imu()->inverse();
-  }
   auto pair = seq.load_stereo(0);
   if (!pair) return pair.error();
-  auto g = vision::estimate_ground_plane(calibration_of(rig, "kitti"), pair->first, pair->second, o.ground);
-  if (!g) return core::make_error(g.error().kind, "KITTI " + o.kitti + ": no calibrated robot frame and " + g.error().detail);
-  char buf[200];
-  // Camera pitch (optical axis above the plane, +up) and roll from the plane's normal in C.
-  const double pitch = std::asin(std::clamp(g->normal_C.z(), -1.0, 1.0)) * 180.0 / M_PI;
-  const double roll = std::atan2(g->normal_C.x(), -g->normal_C.y()) * 180.0 / M_PI;
-  std::snprintf(buf, sizeof buf, "ground plane of frame 0 (camera %.3f m above it, pitch %.2f deg, roll %.2f deg; %zu of %zu points, rms %.3f m)",
-                g->height_m, pitch, roll, g->inliers, g->candidates, g->rms_m);
-  how = buf;
-  core::Isometry3 T = g->T_B_C;
-  if (const char* e = std::getenv("KITTI_SHIFT_X")) T.translation().x() += std::atof(e);
-  return T;
+  auto T = vision::camera_mounting(calibration_of(rig, "kitti"), seq.T_C0_imu(), o.extrinsics == "calibration", pair->first,
+                                   pair->second, o.ground, &how);
+  if (!T) return core::make_error(T.error().kind, "KITTI " + o.kitti + ": no robot frame: " + T.error().detail);
+  how += " of frame 0";
+  core::Isometry3 out = *T;
+  if (const char* e = std::getenv("KITTI_SHIFT_X")) out.translation().x() += std::atof(e);
+  return out;
 }
 
 core::Result<Source> open_kitti(const OfflineOptions& o) {

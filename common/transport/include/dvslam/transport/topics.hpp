@@ -10,7 +10,12 @@ inline constexpr const char* kLeftImage = "rt/dvslam/camera/left/image_raw";
 inline constexpr const char* kRightImage = "rt/dvslam/camera/right/image_raw";
 inline constexpr const char* kLeftCameraInfo = "rt/dvslam/camera/left/camera_info";
 inline constexpr const char* kRightCameraInfo = "rt/dvslam/camera/right/camera_info";
+/// The left camera's pose in the robot frame (geometry_msgs/PoseWithCovarianceStamped, frame_id
+/// "base_link", latched like camera_info): what ROS keeps on /tf_static, here one topic of our own.
+inline constexpr const char* kCameraExtrinsics = "rt/dvslam/camera/extrinsics";
 inline constexpr const char* kOdometry = "rt/dvslam/odom";
+/// The front-end's frame-to-frame visual odometry (nav_msgs/Odometry, dead-reckoned like rt/dvslam/odom).
+inline constexpr const char* kVisualOdometry = "rt/dvslam/visual_odom";
 inline constexpr const char* kFeatures = "rt/dvslam/features";
 inline constexpr const char* kPlaceMatch = "rt/dvslam/place/match";
 inline constexpr const char* kGroundTruth = "rt/dvslam/ground_truth/pose";

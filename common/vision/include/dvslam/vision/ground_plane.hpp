@@ -8,6 +8,8 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <opencv2/core.hpp>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "dvslam/core/config.hpp"
@@ -53,5 +55,12 @@ core::Isometry3 body_frame_on_plane(const Eigen::Vector3d& normal_C, double heig
 /// calibration the raw left camera is T_B_L = T_B_C · R1). Errors: "bad_image", fit_ground_plane's.
 core::Result<GroundPlane> estimate_ground_plane(const StereoCalibration& calibration, const cv::Mat& left, const cv::Mat& right,
                                                 const GroundPlaneOptions& options = {});
+
+/// The camera's mounting for a sequence that may or may not calibrate it: `T_C_body` (a calibrated
+/// body frame in the camera, e.g. KITTI raw's OXTS/IMU frame) if given and `use_body`, else the ground
+/// plane of the pair. `how` (optional) says which, with the plane's figures. Errors: estimate_ground_plane's.
+core::Result<core::Isometry3> camera_mounting(const StereoCalibration& calibration, const std::optional<core::Isometry3>& T_C_body,
+                                             bool use_body, const cv::Mat& left, const cv::Mat& right,
+                                             const GroundPlaneOptions& options, std::string* how = nullptr);
 
 }  // namespace dvslam::vision

@@ -1,8 +1,9 @@
 #pragma once
 /// camera_capture: publishes stereo (or mono) 8-bit images on rt/dvslam/camera/{left,right}/image_raw
 /// with ROS-style camera_info (K, D of the raw cameras; R, P of the rectification — so a front-end
-/// elsewhere can rectify without the robot's calibration file), and the source's ground truth on
-/// rt/dvslam/ground_truth/pose when it has one.
+/// elsewhere can rectify without the robot's calibration file), the camera's mounting in the robot
+/// frame on rt/dvslam/camera/extrinsics when the source knows it, and the source's ground truth on
+/// rt/dvslam/ground_truth/pose when it has one (the robot frame B in W; KITTI: W = B at frame 0).
 /// Sources: synthetic (the rendered world), euroc, kitti, folder (image folders + a calibration),
 /// video (a file, OpenCV VideoCapture) and v4l2 (a device). Pacing: real time (rate × the source's
 /// clock, with the launcher's common epoch) or "consumer": the next frame once the front-end has
@@ -32,6 +33,10 @@ struct Options {
   std::string path;                 ///< euroc: mav0 folder; kitti: sequence folder; folder: left folder; video: file
   std::string right_path;           ///< folder: right image folder (empty: mono)
   std::string calibration;          ///< folder/video/v4l2/kitti: calibration file (vision::load_stereo_calibration)
+  /// kitti: the camera's mounting published on rt/dvslam/camera/extrinsics (the front-end's
+  /// `T_B_L_from: camera`, the evaluator's camera poses): "ground" (the road plane of the first pair) or
+  /// "calibration" (the raw layout's OXTS/IMU frame; the ground plane without it).
+  std::string extrinsics{"ground"};
   int device{0};                    ///< v4l2: device index
   std::string layout{"mono"};       ///< video/v4l2: mono | side_by_side
   double rate{1.0};                 ///< replay speed (1 = real time)
@@ -59,6 +64,9 @@ class Source {
   virtual std::optional<core::TimeNs> next_relative_time() const = 0;
   virtual const vision::StereoCalibration& calibration() const = 0;
   virtual bool stereo() const { return true; }
+  /// The left camera in the robot frame, when the source knows it (synthetic: the world's rig; kitti:
+  /// Options::extrinsics); published latched on rt/dvslam/camera/extrinsics.
+  virtual std::optional<core::Isometry3> mounting() const { return std::nullopt; }
 };
 
 std::unique_ptr<Source> make_source(const Options& opt, service::Context& ctx);

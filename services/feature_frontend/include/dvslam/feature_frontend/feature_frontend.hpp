@@ -11,6 +11,7 @@
 
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/pose2.hpp"
+#include "dvslam/estimation/visual_motion.hpp"
 #include "dvslam/service/service.hpp"
 #include "dvslam/transport/topics.hpp"
 #include "dvslam/vision/frontend.hpp"
@@ -23,6 +24,17 @@ struct Options {
   /// Left camera in the robot frame, 12 numbers row-major 3×4 (camera_info mode); empty: `T_B_L_world`.
   std::vector<double> T_B_L;
   std::string T_B_L_world{"office_loop"};  ///< take T_B_L from this world's rig when T_B_L is empty
+  /// Where T_B_L comes from in camera_info mode: "config" (T_B_L / T_B_L_world) or "camera" (the
+  /// camera's latched rt/dvslam/camera/extrinsics: KITTI's mounting is estimated by camera_capture).
+  std::string T_B_L_from{"config"};
+  /// The tracking prediction: "auto" (the odometry where it covers the pair, else the front-end's own
+  /// constant-velocity prior of its last ego-motion: a camera without wheel odometry, or a dropout),
+  /// "odometry" (odometry only; identity when it does not cover) or "visual" (always its own prior,
+  /// never waits for odometry).
+  std::string motion_prior{"auto"};
+  /// Publish the frame-to-frame visual odometry on rt/dvslam/visual_odom (estimation/visual_odometry.hpp).
+  bool publish_visual_odom{true};
+  estimation::VisualMotionOptions visual;  ///< its motion estimation (YAML `visual: {...}`)
   int queue_depth{2};                      ///< pairs waiting beyond this are dropped (counted "overload")
   double pair_timeout_s{1.0};              ///< an image without its partner after this is dropped
   double odometry_history_s{10.0};
@@ -51,6 +63,16 @@ class OdometryHistory {
  private:
   std::deque<std::pair<core::TimeNs, core::Pose2>> poses_;
 };
+
+/// Which motion the tracker predicts a pair with: the odometry's relative pose, the front-end's own
+/// constant-velocity prior (StereoFrontend::process_predicted), or identity (odometry mode without
+/// odometry: counted "no_odometry_prediction").
+enum class PriorChoice { kOdometry, kPredicted, kIdentity };
+/// `mode`: Options::motion_prior; `covered`: the odometry has poses at both stamps; `first`: the first pair.
+PriorChoice choose_prior(const std::string& mode, bool covered, bool first);
+/// Whether a pair should wait for odometry at all: never in "visual" mode, nor in "auto" mode before
+/// any odometry sample arrived (a camera without wheel odometry must not pay max_odometry_wait_s a frame).
+bool waits_for_odometry(const std::string& mode, bool any_odometry);
 
 /// Whether the oldest complete stereo pair may be processed now: the queue overflows (more than
 /// `queue_depth` complete pairs: never wait), the odometry covers its stamp (`newest_odometry` ≥

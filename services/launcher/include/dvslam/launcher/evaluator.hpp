@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,11 @@ struct EstimatorResult {
   double latency_ms_p50{0}, latency_ms_p99{0};
   std::size_t landmarks{0};  ///< size of the last map received
   double final_error_m{0};
+  /// When the camera published its mounting (rt/dvslam/camera/extrinsics, e.g. KITTI): the metrics of
+  /// the left camera's trajectory as the offline runner reports them (eval/trajectory_metrics.hpp), over
+  /// every ground-truth frame (an estimate holds its last pose over frames it has not published).
+  bool has_trajectory_metrics{false};
+  double ate_rmse_m{0}, ate_se3_rmse_m{0}, rpe_trans_pct{0}, rpe_rot_deg_m{0}, final_err_pct{0};
 };
 
 struct RunSummary {
@@ -70,6 +76,9 @@ class Evaluator {
   std::vector<PoseRecord> poses(const std::string& filter) const;
   std::vector<MapRecord> map(const std::string& filter) const;
   std::map<std::string, core::ServiceStatus> statuses() const;
+  /// The camera trajectories in KITTI's format (3×4 T_C0_Ck a line; world = the first frame's camera):
+  /// the ground truth first, then one per estimator; empty without the camera's mounting.
+  std::vector<std::pair<std::string, std::vector<core::Isometry3>>> camera_trajectories() const;
 
  private:
   struct PerFilter {
@@ -86,6 +95,11 @@ class Evaluator {
   std::vector<std::string> names_;
   std::string camera_service_, frontend_service_;
   std::map<core::TimeNs, PoseRecord> gt_;
+  std::map<core::TimeNs, core::Isometry3> gt3_;     ///< the full 3D ground truth (T_W_B), by stamp
+  std::optional<core::Isometry3> T_B_C_;           ///< the camera's mounting, when published
+  std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> extrinsics_sub_;
+  /// T_C0_Ck of every ground-truth frame for the estimator `name` ("" = the ground truth); caller locks.
+  std::vector<core::Isometry3> camera_trajectory(const std::string& name) const;
   std::map<std::string, core::ServiceStatus> status_;
   std::map<std::string, std::unique_ptr<PerFilter>> filters_;
   std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> gt_sub_;

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "dvslam/core/config.hpp"
+#include "dvslam/datasets/kitti_raw.hpp"
 #include "dvslam/core/messages.hpp"
 #include "dvslam/estimation/odometry_integrator.hpp"
 #include "dvslam/service/service.hpp"
@@ -20,8 +21,14 @@
 namespace dvslam::odometry_bridge {
 
 struct Options {
-  std::string source{"synthetic"};  ///< synthetic | csv | mrclam | udp
-  std::string file;                 ///< csv / mrclam: the file
+  std::string source{"synthetic"};  ///< synthetic | csv | mrclam | udp | kitti_oxts
+  std::string file;                 ///< csv / mrclam: the file; kitti_oxts: the KITTI raw drive folder
+  /// kitti_oxts: the GPS/INS speed vf and yaw rate wu as wheel odometry, with the errors of a car's
+  /// odometry added (datasets::OxtsOdometryOptions: 2 % scale, 0.3°/s yaw-rate bias, white noise).
+  datasets::OxtsOdometryOptions oxts;
+  /// Withhold the samples in these intervals (s of the source clock, pairs [a1, b1, a2, b2, ...]):
+  /// a wheel-odometry dropout, counted "dropped.dropout" (tests the estimators' visual fallback).
+  std::vector<double> dropout_s;
   std::string world{"default"};     ///< synthetic: world name or YAML path
   double seconds{0.0};              ///< synthetic: sequence length (0 = the world's default route)
   int laps{0};                      ///< synthetic: laps of the route (0 = the world's default)

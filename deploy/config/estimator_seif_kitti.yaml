@@ -1,0 +1,16 @@
+# estimator: seif on a KITTI sequence without wheel odometry (pipeline.odometry: visual). W is the robot
+# frame of the first frame, where camera_capture's ground truth starts too, so the start pose is 0.
+service: {name: estimator-seif}
+estimator:
+  filter: seif
+  instance: seif
+  initial_pose: [0, 0, 0]
+  initial_sigma: [0.001, 0.001, 0.0001]
+  map_every: 10
+  use_place_matches: false
+  common: {gate_known_ids: true}
+  pipeline: {odometry: visual, max_observations: 20, max_new_landmarks: 4, max_active_landmarks: 300}
+  # As the demo's SEIF (deploy/config/estimator_seif.yaml): the Markov-blanket pose covariance and the
+  # archiving window keep its step at about a millisecond; the exact recovery of the library default
+  # fell behind the camera live (0.5 s a frame at 1500 landmarks).
+  filter_options: {pose_covariance: blanket, archiving: true}

@@ -1,0 +1,10 @@
+# feature_frontend for a KITTI camera: calibration from camera_info, the mounting from the camera's
+# extrinsics topic, the tracking prediction from the odometry where it covers a pair, else from the
+# front-end's own constant-velocity prior; the visual odometry on rt/dvslam/visual_odom.
+service: {name: frontend}
+feature_frontend:
+  calibration: camera_info
+  T_B_L_from: camera
+  motion_prior: auto
+  publish_visual_odom: true
+  queue_depth: 2
