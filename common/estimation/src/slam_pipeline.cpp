@@ -360,6 +360,17 @@ FrameResult SlamPipeline::process(const core::FeatureFrame& f, bool extrapolate)
   }
   manage_window(r.report);
   if (!wheel || opt_.visual_fallback) remember_points(f);
+  if (opt_.odometry == SlamPipelineOptions::OdometrySource::kNone && last_frame_stamp_ns_ != kNoFrame) {
+    // Constant velocity: the next prediction continues the estimated motion of this interval.
+    const double T = core::to_seconds(f.header.stamp_ns - last_frame_stamp_ns_);
+    const core::Pose2 d = core::Pose2::between(last_frame_pose_, filter_->pose());
+    if (T > 0) {
+      last_v_ = d.x / T;
+      last_vy_ = d.y / T;
+      last_w_ = core::wrap_angle(d.theta) / T;
+    }
+  }
+  last_frame_pose_ = filter_->pose();
   r.pose = filter_->pose();
   r.P_rr = filter_->pose_covariance();
   r.step_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();

@@ -215,6 +215,24 @@ core::Result<VisualMotion> estimate_visual_motion(const std::vector<MotionPoint>
     out.iterations = it + 1;
     if (d.head<3>().norm() < 1e-7 && d.tail<3>().norm() < 1e-8) break;
   }
+  // Least squares on the inliers alone: the Huber tails of the outliers bias the estimate (a car
+  // driving ahead holds its pixels: 5 % of the forward motion with a fifth of the points on it).
+  for (int it = 0; it < 3; ++it) {
+    Mat6 H = Mat6::Zero();
+    Vec6 g = Vec6::Zero();
+    for (std::size_t i : use) {
+      if (!term(points[i], T, cam, t) || t.e > gate(t)) continue;
+      const Eigen::Matrix<double, 6, 3> JtW = t.J.transpose() * t.Cinv;
+      H += JtW * t.J;
+      g += JtW * t.r;
+    }
+    Eigen::LDLT<Mat6> ldlt(H);
+    if (ldlt.info() != Eigen::Success || ldlt.rcond() < 1e-12) break;
+    const Vec6 d = -ldlt.solve(g);
+    if (!d.allFinite()) break;
+    T = retract(d, T);
+    if (d.head<3>().norm() < 1e-7 && d.tail<3>().norm() < 1e-8) break;
+  }
   // Covariance over the inliers at the solution.
   Mat6 H = Mat6::Zero();
   double chi2 = 0, dof = 0;

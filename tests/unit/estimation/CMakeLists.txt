@@ -27,3 +27,8 @@ dvslam_gtest(test_estimation_seif_accuracy
 dvslam_gtest(test_estimation_mono
   SOURCES test_inverse_depth.cpp
   LIBS dvslam::estimation)
+
+# The visual motion prior (no wheel odometry, dropouts) and the lateral velocity of the motion model.
+dvslam_gtest(test_estimation_visual
+  SOURCES test_visual_motion.cpp
+  LIBS dvslam::estimation)

@@ -267,6 +267,7 @@ class SlamPipeline {
   core::Isometry3 last_motion_{core::Isometry3::Identity()};  ///< last visual T_prev_curr (initial guess)
   double last_motion_dt_{0};
   double last_vy_{0};  ///< lateral velocity of the last visual motion (m/s)
+  core::Pose2 last_frame_pose_;  ///< the filter's pose after the last frame (constant velocity)
   bool wheel_anchored_{true};  ///< false after a visual_fallback step until the odometry re-anchors
 };
 
