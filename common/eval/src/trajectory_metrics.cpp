@@ -33,7 +33,15 @@ TrajectoryMetrics trajectory_metrics(const std::vector<core::Isometry3>& gt, con
     for (std::size_t i = 0; i < n; ++i) sa += ((*T) * pe[i] - pg[i]).squaredNorm();
     m.ate_se3_rmse_m = std::sqrt(sa / static_cast<double>(n));
   } else {
-    m.ate_se3_rmse_m = m.ate_rmse_m;  // a degenerate (straight-line) trajectory: no rotation to fit
+    // Collinear positions (a straight drive): the rotation about the line is free; align the centroids.
+    Eigen::Vector3d mg = Eigen::Vector3d::Zero(), me = Eigen::Vector3d::Zero();
+    for (std::size_t i = 0; i < n; ++i) {
+      mg += pg[i] / static_cast<double>(n);
+      me += pe[i] / static_cast<double>(n);
+    }
+    double sa = 0;
+    for (std::size_t i = 0; i < n; ++i) sa += (pe[i] - me - (pg[i] - mg)).squaredNorm();
+    m.ate_se3_rmse_m = std::sqrt(sa / static_cast<double>(n));
   }
   m.final_err_m = m.error_m.back();
   m.final_err_pct = m.path_length_m > 0 ? 100.0 * m.final_err_m / m.path_length_m : 0.0;

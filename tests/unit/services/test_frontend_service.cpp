@@ -97,3 +97,40 @@ TEST(FrontendOptions, FeaturesTopicIsValidatedAndTheOdometryWaitBounded) {
                           "{features_topic: rt/a/b/}", "{features_topic: 'rt/a b'}", "{max_odometry_wait_s: -1}"})
     EXPECT_THROW(load(bad), core::ConfigError) << bad;
 }
+
+TEST(FrontendService, MotionPriorFollowsTheOdometryWhereItCovers) {
+  using feature_frontend::choose_prior;
+  using feature_frontend::PriorChoice;
+  // auto: odometry when it covers the pair, else the front-end's own prior (not for the very first pair).
+  EXPECT_EQ(choose_prior("auto", true, false), PriorChoice::kOdometry);
+  EXPECT_EQ(choose_prior("auto", false, false), PriorChoice::kPredicted);
+  EXPECT_EQ(choose_prior("auto", false, true), PriorChoice::kIdentity);
+  // odometry: the old behaviour (identity without it); visual: always its own.
+  EXPECT_EQ(choose_prior("odometry", false, false), PriorChoice::kIdentity);
+  EXPECT_EQ(choose_prior("odometry", true, false), PriorChoice::kOdometry);
+  EXPECT_EQ(choose_prior("visual", true, false), PriorChoice::kPredicted);
+  // A camera without wheel odometry never waits for it (auto before any sample, visual always).
+  using feature_frontend::waits_for_odometry;
+  EXPECT_FALSE(waits_for_odometry("auto", false));
+  EXPECT_TRUE(waits_for_odometry("auto", true));
+  EXPECT_FALSE(waits_for_odometry("visual", true));
+  EXPECT_TRUE(waits_for_odometry("odometry", false));
+}
+
+TEST(FrontendService, OptionsRejectUnknownPriorsAndExtrinsicSources) {
+  auto load = [](const std::string& yaml) {
+    auto n = core::ConfigNode::from_string(yaml, "<test>");
+    feature_frontend::Options o;
+    o.load(n);
+    n.finish();
+    return o;
+  };
+  const auto o = load("T_B_L_from: camera\nmotion_prior: visual\npublish_visual_odom: false\nvisual: {min_points: 20}\n");
+  EXPECT_EQ(o.T_B_L_from, "camera");
+  EXPECT_EQ(o.motion_prior, "visual");
+  EXPECT_FALSE(o.publish_visual_odom);
+  EXPECT_EQ(o.visual.min_points, 20u);
+  EXPECT_THROW(load("motion_prior: gps\n"), core::ConfigError);
+  EXPECT_THROW(load("T_B_L_from: tf\n"), core::ConfigError);
+  EXPECT_THROW(load("visual: {min_points: 2}\n"), core::ConfigError);
+}

@@ -1,7 +1,8 @@
 # unit tests of common/vision (real images from ../shared/data; see vision_test_util.hpp)
 dvslam_gtest(test_vision
   SOURCES test_surf.cpp test_matching.cpp test_calibration.cpp test_stereo.cpp test_kitti_pose.cpp test_tracking.cpp test_frontend.cpp
-  LIBS dvslam::vision)
+          test_ground_plane.cpp
+  LIBS dvslam::vision dvslam::datasets)
 
 # Runs the dvslam-features binary (so it must be built first).
 dvslam_gtest(test_features_tool

@@ -2,10 +2,13 @@
 // metrics, on the first seconds of the default world; the PlaceSource hook and the frame observer.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
 #include <string>
 
 #include "dvslam/estimation/types.hpp"
 #include "dvslam/offline/offline_run.hpp"
+#include "test_support.hpp"
 
 using namespace dvslam;
 
@@ -68,4 +71,79 @@ TEST(OfflineRunner, RejectsAnUnknownWorld) {
   } catch (const std::exception& e) {
     EXPECT_NE(std::string(e.what()).find("no_such_world"), std::string::npos) << e.what();
   }
+}
+
+namespace {
+namespace fs = std::filesystem;
+/// The first `n` frames of KITTI 06 as a folder of symlinks (+ the calibration, times, poses).
+std::string kitti06_excerpt(const std::string& dir, int n, bool poses = true) {
+  const std::string src = dvslam::test::data_path("kitti_odometry_06_first51");
+  fs::remove_all(dir);
+  fs::create_directories(dir + "/image_0");
+  fs::create_directories(dir + "/image_1");
+  for (int i = 0; i < n; ++i) {
+    char name[16];
+    std::snprintf(name, sizeof name, "%06d.png", i);
+    fs::create_symlink(src + "/image_0/" + name, dir + "/image_0/" + name);
+    fs::create_symlink(src + "/image_1/" + name, dir + "/image_1/" + name);
+  }
+  fs::copy_file(src + "/calib.txt", dir + "/calib.txt");
+  fs::copy_file(src + "/times.txt", dir + "/times.txt");
+  if (poses) fs::copy_file(src + "/poses.txt", dir + "/poses.txt");
+  return dir;
+}
+}  // namespace
+
+TEST(OfflineRunner, KittiVisualOnlyRunCountsBrokenFramesAndKeepsOneLinePerFrame) {
+  const std::string dir = kitti06_excerpt(fs::temp_directory_path().string() + "/dvslam-kitti06-" + std::to_string(::getpid()), 14);
+  // Frame 9: a corrupt left image; frame 12: no right image.
+  fs::remove(dir + "/image_0/000009.png");
+  std::ofstream(dir + "/image_0/000009.png") << "not a png";
+  fs::remove(dir + "/image_1/000012.png");
+  offline::OfflineOptions o;
+  o.kitti = dir;
+  o.filters = {"odometry", "ekf"};
+  offline::OfflineRunner runner(o);
+  auto res = runner.run();
+  ASSERT_TRUE(res) << res.error().detail;
+  EXPECT_TRUE(res->kitti);
+  EXPECT_EQ(res->odometry, "visual");
+  EXPECT_NE(res->extrinsics.find("ground plane"), std::string::npos) << res->extrinsics;
+  EXPECT_EQ(res->input_frames, 13u);  // 14 minus the unpaired one
+  EXPECT_EQ(res->frames_skipped, 1u);  // the corrupt PNG
+  ASSERT_EQ(res->skipped.size(), 1u);
+  EXPECT_NE(res->skipped.front().find("frame 9"), std::string::npos) << res->skipped.front();
+  ASSERT_EQ(res->filters.size(), 2u);
+  for (const auto& f : res->filters) {
+    EXPECT_EQ(f.camera_poses.size(), 13u) << f.filter;  // one line per input frame
+    EXPECT_EQ(f.frames.size(), 12u) << f.filter;
+    ASSERT_TRUE(f.trajectory) << f.filter;
+    EXPECT_LT(f.trajectory->final_err_m, 0.5) << f.filter;  // 15.6 m driven, visual motion only
+    for (const auto& r : f.frames) {
+      if (r.frame_index > 0) {
+        EXPECT_EQ(r.motion, "visual") << f.filter;
+      }
+    }
+  }
+  // Without poses: the trajectory, no metrics.
+  fs::remove(dir + "/poses.txt");
+  offline::OfflineRunner blind(o);
+  res = blind.run();
+  ASSERT_TRUE(res) << res.error().detail;
+  EXPECT_FALSE(res->filters.front().trajectory);
+  EXPECT_EQ(res->filters.front().camera_poses.size(), 13u);
+  EXPECT_TRUE(res->truth_camera.empty());
+  const std::string out = dir + "/out";
+  ASSERT_TRUE(offline::write_report(*res, out, {false, ""}).ok());
+  EXPECT_TRUE(fs::exists(out + "/trajectory_ekf.txt"));
+  // An odometry source KITTI odometry does not have is refused.
+  o.odometry_source = "oxts";
+  offline::OfflineRunner oxts(o);
+  const auto e = oxts.run().error();
+  EXPECT_EQ(e.kind, "layout");
+  EXPECT_NE(e.detail.find("needs oxts/"), std::string::npos) << e.detail;
+  o.odometry_source = "wheel";
+  offline::OfflineRunner wheel(o);
+  EXPECT_EQ(wheel.run().error().kind, "config");
+  fs::remove_all(dir);
 }
