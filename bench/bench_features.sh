@@ -8,8 +8,10 @@
 #  - out/bench/frontend.json: per-frame cost of the full stereo front-end (rectify, SURF on both images,
 #    stereo + triangulation, tracking) on a KITTI pair scaled/cropped to 640×480 and on the EuRoC
 #    stereo sequence (752×480, rectified per frame), and on consecutive rendered 640×480 frames of the
-#    default synthetic world (with the true motion as the prior); OpenCV SIFT on both images of the
-#    same frames is the baseline measured in the same run (cpu_ratio_vs_sift_both_images).
+#    default synthetic world (with the true motion as the prior), and on consecutive full-size pairs of
+#    the two KITTI sequences (1226x370 and 1242x375, tracked with the front-end's own motion prior, no
+#    odometry: the path of dvslam-sim --sequence kitti:); OpenCV SIFT on both images of the same frames
+#    is the baseline measured in the same run (cpu_ratio_vs_sift_both_images).
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 BUILD_DIR="${DVSLAM_BUILD_DIR:-$HERE/../build}"
@@ -30,5 +32,6 @@ mkdir -p "$OUT_DIR/bench"
   --calib "$DATA/kitti_snippets/seq06_pyslam/calib_from_pyslam_KITTI04-12.txt" --size 640x480 \
   --euroc "$DATA/euroc_v101_micro/mav0" \
   --world office_loop \
+  --kitti "$DATA/kitti_odometry_06_first51" "$DATA/kitti_raw_0005_stereo" \
   --frames "${DVSLAM_FRONTEND_FRAMES:-40}" \
   --out "$OUT_DIR/bench/frontend.json"

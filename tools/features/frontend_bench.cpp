@@ -10,6 +10,7 @@
 #include <iostream>
 
 #include "dvslam/core/stats.hpp"
+#include "dvslam/datasets/kitti.hpp"
 #include "dvslam/vision/calibration.hpp"
 #include "dvslam/sim/renderer.hpp"
 #include "dvslam/sim/world.hpp"
@@ -26,6 +27,8 @@ struct Source {
   vision::StereoCalibration calib;
   std::vector<std::pair<cv::Mat, cv::Mat>> frames;  // cycled if fewer than requested
   std::vector<core::Isometry3> T_prev_curr;          // per frame (rendered worlds), else identity
+  bool predicted{false};  ///< KITTI: the front-end's own motion prior (process_predicted), no odometry
+  core::TimeNs period_ns{50'000'000};
 };
 
 /// Scale a rectified pair to the target height, centre-crop the width around the principal point, and
@@ -65,7 +68,8 @@ nlohmann::json run(const Source& s, const vision::StereoFrontendOptions& opts, i
     const std::size_t i = static_cast<std::size_t>(k) % s.frames.size();
     const core::Isometry3 T = i < s.T_prev_curr.size() && i > 0 ? s.T_prev_curr[i] : core::Isometry3::Identity();
     if (i == 0 && k > 0) fe.reset();  // cycling restarts the sequence
-    auto f = fe.process(l, r, static_cast<core::TimeNs>(k) * 50'000'000, T);
+    const core::TimeNs stamp = static_cast<core::TimeNs>(k) * s.period_ns;
+    auto f = s.predicted ? fe.process_predicted(l, r, stamp) : fe.process(l, r, stamp, T);
     const double cpu_ms = thread_cpu_ms() - c0;
     if (!f) throw std::runtime_error(f.error().kind + ": " + f.error().detail);
     if (k < warmup) continue;
@@ -189,6 +193,27 @@ int run_frontend(const FrontendArgs& a) {
       s.T_prev_curr.push_back(k == 0 ? core::Isometry3::Identity() : core::Isometry3(T_W_B_prev.inverse() * f.T_W_B));
       T_W_B_prev = f.T_W_B;
     }
+    std::cerr << "[features] front-end on " << s.name << ", " << a.frames << " frames ...\n";
+    out.push_back(run(s, opts, a.frames));
+    std::cerr << "[features]   " << out.back().dump() << "\n";
+  }
+  for (const auto& dir : a.kitti) {
+    // A real sequence at its full size, tracked without odometry (the KITTI runs' front-end path).
+    auto seq = datasets::KittiSequence::open(dir);
+    if (!seq) throw std::runtime_error(seq.error().detail);
+    Source s;
+    s.calib.left = s.calib.right = seq->calib().camera;
+    s.calib.T_R_L.translation() = Eigen::Vector3d(-seq->calib().baseline, 0, 0);
+    s.calib.T_B_L.linear() = core::R_B_C_forward();
+    s.calib.rectified = true;
+    s.predicted = true;
+    s.period_ns = 100'000'000;
+    s.name = "KITTI " + fs::path(dir).filename().string() + " (" + seq->layout() + " layout), consecutive pairs, own motion prior";
+    for (std::size_t i = 0; i < seq->size() && static_cast<int>(s.frames.size()) < a.frames + 2; ++i) {
+      auto pair = seq->load_stereo(i);
+      if (pair) s.frames.emplace_back(pair->first, pair->second);
+    }
+    if (s.frames.empty()) throw std::runtime_error("no stereo pair in " + dir);
     std::cerr << "[features] front-end on " << s.name << ", " << a.frames << " frames ...\n";
     out.push_back(run(s, opts, a.frames));
     std::cerr << "[features]   " << out.back().dump() << "\n";

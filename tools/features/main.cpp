@@ -67,6 +67,10 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingDirectory);
   fe->add_option("--world", f.world, "a synthetic world (e.g. office_loop): consecutive rendered frames (640x480)");
   fe->add_option("--world-start", f.world_start_s, "--world: first frame time (s)")->capture_default_str()->check(CLI::NonNegativeNumber);
+  fe->add_option("--kitti", f.kitti,
+                 "KITTI folders (odometry or raw layout): consecutive full-size pairs tracked with the front-end's own motion "
+                 "prior (no odometry), as dvslam-sim --sequence kitti: runs them")
+      ->check(CLI::ExistingDirectory);
   fe->add_option("--frames", f.frames, "frames timed per input")->capture_default_str()->check(CLI::Range(1, 100000));
   fe->add_option("--config", f.config, "front-end options YAML")->check(CLI::ExistingFile);
   fe->add_option("--out", f.out, "output JSON")->capture_default_str();
@@ -87,8 +91,8 @@ int main(int argc, char** argv) {
       return run_stereo(s);
     }
     if (*fe) {
-      if (fpair.empty() && f.euroc.empty() && f.world.empty()) {
-        std::cerr << "dvslam-features frontend: give --pair L R --calib FILE, --euroc DIR and/or --world NAME\n";
+      if (fpair.empty() && f.euroc.empty() && f.world.empty() && f.kitti.empty()) {
+        std::cerr << "dvslam-features frontend: give --pair L R --calib FILE, --euroc DIR, --world NAME and/or --kitti DIR\n";
         return 2;
       }
       if (!fpair.empty()) {

@@ -36,6 +36,7 @@ struct FrontendArgs {
   std::string size;   // WxH: resize + centre-crop the pair (and its calibration) to this size
   std::string euroc;  // a EuRoC mav0 directory: run its stereo sequence
   std::string world;  // a synthetic world (built-in name or YAML): render consecutive frames
+  std::vector<std::string> kitti;  // KITTI folders (odometry or raw layout): full-size consecutive pairs, no odometry
   double world_start_s{2.0};
   int frames{30};
   std::string out{"out/bench/frontend.json"};

@@ -463,6 +463,8 @@ void SlamPipeline::predict_visual(const core::FeatureFrame& f, FrameResult& r) {
       ++counters_.visual_motion;
       r.motion = "visual";
       r.motion_points = m->inliers;
+      r.motion_delta = d;
+      r.motion_covariance = m->planar_covariance;
       return;
     }
     ++counters_.visual_motion_failed;

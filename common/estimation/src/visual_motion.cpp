@@ -23,6 +23,7 @@ void VisualMotionOptions::load(core::ConfigNode& n) {
   n.get("ransac_iterations", ransac_iterations, core::Range{0, 1e6});
   n.get("ransac_px", ransac_px, core::Range{0, 1e3, true});
   n.get("ransac_seed", ransac_seed);
+  n.get("inlier_iterations", inlier_iterations, core::Range{0, 100});
 }
 
 namespace {
@@ -166,11 +167,49 @@ core::Isometry3 initial_guess(const std::vector<MotionPoint>& points, const std:
   return best;
 }
 
+/// Gauss–Newton on T from `T`. `truncated` false: Huber weights on the Mahalanobis distance (quadratic
+/// inside the gate, linear outside; beyond 3× the gate radius, 9 × its χ², a gross outlier is left out).
+/// `truncated` true: plain least squares over the correspondences inside the gate at the current T.
+///
+/// Why both: Huber's linear zone still pulls with weight √(k²/e). On KITTI raw 0005 a cyclist ahead
+/// (u ≈ 1000 px, Z ≈ 8 m, e = 30-120 against the gate's 11.3) kept a weight of 0.3-0.6 in frames 70-80
+/// and lengthened the motion by 2-3 cm per frame against the GPS/INS velocity; the covariance below is
+/// that of the inliers alone, so the estimate should be too.
+core::Status gauss_newton(const std::vector<MotionPoint>& points, const std::vector<std::size_t>& use,
+                          const Camera& cam, double gate2, double gate3, bool truncated, int iterations,
+                          core::Isometry3& T, int& done) {
+  Term t;
+  done = 0;
+  for (int it = 0; it < iterations; ++it) {
+    Mat6 H = Mat6::Zero();
+    Vec6 g = Vec6::Zero();
+    for (std::size_t i : use) {
+      if (!term(points[i], T, cam, t)) continue;
+      const double k2 = t.dim == 3 ? gate3 : gate2;
+      if (t.e > (truncated ? 1.0 : 9.0) * k2) continue;
+      const double w = t.e <= k2 ? 1.0 : std::sqrt(k2 / t.e);
+      const Eigen::Matrix<double, 6, 3> JtW = t.J.transpose() * (w * t.Cinv);
+      H += JtW * t.J;
+      g += JtW * t.r;
+    }
+    Eigen::LDLT<Mat6> ldlt(H);
+    if (ldlt.info() != Eigen::Success || ldlt.rcond() < 1e-12)
+      return core::make_error("degenerate", "visual motion: singular normal equations");
+    const Vec6 d = -ldlt.solve(g);
+    if (!d.allFinite()) return core::make_error("degenerate", "visual motion: non-finite step");
+    T = retract(d, T);
+    done = it + 1;
+    if (d.head<3>().norm() < 1e-7 && d.tail<3>().norm() < 1e-8) break;
+  }
+  return core::Ok{};
+}
+
 }  // namespace
 
 core::Result<VisualMotion> estimate_visual_motion(const std::vector<MotionPoint>& points, const core::StereoRig& rig,
                                                   const core::Isometry3& initial, const VisualMotionOptions& opt) {
-  Camera cam{rig.left.fx, rig.left.fy, rig.left.cx, rig.left.cy, rig.baseline, rig.T_B_C.inverse(), Eigen::Matrix3d::Zero()};
+  Camera cam{
+      rig.left.fx, rig.left.fy, rig.left.cx, rig.left.cy, rig.baseline, rig.T_B_C.inverse(), Eigen::Matrix3d::Zero()};
   const double s2 = opt.pixel_sigma * opt.pixel_sigma;
   cam.D3 << s2, 0, s2, 0, s2, 0, s2, 0, 2 * s2;  // §3.2: u_L and d = u_L − u_R share u_L's noise
   std::vector<std::size_t> use;
@@ -185,53 +224,21 @@ core::Result<VisualMotion> estimate_visual_motion(const std::vector<MotionPoint>
   out.correspondences = use.size();
   const std::size_t need = std::max<std::size_t>(opt.min_points, 6);
   if (use.size() < need)
-    return core::make_error("too_few_points", "visual motion: " + std::to_string(use.size()) + " usable correspondences, need " +
-                                                  std::to_string(need));
+    return core::make_error("too_few_points", "visual motion: " + std::to_string(use.size()) +
+                                                  " usable correspondences, need " + std::to_string(need));
   // The gate per residual dimension: χ²(2) as configured, χ²(3) at the same tail probability.
   const double gate2 = opt.gate_chi2, gate3 = opt.gate_chi2 * (11.345 / 9.210);
   auto gate = [&](const Term& t) { return t.dim == 3 ? gate3 : gate2; };
-  core::Isometry3 T = initial_guess(points, use, initial, cam, opt);
   Term t;
-  for (int it = 0; it < opt.iterations; ++it) {
-    Mat6 H = Mat6::Zero();
-    Vec6 g = Vec6::Zero();
-    for (std::size_t i : use) {
-      if (!term(points[i], T, cam, t)) continue;
-      // Huber on the Mahalanobis distance: quadratic inside the gate, linear outside; beyond 3σ of the
-      // gate (9 × its χ²) a correspondence is a gross outlier of the current estimate and left out.
-      const double k2 = gate(t);
-      if (t.e > 9.0 * k2) continue;
-      const double w = t.e <= k2 ? 1.0 : std::sqrt(k2 / t.e);
-      const Eigen::Matrix<double, 6, 3> JtW = t.J.transpose() * (w * t.Cinv);
-      H += JtW * t.J;
-      g += JtW * t.r;
-    }
-    Eigen::LDLT<Mat6> ldlt(H);
-    if (ldlt.info() != Eigen::Success || ldlt.rcond() < 1e-12)
-      return core::make_error("degenerate", "visual motion: singular normal equations");
-    const Vec6 d = -ldlt.solve(g);
-    if (!d.allFinite()) return core::make_error("degenerate", "visual motion: non-finite step");
-    T = retract(d, T);
-    out.iterations = it + 1;
-    if (d.head<3>().norm() < 1e-7 && d.tail<3>().norm() < 1e-8) break;
-  }
-  // Least squares on the inliers alone: the Huber tails of the outliers bias the estimate (a car
-  // driving ahead holds its pixels: 5 % of the forward motion with a fifth of the points on it).
-  for (int it = 0; it < 3; ++it) {
-    Mat6 H = Mat6::Zero();
-    Vec6 g = Vec6::Zero();
-    for (std::size_t i : use) {
-      if (!term(points[i], T, cam, t) || t.e > gate(t)) continue;
-      const Eigen::Matrix<double, 6, 3> JtW = t.J.transpose() * t.Cinv;
-      H += JtW * t.J;
-      g += JtW * t.r;
-    }
-    Eigen::LDLT<Mat6> ldlt(H);
-    if (ldlt.info() != Eigen::Success || ldlt.rcond() < 1e-12) break;
-    const Vec6 d = -ldlt.solve(g);
-    if (!d.allFinite()) break;
-    T = retract(d, T);
-    if (d.head<3>().norm() < 1e-7 && d.tail<3>().norm() < 1e-8) break;
+  core::Isometry3 T = initial_guess(points, use, initial, cam, opt);
+  // Huber first (a robust basin from the RANSAC start), then least squares on the gated inliers alone.
+  if (auto st = gauss_newton(points, use, cam, gate2, gate3, false, opt.iterations, T, out.iterations); !st)
+    return st.error();
+  if (opt.inlier_iterations > 0) {
+    int n = 0;
+    if (auto st = gauss_newton(points, use, cam, gate2, gate3, true, opt.inlier_iterations, T, n); !st)
+      return st.error();
+    out.iterations += n;
   }
   // Covariance over the inliers at the solution.
   Mat6 H = Mat6::Zero();

@@ -30,5 +30,5 @@ dvslam_gtest(test_estimation_mono
 
 # The visual motion prior (no wheel odometry, dropouts) and the lateral velocity of the motion model.
 dvslam_gtest(test_estimation_visual
-  SOURCES test_visual_motion.cpp
+  SOURCES test_visual_motion.cpp test_visual_motion_refit.cpp
   LIBS dvslam::estimation)

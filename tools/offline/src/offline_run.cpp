@@ -545,6 +545,13 @@ core::Result<OfflineResult> OfflineRunner::run() {
       int matched = 0;
       const double map_rmse = eval_map ? map_error(pipelines[i]->filter(), lm_truth, matched) : std::numeric_limits<double>::quiet_NaN();
       record_frame(res.filters[i], results[i], *pipelines[i], t, truth, map_rmse, matched);
+      if (results[i].motion_delta && t_prev >= 0 && src.has_truth) {
+        // The visual motion's consistency: its planar increment against the truth's over the interval.
+        const core::Pose2 dt = core::Pose2::between(src.truth(t_prev), truth);
+        const core::Pose2& dv = *results[i].motion_delta;
+        const Eigen::Vector3d e(dv.x - dt.x, dv.y - dt.y, core::wrap_angle(dv.theta - dt.theta));
+        res.filters[i].frames.back().motion_nees = e.dot(results[i].motion_covariance.ldlt().solve(e));
+      }
     }
     res.truth.ground_truth.push_back({t, truth});
     res.frontend.push_back(fr);

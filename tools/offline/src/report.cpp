@@ -70,6 +70,28 @@ std::vector<eval::FilterSummary> summaries(const OfflineResult& res) {
     s.extra["final_position_error"] =
         num(o.errors.epos.empty() ? NAN : o.errors.epos.back());
     s.extra["odometry"] = res.odometry;
+    // The measurement consistency: mean NIS per update (χ² of dim z: 3 for stereo points, 2 for pixels).
+    double nis = 0;
+    std::size_t upd = 0;
+    for (const auto& st : o.run.steps) {
+      nis += st.nis_sum;
+      upd += static_cast<std::size_t>(st.updates);
+    }
+    s.extra["anis"] = num(upd > 0 ? nis / static_cast<double>(upd) : NAN);
+    std::vector<double> mn;
+    for (const auto& r : o.frames)
+      if (std::isfinite(r.motion_nees)) mn.push_back(r.motion_nees);
+    if (!mn.empty()) {
+      // The visual motion prior's own consistency (3 dof: 3 expected; 95 % of the frames below 7.81).
+      double sum = 0;
+      std::size_t in95 = 0;
+      for (double x : mn) {
+        sum += x;
+        in95 += x <= 7.815;
+      }
+      s.extra["visual_motion_anees"] = num(sum / static_cast<double>(mn.size()));
+      s.extra["visual_motion_nees_in_95"] = num(static_cast<double>(in95) / static_cast<double>(mn.size()));
+    }
     std::size_t visual = 0, cv = 0, failed = 0;
     for (const auto& r : o.frames) {
       visual += r.motion == "visual";

@@ -139,6 +139,10 @@ struct FrameResult {
   /// (the first frame of a visual run).
   const char* motion{"wheel"};
   std::size_t motion_points{0};  ///< visual: inliers of the visual motion
+  /// visual: the planar increment (Δx, Δy, Δθ) of the visual motion over the frame interval (in the
+  /// previous robot frame) and its covariance — for checking the prior's consistency (NEES) offline.
+  std::optional<core::Pose2> motion_delta;
+  Eigen::Matrix3d motion_covariance{Eigen::Matrix3d::Zero()};
   std::size_t candidates{0};     ///< usable features before the per-frame limits
   std::size_t loop_observations{0};  ///< observations of re-associated (place-match) landmarks
   std::size_t converted{0};          ///< monocular: inverse-depth landmarks converted to XYZ (§4.2)

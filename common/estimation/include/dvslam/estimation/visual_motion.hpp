@@ -12,8 +12,8 @@
 /// T minimizes Σ rᵢᵀ Cᵢ⁻¹ rᵢ, rᵢ = zᵢ − ẑᵢ, Cᵢ = D + J_q Σ_q J_qᵀ (D: the pixel noise of §3.2, u and
 /// d correlated; Σ_q: Σ_p carried into the current camera), by Gauss–Newton on the left perturbation
 /// T ← exp(δ) T, δ = (ρ, φ): p_curr = T⁻¹ p changes by Rᵀ(−ρ + [p]× φ). Huber weights on the
-/// Mahalanobis distance (moving points, wrong tracks); the correspondences beyond `gate_chi2` are
-/// dropped at the end. Covariance of δ: (Σ Jᵀ C⁻¹ J)⁻¹ over the inliers, multiplied by the reduced χ²
+/// Mahalanobis distance (moving points, wrong tracks), then least squares on the correspondences
+/// within `gate_chi2` alone. Covariance of δ: (Σ Jᵀ C⁻¹ J)⁻¹ over the inliers, multiplied by the reduced χ²
 /// of the fit when it exceeds 1 (the variance of unit weight).
 ///
 /// Why reprojection and not 3D–3D: registering the two triangulated clouds counts each depth error
@@ -40,6 +40,10 @@ struct VisualMotionOptions {
   std::size_t min_points{12};     ///< inliers needed for a motion
   double max_range_m{60.0};       ///< previous points farther than this (m) are not used
   int iterations{10};             ///< Gauss–Newton iterations (stops earlier when the step is tiny)
+  /// Then Gauss–Newton iterations of plain least squares on the correspondences inside the gate (the
+  /// set the covariance is computed over): Huber's linear zone leaves outliers a pull of √(gate/χ²).
+  /// 0: the Huber solution.
+  int inlier_iterations{5};
   double gate_chi2{9.21};         ///< final inliers: χ²(2) 99 % for (u, v), scaled to the dimension
   double pixel_sigma{0.5};        ///< σ of a keypoint coordinate (px), as the front-end's triangulation
   double covariance_scale{1.0};   ///< multiplies the motion covariance
@@ -52,7 +56,7 @@ struct VisualMotionOptions {
   std::uint64_t ransac_seed{1};   ///< fixed: the same frames give the same motion
 
   /// Keys: min_points, max_range_m, iterations, gate_chi2, pixel_sigma, covariance_scale, scale_by_fit,
-  /// ransac_iterations, ransac_px, ransac_seed.
+  /// ransac_iterations, ransac_px, ransac_seed, inlier_iterations.
   void load(core::ConfigNode& n);
 };
 

@@ -143,6 +143,8 @@ struct FrameRecord {
   bool extrapolated{false};
   std::string motion;              ///< how the motion to this frame was predicted (FrameResult::motion)
   std::size_t motion_points{0};
+  /// NEES (3 dof) of the visual motion's planar increment against the truth's, when both exist.
+  double motion_nees{std::numeric_limits<double>::quiet_NaN()};
   double map_rmse{std::numeric_limits<double>::quiet_NaN()};  ///< m, when evaluated at this frame
   int map_matched{0};
 };
