@@ -9,3 +9,8 @@ dvslam_gtest(test_offline_accuracy
   SOURCES test_offline_accuracy.cpp
   LIBS dvslam::offline
   LABELS accuracy TIMEOUT 600)
+# Real camera sequences (KITTI 06 and raw 0005), visual-only, against libviso2's figures (issue #25).
+dvslam_gtest(test_kitti_accuracy
+  SOURCES test_kitti_accuracy.cpp
+  LIBS dvslam::offline
+  LABELS accuracy TIMEOUT 600)

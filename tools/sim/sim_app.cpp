@@ -335,6 +335,14 @@ int run_world(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg) 
   o.filters = resolve_filters(opt.filters, reg);
   o.frontend = cfg.frontend;
   o.pipeline = cfg.pipeline;
+  if (!o.kitti.empty()) {
+    // A real road: its pipeline defaults, under the config's `pipeline:` keys.
+    o.pipeline = offline::OfflineOptions::road_pipeline_options();
+    if (cfg.root.has("pipeline")) {
+      auto n = cfg.root.child("pipeline");
+      o.pipeline.load(n);
+    }
+  }
   o.filter = cfg.common;
   if (cfg.world_gate_known_ids) o.filter.gate_known_ids = true;
   o.make_filter = [&](const std::string& kind, std::shared_ptr<const estimation::MeasurementModel> model) {

@@ -5,8 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <unordered_set>
-#include <cstdio>
-#include <cstdlib>
 
 #include "dvslam/estimation/covariance_filter.hpp"
 #include "dvslam/estimation/inverse_depth_model.hpp"
@@ -434,9 +432,6 @@ void SlamPipeline::predict_visual(const core::FeatureFrame& f, FrameResult& r) {
     auto m = estimate_visual_motion(pts, rig, core::to_isometry(guess), opt_.visual);
     if (m) {
       const core::Pose2 d = core::to_pose2(m->T_prev_curr);
-      if (std::getenv("DVSLAM_DEBUG_VO"))
-        std::fprintf(stderr, "VO %lld dx %.4f dy %.4f dth %.5f n %zu/%zu chi2 %.2f sx %.4f sth %.5f\n", (long long)f.header.stamp_ns, d.x, d.y, d.theta,
-                     m->inliers, m->correspondences, m->reduced_chi2, std::sqrt(m->planar_covariance(0, 0)), std::sqrt(m->planar_covariance(2, 2)));
       // The constant body velocity (v, vy) and yaw rate ω that reach (Δx, Δy, Δθ) over T (SE(2)
       // exponential: [Δx, Δy] = V(Δθ) [v, vy] T, V = [[sin θ, −(1 − cos θ)], [1 − cos θ, sin θ]] / θ),
       // so that the prediction ends where the visual motion does, also when the robot frame's origin
@@ -451,8 +446,6 @@ void SlamPipeline::predict_visual(const core::FeatureFrame& f, FrameResult& r) {
       const double v = (a * d.x + b * d.y) / (det * T), vy = (-b * d.x + a * d.y) / (det * T), w = th / T;
       const Eigen::Matrix3d& Pp = m->planar_covariance;
       const Eigen::Matrix2d M = Eigen::Vector2d(Pp(0, 0) / (T * T), Pp(2, 2) / (T * T)).asDiagonal();
-      static const bool novy = std::getenv("VO_NOVY") != nullptr;
-      if (novy) apply_control(v, w, T, M, opt_.visual_substeps); else
       apply_control(v, w, T, M, opt_.visual_substeps, vy, Pp(1, 1) / (T * T));
       last_v_ = v;
       last_vy_ = vy;
@@ -468,8 +461,6 @@ void SlamPipeline::predict_visual(const core::FeatureFrame& f, FrameResult& r) {
       return;
     }
     ++counters_.visual_motion_failed;
-    if (std::getenv("DVSLAM_DEBUG_VO"))
-      std::fprintf(stderr, "VOFAIL %lld %s (%zu pairs)\n", (long long)f.header.stamp_ns, m.error().detail.c_str(), pts.size());
   }
   const Eigen::Matrix2d M = Eigen::Vector2d(opt_.constant_velocity_sigma_v * opt_.constant_velocity_sigma_v,
                                             opt_.constant_velocity_sigma_w * opt_.constant_velocity_sigma_w)

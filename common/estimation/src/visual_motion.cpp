@@ -4,8 +4,6 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <random>
 
 #include "dvslam/core/rigid_fit.hpp"
@@ -77,8 +75,7 @@ bool term(const MotionPoint& m, const core::Isometry3& T, const Camera& cam, Ter
       0, cam.fy / Z, -cam.fy * Y / (Z * Z),     //
       0, 0, -cam.fx * cam.b / (Z * Z);
   const Eigen::Vector3d pred(cam.cx + cam.fx * X / Z, cam.cy + cam.fy * Y / Z, cam.fx * cam.b / Z);
-  static const bool no_disp = std::getenv("VO_NODISP") != nullptr;
-  const bool stereo = !no_disp && m.disparity > 0 && cam.b > 0;
+  const bool stereo = m.disparity > 0 && cam.b > 0;
   t.dim = stereo ? 3 : 2;
   t.r = Eigen::Vector3d(m.uv.x() - pred.x(), m.uv.y() - pred.y(), stereo ? m.disparity - pred.z() : 0.0);
   // ∂p_curr/∂δ = Rᵀ [−I, [p]×]; the residual is z − ẑ.

@@ -167,7 +167,8 @@ TEST(VisualMotion, RecoversAKnownMotionWithAnHonestCovariance) {
     const auto corr = correspondences(pts, rig, T_W_prev, T_W_curr, 0.5, rng);
     ASSERT_GT(corr.size(), 100u);
     VisualMotionOptions opt;
-    opt.scale_by_fit = false;  // the point covariances are exact here
+    opt.scale_by_fit = false;     // the point covariances are exact here,
+    opt.covariance_scale = 1.0;   // and the pixel errors independent (real images: the default 36)
     auto m = estimate_visual_motion(corr, rig, core::Isometry3::Identity(), opt);  // from identity: 1.2 m away
     ASSERT_TRUE(m) << m.error().detail;
     const auto e = log_error(m->T_prev_curr, T_true);
@@ -212,6 +213,24 @@ TEST(VisualMotion, IgnoresAMovingObjectAndWrongTracks) {
   EXPECT_NEAR(d.x, 1.0, 0.02);
   EXPECT_NEAR(d.theta, 0.03, 0.002);
   EXPECT_LE(m->inliers, good + bad / 10);  // the outliers are not counted as inliers
+}
+
+TEST(VisualMotion, TheDefaultInflationIsAppliedToTheWholeCovariance) {
+  const core::StereoRig rig = kitti_rig();
+  std::mt19937 rng(8);
+  const auto corr = correspondences(street(500, rng), rig, body_pose(0, 0, 0), body_pose(1, 0, 0.02), 0.5, rng);
+  VisualMotionOptions one;
+  one.covariance_scale = 1.0;
+  one.scale_by_fit = false;
+  VisualMotionOptions def;  // 36: the real-image inflation (visual_motion.hpp)
+  def.scale_by_fit = false;
+  EXPECT_EQ(def.covariance_scale, 36.0);
+  const auto a = estimate_visual_motion(corr, rig, core::Isometry3::Identity(), one);
+  const auto b = estimate_visual_motion(corr, rig, core::Isometry3::Identity(), def);
+  ASSERT_TRUE(a && b);
+  EXPECT_TRUE(b->T_prev_curr.isApprox(a->T_prev_curr, 1e-12));  // the estimate does not change
+  EXPECT_TRUE(b->covariance.isApprox(36.0 * a->covariance, 1e-9));
+  EXPECT_TRUE(b->planar_covariance.isApprox(36.0 * a->planar_covariance, 1e-9));
 }
 
 TEST(VisualMotion, RefusesTooFewOrUnusablePoints) {
@@ -306,6 +325,8 @@ TEST(SlamPipelineVisual, TracksWithoutWheelOdometryFromTheTracksItDoesNotUpdateW
   SlamPipelineOptions po;
   po.odometry = SlamPipelineOptions::OdometrySource::kVisual;
   po.max_range_m = 30;
+  po.tilt_sigma_rad = 0.005;          // the drive pitches and rolls by a few mrad
+  po.visual.covariance_scale = 1.0;   // synthetic: independent pixel errors (real images: 36)
   auto p = make_pipeline(po);
   double se = 0;
   for (int k = 0; k < 40; ++k) {

@@ -116,9 +116,7 @@ core::Result<core::Isometry3> kitti_extrinsics(const OfflineOptions& o, const da
                                    pair->second, o.ground, &how);
   if (!T) return core::make_error(T.error().kind, "KITTI " + o.kitti + ": no robot frame: " + T.error().detail);
   how += " of frame 0";
-  core::Isometry3 out = *T;
-  if (const char* e = std::getenv("KITTI_SHIFT_X")) out.translation().x() += std::atof(e);
-  return out;
+  return *T;
 }
 
 core::Result<Source> open_kitti(const OfflineOptions& o) {
@@ -501,11 +499,6 @@ core::Result<OfflineResult> OfflineRunner::run() {
       return core::make_error("frontend", "frame at " + std::to_string(t) + " ns: " + frame.error().detail);
     }
     fr.timings = frontend.last_timings();
-    if (std::getenv("DVSLAM_DEBUG_VO") && frontend.last_motion()) {
-      const auto d = core::to_pose2(frontend.last_motion()->T_prev_curr);
-      std::fprintf(stderr, "\nFE %lld dx %.4f dy %.4f dth %.5f n %zu rms %.2f\n", (long long)t, d.x, d.y, d.theta,
-                   frontend.last_motion()->inliers, frontend.last_motion()->rms_px);
-    }
     for (const auto& f : frame->features) {
       fr.features++;
       fr.points += f.has_point;

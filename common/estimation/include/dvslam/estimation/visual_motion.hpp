@@ -46,7 +46,13 @@ struct VisualMotionOptions {
   int inlier_iterations{5};
   double gate_chi2{9.21};         ///< final inliers: χ²(2) 99 % for (u, v), scaled to the dimension
   double pixel_sigma{0.5};        ///< σ of a keypoint coordinate (px), as the front-end's triangulation
-  double covariance_scale{1.0};   ///< multiplies the motion covariance
+  /// Multiplies the motion covariance. The residual model treats every keypoint's error as independent;
+  /// on real images they are not (rectification and calibration residuals, keypoint biases shared by a
+  /// surface, and the per-frame errors are autocorrelated at 0.5-0.6 over 1-3 frames): against KITTI 06's
+  /// RTK ground truth the motion's NEES was 128 with 1 (3 dof; the fit's reduced χ² 0.6) and 3.3 with
+  /// 36, which is the default: measured on 06, it gave KITTI raw 0005 a path within 0.3 % of the
+  /// GPS/INS velocity integral. Rendered images have none of it (NEES 1.07 on office_loop with 1).
+  double covariance_scale{36.0};
   bool scale_by_fit{true};        ///< multiply the covariance by the reduced χ² when it is above 1
   /// Initial guess by RANSAC (besides `initial`): rigid fits of 3 random stereo–stereo pairs, scored by
   /// the left-image reprojections within `ransac_px`; the best of them and `initial` starts the

@@ -121,6 +121,15 @@ struct OfflineOptions {
 
   /// The front-end defaults of offline and live runs on rendered worlds (bounded map; see .cpp).
   static vision::StereoFrontendOptions default_frontend_options();
+  /// The pipeline for a real road (KITTI; deploy/config/estimator_*_kitti*.yaml set the same): the
+  /// planar state's unmodelled pitch and roll, SlamPipelineOptions::tilt_sigma_rad = 0.005 (0.3°: the
+  /// stereo updates' mean NIS was 3.5 on KITTI 06 and 5.3 on 0005 against 0.9 on the planar rendered
+  /// world, and 1.8 / 1.9 with it; the OXTS shows the car pitch and roll by ±1° over 0005).
+  static estimation::SlamPipelineOptions road_pipeline_options() {
+    estimation::SlamPipelineOptions p;
+    p.tilt_sigma_rad = 0.005;
+    return p;
+  }
   static estimation::FilterOptions default_filter_options() {
     estimation::FilterOptions f;
     f.gate_known_ids = true;
