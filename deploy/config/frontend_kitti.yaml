@@ -8,3 +8,6 @@ feature_frontend:
   motion_prior: auto
   publish_visual_odom: true
   queue_depth: 2
+  # With odometry at the camera's 10 Hz (kitti-oxts) the sample that covers a pair comes up to 0.1 s
+  # after it: wait that long and a little (no odometry at all: no wait, see motion_prior).
+  max_odometry_wait_s: 0.25

@@ -110,7 +110,9 @@ std::vector<OdometrySampleVW> oxts_odometry(const std::vector<OxtsRecord>& oxts,
   out.reserve(oxts.size());
   for (const auto& r : oxts) {
     OdometrySampleVW s;
-    s.t_ns = r.t_ns;
+    // The OXTS unit logs a few ms before the first image (0005: −2.3 ms): a stamp before the sequence's
+    // t = 0 is clamped to it, so that every sample is a valid (non-negative) odometry stamp.
+    s.t_ns = std::max<core::TimeNs>(r.t_ns, 0);
     const double nv = n01(rng), nw = n01(rng);  // drawn in a fixed order whatever the sigmas
     s.v = (1.0 + o.scale_v) * r.vf + o.sigma_v * nv;
     s.w = (1.0 + o.scale_w) * r.wu + o.bias_w + o.sigma_w * nw;

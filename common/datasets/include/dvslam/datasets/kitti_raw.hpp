@@ -58,7 +58,8 @@ struct OdometrySampleVW {
   double w{0};  ///< rad/s
 };
 
-/// The wheel-odometry samples of an OXTS sequence (one per record, at its stamp).
+/// The wheel-odometry samples of an OXTS sequence (one per record, at its stamp; a stamp before the
+/// sequence's t = 0 is clamped to 0).
 std::vector<OdometrySampleVW> oxts_odometry(const std::vector<OxtsRecord>& oxts, const OxtsOdometryOptions& options = {});
 
 /// "YYYY-MM-DD hh:mm:ss[.fraction]" (UTC, up to 9 decimals) → ns since the Unix epoch.
