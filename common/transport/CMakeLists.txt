@@ -7,6 +7,7 @@ dvslam_library(transport
     src/participant.cpp
     src/pubsub.cpp
     src/status_reporter.cpp
+    src/stream_watch.cpp
     src/wire.cpp
     ${CMAKE_CURRENT_BINARY_DIR}/builtin_qos.cpp
   PUBLIC dvslam::core dvslam::wire_types fastrtps fastcdr Threads::Threads)

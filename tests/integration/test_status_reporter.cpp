@@ -65,3 +65,45 @@ TEST(StatusReporter, PublishesCountersAndLiveliness) {
   while (sub.alive_writers() != 0 && std::chrono::steady_clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   EXPECT_EQ(sub.alive_writers(), 0);
 }
+
+namespace {
+/// The value of a named counter in a status (-1 when absent).
+long long counter(const core::ServiceStatus& s, const std::string& name) {
+  for (const auto& [k, v] : s.counters)
+    if (k == name) return static_cast<long long>(v);
+  return -1;
+}
+}  // namespace
+
+// A service that reads a stream nobody writes says so on its status after the grace period
+// (transport.no_writer, the topic in the message), and stops saying so once a writer matches.
+TEST(StatusReporter, ReportsAStreamWithoutWriterUntilOneMatches) {
+  const int domain = test::unique_domain();
+  ParticipantOptions po;
+  po.domain_id = domain;
+  po.profile = "dvslam_loopback";
+  po.name = "waiting-service";
+  po.no_writer_warn_s = 1.0;
+  Participant service(po);
+  Subscriber<core::Odometry> odom(service, topics::kOdometry, topics::qos::kOdometry);
+  StatusReporter reporter(service, "waiting-service", nullptr, 0.2);
+  reporter.set_state(core::ServiceStatus::State::kRunning, "running");
+  EXPECT_EQ(counter(reporter.current(), "transport.no_writer"), 0) << "reported before the grace period";
+  const auto start = std::chrono::steady_clock::now();
+  core::ServiceStatus s = reporter.current();
+  while (counter(s, "transport.no_writer") != 1 && std::chrono::steady_clock::now() - start < std::chrono::seconds(5)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    s = reporter.current();
+  }
+  EXPECT_EQ(counter(s, "transport.no_writer"), 1);
+  EXPECT_NE(s.message.find("running; no writer of rt/dvslam/odom ("), std::string::npos) << s.message;
+  EXPECT_EQ(s.state, core::ServiceStatus::State::kRunning);
+
+  po.name = "writer";
+  Participant other(po);
+  Publisher<core::Odometry> pub(other, topics::kOdometry, topics::qos::kOdometry);
+  ASSERT_TRUE(odom.wait_for_writers(1, std::chrono::seconds(10)));
+  s = reporter.current();
+  EXPECT_EQ(counter(s, "transport.no_writer"), 0);
+  EXPECT_EQ(s.message, "running");
+}

@@ -7,6 +7,7 @@
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
+#include <sys/statvfs.h>
 
 #include <algorithm>
 #include <cstdlib>
@@ -100,6 +101,25 @@ void without_shared_memory(dds::DomainParticipantQos& qos, const std::string& pr
   if (changed) core::logger("transport")->debug("profile {}: no shared memory with DDS Security (UDP only)", profile);
 }
 
+/// Fast DDS's shared-memory transport maps a segment per participant in /dev/shm (tmpfs, backed when
+/// touched): a process whose segment cannot be backed dies of SIGBUS, without a word. A docker container
+/// gets 64 MB of /dev/shm unless it runs with --ipc host or --shm-size, too little for the local
+/// deployment's eight participants (7 services + the evaluator) of 16 MB. Warn below that size.
+void warn_if_small_shm(const dds::DomainParticipantQos& qos, const std::string& profile) {
+  namespace ft = eprosima::fastdds::rtps;
+  std::uint64_t segment = 0;
+  for (const auto& t : qos.transport().user_transports)
+    if (const auto shm = std::dynamic_pointer_cast<ft::SharedMemTransportDescriptor>(t)) segment = std::max<std::uint64_t>(segment, shm->segment_size());
+  struct statvfs st {};
+  if (segment == 0 || ::statvfs("/dev/shm", &st) != 0) return;
+  const std::uint64_t total = static_cast<std::uint64_t>(st.f_blocks) * st.f_frsize;
+  if (total >= 8 * segment) return;
+  core::logger("transport")->warn("profile {} uses shared memory ({} MB per participant) but /dev/shm holds {} MB: a process whose "
+                                  "segment cannot be backed dies of SIGBUS (docker's default --shm-size is 64 MB); run the container "
+                                  "with --ipc host or --shm-size 512m, or a UDP profile (DVSLAM_TRANSPORT_PROFILE=dvslam_loopback)",
+                                  profile, segment >> 20, total >> 20);
+}
+
 }  // namespace
 
 void ParticipantOptions::load(core::ConfigNode& n) {
@@ -111,6 +131,7 @@ void ParticipantOptions::load(core::ConfigNode& n) {
   n.get("peers", peers);
   n.get("security_dir", security_dir);
   n.get("security_identity", security_identity);
+  n.get("no_writer_warn_s", no_writer_warn_s, core::Range{0, 3600});
 }
 
 ParticipantOptions ParticipantOptions::resolved() const {
@@ -150,7 +171,9 @@ void load_profiles(const std::string& qos_file) {
   g_loaded_profiles.insert(key);
 }
 
-Participant::Participant(const ParticipantOptions& options) : opt_(options.resolved()) {
+Participant::Participant(const ParticipantOptions& options)
+    : opt_(options.resolved()),
+      streams_(std::chrono::duration_cast<StreamWatch::Clock::duration>(std::chrono::duration<double>(opt_.no_writer_warn_s))) {
   load_profiles(opt_.qos_file);
   auto* factory = dds::DomainParticipantFactory::get_instance();
   dds::DomainParticipantQos qos;
@@ -190,6 +213,7 @@ Participant::Participant(const ParticipantOptions& options) : opt_(options.resol
     add_security(qos, opt_.security_dir, opt_.security_identity);
     without_shared_memory(qos, opt_.profile);
   }
+  warn_if_small_shm(qos, opt_.profile);
   events_.secure = !opt_.security_dir.empty();
   participant_ = factory->create_participant(opt_.domain_id, qos, &events_, dds::StatusMask::none());
   if (!participant_) {

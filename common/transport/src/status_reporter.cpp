@@ -5,6 +5,7 @@
 
 #include <fstream>
 
+#include "dvslam/core/log.hpp"
 #include "dvslam/transport/topics.hpp"
 
 namespace dvslam::transport {
@@ -27,6 +28,24 @@ std::string host_name() {
   if (gethostname(buf, sizeof(buf) - 1) != 0) return "unknown";
   return buf;
 }
+
+namespace {
+/// The log lines of a stream diagnosis: a warning the first time a topic has had no writer for the grace
+/// period (with what this participant runs, to compare with the writer's side), info when it has one again.
+void log_streams(const StreamWatch::Check& c, Participant& p) {
+  auto log = core::logger("transport");
+  const auto& o = p.options();
+  for (const auto& f : c.newly_without_writer) {
+    log->warn("no writer of {} for {:.0f} s ({} remote participants discovered; this participant: domain {}, profile {}, {}): "
+              "if the service that writes it is running, the two do not discover each other: every service of a "
+              "deployment must run the same transport profile and discovery (DVSLAM_TRANSPORT_PROFILE, "
+              "DVSLAM_DISCOVERY_SERVER; README \"Configuration\")",
+              f.topic, f.waited_s, p.remote_participants(), o.domain_id, o.profile,
+              o.discovery_server.empty() ? std::string("simple discovery") : "discovery server " + o.discovery_server);
+  }
+  for (const auto& f : c.recovered) log->info("{}: a writer matched after {:.1f} s without one", f.topic, f.waited_s);
+}
+}  // namespace
 
 StatusReporter::StatusReporter(Participant& participant, std::string service, std::shared_ptr<ServiceCounters> counters,
                                double period_s)
@@ -80,6 +99,12 @@ core::ServiceStatus StatusReporter::current() const {
   s.rss_mb = process_rss_mb();
   s.counters = snap.counters;
   s.counters.emplace_back("transport.peers", static_cast<std::uint64_t>(participant_.remote_participants()));
+  // Readers without a writer for longer than the grace period: a service waiting for a stream says so.
+  const auto streams = participant_.streams().check();
+  log_streams(streams, participant_);
+  s.counters.emplace_back("transport.no_writer", static_cast<std::uint64_t>(streams.without_writer.size()));
+  if (!streams.without_writer.empty())
+    s.message += (s.message.empty() ? "" : "; ") + std::string("no writer of ") + StreamWatch::describe(streams.without_writer);
   if (participant_.secure()) {
     s.counters.emplace_back("transport.unauthenticated",
                             participant_.unauthenticated_participants(std::chrono::seconds(10)).size());

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "dvslam/core/config.hpp"
+#include "dvslam/transport/stream_watch.hpp"
 
 namespace dvslam::transport {
 
@@ -51,6 +52,9 @@ struct ParticipantOptions {
   std::string security_dir;
   /// Identity used for the security files: $DVSLAM_SECURITY_IDENTITY, else the name.
   std::string security_identity;
+  /// s a reader may go without a matched writer (at start, or after its writers went away) before the
+  /// status reports it (`transport.no_writer`, StreamWatch) and the log warns (`no_writer_warn_s`).
+  double no_writer_warn_s{5.0};
 
   /// Read the `transport:` section of a service config.
   void load(core::ConfigNode& n);
@@ -83,6 +87,8 @@ class Participant {
   int plain_participants() const;
   /// True when this participant runs DDS Security.
   bool secure() const { return !opt_.security_dir.empty(); }
+  /// The readers of this participant and whether they have matched a writer (every RawReader registers).
+  StreamWatch& streams() { return streams_; }
 
   /// The topic `name` of type `type` (registered on first use); shared between endpoints.
   eprosima::fastdds::dds::Topic* acquire_topic(const std::string& name, eprosima::fastdds::dds::TypeSupport type);
@@ -114,6 +120,7 @@ class Participant {
 
   ParticipantOptions opt_;
   Events events_;
+  StreamWatch streams_;
   eprosima::fastdds::dds::DomainParticipant* participant_{nullptr};
   eprosima::fastdds::dds::Publisher* publisher_{nullptr};
   eprosima::fastdds::dds::Subscriber* subscriber_{nullptr};

@@ -123,6 +123,9 @@ class RawReader {
   RawReader(Participant& participant, const std::string& topic, const std::string& stream, Handler handler)
       : participant_(participant), listener_(std::move(handler)) {
     listener_.topic = topic;
+    // Watched from before it exists, so that a match reported while it is created is not lost.
+    listener_.streams = &participant_.streams();
+    listener_.watch_id = participant_.streams().add(topic);
     topic_ = participant_.acquire_topic(topic, eprosima::fastdds::dds::TypeSupport(new PubSubT()));
     reader_ = participant_.subscriber()->create_datareader(
         topic_, participant_.reader_qos(stream), &listener_,
@@ -130,6 +133,7 @@ class RawReader {
                                                              << eprosima::fastdds::dds::StatusMask::sample_lost()
                                                              << eprosima::fastdds::dds::StatusMask::liveliness_changed());
     if (!reader_) {
+      participant_.streams().remove(listener_.watch_id);
       participant_.release_topic(topic_);
       throw TransportError("cannot create a data reader on '" + topic + "' with profile " + stream + "_reader");
     }
@@ -137,6 +141,7 @@ class RawReader {
   ~RawReader() {
     // Detach the listener first so no callback runs while we tear down.
     reader_->set_listener(nullptr);
+    participant_.streams().remove(listener_.watch_id);
     participant_.subscriber()->delete_datareader(reader_);
     participant_.release_topic(topic_);
   }
@@ -173,6 +178,7 @@ class RawReader {
     void on_subscription_matched(eprosima::fastdds::dds::DataReader*,
                                  const eprosima::fastdds::dds::SubscriptionMatchedStatus& s) override {
       matched = s.current_count;
+      streams->matched(watch_id, s.current_count);
       detail::log_match(topic, true, s.current_count, s.current_count_change);
     }
     void on_sample_lost(eprosima::fastdds::dds::DataReader*, const eprosima::fastdds::dds::SampleLostStatus& s) override {
@@ -184,6 +190,8 @@ class RawReader {
     }
     Handler handler;
     std::string topic;
+    StreamWatch* streams{nullptr};
+    std::uint64_t watch_id{0};
     std::atomic<int> matched{0};
     std::atomic<int> alive{0};
     std::atomic<std::uint64_t> lost{0};

@@ -4,6 +4,9 @@
 /// transport.peers (remote participants discovered) and, with DDS Security,
 /// transport.unauthenticated (peers with a security identity discovered > 10 s ago whose authentication
 /// never completed) and transport.plain_peers (participants without security on the domain: refused).
+/// transport.no_writer counts the topics this service reads that have had no matched writer for
+/// ParticipantOptions::no_writer_warn_s (StreamWatch); the status message then ends with
+/// "no writer of rt/dvslam/odom (7 s), ..." and the log warns once per topic.
 #include <atomic>
 #include <condition_variable>
 #include <memory>
