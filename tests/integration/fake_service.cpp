@@ -3,6 +3,7 @@
 //   worker:      run until SIGTERM, then exit 0
 //   crash_once:  first start (DVSLAM_RESTART_COUNT=0) abort()s after 0.2 s, later starts behave as worker
 //   stubborn:    ignore SIGTERM (the launcher must SIGKILL it)
+//   env:         print DVSLAM_TRANSPORT_PROFILE=<value> and exit 0 (a source)
 #include <csignal>
 #include <cstdlib>
 #include <cstring>
@@ -27,6 +28,11 @@ int main(int argc, char** argv) {
   const int restarts = std::getenv("DVSLAM_RESTART_COUNT") ? std::atoi(std::getenv("DVSLAM_RESTART_COUNT")) : 0;
   std::cout << "hello from " << name << " mode " << mode << " restart " << restarts << std::endl;
   std::cerr << "epoch " << (std::getenv("DVSLAM_EPOCH_WALL_NS") ? "set" : "unset") << std::endl;
+  if (mode == "env") {
+    const char* p = std::getenv("DVSLAM_TRANSPORT_PROFILE");
+    std::cout << "DVSLAM_TRANSPORT_PROFILE=" << (p ? p : "<unset>") << std::endl;
+    return 0;
+  }
   if (mode == "source") {
     for (int i = 0; i < 3; ++i) std::cout << "frame " << i << std::endl;
     return 0;

@@ -4,6 +4,7 @@
 
 #include <csignal>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 #include "dvslam/launcher/deployment.hpp"
@@ -125,4 +126,76 @@ TEST(Launcher, DeploymentErrorsNameFileAndKey) {
   EXPECT_NE(err("services:\n  - {name: a, program: x}\n  - {name: a, program: y}\n").find("duplicate service name"),
             std::string::npos);
   EXPECT_NE(err("services: 3\n").find("expected a list"), std::string::npos);
+}
+
+namespace {
+/// Sets (or, with nullptr, unsets) an environment variable for the lifetime of the object.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value) : name_(name) {
+    if (const char* old = std::getenv(name)) old_ = old;
+    value ? ::setenv(name, value, 1) : ::unsetenv(name);
+  }
+  ~ScopedEnv() { old_ ? ::setenv(name_, old_->c_str(), 1) : ::unsetenv(name_); }
+
+ private:
+  const char* name_;
+  std::optional<std::string> old_;
+};
+}  // namespace
+
+// The environment wins over the deployment file's transport (a container's DVSLAM_TRANSPORT_PROFILE
+// over the profile of the file its launcher runs), and each replaced value is reported.
+TEST(Launcher, TheEnvironmentWinsOverTheDeploymentFilesTransport) {
+  const auto dir = test::scratch_dir("launcher6");
+  const auto path = write_deployment(dir, "deployment: {name: t, transport: {profile: dvslam_wifi, domain_id: 3, peers: 10.0.0.9}}\n"
+                                          "services:\n  - {name: a, program: " + kFake + "}\n");
+  ScopedEnv profile("DVSLAM_TRANSPORT_PROFILE", "dvslam_local");
+  ScopedEnv domain("DVSLAM_DOMAIN_ID", "42");
+  ScopedEnv server("DVSLAM_DISCOVERY_SERVER", "127.0.0.1:11811");
+  ScopedEnv peers("DVSLAM_PEERS", "");  // empty: not set
+  ScopedEnv sec("DVSLAM_SECURITY_DIR", nullptr);
+  Deployment d = Deployment::load(path);
+  const auto changes = d.apply_environment();
+  EXPECT_EQ(d.transport_profile, "dvslam_local");
+  EXPECT_EQ(d.domain_id, 42);
+  EXPECT_EQ(d.discovery_server, "127.0.0.1:11811");
+  EXPECT_EQ(d.peers, "10.0.0.9");
+  EXPECT_TRUE(d.security_dir.empty());
+  ASSERT_EQ(changes.size(), 3u);
+  EXPECT_EQ(changes[0], "transport.profile = dvslam_local from DVSLAM_TRANSPORT_PROFILE (the deployment file has dvslam_wifi)");
+  EXPECT_EQ(changes[1], "transport.discovery_server = 127.0.0.1:11811 from DVSLAM_DISCOVERY_SERVER (the deployment file has none)");
+  EXPECT_EQ(changes[2], "transport.domain_id = 42 from DVSLAM_DOMAIN_ID (the deployment file has 3)");
+  // A value equal to the file's is no change; a domain that is not a number is refused.
+  Deployment same = Deployment::load(path);
+  ScopedEnv profile2("DVSLAM_TRANSPORT_PROFILE", "dvslam_wifi");
+  ScopedEnv domain2("DVSLAM_DOMAIN_ID", "3");
+  EXPECT_EQ(same.apply_environment().size(), 1u);  // the discovery server only
+  ScopedEnv bad("DVSLAM_DOMAIN_ID", "three");
+  Deployment refused = Deployment::load(path);
+  try {
+    refused.apply_environment();
+    ADD_FAILURE() << "DVSLAM_DOMAIN_ID=three accepted";
+  } catch (const core::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("DVSLAM_DOMAIN_ID"), std::string::npos) << e.what();
+  }
+}
+
+// The launcher's children get the effective transport: the environment's where it was set.
+TEST(Launcher, ChildrenRunTheEnvironmentsProfile) {
+  const auto dir = test::scratch_dir("launcher7");
+  const auto path = write_deployment(dir, "deployment: {name: t, stop_timeout_s: 5, transport: {profile: dvslam_wifi}}\nservices:\n"
+                                          "  - {name: cam, program: " + kFake + ", role: source, env: {FAKE_MODE: env}}\n");
+  ScopedEnv profile("DVSLAM_TRANSPORT_PROFILE", "dvslam_local");
+  Deployment d = Deployment::load(path);
+  d.apply_environment();
+  std::ostringstream out;
+  Supervisor::Options o;
+  o.out = &out;
+  o.log_dir = dir + "/logs";
+  Supervisor s(d, o);
+  s.start();
+  for (int i = 0; i < 100 && !s.sources_done(); ++i) s.poll(50);
+  EXPECT_TRUE(s.stop_all());
+  EXPECT_NE(out.str().find("DVSLAM_TRANSPORT_PROFILE=dvslam_local"), std::string::npos) << out.str();
 }

@@ -1,5 +1,6 @@
 #include "dvslam/launcher/deployment.hpp"
 
+#include <cstdlib>
 #include <filesystem>
 #include <set>
 
@@ -73,6 +74,34 @@ Deployment Deployment::load(const std::string& path) {
   ev.get("progress_period_s", d.evaluator.progress_period_s, core::Range{0.5, 3600});
   root.finish();
   return d;
+}
+
+std::vector<std::string> Deployment::apply_environment() {
+  std::vector<std::string> changes;
+  auto take = [&](const char* var, const std::string& key, std::string& value) {
+    const char* v = std::getenv(var);
+    if (!v || !*v || value == v) return;
+    changes.push_back("transport." + key + " = " + v + " from " + var + " (the deployment file has " +
+                      (value.empty() ? std::string("none") : value) + ")");
+    value = v;
+  };
+  take("DVSLAM_TRANSPORT_PROFILE", "profile", transport_profile);
+  take("DVSLAM_DISCOVERY_SERVER", "discovery_server", discovery_server);
+  take("DVSLAM_PEERS", "peers", peers);
+  std::string sec = security_dir;
+  take("DVSLAM_SECURITY_DIR", "security_dir", sec);
+  if (sec != security_dir) security_dir = std::filesystem::absolute(sec).string();
+  const char* dvar = std::getenv("DVSLAM_DOMAIN_ID") && *std::getenv("DVSLAM_DOMAIN_ID") ? "DVSLAM_DOMAIN_ID" : "ROS_DOMAIN_ID";
+  std::string domain = domain_id < 0 ? std::string() : std::to_string(domain_id);
+  take(dvar, "domain_id", domain);
+  if (!domain.empty() && domain != std::to_string(domain_id)) {
+    char* end = nullptr;
+    const long d = std::strtol(domain.c_str(), &end, 10);
+    if (*end != '\0' || d < 0 || d > 232)
+      throw core::ConfigError("environment", dvar, "'" + domain + "' is not a DDS domain id in [0, 232]");
+    domain_id = static_cast<int>(d);
+  }
+  return changes;
 }
 
 std::vector<std::string> Deployment::security_identities(bool with_evaluator) const {

@@ -18,6 +18,53 @@
 namespace {
 volatile std::sig_atomic_t g_stop = 0;
 void on_signal(int) { g_stop = 1; }
+
+/// Polls the services until SIGINT/SIGTERM, the sources' end plus the drain time, --duration or
+/// --timeout (exit code 4), printing the evaluator's progress; returns the run's exit code so far.
+int supervise(dvslam::launcher::Supervisor& sup, dvslam::launcher::Evaluator* evaluator, const dvslam::launcher::EvaluatorSpec& spec,
+              double duration_s, double timeout_s) {
+  using Clock = std::chrono::steady_clock;
+  auto to_duration = [](double s) { return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s)); };
+  const auto t0 = Clock::now();
+  auto next_progress = t0 + to_duration(spec.progress_period_s);
+  std::optional<Clock::time_point> drain_until;
+  while (!g_stop) {
+    const bool alive = sup.poll(100);
+    const auto now = Clock::now();
+    const double elapsed = std::chrono::duration<double>(now - t0).count();
+    if (evaluator && now >= next_progress) {
+      std::cout << "[launcher] " << std::fixed << std::setprecision(0) << elapsed << " s: " << evaluator->progress() << std::endl;
+      next_progress = now + to_duration(spec.progress_period_s);
+    }
+    if (!drain_until && sup.sources_done()) {
+      std::cout << "[launcher] sources finished; draining for " << spec.drain_s << " s" << std::endl;
+      drain_until = now + to_duration(spec.drain_s);
+    }
+    if (drain_until && now >= *drain_until) break;
+    if (duration_s > 0 && elapsed >= duration_s) break;
+    if (timeout_s > 0 && elapsed >= timeout_s) {
+      std::cout << "[launcher] timeout after " << timeout_s << " s" << std::endl;
+      return 4;
+    }
+    if (!alive) break;
+  }
+  return 0;
+}
+
+/// --check: the effective deployment (after the environment) and its services.
+void print_check(const dvslam::launcher::Deployment& dep, const std::vector<std::string>& overrides) {
+  std::cout << "deployment '" << dep.name << "': " << dep.services.size() << " services";
+  if (!dep.transport_profile.empty()) std::cout << ", profile " << dep.transport_profile;
+  if (dep.domain_id >= 0) std::cout << ", domain " << dep.domain_id;
+  if (!dep.discovery_server.empty()) std::cout << ", discovery server " << dep.discovery_server;
+  if (!dep.peers.empty()) std::cout << ", peers " << dep.peers;
+  if (!dep.security_dir.empty()) std::cout << ", security " << dep.security_dir;
+  std::cout << "\n";
+  for (const auto& s : dep.services)
+    std::cout << "  " << s.name << ": " << s.program << (s.config.empty() ? "" : " --config " + s.config)
+              << (dep.security_dir.empty() || !s.service_args ? "" : " (identity " + s.security_identity + ")") << "\n";
+  for (const auto& o : overrides) std::cout << "  " << o << "\n";
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -42,29 +89,23 @@ int main(int argc, char** argv) {
   app.add_option("-l,--log-level", log_level, "launcher log level");
   app.add_flag("--check", check, "validate the deployment file (and that every config it names exists), list its services, exit");
   app.footer(
-      "Environment: DVSLAM_SECURITY_DIR=<folder of deploy/security/make_security.sh> runs the deployment with DDS Security\n"
-      "(overrides transport.security_dir of the file; see deploy/secure/*.yaml); DVSLAM_PEERS=ip[,ip] overrides transport.peers.");
+      "Environment: wins over the deployment file's transport section, for the launcher and every service it starts:\n"
+      "DVSLAM_TRANSPORT_PROFILE (transport.profile), DVSLAM_DOMAIN_ID or ROS_DOMAIN_ID (transport.domain_id),\n"
+      "DVSLAM_DISCOVERY_SERVER=ip:port (transport.discovery_server), DVSLAM_PEERS=ip[,ip] (transport.peers),\n"
+      "DVSLAM_SECURITY_DIR=<folder of deploy/security/make_security.sh> (transport.security_dir: DDS Security; see\n"
+      "deploy/secure/*.yaml). Each value the environment replaces is printed at start (and by --check). A service\n"
+      "config's own transport: keys win over both (none of deploy/config sets them).");
   CLI11_PARSE(app, argc, argv);
 
   try {
     core::set_log_level(log_level);
     launcher::Deployment dep = launcher::Deployment::load(file);
-    // Like the services, DVSLAM_SECURITY_DIR selects the security material (and overrides the file's).
-    if (const char* sec = std::getenv("DVSLAM_SECURITY_DIR"); sec && *sec) dep.security_dir = std::filesystem::absolute(sec).string();
-    if (const char* peers = std::getenv("DVSLAM_PEERS"); peers && *peers) dep.peers = peers;
+    // The environment (DVSLAM_TRANSPORT_PROFILE, _DOMAIN_ID, _DISCOVERY_SERVER, _PEERS, _SECURITY_DIR)
+    // wins over the file's transport section, for the evaluator and for every child alike.
+    const auto overrides = dep.apply_environment();
     const bool with_evaluator = dep.evaluator.enabled && !no_eval;
     const auto missing = dep.missing_security_files(with_evaluator);
-    if (check) {
-      std::cout << "deployment '" << dep.name << "': " << dep.services.size() << " services";
-      if (!dep.transport_profile.empty()) std::cout << ", profile " << dep.transport_profile;
-      if (!dep.discovery_server.empty()) std::cout << ", discovery server " << dep.discovery_server;
-      if (!dep.peers.empty()) std::cout << ", peers " << dep.peers;
-      if (!dep.security_dir.empty()) std::cout << ", security " << dep.security_dir;
-      std::cout << "\n";
-      for (const auto& s : dep.services)
-        std::cout << "  " << s.name << ": " << s.program << (s.config.empty() ? "" : " --config " + s.config)
-                  << (dep.security_dir.empty() || !s.service_args ? "" : " (identity " + s.security_identity + ")") << "\n";
-    }
+    if (check) print_check(dep, overrides);
     if (!dep.security_dir.empty() && !dep.discovery_server.empty()) {
       std::cerr << "dvslam-launch: DDS Security with a Discovery Server is not supported by Fast DDS 2.9; use transport.peers "
                    "(deploy/secure/backend-ds.yaml)\n";
@@ -118,33 +159,9 @@ int main(int argc, char** argv) {
 
     std::cout << "[launcher] deployment '" << dep.name << "' (" << dep.services.size() << " services) from " << file
               << "; output in " << out_dir << (sopt.state_dir.empty() ? std::string() : "; state in " + sopt.state_dir) << std::endl;
+    for (const auto& o : overrides) std::cout << "[launcher] " << o << std::endl;
     sup.start();
-    const auto t0 = std::chrono::steady_clock::now();
-    auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(dep.evaluator.progress_period_s));
-    auto next_progress = t0 + period;
-    std::optional<std::chrono::steady_clock::time_point> drain_until;
-    int rc = 0;
-    while (!g_stop) {
-      const bool alive = sup.poll(100);
-      const auto now = std::chrono::steady_clock::now();
-      const double elapsed = std::chrono::duration<double>(now - t0).count();
-      if (evaluator && now >= next_progress) {
-        std::cout << "[launcher] " << std::fixed << std::setprecision(0) << elapsed << " s: " << evaluator->progress() << std::endl;
-        next_progress = now + period;
-      }
-      if (!drain_until && sup.sources_done()) {
-        std::cout << "[launcher] sources finished; draining for " << dep.evaluator.drain_s << " s" << std::endl;
-        drain_until = now + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(dep.evaluator.drain_s));
-      }
-      if (drain_until && now >= *drain_until) break;
-      if (duration_s > 0 && elapsed >= duration_s) break;
-      if (timeout_s > 0 && elapsed >= timeout_s) {
-        std::cout << "[launcher] timeout after " << timeout_s << " s" << std::endl;
-        rc = 4;
-        break;
-      }
-      if (!alive) break;
-    }
+    const int rc = supervise(sup, evaluator.get(), dep.evaluator, duration_s, timeout_s);
     std::cout << "[launcher] stopping all services" << std::endl;
     const bool clean = sup.stop_all();
     const auto reports = sup.reports();
@@ -159,8 +176,7 @@ int main(int argc, char** argv) {
     }
     evaluator.reset();
     participant.reset();
-    if (rc == 0 && !clean) rc = 1;
-    return rc;
+    return rc == 0 && !clean ? 1 : rc;
   } catch (const core::ConfigError& e) {
     std::cerr << "dvslam-launch: configuration error: " << e.what() << "\n";
     return 2;

@@ -76,6 +76,16 @@ struct Deployment {
   /// Parse a deployment file; throws core::ConfigError naming the file and key.
   static Deployment load(const std::string& path);
 
+  /// The environment wins over the file's `deployment.transport`: DVSLAM_TRANSPORT_PROFILE,
+  /// DVSLAM_DOMAIN_ID (else ROS_DOMAIN_ID), DVSLAM_DISCOVERY_SERVER, DVSLAM_PEERS and
+  /// DVSLAM_SECURITY_DIR replace the file's value when set and not empty, for the launcher's own
+  /// participant and for every child (which inherit the same variables). A host's or a container's
+  /// environment is where one deployment is adapted to where it runs (docker-compose sets it for every
+  /// container), while the file is shared by all hosts; so the two can never disagree inside one
+  /// launcher. Returns one line per value the environment changed, naming the file's value; throws
+  /// core::ConfigError for a domain id that is not a number in [0, 232].
+  std::vector<std::string> apply_environment();
+
   /// DDS Security identities this host uses: each of our services (service_args), plus "evaluator"
   /// when `with_evaluator`. Empty without security_dir.
   std::vector<std::string> security_identities(bool with_evaluator) const;
