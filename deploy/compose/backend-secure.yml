@@ -13,8 +13,10 @@ x-dvslam: &dvslam
     - ${DVSLAM_SECURITY_HOST_DIR:-../../out/security}:/opt/dvslam/security:ro
 x-env: &env
   DVSLAM_TRANSPORT_PROFILE: dvslam_udp
+  DVSLAM_DOMAIN_ID: ${DVSLAM_DOMAIN_ID:-0}
   DVSLAM_QOS_FILE: /opt/dvslam/deploy/qos.xml
   DVSLAM_SECURITY_DIR: /opt/dvslam/security
+  DVSLAM_STATE_DIR: /data/state
 
 services:
   place:

@@ -1,26 +1,30 @@
 # The backend host of the split deployment with a Fast DDS Discovery Server (no multicast needed, e.g.
-# across a docker network, a cloud VPC or Wi-Fi): the server listens on UDP 11811; every participant,
-# here and on the robot (deploy/compose/robot.yml), is its client.
+# Wi-Fi, a cloud VPC): the server listens on UDP 11811 of every interface of this host; every
+# participant, here and on the robot (deploy/compose/robot.yml), is its client. Host networking: the
+# participants announce the host's addresses, which the robot reaches.
 #   docker-compose -f deploy/compose/backend.yml up
+# The environment below is the deployment's transport (it wins over a deployment file's; README
+# "Configuration"); robot.yml sets the same profile. DVSLAM_DOMAIN_ID from the shell: the DDS domain.
 x-dvslam: &dvslam
   image: dvslam:latest
+  network_mode: host
   restart: on-failure
-  networks: [dvslam]
   depends_on: [discovery]
   environment:
     DVSLAM_TRANSPORT_PROFILE: dvslam_wifi
-    DVSLAM_DISCOVERY_SERVER: "discovery:11811"
+    DVSLAM_DISCOVERY_SERVER: "127.0.0.1:11811"
+    DVSLAM_DOMAIN_ID: ${DVSLAM_DOMAIN_ID:-0}
     DVSLAM_QOS_FILE: /opt/dvslam/deploy/qos.xml
+    DVSLAM_STATE_DIR: /data/state
   volumes:
     - dvslam-data:/data
 
 services:
   discovery:
     image: dvslam:latest
+    network_mode: host
     restart: always
-    networks: [dvslam]
-    ports: ["11811:11811/udp"]
-    command: [fastdds, discovery, -i, "0", -p, "11811"]
+    command: [fast-discovery-server, -i, "0", -p, "11811"]
   place:
     <<: *dvslam
     command: [dvslam-place-recognition, --config, deploy/config/place.yaml, --name, place]
@@ -37,7 +41,5 @@ services:
     <<: *dvslam
     command: [dvslam-estimator, --config, deploy/config/estimator_asvsf.yaml, --name, estimator-asvsf]
 
-networks:
-  dvslam: {}
 volumes:
   dvslam-data: {}

@@ -10,6 +10,7 @@ x-dvslam: &dvslam
   restart: on-failure
   environment:
     DVSLAM_TRANSPORT_PROFILE: dvslam_udp
+    DVSLAM_DOMAIN_ID: ${DVSLAM_DOMAIN_ID:-0}
     DVSLAM_QOS_FILE: /opt/dvslam/deploy/qos.xml
     DVSLAM_SECURITY_DIR: /opt/dvslam/security
   volumes:

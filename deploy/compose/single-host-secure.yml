@@ -4,6 +4,9 @@
 #   deploy/security/make_security.sh out/security        # once, from the repository root
 #   docker-compose -f deploy/compose/single-host-secure.yml up
 # DVSLAM_SECURITY_HOST_DIR selects another host folder (default out/security of this checkout).
+# As in single-host.yml the environment is the deployment's transport and wins over the deployment file
+# the drivers' launcher runs (deploy/secure/robot.yaml: dvslam_udp); secure participants never use
+# shared memory, so everything crosses UDP on 127.0.0.1, encrypted.
 x-dvslam: &dvslam
   image: dvslam:latest
   network_mode: host
@@ -14,8 +17,10 @@ x-dvslam: &dvslam
     - ${DVSLAM_SECURITY_HOST_DIR:-../../out/security}:/opt/dvslam/security:ro
 x-env: &env
   DVSLAM_TRANSPORT_PROFILE: dvslam_local
+  DVSLAM_DOMAIN_ID: ${DVSLAM_DOMAIN_ID:-0}
   DVSLAM_QOS_FILE: /opt/dvslam/deploy/qos.xml
   DVSLAM_SECURITY_DIR: /opt/dvslam/security
+  DVSLAM_STATE_DIR: /data/state
 
 services:
   # The drivers' launcher gives each driver its identity (deploy/secure/robot.yaml).

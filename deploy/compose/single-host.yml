@@ -1,9 +1,15 @@
 # Every service on one host, one container per service, sharing the host's network and IPC namespace
-# (so Fast DDS keeps its shared-memory transport and multicast discovery).
+# (so Fast DDS keeps its shared-memory transport).
 #   docker build -f docker/Dockerfile -t dvslam .
 #   docker-compose -f deploy/compose/single-host.yml up
+#   docker-compose -f deploy/compose/single-host.yml down -v   # a fresh run: also removes the checkpoints
+# The environment below is the deployment's transport and it wins over a deployment file's (README
+# "Configuration"): the drivers' launcher runs deploy/robot.yaml, whose dvslam_wifi is meant for a
+# robot on its own host, with dvslam_local like every other container. DVSLAM_DOMAIN_ID from the
+# calling shell selects the DDS domain (default 0).
 # Each backend program runs in its own container (restart: on-failure instead of the launcher's
-# supervision); the evaluation of a whole run is `dvslam-launch deploy/local.yaml` in one container.
+# supervision); an estimator that crashed resumes from its checkpoint in the volume (/data/state).
+# The evaluation of a whole run is the image's default command (`docker run dvslam`: the demo).
 x-dvslam: &dvslam
   image: dvslam:latest
   network_mode: host
@@ -11,7 +17,9 @@ x-dvslam: &dvslam
   restart: on-failure
   environment:
     DVSLAM_TRANSPORT_PROFILE: dvslam_local
+    DVSLAM_DOMAIN_ID: ${DVSLAM_DOMAIN_ID:-0}
     DVSLAM_QOS_FILE: /opt/dvslam/deploy/qos.xml
+    DVSLAM_STATE_DIR: /data/state
   volumes:
     - dvslam-data:/data
 

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Every deployment artefact is valid without running it: each compose file passes Debian's
-# `docker-compose config`, each deployment file loads in dvslam-launch --check, each service config
-# is accepted by its program (--print-config constructs the service: world, calibration, options),
-# and the Dockerfile builds with exactly the steps ./dvslam runs.
+# `docker-compose config` and sets one transport for all its containers, each deployment file loads in
+# dvslam-launch --check, each service config is accepted by its program (--print-config constructs the
+# service: world, calibration, options), and the Dockerfile builds with exactly the steps ./dvslam runs.
+# (The images are built and the compose files run by the container tests, tests/docker.)
 set -euo pipefail
 SRC="${DVSLAM_SOURCE_DIR:?}"
 BIN="${DVSLAM_BINARY_DIR:?}/bin"
@@ -66,9 +67,30 @@ for f in "$SRC"/deploy/config/*.yaml; do
   if out="$(DVSLAM_DOMAIN_ID=${DVSLAM_TEST_DOMAIN:-231} "$BIN/$prog" --config "$f" --print-config 2>&1)"; then echo "ok   config $(basename "$f") ($prog)"
   else echo "FAIL config $f ($prog): $out" | head -5; fail=1; fi
 done
-# The image is built by the entry script's own steps.
+# Transport of the compose files: every container sets the profile and the domain (the environment
+# wins over the deployment file a launcher runs), one profile and discovery per file, and the split
+# pairs agree with each other.
+declare -A transport
+for f in "$SRC"/deploy/compose/*.yml; do
+  if out="$(DVSLAM_BACKEND=192.0.2.1 DVSLAM_SECURITY_HOST_DIR=/tmp docker-compose -f "$f" config |
+             python3 "$SRC/tests/integration/check_compose_transport.py" "$(basename "$f")" 2>&1)"; then
+    transport[$(basename "$f")]="$out"; echo "ok   compose transport $(basename "$f"): $out"
+  else echo "FAIL compose transport: $out"; fail=1; fi
+done
+for pair in robot.yml:backend.yml robot-secure.yml:backend-secure.yml; do
+  a="${pair%%:*}" b="${pair##*:}"
+  [ "${transport[$a]:-}" = "${transport[$b]:-x}" ] || { echo "FAIL: $a (${transport[$a]:-}) and $b (${transport[$b]:-}) differ"; fail=1; }
+done
+# The image is built by the entry script's own steps, and its runtime stage holds what ldd lists
+# (docker/runtime_files.sh), the same whether the programs were compiled in docker (docker/Dockerfile)
+# or on the host (docker/Dockerfile.prebuilt, the container tests' image).
 grep -q '^RUN ./dvslam deps' "$SRC/docker/Dockerfile" || { echo "FAIL: Dockerfile does not install with ./dvslam deps"; fail=1; }
 grep -q './dvslam build' "$SRC/docker/Dockerfile" || { echo "FAIL: Dockerfile does not build with ./dvslam build"; fail=1; }
-grep -q 'dvslam deps --runtime' "$SRC/docker/Dockerfile" || { echo "FAIL: runtime stage does not use ./dvslam deps --runtime"; fail=1; }
+grep -q 'runtime_files.sh collect build /stage' "$SRC/docker/Dockerfile" || { echo "FAIL: Dockerfile does not stage the runtime with docker/runtime_files.sh"; fail=1; }
+runtime_stage() { sed -n '/^# ---- runtime stage/,$p' "$1" | tail -n +2; }
+if [ -z "$(runtime_stage "$SRC/docker/Dockerfile")" ] || ! diff <(runtime_stage "$SRC/docker/Dockerfile") <(runtime_stage "$SRC/docker/Dockerfile.prebuilt"); then
+  echo "FAIL: the runtime stages of docker/Dockerfile and docker/Dockerfile.prebuilt differ"; fail=1
+fi
+if grep -q '^RUN.*apt-get' <(runtime_stage "$SRC/docker/Dockerfile"); then echo "FAIL: the runtime stage installs packages"; fail=1; fi
 [ "$fail" = 0 ] && echo "PASS: compose files, deployments, service configs and Dockerfile are valid"
 exit "$fail"
