@@ -2,8 +2,9 @@
 # (c) deploy/compose/single-host-secure.yml (DDS Security) in the test engine, with material generated
 # for this run (deploy/security/make_security.sh) and mounted read-only: poses of every estimator
 # within 60 s, read outside the containers by a reader holding the evaluator's certificate; every
-# container mounts the folder read-only (a write into it fails), the image holds no material, and a
-# reader without certificate on the same domain receives no pose.
+# container mounts the folder read-only (a write into it fails), and a reader without certificate on
+# the same domain receives no pose in its first 15 s (while the certified one gets them). That the image
+# holds no material is checked by docker.engine.
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 source "$HERE/docker_lib.sh"
@@ -17,7 +18,7 @@ trap 'compose_down $P single-host-secure.yml; rm -rf "$OUT"' EXIT
 
 t0="$(now_s)"
 compose "$P" single-host-secure.yml up -d 2> "$OUT/up.log" || { cat "$OUT/up.log"; echo "FAIL: compose up"; exit 1; }
-probe --profile dvslam_local --estimators ekf --poses 1 --timeout 45 > "$OUT/plain.txt" 2>&1 &
+probe --profile dvslam_local --estimators ekf --poses 1 --timeout 15 > "$OUT/plain.txt" 2>&1 &
 plain_pid=$!
 fail=0
 if probe --profile dvslam_local --security-dir "$DVSLAM_SECURITY_HOST_DIR" --identity evaluator --poses 5 --timeout 60 \

@@ -26,6 +26,7 @@ for e in "${ESTIMATORS[@]}"; do
 done
 fail=0
 wait "$probe_pid" || fail=1
+echo "[a] our reader: 5 poses of every estimator $(since "$t0") s after compose up started"
 grep -E "^(pose|poses|summary)" "$OUT/probe.txt" | sed 's/^/[a] probe: /'
 [[ $fail == 0 ]] || echo "FAIL: our reader did not get 5 poses of every estimator within 60 s"
 for i in "${!ESTIMATORS[@]}"; do
@@ -33,7 +34,6 @@ for i in "${!ESTIMATORS[@]}"; do
   if wait "${cyclone_pids[$i]}"; then echo "[a] cyclone: $(tail -1 "$OUT/cyclone-$e.txt") on rt/dvslam/$e/pose"
   else tail -3 "$OUT/cyclone-$e.txt"; echo "FAIL: Cyclone DDS did not read 5 poses of $e and 5 odometry samples"; fail=1; fi
 done
-echo "[a] first pose of every estimator $(since "$t0") s after compose up at the latest"
 logs="$(dk logs "${P}_drivers_1" 2>&1)"
 if ! grep -q "transport.profile = dvslam_local from DVSLAM_TRANSPORT_PROFILE (the deployment file has dvslam_wifi)" <<<"$logs"; then
   echo "$logs" | head -20; echo "FAIL: the drivers' launcher does not report the environment's profile over the file's"; fail=1

@@ -86,6 +86,13 @@ class SignalWatcher {
   std::thread thread_;
 };
 
+constexpr const char* kTransportHelp =
+    "Transport (section transport: profile, domain_id, discovery_server, peers, security_dir, no_writer_warn_s): a key set in\n"
+    "the config wins over the environment (DVSLAM_TRANSPORT_PROFILE, DVSLAM_DOMAIN_ID else ROS_DOMAIN_ID,\n"
+    "DVSLAM_DISCOVERY_SERVER, DVSLAM_PEERS, DVSLAM_SECURITY_DIR), which wins over the deployment file of a dvslam-launch\n"
+    "that started the service. Streams the service reads without a matched writer for no_writer_warn_s (5 s) are\n"
+    "counted on its status (transport.no_writer), named in its status message and logged.";
+
 }  // namespace
 
 int run_main(int argc, char** argv, const ServiceInfo& info) {
@@ -97,7 +104,7 @@ int run_main(int argc, char** argv, const ServiceInfo& info) {
   app.add_option("-n,--name", name, "instance name (default: service.name from the config, else " + info.kind + ")");
   app.add_option("-l,--log-level", log_level, "trace|debug|info|warn|error|critical|off (overrides $DVSLAM_LOG_LEVEL, which overrides service.log_level)");
   app.add_flag("--print-config", print_config, "print the effective configuration and exit");
-  if (!info.help_epilog.empty()) app.footer(info.help_epilog);
+  app.footer((info.help_epilog.empty() ? std::string() : info.help_epilog + "\n") + kTransportHelp);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -4,7 +4,8 @@
 ///
 ///   deployment:
 ///     name: local
-///     transport: {profile: dvslam_local, domain_id: 0, discovery_server: ""}   # exported to children
+///     transport: {profile: dvslam_local, domain_id: 0, discovery_server: ""}   # exported to children;
+///     # the DVSLAM_* environment wins over it (apply_environment)
 ///     # transport.peers: "ip[,ip...]" unicast discovery without multicast (no discovery server)
 ///     # transport.security_dir: DDS Security material (deploy/security/make_security.sh), relative
 ///     # to the deployment file; every service gets DVSLAM_SECURITY_DIR/_IDENTITY (deploy/secure/*.yaml)
