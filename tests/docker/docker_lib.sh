@@ -148,8 +148,11 @@ build_image() {
   local t0
   t0="$(now_s)"
   if [[ -n "${DVSLAM_DOCKER_IMAGE_TAR:-}" ]]; then
-    dk load -i "$DVSLAM_DOCKER_IMAGE_TAR" > /dev/null
-    echo "[docker] loaded $IMAGE from $DVSLAM_DOCKER_IMAGE_TAR in $(since "$t0") s"
+    local loaded
+    loaded="$(dk load -i "$DVSLAM_DOCKER_IMAGE_TAR" | sed -n 's/^Loaded image: //p' | head -1)"
+    [[ -n "$loaded" ]] || { echo "FAIL: no tagged image in $DVSLAM_DOCKER_IMAGE_TAR"; exit 1; }
+    [[ "$loaded" == "$IMAGE" ]] || dk tag "$loaded" "$IMAGE"
+    echo "[docker] loaded $loaded from $DVSLAM_DOCKER_IMAGE_TAR as $IMAGE in $(since "$t0") s"
   else
     DOCKER="$DOCKER_BIN" DOCKER_HOST="unix://$DK_SOCK" "$SRC/docker/build_from_host.sh" "$BUILD" "$IMAGE" -q > /dev/null
     echo "[docker] built $IMAGE from this build (docker/Dockerfile.prebuilt) in $(since "$t0") s"
