@@ -13,14 +13,14 @@ engine_attach
 BOUND="${DVSLAM_TEST_RMSE_BOUND:-0.15}"
 N=demo$$
 OUT="$(mktemp -d)"
-trap 'dk rm -f "$N" > /dev/null 2>&1 || true; dk volume rm "$N" > /dev/null 2>&1 || true; rm -rf "$OUT"' EXIT
+trap 'dk volume rm "$N" > /dev/null 2>&1 || true; rm -rf "$OUT"' EXIT
 
 t0="$(now_s)"
 # Exactly as a user runs it (no --network: the engine's default; here the container's own namespace
 # with loopback only), on the test's DDS domain.
-if ! dk run --name "$N" -e DVSLAM_DOMAIN_ID="$DK_DOMAIN" -v "$N:/data" "$IMAGE" > "$OUT/run.log" 2>&1; then
-  tail -30 "$OUT/run.log"; echo "FAIL: docker run $IMAGE exited with $(dk inspect -f '{{.State.ExitCode}}' "$N")"; exit 1
-fi
+rc=0
+dk run --rm -e DVSLAM_DOMAIN_ID="$DK_DOMAIN" -v "$N:/data" "$IMAGE" > "$OUT/run.log" 2>&1 || rc=$?
+[[ $rc == 0 ]] || { tail -30 "$OUT/run.log"; echo "FAIL: docker run $IMAGE exited with $rc"; exit 1; }
 echo "[demo] docker run $IMAGE: $(since "$t0") s"
 grep -A12 "^ *filter\|^ *estimator" "$OUT/run.log" | head -12 || true
 dk run --rm --network none -v "$N:/data" "$IMAGE" sh -c 'cat /data/out/demo/summary.json; test -s /data/out/demo/trajectory.png' \
