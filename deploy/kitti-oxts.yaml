@@ -10,7 +10,7 @@ deployment:
   stop_timeout_s: 10
 services:
   - {name: estimator-ekf, program: dvslam-estimator, config: config/estimator_ekf_kitti_oxts.yaml, restart: on-failure}
-  - {name: frontend, program: dvslam-feature-frontend, config: config/frontend_kitti.yaml, restart: on-failure}
+  - {name: frontend, program: dvslam-feature-frontend, config: config/frontend_kitti_oxts.yaml, restart: on-failure}
   - {name: odometry, program: dvslam-odometry-bridge, config: config/odometry_kitti_oxts.yaml, role: source}
   - {name: camera, program: dvslam-camera-capture, config: config/camera_kitti.yaml, role: source}
 evaluator:

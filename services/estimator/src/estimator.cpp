@@ -164,12 +164,15 @@ int Estimator::run(service::Context& ctx) {
   // it already processed is older than its cursor and is skipped by the pipeline), and one that
   // matched the drivers or the front-end late (discovery across a lossy link took > 3 s in
   // system.faults netem) the samples since the start.
-  auto odom = std::make_unique<transport::Subscriber<core::Odometry>>(
-      ctx.participant, tp::kOdometry, tp::qos::kOdometry, ctx.counters,
-      [&](core::Odometry&& o, const transport::SampleMeta&) {
-        std::lock_guard<std::mutex> lock(m);
-        odom_in.push_back(std::move(o));
-      });
+  // Without wheel odometry (pipeline.odometry: visual | none) the stream is not read at all (a reader
+  // without writer is a deployment fault on the status topic: transport.no_writer).
+  std::unique_ptr<transport::Subscriber<core::Odometry>> odom;
+  if (opt_.pipeline.odometry == estimation::SlamPipelineOptions::OdometrySource::kWheel)
+    odom = std::make_unique<transport::Subscriber<core::Odometry>>(ctx.participant, tp::kOdometry, tp::qos::kOdometry, ctx.counters,
+                                                                   [&](core::Odometry&& o, const transport::SampleMeta&) {
+                                                                     std::lock_guard<std::mutex> lock(m);
+                                                                     odom_in.push_back(std::move(o));
+                                                                   });
   auto features = std::make_unique<transport::Subscriber<core::FeatureFrame>>(
       ctx.participant, opt_.features_topic, tp::qos::kFeaturesReplay, ctx.counters);
   if (resumed)

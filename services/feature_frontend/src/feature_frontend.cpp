@@ -148,12 +148,15 @@ int FeatureFrontend::run(service::Context& ctx) {
                                              on_info(info_left), latched);
   transport::Subscriber<core::CameraInfo> ri(ctx.participant, tp::kRightCameraInfo, tp::qos::kCameraInfo, nullptr,
                                              on_info(info_right), latched);
-  transport::Subscriber<core::Odometry> odom_sub(ctx.participant, tp::kOdometry, tp::qos::kOdometry, nullptr,
-                                                 [&](core::Odometry&& o, const transport::SampleMeta&) {
-                                                   std::lock_guard<std::mutex> lock(m);
-                                                   odom.add(o.header.stamp_ns, o.pose2(), opt_.odometry_history_s);
-                                                   cv.notify_one();  // a pair may be waiting for this sample
-                                                 });
+  // motion_prior: visual reads no odometry (a reader without writer is reported: transport.no_writer).
+  std::unique_ptr<transport::Subscriber<core::Odometry>> odom_sub;
+  if (opt_.motion_prior != "visual")
+    odom_sub = std::make_unique<transport::Subscriber<core::Odometry>>(
+        ctx.participant, tp::kOdometry, tp::qos::kOdometry, nullptr, [&](core::Odometry&& o, const transport::SampleMeta&) {
+          std::lock_guard<std::mutex> lock(m);
+          odom.add(o.header.stamp_ns, o.pose2(), opt_.odometry_history_s);
+          cv.notify_one();  // a pair may be waiting for this sample
+        });
   std::optional<core::Isometry3> camera_T_B_L;  // from the camera's extrinsics (T_B_L_from: camera)
   std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> extrinsics;
   if (opt_.T_B_L_from == "camera")
