@@ -30,8 +30,9 @@ void report(const std::string& name, const offline::OfflineResult& res) {
   for (const auto& f : res.filters) {
     if (!f.trajectory) continue;
     const auto& t = *f.trajectory;
-    std::printf("[kitti] %s %s: ATE %.3f m (SE(3) %.3f), RPE %.2f %% / %.4f deg/m, final %.2f %%, ANEES %.1f\n", name.c_str(),
-                f.filter.c_str(), t.ate_rmse_m, t.ate_se3_rmse_m, t.rpe_trans_pct, t.rpe_rot_deg_m, t.final_err_pct, f.metrics.mean_nees);
+    std::printf("[kitti] %s %s: ATE %.3f m (SE(3) %.3f), RPE %.2f %% / %.4f deg/m, final %.2f %%, ANEES %.1f\n",
+                name.c_str(), f.filter.c_str(), t.ate_rmse_m, t.ate_se3_rmse_m, t.rpe_trans_pct, t.rpe_rot_deg_m,
+                t.final_err_pct, f.metrics.mean_nees);
   }
 }
 }  // namespace

@@ -41,6 +41,10 @@ int main(int argc, char** argv) {
                  "rate as wheel odometry), visual (none: the frames' visual motion), none (constant velocity); default wheel, "
                  "visual for kitti:")
       ->check(CLI::IsMember({"wheel", "oxts", "visual", "none"}));
+  app.add_option("--extrinsics", opt.extrinsics,
+                 "kitti: the robot frame of the camera: ground (the road plane of frame 0) or calibration (the raw layout's "
+                 "OXTS/IMU frame; the ground plane without it)")
+      ->check(CLI::IsMember({"ground", "calibration"}));
   app.add_option("--odometry-dropout", opt.odometry_dropouts,
                  "A:B (s): withhold the wheel odometry in [A, B) (repeatable); with pipeline: {visual_fallback: true} the "
                  "visual motion bridges it");

@@ -314,6 +314,7 @@ int run_world(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg) 
   if (o.kitti.empty() && opt.sequence.rfind("kitti", 0) == 0 && opt.sequence.find(':') == std::string::npos && !fs::exists(opt.sequence))
     throw std::invalid_argument("--sequence: write kitti:DIR for a KITTI folder");
   o.odometry_source = opt.odometry;
+  o.extrinsics = opt.extrinsics;
   for (const auto& d : opt.odometry_dropouts) {
     const auto colon = d.find(':');
     double a = 0, b = 0;

@@ -6,8 +6,8 @@
 
 namespace dvslam::core {
 
-std::optional<Isometry3> fit_rigid(const std::vector<Eigen::Vector3d>& src,
-                                         const std::vector<Eigen::Vector3d>& dst, const std::vector<double>& weights) {
+std::optional<Isometry3> fit_rigid(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst,
+                                   const std::vector<double>& weights) {
   const std::size_t n = src.size();
   if (n < 3 || dst.size() != n || (!weights.empty() && weights.size() != n)) return std::nullopt;
   double W = 0;

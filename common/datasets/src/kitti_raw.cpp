@@ -64,12 +64,13 @@ core::Result<CalibEntries> read_entries(const std::string& path) {
   return out;
 }
 
-core::Result<std::vector<double>> entry(const CalibEntries& e, const std::string& key, std::size_t n, const std::string& path) {
+core::Result<std::vector<double>> entry(const CalibEntries& e, const std::string& key, std::size_t n,
+                                        const std::string& path) {
   const auto it = e.numbers.find(key);
   if (it == e.numbers.end()) return core::make_error("calib", path + ": no '" + key + ":' entry");
   if (it->second.size() != n)
-    return core::make_error("calib", path + ": '" + key + ":' has " + std::to_string(it->second.size()) + " numbers, expected " +
-                                         std::to_string(n));
+    return core::make_error("calib", path + ": '" + key + ":' has " + std::to_string(it->second.size()) +
+                                         " numbers, expected " + std::to_string(n));
   return it->second;
 }
 
@@ -157,7 +158,8 @@ core::Result<std::vector<core::TimeNs>> read_kitti_timestamps(const std::string&
     const std::string_view line = io::trim(lines[i]);
     if (line.empty()) continue;
     const auto t = parse_kitti_date_time(line);
-    if (!t) return io::parse_error(path, i + 1, "expected 'YYYY-MM-DD hh:mm:ss.fffffffff', got '" + std::string(line) + "'");
+    if (!t)
+      return io::parse_error(path, i + 1, "expected 'YYYY-MM-DD hh:mm:ss.fffffffff', got '" + std::string(line) + "'");
     if (!out.empty() && *t < out.back())
       return core::make_error("order", path + ":" + std::to_string(i + 1) + ": time stamps must not decrease");
     out.push_back(*t);
@@ -178,7 +180,8 @@ core::Result<std::vector<OxtsRecord>> read_kitti_oxts(const std::string& oxts_di
     const std::string path = (dir / "data" / name).string();
     std::error_code ec;
     if (!fs::is_regular_file(path, ec))
-      return core::make_error("layout", path + ": missing (oxts/timestamps.txt lists " + std::to_string(stamps->size()) + " samples)");
+      return core::make_error(
+          "layout", path + ": missing (oxts/timestamps.txt lists " + std::to_string(stamps->size()) + " samples)");
     auto text = io::read_text(path);
     if (!text) return text.error();
     const auto lines = io::split_lines(*text);
@@ -187,7 +190,8 @@ core::Result<std::vector<OxtsRecord>> read_kitti_oxts(const std::string& oxts_di
     double v[30];
     for (std::size_t k = 0; k < 30; ++k) {
       const auto x = io::parse_double(f[k]);
-      if (!x) return io::parse_error(path, 1, "value " + std::to_string(k + 1) + ": bad number '" + std::string(f[k]) + "'");
+      if (!x)
+        return io::parse_error(path, 1, "value " + std::to_string(k + 1) + ": bad number '" + std::string(f[k]) + "'");
       v[k] = *x;
     }
     OxtsRecord r;

@@ -70,9 +70,9 @@ bool term(const MotionPoint& m, const core::Isometry3& T, const Camera& cam, Ter
   const Eigen::Vector3d q = cam.T_C_B * p_curr;
   if (!(q.z() > 0.1)) return false;
   const double X = q.x(), Y = q.y(), Z = q.z();
-  Eigen::Matrix3d Jz;  // ∂(u, v, d)/∂q
+  Eigen::Matrix3d Jz;                          // ∂(u, v, d)/∂q
   Jz << cam.fx / Z, 0, -cam.fx * X / (Z * Z),  //
-      0, cam.fy / Z, -cam.fy * Y / (Z * Z),     //
+      0, cam.fy / Z, -cam.fy * Y / (Z * Z),    //
       0, 0, -cam.fx * cam.b / (Z * Z);
   const Eigen::Vector3d pred(cam.cx + cam.fx * X / Z, cam.cy + cam.fy * Y / Z, cam.fx * cam.b / Z);
   const bool stereo = m.disparity > 0 && cam.b > 0;
@@ -102,8 +102,8 @@ bool term(const MotionPoint& m, const core::Isometry3& T, const Camera& cam, Ter
 }
 
 /// Left-image reprojections within `px` of their observation under T.
-std::size_t count_inliers(const std::vector<MotionPoint>& points, const std::vector<std::size_t>& use, const core::Isometry3& T,
-                          const Camera& cam, double px) {
+std::size_t count_inliers(const std::vector<MotionPoint>& points, const std::vector<std::size_t>& use,
+                          const core::Isometry3& T, const Camera& cam, double px) {
   const core::Isometry3 T_C_prev = cam.T_C_B * T.inverse();
   std::size_t n = 0;
   for (std::size_t i : use) {
@@ -117,8 +117,8 @@ std::size_t count_inliers(const std::vector<MotionPoint>& points, const std::vec
 }
 
 /// The better start of `initial` and the RANSAC rigid fits of stereo–stereo triples.
-core::Isometry3 initial_guess(const std::vector<MotionPoint>& points, const std::vector<std::size_t>& use, const core::Isometry3& initial,
-                              const Camera& cam, const VisualMotionOptions& opt) {
+core::Isometry3 initial_guess(const std::vector<MotionPoint>& points, const std::vector<std::size_t>& use,
+                              const core::Isometry3& initial, const Camera& cam, const VisualMotionOptions& opt) {
   std::vector<std::size_t> stereo;
   for (std::size_t i : use)
     if (points[i].disparity > 0 && points[i].q.allFinite()) stereo.push_back(i);
@@ -149,7 +149,8 @@ core::Isometry3 initial_guess(const std::vector<MotionPoint>& points, const std:
     for (std::size_t i : stereo) {
       const Eigen::Vector3d q = T_C_prev * points[i].p;
       if (!(q.z() > 0.1)) continue;
-      const double du = cam.cx + cam.fx * q.x() / q.z() - points[i].uv.x(), dv = cam.cy + cam.fy * q.y() / q.z() - points[i].uv.y();
+      const double du = cam.cx + cam.fx * q.x() / q.z() - points[i].uv.x(),
+                   dv = cam.cy + cam.fy * q.y() / q.z() - points[i].uv.y();
       if (du * du + dv * dv > opt.ransac_px * opt.ransac_px) continue;
       src.push_back(points[i].q);
       dst.push_back(points[i].p);
@@ -250,9 +251,11 @@ core::Result<VisualMotion> estimate_visual_motion(const std::vector<MotionPoint>
   }
   out.inliers = inliers;
   if (inliers < need)
-    return core::make_error("too_few_points", "visual motion: " + std::to_string(inliers) + " inliers of " + std::to_string(use.size()));
+    return core::make_error("too_few_points",
+                            "visual motion: " + std::to_string(inliers) + " inliers of " + std::to_string(use.size()));
   Eigen::LDLT<Mat6> ldlt(H);
-  if (ldlt.info() != Eigen::Success || ldlt.rcond() < 1e-12) return core::make_error("degenerate", "visual motion: singular information");
+  if (ldlt.info() != Eigen::Success || ldlt.rcond() < 1e-12)
+    return core::make_error("degenerate", "visual motion: singular information");
   out.covariance = ldlt.solve(Mat6::Identity());
   out.covariance = 0.5 * (out.covariance + out.covariance.transpose());
   out.reduced_chi2 = dof > 6 ? chi2 / (dof - 6) : 0.0;

@@ -87,7 +87,8 @@ std::optional<core::Odometry> VisualOdometry::add(const core::FeatureFrame& f) {
   }
   prev_.clear();
   for (const auto& feat : f.features) {
-    if (feat.track_id == 0 || feat.dynamic || !feat.has_point || !feat.point_B.allFinite() || !feat.cov_B.allFinite()) continue;
+    if (feat.track_id == 0 || feat.dynamic || !feat.has_point || !feat.point_B.allFinite() || !feat.cov_B.allFinite())
+      continue;
     MotionPoint m;
     m.p = feat.point_B;
     m.C = feat.cov_B + Eigen::Matrix3d::Identity() * 1e-6;

@@ -10,7 +10,8 @@ namespace dvslam::eval {
 
 TrajectoryMetrics trajectory_metrics(const std::vector<core::Isometry3>& gt, const std::vector<core::Isometry3>& est,
                                      const TrajectoryMetricsOptions& opt) {
-  if (gt.size() != est.size() || gt.size() < 2) throw std::invalid_argument("trajectory_metrics: need two trajectories of the same length >= 2");
+  if (gt.size() != est.size() || gt.size() < 2)
+    throw std::invalid_argument("trajectory_metrics: need two trajectories of the same length >= 2");
   TrajectoryMetrics m;
   const std::size_t n = gt.size();
   m.distance_m.assign(n, 0.0);

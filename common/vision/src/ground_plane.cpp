@@ -54,7 +54,8 @@ bool fit_plane(const std::vector<Eigen::Vector3d>& pts, Eigen::Vector3d& n, doub
 }
 }  // namespace
 
-core::Result<GroundPlane> fit_ground_plane(const std::vector<Eigen::Vector3d>& points_C, const GroundPlaneOptions& opt) {
+core::Result<GroundPlane> fit_ground_plane(const std::vector<Eigen::Vector3d>& points_C,
+                                           const GroundPlaneOptions& opt) {
   std::vector<Eigen::Vector3d> cand;
   for (const auto& p : points_C)
     if (p.allFinite() && p.y() >= opt.min_below_m && p.z() >= opt.min_range_m && p.z() <= opt.max_range_m &&
@@ -63,8 +64,8 @@ core::Result<GroundPlane> fit_ground_plane(const std::vector<Eigen::Vector3d>& p
   GroundPlane out;
   out.candidates = cand.size();
   if (cand.size() < std::max<std::size_t>(opt.min_inliers, 3))
-    return core::make_error("too_few_points", "ground plane: " + std::to_string(cand.size()) + " points below the camera, need " +
-                                                  std::to_string(opt.min_inliers));
+    return core::make_error("too_few_points", "ground plane: " + std::to_string(cand.size()) +
+                                                  " points below the camera, need " + std::to_string(opt.min_inliers));
   const Eigen::Vector3d up(0, -1, 0);
   const double cos_tilt = std::cos(opt.max_tilt_rad);
   std::mt19937_64 rng(opt.seed);
@@ -118,21 +119,24 @@ core::Result<GroundPlane> fit_ground_plane(const std::vector<Eigen::Vector3d>& p
   out.height_m = d;
   out.inliers = in.size();
   out.rms_m = in.empty() ? 0.0 : std::sqrt(se / static_cast<double>(in.size()));
-  if (!(out.height_m > 0)) return core::make_error("no_plane", "ground plane: the camera is not above the fitted plane");
+  if (!(out.height_m > 0))
+    return core::make_error("no_plane", "ground plane: the camera is not above the fitted plane");
   out.T_B_C = body_frame_on_plane(n, out.height_m);
   return out;
 }
 
-core::Result<GroundPlane> estimate_ground_plane(const StereoCalibration& calibration, const cv::Mat& left, const cv::Mat& right,
-                                                const GroundPlaneOptions& opt) {
+core::Result<GroundPlane> estimate_ground_plane(const StereoCalibration& calibration, const cv::Mat& left,
+                                                const cv::Mat& right, const GroundPlaneOptions& opt) {
   // Dense semi-global matching (the road is nearly textureless for a keypoint detector): a point
   // every 3 pixels of the lower image, where the road is.
   StereoRectifier rectifier(calibration);
   cv::Mat l, r;
   if (auto st = rectifier.rectify(left, right, l, r); !st) return st.error();
-  if (l.type() != CV_8UC1 || r.type() != CV_8UC1) return core::make_error("bad_image", "ground plane: 8-bit gray images expected");
+  if (l.type() != CV_8UC1 || r.type() != CV_8UC1)
+    return core::make_error("bad_image", "ground plane: 8-bit gray images expected");
   const int block = 5;
-  auto sgbm = cv::StereoSGBM::create(0, 128, block, 8 * block * block, 32 * block * block, 1, 0, 10, 100, 2, cv::StereoSGBM::MODE_SGBM);
+  auto sgbm = cv::StereoSGBM::create(0, 128, block, 8 * block * block, 32 * block * block, 1, 0, 10, 100, 2,
+                                     cv::StereoSGBM::MODE_SGBM);
   cv::Mat disparity;
   sgbm->compute(l, r, disparity);  // CV_16S, 1/16 px
   const core::StereoRig& rig = rectifier.rig();
@@ -146,9 +150,10 @@ core::Result<GroundPlane> estimate_ground_plane(const StereoCalibration& calibra
   return fit_ground_plane(pts, opt);
 }
 
-core::Result<core::Isometry3> camera_mounting(const StereoCalibration& calibration, const std::optional<core::Isometry3>& T_C_body,
-                                             bool use_body, const cv::Mat& left, const cv::Mat& right,
-                                             const GroundPlaneOptions& options, std::string* how) {
+core::Result<core::Isometry3> camera_mounting(const StereoCalibration& calibration,
+                                              const std::optional<core::Isometry3>& T_C_body, bool use_body,
+                                              const cv::Mat& left, const cv::Mat& right,
+                                              const GroundPlaneOptions& options, std::string* how) {
   if (use_body && T_C_body) {
     if (how) *how = "calibrated body frame";
     return T_C_body->inverse();
@@ -160,7 +165,8 @@ core::Result<core::Isometry3> camera_mounting(const StereoCalibration& calibrati
     const double pitch = std::asin(std::clamp(g->normal_C.z(), -1.0, 1.0)) * 180.0 / M_PI;
     const double roll = std::atan2(g->normal_C.x(), -g->normal_C.y()) * 180.0 / M_PI;
     char buf[200];
-    std::snprintf(buf, sizeof buf, "ground plane (camera %.3f m above it, pitch %.2f deg, roll %.2f deg; %zu of %zu points, rms %.3f m)",
+    std::snprintf(buf, sizeof buf,
+                  "ground plane (camera %.3f m above it, pitch %.2f deg, roll %.2f deg; %zu of %zu points, rms %.3f m)",
                   g->height_m, pitch, roll, g->inliers, g->candidates, g->rms_m);
     *how = buf;
   }

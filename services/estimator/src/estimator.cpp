@@ -48,6 +48,35 @@ void Options::load(core::ConfigNode& n) {
       n.fail("instance", "use letters, digits and '_' (it is a topic name part)");
 }
 
+namespace {
+/// The status counters that mirror the pipeline's: the map policy (window, fused duplicates, culled
+/// one-off landmarks) and the motion source of the frames.
+std::array<std::pair<const char*, std::uint64_t>, 9> pipeline_counts(const estimation::PipelineCounters& pc) {
+  return {{{"map.archived", pc.archived},
+           {"map.reactivated", pc.reactivated},
+           {"map.merged", pc.merged},
+           {"map.culled", pc.culled},
+           {"map.aliases_expired", pc.aliases_expired},
+           {"motion.visual", pc.visual_motion},
+           {"motion.visual_failed", pc.visual_motion_failed},
+           {"motion.visual_fallback", pc.visual_fallback},
+           {"motion.constant_velocity", pc.constant_velocity}}};
+}
+}  // namespace
+
+PipelineCounterMirror::PipelineCounterMirror(const estimation::PipelineCounters& start) {
+  const auto now = pipeline_counts(start);
+  for (std::size_t i = 0; i < now.size(); ++i) seen_[i] = now[i].second;
+}
+
+void PipelineCounterMirror::mirror(const estimation::PipelineCounters& pc, transport::ServiceCounters& counters) {
+  const auto now = pipeline_counts(pc);
+  for (std::size_t i = 0; i < now.size(); ++i) {
+    if (now[i].second > seen_[i]) counters.count(now[i].first, now[i].second - seen_[i]);
+    seen_[i] = now[i].second;
+  }
+}
+
 bool ResumeGuard::stale(core::TimeNs odometry_stamp_ns, core::TimeNs now_ns) {
   if (!active_) return false;
   if (odometry_stamp_ns + tolerance_ >= cursor_) {  // the stream continues where the checkpoint stopped
@@ -231,12 +260,9 @@ int Estimator::run(service::Context& ctx) {
   core::TimeNs last_checkpoint_ns = core::steady_now_ns();
   std::uint64_t frames_at_checkpoint = frames;
   std::uint64_t dropped_no_odometry = 0;
-  // Pipeline counters already mirrored: archived, reactivated, merged, culled, aliases_expired (from
-  // the resumed state's values: the status counts this process's work).
-  const auto& c0 = pipeline_->counters();
-  std::array<std::uint64_t, 9> map_counts{c0.archived,      c0.reactivated,          c0.merged,
-                                          c0.culled,        c0.aliases_expired,      c0.visual_motion,
-                                          c0.visual_motion_failed, c0.visual_fallback, c0.constant_velocity};
+  // Pipeline counters already mirrored (from the resumed state's values: the status counts this
+  // process's work).
+  PipelineCounterMirror map_counts(pipeline_->counters());
 
   auto publish = [&](const estimation::FrameResult& r, const core::FeatureFrame* frame) {
     const core::Header h{r.stamp_ns, "map"};
@@ -403,24 +429,7 @@ int Estimator::run(service::Context& ctx) {
       ctx.counters->dropped("no_odometry", d - dropped_no_odometry);
       dropped_no_odometry = d;
     }
-    {  // the map policy (active window, fused duplicates, culled one-off landmarks) on the status topic
-      const auto& pc = pipeline_->counters();
-      const std::array<std::pair<const char*, std::uint64_t>, 9> now_counts{
-          {{"map.archived", pc.archived},
-           {"map.reactivated", pc.reactivated},
-           {"map.merged", pc.merged},
-           {"map.culled", pc.culled},
-           {"map.aliases_expired", pc.aliases_expired},
-           {"motion.visual", pc.visual_motion},
-           {"motion.visual_failed", pc.visual_motion_failed},
-           {"motion.visual_fallback", pc.visual_fallback},
-           {"motion.constant_velocity", pc.constant_velocity}}};
-      for (std::size_t i = 0; i < now_counts.size(); ++i) {
-        if (now_counts[i].second > map_counts[i])
-          ctx.counters->count(now_counts[i].first, now_counts[i].second - map_counts[i]);
-        map_counts[i] = now_counts[i].second;
-      }
-    }
+    map_counts.mirror(pipeline_->counters(), *ctx.counters);
     if (writer && frames > frames_at_checkpoint &&
         now - last_checkpoint_ns >= static_cast<core::TimeNs>(opt_.checkpoint.every_s * 1e9)) {
       writer->submit(make_checkpoint());

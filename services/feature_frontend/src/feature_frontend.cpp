@@ -1,5 +1,6 @@
 #include "dvslam/feature_frontend/feature_frontend.hpp"
 
+#include <condition_variable>
 #include <map>
 #include <mutex>
 
@@ -52,6 +53,51 @@ bool waits_for_odometry(const std::string& mode, bool any_odometry) {
   if (mode == "visual") return false;
   return mode == "odometry" || any_odometry;
 }
+
+namespace {
+/// rt/dvslam/visual_odom: the frames' visual odometry (counted visual_odom_failed where a motion failed).
+struct VisualOdometryOut {
+  VisualOdometryOut(transport::Participant& p, const estimation::VisualMotionOptions& o)
+      : pub(p, tp::kVisualOdometry, tp::qos::kOdometry), vo(o) {}
+  void add(const core::FeatureFrame& f, transport::ServiceCounters& counters) {
+    const std::uint64_t failed = vo.failures();
+    if (auto o = vo.add(f)) pub.publish(*o);
+    if (vo.failures() > failed) counters.count("visual_odom_failed");
+  }
+  transport::Publisher<core::Odometry> pub;
+  estimation::VisualOdometry vo;
+};
+
+/// The camera's latched mounting (rt/dvslam/camera/extrinsics) into `target`, under `m`, notifying `cv`.
+std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> subscribe_extrinsics(transport::Participant& p, std::mutex& m,
+                                                                                             std::condition_variable& cv,
+                                                                                             std::optional<core::Isometry3>& target) {
+  transport::SubscriberOptions latched;
+  latched.check_stamp_order = false;
+  return std::make_unique<transport::Subscriber<core::PoseWithCovarianceStamped>>(
+      p, tp::kCameraExtrinsics, tp::qos::kCameraInfo, nullptr,
+      [&m, &cv, &target](core::PoseWithCovarianceStamped&& msg, const transport::SampleMeta&) {
+        std::lock_guard<std::mutex> lock(m);
+        target = core::make_isometry(msg.position, msg.orientation);
+        cv.notify_all();
+      },
+      latched);
+}
+
+/// The front-end on one pair with the chosen prior (counted: visual_prior, no_odometry_prediction).
+core::Result<core::FeatureFrame> process_pair(vision::StereoFrontend& fe, PriorChoice prior, const cv::Mat& left, const cv::Mat& right,
+                                              core::TimeNs stamp, const std::optional<core::Pose2>& prev_pose,
+                                              const std::optional<core::Pose2>& cur_pose, bool has_prev, transport::ServiceCounters& counters) {
+  if (prior == PriorChoice::kPredicted) {
+    counters.count("visual_prior");
+    return fe.process_predicted(left, right, stamp);
+  }
+  core::Isometry3 T_prev_curr = core::Isometry3::Identity();
+  if (prior == PriorChoice::kOdometry) T_prev_curr = core::to_isometry(core::Pose2::between(*prev_pose, *cur_pose));
+  else if (has_prev) counters.count("no_odometry_prediction");
+  return fe.process(left, right, stamp, T_prev_curr);
+}
+}  // namespace
 
 bool pair_ready(std::size_t complete_pairs, int queue_depth, core::TimeNs pair_stamp, core::TimeNs arrived_ns,
                 std::optional<core::TimeNs> newest_odometry, core::TimeNs now_ns, double max_wait_s) {
@@ -159,20 +205,10 @@ int FeatureFrontend::run(service::Context& ctx) {
         });
   std::optional<core::Isometry3> camera_T_B_L;  // from the camera's extrinsics (T_B_L_from: camera)
   std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> extrinsics;
-  if (opt_.T_B_L_from == "camera")
-    extrinsics = std::make_unique<transport::Subscriber<core::PoseWithCovarianceStamped>>(
-        ctx.participant, tp::kCameraExtrinsics, tp::qos::kCameraInfo, nullptr,
-        [&](core::PoseWithCovarianceStamped&& p, const transport::SampleMeta&) {
-          std::lock_guard<std::mutex> lock(m);
-          camera_T_B_L = core::make_isometry(p.position, p.orientation);
-          cv.notify_all();
-        },
-        latched);
+  if (opt_.T_B_L_from == "camera") extrinsics = subscribe_extrinsics(ctx.participant, m, cv, camera_T_B_L);
   transport::Publisher<core::FeatureFrame> pub(ctx.participant, opt_.features_topic, tp::qos::kFeatures);
-  std::unique_ptr<transport::Publisher<core::Odometry>> vo_pub;
-  if (opt_.publish_visual_odom)
-    vo_pub = std::make_unique<transport::Publisher<core::Odometry>>(ctx.participant, tp::kVisualOdometry, tp::qos::kOdometry);
-  estimation::VisualOdometry visual_odometry(opt_.visual);
+  std::unique_ptr<VisualOdometryOut> visual_odom;
+  if (opt_.publish_visual_odom) visual_odom = std::make_unique<VisualOdometryOut>(ctx.participant, opt_.visual);
 
   // The calibration: from a file or a world right away, from camera_info once both arrived.
   std::unique_ptr<vision::StereoFrontend> frontend;
@@ -292,17 +328,8 @@ int FeatureFrontend::run(service::Context& ctx) {
       ctx.counters->rejected("out_of_order");
       continue;
     }
-    const PriorChoice prior = choose_prior(opt_.motion_prior, prev_pose && cur_pose, !prev_stamp);
-    core::Result<core::FeatureFrame> frame = core::make_error("frontend", "not processed");
-    if (prior == PriorChoice::kPredicted) {
-      ctx.counters->count("visual_prior");
-      frame = frontend->process_predicted(*lm, *rm, stamp);
-    } else {
-      core::Isometry3 T_prev_curr = core::Isometry3::Identity();
-      if (prior == PriorChoice::kOdometry) T_prev_curr = core::to_isometry(core::Pose2::between(*prev_pose, *cur_pose));
-      else if (prev_stamp) ctx.counters->count("no_odometry_prediction");
-      frame = frontend->process(*lm, *rm, stamp, T_prev_curr);
-    }
+    auto frame = process_pair(*frontend, choose_prior(opt_.motion_prior, prev_pose && cur_pose, !prev_stamp), *lm, *rm, stamp,
+                              prev_pose, cur_pose, prev_stamp.has_value(), *ctx.counters);
     if (!frame) {
       ctx.counters->rejected(frame.error().kind);
       ctx.log->warn("frame {} rejected: {}", stamp, frame.error().detail);
@@ -313,11 +340,7 @@ int FeatureFrontend::run(service::Context& ctx) {
       if (f.track_id != 0) f.track_id += id_base;
     frame->capture_wall_ns = L.capture_wall_ns;
     frame->processed_wall_ns = core::wall_now_ns();
-    if (vo_pub) {
-      const std::uint64_t failed = visual_odometry.failures();
-      if (auto o = visual_odometry.add(*frame)) vo_pub->publish(*o);
-      if (visual_odometry.failures() > failed) ctx.counters->count("visual_odom_failed");
-    }
+    if (visual_odom) visual_odom->add(*frame, *ctx.counters);
     if (pub.publish(*frame))
       ctx.counters->processed();
     else

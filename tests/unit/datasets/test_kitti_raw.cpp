@@ -22,8 +22,8 @@ TEST(KittiRaw, ParsesDateTimeStampsToTheNanosecond) {
   // 2011-09-26 is day 15243 of the Unix epoch.
   EXPECT_EQ(*datasets::parse_kitti_date_time("2011-09-26 00:00:00"), 15243LL * 86400 * 1'000'000'000);
   EXPECT_EQ(*datasets::parse_kitti_date_time("2011-09-26 00:00:00.5"), (15243LL * 86400) * 1'000'000'000 + 500'000'000);
-  for (const char* bad : {"", "2011-09-26", "2011-13-01 00:00:00", "2011-09-26 25:00:00", "2011-09-26 00:00:00.", "2011/09/26 00:00:00",
-                          "2011-09-26 00:00:00.1x"})
+  for (const char* bad : {"", "2011-09-26", "2011-13-01 00:00:00", "2011-09-26 25:00:00", "2011-09-26 00:00:00.",
+                          "2011/09/26 00:00:00", "2011-09-26 00:00:00.1x"})
     EXPECT_FALSE(datasets::parse_kitti_date_time(bad)) << bad;
 }
 
@@ -86,7 +86,8 @@ std::string make_drive(const std::string& dir) {
   fs::remove_all(dir);
   for (const char* cam : {"image_00", "image_01"}) {
     fs::create_directories(dir + "/" + cam + "/data");
-    for (int i = 0; i < 3; ++i) cv::imwrite(dir + "/" + cam + "/data/" + cv::format("%010d.png", i), cv::Mat(8, 8, CV_8UC1, cv::Scalar(9)));
+    for (int i = 0; i < 3; ++i)
+      cv::imwrite(dir + "/" + cam + "/data/" + cv::format("%010d.png", i), cv::Mat(8, 8, CV_8UC1, cv::Scalar(9)));
     std::ofstream(dir + "/" + cam + "/timestamps.txt")
         << "2011-09-26 13:04:32.351950336\n2011-09-26 13:04:32.455323904\n2011-09-26 13:04:32.558578688\n";
   }
@@ -99,7 +100,8 @@ std::string make_drive(const std::string& dir) {
 }  // namespace
 
 TEST(KittiRaw, BrokenFoldersGiveClearErrorsOrCountedSkips) {
-  const std::string dir = make_drive(fs::temp_directory_path().string() + "/dvslam-test-kitti-raw-" + std::to_string(::getpid()));
+  const std::string dir =
+      make_drive(fs::temp_directory_path().string() + "/dvslam-test-kitti-raw-" + std::to_string(::getpid()));
   auto s = datasets::KittiSequence::open(dir);
   ASSERT_TRUE(s) << s.error().detail;
   EXPECT_EQ(s->size(), 3u);
@@ -118,7 +120,8 @@ TEST(KittiRaw, BrokenFoldersGiveClearErrorsOrCountedSkips) {
   ASSERT_TRUE(s) << s.error().detail;
   EXPECT_EQ(s->load_stereo(1).error().kind, "io");
   // A calibration for other images: the size is named.
-  std::ofstream(dir + "/calib_cam_to_cam.txt") << "S_rect_00: 1242 375\nP_rect_00: 700 0 4 0 0 700 4 0 0 0 1 0\nP_rect_01: 700 0 4 -350 0 700 4 0 0 0 1 0\n";
+  std::ofstream(dir + "/calib_cam_to_cam.txt")
+      << "S_rect_00: 1242 375\nP_rect_00: 700 0 4 0 0 700 4 0 0 0 1 0\nP_rect_01: 700 0 4 -350 0 700 4 0 0 0 1 0\n";
   auto r = datasets::KittiSequence::open(dir);
   ASSERT_FALSE(r);
   EXPECT_EQ(r.error().kind, "calib");

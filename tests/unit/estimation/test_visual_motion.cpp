@@ -65,9 +65,12 @@ std::vector<Eigen::Vector3d> street(int n, std::mt19937& rng) {
   std::vector<Eigen::Vector3d> out;
   for (int i = 0; i < n; ++i) {
     const double s = side(rng);
-    if (s < 0.4) out.emplace_back(along(rng), 8 + h(rng) * 0.2, h(rng));
-    else if (s < 0.8) out.emplace_back(along(rng), -8 - h(rng) * 0.2, h(rng));
-    else out.emplace_back(far(rng), (side(rng) - 0.5) * 60, h(rng) * 3);
+    if (s < 0.4)
+      out.emplace_back(along(rng), 8 + h(rng) * 0.2, h(rng));
+    else if (s < 0.8)
+      out.emplace_back(along(rng), -8 - h(rng) * 0.2, h(rng));
+    else
+      out.emplace_back(far(rng), (side(rng) - 0.5) * 60, h(rng) * 3);
   }
   return out;
 }
@@ -167,8 +170,8 @@ TEST(VisualMotion, RecoversAKnownMotionWithAnHonestCovariance) {
     const auto corr = correspondences(pts, rig, T_W_prev, T_W_curr, 0.5, rng);
     ASSERT_GT(corr.size(), 100u);
     VisualMotionOptions opt;
-    opt.scale_by_fit = false;     // the point covariances are exact here,
-    opt.covariance_scale = 1.0;   // and the pixel errors independent (real images: the default 36)
+    opt.scale_by_fit = false;    // the point covariances are exact here,
+    opt.covariance_scale = 1.0;  // and the pixel errors independent (real images: the default 36)
     auto m = estimate_visual_motion(corr, rig, core::Isometry3::Identity(), opt);  // from identity: 1.2 m away
     ASSERT_TRUE(m) << m.error().detail;
     const auto e = log_error(m->T_prev_curr, T_true);
@@ -201,8 +204,11 @@ TEST(VisualMotion, IgnoresAMovingObjectAndWrongTracks) {
     m.p = Eigen::Vector3d(12 + 3 * U(rng), -1 + 2 * U(rng), 0.5 + U(rng));
     m.C = Eigen::Matrix3d::Identity() * 0.01;
     const Eigen::Vector3d q_C = rig.T_B_C.inverse() * m.p;  // the same place in the current image
-    if (i % 2 == 0) m.uv = Eigen::Vector2d(rig.left.cx + rig.left.fx * q_C.x() / q_C.z(), rig.left.cy + rig.left.fy * q_C.y() / q_C.z());
-    else m.uv = Eigen::Vector2d(1241 * U(rng), 376 * U(rng));
+    if (i % 2 == 0)
+      m.uv =
+          Eigen::Vector2d(rig.left.cx + rig.left.fx * q_C.x() / q_C.z(), rig.left.cy + rig.left.fy * q_C.y() / q_C.z());
+    else
+      m.uv = Eigen::Vector2d(1241 * U(rng), 376 * U(rng));
     m.disparity = rig.left.fx * rig.baseline / q_C.z();
     m.q = m.p;
     corr.push_back(m);
@@ -325,8 +331,8 @@ TEST(SlamPipelineVisual, TracksWithoutWheelOdometryFromTheTracksItDoesNotUpdateW
   SlamPipelineOptions po;
   po.odometry = SlamPipelineOptions::OdometrySource::kVisual;
   po.max_range_m = 30;
-  po.tilt_sigma_rad = 0.005;          // the drive pitches and rolls by a few mrad
-  po.visual.covariance_scale = 1.0;   // synthetic: independent pixel errors (real images: 36)
+  po.tilt_sigma_rad = 0.005;         // the drive pitches and rolls by a few mrad
+  po.visual.covariance_scale = 1.0;  // synthetic: independent pixel errors (real images: 36)
   auto p = make_pipeline(po);
   double se = 0;
   for (int k = 0; k < 40; ++k) {
@@ -399,7 +405,8 @@ TEST(SlamPipelineVisual, WheelOdometryDropoutFallsBackToTheVisualMotionAndBack) 
     for (int k = 0; k < frames; ++k) {
       const core::TimeNs t = d.stamps[static_cast<std::size_t>(k)];
       // Samples up to this frame (10 ms period), from the truth's planar motion.
-      for (core::TimeNs s = (k == 0 ? 0 : d.stamps[static_cast<std::size_t>(k) - 1] + 10'000'000); s <= t; s += 10'000'000) {
+      for (core::TimeNs s = (k == 0 ? 0 : d.stamps[static_cast<std::size_t>(k) - 1] + 10'000'000); s <= t;
+           s += 10'000'000) {
         const double ts = core::to_seconds(s);
         const double v = 8.0, w = yaw_rate(ts);  // the drive's own controls
         const auto m = integ.add(s, v, w);

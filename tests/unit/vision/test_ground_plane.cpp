@@ -95,9 +95,10 @@ TEST(FrontendPredicted, TracksKitti06WithoutOdometryFromItsOwnMotion) {
     if (i == 0) continue;
     // Frame 1 bootstraps from identity (1.2 m away) with the wide search; the others predict.
     ASSERT_TRUE(fe.last_motion()) << "frame " << i;
-    const core::Isometry3 truth_C = s->pose(i - 1).inverse() * s->pose(i);    // camera motion
+    const core::Isometry3 truth_C = s->pose(i - 1).inverse() * s->pose(i);  // camera motion
     const core::Isometry3 est_C = T_C_B * fe.last_motion()->T_prev_curr * c.T_B_L;
-    EXPECT_LT((est_C.translation() - truth_C.translation()).norm(), 0.03 * truth_C.translation().norm()) << "frame " << i;
+    EXPECT_LT((est_C.translation() - truth_C.translation()).norm(), 0.03 * truth_C.translation().norm())
+        << "frame " << i;
     EXPECT_LT(Eigen::AngleAxisd(est_C.linear().transpose() * truth_C.linear()).angle(), 0.003) << "frame " << i;
     EXPECT_GT(fe.last_track_stats().continued, 200u) << "frame " << i;
   }

@@ -297,6 +297,91 @@ void record_frame(FilterOutcome& out, const estimation::FrameResult& r, const es
   out.frames.push_back(rec);
 }
 
+/// One pipeline per filter, with the observation kind and motion source of the run.
+core::Result<std::vector<std::unique_ptr<estimation::SlamPipeline>>> make_pipelines(const OfflineOptions& o, const core::StereoRig& rig,
+                                                                                    const std::string& mode) {
+  std::shared_ptr<const estimation::MeasurementModel> model;
+  if (o.mono)
+    model = std::make_shared<estimation::InverseDepthModel>(rig.left, rig.T_B_C);
+  else
+    model = std::make_shared<estimation::StereoPointModel>();
+  const auto reg = estimation::builtin_filters();
+  estimation::SlamPipelineOptions popt = o.pipeline;
+  popt.observation = o.mono ? estimation::SlamPipelineOptions::ObservationKind::kMonoPixel
+                            : estimation::SlamPipelineOptions::ObservationKind::kStereoPoint;
+  using Src = estimation::SlamPipelineOptions::OdometrySource;
+  popt.odometry = mode == "visual" ? Src::kVisual : mode == "none" ? Src::kNone : Src::kWheel;
+  std::vector<std::unique_ptr<estimation::SlamPipeline>> pipelines;
+  for (const auto& kind : o.filters) {
+    std::unique_ptr<estimation::SlamFilter> f;
+    if (o.make_filter) {
+      f = o.make_filter(kind, model);
+    } else if (kind == "svsf" || kind == "asvsf") {
+      core::ConfigNode section = core::ConfigNode::from_string("pinv: covariance\n", "<offline default>");
+      f = reg.create(kind, model, o.filter, &section);
+    } else {
+      f = reg.create(kind, model, o.filter);
+    }
+    if (!f) return core::make_error("config", "offline: the filter factory returned nothing for '" + kind + "'");
+    if (o.mono) {
+      if (auto* cf = dynamic_cast<estimation::CovarianceSlamFilter*>(f.get()))
+        cf->set_model_for_kind(std::make_shared<estimation::MonoPointModel>(rig.left, rig.T_B_C));
+    }
+    pipelines.push_back(std::make_unique<estimation::SlamPipeline>(std::move(f), popt));
+  }
+  return pipelines;
+}
+
+/// The result's header: the source, the start, one outcome per filter.
+OfflineResult empty_result(const OfflineOptions& o, const Source& src, const std::string& mode, const std::vector<core::TimeNs>& stamps) {
+  OfflineResult res;
+  res.source = src.name;
+  res.mono = o.mono;
+  res.kitti = src.kitti.has_value();
+  res.odometry = mode;
+  res.T_B_C = src.rig.T_B_C;
+  res.extrinsics = src.extrinsics;
+  res.input_frames = stamps.size();
+  res.scenario = (src.world ? "world-" + src.world->name() : std::string(src.kitti ? "kitti" : "sequence")) + (o.mono ? "-mono" : "-stereo");
+  res.truth.name = res.scenario;
+  res.truth.t0_ns = stamps.front();
+  res.truth.end_ns = stamps.back();
+  res.truth.start_pose = src.truth(stamps.front());
+  res.truth.start_covariance = o.P0;
+  res.filters.resize(o.filters.size());
+  for (std::size_t i = 0; i < o.filters.size(); ++i) {
+    res.filters[i].filter = o.filters[i];
+    res.filters[i].run.filter = o.filters[i];
+  }
+  return res;
+}
+
+/// The images of source frame `i` (stamp t): rendered (world), or read (sequence, KITTI).
+core::Result<std::pair<cv::Mat, cv::Mat>> load_frame(const Source& src, std::size_t i, core::TimeNs t, const sim::RenderOptions& ropt,
+                                                     sim::StereoFrame& images) {
+  if (src.renderer) {
+    images = src.renderer->render(t, ropt);
+    return std::make_pair(images.left, images.right);
+  }
+  if (src.kitti) return src.kitti->load_stereo(i);
+  return src.sequence->load_stereo(i);
+}
+
+/// A frame of a real sequence that could not be processed: counted with its reason.
+void skip(OfflineResult& res, const Source& src, std::size_t i, const core::Error& e) {
+  ++res.frames_skipped;
+  res.skipped.push_back("frame " + std::to_string(src.kitti->index(i)) + ": " + e.detail);
+}
+
+/// The front-end on one frame with the right motion prior: the odometry's where it covers the interval,
+/// else (no wheel odometry, or a dropout) the front-end's own.
+core::Result<core::FeatureFrame> run_frontend(vision::StereoFrontend& fe, bool mono, bool wheel, const cv::Mat& left, const cv::Mat& right,
+                                              core::TimeNs t, const std::optional<core::Isometry3>& T_prev_curr) {
+  if (mono) return fe.process_mono(left, t, T_prev_curr.value_or(core::Isometry3::Identity()));
+  if (wheel && T_prev_curr) return fe.process(left, right, t, *T_prev_curr);
+  return fe.process_predicted(left, right, t);
+}
+
 /// KITTI: every input frame's camera pose per filter (held over skipped frames) and the metrics.
 void kitti_outputs(OfflineResult& res, const Source& src, const std::vector<core::TimeNs>& stamps,
                    const std::vector<std::size_t>& index) {
@@ -364,36 +449,9 @@ core::Result<OfflineResult> OfflineRunner::run() {
     return integrator.add(s.t_ns, s.v, s.w);
   };
 
-  // Pipelines, one per filter.
-  std::shared_ptr<const estimation::MeasurementModel> model;
-  if (opt_.mono)
-    model = std::make_shared<estimation::InverseDepthModel>(src.rig.left, src.rig.T_B_C);
-  else
-    model = std::make_shared<estimation::StereoPointModel>();
-  const auto reg = estimation::builtin_filters();
-  std::vector<std::unique_ptr<estimation::SlamPipeline>> pipelines;
-  estimation::SlamPipelineOptions popt = opt_.pipeline;
-  popt.observation = opt_.mono ? estimation::SlamPipelineOptions::ObservationKind::kMonoPixel
-                               : estimation::SlamPipelineOptions::ObservationKind::kStereoPoint;
-  using Source_ = estimation::SlamPipelineOptions::OdometrySource;
-  popt.odometry = wheel ? Source_::kWheel : *mode == "visual" ? Source_::kVisual : Source_::kNone;
-  for (const auto& kind : opt_.filters) {
-    std::unique_ptr<estimation::SlamFilter> f;
-    if (opt_.make_filter) {
-      f = opt_.make_filter(kind, model);
-    } else if (kind == "svsf" || kind == "asvsf") {
-      core::ConfigNode section = core::ConfigNode::from_string("pinv: covariance\n", "<offline default>");
-      f = reg.create(kind, model, opt_.filter, &section);
-    } else {
-      f = reg.create(kind, model, opt_.filter);
-    }
-    if (!f) return core::make_error("config", "offline: the filter factory returned nothing for '" + kind + "'");
-    if (opt_.mono) {
-      if (auto* cf = dynamic_cast<estimation::CovarianceSlamFilter*>(f.get()))
-        cf->set_model_for_kind(std::make_shared<estimation::MonoPointModel>(src.rig.left, src.rig.T_B_C));
-    }
-    pipelines.push_back(std::make_unique<estimation::SlamPipeline>(std::move(f), popt));
-  }
+  auto made = make_pipelines(opt_, src.rig, *mode);
+  if (!made) return made.error();
+  auto pipelines = std::move(*made);
 
   if (wheel) {
     // Feed odometry up to the first frame; the pipelines start at the truth of the last sample fed.
@@ -413,26 +471,7 @@ core::Result<OfflineResult> OfflineRunner::run() {
 
   vision::StereoFrontend frontend(opt_.frontend, calibration_of(src.rig, src.name));
 
-  OfflineResult res;
-  res.source = src.name;
-  res.mono = opt_.mono;
-  res.kitti = src.kitti.has_value();
-  res.odometry = *mode;
-  res.T_B_C = src.rig.T_B_C;
-  res.extrinsics = src.extrinsics;
-  res.input_frames = stamps.size();
-  res.scenario = (src.world ? "world-" + src.world->name() : std::string(src.kitti ? "kitti" : "sequence")) +
-                 (opt_.mono ? "-mono" : "-stereo");
-  res.truth.name = res.scenario;
-  res.truth.t0_ns = stamps.front();
-  res.truth.end_ns = stamps.back();
-  res.truth.start_pose = src.truth(stamps.front());
-  res.truth.start_covariance = opt_.P0;
-  res.filters.resize(pipelines.size());
-  for (std::size_t i = 0; i < pipelines.size(); ++i) {
-    res.filters[i].filter = opt_.filters[i];
-    res.filters[i].run.filter = opt_.filters[i];
-  }
+  OfflineResult res = empty_result(opt_, src, *mode, stamps);
   std::unordered_map<std::uint64_t, LandmarkTruth> lm_truth;
 
   sim::RenderOptions ropt = opt_.render;
@@ -458,26 +497,12 @@ core::Result<OfflineResult> OfflineRunner::run() {
     FrontendRecord fr;
     fr.t_ns = t;
     const auto t0 = std::chrono::steady_clock::now();
-    cv::Mat left, right;
     sim::StereoFrame images;
-    if (src.renderer) {
-      images = src.renderer->render(t, ropt);
-      left = images.left;
-      right = images.right;
-    } else if (src.kitti) {
-      auto lr = src.kitti->load_stereo(index[k]);
-      if (!lr) {  // a corrupt or missing image: counted and skipped, the run goes on
-        ++res.frames_skipped;
-        res.skipped.push_back("frame " + std::to_string(src.kitti->index(index[k])) + ": " + lr.error().detail);
-        continue;
-      }
-      left = lr->first;
-      right = lr->second;
-    } else {
-      auto lr = src.sequence->load_stereo(index[k]);
-      if (!lr) return lr.error();
-      left = lr->first;
-      right = lr->second;
+    auto lr = load_frame(src, index[k], t, ropt, images);
+    if (!lr) {
+      if (!src.kitti) return lr.error();
+      skip(res, src, index[k], lr.error());  // a corrupt or missing image: counted, the run goes on
+      continue;
     }
     fr.render_ms = ms_since(t0);
     // The front-end's motion prior: the odometry where it covers the interval, else its own.
@@ -485,18 +510,12 @@ core::Result<OfflineResult> OfflineRunner::run() {
     if (t_prev < 0) T_prev_curr = core::Isometry3::Identity();
     else if (wheel) T_prev_curr = prior.relative(t_prev, t);
     const auto t1 = std::chrono::steady_clock::now();
-    core::Result<core::FeatureFrame> frame = core::make_error("frontend", "not processed");
-    if (opt_.mono) frame = frontend.process_mono(left, t, T_prev_curr.value_or(core::Isometry3::Identity()));
-    else if (wheel && T_prev_curr) frame = frontend.process(left, right, t, *T_prev_curr);
-    else frame = frontend.process_predicted(left, right, t);
+    auto frame = run_frontend(frontend, opt_.mono, wheel, lr->first, lr->second, t, T_prev_curr);
     fr.frontend_ms = ms_since(t1);
     if (!frame) {
-      if (src.kitti) {
-        ++res.frames_skipped;
-        res.skipped.push_back("frame " + std::to_string(src.kitti->index(index[k])) + ": " + frame.error().detail);
-        continue;
-      }
-      return core::make_error("frontend", "frame at " + std::to_string(t) + " ns: " + frame.error().detail);
+      if (!src.kitti) return core::make_error("frontend", "frame at " + std::to_string(t) + " ns: " + frame.error().detail);
+      skip(res, src, index[k], frame.error());
+      continue;
     }
     fr.timings = frontend.last_timings();
     for (const auto& f : frame->features) {

@@ -24,15 +24,15 @@ namespace dvslam::datasets {
 /// One OXTS sample (oxts/dataformat.txt). Frames: the OXTS unit's body frame (x forward, y left,
 /// z up); vf/vl/vu are parallel / perpendicular to the earth surface.
 struct OxtsRecord {
-  core::TimeNs t_ns{0};     ///< oxts/timestamps.txt, relative to the first image's time stamp
-  double lat{0}, lon{0};    ///< deg
-  double alt{0};            ///< m
+  core::TimeNs t_ns{0};              ///< oxts/timestamps.txt, relative to the first image's time stamp
+  double lat{0}, lon{0};             ///< deg
+  double alt{0};                     ///< m
   double roll{0}, pitch{0}, yaw{0};  ///< rad (yaw 0 = east, counter-clockwise)
-  double vn{0}, ve{0};      ///< m/s north / east
+  double vn{0}, ve{0};               ///< m/s north / east
   double vf{0}, vl{0}, vu{0};        ///< m/s forward / left / up
   double wf{0}, wl{0}, wu{0};        ///< rad/s about forward / left / up
-  double pos_accuracy{0};   ///< m
-  double vel_accuracy{0};   ///< m/s
+  double pos_accuracy{0};            ///< m
+  double vel_accuracy{0};            ///< m/s
   int navstat{0}, numsats{0}, posmode{0}, velmode{0}, orimode{0};
 };
 
@@ -60,7 +60,8 @@ struct OdometrySampleVW {
 
 /// The wheel-odometry samples of an OXTS sequence (one per record, at its stamp; a stamp before the
 /// sequence's t = 0 is clamped to 0).
-std::vector<OdometrySampleVW> oxts_odometry(const std::vector<OxtsRecord>& oxts, const OxtsOdometryOptions& options = {});
+std::vector<OdometrySampleVW> oxts_odometry(const std::vector<OxtsRecord>& oxts,
+                                            const OxtsOdometryOptions& options = {});
 
 /// "YYYY-MM-DD hh:mm:ss[.fraction]" (UTC, up to 9 decimals) → ns since the Unix epoch.
 std::optional<core::TimeNs> parse_kitti_date_time(std::string_view s);

@@ -37,15 +37,15 @@
 namespace dvslam::estimation {
 
 struct VisualMotionOptions {
-  std::size_t min_points{12};     ///< inliers needed for a motion
-  double max_range_m{60.0};       ///< previous points farther than this (m) are not used
-  int iterations{10};             ///< Gauss–Newton iterations (stops earlier when the step is tiny)
+  std::size_t min_points{12};  ///< inliers needed for a motion
+  double max_range_m{60.0};    ///< previous points farther than this (m) are not used
+  int iterations{10};          ///< Gauss–Newton iterations (stops earlier when the step is tiny)
   /// Then Gauss–Newton iterations of plain least squares on the correspondences inside the gate (the
   /// set the covariance is computed over): Huber's linear zone leaves outliers a pull of √(gate/χ²).
   /// 0: the Huber solution.
   int inlier_iterations{5};
-  double gate_chi2{9.21};         ///< final inliers: χ²(2) 99 % for (u, v), scaled to the dimension
-  double pixel_sigma{0.5};        ///< σ of a keypoint coordinate (px), as the front-end's triangulation
+  double gate_chi2{9.21};   ///< final inliers: χ²(2) 99 % for (u, v), scaled to the dimension
+  double pixel_sigma{0.5};  ///< σ of a keypoint coordinate (px), as the front-end's triangulation
   /// Multiplies the motion covariance. The residual model treats every keypoint's error as independent;
   /// on real images they are not (rectification and calibration residuals, keypoint biases shared by a
   /// surface, and the per-frame errors are autocorrelated at 0.5-0.6 over 1-3 frames): against KITTI 06's
@@ -53,13 +53,13 @@ struct VisualMotionOptions {
   /// 36, which is the default: measured on 06, it gave KITTI raw 0005 a path within 0.3 % of the
   /// GPS/INS velocity integral. Rendered images have none of it (NEES 1.07 on office_loop with 1).
   double covariance_scale{36.0};
-  bool scale_by_fit{true};        ///< multiply the covariance by the reduced χ² when it is above 1
+  bool scale_by_fit{true};  ///< multiply the covariance by the reduced χ² when it is above 1
   /// Initial guess by RANSAC (besides `initial`): rigid fits of 3 random stereo–stereo pairs, scored by
   /// the left-image reprojections within `ransac_px`; the best of them and `initial` starts the
   /// Gauss–Newton (a wrong start converges to a wrong lateral motion–yaw trade-off). 0: `initial` only.
   int ransac_iterations{100};
   double ransac_px{2.0};
-  std::uint64_t ransac_seed{1};   ///< fixed: the same frames give the same motion
+  std::uint64_t ransac_seed{1};  ///< fixed: the same frames give the same motion
 
   /// Keys: min_points, max_range_m, iterations, gate_chi2, pixel_sigma, covariance_scale, scale_by_fit,
   /// ransac_iterations, ransac_px, ransac_seed, inlier_iterations.
@@ -68,16 +68,17 @@ struct VisualMotionOptions {
 
 /// One tracked feature: its point in the previous robot frame and its current observation.
 struct MotionPoint {
-  Eigen::Vector3d p{Eigen::Vector3d::Zero()};     ///< previous robot frame B_{k−1} (m)
+  Eigen::Vector3d p{Eigen::Vector3d::Zero()};      ///< previous robot frame B_{k−1} (m)
   Eigen::Matrix3d C{Eigen::Matrix3d::Identity()};  ///< its covariance (m²)
-  Eigen::Vector2d uv{Eigen::Vector2d::Zero()};    ///< current rectified left pixel (px)
+  Eigen::Vector2d uv{Eigen::Vector2d::Zero()};     ///< current rectified left pixel (px)
   double disparity{0};                             ///< current disparity (px); ≤ 0: left image only
-  Eigen::Vector3d q{Eigen::Vector3d::Zero()};     ///< current robot frame B_k point (m), when disparity > 0
+  Eigen::Vector3d q{Eigen::Vector3d::Zero()};      ///< current robot frame B_k point (m), when disparity > 0
 };
 
 struct VisualMotion {
   core::Isometry3 T_prev_curr{core::Isometry3::Identity()};  ///< B_k in B_{k−1}
-  Eigen::Matrix<double, 6, 6> covariance{Eigen::Matrix<double, 6, 6>::Identity()};  ///< of δ = (ρ, φ), left perturbation
+  Eigen::Matrix<double, 6, 6> covariance{
+      Eigen::Matrix<double, 6, 6>::Identity()};  ///< of δ = (ρ, φ), left perturbation
   /// Covariance of the planar increment (Δx, Δy, Δθ) = (t_x, t_y, yaw) of T_prev_curr (m², rad²).
   Eigen::Matrix3d planar_covariance{Eigen::Matrix3d::Identity()};
   std::size_t correspondences{0}, inliers{0};
@@ -89,6 +90,7 @@ struct VisualMotion {
 /// of T_prev_curr (the last velocity, or identity). Errors: "too_few_points" (fewer than min_points
 /// usable or inliers), "degenerate" (singular normal equations).
 core::Result<VisualMotion> estimate_visual_motion(const std::vector<MotionPoint>& points, const core::StereoRig& rig,
-                                                  const core::Isometry3& initial, const VisualMotionOptions& options = {});
+                                                  const core::Isometry3& initial,
+                                                  const VisualMotionOptions& options = {});
 
 }  // namespace dvslam::estimation

@@ -20,7 +20,8 @@ core::StereoRig rig_of(const core::FeatureFrame& f);
 
 class VisualOdometry {
  public:
-  explicit VisualOdometry(VisualMotionOptions options = {}, std::string frame_id = "odom", std::string child_frame_id = "base_link");
+  explicit VisualOdometry(VisualMotionOptions options = {}, std::string frame_id = "odom",
+                          std::string child_frame_id = "base_link");
 
   /// The message at this frame's stamp: nullopt for the first frame and for a frame not newer than the
   /// last. When the motion fails (counted by failures()) the pose continues at constant velocity with

@@ -27,10 +27,10 @@ struct TrajectoryMetrics {
   double ate_se3_rmse_m{0};
   double rpe_trans_pct{0};
   double rpe_rot_deg_m{0};
-  int rpe_segments{0};        ///< sub-segments averaged (0: the path is shorter than every length)
+  int rpe_segments{0};  ///< sub-segments averaged (0: the path is shorter than every length)
   double final_err_m{0};
   double final_err_pct{0};
-  double path_length_m{0};    ///< of the ground truth
+  double path_length_m{0};         ///< of the ground truth
   std::vector<double> distance_m;  ///< path length along the ground truth at every frame
   std::vector<double> error_m;     ///< unaligned position error at every frame
 };

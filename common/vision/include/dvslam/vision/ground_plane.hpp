@@ -20,8 +20,8 @@
 namespace dvslam::vision {
 
 struct GroundPlaneOptions {
-  double min_below_m{0.8};    ///< candidate points lie at least this far below the optical centre (y_C, m)
-  double min_range_m{3.0};    ///< ... and between these depths (z_C, m)
+  double min_below_m{0.8};  ///< candidate points lie at least this far below the optical centre (y_C, m)
+  double min_range_m{3.0};  ///< ... and between these depths (z_C, m)
   double max_range_m{25.0};
   double max_lateral_m{8.0};  ///< ... and within this |x_C| (m)
   double inlier_m{0.05};      ///< RANSAC inlier distance to the plane (m)
@@ -36,7 +36,7 @@ struct GroundPlane {
   Eigen::Vector3d normal_C{0, -1, 0};  ///< unit normal pointing up, in the camera frame
   double height_m{0};                  ///< distance of the optical centre above the plane (m)
   std::size_t candidates{0}, inliers{0};
-  double rms_m{0};                     ///< inlier distances to the plane (m)
+  double rms_m{0};  ///< inlier distances to the plane (m)
   /// The camera in the robot frame on the plane (B: origin below the camera, z = normal, x = optical
   /// axis projected).
   core::Isometry3 T_B_C{core::Isometry3::Identity()};
@@ -44,7 +44,8 @@ struct GroundPlane {
 
 /// Points in the camera frame (m). Errors: "too_few_points", "no_plane" (no plane with min_inliers
 /// within max_tilt_rad of the camera's up).
-core::Result<GroundPlane> fit_ground_plane(const std::vector<Eigen::Vector3d>& points_C, const GroundPlaneOptions& options = {});
+core::Result<GroundPlane> fit_ground_plane(const std::vector<Eigen::Vector3d>& points_C,
+                                           const GroundPlaneOptions& options = {});
 
 /// The robot frame on a plane (normal up in C, camera `height` above it): see GroundPlane::T_B_C.
 core::Isometry3 body_frame_on_plane(const Eigen::Vector3d& normal_C, double height_m);
@@ -53,14 +54,15 @@ core::Isometry3 body_frame_on_plane(const Eigen::Vector3d& normal_C, double heig
 /// image below the principal point: the road is nearly textureless for a keypoint detector) and fits
 /// the ground plane to it. The plane is in the rectified left camera's frame (for a rectifying
 /// calibration the raw left camera is T_B_L = T_B_C · R1). Errors: "bad_image", fit_ground_plane's.
-core::Result<GroundPlane> estimate_ground_plane(const StereoCalibration& calibration, const cv::Mat& left, const cv::Mat& right,
-                                                const GroundPlaneOptions& options = {});
+core::Result<GroundPlane> estimate_ground_plane(const StereoCalibration& calibration, const cv::Mat& left,
+                                                const cv::Mat& right, const GroundPlaneOptions& options = {});
 
 /// The camera's mounting for a sequence that may or may not calibrate it: `T_C_body` (a calibrated
 /// body frame in the camera, e.g. KITTI raw's OXTS/IMU frame) if given and `use_body`, else the ground
 /// plane of the pair. `how` (optional) says which, with the plane's figures. Errors: estimate_ground_plane's.
-core::Result<core::Isometry3> camera_mounting(const StereoCalibration& calibration, const std::optional<core::Isometry3>& T_C_body,
-                                             bool use_body, const cv::Mat& left, const cv::Mat& right,
-                                             const GroundPlaneOptions& options, std::string* how = nullptr);
+core::Result<core::Isometry3> camera_mounting(const StereoCalibration& calibration,
+                                              const std::optional<core::Isometry3>& T_C_body, bool use_body,
+                                              const cv::Mat& left, const cv::Mat& right,
+                                              const GroundPlaneOptions& options, std::string* how = nullptr);
 
 }  // namespace dvslam::vision

@@ -12,6 +12,7 @@
 /// logged and counted as checkpoint.skipped.<kind>). A resumed estimator continues from the checkpoint's
 /// odometry cursor: the first odometry sample it receives carries the whole dead-reckoned motion since,
 /// so a crash loses no motion; the map (filter + archived landmarks + descriptors) is the checkpoint's.
+#include <array>
 #include <deque>
 #include <memory>
 #include <optional>
@@ -60,6 +61,16 @@ struct Options {
 /// checkpoint must be abandoned. The window tells it from the replay of the odometry writer's history
 /// (the replay reader of a resumed estimator): that burst of older samples arrives within
 /// milliseconds and is followed by samples at and beyond the cursor.
+/// Mirrors the pipeline's counters (map policy, motion sources) onto the status counters as deltas.
+class PipelineCounterMirror {
+ public:
+  explicit PipelineCounterMirror(const estimation::PipelineCounters& start);
+  void mirror(const estimation::PipelineCounters& now, transport::ServiceCounters& counters);
+
+ private:
+  std::array<std::uint64_t, 9> seen_{};
+};
+
 class ResumeGuard {
  public:
   ResumeGuard() = default;
