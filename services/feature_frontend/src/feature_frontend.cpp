@@ -49,9 +49,10 @@ PriorChoice choose_prior(const std::string& mode, bool covered, bool first) {
   return PriorChoice::kIdentity;
 }
 
-bool waits_for_odometry(const std::string& mode, bool any_odometry) {
+bool waits_for_odometry(const std::string& mode, std::optional<core::TimeNs> newest, core::TimeNs pair_stamp, double dropout_s) {
   if (mode == "visual") return false;
-  return mode == "odometry" || any_odometry;
+  if (mode == "odometry") return true;
+  return newest && core::to_seconds(pair_stamp - *newest) <= dropout_s;
 }
 
 namespace {
@@ -260,7 +261,7 @@ int FeatureFrontend::run(service::Context& ctx) {
             ++complete;
           }
         if (!oldest) return false;
-        const double wait_s = waits_for_odometry(opt_.motion_prior, odom.newest().has_value()) ? opt_.max_odometry_wait_s : 0.0;
+        const double wait_s = waits_for_odometry(opt_.motion_prior, odom.newest(), *oldest) ? opt_.max_odometry_wait_s : 0.0;
         return pair_ready(complete, opt_.queue_depth, *oldest,
                           std::max(lefts.at(*oldest).arrived_ns, rights.at(*oldest).arrived_ns), odom.newest(),
                           core::steady_now_ns(), wait_s);

@@ -109,12 +109,15 @@ TEST(FrontendService, MotionPriorFollowsTheOdometryWhereItCovers) {
   EXPECT_EQ(choose_prior("odometry", false, false), PriorChoice::kIdentity);
   EXPECT_EQ(choose_prior("odometry", true, false), PriorChoice::kOdometry);
   EXPECT_EQ(choose_prior("visual", true, false), PriorChoice::kPredicted);
-  // A camera without wheel odometry never waits for it (auto before any sample, visual always).
+  // A camera without wheel odometry never waits for it (auto before any sample or in a dropout, visual
+  // always); odometry mode always does.
   using feature_frontend::waits_for_odometry;
-  EXPECT_FALSE(waits_for_odometry("auto", false));
-  EXPECT_TRUE(waits_for_odometry("auto", true));
-  EXPECT_FALSE(waits_for_odometry("visual", true));
-  EXPECT_TRUE(waits_for_odometry("odometry", false));
+  const core::TimeNs s = 1'000'000'000;
+  EXPECT_FALSE(waits_for_odometry("auto", std::nullopt, 10 * s));
+  EXPECT_TRUE(waits_for_odometry("auto", 10 * s - s / 10, 10 * s));  // 0.1 s behind: live, wait
+  EXPECT_FALSE(waits_for_odometry("auto", 9 * s, 10 * s));           // 1 s behind: a dropout
+  EXPECT_FALSE(waits_for_odometry("visual", 10 * s, 10 * s));
+  EXPECT_TRUE(waits_for_odometry("odometry", std::nullopt, 10 * s));
 }
 
 TEST(FrontendService, OptionsRejectUnknownPriorsAndExtrinsicSources) {

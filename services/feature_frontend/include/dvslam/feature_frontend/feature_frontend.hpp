@@ -70,9 +70,11 @@ class OdometryHistory {
 enum class PriorChoice { kOdometry, kPredicted, kIdentity };
 /// `mode`: Options::motion_prior; `covered`: the odometry has poses at both stamps; `first`: the first pair.
 PriorChoice choose_prior(const std::string& mode, bool covered, bool first);
-/// Whether a pair should wait for odometry at all: never in "visual" mode, nor in "auto" mode before
-/// any odometry sample arrived (a camera without wheel odometry must not pay max_odometry_wait_s a frame).
-bool waits_for_odometry(const std::string& mode, bool any_odometry);
+/// Whether a pair stamped `pair_stamp` should wait for odometry at all: never in "visual" mode; in
+/// "auto" mode only while the odometry is live — a sample arrived (`newest`) and it is less than
+/// `dropout_s` behind the pair (10 Hz odometry lags up to ~0.2 s) (a camera without wheel odometry, or an odometry dropout, must not pay
+/// max_odometry_wait_s a frame: the queue overflowed and pairs were dropped).
+bool waits_for_odometry(const std::string& mode, std::optional<core::TimeNs> newest, core::TimeNs pair_stamp, double dropout_s = 0.3);
 
 /// Whether the oldest complete stereo pair may be processed now: the queue overflows (more than
 /// `queue_depth` complete pairs: never wait), the odometry covers its stamp (`newest_odometry` ≥
