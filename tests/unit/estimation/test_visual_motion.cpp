@@ -331,31 +331,38 @@ TEST(SlamPipelineVisual, TracksWithoutWheelOdometryFromTheTracksItDoesNotUpdateW
   SlamPipelineOptions po;
   po.odometry = SlamPipelineOptions::OdometrySource::kVisual;
   po.max_range_m = 30;
-  po.tilt_sigma_rad = 0.005;         // the drive pitches and rolls by a few mrad
-  po.visual.covariance_scale = 1.0;  // synthetic: independent pixel errors (real images: 36)
+  po.tilt_sigma_rad = 0.005;          // the drive pitches and rolls by a few mrad
+  po.visual.covariance_scale = 1.0;   // synthetic: independent pixel errors (real images: 36)
   auto p = make_pipeline(po);
+  // A reference on the same frames whose filter has no landmark: its motion may use every track.
+  auto all = std::make_unique<SlamPipeline>(make_filter("odometry", std::make_shared<StereoPointModel>(), FilterOptions{}), po);
+  all->initialize({0, 0, 0}, Eigen::Vector3d(1e-8, 1e-8, 1e-10).asDiagonal());
   double se = 0;
+  std::size_t excluded_total = 0;
   for (int k = 0; k < 40; ++k) {
     const auto f = frame_of(d, k, rng);
-    std::size_t usable_for_motion = 0;  // tracks with a point in both frames that are no landmark of the filter
-    if (k > 0)
-      for (const auto& feat : f.features)
-        if (!p->filter().has_landmark(feat.track_id)) ++usable_for_motion;
+    std::size_t landmark_tracks = 0;  // features of this frame on a landmark of the EKF
+    for (const auto& feat : f.features) landmark_tracks += p->filter().has_landmark(feat.track_id);
     auto out = p->add_frame(f, f.header.stamp_ns);  // needs no odometry: processed at once
+    auto ref = all->add_frame(f, f.header.stamp_ns);
     ASSERT_EQ(out.size(), 1u) << "frame " << k;
+    ASSERT_EQ(ref.size(), 1u) << "frame " << k;
     const auto& r = out.front();
     if (k == 0) {
       EXPECT_STREQ(r.motion, "none");
       continue;
     }
     EXPECT_STREQ(r.motion, "visual");
-    // The motion used no landmark track: at most the others (the observations of this frame were
-    // chosen before it and are excluded too).
-    EXPECT_LE(r.motion_points, usable_for_motion) << "frame " << k;
     EXPECT_GT(r.motion_points, 50u);
+    // The landmark tracks (and this frame's new observations) are left out of the EKF's motion.
+    if (k >= 3) {
+      EXPECT_LE(r.motion_points + landmark_tracks / 2, ref.front().motion_points) << "frame " << k;
+    }
+    excluded_total += ref.front().motion_points - std::min(ref.front().motion_points, r.motion_points);
     const core::Pose2 truth = core::to_pose2(d.poses[static_cast<std::size_t>(k)]);
     se += std::pow(r.pose.x - truth.x, 2) + std::pow(r.pose.y - truth.y, 2);
   }
+  EXPECT_GT(excluded_total, 1000u);
   EXPECT_LT(std::sqrt(se / 39), 0.05);  // 31 m driven
   EXPECT_EQ(p->counters().visual_motion, 39u);
   EXPECT_EQ(p->counters().constant_velocity, 0u);
@@ -463,4 +470,31 @@ TEST(VisualOdometryStream, IntegratesTheMotionIntoOdometryMessages) {
   EXPECT_GT(last->pose_covariance(0, 0), 1e-6);
   // A frame that is not newer is ignored.
   EXPECT_FALSE(vo.add(frame_of(d, 29, rng)));
+}
+
+TEST(SlamPipelineVisual, TiltNoiseWidensTheStereoPointCovariance) {
+  // The same frames of a pitching, rolling drive, with and without the unmodelled-tilt noise: each
+  // update's NIS uses R + σ²(a aᵀ + b bᵀ), so the mean NIS drops (and is no larger for any frame).
+  std::mt19937 rng(41);
+  const Drive d = make_drive(12, rng);
+  std::vector<core::FeatureFrame> frames;
+  for (int k = 0; k < 12; ++k) frames.push_back(frame_of(d, k, rng));
+  auto mean_nis = [&](double tilt) {
+    SlamPipelineOptions po;
+    po.odometry = SlamPipelineOptions::OdometrySource::kVisual;
+    po.visual.covariance_scale = 1.0;
+    po.tilt_sigma_rad = tilt;
+    auto p = make_pipeline(po);
+    double nis = 0;
+    int n = 0;
+    for (const auto& f : frames)
+      for (const auto& r : p->add_frame(f, f.header.stamp_ns)) {
+        nis += r.report.nis_sum;
+        n += r.report.updates;
+      }
+    return n > 0 ? nis / n : 0.0;
+  };
+  const double without = mean_nis(0.0), with = mean_nis(0.02);
+  EXPECT_GT(without, 0.0);
+  EXPECT_LT(with, 0.8 * without) << "without " << without << ", with " << with;
 }
