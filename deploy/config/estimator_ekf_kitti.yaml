@@ -9,4 +9,4 @@ estimator:
   map_every: 10
   use_place_matches: false
   common: {gate_known_ids: true}
-  pipeline: {odometry: visual, tilt_sigma_rad: 0.005}   # as dvslam-sim on kitti: (road_pipeline_options)
+  pipeline: {odometry: visual, tilt_sigma_rad: 0.005, landmark_drift: 1}   # as dvslam-sim on kitti: (road_pipeline_options)

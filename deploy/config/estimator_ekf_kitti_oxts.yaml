@@ -10,4 +10,4 @@ estimator:
   map_every: 10
   use_place_matches: false
   common: {gate_known_ids: true}
-  pipeline: {odometry: wheel, visual_fallback: true, tilt_sigma_rad: 0.005}   # as dvslam-sim on kitti:
+  pipeline: {odometry: wheel, visual_fallback: true, tilt_sigma_rad: 0.005, landmark_drift: 1}   # as dvslam-sim on kitti:

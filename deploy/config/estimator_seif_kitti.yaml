@@ -9,7 +9,7 @@ estimator:
   map_every: 10
   use_place_matches: false
   common: {gate_known_ids: true}
-  pipeline: {odometry: visual, tilt_sigma_rad: 0.005, max_observations: 20, max_new_landmarks: 4, max_active_landmarks: 300}
+  pipeline: {odometry: visual, tilt_sigma_rad: 0.005, landmark_drift: 1, max_observations: 20, max_new_landmarks: 4, max_active_landmarks: 300}
   # As the demo's SEIF (deploy/config/estimator_seif.yaml): the Markov-blanket pose covariance and the
   # archiving window keep its step at about a millisecond; the exact recovery of the library default
   # fell behind the camera live (0.5 s a frame at 1500 landmarks).

@@ -111,7 +111,7 @@ TEST(EstimationAccuracy, DvslamSimWritesTheSpecifiedOutputs) {
   ASSERT_EQ(j.size(), estimation::builtin_filters().kinds().size());
   for (const auto& row : j) {
     for (const char* k : {"scenario", "filter", "runs", "rmse_x", "rmse_y", "rmse_theta", "rmse_position", "rmse_map", "anees",
-                          "step_time_us_median"})
+                          "step_time_us_median", "anees_pose", "nees_in_95", "anis"})
       EXPECT_TRUE(row.contains(k)) << k;
     EXPECT_EQ(row["runs"], 2);
     EXPECT_EQ(row["scenario"], "paper");

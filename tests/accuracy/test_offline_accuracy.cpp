@@ -8,6 +8,7 @@
 // held at one of the five points only.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 
 #include "dvslam/offline/offline_run.hpp"
@@ -34,5 +35,35 @@ TEST(OfflineAccuracy, TwoLapsOfTheDefaultWorldEkfAndAsvsfWithinBound) {
                 static_cast<unsigned long long>(c.merged), static_cast<unsigned long long>(c.culled));
     EXPECT_EQ(f.frames.size(), res->frontend.size()) << f.filter;
     EXPECT_LE(f.metrics.rmse_position, 0.15) << f.filter;
+  }
+
+  // Issue #18's figure: the same two laps with honest covariances. Before: EKF pose NEES 693 (3 dof),
+  // ASVSF 425, position RMSE 0.065 / 0.080 m. The three fixes measured one at a time (EKF): an archived
+  // landmark seen again by its own track restarts instead of coming back uncorrelated (693 → 269),
+  // first-estimate Jacobians (→ 98), the landmark drift of a track's wandering point (→ 2.1); RMSE
+  // 0.062 / 0.063 / 0.048 m.
+  for (const auto& f : res->filters) {
+    std::size_t inside = 0, n = 0;
+    for (double e : f.errors.nees) {
+      if (!std::isfinite(e)) continue;
+      ++n;
+      inside += e >= 0.2158 && e <= 9.3484;  // χ²(3) 95 %
+    }
+    ASSERT_GT(n, 1500u);
+    std::printf("[offline] %s: pose NEES %.2f (3 dof), %.0f %% inside the 95 %% interval, RMSE %.4f m, restarted %llu, "
+                "reactivated %llu\n",
+                f.filter.c_str(), f.metrics.mean_nees, 100.0 * static_cast<double>(inside) / static_cast<double>(n),
+                f.metrics.rmse_position, static_cast<unsigned long long>(f.counters.restarted),
+                static_cast<unsigned long long>(f.counters.reactivated));
+    EXPECT_EQ(f.counters.reactivated, 0u) << f.filter;  // no place source: every return is a restart
+    EXPECT_GT(f.counters.restarted, 0u) << f.filter;
+    EXPECT_LE(f.metrics.rmse_position, 0.065) << f.filter;  // no worse than before (EKF 0.065 m)
+    EXPECT_GT(f.metrics.mean_nees, 3.0 / 6.0) << f.filter;  // not grossly pessimistic either
+    if (f.filter == "ekf") {
+      EXPECT_LE(f.metrics.mean_nees, 6.0);
+      EXPECT_GT(static_cast<double>(inside) / static_cast<double>(n), 0.75);
+    } else {
+      EXPECT_LE(f.metrics.mean_nees, 10.0) << f.filter;
+    }
   }
 }

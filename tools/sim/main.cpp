@@ -53,6 +53,9 @@ int main(int argc, char** argv) {
   app.add_option("--seconds", opt.seconds, "--world/--sequence: process only the first S seconds (0: all)")->check(CLI::NonNegativeNumber);
   app.add_flag("--no-moving-objects", opt.no_moving_objects, "--world: disable the world's moving objects");
   app.add_flag("--no-plots", opt.no_plots, "skip the PNG plots");
+  app.add_option("--point-errors", opt.point_errors,
+                 "--world: write FILE.csv with every stereo point's error against its true surface point and its covariance "
+                 "(tools/sim/point_error_correlation.py turns it into the measurement inflation)");
   app.add_option("--log-level", opt.log_level, "trace|debug|info|warn|error");
   app.footer(
       "examples:\n"

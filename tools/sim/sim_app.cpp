@@ -329,6 +329,7 @@ int run_world(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg) 
     o.odometry_dropouts.emplace_back(a, b);
   }
   o.oxts = cfg.oxts;
+  o.point_errors_csv = opt.point_errors;
   o.laps = opt.laps;
   if (opt.no_moving_objects) o.moving_objects = false;
   o.mono = opt.mono;

@@ -24,6 +24,7 @@ struct SimAppOptions {
   std::string sequence;  ///< folder written by `dvslam-world render --format euroc`, or kitti:DIR
   std::string odometry;  ///< wheel | oxts | visual | none (empty: wheel for worlds, visual for KITTI)
   std::vector<std::string> odometry_dropouts;  ///< "A:B" (s): wheel odometry withheld in [A, B)
+  std::string point_errors;  ///< --world: CSV of every stereo point's error against its true point
   std::string extrinsics{"ground"};  ///< kitti: the robot frame from the road plane, or the raw calibration
   int laps{0};           ///< 0: the world's
   bool mono{false};

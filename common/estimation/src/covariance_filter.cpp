@@ -28,6 +28,7 @@ CovarianceSlamFilter::CovarianceSlamFilter(std::shared_ptr<const MeasurementMode
 
 void CovarianceSlamFilter::initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) {
   state_.reset(r0, P0);
+  propagated_pose_ = state_.pose();
   time_ = 0.0;
   next_auto_id_ = opt_.auto_id_base;
 }
@@ -48,7 +49,14 @@ void CovarianceSlamFilter::predict(const Control& u) {
   Eigen::Matrix3d F_r;
   Eigen::Matrix<double, 3, 2> F_u;
   const core::Pose2 r_new = motion_.predict(state_.pose(), u, &F_r, &F_u);
+  if (opt_.first_estimate_jacobians) {
+    // FEJ (Huang et al. 2010, eq. 27): the heading column from the propagated estimates,
+    // J (p_k+1|k − p_k|k−1); without an update in between it is the standard column.
+    F_r(0, 2) = -(r_new.y - propagated_pose_.y);
+    F_r(1, 2) = r_new.x - propagated_pose_.x;
+  }
   state_.apply_motion(r_new, F_r, motion_.process_noise(F_u, u, state_.pose().theta));
+  propagated_pose_ = state_.pose();
   time_ += u.dt;
 }
 
@@ -58,7 +66,14 @@ bool CovarianceSlamFilter::linearize(int index, const Observation& obs, bool wit
   if (!mdl) return false;
   const int m = mdl->z_dim(), d = s.dim, off = s.offset;
   if (!valid_observation(obs, m)) return false;
-  const auto z_hat = mdl->predict(state_.pose(), state_.landmark_mean(index), &lin.H_r, &lin.H_m);
+  std::optional<VecX6> z_hat;
+  if (opt_.first_estimate_jacobians && s.first_estimate.size() == d) {
+    // FEJ: the residual at the current estimate, the Jacobians at the first estimates.
+    z_hat = mdl->predict(state_.pose(), state_.landmark_mean(index), nullptr, nullptr);
+    if (!z_hat || !mdl->predict(propagated_pose_, s.first_estimate, &lin.H_r, &lin.H_m)) return false;
+  } else {
+    z_hat = mdl->predict(state_.pose(), state_.landmark_mean(index), &lin.H_r, &lin.H_m);
+  }
   if (!z_hat || !z_hat->allFinite()) return false;
   lin.index = index;
   lin.z_hat = *z_hat;
@@ -222,6 +237,15 @@ VecX6 CovarianceSlamFilter::memory_error(int index, int m, double reacquire_afte
   return s.posterior_error;
 }
 
+bool CovarianceSlamFilter::add_landmark_noise(std::uint64_t id, const MatX6& Q) {
+  const int index = state_.find(id);
+  if (index < 0) return false;
+  const auto& s = state_.slot(index);
+  if (Q.rows() != s.dim || Q.cols() != s.dim || !Q.allFinite()) return false;
+  state_.P().block(s.offset, s.offset, s.dim, s.dim) += 0.5 * (Q + Q.transpose());
+  return true;
+}
+
 std::vector<std::uint64_t> CovarianceSlamFilter::landmark_ids() const {
   std::vector<std::uint64_t> ids;
   ids.reserve(state_.num_landmarks());
@@ -260,7 +284,7 @@ FilterSnapshot CovarianceSlamFilter::snapshot() const {
   snap.filter = kind();
   snap.mean = state_.X();
   snap.dense = state_.P();
-  snap.extra = {1.0, time_, static_cast<double>(next_auto_id_ - opt_.auto_id_base)};
+  snap.extra = {2.0, time_, static_cast<double>(next_auto_id_ - opt_.auto_id_base)};
   for (const auto& s : state_.slots()) {
     FilterSnapshot::Slot slot;
     slot.id = s.id;
@@ -271,13 +295,21 @@ FilterSnapshot CovarianceSlamFilter::snapshot() const {
     snap.landmarks.push_back(std::move(slot));
     snap.extra.push_back(s.last_update_time);
   }
+  snap.extra.insert(snap.extra.end(), {propagated_pose_.x, propagated_pose_.y, propagated_pose_.theta});
+  for (const auto& s : state_.slots()) {
+    for (int k = 0; k < s.dim; ++k) snap.extra.push_back(k < s.first_estimate.size() ? s.first_estimate(k) : snap.mean(s.offset + k));
+  }
   return snap;
 }
 
 void CovarianceSlamFilter::restore(const FilterSnapshot& snap) {
   if (snap.filter != kind()) throw std::invalid_argument("restore: snapshot of '" + snap.filter + "' into a '" + kind() + "' filter");
-  if (snap.extra.size() != 3 + snap.landmarks.size() || snap.extra[0] != 1.0)
-    throw std::invalid_argument("restore: unexpected 'extra' block (format or landmark count)");
+  const std::size_t n_slots = snap.landmarks.size();
+  const std::size_t n_lm = snap.mean.size() >= 3 ? static_cast<std::size_t>(snap.mean.size()) - 3 : 0;
+  const bool v1 = snap.extra.size() == 3 + n_slots && !snap.extra.empty() && snap.extra[0] == 1.0;
+  const bool v2 = snap.extra.size() == 6 + n_slots + n_lm && snap.extra[0] == 2.0;
+  if (!v1 && !v2) throw std::invalid_argument("restore: unexpected 'extra' block (format or landmark count)");
+  std::size_t fe = 6 + n_slots;  // v2: the first first-estimate coordinate
   std::vector<LandmarkSlot> slots;
   int off = 3;
   for (std::size_t k = 0; k < snap.landmarks.size(); ++k) {
@@ -291,12 +323,19 @@ void CovarianceSlamFilter::restore(const FilterSnapshot& snap) {
     s.posterior_error = in.posterior_error;
     s.active = in.active;
     s.last_update_time = snap.extra[3 + k];
+    if (v2 && off + s.dim <= snap.mean.size()) {
+      s.first_estimate = Eigen::Map<const Eigen::VectorXd>(snap.extra.data() + fe, s.dim);
+      fe += static_cast<std::size_t>(s.dim);
+    } else if (off + s.dim <= snap.mean.size()) {
+      s.first_estimate = snap.mean.segment(off, s.dim);
+    }
     off += s.dim;
     slots.push_back(std::move(s));
   }
   CovarianceSlamState st;
   if (!st.assign(snap.mean, snap.dense, std::move(slots))) throw std::invalid_argument("restore: inconsistent state sizes");
   state_ = std::move(st);
+  propagated_pose_ = v2 ? core::Pose2(snap.extra[3 + n_slots], snap.extra[4 + n_slots], snap.extra[5 + n_slots]) : state_.pose();
   time_ = snap.extra[1];
   next_auto_id_ = opt_.auto_id_base + static_cast<std::uint64_t>(snap.extra[2]);
 }

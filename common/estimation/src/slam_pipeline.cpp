@@ -33,6 +33,7 @@ void SlamPipelineOptions::load(core::ConfigNode& n) {
   n.get("max_range_m", max_range_m, core::Range{0, 1e6, false, true});
   n.get("measurement_cov_scale", measurement_cov_scale, core::Range{0.01, 1e6});
   n.get("measurement_cov_floor", measurement_cov_floor, core::Range{0, 100});
+  n.get("landmark_drift", landmark_drift, core::Range{0.0, 100.0});
   n.get("tilt_sigma_rad", tilt_sigma_rad, core::Range{0, 0.5});
   std::string obs = observation == ObservationKind::kMonoPixel ? "mono_pixel" : "stereo_point";
   n.get("observation", obs, {"stereo_point", "mono_pixel"});
@@ -45,6 +46,9 @@ void SlamPipelineOptions::load(core::ConfigNode& n) {
   n.get("merge_chi2", merge_chi2, core::Range{0, 1e6});
   n.get("alias_unseen_frames", alias_unseen_frames, core::Range{1, 1e6});
   n.get("archive_min_observations", archive_min_observations, core::Range{0, 1e6});
+  std::string ret = same_track_return == SameTrackReturn::kRestart ? "restart" : "reinsert";
+  n.get("same_track_return", ret, {"restart", "reinsert"});
+  same_track_return = ret == "restart" ? SameTrackReturn::kRestart : SameTrackReturn::kReinsert;
   std::string odo = odometry == OdometrySource::kVisual ? "visual" : odometry == OdometrySource::kNone ? "none" : "wheel";
   n.get("odometry", odo, {"wheel", "visual", "none"});
   odometry = odo == "visual" ? OdometrySource::kVisual : odo == "none" ? OdometrySource::kNone : OdometrySource::kWheel;
@@ -261,7 +265,11 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
       continue;
     }
     if (archive_.count(id)) {  // brought back only if it is among the observations used (below)
-      known.push_back({&feat, id, true, loop, true});
+      if (loop || opt_.same_track_return == SlamPipelineOptions::SameTrackReturn::kReinsert) {
+        known.push_back({&feat, id, true, loop, true});
+      } else {
+        fresh.push_back({&feat, id, false, false, true});  // restarted from this observation
+      }
       continue;
     }
     if (loop) continue;  // aliased to a landmark this filter does not have
@@ -314,6 +322,11 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
   std::size_t added = 0;
   for (const auto& c : fresh) {
     if (out.size() >= opt_.max_observations || added >= opt_.max_new_landmarks) break;
+    if (c.archived) {
+      // Its archived estimate gives way to the new initialization (the map keeps the id).
+      archive_.erase(c.id);
+      ++counters_.restarted;
+    }
     push(c);
     pending_.erase(c.feat->track_id);
     ++added;
@@ -349,6 +362,7 @@ FrameResult SlamPipeline::process(const core::FeatureFrame& f, bool extrapolate)
     predict_visual(f, r);
     if (wheel) reanchor_wheel(f.header.stamp_ns);
   }
+  if (opt_.landmark_drift > 0) apply_landmark_drift(obs);
   r.report = filter_->update(obs);
   if (opt_.observation == SlamPipelineOptions::ObservationKind::kMonoPixel && opt_.convert_inverse_depth) {
     // §4.2: inverse-depth landmarks that have become linear enough continue as XYZ points.
@@ -620,6 +634,20 @@ std::size_t SlamPipeline::add_place_match(const core::PlaceMatch& match) {
   }
   counters_.aliases += added;
   return added;
+}
+
+void SlamPipeline::apply_landmark_drift(const std::vector<Observation>& obs) {
+  const double th = filter_->pose().theta, c = std::cos(th), s = std::sin(th);
+  Eigen::Matrix3d Rz;
+  Rz << c, -s, 0, s, c, 0, 0, 0, 1;
+  for (const auto& o : obs) {
+    if (o.R.rows() != 3) continue;  // stereo points (XYZ landmarks) only
+    const auto it = last_seen_.find(o.landmark_id);
+    if (it == last_seen_.end() || !filter_->has_landmark(o.landmark_id)) continue;
+    const double frames = static_cast<double>(counters_.frames - it->second);
+    if (!(frames > 0)) continue;
+    filter_->add_landmark_noise(o.landmark_id, opt_.landmark_drift * frames * (Rz * o.R * Rz.transpose()));
+  }
 }
 
 bool SlamPipeline::reactivate(std::uint64_t id) {

@@ -95,6 +95,7 @@ int CovarianceSlamState::add_landmark(std::uint64_t id, LandmarkKind kind, const
   s.kind = kind;
   s.offset = off;
   s.dim = d;
+  s.first_estimate = init.m;
   slots_.push_back(std::move(s));
   index_[id] = static_cast<int>(slots_.size()) - 1;
   return static_cast<int>(slots_.size()) - 1;
@@ -151,6 +152,7 @@ bool CovarianceSlamState::reparameterize(std::uint64_t id, LandmarkKind new_kind
   s.kind = new_kind;
   s.dim = d_new;
   s.posterior_error.resize(0);
+  s.first_estimate = new_mean;
   for (std::size_t k = static_cast<std::size_t>(idx) + 1; k < slots_.size(); ++k) slots_[k].offset += d_new - d_old;
   return true;
 }
@@ -231,6 +233,7 @@ int CovarianceSlamState::insert_landmark(std::uint64_t id, LandmarkKind kind, co
   s.offset = off;
   s.dim = d;
   s.observations = observations;
+  s.first_estimate = m;
   slots_.push_back(std::move(s));
   index_[id] = static_cast<int>(slots_.size()) - 1;
   return static_cast<int>(slots_.size()) - 1;

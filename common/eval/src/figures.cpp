@@ -287,4 +287,52 @@ core::Status plot_psi(const std::string& path, const estimation::Sequence& seq, 
   return save_png(path, render_grid({psi, err}, 1, {1100, 420}, title.empty() ? "" : title + ": ASVSF boundary layer and a posteriori errors"));
 }
 
+std::vector<Axes> error_envelope_panels(const ErrorEnvelope& e, cv::Scalar color) {
+  const std::vector<double>* err[3] = {&e.ex, &e.ey, &e.etheta};
+  const std::vector<double>* sig[3] = {&e.sx, &e.sy, &e.stheta};
+  const char* comp[3] = {"x", "y", "theta"};
+  const char* unit[3] = {"m", "m", "rad"};
+  // The envelope in a lighter shade of the estimator's colour.
+  const cv::Scalar light = 0.45 * color + 0.55 * cv::Scalar(255, 255, 255);
+  std::vector<Axes> panels;
+  for (int c = 0; c < 3; ++c) {
+    Axes a;
+    a.title = e.name + ": " + comp[c] + " error and +-3 sigma";
+    a.xlabel = "t [s]";
+    a.ylabel = std::string(comp[c]) + " [" + unit[c] + "]";
+    Series lo, hi, er;
+    lo.color = hi.color = light;
+    hi.label = "+-3 sigma";
+    er.label = "error";
+    er.color = color;
+    er.thickness = 2;
+    const std::size_t n = std::min({e.t_s.size(), err[c]->size(), sig[c]->size()});
+    for (std::size_t k = 0; k < n; ++k) {
+      const double s3 = 3.0 * (*sig[c])[k];
+      lo.x.push_back(e.t_s[k]);
+      hi.x.push_back(e.t_s[k]);
+      er.x.push_back(e.t_s[k]);
+      lo.y.push_back(-s3);
+      hi.y.push_back(s3);
+      er.y.push_back((*err[c])[k]);
+    }
+    a.series = {std::move(lo), std::move(hi), std::move(er)};
+    HLine zero;
+    zero.y = 0.0;
+    a.hlines.push_back(zero);
+    panels.push_back(std::move(a));
+  }
+  return panels;
+}
+
+core::Status plot_error_envelopes(const std::string& path, const std::vector<ErrorEnvelope>& estimators, const std::string& title) {
+  std::vector<Axes> panels;
+  for (const auto& e : estimators) {
+    auto p = error_envelope_panels(e, filter_color(e.name));
+    for (auto& a : p) panels.push_back(std::move(a));
+  }
+  if (panels.empty()) return core::make_error("plot", "no estimator to plot");
+  return save_png(path, render_grid(panels, 3, cv::Size(520, 300), title));
+}
+
 }  // namespace dvslam::eval

@@ -130,7 +130,7 @@ ErrorSeries error_series(const estimation::Sequence& seq, const estimation::RunR
   return es;
 }
 
-RunMetrics run_metrics(const estimation::Sequence& /*seq*/, const estimation::RunResult& run, const ErrorSeries& es) {
+RunMetrics run_metrics(const estimation::Sequence& seq, const estimation::RunResult& run, const ErrorSeries& es) {
   RunMetrics m;
   m.rmse_x = rms(es.ex);
   m.rmse_y = rms(es.ey);
@@ -148,6 +148,15 @@ RunMetrics run_metrics(const estimation::Sequence& /*seq*/, const estimation::Ru
   for (const auto& st : run.steps)
     if (st.had_frame) t_us.push_back(static_cast<double>(st.step_ns) * 1e-3);
   m.step_time_us_median = core::median(t_us);
+  for (const auto& st : run.steps) {
+    m.nis_sum += st.nis_sum;
+    m.nis_updates += st.updates;
+  }
+  for (const auto& f : seq.frames)
+    if (!f.observations.empty()) {
+      m.z_dim = static_cast<int>(f.observations.front().z.size());
+      break;
+    }
   return m;
 }
 

@@ -41,6 +41,10 @@ nlohmann::json to_json(const FilterSummary& s) {
   j["anees_fraction_inside"] = num(s.anees_fraction_inside);
   j["anees_first_above_s"] = num(s.anees_first_above_s);
   j["anees_last_5pct"] = num(s.anees_last_5pct);
+  // The consistency keys every mode shares (the live evaluator's summary.json too): the pose ANEES of
+  // the 3-dof error (3 = consistent), the fraction of time inside its 95 % χ² interval.
+  j["anees_pose"] = num(3.0 * s.anees);
+  j["nees_in_95"] = num(s.anees_fraction_inside);
   if (s.dataset) j["dataset"] = *s.dataset;
   if (s.robot) j["robot"] = *s.robot;
   for (auto it = s.extra.begin(); it != s.extra.end(); ++it) j[it.key()] = it.value();
@@ -176,6 +180,17 @@ FilterSummary MonteCarlo::summary(const std::string& scenario, const std::string
   s.extra["anees_horizon_s"] = horizon > 0 ? o.t_s[horizon - 1] : 0.0;
   s.anees_fraction_inside = counted ? static_cast<double>(inside) / counted : 0.0;
   s.anees_last_5pct = mean_finite(tail);
+  // NIS over every update of every run: its expectation is the measurement dimension.
+  double nis = 0;
+  std::int64_t upd = 0;
+  int z_dim = 0;
+  for (const auto& m : metrics_) {
+    nis += m.nis_sum;
+    upd += m.nis_updates;
+    if (m.z_dim > 0) z_dim = m.z_dim;
+  }
+  s.extra["anis"] = num(upd > 0 ? nis / static_cast<double>(upd) : std::numeric_limits<double>::quiet_NaN());
+  if (z_dim > 0) s.extra["anis_expected"] = z_dim;
   return s;
 }
 

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "dvslam/core/stats.hpp"
+#include "dvslam/eval/metrics.hpp"
 #include "dvslam/eval/trajectory_metrics.hpp"
 #include "dvslam/transport/topics.hpp"
 
@@ -29,10 +30,13 @@ const core::TimeNs* find_stamp(const StampPairs& sorted, core::TimeNs t) {
   return it != sorted.end() && it->first == t ? &it->second : nullptr;
 }
 
+/// χ²(3)'s two-sided 95 % interval: a consistent filter's pose NEES is inside it 95 % of the time.
+constexpr double kChi2Lo = 0.2158, kChi2Hi = 9.3484;
+
 PoseRecord record_of(const core::PoseWithCovarianceStamped& m, core::TimeNs rx_wall_ns) {
   const core::Pose2 p = m.pose2();
   const Eigen::Matrix3d P = m.covariance2();
-  return PoseRecord{m.header.stamp_ns, p.x, p.y, p.theta, P(0, 0), P(1, 1), P(2, 2), rx_wall_ns};
+  return PoseRecord{m.header.stamp_ns, p.x, p.y, p.theta, P(0, 0), P(1, 1), P(2, 2), rx_wall_ns, P(0, 1), P(0, 2), P(1, 2)};
 }
 
 /// (stamp, reception wall time) of the first pose received per stamp, sorted by stamp.
@@ -86,6 +90,10 @@ Evaluator::Evaluator(transport::Participant& participant, std::vector<std::strin
         [this, fp](core::EstimatorDiagnostics&& m, const transport::SampleMeta&) {
           std::lock_guard<std::mutex> lock(mutex_);
           if (m.capture_wall_ns > 0) fp->capture_wall.emplace_back(m.header.stamp_ns, m.capture_wall_ns);
+          if (m.updates > 0 && std::isfinite(m.nis)) {
+            fp->nis_sum += m.nis * m.updates;
+            fp->updates += m.updates;
+          }
           // The front-end hop from the estimators' diagnostics, not from the feature frames: a
           // subscription to those would pull every frame across the robot's uplink once more.
           if (m.capture_wall_ns > 0 && m.features_wall_ns > 0)
@@ -106,12 +114,19 @@ Evaluator::Evaluator(transport::Participant& participant, std::vector<std::strin
   }
 }
 
+Eigen::Matrix3d PoseRecord::covariance() const {
+  Eigen::Matrix3d P;
+  P << var_x, cov_xy, cov_xtheta, cov_xy, var_y, cov_ytheta, cov_xtheta, cov_ytheta, var_theta;
+  return P;
+}
+
 EstimatorResult Evaluator::evaluate(const std::string& name, const PerFilter& f) const {
   EstimatorResult r;
   r.filter = name;
   r.poses = f.poses.size();
   r.landmarks = f.map.size();
-  double se_pos = 0, se_th = 0;
+  double se_pos = 0, se_th = 0, nees_sum = 0;
+  std::size_t nees_n = 0, nees_in = 0;
   std::map<core::TimeNs, const PoseRecord*> latest;  // last pose per stamp
   for (const auto& p : f.poses) latest[p.stamp_ns] = &p;
   for (const auto& [stamp, p] : latest) {
@@ -123,7 +138,17 @@ EstimatorResult Evaluator::evaluate(const std::string& name, const PerFilter& f)
     se_th += dth * dth;
     ++r.matched;
     r.final_error_m = std::hypot(p->x - g.x, p->y - g.y);
+    const double nees = eval::pose_nees(Eigen::Vector3d(p->x - g.x, p->y - g.y, dth), p->covariance());
+    if (std::isfinite(nees)) {
+      nees_sum += nees;
+      ++nees_n;
+      nees_in += nees >= kChi2Lo && nees <= kChi2Hi;
+    }
   }
+  const double nan = std::nan("");
+  r.anees_pose = nees_n ? nees_sum / static_cast<double>(nees_n) : nan;
+  r.nees_in_95 = nees_n ? static_cast<double>(nees_in) / static_cast<double>(nees_n) : nan;
+  r.anis = f.updates ? f.nis_sum / static_cast<double>(f.updates) : nan;
   if (r.matched > 0) {
     r.rmse_position = std::sqrt(se_pos / static_cast<double>(r.matched));
     r.rmse_theta = std::sqrt(se_th / static_cast<double>(r.matched));

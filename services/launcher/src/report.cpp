@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "dvslam/eval/figures.hpp"
 #include "dvslam/eval/plot.hpp"
 
 namespace dvslam::launcher {
@@ -28,7 +29,10 @@ std::string summary_json(const RunSummary& s, const std::vector<ServiceReport>& 
                                {"final_error_m", num(e.final_error_m)},
                                {"landmarks", e.landmarks},
                                {"latency_ms_p50", num(e.latency_ms_p50)},
-                               {"latency_ms_p99", num(e.latency_ms_p99)}});
+                               {"latency_ms_p99", num(e.latency_ms_p99)},
+                               {"anees_pose", num(e.anees_pose)},
+                               {"nees_in_95", num(e.nees_in_95)},
+                               {"anis", num(e.anis)}});
     if (e.has_trajectory_metrics) {
       // The camera trajectory's metrics under the offline runner's names (metrics.json of dvslam-sim);
       // ms_per_frame_p50 is here the capture → pose latency (the estimator and front-end run in
@@ -125,6 +129,33 @@ core::Status write_trajectory_plot(const std::string& path, const Evaluator& eva
   return eval::save_png(path, eval::render_grid({top, err}, 2, cv::Size(800, 700), "dvslam: estimators against the ground truth"));
 }
 
+core::Status write_consistency_plot(const std::string& path, const Evaluator& evaluator, const std::vector<std::string>& filters) {
+  std::map<core::TimeNs, PoseRecord> gt;
+  for (const auto& p : evaluator.ground_truth()) gt[p.stamp_ns] = p;
+  if (gt.empty()) return core::make_error("plot", "no ground truth");
+  const core::TimeNs t0 = gt.begin()->first;
+  std::vector<eval::ErrorEnvelope> env;
+  for (const auto& f : filters) {
+    eval::ErrorEnvelope e;
+    e.name = f;
+    std::map<core::TimeNs, PoseRecord> latest;  // the last pose per stamp, as the metrics use
+    for (const auto& p : evaluator.poses(f)) latest[p.stamp_ns] = p;
+    for (const auto& [stamp, p] : latest) {
+      const auto it = gt.find(stamp);
+      if (it == gt.end()) continue;
+      e.t_s.push_back(core::to_seconds(stamp - t0));
+      e.ex.push_back(p.x - it->second.x);
+      e.ey.push_back(p.y - it->second.y);
+      e.etheta.push_back(core::wrap_angle(p.theta - it->second.theta));
+      e.sx.push_back(std::sqrt(std::max(0.0, p.var_x)));
+      e.sy.push_back(std::sqrt(std::max(0.0, p.var_y)));
+      e.stheta.push_back(std::sqrt(std::max(0.0, p.var_theta)));
+    }
+    env.push_back(std::move(e));
+  }
+  return eval::plot_error_envelopes(path, env, "dvslam: each estimator's error inside its own +-3 sigma?");
+}
+
 void write_run_outputs(const std::string& dir, const RunSummary& s, const std::vector<ServiceReport>& services,
                        const Evaluator& evaluator) {
   std::ofstream(dir + "/summary.json") << summary_json(s, services) << "\n";
@@ -143,17 +174,20 @@ void write_run_outputs(const std::string& dir, const RunSummary& s, const std::v
   if (!evaluator.ground_truth().empty()) {
     if (auto st = write_trajectory_plot(dir + "/trajectory.png", evaluator, filters); !st)
       std::fprintf(stderr, "[launcher] cannot write %s/trajectory.png: %s\n", dir.c_str(), st.error().detail.c_str());
+    if (auto st = write_consistency_plot(dir + "/consistency.png", evaluator, filters); !st)
+      std::fprintf(stderr, "[launcher] cannot write %s/consistency.png: %s\n", dir.c_str(), st.error().detail.c_str());
   }
 }
 
 std::string summary_table(const RunSummary& s, const std::vector<ServiceReport>& services) {
   std::ostringstream t;
   t << std::fixed;
-  t << "\n  estimator   rmse_pos [m]  rmse_theta [rad]  poses  landmarks  latency p50/p99 [ms]\n";
+  t << "\n  estimator   rmse_pos [m]  rmse_theta [rad]  poses  landmarks  latency p50/p99 [ms]  ANEES (3)  in 95 %\n";
   for (const auto& e : s.estimators) {
     t << "  " << std::left << std::setw(10) << e.filter << std::right << std::setprecision(3) << std::setw(14) << e.rmse_position
       << std::setw(18) << e.rmse_theta << std::setw(7) << e.poses << std::setw(11) << e.landmarks << std::setprecision(1)
-      << std::setw(12) << e.latency_ms_p50 << " / " << e.latency_ms_p99 << "\n";
+      << std::setw(12) << e.latency_ms_p50 << " / " << e.latency_ms_p99 << std::setw(11) << e.anees_pose << std::setprecision(0)
+      << std::setw(8) << 100.0 * e.nees_in_95 << " %\n";
   }
   bool camera_metrics = false;
   for (const auto& e : s.estimators) camera_metrics = camera_metrics || e.has_trajectory_metrics;

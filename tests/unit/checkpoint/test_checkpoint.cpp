@@ -234,7 +234,7 @@ TEST_P(CheckpointRoundTrip, SaveLoadRestoreContinuesIdentically) {
   EXPECT_EQ(b->last_odometry_stamp(), a->last_odometry_stamp());
 
   // ... and continues identically on the same input (frames 41..90: the lap closes, archived
-  // landmarks are re-observed and reactivated).
+  // landmarks are re-observed and come back).
   std::vector<FrameResult> ra, rb;
   drive(sc, *a, 41, 90, &ra);
   drive(sc, *b, 41, 90, &rb);
@@ -246,7 +246,8 @@ TEST_P(CheckpointRoundTrip, SaveLoadRestoreContinuesIdentically) {
     EXPECT_EQ(ra[i].report.updates, rb[i].report.updates);
     EXPECT_EQ(ra[i].report.new_landmarks, rb[i].report.new_landmarks);
   }
-  EXPECT_GT(b->counters().reactivated, 0u) << "archived landmarks come back after the restart";
+  // (their own tracks: restarted, SlamPipelineOptions::same_track_return)
+  EXPECT_GT(b->counters().reactivated + b->counters().restarted, 0u) << "archived landmarks come back after the restart";
   expect_same_pipeline(*a, *b);
   // A frame beyond the odometry (extrapolated with the last velocity and its noise) agrees too.
   auto ea = a->add_frame(sc.frame(9050 * kMs, 91), 0);

@@ -222,7 +222,11 @@ namespace {
 
 void expect_eif_equals_ekf(std::shared_ptr<const MeasurementModel> model, unsigned seed, bool id_less) {
   const SimProblem p = make_problem(*model, 8, 80, seed);
-  auto ekf = make_filter("ekf", model);
+  // The EIF is the information form of the standard EKF: Jacobians at the latest estimate (the
+  // covariance filters' first-estimate Jacobians, on by default, are not in the information forms).
+  FilterOptions standard;
+  standard.first_estimate_jacobians = false;
+  auto ekf = make_filter("ekf", model, standard);
   auto eif = make_filter("eif", model);
   ekf->initialize(p.r0, p.P0);
   eif->initialize(p.r0, p.P0);

@@ -545,3 +545,160 @@ TEST(CovarianceFilters, LocalJosephEqualsTheDenseJosephProduct) {
     EXPECT_LT((results[dense] - ref).norm(), 1e-12 * ref.norm()) << (dense ? "dense" : "local");
   }
 }
+
+// ---- First-estimate Jacobians (FEJ-EKF, Huang, Mourikis & Roumeliotis 2010) ----
+
+namespace {
+
+FilterOptions fej_options() {
+  FilterOptions o;
+  o.first_estimate_jacobians = true;
+  return o;
+}
+
+Observation stereo_obs(std::uint64_t id, const Eigen::Vector3d& z, double sigma = 0.02) {
+  Observation o;
+  o.landmark_id = id;
+  o.z = z;
+  o.R = Eigen::Matrix3d::Identity() * sigma * sigma;
+  return o;
+}
+
+/// S = H P Hᵀ + R with H = [H_r H_m] of `model` at (pose, landmark) and the filter's joint covariance.
+MatX6 innovation_covariance_at(const CovarianceSlamFilter& f, const MeasurementModel& model, const core::Pose2& pose,
+                               const VecX6& landmark, std::uint64_t id, const MatX6& R) {
+  MatX3 H_r;
+  MatX6 H_m;
+  EXPECT_TRUE(model.predict(pose, landmark, &H_r, &H_m));
+  const auto& st = f.state();
+  const int idx = st.find(id);
+  const auto& s = st.slot(idx);
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(H_r.rows(), st.dim());
+  H.leftCols(3) = H_r;
+  H.middleCols(s.offset, s.dim) = H_m;
+  return H * st.P() * H.transpose() + R;
+}
+
+}  // namespace
+
+TEST(FirstEstimateJacobians, MeasurementJacobiansAreEvaluatedAtTheFirstEstimate) {
+  // A landmark is initialized, then pulled away from its first estimate by observations that
+  // disagree with it. With FEJ the innovation covariance is that of H at (the propagated pose, the
+  // first estimate); without, at the latest estimates. The test fails if FEJ used the latest ones.
+  auto model = std::make_shared<StereoPointModel>();
+  for (const bool fej : {false, true}) {
+    FilterOptions standard;
+    standard.first_estimate_jacobians = false;
+    EkfSlam f(model, fej ? fej_options() : standard);
+    f.initialize({0, 0, 0}, Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
+    const Observation first = stereo_obs(7, Eigen::Vector3d(3.0, 0.5, 0.3));
+    f.update({first});
+    const VecX6 first_estimate = f.landmark(7)->mean;
+    Control u{0.5, 0.3, 0.1, Eigen::Vector2d(1e-3, 1e-3).asDiagonal()};
+    for (int k = 0; k < 5; ++k) {
+      f.predict(u);
+      f.update({stereo_obs(7, Eigen::Vector3d(2.9 - 0.05 * k, 0.2 - 0.1 * k, 0.35))});
+    }
+    f.predict(u);  // the propagated pose is now the current one
+    const Observation next = stereo_obs(7, Eigen::Vector3d(2.6, -0.4, 0.35));
+    const auto inn = f.innovation(next, 7);
+    ASSERT_TRUE(inn);
+    const VecX6 latest = f.landmark(7)->mean;
+    ASSERT_GT((latest - first_estimate).norm(), 0.05) << "the test needs a landmark that moved";
+    const MatX6 S_first = innovation_covariance_at(f, *model, f.pose(), first_estimate, 7, next.R);
+    const MatX6 S_latest = innovation_covariance_at(f, *model, f.pose(), latest, 7, next.R);
+    ASSERT_GT((S_first - S_latest).norm(), 1e-3 * S_latest.norm());
+    const MatX6& expected = fej ? S_first : S_latest;
+    EXPECT_LT((inn->S - expected).norm(), 1e-12 * expected.norm()) << (fej ? "fej" : "standard");
+    // The residual is at the latest estimate in both.
+    const auto z_hat = model->predict(f.pose(), latest, nullptr, nullptr);
+    EXPECT_LT((inn->e - (next.z - *z_hat)).norm(), 1e-12);
+  }
+}
+
+TEST(FirstEstimateJacobians, MotionJacobianTakesTheHeadingColumnFromThePropagatedPoses) {
+  // F_r[0:2, 2] = J (p_k+1|k − p_k|k−1): after an update moved the pose, the heading column of the
+  // next prediction includes that correction; with no update in between it is the standard column.
+  auto model = std::make_shared<StereoPointModel>();
+  const Control u{0.8, 0.2, 0.1, Eigen::Vector2d(1e-3, 1e-3).asDiagonal()};
+  EkfSlam f(model, fej_options());
+  f.initialize({1, 2, 0.3}, Eigen::Vector3d(1e-2, 1e-2, 1e-3).asDiagonal());
+  f.update({stereo_obs(1, Eigen::Vector3d(2.0, 0.4, 0.2)), stereo_obs(2, Eigen::Vector3d(3.0, -0.6, 0.1))});
+  f.predict(u);
+  const core::Pose2 propagated = f.pose();
+  // Observations that disagree with the prediction move the pose.
+  f.update({stereo_obs(1, Eigen::Vector3d(1.85, 0.5, 0.2)), stereo_obs(2, Eigen::Vector3d(2.9, -0.45, 0.1))});
+  const core::Pose2 updated = f.pose();
+  ASSERT_GT(std::hypot(updated.x - propagated.x, updated.y - propagated.y), 1e-3);
+  const Eigen::MatrixXd P_before = f.state().P();
+  f.predict(u);
+  UnicycleModel motion(FilterOptions{}.motion);
+  Eigen::Matrix3d F;
+  Eigen::Matrix<double, 3, 2> F_u;
+  const core::Pose2 r_new = motion.predict(updated, u, &F, &F_u);
+  Eigen::Matrix3d F_fej = F;
+  F_fej(0, 2) = -(r_new.y - propagated.y);
+  F_fej(1, 2) = r_new.x - propagated.x;
+  ASSERT_GT((F_fej - F).norm(), 1e-4);
+  const Eigen::Matrix3d Q = motion.process_noise(F_u, u, updated.theta);
+  const Eigen::Matrix3d expected = F_fej * P_before.topLeftCorner<3, 3>() * F_fej.transpose() + Q;
+  EXPECT_LT((f.pose_covariance() - expected).norm(), 1e-12);
+  // The pose-landmark cross-covariances go through the same F.
+  const Eigen::MatrixXd cross = F_fej * P_before.topRows(3).rightCols(P_before.cols() - 3);
+  EXPECT_LT((f.state().P().topRows(3).rightCols(P_before.cols() - 3) - cross).norm(), 1e-12);
+  // A second prediction with no update in between: the standard column.
+  const Eigen::Matrix3d P1 = f.pose_covariance();
+  const core::Pose2 r1 = f.pose();
+  f.predict(u);
+  Eigen::Matrix3d F2;
+  motion.predict(r1, u, &F2, &F_u);
+  EXPECT_LT((f.pose_covariance() - (F2 * P1 * F2.transpose() + motion.process_noise(F_u, u, r1.theta))).norm(), 1e-12);
+}
+
+TEST(FirstEstimateJacobians, SnapshotsKeepTheFirstEstimatesAndFormatOneStillLoads) {
+  const Sequence seq = short_paper_sequence(9);
+  auto model = std::make_shared<StereoPointModel>();
+  EkfSlam a(model, fej_options());
+  a.initialize(seq.start_pose, seq.start_covariance);
+  auto step = [&](SlamFilter& f, std::size_t k) {
+    const auto& c = seq.controls[k];
+    f.predict(Control{c.v, c.w, 0.1, c.M_density / 0.1});
+    f.update(seq.frames[k].observations);
+  };
+  const std::size_t half = seq.frames.size() / 2;
+  for (std::size_t k = 0; k < half; ++k) step(a, k);
+  EkfSlam b(model, fej_options());
+  b.restore(a.snapshot());
+  for (std::size_t k = half; k < seq.frames.size(); ++k) {
+    step(a, k);
+    step(b, k);
+  }
+  EXPECT_TRUE(bit_equal(a.snapshot().mean, b.snapshot().mean));
+  EXPECT_TRUE(bit_equal(a.snapshot().dense, b.snapshot().dense));
+  // A format-1 snapshot (before FEJ): first estimates = the means, the propagated pose = the pose.
+  FilterSnapshot old = a.snapshot();
+  old.extra.resize(3 + old.landmarks.size());
+  old.extra[0] = 1.0;
+  EkfSlam c(model, fej_options());
+  ASSERT_NO_THROW(c.restore(old));
+  EXPECT_EQ(c.num_landmarks(), a.num_landmarks());
+  ASSERT_GT(c.num_landmarks(), 0u);
+  EXPECT_TRUE(bit_equal(VecX6(c.state().slot(0).first_estimate), VecX6(c.landmark(c.state().slot(0).id)->mean)));
+}
+
+TEST(CovarianceFilters, LandmarkNoiseGrowsOnlyThatLandmarksBlock) {
+  auto model = std::make_shared<StereoPointModel>();
+  EkfSlam f(model);
+  f.initialize({0, 0, 0}, Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
+  f.update({stereo_obs(1, Eigen::Vector3d(2.0, 0.4, 0.2)), stereo_obs(2, Eigen::Vector3d(3.0, -0.6, 0.1))});
+  const Eigen::MatrixXd P = f.state().P();
+  Eigen::Matrix3d Q;
+  Q << 2e-3, 1e-4, 0, 1e-4, 1e-3, 0, 0, 0, 5e-4;
+  ASSERT_TRUE(f.add_landmark_noise(2, Q));
+  Eigen::MatrixXd expected = P;
+  const auto& s = f.state().slot(f.state().find(2));
+  expected.block(s.offset, s.offset, 3, 3) += Q;
+  EXPECT_LT((f.state().P() - expected).norm(), 1e-15);
+  EXPECT_FALSE(f.add_landmark_noise(99, Q));               // unknown
+  EXPECT_FALSE(f.add_landmark_noise(1, MatX6::Zero(2, 2)));  // wrong size
+}

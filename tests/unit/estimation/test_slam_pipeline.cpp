@@ -47,8 +47,14 @@ class RecordingFilter final : public SlamFilter {
 
   core::Pose2 pose_;
   std::vector<Control> controls;
+  bool add_landmark_noise(std::uint64_t id, const MatX6& Q) override {
+    noise.emplace_back(id, Q);
+    return ids.count(id) > 0;
+  }
+
   std::vector<std::vector<Observation>> updates;
   std::set<std::uint64_t> ids;
+  std::vector<std::pair<std::uint64_t, MatX6>> noise;  ///< add_landmark_noise calls
   StereoPointModel model_;
 };
 
@@ -282,6 +288,7 @@ TEST(SlamPipeline, ActiveWindowArchivesUnseenLandmarksExactlyAndReactivatesThem)
   auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
   const SlamFilter* f = filt.get();
   SlamPipelineOptions opt;
+  opt.same_track_return = SlamPipelineOptions::SameTrackReturn::kReinsert;  // the reinsertion path (loop closures use it)
   opt.min_track_length = 1;
   opt.max_active_landmarks = 10;
   opt.archive_unseen_frames = 2;
@@ -354,6 +361,7 @@ TEST(SlamPipeline, TheActiveWindowStaysBoundedWhenAFrameSeesManyArchivedLandmark
   opt.max_new_landmarks = 8;
   opt.archive_min_observations = 0;  // keep the once-seen landmarks and do not fuse the test's
   opt.merge_radius_m = 0;            // coincident points: this test counts them
+  opt.same_track_return = SlamPipelineOptions::SameTrackReturn::kReinsert;  // returns as at a loop closure
   SlamPipeline p(std::move(filt), opt);
   p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
   for (core::TimeNs t = 0; t <= 3000 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
@@ -547,6 +555,90 @@ TEST(SlamPipeline, AliasesAreForgottenOnceTheirTrackIsGone) {
   SlamPipeline q(std::make_unique<RecordingFilter>(), opt);
   q.restore(p.state());
   EXPECT_EQ(q.landmark_of(100), 4u);
+}
+
+TEST(SlamPipeline, AnArchivedLandmarkSeenAgainByItsOwnTrackRestartsInsteadOfCountingTwice) {
+  // A landmark leaves the window while its track goes on (unused), then the track is used again. Its
+  // archived estimate shares information with the pose (every earlier observation updated both);
+  // putting it back uncorrelated (reinsert) counts that twice and shrinks the pose covariance below
+  // what the data support. `restart` initializes it again from the new observation: the pose
+  // covariance after the return is then that of one new landmark, larger than with the reinsertion.
+  auto run = [](SlamPipelineOptions::SameTrackReturn mode, PipelineCounters& counters, Eigen::Matrix3d& P_after,
+                std::optional<LandmarkEstimate>& back, LandmarkEstimate& archived) {
+    auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
+    const SlamFilter* f = filt.get();
+    SlamPipelineOptions opt;
+    opt.same_track_return = mode;
+    opt.min_track_length = 1;
+    opt.max_active_landmarks = 10;
+    opt.archive_unseen_frames = 2;
+    SlamPipeline p(std::move(filt), opt);
+    p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
+    for (core::TimeNs t = 0; t <= 2000 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> first, second;
+    for (std::uint64_t id = 1; id <= 8; ++id) first.push_back({id, 5});
+    for (std::uint64_t id = 11; id <= 18; ++id) second.push_back({id, 5});
+    std::uint64_t k = 0;
+    auto frame = [&](const std::vector<std::pair<std::uint64_t, std::uint32_t>>& tr) {
+      p.add_frame(frame_at(static_cast<core::TimeNs>(100 * (k + 1)) * kMs, k, tr), 0);
+      ++k;
+    };
+    for (int i = 0; i < 3; ++i) frame(first);
+    for (int i = 0; i < 3; ++i) frame(second);
+    ASSERT_FALSE(f->has_landmark(1));
+    for (const auto& l : p.map())
+      if (l.id == 1) archived = l;
+    ASSERT_EQ(archived.id, 1u);
+    frame({{1, 9}});  // the same track, long: its landmark's own track seen again
+    counters = p.counters();
+    P_after = f->pose_covariance();
+    back = f->landmark(1);
+    EXPECT_EQ(p.map().size(), 16u);  // the map keeps the id either way
+  };
+  PipelineCounters c_restart, c_reinsert;
+  Eigen::Matrix3d P_restart, P_reinsert;
+  std::optional<LandmarkEstimate> l_restart, l_reinsert;
+  LandmarkEstimate a_restart, a_reinsert;
+  run(SlamPipelineOptions::SameTrackReturn::kRestart, c_restart, P_restart, l_restart, a_restart);
+  run(SlamPipelineOptions::SameTrackReturn::kReinsert, c_reinsert, P_reinsert, l_reinsert, a_reinsert);
+  EXPECT_EQ(c_restart.restarted, 1u);
+  EXPECT_EQ(c_restart.reactivated, 0u);
+  EXPECT_EQ(c_reinsert.reactivated, 1u);
+  EXPECT_EQ(c_reinsert.restarted, 0u);
+  ASSERT_TRUE(l_restart && l_reinsert);
+  // Restarted: a new initialization (one observation), not the archived marginal.
+  EXPECT_EQ(l_restart->observations, 1u);
+  EXPECT_GT(l_restart->covariance.trace(), a_restart.covariance.trace());
+  // Reinserted: the archived marginal as an independent prior pulls the pose covariance down.
+  EXPECT_LT(P_reinsert.trace(), P_restart.trace() * 0.999);
+}
+
+TEST(SlamPipeline, LandmarkDriftAddsARandomWalkPerFrameSinceTheLastUpdate) {
+  // landmark_drift: before an update, each observed landmark gets q × (frames since its last update)
+  // × R of the observation, rotated into W.
+  auto filt = std::make_unique<RecordingFilter>();
+  RecordingFilter* f = filt.get();
+  SlamPipelineOptions opt;
+  opt.min_track_length = 1;
+  opt.landmark_drift = 0.5;
+  SlamPipeline p(std::move(filt), opt);
+  p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
+  for (core::TimeNs t = 0; t <= 2000 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+  p.add_frame(frame_at(100 * kMs, 0, {{1, 3}, {2, 3}}), 0);  // both new: no drift yet
+  EXPECT_TRUE(f->noise.empty());
+  p.add_frame(frame_at(200 * kMs, 1, {{1, 4}}), 0);
+  p.add_frame(frame_at(300 * kMs, 2, {{1, 5}}), 0);
+  p.add_frame(frame_at(400 * kMs, 3, {{1, 6}, {2, 4}}), 0);  // landmark 2: three frames since its update
+  ASSERT_EQ(f->noise.size(), 4u);
+  const auto [id, Q] = f->noise.back();
+  EXPECT_EQ(id, 2u);
+  const double th = f->pose().theta;
+  Eigen::Matrix3d Rz;
+  Rz << std::cos(th), -std::sin(th), 0, std::sin(th), std::cos(th), 0, 0, 0, 1;
+  const Eigen::Matrix3d R = Eigen::Matrix3d::Identity() * (1e-4 + opt.measurement_cov_floor);
+  EXPECT_LT((Q - 0.5 * 3.0 * Rz * R * Rz.transpose()).norm(), 1e-15);
+  EXPECT_EQ(f->noise[2].first, 1u);  // landmark 1 at frame 3: one frame
+  EXPECT_LT((f->noise[2].second - 0.5 * Rz * R * Rz.transpose()).norm(), 1e-15);
 }
 
 TEST(SlamPipelineOptions, LoadKeepsTheWaitsToTheNanosecond) {

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <fstream>
 #include <map>
 #include <stdexcept>
 #include <unordered_map>
@@ -179,6 +180,24 @@ struct LandmarkTruth {
 };
 
 /// RMS error of the filter's map against the landmarks' true points (static ones only).
+/// One CSV line per stereo point of a static landmark with truth: its error in B against the true point.
+void write_point_errors(std::ofstream& out, const core::FeatureFrame& frame, const core::Pose2& truth,
+                        const std::unordered_map<std::uint64_t, LandmarkTruth>& lm_truth) {
+  const double c = std::cos(truth.theta), s = std::sin(truth.theta);
+  for (const auto& f : frame.features) {
+    if (f.track_id == 0 || !f.has_point || f.dynamic) continue;
+    const auto it = lm_truth.find(f.track_id);
+    if (it == lm_truth.end() || it->second.object >= 0) continue;
+    const Eigen::Vector3d d = it->second.p_W - Eigen::Vector3d(truth.x, truth.y, 0.0);
+    const Eigen::Vector3d q_true(c * d.x() + s * d.y(), -s * d.x() + c * d.y(), d.z());
+    const Eigen::Vector3d e = f.point_B - q_true;
+    const Eigen::Matrix3d& C = f.cov_B;
+    out << frame.header.stamp_ns << ',' << f.track_id << ',' << f.track_length << ',' << e.x() << ',' << e.y() << ','
+        << e.z() << ',' << C(0, 0) << ',' << C(0, 1) << ',' << C(0, 2) << ',' << C(1, 1) << ',' << C(1, 2) << ','
+        << C(2, 2) << ',' << f.point_B.x() << ',' << f.point_B.y() << ',' << f.point_B.z() << ',' << f.u << ',' << f.v << '\n';
+  }
+}
+
 double map_error(const estimation::SlamFilter& f, const std::unordered_map<std::uint64_t, LandmarkTruth>& truth,
                  int& matched, std::size_t* on_objects = nullptr) {
   double se = 0;
@@ -479,6 +498,13 @@ core::Result<OfflineResult> OfflineRunner::run() {
   ropt.right = !opt_.mono;
   core::TimeNs t_prev = -1;
   std::vector<estimation::FrameResult> results(pipelines.size());
+  std::ofstream point_errors;
+  if (!opt_.point_errors_csv.empty() && src.renderer) {
+    point_errors.open(opt_.point_errors_csv);
+    if (!point_errors) return core::make_error("io", "cannot write " + opt_.point_errors_csv);
+    point_errors.precision(9);
+    point_errors << "t_ns,track,track_length,ex,ey,ez,cxx,cxy,cxz,cyy,cyz,czz,qx,qy,qz,u,v\n";
+  }
   for (std::size_t k = 0; k < stamps.size(); ++k) {
     const core::TimeNs t = stamps[k];
     // Odometry covering the frame's stamp (the first sample at or after it included); samples inside
@@ -532,6 +558,7 @@ core::Result<OfflineResult> OfflineRunner::run() {
         if (auto hit = src.renderer->surface_point(t, sim::Eye::kLeft, f.u, f.v))
           lm_truth[f.track_id] = {hit->point_W, hit->object};
       }
+      if (point_errors.is_open()) write_point_errors(point_errors, *frame, truth, lm_truth);
     }
     // Every pipeline processes the frame (odometry covers it, so it is processed now).
     for (std::size_t i = 0; i < pipelines.size(); ++i) {

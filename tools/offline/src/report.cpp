@@ -78,6 +78,9 @@ std::vector<eval::FilterSummary> summaries(const OfflineResult& res) {
       upd += static_cast<std::size_t>(st.updates);
     }
     s.extra["anis"] = num(upd > 0 ? nis / static_cast<double>(upd) : NAN);
+    s.extra["anis_expected"] = res.mono ? 2 : 3;
+    s.extra["map_reactivated"] = o.counters.reactivated;
+    s.extra["map_restarted"] = o.counters.restarted;
     std::vector<double> mn;
     for (const auto& r : o.frames)
       if (std::isfinite(r.motion_nees)) mn.push_back(r.motion_nees);

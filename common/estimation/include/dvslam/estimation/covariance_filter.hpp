@@ -33,8 +33,9 @@ class CovarianceSlamFilter : public SlamFilter {
   std::vector<LandmarkEstimate> landmarks() const override;
   std::optional<Innovation> innovation(const Observation& obs, std::uint64_t id) const override;
 
-  /// mean = X, dense = P, landmarks = slots; extra = [1 (format), filter time (s), next auto-id offset,
-  /// last update time of each landmark (s)...].
+  /// mean = X, dense = P, landmarks = slots; extra = [2 (format), filter time (s), next auto-id offset,
+  /// last update time of each landmark (s)..., the propagated pose (x, y, θ), each landmark's first
+  /// estimate...]. Format 1 (without the last two) is still read.
   FilterSnapshot snapshot() const override;
   /// Throws std::invalid_argument when the snapshot is of another filter kind or inconsistent.
   void restore(const FilterSnapshot& snapshot) override;
@@ -44,6 +45,7 @@ class CovarianceSlamFilter : public SlamFilter {
     return state_.insert_landmark(l.id, l.kind, l.mean, l.covariance, l.observations) >= 0;
   }
   bool supports_archiving() const override { return true; }
+  bool add_landmark_noise(std::uint64_t id, const MatX6& Q) override;
 
   // ---- beyond the SlamFilter interface ----
   /// The state (mean, covariance, landmark slots) for diagnostics and tests.
@@ -107,6 +109,8 @@ class CovarianceSlamFilter : public SlamFilter {
   FilterOptions opt_;
   UnicycleModel motion_;
   CovarianceSlamState state_;
+  /// The pose of the last prediction before any update (p_k|k−1: the linearization point of FEJ).
+  core::Pose2 propagated_pose_;
   double time_{0.0};
   std::uint64_t next_auto_id_;
   std::array<double, 7> gate_{};  ///< χ²(m, association_gate_probability) for m = 1..6

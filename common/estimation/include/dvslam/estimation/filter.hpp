@@ -31,6 +31,17 @@ struct FilterOptions {
   bool gate_known_ids{false};
   /// First id given to landmarks created from id-less observations.
   std::uint64_t auto_id_base{1ull << 62};
+  /// First-estimate Jacobians (FEJ-EKF, Huang, Mourikis & Roumeliotis 2008/2010; covariance filters):
+  /// a landmark's measurement Jacobians are evaluated at its first estimate and at the pose propagated
+  /// to the frame (before the frame's updates), and the motion Jacobian's heading column at the
+  /// propagated poses, F_r[0:2, 2] = J (p_k+1|k − p_k|k−1). The residual stays z − h(current
+  /// estimate). The standard EKF's Jacobians at the latest estimate give the unobservable global
+  /// heading spurious information (the EKF-SLAM inconsistency); FEJ keeps the observability of the
+  /// linearized system that of the non-linear one. On by default (measured, issue #18): MRCLAM 6 EKF
+  /// pose ANEES 7.7/6.0/3.0/38.4/12.7 → 4.6/5.0/2.9/8.9/4.6 on robots 1-5 (mean position RMSE
+  /// 0.47 → 0.35 m); two laps of office_loop 268.6 → 98.2 (RMSE 0.062 → 0.063 m) before the landmark
+  /// drift, 4.1 → 2.1 with it (RMSE 0.038 → 0.048 m); the paper scenario unchanged (2.42 / 2.41).
+  bool first_estimate_jacobians{true};
 };
 
 /// The predicted measurement of an observation if it were of a given landmark.
@@ -90,6 +101,9 @@ class SlamFilter {
   /// already present or inconsistent.
   virtual bool insert_landmark(const LandmarkEstimate& /*landmark*/) { return false; }
   virtual bool supports_archiving() const { return false; }
+  /// Landmark random walk (a track's drifting point): P_mm += Q (Q d×d in the landmark's coordinates,
+  /// W for XYZ points), the mean unchanged. False when unsupported or the id is unknown.
+  virtual bool add_landmark_noise(std::uint64_t /*id*/, const MatX6& /*Q*/) { return false; }
 };
 
 }  // namespace dvslam::estimation

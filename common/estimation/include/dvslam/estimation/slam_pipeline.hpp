@@ -63,6 +63,19 @@ struct SlamPipelineOptions {
   /// Multiply the front-end's point covariances by this (model mismatch margin) and add a floor (m²).
   double measurement_cov_scale{1.0};
   double measurement_cov_floor{1e-6};
+  /// A track's stereo point is not a fixed point plus white noise: its error wanders (the keypoint
+  /// slides over the surface, the disparity of a patch changes with the view). Measured on office_loop
+  /// (dvslam-sim --point-errors + tools/sim/point_error_correlation.py): the errors' autocorrelation is
+  /// 0.91 at one frame and 0.64 at ten, their structure function grows by ~0.23 × cov_B a frame. The
+  /// landmark is therefore the track's (wandering) point, with a random walk of
+  /// `landmark_drift` × R a frame (R of its observation, in W) added before each update: the filter
+  /// no longer takes 60 frames of one track for 60 independent measurements. 0 = off.
+  /// The default 8 is chosen by the pose NEES, not by the points' fit alone: the fit (R × 0.05, q 0.25)
+  /// makes the updates' NIS honest (1.75 of 3) but leaves the pose ANEES at 89 — the errors shared by
+  /// all tracks (not modelled) still count; two laps of office_loop, EKF: q 0 / 1 / 2 / 4 / 8 give
+  /// ANEES 98 / 12.3 / 7.0 / 3.4 / 2.1 and position RMSE 0.063 / 0.073 / 0.070 / 0.057 / 0.048 m.
+  /// Stereo points only (a monocular pixel's landmark keeps its inverse-depth model).
+  double landmark_drift{8.0};
   /// The planar state's blind spot on a real road (§1, 2.5D model): the body pitches and rolls by up to
   /// a degree or two (camber, bumps, braking) about the plane of frame 0, which moves a point p of B by
   /// δ × p. With σ_tilt (rad) per axis, R += σ_tilt² (a aᵀ + b bᵀ), a = e_x × p (roll), b = e_y × p
@@ -99,6 +112,15 @@ struct SlamPipelineOptions {
   /// a point seen in a frame or two, from one place, is no map point a revisit can use. Its
   /// information stays in the filter (it was marginalized exactly). 0 = keep all.
   std::uint32_t archive_min_observations{3};
+  /// An archived landmark observed again by its own live track (it left the window while its track
+  /// went on unused beyond max_observations): `restart` (default) initializes it again from this
+  /// observation, as a new landmark of the same id; `reinsert` (the former behaviour) puts its archived
+  /// mean and marginal covariance back uncorrelated with the pose, which counts the information it
+  /// shares with the pose twice (every earlier observation of it updated both) and made the EKF's
+  /// pose covariance stop growing (two laps of office_loop: 133 reinsertions, pose NEES 693).
+  /// Place-match (loop closure) returns are reinserted in both modes.
+  enum class SameTrackReturn { kRestart, kReinsert };
+  SameTrackReturn same_track_return{SameTrackReturn::kRestart};
   /// An alias (a place match's track → old landmark) is forgotten once its track has not been seen for
   /// this many frames: the front-end does not resume a lost track, so the table stays at the size of
   /// the live tracks instead of every track ever matched.
@@ -153,6 +175,7 @@ struct PipelineCounters {
   std::uint64_t frames{0}, odometry{0}, odometry_out_of_order{0}, odometry_gaps{0}, extrapolated{0};
   std::uint64_t frames_out_of_order{0}, place_matches{0}, aliases{0};
   std::uint64_t archived{0}, reactivated{0}, merged{0}, culled{0}, aliases_expired{0};
+  std::uint64_t restarted{0};  ///< archived landmarks re-initialized from their own track (same_track_return)
   std::uint64_t frames_dropped_no_odometry{0};  ///< beyond the odometry too long, or inside an odometry gap
   std::uint64_t visual_motion{0};         ///< frames predicted by the visual motion
   std::uint64_t visual_motion_failed{0};  ///< ... whose visual motion failed (constant velocity used)
@@ -237,6 +260,8 @@ class SlamPipeline {
   std::vector<Observation> observations(const core::FeatureFrame& f, std::size_t& candidates, std::size_t& loops);
   /// Bring an archived landmark back into the filter; false if it is not archived or cannot be.
   bool reactivate(std::uint64_t id);
+  /// Landmark random walk since each observed landmark's last update (landmark_drift).
+  void apply_landmark_drift(const std::vector<Observation>& obs);
   /// Apply the active-window policy after an update.
   void manage_window(const UpdateReport& report);
   /// Archive `est` (it has left the filter), fused with an archived duplicate if there is one.

@@ -36,6 +36,9 @@ struct LandmarkSlot {
   /// Filter time (s, sum of predicted intervals) of its last update; used to decide re-acquisition.
   double last_update_time{0.0};
   bool active{true};
+  /// First-estimate Jacobians: the landmark's mean when it entered the state (initialization,
+  /// re-insertion or re-parameterization); empty when unused.
+  VecX6 first_estimate;
 };
 
 class CovarianceSlamState {

@@ -38,4 +38,17 @@ core::Status plot_nees(const std::string& path, const std::vector<FilterMonteCar
 core::Status plot_psi(const std::string& path, const estimation::Sequence& seq, const std::vector<FilterRun>& runs,
                       const std::string& title);
 
+/// One estimator's pose error over time with its believed standard deviations (for error_envelope).
+struct ErrorEnvelope {
+  std::string name;
+  std::vector<double> t_s, ex, ey, etheta;  ///< estimate − truth (m, m, rad wrapped)
+  std::vector<double> sx, sy, stheta;       ///< √ of the covariance diagonal (m, m, rad)
+};
+/// Whether a filter's covariance is believable: per estimator (one row) and component (x, y, θ) the
+/// error with the ±3σ envelope the filter reports around zero; a consistent filter's error stays
+/// inside it (99.7 % of the time per component, if Gaussian).
+core::Status plot_error_envelopes(const std::string& path, const std::vector<ErrorEnvelope>& estimators, const std::string& title);
+/// The same panels, for a caller that composes its own figure.
+std::vector<Axes> error_envelope_panels(const ErrorEnvelope& e, cv::Scalar color);
+
 }  // namespace dvslam::eval

@@ -63,6 +63,11 @@ struct RunMetrics {
   double mean_nees{0.0};
   double step_time_us_median{0.0};  ///< median over steps with a frame (µs)
   int samples{0};
+  /// NIS: Σ eᵀ S⁻¹ e over the run's updates, their number, and the measurement dimension (the NIS's
+  /// expectation per update; 0 when unknown).
+  double nis_sum{0.0};
+  std::int64_t nis_updates{0};
+  int z_dim{0};
 };
 RunMetrics run_metrics(const estimation::Sequence& seq, const estimation::RunResult& run, const ErrorSeries& errors);
 

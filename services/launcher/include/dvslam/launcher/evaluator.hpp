@@ -3,8 +3,7 @@
 /// diagnostics and map, and the services' status; at the end computes per-estimator RMSE against the
 /// ground truth (poses matched by stamp), capture → pose latency, and writes the run's outputs.
 /// Memory: a run of any length keeps only what the summary, the CSVs and the plot need — per pose
-/// (stamp, x, y, θ, the planar covariance diagonal, reception wall time; 64 bytes, not the 400-byte
-/// message), per frame the wall times in flat arrays, and the newest map without descriptors.
+/// (stamp, x, y, θ, the planar covariance, reception wall time; 88 bytes, not the 400-byte message), per frame the wall times in flat arrays, and the newest map without descriptors.
 #include <map>
 #include <memory>
 #include <mutex>
@@ -31,6 +30,11 @@ struct EstimatorResult {
   /// every ground-truth frame (an estimate holds its last pose over frames it has not published).
   bool has_trajectory_metrics{false};
   double ate_rmse_m{0}, ate_se3_rmse_m{0}, rpe_trans_pct{0}, rpe_rot_deg_m{0}, final_err_pct{0};
+  /// Consistency, under dvslam-sim's metrics.json names: the mean pose NEES of the matched poses (3 dof:
+  /// 3 = consistent; a pose whose covariance is not positive definite is skipped), the fraction inside
+  /// χ²(3)'s 95 % interval [0.216, 9.35], and the mean NIS of the updates (from the diagnostics; its
+  /// expectation is the measurement dimension, 3 for stereo points).
+  double anees_pose{0}, nees_in_95{0}, anis{0};
 };
 
 struct RunSummary {
@@ -52,6 +56,8 @@ struct PoseRecord {
   double x{0}, y{0}, theta{0};
   double var_x{0}, var_y{0}, var_theta{0};
   core::TimeNs rx_wall_ns{0};  ///< when the evaluator received it (wall, ns since the epoch)
+  double cov_xy{0}, cov_xtheta{0}, cov_ytheta{0};  ///< the off-diagonal of the planar covariance
+  Eigen::Matrix3d covariance() const;
 };
 
 /// One map landmark as kept by the evaluator (W frame, m, m²).
@@ -84,6 +90,8 @@ class Evaluator {
   struct PerFilter {
     std::vector<PoseRecord> poses;  // in reception order (a restarted estimator may repeat a stamp)
     std::vector<std::pair<core::TimeNs, core::TimeNs>> capture_wall;  // (stamp, capture wall time), diagnostics
+    double nis_sum{0};        // Σ (mean NIS × updates) over the diagnostics
+    std::uint64_t updates{0};  // Σ updates
     std::vector<MapRecord> map;  // the newest map
     std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> pose_sub;
     std::unique_ptr<transport::Subscriber<core::EstimatorDiagnostics>> diag_sub;

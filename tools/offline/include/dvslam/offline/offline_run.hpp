@@ -118,16 +118,24 @@ struct OfflineOptions {
   /// Ray-cast the true surface point of every new track's first observation (landmark truth, and the
   /// count of landmarks on moving objects). Off: no map metrics.
   bool landmark_truth{true};
+  /// World runs: write every stereo point of a track with landmark truth to this CSV (t_ns, track,
+  /// track_length, e = q − q_true in B (3), cov_B (xx, xy, xz, yy, yz, zz), the point q in B, its left pixel (u, v)) — the data behind the
+  /// measurement model's temporal-correlation inflation (dvslam-sim --point-errors). Empty: off.
+  std::string point_errors_csv;
 
   /// The front-end defaults of offline and live runs on rendered worlds (bounded map; see .cpp).
   static vision::StereoFrontendOptions default_frontend_options();
   /// The pipeline for a real road (KITTI; deploy/config/estimator_*_kitti*.yaml set the same): the
   /// planar state's unmodelled pitch and roll, SlamPipelineOptions::tilt_sigma_rad = 0.005 (0.3°: the
   /// stereo updates' mean NIS was 3.5 on KITTI 06 and 5.3 on 0005 against 0.9 on the planar rendered
-  /// world, and 1.8 / 1.9 with it; the OXTS shows the car pitch and roll by ±1° over 0005).
+  /// world, and 1.8 / 1.9 with it; the OXTS shows the car pitch and roll by ±1° over 0005); and a
+  /// landmark drift of 1 instead of the rendered world's 8 (EKF with FEJ, ATE m / RPE %: 06 0.203 / 0.88
+  /// without drift, 0.216 / 0.85 with 1, 0.171 / 0.90 with 8; 0005 0.792 / 5.89, 0.784 / 5.93,
+  /// 0.987 / 6.41 — 8 loses to libviso2 on 0005; pose ANEES 06 17.9 / 15.9 / 10.2).
   static estimation::SlamPipelineOptions road_pipeline_options() {
     estimation::SlamPipelineOptions p;
     p.tilt_sigma_rad = 0.005;
+    p.landmark_drift = 1.0;
     return p;
   }
   static estimation::FilterOptions default_filter_options() {
