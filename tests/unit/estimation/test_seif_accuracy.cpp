@@ -24,7 +24,11 @@ TEST(SeifAccuracy, PaperScenarioSeifWithinBoundOfEkfAndEifEqualsEkf) {
   for (int s = 1; s <= 4; ++s) {
     const auto run = sim::generate_paper_run(sim::PaperScenarioOptions::named("paper"), static_cast<std::uint64_t>(s));
     for (const char* k : {"ekf", "eif", "seif"}) {
-      auto f = estimation::make_filter(k, model);
+      // The EIF is the information form of the standard EKF (Jacobians at the latest estimate; the
+      // covariance filters' first-estimate Jacobians are not in the information forms).
+      estimation::FilterOptions common;
+      common.first_estimate_jacobians = false;
+      auto f = estimation::make_filter(k, model, common);
       estimation::RunOptions ro;
       ro.keep_diagnostics = false;
       const auto fr = eval::run_and_evaluate(*f, run.sequence, {}, ro);
