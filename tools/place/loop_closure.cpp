@@ -1,8 +1,10 @@
 #include "loop_closure.hpp"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <stdexcept>
 
@@ -32,6 +34,23 @@ double rmse(const std::vector<SlamRecord>& rs, int lap) {
       ++n;
     }
   return n ? std::sqrt(s / static_cast<double>(n)) : 0.0;
+}
+
+/// Mean 3-dof pose NEES of the records and the fraction inside χ²(3)'s 95 % interval.
+std::pair<double, double> pose_nees(const std::vector<SlamRecord>& rs) {
+  double sum = 0;
+  std::size_t n = 0, in = 0;
+  for (const auto& r : rs) {
+    const Eigen::Vector3d e(r.estimate.x - r.truth.x, r.estimate.y - r.truth.y, core::wrap_angle(r.estimate.theta - r.truth.theta));
+    Eigen::LDLT<Eigen::Matrix3d> ldlt(r.P_rr);
+    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().array() > 0).all()) continue;
+    const double q = e.dot(ldlt.solve(e));
+    sum += q;
+    ++n;
+    in += q >= 0.2158 && q <= 9.3484;
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  return n ? std::make_pair(sum / static_cast<double>(n), static_cast<double>(in) / static_cast<double>(n)) : std::make_pair(nan, nan);
 }
 
 }  // namespace
@@ -136,6 +155,9 @@ nlohmann::json LoopClosureComparison::summary() const {
     }
     const SlamRecord& last = r.records.back();
     j["position_rmse_m"] = rmse(r.records, -1);
+    const auto [anees, in95] = pose_nees(r.records);
+    j["anees_pose"] = std::isfinite(anees) ? nlohmann::json(anees) : nlohmann::json(nullptr);
+    j["nees_in_95"] = std::isfinite(in95) ? nlohmann::json(in95) : nlohmann::json(nullptr);
     nlohmann::json laps = nlohmann::json::array();
     for (int lap = 0; lap <= last.lap; ++lap) laps.push_back(rmse(r.records, lap));
     j["position_rmse_per_lap_m"] = laps;

@@ -34,6 +34,8 @@ void SlamPipelineOptions::load(core::ConfigNode& n) {
   n.get("measurement_cov_scale", measurement_cov_scale, core::Range{0.01, 1e6});
   n.get("measurement_cov_floor", measurement_cov_floor, core::Range{0, 100});
   n.get("landmark_drift", landmark_drift, core::Range{0.0, 100.0});
+  n.get("reinsert_inflation", reinsert_inflation, core::Range{0.0, 1e6});
+  n.get("reinsert_intersection", reinsert_intersection);
   n.get("tilt_sigma_rad", tilt_sigma_rad, core::Range{0, 0.5});
   std::string obs = observation == ObservationKind::kMonoPixel ? "mono_pixel" : "stereo_point";
   n.get("observation", obs, {"stereo_point", "mono_pixel"});
@@ -314,9 +316,15 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
   // archived landmark a frame sees (also beyond max_observations) filled the window with landmarks
   // that were then not updated but counted as seen, and the EKF's state grew to 4x the window on the
   // demo's second lap (647 landmarks, 100-300 ms per frame).
+  double scale = 1.0;  // reinsert_intersection: the number of landmarks coming back in this frame
+  if (opt_.reinsert_intersection) {
+    std::size_t n = 0;
+    for (std::size_t k = 0; k < known.size() && k < opt_.max_observations; ++k) n += known[k].archived;
+    scale = std::max<double>(1.0, static_cast<double>(n));
+  }
   for (const auto& c : known) {
     if (out.size() >= opt_.max_observations) break;
-    if (c.archived && !filter_->has_landmark(c.id) && !reactivate(c.id)) continue;
+    if (c.archived && !filter_->has_landmark(c.id) && !reactivate(c.id, scale)) continue;
     push(c);
   }
   std::size_t added = 0;
@@ -362,7 +370,8 @@ FrameResult SlamPipeline::process(const core::FeatureFrame& f, bool extrapolate)
     predict_visual(f, r);
     if (wheel) reanchor_wheel(f.header.stamp_ns);
   }
-  if (opt_.landmark_drift > 0) apply_landmark_drift(obs);
+  if (opt_.landmark_drift > 0 || !returned_.empty()) apply_landmark_drift(obs);
+  returned_.clear();
   r.report = filter_->update(obs);
   if (opt_.observation == SlamPipelineOptions::ObservationKind::kMonoPixel && opt_.convert_inverse_depth) {
     // §4.2: inverse-depth landmarks that have become linear enough continue as XYZ points.
@@ -642,6 +651,12 @@ void SlamPipeline::apply_landmark_drift(const std::vector<Observation>& obs) {
   Rz << c, -s, 0, s, c, 0, 0, 0, 1;
   for (const auto& o : obs) {
     if (o.R.rows() != 3) continue;  // stereo points (XYZ landmarks) only
+    if (returned_.count(o.landmark_id)) {
+      if (opt_.reinsert_inflation > 0)
+        filter_->add_landmark_noise(o.landmark_id, opt_.reinsert_inflation * (Rz * o.R * Rz.transpose()));
+      continue;
+    }
+    if (!(opt_.landmark_drift > 0)) continue;
     const auto it = last_seen_.find(o.landmark_id);
     if (it == last_seen_.end() || !filter_->has_landmark(o.landmark_id)) continue;
     const double frames = static_cast<double>(counters_.frames - it->second);
@@ -650,12 +665,15 @@ void SlamPipeline::apply_landmark_drift(const std::vector<Observation>& obs) {
   }
 }
 
-bool SlamPipeline::reactivate(std::uint64_t id) {
+bool SlamPipeline::reactivate(std::uint64_t id, double scale) {
   auto it = archive_.find(id);
   if (it == archive_.end()) return false;
-  if (!filter_->insert_landmark(it->second)) return false;
+  LandmarkEstimate est = it->second;
+  est.covariance *= scale;
+  if (!filter_->insert_landmark(est)) return false;
   archive_.erase(it);
   last_seen_[id] = counters_.frames;
+  returned_.insert(id);
   ++counters_.reactivated;
   return true;
 }

@@ -660,3 +660,42 @@ TEST(SlamPipelineOptions, LoadKeepsTheWaitsToTheNanosecond) {
   EXPECT_EQ(b.max_extrapolation_ns, 700'000'000);
   EXPECT_EQ(b.max_frame_wait_ns, 2'900'000'000);
 }
+
+TEST(SlamPipeline, ReinsertedLandmarksComeBackWithInflatedCovariances) {
+  // reinsert_inflation adds k × R (in W) to a reinserted landmark before its update, and
+  // reinsert_intersection multiplies the archived covariance of the N landmarks coming back in one
+  // frame by N: the landmark after its returning update is then less certain than with neither.
+  auto run = [](double inflation, bool intersection) {
+    auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
+    const SlamFilter* f = filt.get();
+    SlamPipelineOptions opt;
+    opt.same_track_return = SlamPipelineOptions::SameTrackReturn::kReinsert;
+    opt.reinsert_inflation = inflation;
+    opt.reinsert_intersection = intersection;
+    opt.landmark_drift = 0;
+    opt.min_track_length = 1;
+    opt.max_active_landmarks = 10;
+    opt.archive_unseen_frames = 2;
+    SlamPipeline p(std::move(filt), opt);
+    p.initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
+    for (core::TimeNs t = 0; t <= 2000 * kMs; t += 10 * kMs) p.add_odometry(odom_at(t));
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> first, second;
+    for (std::uint64_t id = 1; id <= 8; ++id) first.push_back({id, 5});
+    for (std::uint64_t id = 11; id <= 18; ++id) second.push_back({id, 5});
+    std::uint64_t k = 0;
+    auto frame = [&](const std::vector<std::pair<std::uint64_t, std::uint32_t>>& tr) {
+      p.add_frame(frame_at(static_cast<core::TimeNs>(100 * (k + 1)) * kMs, k, tr), 0);
+      ++k;
+    };
+    for (int i = 0; i < 3; ++i) frame(first);
+    for (int i = 0; i < 3; ++i) frame(second);
+    EXPECT_FALSE(f->has_landmark(1));
+    frame({{1, 9}, {2, 9}, {3, 9}});  // three come back together
+    EXPECT_EQ(p.counters().reactivated, 3u);
+    return f->landmark(1)->covariance.trace();
+  };
+  const double plain = run(0, false), inflated = run(4, false), intersected = run(0, true);
+  EXPECT_GT(inflated, plain * 1.01);
+  EXPECT_GT(intersected, plain * 1.01);
+  EXPECT_GT(run(4, true), std::max(inflated, intersected));
+}

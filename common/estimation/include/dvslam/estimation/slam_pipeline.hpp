@@ -121,6 +121,22 @@ struct SlamPipelineOptions {
   /// Place-match (loop closure) returns are reinserted in both modes.
   enum class SameTrackReturn { kRestart, kReinsert };
   SameTrackReturn same_track_return{SameTrackReturn::kRestart};
+  /// A landmark reinserted from the archive (a place match's old landmark, or reinsert above) comes back
+  /// with its archived marginal covariance plus `reinsert_inflation` × R of the returning observation
+  /// (in W): the archived estimate is of the old track's point, the new track sees the same surface
+  /// through another keypoint (their offset: twice the stationary variance of a track's wandering
+  /// error, 2 × 2.2 R measured on office_loop), and its correlation with the pose was dropped when it
+  /// was archived. 0 = the archived covariance as it is (the former behaviour). Measured with loop
+  /// closures (dvslam-place eval --laps 2, EKF, pose NEES / RMSE): 0 73.2 / 0.0196 m, 4 58.2 / 0.0199 m,
+  /// 32 41.7 / 0.0203 m; with reinsert_intersection 35.3 / 0.0205 m and 28.9 / 0.0205 m (4, the default).
+  double reinsert_inflation{4.0};
+  /// Landmarks reinserted together (one frame's returns, typically a loop closure's) were archived with
+  /// their marginals only: the errors they share (the poses they were initialized from) are no longer
+  /// known. Covariance intersection of the N estimates with unknown correlation: each comes back with
+  /// its covariance × N (weights 1/N), so N anchors count once, not N times. It does not reach the
+  /// errors shared with the landmarks that came back in earlier frames (open: keep the archived
+  /// landmarks' joint covariance, Schmidt "consider" states).
+  bool reinsert_intersection{true};
   /// An alias (a place match's track → old landmark) is forgotten once its track has not been seen for
   /// this many frames: the front-end does not resume a lost track, so the table stays at the size of
   /// the live tracks instead of every track ever matched.
@@ -259,7 +275,8 @@ class SlamPipeline {
   void remember_points(const core::FeatureFrame& f);
   std::vector<Observation> observations(const core::FeatureFrame& f, std::size_t& candidates, std::size_t& loops);
   /// Bring an archived landmark back into the filter; false if it is not archived or cannot be.
-  bool reactivate(std::uint64_t id);
+  /// `scale` multiplies its archived covariance (reinsert_intersection).
+  bool reactivate(std::uint64_t id, double scale = 1.0);
   /// Landmark random walk since each observed landmark's last update (landmark_drift).
   void apply_landmark_drift(const std::vector<Observation>& obs);
   /// Apply the active-window policy after an update.
@@ -289,6 +306,7 @@ class SlamPipeline {
   std::map<std::uint64_t, std::uint32_t> pending_;   ///< track id → frames seen, before it is a landmark
   std::map<std::uint64_t, LandmarkEstimate> archive_;     ///< landmark id → estimate when archived
   std::unordered_map<std::uint64_t, std::uint64_t> last_seen_;  ///< landmark id → frame counter
+  std::unordered_set<std::uint64_t> returned_;  ///< landmarks reinserted from the archive this frame
   PipelineCounters counters_;
   // Visual motion.
   std::unordered_map<std::uint64_t, MotionPoint> prev_points_;  ///< track id → point of the last frame
