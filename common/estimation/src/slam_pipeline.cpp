@@ -36,6 +36,8 @@ void SlamPipelineOptions::load(core::ConfigNode& n) {
   n.get("landmark_drift", landmark_drift, core::Range{0.0, 100.0});
   n.get("reinsert_inflation", reinsert_inflation, core::Range{0.0, 1e6});
   n.get("reinsert_intersection", reinsert_intersection);
+  n.get("reinsert_min_age_frames", reinsert_min_age_frames, core::Range{0, 1e9});
+  n.get("reinsert_window_frames", reinsert_window_frames, core::Range{1, 1e9});
   n.get("tilt_sigma_rad", tilt_sigma_rad, core::Range{0, 0.5});
   std::string obs = observation == ObservationKind::kMonoPixel ? "mono_pixel" : "stereo_point";
   n.get("observation", obs, {"stereo_point", "mono_pixel"});
@@ -267,7 +269,11 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
       continue;
     }
     if (archive_.count(id)) {  // brought back only if it is among the observations used (below)
-      if (loop || opt_.same_track_return == SlamPipelineOptions::SameTrackReturn::kReinsert) {
+      // A place match to a landmark archived a moment ago (its estimate shares this pose's recent
+      // information) restarts like a returning track; an older one is a loop closure, reinserted.
+      const auto seen_it = last_seen_.find(id);
+      const bool recent = seen_it != last_seen_.end() && counters_.frames < seen_it->second + opt_.reinsert_min_age_frames;
+      if ((loop && !recent) || (!loop && opt_.same_track_return == SlamPipelineOptions::SameTrackReturn::kReinsert)) {
         known.push_back({&feat, id, true, loop, true});
       } else {
         fresh.push_back({&feat, id, false, false, true});  // restarted from this observation
@@ -316,11 +322,16 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
   // archived landmark a frame sees (also beyond max_observations) filled the window with landmarks
   // that were then not updated but counted as seen, and the EKF's state grew to 4x the window on the
   // demo's second lap (647 landmarks, 100-300 ms per frame).
-  double scale = 1.0;  // reinsert_intersection: the number of landmarks coming back in this frame
+  double scale = 1.0;  // reinsert_intersection: the landmarks coming back in this frame and the recent ones
   if (opt_.reinsert_intersection) {
     std::size_t n = 0;
     for (std::size_t k = 0; k < known.size() && k < opt_.max_observations; ++k) n += known[k].archived;
-    scale = std::max<double>(1.0, static_cast<double>(n));
+    while (!recent_returns_.empty() && recent_returns_.front().first + opt_.reinsert_window_frames <= counters_.frames)
+      recent_returns_.pop_front();
+    std::size_t earlier = 0;
+    for (const auto& [frame, count] : recent_returns_) earlier += count;
+    if (n > 0) recent_returns_.emplace_back(counters_.frames, n);
+    scale = std::max<double>(1.0, static_cast<double>(n + earlier));
   }
   for (const auto& c : known) {
     if (out.size() >= opt_.max_observations) break;
@@ -705,13 +716,19 @@ void SlamPipeline::manage_window(const UpdateReport& report) {
     }
   }
   const std::size_t removed = filter_->remove_landmarks(out);
-  for (auto id : out) last_seen_.erase(id);
-  for (const auto& est : archived)
-    if (!filter_->has_landmark(est.id)) archive(est);
+  // An archived landmark keeps its last-update frame in last_seen_ (the age of its estimate, for
+  // reinsert_min_age_frames); a culled or merged-away one loses it.
+  std::vector<std::uint64_t> seen_at(archived.size());
+  for (std::size_t k = 0; k < archived.size(); ++k) {
+    seen_at[k] = last_seen_.count(archived[k].id) ? last_seen_[archived[k].id] : counters_.frames;
+    last_seen_.erase(archived[k].id);
+  }
+  for (std::size_t k = 0; k < archived.size(); ++k)
+    if (!filter_->has_landmark(archived[k].id)) archive(archived[k], seen_at[k]);
   counters_.archived += removed;
 }
 
-void SlamPipeline::archive(const LandmarkEstimate& est) {
+void SlamPipeline::archive(const LandmarkEstimate& est, std::uint64_t seen) {
   if (opt_.merge_radius_m > 0 && est.kind == LandmarkKind::kPoint3 && est.mean.size() == 3) {
     const Eigen::Vector3d p = est.mean.head<3>();
     const Eigen::Matrix3d P = est.covariance.topLeftCorner<3, 3>();
@@ -734,8 +751,15 @@ void SlamPipeline::archive(const LandmarkEstimate& est) {
     }
     if (best != archive_.end()) {
       const LandmarkEstimate& a = best->second;
-      LandmarkEstimate fused = est.covariance.trace() < a.covariance.trace() ? est : a;
+      const bool newer = est.covariance.trace() < a.covariance.trace();
+      LandmarkEstimate fused = newer ? est : a;
       fused.id = std::min(est.id, a.id);
+      // The kept estimate's age: this one's when it wins, the archived one's otherwise.
+      const auto old_seen = last_seen_.find(a.id);
+      const bool has_age = newer || old_seen != last_seen_.end();
+      const std::uint64_t age = newer ? seen : (old_seen != last_seen_.end() ? old_seen->second : 0);
+      last_seen_.erase(a.id);
+      if (has_age) last_seen_[fused.id] = age;
       fused.observations = est.observations + a.observations;
       fused.active = false;
       const std::uint64_t gone = fused.id == est.id ? a.id : est.id;
@@ -761,6 +785,7 @@ void SlamPipeline::archive(const LandmarkEstimate& est) {
     return;
   }
   archive_[est.id] = est;
+  last_seen_[est.id] = seen;
 }
 
 void SlamPipeline::expire_aliases() {

@@ -665,13 +665,14 @@ TEST(SlamPipeline, ReinsertedLandmarksComeBackWithInflatedCovariances) {
   // reinsert_inflation adds k × R (in W) to a reinserted landmark before its update, and
   // reinsert_intersection multiplies the archived covariance of the N landmarks coming back in one
   // frame by N: the landmark after its returning update is then less certain than with neither.
-  auto run = [](double inflation, bool intersection) {
+  auto run = [](double inflation, bool intersection, std::uint32_t window = 1, double* later = nullptr) {
     auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
     const SlamFilter* f = filt.get();
     SlamPipelineOptions opt;
     opt.same_track_return = SlamPipelineOptions::SameTrackReturn::kReinsert;
     opt.reinsert_inflation = inflation;
     opt.reinsert_intersection = intersection;
+    opt.reinsert_window_frames = window;
     opt.landmark_drift = 0;
     opt.min_track_length = 1;
     opt.max_active_landmarks = 10;
@@ -692,10 +693,19 @@ TEST(SlamPipeline, ReinsertedLandmarksComeBackWithInflatedCovariances) {
     EXPECT_FALSE(f->has_landmark(1));
     frame({{1, 9}, {2, 9}, {3, 9}});  // three come back together
     EXPECT_EQ(p.counters().reactivated, 3u);
-    return f->landmark(1)->covariance.trace();
+    const double trace = f->landmark(1)->covariance.trace();
+    if (later) {  // one more in the next frame: inside the window it counts the three before it
+      frame({{1, 10}, {2, 10}, {3, 10}, {4, 9}});
+      *later = f->landmark(4)->covariance.trace();
+    }
+    return trace;
   };
   const double plain = run(0, false), inflated = run(4, false), intersected = run(0, true);
   EXPECT_GT(inflated, plain * 1.01);
   EXPECT_GT(intersected, plain * 1.01);
   EXPECT_GT(run(4, true), std::max(inflated, intersected));
+  double next_frame_window1 = 0, next_frame_window100 = 0;
+  run(0, true, 1, &next_frame_window1);
+  run(0, true, 100, &next_frame_window100);
+  EXPECT_GT(next_frame_window100, next_frame_window1 * 1.01);
 }

@@ -137,6 +137,17 @@ struct SlamPipelineOptions {
   /// errors shared with the landmarks that came back in earlier frames (open: keep the archived
   /// landmarks' joint covariance, Schmidt "consider" states).
   bool reinsert_intersection{true};
+  /// A place match to a landmark last updated fewer than this many frames ago restarts it (as a
+  /// returning track does) instead of reinserting it: its archived marginal carries the pose's recent
+  /// information, which the filter still holds (a landmark that leaves the window and is matched
+  /// again seconds later; 2,892 reinsertions in the demo's two laps). 0 = every place match reinserts.
+  std::uint32_t reinsert_min_age_frames{300};
+  /// reinsert_intersection counts the reinsertions of this many frames (this one included): a loop
+  /// closure brings old landmarks back over many frames, and they share the errors of the old poses.
+  /// Measured with loop closures (dvslam-place eval --laps 2, EKF, pose NEES / RMSE): window 1 28.9 /
+  /// 0.0205 m (22.1 with reinsert_min_age_frames), 20 4.70 / 0.0205 m, 100 2.46 / 0.0214 m (the
+  /// default; 99.9 % of the frames inside the 95 % interval); without loop closures 1.94 / 0.047 m.
+  std::uint32_t reinsert_window_frames{100};
   /// An alias (a place match's track → old landmark) is forgotten once its track has not been seen for
   /// this many frames: the front-end does not resume a lost track, so the table stays at the size of
   /// the live tracks instead of every track ever matched.
@@ -282,7 +293,8 @@ class SlamPipeline {
   /// Apply the active-window policy after an update.
   void manage_window(const UpdateReport& report);
   /// Archive `est` (it has left the filter), fused with an archived duplicate if there is one.
-  void archive(const LandmarkEstimate& est);
+  /// `seen`: the frame of its last update (kept in last_seen_ while archived: the estimate's age).
+  void archive(const LandmarkEstimate& est, std::uint64_t seen);
   /// Forget aliases whose track was not seen for alias_unseen_frames.
   void expire_aliases();
 
@@ -307,6 +319,7 @@ class SlamPipeline {
   std::map<std::uint64_t, LandmarkEstimate> archive_;     ///< landmark id → estimate when archived
   std::unordered_map<std::uint64_t, std::uint64_t> last_seen_;  ///< landmark id → frame counter
   std::unordered_set<std::uint64_t> returned_;  ///< landmarks reinserted from the archive this frame
+  std::deque<std::pair<std::uint64_t, std::size_t>> recent_returns_;  ///< (frame, reinsertions) of the last reinsert_window_frames
   PipelineCounters counters_;
   // Visual motion.
   std::unordered_map<std::uint64_t, MotionPoint> prev_points_;  ///< track id → point of the last frame
