@@ -44,8 +44,8 @@ TEST(KittiAccuracy, VisualOnlyEkfBeatsLibviso2OnKitti06) {
   EXPECT_EQ(res.frames_skipped, 0u);
   const auto& ekf = res.filters[1];
   ASSERT_TRUE(ekf.trajectory);
-  EXPECT_LT(ekf.trajectory->rpe_trans_pct, 1.07);  // measured 0.80
-  EXPECT_LT(ekf.trajectory->ate_rmse_m, 0.42);     // measured 0.25
+  EXPECT_LT(ekf.trajectory->rpe_trans_pct, 1.07);  // measured 0.85 (0.80 before FEJ and the landmark drift)
+  EXPECT_LT(ekf.trajectory->ate_rmse_m, 0.42);     // measured 0.216 (0.250 before)
   // Every frame after the first was predicted by the visual motion (none fell back).
   EXPECT_EQ(ekf.counters.visual_motion, ekf.frames.size() - 1);
 }
@@ -56,8 +56,8 @@ TEST(KittiAccuracy, VisualOnlyEkfBeatsLibviso2OnKittiRaw0005) {
   report("0005", res);
   const auto& ekf = res.filters[1];
   ASSERT_TRUE(ekf.trajectory);
-  EXPECT_LT(ekf.trajectory->rpe_trans_pct, 6.28);  // measured 5.83
-  EXPECT_LT(ekf.trajectory->ate_rmse_m, 0.98);     // measured 0.81
+  EXPECT_LT(ekf.trajectory->rpe_trans_pct, 6.28);  // measured 5.93 (5.83 before FEJ and the landmark drift)
+  EXPECT_LT(ekf.trajectory->ate_rmse_m, 0.98);     // measured 0.784 (0.806 before)
   // The SLAM filter improves on its own visual dead reckoning (6.51 %, 0.98 m).
   const auto& vo = res.filters[0];
   ASSERT_TRUE(vo.trajectory);

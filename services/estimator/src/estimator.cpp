@@ -51,9 +51,10 @@ void Options::load(core::ConfigNode& n) {
 namespace {
 /// The status counters that mirror the pipeline's: the map policy (window, fused duplicates, culled
 /// one-off landmarks) and the motion source of the frames.
-std::array<std::pair<const char*, std::uint64_t>, 9> pipeline_counts(const estimation::PipelineCounters& pc) {
+std::array<std::pair<const char*, std::uint64_t>, 10> pipeline_counts(const estimation::PipelineCounters& pc) {
   return {{{"map.archived", pc.archived},
            {"map.reactivated", pc.reactivated},
+           {"map.restarted", pc.restarted},
            {"map.merged", pc.merged},
            {"map.culled", pc.culled},
            {"map.aliases_expired", pc.aliases_expired},
