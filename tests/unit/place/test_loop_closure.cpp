@@ -150,7 +150,10 @@ TEST(LoopClosure, PlaceMatchesReassociateOldLandmarksAndCollapseTheUncertainty) 
               mean_with / (r.with.size() - first), mean_without / (r.with.size() - first), r.with.back().trace,
               r.without.back().trace);
   EXPECT_LT(mean_with, 0.5 * mean_without);
-  EXPECT_LT(r.with.back().trace, 0.3 * r.without.back().trace);
+  // Measured 0.32: the reinserted landmarks are fused by covariance intersection (the old landmarks of
+  // one closure share the errors of the poses they came from and count once, issue #18); the bound was
+  // 0.3 when each counted as independent.
+  EXPECT_LT(r.with.back().trace, 0.4 * r.without.back().trace);
 
   // Accuracy after the closure: the position RMSE over the rest of the run and the final error.
   auto rmse_from = [&](const std::vector<Step>& s) {

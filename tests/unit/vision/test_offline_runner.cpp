@@ -2,9 +2,13 @@
 // metrics, on the first seconds of the default world; the PlaceSource hook and the frame observer.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "dvslam/estimation/types.hpp"
 #include "dvslam/offline/offline_run.hpp"
@@ -146,4 +150,48 @@ TEST(OfflineRunner, KittiVisualOnlyRunCountsBrokenFramesAndKeepsOneLinePerFrame)
   offline::OfflineRunner wheel(o);
   EXPECT_EQ(wheel.run().error().kind, "config");
   fs::remove_all(dir);
+}
+
+TEST(OfflineRunner, PointErrorsAreTheStereoPointsAgainstTheirTrueSurfacePoints) {
+  // The data behind the landmark drift (SlamPipelineOptions::landmark_drift): one line per stereo point
+  // of a static landmark with its error in B against the rendered truth; and the analysis script's
+  // summary of it. Errors against the truth are small (cm at a few m) and correlated along a track.
+  const auto dir = test::scratch_dir("point-errors");
+  offline::OfflineOptions o;
+  o.filters = {"odometry"};
+  o.seconds = 3.0;
+  o.point_errors_csv = dir + "/points.csv";
+  offline::OfflineRunner runner(o);
+  auto res = runner.run();
+  ASSERT_TRUE(res.ok()) << res.error().detail;
+  std::ifstream in(o.point_errors_csv);
+  std::string header, line;
+  ASSERT_TRUE(std::getline(in, header));
+  EXPECT_EQ(header, "t_ns,track,track_length,ex,ey,ez,cxx,cxy,cxz,cyy,cyz,czz,qx,qy,qz,u,v");
+  std::size_t rows = 0, small = 0;
+  while (std::getline(in, line)) {
+    std::vector<double> v;
+    std::stringstream ss(line);
+    for (std::string cell; std::getline(ss, cell, ',');) v.push_back(std::stod(cell));
+    ASSERT_EQ(v.size(), 17u) << line;
+    ++rows;
+    const double e = std::sqrt(v[3] * v[3] + v[4] * v[4] + v[5] * v[5]);
+    const double q = std::sqrt(v[12] * v[12] + v[13] * v[13] + v[14] * v[14]);
+    small += e < 0.05 * q;  // within 5 % of the range
+    EXPECT_GT(v[6], 0.0);   // a variance
+  }
+  EXPECT_GT(rows, 5000u);
+  EXPECT_GT(static_cast<double>(small), 0.8 * static_cast<double>(rows));
+  const std::string json = dir + "/summary.json";
+  const std::string cmd = "python3 " + test::source_dir() + "/tools/sim/point_error_correlation.py --json " +
+                          o.point_errors_csv + " > " + json;
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  std::ifstream js(json);
+  const std::string text((std::istreambuf_iterator<char>(js)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("\"rho\""), std::string::npos);
+  EXPECT_NE(text.find("\"inflation\""), std::string::npos);
+  // Correlated along a track: rho(1) well above 0 (0.91 measured over one lap).
+  const auto at = text.find("\"1\":", text.find("\"rho\""));
+  ASSERT_NE(at, std::string::npos);
+  EXPECT_GT(std::stod(text.substr(at + 4)), 0.5);
 }

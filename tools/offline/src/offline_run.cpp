@@ -180,6 +180,14 @@ struct LandmarkTruth {
 };
 
 /// RMS error of the filter's map against the landmarks' true points (static ones only).
+bool open_point_errors(std::ofstream& out, const std::string& path) {
+  out.open(path);
+  if (!out) return false;
+  out.precision(9);
+  out << "t_ns,track,track_length,ex,ey,ez,cxx,cxy,cxz,cyy,cyz,czz,qx,qy,qz,u,v\n";
+  return true;
+}
+
 /// One CSV line per stereo point of a static landmark with truth: its error in B against the true point.
 void write_point_errors(std::ofstream& out, const core::FeatureFrame& frame, const core::Pose2& truth,
                         const std::unordered_map<std::uint64_t, LandmarkTruth>& lm_truth) {
@@ -499,12 +507,8 @@ core::Result<OfflineResult> OfflineRunner::run() {
   core::TimeNs t_prev = -1;
   std::vector<estimation::FrameResult> results(pipelines.size());
   std::ofstream point_errors;
-  if (!opt_.point_errors_csv.empty() && src.renderer) {
-    point_errors.open(opt_.point_errors_csv);
-    if (!point_errors) return core::make_error("io", "cannot write " + opt_.point_errors_csv);
-    point_errors.precision(9);
-    point_errors << "t_ns,track,track_length,ex,ey,ez,cxx,cxy,cxz,cyy,cyz,czz,qx,qy,qz,u,v\n";
-  }
+  if (!opt_.point_errors_csv.empty() && src.renderer && !open_point_errors(point_errors, opt_.point_errors_csv))
+    return core::make_error("io", "cannot write " + opt_.point_errors_csv);
   for (std::size_t k = 0; k < stamps.size(); ++k) {
     const core::TimeNs t = stamps[k];
     // Odometry covering the frame's stamp (the first sample at or after it included); samples inside
