@@ -189,7 +189,8 @@ FilterSummary MonteCarlo::summary(const std::string& scenario, const std::string
     upd += m.nis_updates;
     if (m.z_dim > 0) z_dim = m.z_dim;
   }
-  s.extra["anis"] = num(upd > 0 ? nis / static_cast<double>(upd) : std::numeric_limits<double>::quiet_NaN());
+  // A filter that computed no NIS (SEIF without its `nis` option or gating) reports a zero sum: null.
+  s.extra["anis"] = num(upd > 0 && nis > 0 ? nis / static_cast<double>(upd) : std::numeric_limits<double>::quiet_NaN());
   if (z_dim > 0) s.extra["anis_expected"] = z_dim;
   return s;
 }

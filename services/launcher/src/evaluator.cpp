@@ -148,7 +148,7 @@ EstimatorResult Evaluator::evaluate(const std::string& name, const PerFilter& f)
   const double nan = std::nan("");
   r.anees_pose = nees_n ? nees_sum / static_cast<double>(nees_n) : nan;
   r.nees_in_95 = nees_n ? static_cast<double>(nees_in) / static_cast<double>(nees_n) : nan;
-  r.anis = f.updates ? f.nis_sum / static_cast<double>(f.updates) : nan;
+  r.anis = f.updates && f.nis_sum > 0 ? f.nis_sum / static_cast<double>(f.updates) : nan;  // 0: no NIS computed
   if (r.matched > 0) {
     r.rmse_position = std::sqrt(se_pos / static_cast<double>(r.matched));
     r.rmse_theta = std::sqrt(se_th / static_cast<double>(r.matched));

@@ -77,7 +77,7 @@ std::vector<eval::FilterSummary> summaries(const OfflineResult& res) {
       nis += st.nis_sum;
       upd += static_cast<std::size_t>(st.updates);
     }
-    s.extra["anis"] = num(upd > 0 ? nis / static_cast<double>(upd) : NAN);
+    s.extra["anis"] = num(upd > 0 && nis > 0 ? nis / static_cast<double>(upd) : NAN);  // 0: no NIS computed
     s.extra["anis_expected"] = res.mono ? 2 : 3;
     s.extra["map_reactivated"] = o.counters.reactivated;
     s.extra["map_restarted"] = o.counters.restarted;
