@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "dvslam/eval/metrics.hpp"
 #include "dvslam/offline/offline_run.hpp"
 
 using namespace dvslam;
@@ -42,12 +43,13 @@ TEST(OfflineAccuracy, TwoLapsOfTheDefaultWorldEkfAndAsvsfWithinBound) {
   // landmark seen again by its own track restarts instead of coming back uncorrelated (693 → 269),
   // first-estimate Jacobians (→ 98), the landmark drift of a track's wandering point (→ 2.1); RMSE
   // 0.062 / 0.063 / 0.048 m.
+  const eval::Interval in95 = eval::anees_interval(3, 1);
   for (const auto& f : res->filters) {
     std::size_t inside = 0, n = 0;
     for (double e : f.errors.nees) {
       if (!std::isfinite(e)) continue;
       ++n;
-      inside += e >= 0.2158 && e <= 9.3484;  // χ²(3) 95 %
+      inside += e >= in95.lo && e <= in95.hi;
     }
     ASSERT_GT(n, 1500u);
     std::printf("[offline] %s: pose NEES %.2f (3 dof), %.0f %% inside the 95 %% interval, RMSE %.4f m, restarted %llu, "

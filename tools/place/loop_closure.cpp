@@ -1,6 +1,5 @@
 #include "loop_closure.hpp"
 
-#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -10,6 +9,7 @@
 
 #include "dvslam/estimation/filter_factory.hpp"
 #include "dvslam/estimation/measurement_models.hpp"
+#include "dvslam/eval/metrics.hpp"
 #include "dvslam/eval/plot.hpp"
 
 namespace dvslam::place::tool {
@@ -38,16 +38,16 @@ double rmse(const std::vector<SlamRecord>& rs, int lap) {
 
 /// Mean 3-dof pose NEES of the records and the fraction inside χ²(3)'s 95 % interval.
 std::pair<double, double> pose_nees(const std::vector<SlamRecord>& rs) {
+  const eval::Interval in95 = eval::anees_interval(3, 1);
   double sum = 0;
   std::size_t n = 0, in = 0;
   for (const auto& r : rs) {
     const Eigen::Vector3d e(r.estimate.x - r.truth.x, r.estimate.y - r.truth.y, core::wrap_angle(r.estimate.theta - r.truth.theta));
-    Eigen::LDLT<Eigen::Matrix3d> ldlt(r.P_rr);
-    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().array() > 0).all()) continue;
-    const double q = e.dot(ldlt.solve(e));
+    const double q = eval::pose_nees(e, r.P_rr);
+    if (!std::isfinite(q)) continue;
     sum += q;
     ++n;
-    in += q >= 0.2158 && q <= 9.3484;
+    in += q >= in95.lo && q <= in95.hi;
   }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   return n ? std::make_pair(sum / static_cast<double>(n), static_cast<double>(in) / static_cast<double>(n)) : std::make_pair(nan, nan);

@@ -36,7 +36,6 @@ void SlamPipelineOptions::load(core::ConfigNode& n) {
   n.get("landmark_drift", landmark_drift, core::Range{0.0, 100.0});
   n.get("reinsert_inflation", reinsert_inflation, core::Range{0.0, 1e6});
   n.get("reinsert_intersection", reinsert_intersection);
-  n.get("reinsert_min_age_frames", reinsert_min_age_frames, core::Range{0, 1e9});
   n.get("reinsert_window_frames", reinsert_window_frames, core::Range{1, 1e9});
   n.get("tilt_sigma_rad", tilt_sigma_rad, core::Range{0, 0.5});
   std::string obs = observation == ObservationKind::kMonoPixel ? "mono_pixel" : "stereo_point";
@@ -269,11 +268,8 @@ std::vector<Observation> SlamPipeline::observations(const core::FeatureFrame& f,
       continue;
     }
     if (archive_.count(id)) {  // brought back only if it is among the observations used (below)
-      // A place match to a landmark archived a moment ago (its estimate shares this pose's recent
-      // information) restarts like a returning track; an older one is a loop closure, reinserted.
-      const auto seen_it = last_seen_.find(id);
-      const bool recent = seen_it != last_seen_.end() && counters_.frames < seen_it->second + opt_.reinsert_min_age_frames;
-      if ((loop && !recent) || (!loop && opt_.same_track_return == SlamPipelineOptions::SameTrackReturn::kReinsert)) {
+      // A place match is a loop closure: reinserted. Its own track returning restarts it (by default).
+      if (loop || opt_.same_track_return == SlamPipelineOptions::SameTrackReturn::kReinsert) {
         known.push_back({&feat, id, true, loop, true});
       } else {
         fresh.push_back({&feat, id, false, false, true});  // restarted from this observation
@@ -716,19 +712,13 @@ void SlamPipeline::manage_window(const UpdateReport& report) {
     }
   }
   const std::size_t removed = filter_->remove_landmarks(out);
-  // An archived landmark keeps its last-update frame in last_seen_ (the age of its estimate, for
-  // reinsert_min_age_frames); a culled or merged-away one loses it.
-  std::vector<std::uint64_t> seen_at(archived.size());
-  for (std::size_t k = 0; k < archived.size(); ++k) {
-    seen_at[k] = last_seen_.count(archived[k].id) ? last_seen_[archived[k].id] : counters_.frames;
-    last_seen_.erase(archived[k].id);
-  }
-  for (std::size_t k = 0; k < archived.size(); ++k)
-    if (!filter_->has_landmark(archived[k].id)) archive(archived[k], seen_at[k]);
+  for (auto id : out) last_seen_.erase(id);
+  for (const auto& est : archived)
+    if (!filter_->has_landmark(est.id)) archive(est);
   counters_.archived += removed;
 }
 
-void SlamPipeline::archive(const LandmarkEstimate& est, std::uint64_t seen) {
+void SlamPipeline::archive(const LandmarkEstimate& est) {
   if (opt_.merge_radius_m > 0 && est.kind == LandmarkKind::kPoint3 && est.mean.size() == 3) {
     const Eigen::Vector3d p = est.mean.head<3>();
     const Eigen::Matrix3d P = est.covariance.topLeftCorner<3, 3>();
@@ -751,15 +741,8 @@ void SlamPipeline::archive(const LandmarkEstimate& est, std::uint64_t seen) {
     }
     if (best != archive_.end()) {
       const LandmarkEstimate& a = best->second;
-      const bool newer = est.covariance.trace() < a.covariance.trace();
-      LandmarkEstimate fused = newer ? est : a;
+      LandmarkEstimate fused = est.covariance.trace() < a.covariance.trace() ? est : a;
       fused.id = std::min(est.id, a.id);
-      // The kept estimate's age: this one's when it wins, the archived one's otherwise.
-      const auto old_seen = last_seen_.find(a.id);
-      const bool has_age = newer || old_seen != last_seen_.end();
-      const std::uint64_t age = newer ? seen : (old_seen != last_seen_.end() ? old_seen->second : 0);
-      last_seen_.erase(a.id);
-      if (has_age) last_seen_[fused.id] = age;
       fused.observations = est.observations + a.observations;
       fused.active = false;
       const std::uint64_t gone = fused.id == est.id ? a.id : est.id;
@@ -785,7 +768,6 @@ void SlamPipeline::archive(const LandmarkEstimate& est, std::uint64_t seen) {
     return;
   }
   archive_[est.id] = est;
-  last_seen_[est.id] = seen;
 }
 
 void SlamPipeline::expire_aliases() {

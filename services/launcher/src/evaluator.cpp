@@ -30,9 +30,6 @@ const core::TimeNs* find_stamp(const StampPairs& sorted, core::TimeNs t) {
   return it != sorted.end() && it->first == t ? &it->second : nullptr;
 }
 
-/// χ²(3)'s two-sided 95 % interval: a consistent filter's pose NEES is inside it 95 % of the time.
-constexpr double kChi2Lo = 0.2158, kChi2Hi = 9.3484;
-
 PoseRecord record_of(const core::PoseWithCovarianceStamped& m, core::TimeNs rx_wall_ns) {
   const core::Pose2 p = m.pose2();
   const Eigen::Matrix3d P = m.covariance2();
@@ -125,6 +122,7 @@ EstimatorResult Evaluator::evaluate(const std::string& name, const PerFilter& f)
   r.filter = name;
   r.poses = f.poses.size();
   r.landmarks = f.map.size();
+  const eval::Interval in95 = eval::anees_interval(3, 1);  // χ²(3)'s two-sided 95 % interval
   double se_pos = 0, se_th = 0, nees_sum = 0;
   std::size_t nees_n = 0, nees_in = 0;
   std::map<core::TimeNs, const PoseRecord*> latest;  // last pose per stamp
@@ -142,7 +140,7 @@ EstimatorResult Evaluator::evaluate(const std::string& name, const PerFilter& f)
     if (std::isfinite(nees)) {
       nees_sum += nees;
       ++nees_n;
-      nees_in += nees >= kChi2Lo && nees <= kChi2Hi;
+      nees_in += nees >= in95.lo && nees <= in95.hi;
     }
   }
   const double nan = std::nan("");

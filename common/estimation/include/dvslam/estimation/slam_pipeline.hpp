@@ -137,20 +137,12 @@ struct SlamPipelineOptions {
   /// errors shared with the landmarks that came back in earlier frames (open: keep the archived
   /// landmarks' joint covariance, Schmidt "consider" states).
   bool reinsert_intersection{true};
-  /// A place match to a landmark last updated fewer than this many frames ago restarts it (as a
-  /// returning track does) instead of reinserting it: its archived marginal carries the pose's recent
-  /// information, which the filter still holds (a landmark that leaves the window and is matched
-  /// again seconds later; 2,892 reinsertions in the demo's two laps). 0 = every place match reinserts
-  /// (the default: measured with loop closures, 300 gave pose NEES 22.1 against 28.9 with the window of
-  /// 1 below, but with the 100-frame window 2.46 against 2.50 without it, and it stops a small loop
-  /// from closing: test_place_loop_closure's closes after 65 frames).
-  std::uint32_t reinsert_min_age_frames{0};
   /// reinsert_intersection counts the reinsertions of this many frames (this one included): a loop
   /// closure brings old landmarks back over many frames, and they share the errors of the old poses.
   /// Measured with loop closures (dvslam-place eval --laps 2, EKF, pose NEES / RMSE): window 1 28.9 /
-  /// 0.0205 m, 100 2.50 / 0.0214 m (the default; 99.9 % of the frames inside the 95 % interval; with
-  /// reinsert_min_age_frames 300: 22.1 / 0.0202 m and 2.46 / 0.0214 m); without loop closures 1.94 /
-  /// 0.047 m.
+  /// 0.0205 m, 100 2.50 / 0.0214 m (the default; 99.9 % of the frames inside the 95 % interval);
+  /// without loop closures 1.94 / 0.047 m. (Restarting instead a match to a landmark updated < 300
+  /// frames ago gave 22.1 with window 1 but nothing with 100, and kept small loops from closing: removed.)
   std::uint32_t reinsert_window_frames{100};
   /// An alias (a place match's track → old landmark) is forgotten once its track has not been seen for
   /// this many frames: the front-end does not resume a lost track, so the table stays at the size of
@@ -297,8 +289,7 @@ class SlamPipeline {
   /// Apply the active-window policy after an update.
   void manage_window(const UpdateReport& report);
   /// Archive `est` (it has left the filter), fused with an archived duplicate if there is one.
-  /// `seen`: the frame of its last update (kept in last_seen_ while archived: the estimate's age).
-  void archive(const LandmarkEstimate& est, std::uint64_t seen);
+  void archive(const LandmarkEstimate& est);
   /// Forget aliases whose track was not seen for alias_unseen_frames.
   void expire_aliases();
 
