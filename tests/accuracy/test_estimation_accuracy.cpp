@@ -78,24 +78,33 @@ TEST(EstimationAccuracy, MrclamDataset6EveryFilterBeatsDeadReckoning) {
   auto model = std::make_shared<estimation::RangeBearingModel>(1e-3, noise.max_init_range);
   estimation::FilterOptions common;
   common.gate_known_ids = true;
-  // Measured with the defaults (position RMSE vs Vicon, m): EKF 0.47 0.31 0.17 0.88 0.51.
+  // Measured with the defaults (position RMSE vs Vicon, m): EKF 0.30 0.37 0.21 0.45 0.44 (before
+  // first-estimate Jacobians and the odometry noise floors of issue 18: 0.47 0.31 0.17 0.88 0.51).
   const double ekf_max[] = {0.65, 0.45, 0.30, 1.15, 0.70};
   for (int robot = 1; robot <= 5; ++robot) {
     const auto rd = datasets::read_mrclam_robot(*ds, robot);
     ASSERT_TRUE(rd.ok());
     const auto seq = datasets::mrclam_sequence(*ds, *rd, noise);
     ASSERT_TRUE(seq.ok());
-    std::map<std::string, double> rmse;
+    std::map<std::string, double> rmse, anees;
     for (const auto& k : kFilters) {
       auto f = estimation::make_filter(k, model, common);
       estimation::RunOptions ro;
       ro.keep_diagnostics = false;
       ro.map_error_every = 0;
-      rmse[k] = eval::run_and_evaluate(*f, *seq, {}, ro).metrics.rmse_position;
-      std::printf("mrclam robot %d %-8s rmse_position %.3f\n", robot, k.c_str(), rmse[k]);
+      const auto fr = eval::run_and_evaluate(*f, *seq, {}, ro);
+      eval::MonteCarlo mc;
+      mc.add(fr.metrics, fr.errors);
+      rmse[k] = fr.metrics.rmse_position;
+      anees[k] = 3.0 * mc.summary("mrclam", k).anees;  // pose NEES, 3 dof
+      std::printf("mrclam robot %d %-8s rmse_position %.3f anees_pose %.2f\n", robot, k.c_str(), rmse[k], anees[k]);
     }
     for (const auto& k : {"ekf", "svsf", "asvsf"}) EXPECT_LT(rmse[k], 0.6 * rmse["odometry"]) << "robot " << robot << " " << k;
     EXPECT_LT(rmse["ekf"], ekf_max[robot - 1]) << "robot " << robot;
+    // Issue 18: the EKF's pose NEES within [0.5, 6] on every robot (measured 2.2 2.4 1.5 3.0 2.1; with
+    // the former odometry noise 4.6 5.0 2.9 8.9 4.6, and 7.7 6.0 3.0 38.4 12.7 without FEJ).
+    EXPECT_GE(anees["ekf"], 0.5) << "robot " << robot;
+    EXPECT_LE(anees["ekf"], 6.0) << "robot " << robot;
   }
 }
 

@@ -205,6 +205,25 @@ std::optional<Innovation> Eif::innovation(const Observation& obs, std::uint64_t 
   return innovation_at(obs, it->second, nullptr, nullptr, false);
 }
 
+bool Eif::add_landmark_noise(std::uint64_t id, const MatX6& Qin) {
+  const auto it = index_.find(id);
+  if (it == index_.end() || Qin.rows() != d_ || Qin.cols() != d_ || !Qin.allFinite()) return false;
+  const long o = offset(it->second);
+  const Eigen::MatrixXd Q = 0.5 * (Qin + Qin.transpose());
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(d_, d_);
+  const Eigen::MatrixXd G = (I + Q * Omega_.block(o, o, d_, d_)).partialPivLu().inverse();
+  if (!G.allFinite()) return false;
+  Eigen::MatrixXd F = G * Q;
+  F = (0.5 * (F + F.transpose())).eval();
+  const Eigen::MatrixXd C = Omega_.middleCols(o, d_);
+  const Eigen::VectorXd Fxi = F * xi_.segment(o, d_);
+  Omega_.noalias() -= C * F * C.transpose();
+  Omega_ = (0.5 * (Omega_ + Omega_.transpose())).eval();
+  xi_.noalias() -= C * Fxi;
+  changed();
+  return true;
+}
+
 bool Eif::update_landmark(const Observation& obs, std::size_t i, const MatX3& H_r, const MatX6& H_m, const VecX6& e) {
   MatX6 Rinv;
   if (!detail::invert_spd(obs.R, Rinv)) return false;

@@ -1,6 +1,7 @@
 #include "dvslam/estimation/seif.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
@@ -23,6 +24,8 @@ namespace dvslam::estimation {
 void SeifOptions::load(core::ConfigNode& n) {
   n.get("max_active", max_active, core::Range{1, 1e6});
   n.get("sparsify", sparsify);
+  n.get("sparsification", sparsification, {"pr", "eseif"});
+  n.get("relocation_landmarks", relocation_landmarks, core::Range{2, 1e6});
   n.get("mean_recovery", mean_recovery, {"amortized", "exact"});
   n.get("recovery_batch", recovery_batch, core::Range{0, 1e6});
   n.get("recovery_block", recovery_block, {"joint", "coordinate"});
@@ -39,11 +42,15 @@ void SeifOptions::load(core::ConfigNode& n) {
   n.get("association_cell", association_cell, core::Range{0.0, 1e6, false, true});
   n.get("association_radius", association_radius, core::Range{0.0, 1e6});
   n.get("archiving", archiving);
+  n.get("landmark_noise", landmark_noise);
 }
 
 void SeifOptions::validate() const {
   validate_filter_options(filter, "seif");
   core::config_check(max_active >= 1, "seif", "max_active", "must be >= 1");
+  core::config_check(sparsification == "pr" || sparsification == "eseif", "seif", "sparsification",
+                     "must be 'pr' or 'eseif'");
+  core::config_check(relocation_landmarks >= 2, "seif", "relocation_landmarks", "must be >= 2");
   core::config_check(mean_recovery == "amortized" || mean_recovery == "exact", "seif", "mean_recovery",
                      "must be 'amortized' or 'exact'");
   core::config_check(recovery_batch >= 0, "seif", "recovery_batch", "must be >= 0");
@@ -93,6 +100,7 @@ struct Seif::Impl {
   virtual void sparsify(const std::vector<std::uint64_t>& ids) = 0;
   virtual std::size_t remove_landmarks(const std::vector<std::uint64_t>& ids) = 0;
   virtual bool insert_landmark(const LandmarkEstimate& landmark) = 0;
+  virtual bool add_landmark_noise(std::uint64_t id, const MatX6& Q) = 0;
   virtual std::vector<std::uint64_t> active_ids() const = 0;
   virtual Eigen::SparseMatrix<double> information_matrix() const = 0;
   virtual Eigen::VectorXd information_vector() const = 0;
@@ -116,6 +124,12 @@ class SeifCore final : public Seif::Impl {
   using Mat3D = Eigen::Matrix<double, 3, D>;
   using VecD = Eigen::Matrix<double, D, 1>;
 
+  /// The association decided for one observation of a frame.
+  struct Assigned {
+    std::uint32_t index{kNone};  // the landmark (kNone: a new landmark / unknown id)
+    double mahalanobis2{std::numeric_limits<double>::quiet_NaN()};
+  };
+
   SeifCore(const SeifOptions& opt, const MeasurementModel& model)
       : opt_(opt),
         model_(model),
@@ -123,6 +137,7 @@ class SeifCore final : public Seif::Impl {
         gate_(chi2_quantile(opt.filter.association_gate_probability, model.z_dim())),
         exact_(opt.mean_recovery == "exact"),
         joint_(opt.recovery_block == "joint"),
+        eseif_(opt.sparsification == "eseif"),
         refine_(opt.refine == "joint"        ? Refine::kJoint
                 : opt.refine == "coordinate" ? Refine::kCoordinate
                                              : Refine::kNone) {
@@ -213,37 +228,167 @@ class SeifCore final : public Seif::Impl {
     // Id-less observations are associated against the map before this frame's updates (like the
     // covariance filters), then everything is processed sequentially.
     const std::vector<Assigned> assigned = associate_frame(observations);
+    // ESEIF: the observations held out of this step's updates to relocalize the pose (none: no
+    // sparsification this step).
+    const std::vector<std::size_t> held =
+        opt_.sparsify && eseif_ ? relocation_candidates(observations, assigned) : std::vector<std::size_t>{};
     for (std::size_t k = 0; k < observations.size(); ++k)
-      rep.associated_ids[k] = observe_impl(observations[k], assigned[k], &rep);
-    if (opt_.sparsify && info_.num_pose_links() > static_cast<std::size_t>(opt_.max_active)) {
-      // Which active landmarks to deactivate: by default the least recently observed, and among those
-      // last observed in the same step (e.g. more landmarks in view than A) the most weakly linked to
-      // the pose: the normalized link ‖L_r⁻¹ Ω_ri L_i⁻ᵀ‖_F² (Ω_rr = L_r L_rᵀ, Ω_ii = L_i L_iᵀ; the squared
-      // partial correlation of pose and landmark), whose removal discards the least information.
-      const std::size_t na = info_.num_pose_links();
-      const Eigen::LLT<Eigen::Matrix3d> Lr(info_.pose());
-      strength_.resize(na);
-      for (std::size_t t = 0; t < na; ++t) {
-        const Eigen::LLT<MatD> Li(info_.diag(info_.pose_link_landmark(t)));
-        const Mat3D C = Lr.matrixL().solve(info_.pose_link(t));
-        strength_[t] = Eigen::Matrix<double, D, 3>(Li.matrixL().solve(C.transpose())).squaredNorm();
-      }
-      order_.resize(na);
-      std::iota(order_.begin(), order_.end(), 0u);
-      const bool weakest_only = opt_.deactivation == "weakest";
-      std::stable_sort(order_.begin(), order_.end(), [&](std::uint32_t a, std::uint32_t b) {
-        const auto la = meta_[info_.pose_link_landmark(a)].last_seen, lb = meta_[info_.pose_link_landmark(b)].last_seen;
-        if (weakest_only || la == lb) return strength_[a] < strength_[b];
-        return la < lb;
-      });
-      std::vector<std::uint32_t> m0;
-      m0.reserve(na - static_cast<std::size_t>(opt_.max_active));
-      for (std::size_t k = 0; k < na - static_cast<std::size_t>(opt_.max_active); ++k)
-        m0.push_back(info_.pose_link_landmark(order_[k]));
-      sparsify_indices(m0);
+      if (std::find(held.begin(), held.end(), k) == held.end())
+        rep.associated_ids[k] = observe_impl(observations[k], assigned[k], &rep);
+    if (!held.empty()) {
+      relocate(observations, assigned, held, &rep);
+    } else if (opt_.sparsify && !eseif_ && info_.num_pose_links() > static_cast<std::size_t>(opt_.max_active)) {
+      sparsify_pr();
     }
     touch();
     return rep;
+  }
+
+  /// PR table 12.4 on the landmarks beyond max_active.
+  void sparsify_pr() {
+    // Which active landmarks to deactivate: by default the least recently observed, and among those
+    // last observed in the same step (e.g. more landmarks in view than A) the most weakly linked to
+    // the pose: the normalized link ‖L_r⁻¹ Ω_ri L_i⁻ᵀ‖_F² (Ω_rr = L_r L_rᵀ, Ω_ii = L_i L_iᵀ; the squared
+    // partial correlation of pose and landmark), whose removal discards the least information.
+    const std::size_t na = info_.num_pose_links();
+    const Eigen::LLT<Eigen::Matrix3d> Lr(info_.pose());
+    strength_.resize(na);
+    for (std::size_t t = 0; t < na; ++t) {
+      const Eigen::LLT<MatD> Li(info_.diag(info_.pose_link_landmark(t)));
+      const Mat3D C = Lr.matrixL().solve(info_.pose_link(t));
+      strength_[t] = Eigen::Matrix<double, D, 3>(Li.matrixL().solve(C.transpose())).squaredNorm();
+    }
+    order_.resize(na);
+    std::iota(order_.begin(), order_.end(), 0u);
+    const bool weakest_only = opt_.deactivation == "weakest";
+    std::stable_sort(order_.begin(), order_.end(), [&](std::uint32_t a, std::uint32_t b) {
+      const auto la = meta_[info_.pose_link_landmark(a)].last_seen, lb = meta_[info_.pose_link_landmark(b)].last_seen;
+      if (weakest_only || la == lb) return strength_[a] < strength_[b];
+      return la < lb;
+    });
+    std::vector<std::uint32_t> m0;
+    m0.reserve(na - static_cast<std::size_t>(opt_.max_active));
+    for (std::size_t k = 0; k < na - static_cast<std::size_t>(opt_.max_active); ++k)
+      m0.push_back(info_.pose_link_landmark(order_[k]));
+    sparsify_indices(m0);
+  }
+
+  // ---- ESEIF sparsification (Walter, Eustice, Leonard 2007) ----
+  /// The observations to hold out for a relocalization when this step would leave more than max_active
+  /// landmarks active: up to relocation_landmarks observations of distinct landmarks already in the
+  /// map, the most often observed first. Empty (no sparsification) below the bound or with fewer than 2.
+  std::vector<std::size_t> relocation_candidates(const std::vector<Observation>& observations,
+                                                 const std::vector<Assigned>& assigned) const {
+    std::size_t active = info_.num_pose_links();
+    std::vector<std::uint32_t> seen;
+    std::vector<std::pair<std::size_t, std::size_t>> cand;  // (−observations, k) of distinct known landmarks
+    for (std::size_t k = 0; k < observations.size(); ++k) {
+      if (!detail::observation_ok(observations[k], model_.z_dim())) continue;
+      const std::uint32_t i = assigned[k].index;
+      if (i == kNone) {
+        ++active;  // a new landmark starts active
+        continue;
+      }
+      if (std::find(seen.begin(), seen.end(), i) != seen.end()) continue;
+      seen.push_back(i);
+      if (!info_.linked_to_pose(i)) ++active;
+      cand.emplace_back(std::numeric_limits<std::size_t>::max() - meta_[i].observations, k);
+    }
+    if (active <= static_cast<std::size_t>(opt_.max_active) || cand.size() < 2) return {};
+    std::sort(cand.begin(), cand.end());
+    std::vector<std::size_t> held;
+    const auto cap = static_cast<std::size_t>(std::min(opt_.relocation_landmarks, opt_.max_active));
+    for (std::size_t c = 0; c < cand.size() && held.size() < cap; ++c)
+      held.push_back(cand[c].second);
+    return held;
+  }
+
+  /// The held-out observations: gated (as observe_impl), then — if together they determine the pose —
+  /// the pose is marginalized out and put back from them alone; otherwise they update the filter as usual.
+  void relocate(const std::vector<Observation>& observations, const std::vector<Assigned>& assigned,
+                const std::vector<std::size_t>& held, UpdateReport* rep) {
+    struct Use {
+      std::size_t k;
+      std::uint32_t i;
+      double d2;
+      MatX3 H_r;
+      MatX6 H_m;
+      VecX6 e;
+    };
+    std::vector<Use> use;
+    Eigen::Matrix3d Jr = Eigen::Matrix3d::Zero();  // Σ H_rᵀ R⁻¹ H_r: the relocalized pose's information
+    for (std::size_t k : held) {
+      const Observation& obs = observations[k];
+      Use u{k, assigned[k].index, assigned[k].mahalanobis2, {}, {}, {}};
+      if (!info_.linked_to_pose(u.i) && !exact_) cd_landmark(u.i);
+      MatX6 Rinv;
+      if (!linearize(obs, u.i, &u.H_r, &u.H_m, &u.e) || !detail::invert_spd(obs.R, Rinv)) {
+        ++rep->rejected;
+        continue;
+      }
+      if (obs.landmark_id != 0 && (opt_.nis || opt_.filter.gate_known_ids)) {
+        const auto inn = innovation_from(obs, u.i, u.H_r, u.H_m, u.e);
+        if (!inn || (opt_.filter.gate_known_ids && inn->mahalanobis2 >= gate_)) {
+          ++rep->rejected;
+          continue;
+        }
+        u.d2 = inn->mahalanobis2;
+      }
+      Jr += u.H_r.transpose() * Rinv * u.H_r;
+      use.push_back(std::move(u));
+    }
+    // Does the relocalization determine the pose? (relative to the information it replaces)
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(0.5 * (Jr + Jr.transpose()), Eigen::EigenvaluesOnly);
+    const bool determined = use.size() >= 2 && es.eigenvalues()(0) > 1e-9 * std::max(1.0, es.eigenvalues()(2));
+    if (!determined || !marginalize_pose()) {
+      for (const Use& u : use) rep->associated_ids[u.k] = observe_impl(observations[u.k], assigned[u.k], rep);
+      return;
+    }
+    for (const Use& u : use) {
+      information_update(observations[u.k], u.i, u.H_r, u.H_m, u.e);
+      ++meta_[u.i].observations;
+      meta_[u.i].last_seen = step_;
+      ++rep->updates;
+      if (std::isfinite(u.d2)) rep->nis_sum += u.d2;
+      rep->associated_ids[u.k] = meta_[u.i].id;
+    }
+    ++relocations_;
+    if (exact_) {
+      recover_mean_exact();
+    } else {
+      solve_active_joint();
+    }
+  }
+
+  /// Marginalizes the pose out of (Ω, ξ) exactly: Ω_aa' −= Ω_ar Ω_rr⁻¹ Ω_ra', ξ_a −= Ω_ar Ω_rr⁻¹ ξ_r over
+  /// the active landmarks a, a' (the Schur complement; they become linked to each other), then the pose
+  /// has no information and no links (its mean μ_r stays the linearization point). False when Ω_rr is
+  /// not PD (nothing changed).
+  bool marginalize_pose() {
+    const Eigen::LLT<Eigen::Matrix3d> llt(info_.pose());
+    if (llt.info() != Eigen::Success) return false;
+    const Eigen::Matrix3d Rinv = llt.solve(Eigen::Matrix3d::Identity());
+    const Eigen::Vector3d g = Rinv * xi_r_;
+    const std::size_t na = info_.num_pose_links();
+    jset_.resize(na);
+    phi_.resize(na);
+    for (std::size_t s = 0; s < na; ++s) {
+      jset_[s] = info_.pose_link_landmark(s);
+      phi_[s] = info_.pose_link(s);
+    }
+    for (std::size_t s = 0; s < na; ++s) {
+      const std::uint32_t i = jset_[s];
+      const Eigen::Matrix<double, D, 3> T = phi_[s].transpose() * Rinv;
+      const MatD Dii = T * phi_[s];
+      info_.diag(i) -= 0.5 * (Dii + Dii.transpose());
+      xi_[i].noalias() -= phi_[s].transpose() * g;
+      for (std::size_t t = s + 1; t < na; ++t) info_.add_link(i, jset_[t], -(T * phi_[t]));
+    }
+    for (std::uint32_t i : jset_) info_.unlink_pose(i);
+    info_.pose().setZero();
+    xi_r_.setZero();
+    sparsifications_ += na;
+    return true;
   }
 
   std::uint64_t observe(const Observation& obs) override {
@@ -395,6 +540,48 @@ class SeifCore final : public Seif::Impl {
     index_[est.id] = i;
     scratch_pos_.push_back(kNone);
     regrid(i);
+    touch();
+    return true;
+  }
+
+  bool add_landmark_noise(std::uint64_t id, const MatX6& Qin) override {
+    const auto it = index_.find(id);
+    if (it == index_.end() || Qin.rows() != D || Qin.cols() != D || !Qin.allFinite()) return false;
+    const std::uint32_t b = it->second;
+    const MatD Q = 0.5 * (MatD(Qin) + MatD(Qin).transpose());
+    const Eigen::PartialPivLU<MatD> lu(MatD::Identity() + Q * info_.diag(b));
+    const MatD G = lu.inverse();
+    if (!G.allFinite()) return false;
+    const MatD F = 0.5 * (G * Q + (G * Q).transpose());  // G Q = (Ω_bb + Q⁻¹)⁻¹, symmetric
+    const VecD Fxi = F * xi_[b];
+    // b's landmark neighbours and Ω_{j,b} (copied: add_link below grows rows).
+    nbr_.clear();
+    nbr_blocks_.clear();
+    for (std::size_t k = 0; k < info_.degree(b); ++k) {
+      nbr_.push_back(info_.neighbor(b, k));
+      nbr_blocks_.push_back(info_.link(b, k).transpose());
+    }
+    for (std::size_t a = 0; a < nbr_.size(); ++a) {
+      const MatD T = nbr_blocks_[a] * F;  // Ω_ab F
+      const MatD Daa = T * nbr_blocks_[a].transpose();
+      info_.diag(nbr_[a]) -= 0.5 * (Daa + Daa.transpose());
+      xi_[nbr_[a]].noalias() -= nbr_blocks_[a] * Fxi;
+      for (std::size_t c = a + 1; c < nbr_.size(); ++c) info_.add_link(nbr_[a], nbr_[c], -(T * nbr_blocks_[c].transpose()));
+      // Ω_ab' = Ω_ab G: the (b, a) block becomes Gᵀ Ω_ba.
+      info_.add_link(b, nbr_[a], (G.transpose() - MatD::Identity()) * nbr_blocks_[a].transpose());
+    }
+    if (info_.linked_to_pose(b)) {
+      const Mat3D Orb = info_.pose_link(info_.pose_slot(b));
+      const Mat3D T = Orb * F;
+      const Eigen::Matrix3d Drr = T * Orb.transpose();
+      info_.pose() -= 0.5 * (Drr + Drr.transpose());
+      xi_r_.noalias() -= Orb * Fxi;
+      for (std::size_t a = 0; a < nbr_.size(); ++a) info_.pose_link(info_.link_pose(nbr_[a])) -= T * nbr_blocks_[a].transpose();
+      info_.pose_link(info_.pose_slot(b)) = Orb * G;
+    }
+    const MatD Dbb = info_.diag(b) * G;
+    info_.diag(b) = 0.5 * (Dbb + Dbb.transpose());
+    xi_[b] = G.transpose() * xi_[b];
     touch();
     return true;
   }
@@ -591,6 +778,7 @@ class SeifCore final : public Seif::Impl {
     for (std::uint32_t i = 0; i < mu_.size(); ++i) st.max_degree = std::max(st.max_degree, info_.degree(i));
     st.memory_bytes = info_.memory_bytes();
     st.sparsifications = sparsifications_;
+    st.relocations = relocations_;
     st.exact_cg = exact_cg_;
     st.exact_cg_failed = exact_cg_failed_;
     st.exact_cholesky = exact_cholesky_;
@@ -1028,12 +1216,6 @@ class SeifCore final : public Seif::Impl {
     return true;
   }
 
-  /// The association decided for one observation of a frame.
-  struct Assigned {
-    std::uint32_t index{kNone};  // the landmark (kNone: a new landmark / unknown id)
-    double mahalanobis2{std::numeric_limits<double>::quiet_NaN()};
-  };
-
   /// Id-less observations: Mahalanobis nearest neighbour with a χ² gate (§5.1), one-to-one within the
   /// frame (greedy in increasing distance, as associate_nearest_neighbour does), among the landmarks
   /// whose means lie within association_radius of the back-projected observation (spatial grid: O(the
@@ -1150,6 +1332,7 @@ class SeifCore final : public Seif::Impl {
   double gate_;
   bool exact_;
   bool joint_;
+  bool eseif_;
   enum class Refine { kNone, kCoordinate, kJoint } refine_;
 
   Info info_;
@@ -1164,6 +1347,7 @@ class SeifCore final : public Seif::Impl {
   std::int64_t step_{0};
   std::size_t cursor_{0};
   std::uint64_t sparsifications_{0};
+  std::uint64_t relocations_{0};
 
   // Scratch buffers reused across steps (no per-step allocation proportional to N).
   std::vector<Mat3D> phi_, wphi_;
@@ -1233,6 +1417,9 @@ std::uint64_t Seif::observe(const Observation& obs) { return impl_->observe(obs)
 void Seif::sparsify(const std::vector<std::uint64_t>& deactivate) { impl_->sparsify(deactivate); }
 std::size_t Seif::remove_landmarks(const std::vector<std::uint64_t>& ids) {
   return opt_.archiving ? impl_->remove_landmarks(ids) : 0;
+}
+bool Seif::add_landmark_noise(std::uint64_t id, const MatX6& Q) {
+  return opt_.landmark_noise && impl_->add_landmark_noise(id, Q);
 }
 bool Seif::insert_landmark(const LandmarkEstimate& landmark) {
   return opt_.archiving && impl_->insert_landmark(landmark);

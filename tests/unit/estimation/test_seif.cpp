@@ -394,6 +394,7 @@ TEST(Seif, SparsificationNeverMakesOmegaIndefinite) {
   for (auto model : {stereo(), range_bearing()}) {
     for (int A : {1, 2, 4}) {
       SeifOptions opt;
+      opt.sparsification = "pr";  // a hard bound on the active set (ESEIF: the test below)
       opt.max_active = A;
       const SimProblem p = make_problem(*model, 12, 150, 20 + A);
       Seif seif(opt, model);
@@ -411,17 +412,20 @@ TEST(Seif, SparsificationNeverMakesOmegaIndefinite) {
   }
 }
 
-TEST(Seif, SparsifiedEstimateStaysCloseToEifAndConsistent) {
+struct SparsifiedRun {
+  double rmse_seif{0}, rmse_eif{0}, anees{0};
+};
+
+// Ten small stereo worlds with A = 6, below the ~8 landmarks in view: sparsification at work every step.
+SparsifiedRun run_sparsified(const std::string& sparsification) {
   auto model = stereo();
   double se_seif = 0, se_eif = 0, nees = 0;
   int count = 0;
   for (unsigned seed = 0; seed < 10; ++seed) {
     const SimProblem p = make_problem(*model, 14, 120, 100 + seed);
-    // A below the ~8 landmarks in view: sparsification is at work every step. (SEIF sparsification is
-    // known to make the estimate overconfident, more so the smaller A is relative to what is in view:
-    // ANEES ≈ 3.8 / 5.7 / 8.6 / 21 for A = 8 / 6 / 5 / 3 here, against 3.1 for the EIF.)
     SeifOptions opt;
     opt.max_active = 6;
+    opt.sparsification = sparsification;
     Seif seif(opt, model);
     Eif eif(EifOptions{}, model);
     seif.initialize(p.r0, p.P0);
@@ -440,15 +444,83 @@ TEST(Seif, SparsifiedEstimateStaysCloseToEifAndConsistent) {
       ++count;
     }
   }
-  const double rmse_seif = std::sqrt(se_seif / count), rmse_eif = std::sqrt(se_eif / count);
-  const double anees = nees / count;
-  RecordProperty("rmse_seif", std::to_string(rmse_seif));
-  RecordProperty("rmse_eif", std::to_string(rmse_eif));
-  RecordProperty("anees_seif", std::to_string(anees));
-  std::printf("small world: position RMSE SEIF %.4f m, EIF %.4f m; SEIF pose ANEES %.2f (dof 3)\n", rmse_seif, rmse_eif,
-              anees);
-  EXPECT_LT(rmse_seif, 1.2 * rmse_eif);
-  EXPECT_LT(anees, 3.0 * 3.0);  // not grossly overconfident (consistent: ≈ 3)
+  SparsifiedRun r;
+  r.rmse_seif = std::sqrt(se_seif / count);
+  r.rmse_eif = std::sqrt(se_eif / count);
+  r.anees = nees / count;
+  std::printf("small world, %s: position RMSE SEIF %.4f m, EIF %.4f m; SEIF pose ANEES %.2f (dof 3)\n",
+              sparsification.c_str(), r.rmse_seif, r.rmse_eif, r.anees);
+  return r;
+}
+
+TEST(Seif, SparsifiedEstimateStaysCloseToEifAndConsistent) {
+  // PR's sparsification is known to make the estimate overconfident, more so the smaller A is relative
+  // to what is in view (ANEES 5.7 at A = 6 when a step was linearized at one mean, 3.9 with the
+  // per-observation refinement, against 3.1 for the EIF); the ESEIF discards information instead
+  // (2.95 at A = 6, RMSE 1.33 × the EIF's).
+  const SparsifiedRun pr = run_sparsified("pr");
+  const SparsifiedRun es = run_sparsified("eseif");
+  RecordProperty("anees_pr", std::to_string(pr.anees));
+  RecordProperty("anees_eseif", std::to_string(es.anees));
+  EXPECT_LT(pr.rmse_seif, 1.2 * pr.rmse_eif);
+  EXPECT_LT(pr.anees, 3.0 * 3.0);  // not grossly overconfident
+  EXPECT_LT(es.rmse_seif, 1.5 * es.rmse_eif);
+  EXPECT_LT(es.anees, 4.0);            // consistent (3 expected)
+  EXPECT_LT(es.anees, pr.anees - 0.5);  // and clearly less overconfident than PR's
+}
+
+// ESEIF: every relocalization leaves at most max_active landmarks active, Ω stays positive definite,
+// and — because it only marginalizes and discards — its pose covariance is never below the EIF's
+// (PR's sparsification, which invents independence, goes below it).
+TEST(Seif, EseifIsConservativeAgainstTheEif) {
+  for (auto model : {stereo(), range_bearing()}) {
+    SCOPED_TRACE(model->name());
+    double worst_eseif = 0, worst_pr = 0;  // most negative eigenvalue of P_seif − P_eif relative to P_eif
+    std::uint64_t relocations = 0;
+    for (const std::string kind : {"eseif", "pr"}) {
+      SeifOptions opt = reference_options();
+      opt.sparsify = true;
+      opt.max_active = 4;
+      opt.relocation_landmarks = 3;
+      opt.sparsification = kind;
+      const SimProblem p = make_problem(*model, 12, 150, 77);
+      Seif seif(opt, model);
+      Eif eif(EifOptions{}, model);
+      seif.initialize(p.r0, p.P0);
+      eif.initialize(p.r0, p.P0);
+      double worst = 0;
+      for (const auto& st : p.steps) {
+        seif.predict(st.u);
+        eif.predict(st.u);
+        const std::uint64_t before = seif.stats().relocations;
+        seif.update(st.obs);
+        eif.update(st.obs);
+        if (kind == "eseif" && seif.stats().relocations > before) {
+          ASSERT_LE(seif.active_ids().size(), 3u);
+        }
+        const Eigen::MatrixXd Om = dense(seif);
+        ASSERT_GT(min_eigenvalue(Om) / Om.diagonal().maxCoeff(), 1e-14) << kind;
+        const Eigen::Matrix3d Pe = eif.pose_covariance();
+        const Eigen::LLT<Eigen::Matrix3d> L(Pe);
+        const Eigen::Matrix3d Li = L.matrixL().solve(Eigen::Matrix3d::Identity());
+        // Whitened by the EIF's covariance: eigenvalues of Lᵢ (P_seif − P_eif) Lᵢᵀ ≥ −tol.
+        const Eigen::Matrix3d W = Li * (seif.pose_covariance() - Pe) * Li.transpose();
+        worst = std::min(worst, min_eigenvalue(0.5 * (W + W.transpose())));
+      }
+      if (kind == "eseif") {
+        worst_eseif = worst;
+        relocations = seif.stats().relocations;
+      } else {
+        worst_pr = worst;
+      }
+    }
+    EXPECT_GT(relocations, 10u);
+    // Linearization points differ slightly between the two filters: a small tolerance, far from PR's.
+    EXPECT_GT(worst_eseif, -0.05);
+    EXPECT_LT(worst_pr, -0.2);
+    std::printf("%s: min eig of whitened P_seif - P_eif: eseif %.3f, pr %.3f (%llu relocations)\n",
+                model->name().c_str(), worst_eseif, worst_pr, static_cast<unsigned long long>(relocations));
+  }
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -944,4 +1016,49 @@ TEST(SeifOptions, LoadsAndValidates) {
   EXPECT_THROW(invalid.validate(), core::ConfigError);
   EXPECT_THROW(Seif(invalid, stereo()), core::ConfigError);
   EXPECT_THROW(Seif(SeifOptions{}, nullptr), std::invalid_argument);
+}
+
+// The landmark random walk (the pipeline's landmark_drift) in information form equals Σ_bb += Q on the
+// covariance, with the means unchanged: for an active and a passive landmark.
+TEST(Seif, LandmarkNoiseAddsQToTheCovarianceAndKeepsTheMeans) {
+  auto model = stereo();
+  SeifOptions opt = reference_options();
+  opt.sparsify = true;
+  opt.sparsification = "pr";  // leaves passive landmarks with landmark–landmark links
+  opt.max_active = 3;
+  opt.landmark_noise = true;
+  const SimProblem p = make_problem(*model, 10, 60, 5);
+  Seif seif(opt, model);
+  seif.initialize(p.r0, p.P0);
+  run(seif, p, 0, 60);
+  const auto active = seif.active_ids();
+  std::uint64_t passive = 0;
+  for (std::uint64_t id : seif.landmark_ids())
+    if (std::find(active.begin(), active.end(), id) == active.end()) passive = id;
+  ASSERT_FALSE(active.empty());
+  ASSERT_NE(passive, 0u);
+  Eigen::Matrix3d Q;
+  Q << 0.02, 0.005, 0, 0.005, 0.03, 0.001, 0, 0.001, 0.01;
+  for (std::uint64_t id : {active.front(), passive}) {
+    const Eigen::MatrixXd Om0 = dense(seif);
+    const Eigen::VectorXd xi0 = seif.information_vector();
+    const Eigen::MatrixXd S0 = Om0.inverse();
+    ASSERT_TRUE(seif.add_landmark_noise(id, Q));
+    const Eigen::MatrixXd Om1 = dense(seif);
+    const Eigen::MatrixXd S1 = Om1.inverse();
+    const long b = 3 + 3 * index_of(seif, id);
+    Eigen::MatrixXd expected = S0;
+    expected.block(b, b, 3, 3) += Q;
+    EXPECT_LT((S1 - expected).cwiseAbs().maxCoeff(), 1e-8 * std::max(1.0, S0.cwiseAbs().maxCoeff())) << id;
+    EXPECT_LT((Om1.ldlt().solve(seif.information_vector()) - Om0.ldlt().solve(xi0)).cwiseAbs().maxCoeff(), 1e-8) << id;
+    EXPECT_LT((Om1 - Om1.transpose()).cwiseAbs().maxCoeff(), 1e-9);
+  }
+  EXPECT_FALSE(seif.add_landmark_noise(987654321u, Q));
+  opt.landmark_noise = false;  // the default: refused, nothing changed
+  Seif off(opt, model);
+  off.initialize(p.r0, p.P0);
+  run(off, p, 0, 60);
+  const Eigen::MatrixXd before = dense(off);
+  EXPECT_FALSE(off.add_landmark_noise(active.front(), Q));
+  EXPECT_EQ((dense(off) - before).cwiseAbs().maxCoeff(), 0.0);
 }

@@ -43,16 +43,15 @@ TEST(SeifAccuracy, PaperScenarioSeifWithinBoundOfEkfAndEifEqualsEkf) {
   }
   EXPECT_NEAR(r["eif"].rmse_position, r["ekf"].rmse_position, 1e-9);
   EXPECT_NEAR(r["eif"].rmse_map, r["ekf"].rmse_map, 1e-9);
-  // Measured (seeds 1-4): EKF 0.057 m, SEIF 0.067 m (1.18 ×); over the 50 runs of
-  // `dvslam-sim --scenario paper --filter all --runs 50`: EKF 0.070 m, SEIF 0.072 m (1.03 ×).
+  // Over the 50 runs of `dvslam-sim --scenario paper --filter all --runs 50`: EKF 0.069 m, SEIF
+  // (ESEIF sparsification, max_active 20) 0.076 m (1.11 ×); PR's sparsification: 0.072 m.
   EXPECT_LT(r["seif"].rmse_position, 1.3 * r["ekf"].rmse_position);
   EXPECT_LT(r["seif"].rmse_map, 1.5 * r["ekf"].rmse_map);
-  // Sparsification (PR table 12.4) makes the SEIF overconfident — a known property of the SEIF, not of
-  // the amortized recovery (exact recovery gives the same ANEES): measured ANEES per dof 3.4 on seeds
-  // 1-4 and 4.2 over 50 runs, against 0.7 / 0.9 for the EKF (with max_active 30: 1.3 on seeds 1-4).
-  // The bound catches a gross loss of consistency (a broken update or sparsification: ≫ 10).
+  // PR's sparsification (table 12.4) made the SEIF overconfident: ANEES per dof 4.2 over 50 runs
+  // (3.4 on seeds 1-4), against 0.9 for the EKF. The ESEIF marginalizes the pose and relocalizes it
+  // instead, discarding information rather than inventing it: 1.01 over 50 runs (issue 18: ≤ 2).
   EXPECT_GT(r["seif"].anees, 0.3);
-  EXPECT_LT(r["seif"].anees, 6.0);
+  EXPECT_LT(r["seif"].anees, 2.0);
 }
 
 TEST(SeifAccuracy, MrclamDataset6SeifBeatsDeadReckoningOnEveryRobot) {
@@ -68,9 +67,11 @@ TEST(SeifAccuracy, MrclamDataset6SeifBeatsDeadReckoningOnEveryRobot) {
     const auto seq = datasets::mrclam_sequence(*ds, *rd, noise);
     ASSERT_TRUE(seq.ok());
     std::map<std::string, double> rmse;
-    // "seif" (A = 15 ≥ the 15 landmarks: no sparsification) and A = 5 (sparsification every step).
+    // "seif" (A = 20 ≥ the 15 landmarks: no sparsification) and A = 5 with PR's sparsification (at
+    // work every step; the ESEIF relocalizes every step there and is worse than dead reckoning on
+    // robot 4: see SeifOptions::relocation_landmarks).
     for (const std::string k : {"odometry", "seif", "seif-a5"}) {
-      auto node = core::ConfigNode::from_string(k == "seif-a5" ? "max_active: 5\n" : "{}");
+      auto node = core::ConfigNode::from_string(k == "seif-a5" ? "{max_active: 5, sparsification: pr}\n" : "{}");
       auto f = estimation::make_filter(k == "seif-a5" ? "seif" : k, model, common, &node);
       estimation::RunOptions ro;
       ro.keep_diagnostics = false;

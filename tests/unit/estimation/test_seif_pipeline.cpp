@@ -83,6 +83,7 @@ TEST(SeifPipeline, InformationFiltersKeepEveryLandmarkAndSeifEqualsEifThroughThe
   so.max_active = 1000;
   so.sparsify = false;
   so.refine = "joint";  // re-linearize after each observation, like the EIF's sequential updates
+  so.landmark_noise = true;  // the pipeline's landmark drift, as the EIF applies it
   SlamPipeline seif = make_pipeline(std::make_unique<Seif>(so, model));
   SlamPipeline eif = make_pipeline(std::make_unique<Eif>(EifOptions{}, model));
   SlamPipeline seif_default = make_pipeline(make_filter("seif", model));
@@ -102,8 +103,8 @@ TEST(SeifPipeline, InformationFiltersKeepEveryLandmarkAndSeifEqualsEifThroughThe
         << p->filter().kind();
   }
   EXPECT_GE(seif.filter().num_landmarks(), 20u);
-  // The default SEIF sparsifies here (A = 15 < the map) and stays bounded.
-  EXPECT_LE(dynamic_cast<const Seif&>(seif_default.filter()).active_ids().size(), 15u);
+  // The default SEIF sparsifies here (A = 20 < the map) and stays bounded.
+  EXPECT_LE(dynamic_cast<const Seif&>(seif_default.filter()).active_ids().size(), 20u);
 
   // SEIF (A ≥ N, no sparsification: its joint pose + active recovery is then exact, and with
   // refine: joint it runs after every observation) == EIF, amortized μ and exact map alike.
@@ -130,7 +131,7 @@ TEST(SeifPipeline, ArchivingSeifBoundsItsMapAndMarginalizesExactly) {
   sa.archiving = true;
   SlamPipeline keep = make_pipeline(std::make_unique<Seif>(so, model));
   SlamPipeline arch = make_pipeline(std::make_unique<Seif>(sa, model));
-  SeifOptions sd;  // the defaults (sparsified, A = 15) with archiving, as deploy/config/estimator_seif.yaml
+  SeifOptions sd;  // the defaults (sparsified, A = 20) with archiving, as deploy/config/estimator_seif.yaml
   sd.archiving = true;
   SlamPipeline arch_default = make_pipeline(std::make_unique<Seif>(sd, model));
   SlamPipeline ekf = make_pipeline(make_filter("ekf", model));

@@ -16,11 +16,16 @@ struct MrclamSequenceOptions {
   /// Velocity noise as the std of the velocity error averaged over one second (m/s, rad/s), i.e. the
   /// spectral density M_density = diag(σ_v², σ_ω²)·1 s, plus terms proportional to the speeds:
   /// σ_v² = sigma_v² + (sigma_v_per_v·v)², σ_ω² = sigma_w² + (sigma_w_per_w·ω)² + (sigma_w_per_v·v)².
-  /// Defaults from the odometry-vs-Vicon statistics of dataset 6 over 1 s windows (all robots pooled,
-  /// not fitted per robot): heading error ≈ 0.035 rad per second while moving at ≈ 0.07 m/s, distance
-  /// error ≈ 0.011 m per second.
-  double sigma_v{0.02};
-  double sigma_w{0.02};
+  /// The proportional terms come from the odometry-vs-Vicon statistics of dataset 6 over 1 s windows
+  /// (all robots pooled, not fitted per robot): heading error ≈ 0.035 rad per second while moving at
+  /// ≈ 0.07 m/s, distance error ≈ 0.011 m per second. Those windows miss the slowly varying part of
+  /// the odometry error (wheel-diameter and heading biases), so with sigma_v = sigma_w = 0.02 dead
+  /// reckoning over a whole run was overconfident (pose ANEES against Vicon 10.1 / 12.7 / 31.5 / 5.1 /
+  /// 4.3 on robots 1-5, 3 expected) and so was the EKF (robot 4: 8.9). The floors below (0.04 m/s,
+  /// 0.05 rad/s; one pair for all robots) bring dead reckoning to 3.2 / 4.3 / 10.3 / 1.5 / 1.3 and the
+  /// EKF to 2.2 / 2.4 / 1.5 / 3.0 / 2.1 (issue 18; position RMSE 0.30 / 0.37 / 0.21 / 0.45 / 0.44 m).
+  double sigma_v{0.04};
+  double sigma_w{0.05};
   double sigma_v_per_v{0.1};
   double sigma_w_per_w{0.1};
   double sigma_w_per_v{0.3};  ///< rad/m: heading noise while driving

@@ -54,6 +54,9 @@ class Eif final : public SlamFilter {
   /// Throws std::invalid_argument when the snapshot is not an EIF snapshot of this model's dimensions.
   void restore(const FilterSnapshot& snapshot) override;
   const MeasurementModel& model() const override { return *model_; }
+  /// The landmark random walk Σ_bb += Q in information form: Ω' = Ω − C F Cᵀ, ξ' = ξ − C F ξ_b with
+  /// C = Ω_{:,b}, F = (I + Q Ω_bb)⁻¹ Q = (Ω_bb + Q⁻¹)⁻¹; the mean is unchanged. O(n²).
+  bool add_landmark_noise(std::uint64_t id, const MatX6& Q) override;
 
   /// The information matrix Ω (n×n), the information vector ξ and the mean μ (state order).
   const Eigen::MatrixXd& information_matrix() const { return Omega_; }

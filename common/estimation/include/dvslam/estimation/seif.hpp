@@ -39,7 +39,7 @@ struct SeifOptions {
   /// The common options (association gate, motion model, ...).
   FilterOptions filter;
   /// A: active landmarks kept linked to the pose after each update (§5.4: 10..20).
-  int max_active{15};
+  int max_active{20};
   /// Which active landmarks a sparsification deactivates: "recency" (the least recently observed, PR;
   /// among those last observed in the same step the most weakly linked to the pose, by the normalized
   /// link ‖L_r⁻¹ Ω_ri L_i⁻ᵀ‖_F²) or "weakest" (the most weakly linked, whenever observed).
@@ -47,6 +47,28 @@ struct SeifOptions {
   /// Sparsify (PR table 12.4). Off: nothing is ever deactivated (the SEIF is then an EIF in sparse
   /// storage, the test reference), and max_active is ignored.
   bool sparsify{true};
+  /// How the active set is kept at max_active: "pr" (PR table 12.4: the links of the deactivated
+  /// landmarks are removed under an assumed conditional independence, which is overconfident: paper
+  /// ANEES 4.2) or "eseif" (Walter, Eustice, Leonard 2007, exactly sparse: when a step would leave more
+  /// than max_active landmarks active, the step's observations are split: all but
+  /// `relocation_landmarks` of them update the filter as usual, the pose is then marginalized out
+  /// exactly (Schur complement onto the active landmarks, which leaves no landmark active) and put
+  /// back from the held-out observations alone (a flat prior plus their information), so only they
+  /// are active afterwards. Nothing is approximated — information is discarded (the pose's prior given
+  /// the map), never invented — so the SEIF stays consistent.)
+  std::string sparsification{"eseif"};
+  /// ESEIF: observations held out to relocalize the pose (of landmarks already in the map, the most
+  /// often observed first; at most max_active). At least 2 (a 3-dof pose from point or range-bearing
+  /// observations); a step with fewer such observations, or whose held-out ones do not determine the
+  /// pose, is not sparsified. More of them pin the relocalized pose better but fill the active set
+  /// sooner (paper, 10 runs, max_active 15: 2 → RMSE 0.18 m, ANEES 4.7; 5 → 0.081, 0.92; 8 → 0.077,
+  /// 0.89; 10 → 0.077, 0.90). The ESEIF needs max_active well above the relocation set, or every step
+  /// relocalizes and drops its odometry: paper, 50 runs, max_active 15 → RMSE 1.25 × the EKF's,
+  /// 20 → 1.11 × (ANEES 1.01 both); a 1,000-landmark stereo world with 15 observations a step
+  /// (dvslam-bench-estimators): max_active 20 → 0.88 m, 30 → 0.19 m (PR, 15: 0.31 m; EKF 0.19 m); on
+  /// MRCLAM with max_active 5 (range-bearing, a relocalization every step) it is worse than dead
+  /// reckoning on robot 4 (2.18 vs 1.83 m; PR 1.38 m): use "pr" there.
+  int relocation_landmarks{8};
   /// "amortized" (constant time: coordinate descent on pose + active + batch per update) or "exact"
   /// (sparse Cholesky μ = Ω⁻¹ ξ after every observation: O(fill), a reference mode).
   std::string mean_recovery{"amortized"};
@@ -62,8 +84,10 @@ struct SeifOptions {
   /// After each observation's information update, before the next observation is linearized: "none"
   /// (all observations of a step are linearized at the mean recovered at its start, as PR's SEIF),
   /// "coordinate" (one coordinate-descent step on the observed landmark and the pose) or "joint" (the
-  /// joint pose + active solve again; O(A³) per observation).
-  std::string refine{"none"};
+  /// joint pose + active solve again; O(A³) per observation). Linearizing a whole step at one mean is
+  /// inconsistent when many landmarks are observed at once (paper, 10 runs, no sparsification: ANEES
+  /// 1.31 with "none", 0.72 = the EKF's with "coordinate" or "joint").
+  std::string refine{"coordinate"};
   /// Landmarks besides the observed one in a Markov blanket (PR §12.6) for approximate marginals.
   int blanket_max{12};
   /// Compute S and the NIS for every update (costs one blanket marginal per observation); otherwise
@@ -101,10 +125,17 @@ struct SeifOptions {
   /// covariance (its links are then lost). Off: every landmark stays in the filter (memory grows with
   /// the map on repeated routes).
   bool archiving{false};
+  /// Accept the pipeline's landmark random walk (add_landmark_noise: landmark_drift, the reinsertion
+  /// inflation). Off by default: each call links the landmark's neighbours to each other (and to the
+  /// pose), and on the visual pipeline (20 observed landmarks a frame) the fill-in made the exact pose
+  /// covariance of `dvslam-sim --world` too slow to measure two laps (30 s of office_loop did not
+  /// finish in 17 min; 0.4 s a frame without it); its cost on the live SEIF (blanket covariance,
+  /// archiving) is not measured yet. On: the SEIF matches the EIF through the pipeline.
+  bool landmark_noise{false};
 
-  /// YAML keys: max_active, deactivation, sparsify, mean_recovery, recovery_block, recovery_batch, recovery_sweeps,
+  /// YAML keys: max_active, deactivation, sparsify, sparsification, relocation_landmarks, mean_recovery, recovery_block, recovery_batch, recovery_sweeps,
   /// refine, blanket_max, nis, pose_covariance, exact_map_covariance_max, exact_cg_min_dim,
-  /// exact_cg_tolerance, exact_cg_max_iterations, association_cell, association_radius, archiving. The common
+  /// exact_cg_tolerance, exact_cg_max_iterations, association_cell, association_radius, archiving, landmark_noise. The common
   /// FilterOptions are read by load_filter_options (filter_factory.hpp) into `filter`.
   void load(core::ConfigNode& n);
   /// Throws core::ConfigError naming the key.
@@ -119,6 +150,7 @@ struct SeifStats {
   std::size_t max_degree{0};         ///< most links of one landmark
   std::size_t memory_bytes{0};       ///< approximate heap held by Ω's storage
   std::uint64_t sparsifications{0};  ///< landmarks deactivated so far
+  std::uint64_t relocations{0};      ///< ESEIF pose marginalizations + relocalizations (not checkpointed)
   // Exact recoveries of the means (recover_mean_exact(), landmarks()) since construction:
   std::uint64_t exact_cg{0};         ///< solved by conjugate gradients
   std::uint64_t exact_cg_failed{0};  ///< CG attempted but failed (then the Cholesky factorization ran)
@@ -166,6 +198,13 @@ class Seif final : public SlamFilter {
   /// A landmark back from the archive: Ω_ii = Σ⁻¹, ξ_i = Σ⁻¹ μ, no links (independent of the rest).
   bool insert_landmark(const LandmarkEstimate& landmark) override;
   bool supports_archiving() const override { return opt_.archiving; }
+  /// The landmark random walk in information form: the landmark b is replaced by b' = b + w,
+  /// w ~ N(0, Q), and b marginalized out. With G = (I + Q Ω_bb)⁻¹ (no Q⁻¹ needed):
+  ///   Ω_xx' = Ω_xx − Ω_xb G Q Ω_bx,  ξ_x' = ξ_x − Ω_xb G Q ξ_b  over b's neighbours x (pose included),
+  ///   Ω_xb' = Ω_xb G,  Ω_bb' = Ω_bb G,  ξ_b' = Gᵀ ξ_b;  the means are unchanged.
+  /// b's neighbours become linked to each other (and to the pose when b is active: they become active,
+  /// and the step's sparsification brings the active set back). O(degree²).
+  bool add_landmark_noise(std::uint64_t id, const MatX6& Q) override;
 
   // ---- SEIF specifics (the step functions of §5.4 are public for tests and tools) ----
   /// Replaces the filter's μ by the exact μ = Ω⁻¹ ξ (conjugate gradients or sparse Cholesky:
