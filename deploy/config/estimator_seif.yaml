@@ -15,5 +15,10 @@ estimator:
   # archiving: landmarks that leave the pipeline's window (300 here) are marginalized out of (Ω, ξ) and
   # archived like the covariance filters' (fused with duplicates on repeated routes), so the SEIF's memory
   # stops growing with the laps (bench/bench_soak.sh); off, it keeps every landmark.
-  filter_options: {pose_covariance: blanket, archiving: true}
+  # PR's sparsification with A = 15 and no per-observation refinement, as before issue 18: with the
+  # ESEIF default (a relocalization nearly every frame with 20 observations and max_active 20) the live
+  # demo's SEIF drifted to 0.31 m RMSE (PR: under 0.15 m). The ESEIF wins on the paper's simulation
+  # (README "Covariances and consistency"); on the visual stream it needs a larger active set, not
+  # measured yet.
+  filter_options: {pose_covariance: blanket, archiving: true, sparsification: pr, max_active: 15, refine: none}
   pipeline: {max_observations: 20, max_new_landmarks: 4, max_active_landmarks: 300}

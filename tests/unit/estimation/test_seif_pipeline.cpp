@@ -131,7 +131,7 @@ TEST(SeifPipeline, ArchivingSeifBoundsItsMapAndMarginalizesExactly) {
   sa.archiving = true;
   SlamPipeline keep = make_pipeline(std::make_unique<Seif>(so, model));
   SlamPipeline arch = make_pipeline(std::make_unique<Seif>(sa, model));
-  SeifOptions sd;  // the defaults (sparsified, A = 20) with archiving, as deploy/config/estimator_seif.yaml
+  SeifOptions sd;  // the defaults (sparsified, ESEIF, A = 20) with archiving
   sd.archiving = true;
   SlamPipeline arch_default = make_pipeline(std::make_unique<Seif>(sd, model));
   SlamPipeline ekf = make_pipeline(make_filter("ekf", model));
