@@ -1,6 +1,6 @@
 // Issue #6's offline figure: stereo SLAM through the whole visual pipeline (renderer → front-end →
 // SlamPipeline) on the default synthetic world, two laps, no loop closure (no place source): EKF and
-// ASVSF position RMSE ≤ 0.15 m, with the offline runner's defaults.
+// ASVSF (and, since issue 18, SEIF) position RMSE ≤ 0.15 m, with the offline runner's defaults.
 //
 // Measured over five perturbations of this run (pipeline max_observations 59-62, measurement_cov_floor
 // + 1e-13 m²): EKF 0.060-0.067 m, ASVSF 0.056-0.088 m. With the ASVSF's former clamp of every diagonal
@@ -16,14 +16,14 @@
 
 using namespace dvslam;
 
-TEST(OfflineAccuracy, TwoLapsOfTheDefaultWorldEkfAndAsvsfWithinBound) {
+TEST(OfflineAccuracy, TwoLapsOfTheDefaultWorldEkfAsvsfAndSeifWithinBound) {
   offline::OfflineOptions o;
-  o.filters = {"ekf", "asvsf"};
+  o.filters = {"ekf", "asvsf", "seif"};
   o.laps = 2;
   offline::OfflineRunner runner(o);
   auto res = runner.run();
   ASSERT_TRUE(res.ok()) << res.error().detail;
-  ASSERT_EQ(res->filters.size(), 2u);
+  ASSERT_EQ(res->filters.size(), 3u);
   EXPECT_GT(res->frontend.size(), 1500u);  // two laps of office_loop at 10 Hz
   EXPECT_EQ(res->place_matches, 0u);
   for (const auto& f : res->filters) {
@@ -42,7 +42,8 @@ TEST(OfflineAccuracy, TwoLapsOfTheDefaultWorldEkfAndAsvsfWithinBound) {
   // ASVSF 425, position RMSE 0.065 / 0.080 m. The three fixes measured one at a time (EKF): an archived
   // landmark seen again by its own track restarts instead of coming back uncorrelated (693 → 269),
   // first-estimate Jacobians (→ 98), the landmark drift of a track's wandering point (→ 2.1); RMSE
-  // 0.062 / 0.063 / 0.048 m.
+  // 0.062 / 0.063 / 0.048 m. The SEIF with its defaults (PR's sparsification at A = 30, archiving, the
+  // landmark drift in information form): pose NEES 8.95, RMSE 0.049 m; with the ESEIF 42, 0.36 m.
   const eval::Interval in95 = eval::anees_interval(3, 1);
   for (const auto& f : res->filters) {
     std::size_t inside = 0, n = 0;

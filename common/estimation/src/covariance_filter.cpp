@@ -60,21 +60,36 @@ void CovarianceSlamFilter::predict(const Control& u) {
   time_ += u.dt;
 }
 
+std::optional<VecX6> CovarianceSlamFilter::predict_at(int index, const core::Pose2& r, const VecX6& m, MatX3& H_r,
+                                                        MatX6& H_m) const {
+  const LandmarkSlot& s = state_.slot(index);
+  const MeasurementModel* mdl = model_for(s.kind);
+  if (!mdl) return std::nullopt;
+  std::optional<VecX6> z_hat;
+  if (opt_.first_estimate_jacobians && opt_.observability_constrained && s.first_estimate.size() == s.dim) {
+    // OC: the Jacobians at (r, m), projected onto the nullspace of the first estimates.
+    z_hat = mdl->predict(r, m, &H_r, &H_m);
+    if (!z_hat) return std::nullopt;
+    constrain_to_observability(propagated_pose_, s.kind, s.first_estimate, H_r, H_m);
+  } else if (opt_.first_estimate_jacobians && s.first_estimate.size() == s.dim) {
+    // FEJ: the prediction at (r, m), the Jacobians at the first estimates.
+    z_hat = mdl->predict(r, m, nullptr, nullptr);
+    if (!z_hat || !mdl->predict(propagated_pose_, s.first_estimate, &H_r, &H_m)) return std::nullopt;
+  } else {
+    z_hat = mdl->predict(r, m, &H_r, &H_m);
+  }
+  if (!z_hat || !z_hat->allFinite()) return std::nullopt;
+  return z_hat;
+}
+
 bool CovarianceSlamFilter::linearize(int index, const Observation& obs, bool with_PHt, Linearization& lin) const {
   const LandmarkSlot& s = state_.slot(index);
   const MeasurementModel* mdl = model_for(s.kind);
   if (!mdl) return false;
   const int m = mdl->z_dim(), d = s.dim, off = s.offset;
   if (!valid_observation(obs, m)) return false;
-  std::optional<VecX6> z_hat;
-  if (opt_.first_estimate_jacobians && s.first_estimate.size() == d) {
-    // FEJ: the residual at the current estimate, the Jacobians at the first estimates.
-    z_hat = mdl->predict(state_.pose(), state_.landmark_mean(index), nullptr, nullptr);
-    if (!z_hat || !mdl->predict(propagated_pose_, s.first_estimate, &lin.H_r, &lin.H_m)) return false;
-  } else {
-    z_hat = mdl->predict(state_.pose(), state_.landmark_mean(index), &lin.H_r, &lin.H_m);
-  }
-  if (!z_hat || !z_hat->allFinite()) return false;
+  const std::optional<VecX6> z_hat = predict_at(index, state_.pose(), state_.landmark_mean(index), lin.H_r, lin.H_m);
+  if (!z_hat) return false;
   lin.index = index;
   lin.z_hat = *z_hat;
   lin.e = mdl->residual(obs.z, lin.z_hat);

@@ -16,6 +16,7 @@ void load_filter_options(core::ConfigNode& n, FilterOptions& o) {
   n.get("gate_known_ids", o.gate_known_ids);
   n.get("auto_id_base", o.auto_id_base);
   n.get("first_estimate_jacobians", o.first_estimate_jacobians);
+  n.get("observability_constrained", o.observability_constrained);
   if (n.has("motion")) {
     core::ConfigNode m = n.child("motion");
     m.get("exact_arc", o.motion.exact_arc);

@@ -616,6 +616,43 @@ TEST(FirstEstimateJacobians, MeasurementJacobiansAreEvaluatedAtTheFirstEstimate)
   }
 }
 
+TEST(FirstEstimateJacobians, ObservabilityConstrainedJacobiansAreTheLatestOnesProjected) {
+  // filter.observability_constrained: H = the Jacobians at the latest estimates, projected onto the
+  // nullspace at (the propagated pose, the first estimate). The innovation covariance must be that
+  // of the projected H: neither FEJ's nor the latest one's (the test fails if the option is ignored).
+  auto model = std::make_shared<StereoPointModel>();
+  FilterOptions oc = fej_options();
+  oc.observability_constrained = true;
+  EkfSlam f(model, oc);
+  f.initialize({0, 0, 0}, Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
+  f.update({stereo_obs(7, Eigen::Vector3d(3.0, 0.5, 0.3))});
+  const VecX6 first_estimate = f.landmark(7)->mean;
+  Control u{0.5, 0.3, 0.1, Eigen::Vector2d(1e-3, 1e-3).asDiagonal()};
+  for (int k = 0; k < 5; ++k) {
+    f.predict(u);
+    f.update({stereo_obs(7, Eigen::Vector3d(2.9 - 0.05 * k, 0.2 - 0.1 * k, 0.35))});
+  }
+  f.predict(u);  // the propagated pose is now the current one
+  const Observation next = stereo_obs(7, Eigen::Vector3d(2.6, -0.4, 0.35));
+  const auto inn = f.innovation(next, 7);
+  ASSERT_TRUE(inn);
+  const VecX6 latest = f.landmark(7)->mean;
+  ASSERT_GT((latest - first_estimate).norm(), 0.05);
+  MatX3 H_r;
+  MatX6 H_m;
+  ASSERT_TRUE(model->predict(f.pose(), latest, &H_r, &H_m));
+  constrain_to_observability(f.pose(), LandmarkKind::kPoint3, first_estimate, H_r, H_m);
+  const auto& st = f.state();
+  const auto& slot = st.slot(st.find(7));
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(3, st.dim());
+  H.leftCols(3) = H_r;
+  H.middleCols(slot.offset, slot.dim) = H_m;
+  const MatX6 S_oc = H * st.P() * H.transpose() + next.R;
+  const MatX6 S_fej = innovation_covariance_at(f, *model, f.pose(), first_estimate, 7, next.R);
+  ASSERT_GT((S_oc - S_fej).norm(), 1e-4 * S_fej.norm()) << "the test needs OC and FEJ to differ";
+  EXPECT_LT((inn->S - S_oc).norm(), 1e-12 * S_oc.norm());
+}
+
 TEST(FirstEstimateJacobians, MotionJacobianTakesTheHeadingColumnFromThePropagatedPoses) {
   // F_r[0:2, 2] = J (p_k+1|k − p_k|k−1): after an update moved the pose, the heading column of the
   // next prediction includes that correction; with no update in between it is the standard column.

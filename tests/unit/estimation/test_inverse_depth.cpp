@@ -115,6 +115,32 @@ TEST(InverseDepthModel, PredictJacobiansMatchCentralDifferences) {
   EXPECT_GT(checked, 40);
 }
 
+TEST(InverseDepthModel, ItsJacobiansAnnihilateThePlanarMotions) {
+  // A planar motion of the robot and the landmark together moves the anchor and turns the ray's
+  // azimuth: unobservable_directions must say so, or the observability-constrained Jacobians of a
+  // monocular landmark would be projected onto the wrong nullspace.
+  const InverseDepthModel model(test_camera(), test_mount());
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> U(-1, 1);
+  int checked = 0;
+  for (int trial = 0; trial < 30; ++trial) {
+    const core::Pose2 ra(2 * U(rng), 2 * U(rng), 3 * U(rng));
+    const Eigen::Vector3d P = point_in_front(model, ra, 0.4 * U(rng), 0.3 * U(rng), 3.0 + 4.0 * std::fabs(U(rng)));
+    const Eigen::Vector3d a = model.T_W_C(ra).translation(), ray = (P - a).normalized();
+    VecX6 y(6);
+    y << a, std::atan2(ray.y(), ray.x()), std::asin(ray.z()), 1.0 / (P - a).norm();
+    const core::Pose2 r(ra.x + 0.2 * U(rng), ra.y + 0.2 * U(rng), ra.theta + 0.05 * U(rng));
+    MatX3 Jr;
+    MatX6 Jm;
+    if (!model.predict(r, y, &Jr, &Jm)) continue;
+    ++checked;
+    const auto Ud = unobservable_directions(r, LandmarkKind::kInverseDepth, y);
+    const Eigen::MatrixXd HU = Jr * Ud.topRows<3>() + Jm * Ud.bottomRows(6);
+    EXPECT_LT(HU.norm(), 1e-6 * (1 + Jr.norm())) << HU;
+  }
+  EXPECT_GT(checked, 20);
+}
+
 TEST(InverseDepthModel, InitializationReprojectsAndItsJacobiansMatch) {
   const InverseDepthModel model(test_camera(), test_mount());
   std::mt19937 rng(8);

@@ -2,6 +2,8 @@
 
 #include <random>
 
+#include <Eigen/LU>
+
 #include "dvslam/estimation/measurement_models.hpp"
 #include "dvslam/estimation/motion_model.hpp"
 
@@ -150,4 +152,79 @@ TEST(RangeBearingModel, JacobiansInverseAndWrapping) {
   VecX6 here(2);
   here << 1.0, 2.0;
   EXPECT_FALSE(model.predict(core::Pose2(1.0, 2.0, 0.0), here, nullptr, nullptr).has_value());
+}
+
+// ---- Observability constraint (OC-EKF, Huang, Mourikis & Roumeliotis 2010) ----
+
+namespace {
+
+// [H_r H_m] U at (r, m).
+Eigen::MatrixXd constraint_residual(const core::Pose2& r, LandmarkKind kind, const VecX6& m, const MatX3& H_r,
+                                    const MatX6& H_m) {
+  const auto U = unobservable_directions(r, kind, m);
+  return H_r * U.topRows<3>() + H_m * U.bottomRows(landmark_dim(kind));
+}
+
+}  // namespace
+
+TEST(ObservabilityConstraint, ExactJacobiansAnnihilateThePlanarMotionsAndTheProjectionRestoresIt) {
+  // A planar motion of the whole state does not change any measurement: the exact Jacobians at (r, m)
+  // annihilate unobservable_directions(r, m) (this checks U). At other linearization points they do
+  // not; the projection makes them, is the identity on Jacobians that already do, and changes them by
+  // a component in the span of Uᵀ only (the closest ones).
+  StereoPointModel stereo;
+  RangeBearingModel rb;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> U(-3, 3);
+  for (const MeasurementModel* model : {static_cast<const MeasurementModel*>(&stereo), static_cast<const MeasurementModel*>(&rb)}) {
+    const LandmarkKind kind = model->landmark_kind();
+    const int d = landmark_dim(kind);
+    for (int trial = 0; trial < 20; ++trial) {
+      const core::Pose2 r(U(rng), U(rng), U(rng));
+      VecX6 m(d);
+      m(0) = r.x + 4.0 * std::cos(r.theta) + 0.3 * U(rng);
+      m(1) = r.y + 4.0 * std::sin(r.theta) + 0.3 * U(rng);
+      if (d == 3) m(2) = 0.5 + 0.1 * U(rng);
+      MatX3 H_r;
+      MatX6 H_m;
+      ASSERT_TRUE(model->predict(r, m, &H_r, &H_m));
+      EXPECT_LT(constraint_residual(r, kind, m, H_r, H_m).norm(), 1e-9 * (1 + H_r.norm())) << model->name();
+      // Linearized elsewhere (the latest estimates), constrained at (r, m) (the first estimates).
+      const core::Pose2 r2(r.x + 0.4, r.y - 0.3, r.theta + 0.2);
+      VecX6 m2 = m;
+      m2(0) += 0.5;
+      m2(1) -= 0.2;
+      MatX3 A_r;
+      MatX6 A_m;
+      ASSERT_TRUE(model->predict(r2, m2, &A_r, &A_m));
+      ASSERT_GT(constraint_residual(r, kind, m, A_r, A_m).norm(), 1e-3) << "the test needs a violated constraint";
+      MatX3 C_r = A_r;
+      MatX6 C_m = A_m;
+      constrain_to_observability(r, kind, m, C_r, C_m);
+      EXPECT_LT(constraint_residual(r, kind, m, C_r, C_m).norm(), 1e-9 * (1 + A_r.norm())) << model->name();
+      // The change is A U (UᵀU)⁻¹ Uᵀ: its rows lie in the row space of Uᵀ.
+      const auto Ud = unobservable_directions(r, kind, m);
+      Eigen::MatrixXd delta(A_r.rows(), 3 + d);
+      delta << A_r - C_r, A_m - C_m;
+      const Eigen::MatrixXd P = Ud * (Ud.transpose() * Ud).inverse() * Ud.transpose();
+      EXPECT_LT((delta - delta * P).norm(), 1e-9 * (1 + delta.norm()));
+      // Idempotent: the exact Jacobians at (r, m) are left alone.
+      MatX3 E_r = H_r;
+      MatX6 E_m = H_m;
+      constrain_to_observability(r, kind, m, E_r, E_m);
+      EXPECT_LT((E_r - H_r).norm() + (E_m - H_m).norm(), 1e-9 * (1 + H_r.norm()));
+    }
+  }
+}
+
+TEST(RangeBearingModel, NoLandmarkFromAReadingBeyondTheInitializationRange) {
+  const RangeBearingModel model(1e-3, 3.0);
+  Observation near{1, Eigen::Vector2d(2.9, 0.1), MatX6::Identity(2, 2)};
+  Observation far{1, Eigen::Vector2d(3.1, 0.1), MatX6::Identity(2, 2)};
+  EXPECT_TRUE(model.initialize({0, 0, 0}, near));
+  EXPECT_FALSE(model.initialize({0, 0, 0}, far));
+  // A far reading still predicts (updates a known landmark).
+  VecX6 m(2);
+  m << 3.1, 0.0;
+  EXPECT_TRUE(model.predict({0, 0, 0}, m, nullptr, nullptr));
 }

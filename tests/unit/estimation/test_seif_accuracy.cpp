@@ -43,13 +43,14 @@ TEST(SeifAccuracy, PaperScenarioSeifWithinBoundOfEkfAndEifEqualsEkf) {
   }
   EXPECT_NEAR(r["eif"].rmse_position, r["ekf"].rmse_position, 1e-9);
   EXPECT_NEAR(r["eif"].rmse_map, r["ekf"].rmse_map, 1e-9);
-  // Over the 50 runs of `dvslam-sim --scenario paper --filter all --runs 50`: EKF 0.069 m, SEIF
-  // (ESEIF sparsification, max_active 20) 0.076 m (1.11 ×); PR's sparsification: 0.072 m.
+  // Over the 50 runs of `dvslam-sim --scenario paper --filter all --runs 50`: EKF 0.069 m, SEIF with
+  // the defaults (PR's sparsification, max_active 30) 0.068 m (0.99 ×); the ESEIF at max_active 20
+  // 0.076 m (1.11 ×); PR at max_active 15 0.072 m.
   EXPECT_LT(r["seif"].rmse_position, 1.3 * r["ekf"].rmse_position);
   EXPECT_LT(r["seif"].rmse_map, 1.5 * r["ekf"].rmse_map);
-  // PR's sparsification (table 12.4) made the SEIF overconfident: ANEES per dof 4.2 over 50 runs
-  // (3.4 on seeds 1-4), against 0.9 for the EKF. The ESEIF marginalizes the pose and relocalizes it
-  // instead, discarding information rather than inventing it: 1.01 over 50 runs (issue 18: ≤ 2).
+  // PR's sparsification (table 12.4) at max_active 15 made the SEIF overconfident: ANEES per dof 4.2
+  // over 50 runs (3.4 on seeds 1-4), against 0.9 for the EKF. At 30 (the default) it is 0.96; the
+  // ESEIF (marginalize the pose, relocalize it) 1.01 at 20 (issue 18: ≤ 2).
   EXPECT_GT(r["seif"].anees, 0.3);
   EXPECT_LT(r["seif"].anees, 2.0);
 }
@@ -67,7 +68,7 @@ TEST(SeifAccuracy, MrclamDataset6SeifBeatsDeadReckoningOnEveryRobot) {
     const auto seq = datasets::mrclam_sequence(*ds, *rd, noise);
     ASSERT_TRUE(seq.ok());
     std::map<std::string, double> rmse;
-    // "seif" (A = 20 ≥ the 15 landmarks: no sparsification) and A = 5 with PR's sparsification (at
+    // "seif" (A = 30 ≥ the 15 landmarks: no sparsification) and A = 5 with PR's sparsification (at
     // work every step; the ESEIF relocalizes every step there and is worse than dead reckoning on
     // robot 4: see SeifOptions::relocation_landmarks).
     for (const std::string k : {"odometry", "seif", "seif-a5"}) {
@@ -79,8 +80,8 @@ TEST(SeifAccuracy, MrclamDataset6SeifBeatsDeadReckoningOnEveryRobot) {
       rmse[k] = eval::run_and_evaluate(*f, *seq, {}, ro).metrics.rmse_position;
       std::printf("mrclam robot %d %-8s rmse_position %.3f\n", robot, k.c_str(), rmse[k]);
     }
-    // Measured (position RMSE vs Vicon, m, robots 1-5): odometry 2.63 2.97 4.17 1.83 1.77; seif 0.38 0.31
-    // 0.17 0.92 0.47; seif A = 5: 0.34 1.13 0.21 0.54 0.55.
+    // Measured (position RMSE vs Vicon, m, robots 1-5, issue 18's noise floors): odometry 2.63 2.97 4.17
+    // 1.83 1.77; seif 0.34 0.29 0.23 0.84 0.77; seif A = 5: 0.25 0.75 0.19 0.53 0.74.
     EXPECT_LT(rmse["seif"], 0.8 * rmse["odometry"]) << "robot " << robot;
     EXPECT_LT(rmse["seif-a5"], 0.8 * rmse["odometry"]) << "robot " << robot;
   }

@@ -83,7 +83,8 @@ TEST(SeifPipeline, InformationFiltersKeepEveryLandmarkAndSeifEqualsEifThroughThe
   so.max_active = 1000;
   so.sparsify = false;
   so.refine = "joint";  // re-linearize after each observation, like the EIF's sequential updates
-  so.landmark_noise = true;  // the pipeline's landmark drift, as the EIF applies it
+  so.landmark_noise = true;  // the pipeline's landmark drift, as the EIF applies it (the default)
+  so.archiving = false;      // keep every landmark, as the EIF does (the default archives)
   SlamPipeline seif = make_pipeline(std::make_unique<Seif>(so, model));
   SlamPipeline eif = make_pipeline(std::make_unique<Eif>(EifOptions{}, model));
   SlamPipeline seif_default = make_pipeline(make_filter("seif", model));
@@ -91,10 +92,14 @@ TEST(SeifPipeline, InformationFiltersKeepEveryLandmarkAndSeifEqualsEifThroughThe
   for (SlamPipeline* p : {&seif, &eif, &seif_default, &ekf}) drive(*p, 24);
 
   // The covariance filter's window archives (fusing duplicates, culling points seen < 3 times); the
-  // information filters do not (supports_archiving).
+  // EIF and a SEIF with archiving off do not (supports_archiving). The default SEIF archives like the
+  // EKF (issue 18: the same map management, and a bounded cost of its exact pose covariance).
   EXPECT_GT(ekf.archived_landmarks(), 0u);
   EXPECT_LE(ekf.filter().num_landmarks(), 12u);
-  for (SlamPipeline* p : {&seif, &eif, &seif_default}) {
+  EXPECT_TRUE(seif_default.filter().supports_archiving());
+  EXPECT_EQ(seif_default.archived_landmarks(), ekf.archived_landmarks());
+  EXPECT_EQ(seif_default.filter().num_landmarks(), ekf.filter().num_landmarks());
+  for (SlamPipeline* p : {&seif, &eif}) {
     EXPECT_FALSE(p->filter().supports_archiving()) << p->filter().kind();
     EXPECT_EQ(p->archived_landmarks(), 0u) << p->filter().kind();
     // every landmark the EKF started is in its map, or was fused into an archived one or culled (counted)
@@ -103,8 +108,7 @@ TEST(SeifPipeline, InformationFiltersKeepEveryLandmarkAndSeifEqualsEifThroughThe
         << p->filter().kind();
   }
   EXPECT_GE(seif.filter().num_landmarks(), 20u);
-  // The default SEIF sparsifies here (A = 20 < the map) and stays bounded.
-  EXPECT_LE(dynamic_cast<const Seif&>(seif_default.filter()).active_ids().size(), 20u);
+  EXPECT_LE(dynamic_cast<const Seif&>(seif_default.filter()).active_ids().size(), 30u);
 
   // SEIF (A ≥ N, no sparsification: its joint pose + active recovery is then exact, and with
   // refine: joint it runs after every observation) == EIF, amortized μ and exact map alike.
@@ -127,12 +131,13 @@ TEST(SeifPipeline, ArchivingSeifBoundsItsMapAndMarginalizesExactly) {
   so.max_active = 1000;
   so.sparsify = false;
   so.refine = "joint";
+  so.archiving = false;
   SeifOptions sa = so;
   sa.archiving = true;
   SlamPipeline keep = make_pipeline(std::make_unique<Seif>(so, model));
   SlamPipeline arch = make_pipeline(std::make_unique<Seif>(sa, model));
-  SeifOptions sd;  // the defaults (sparsified, ESEIF, A = 20) with archiving
-  sd.archiving = true;
+  SeifOptions sd;  // the defaults (sparsified: PR, A = 30; archiving; landmark drift)
+  sd.max_active = 5;  // fewer than the window: the sparsification is at work
   SlamPipeline arch_default = make_pipeline(std::make_unique<Seif>(sd, model));
   SlamPipeline ekf = make_pipeline(make_filter("ekf", model));
   for (SlamPipeline* p : {&keep, &arch, &arch_default, &ekf}) drive(*p, 40);

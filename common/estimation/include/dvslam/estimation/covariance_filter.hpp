@@ -80,6 +80,9 @@ class CovarianceSlamFilter : public SlamFilter {
   /// false when it cannot be applied (e.g. singular S); the state must then be unchanged.
   virtual bool correct(const Observation& obs, Linearization& lin, UpdateReport& report) = 0;
 
+  /// h(r, m) of landmark slot `index` and its Jacobians by the filter's rule (latest estimate, FEJ or
+  /// OC: the Jacobians of FEJ do not depend on (r, m)); empty when unobservable or not finite.
+  std::optional<VecX6> predict_at(int index, const core::Pose2& r, const VecX6& m, MatX3& H_r, MatX6& H_m) const;
   /// Fills lin (PHt too when `with_PHt`); false when the landmark is not observable from the pose.
   bool linearize(int index, const Observation& obs, bool with_PHt, Linearization& lin) const;
   /// The measurement model for a landmark kind (nullptr when none).

@@ -42,6 +42,15 @@ struct FilterOptions {
   /// 0.47 → 0.35 m); two laps of office_loop 268.6 → 98.2 (RMSE 0.062 → 0.063 m) before the landmark
   /// drift, 4.1 → 2.1 with it (RMSE 0.038 → 0.048 m); the paper scenario unchanged (2.42 / 2.41).
   bool first_estimate_jacobians{true};
+  /// Observability-constrained measurement Jacobians (OC-EKF, Huang, Mourikis & Roumeliotis 2010,
+  /// §V; with first_estimate_jacobians): the Jacobians at the latest estimate, projected onto the
+  /// closest (Frobenius) ones that keep the unobservable directions unobservable,
+  /// H* = H (I − U (UᵀU)⁻¹ Uᵀ), U = [N_r; N_m] the planar translation and rotation at the
+  /// propagated pose and the landmark's first estimate (unobservable_directions). FEJ's Jacobians
+  /// satisfy the same constraint but take the gradient at the first estimate, which a landmark placed
+  /// while the pose was poorly known keeps for good; OC takes it at the best estimate. The motion
+  /// Jacobian stays FEJ's. Off by default (measured in issue 18: see README "Covariances").
+  bool observability_constrained{false};
 };
 
 /// The predicted measurement of an observation if it were of a given landmark.

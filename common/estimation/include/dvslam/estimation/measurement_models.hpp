@@ -42,6 +42,19 @@ class MeasurementModel {
   virtual std::optional<LandmarkInit> initialize(const core::Pose2& r, const Observation& obs) const = 0;
 };
 
+/// The directions of the planar SLAM state that no observation of one landmark can observe (the
+/// nullspace of the linearized system: global translation in x, y and rotation about W's z axis):
+/// U = [N_r; N_m], (3 + d)×3, columns (t_x, t_y, rotation), N_r at the robot pose r, N_m at the landmark
+/// parameters m of the given kind (point: its position; inverse depth: the anchor moves, the azimuth
+/// turns). For every model here h(r, m) = h(g(r), g(m)) for a planar motion g, so [H_r H_m] U = 0 at
+/// the exact Jacobians.
+Eigen::Matrix<double, Eigen::Dynamic, 3, 0, 9, 3> unobservable_directions(const core::Pose2& r, LandmarkKind kind,
+                                                                         const VecX6& m);
+
+/// The observability-constrained Jacobians (OC-EKF): [H_r H_m] ← [H_r H_m](I − U (UᵀU)⁻¹ Uᵀ), the
+/// closest ones (Frobenius) with [H_r H_m] U = 0, U = unobservable_directions(r, kind, m).
+void constrain_to_observability(const core::Pose2& r, LandmarkKind kind, const VecX6& m, MatX3& H_r, MatX6& H_m);
+
 /// §3.1: z = R(θ)ᵀ (m − p), p = (x, y, 0); 3D point landmarks in W, measurement in B (m).
 class StereoPointModel final : public MeasurementModel {
  public:

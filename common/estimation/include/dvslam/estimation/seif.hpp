@@ -38,8 +38,12 @@ namespace dvslam::estimation {
 struct SeifOptions {
   /// The common options (association gate, motion model, ...).
   FilterOptions filter;
-  /// A: active landmarks kept linked to the pose after each update (§5.4: 10..20).
-  int max_active{20};
+  /// A: active landmarks kept linked to the pose after each update (§5.4: 10..20; 30 by default, issue
+  /// 18: with PR's sparsification, 15 made the SEIF overconfident (paper ANEES 4.2 per dof), 25 and 30
+  /// do not (0.85 / 0.81, 20 runs); two laps of office_loop: 30 → pose ANEES 8.95, RMSE 0.049 m, 72 ms
+  /// a frame with the exact pose covariance; 40 → 8.11, 0.050 m, 80 ms; cost on a 1,000 / 10,000-landmark
+  /// stereo world (dvslam-bench-estimators): 80 / 95 µs a step at 30, 143 / 167 at 40, 42 / 51 at 15).
+  int max_active{30};
   /// Which active landmarks a sparsification deactivates: "recency" (the least recently observed, PR;
   /// among those last observed in the same step the most weakly linked to the pose, by the normalized
   /// link ‖L_r⁻¹ Ω_ri L_i⁻ᵀ‖_F²) or "weakest" (the most weakly linked, whenever observed).
@@ -55,8 +59,14 @@ struct SeifOptions {
   /// exactly (Schur complement onto the active landmarks, which leaves no landmark active) and put
   /// back from the held-out observations alone (a flat prior plus their information), so only they
   /// are active afterwards. Nothing is approximated — information is discarded (the pose's prior given
-  /// the map), never invented — so the SEIF stays consistent.)
-  std::string sparsification{"eseif"};
+  /// the map), never invented — so the SEIF stays consistent.) PR by default (issue 18, measured): the
+  /// ESEIF wins on the paper's simulation (ANEES 1.01 per dof at max_active 20, RMSE 1.11 × the EKF's)
+  /// and is the cheapest (31 / 38 µs a step at 1,000 / 10,000 landmarks), but on the visual pipeline,
+  /// which relocalizes nearly every frame from 8 of its ~20 stereo points, it is neither accurate nor
+  /// consistent: two laps of office_loop, max_active 20 or 40: pose ANEES 42, RMSE 0.36 m (PR, 30:
+  /// 8.95, 0.049 m); 60 s with exact means: 15.9, 0.14 m. Why the relocalized pose is overconfident
+  /// there is not understood yet.
+  std::string sparsification{"pr"};
   /// ESEIF: observations held out to relocalize the pose (of landmarks already in the map, the most
   /// often observed first; at most max_active). At least 2 (a 3-dof pose from point or range-bearing
   /// observations); a step with fewer such observations, or whose held-out ones do not determine the
@@ -123,15 +133,17 @@ struct SeifOptions {
   /// marginalizes them exactly out of (Ω, ξ) — the Schur complement onto their neighbours — and
   /// insert_landmark() brings one back from its mean and marginal
   /// covariance (its links are then lost). Off: every landmark stays in the filter (memory grows with
-  /// the map on repeated routes).
-  bool archiving{false};
+  /// the map on repeated routes, and so does the exact pose covariance's cost: two laps of office_loop
+  /// took 1.3 s a frame). On by default (issue 18): the same map management as the covariance filters.
+  bool archiving{true};
   /// Accept the pipeline's landmark random walk (add_landmark_noise: landmark_drift, the reinsertion
-  /// inflation). Off by default: each call links the landmark's neighbours to each other (and to the
-  /// pose), and on the visual pipeline (20 observed landmarks a frame) the fill-in made the exact pose
-  /// covariance of `dvslam-sim --world` too slow to measure two laps (30 s of office_loop did not
-  /// finish in 17 min; 0.4 s a frame without it); its cost on the live SEIF (blanket covariance,
-  /// archiving) is not measured yet. On: the SEIF matches the EIF through the pipeline.
-  bool landmark_noise{false};
+  /// inflation). Each call links the landmark's neighbours to each other (and to the pose). On by
+  /// default (issue 18): the landmark drift is what makes the EKF consistent on the visual pipeline
+  /// (two laps: pose ANEES 98 → 2.1), and the SEIF needs it as much. With archiving the fill-in stays
+  /// bounded (two laps of office_loop: 72 ms a frame with the exact pose covariance); without
+  /// archiving, 30 s of office_loop did not finish in 17 min. Off: the SEIF ignores the drift (then
+  /// it no longer matches the EIF through the pipeline).
+  bool landmark_noise{true};
 
   /// YAML keys: max_active, deactivation, sparsify, sparsification, relocation_landmarks, mean_recovery, recovery_block, recovery_batch, recovery_sweeps,
   /// refine, blanket_max, nis, pose_covariance, exact_map_covariance_max, exact_cg_min_dim,
