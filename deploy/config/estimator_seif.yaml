@@ -15,10 +15,11 @@ estimator:
   # archiving: landmarks that leave the pipeline's window (300 here) are marginalized out of (Ω, ξ) and
   # archived like the covariance filters' (fused with duplicates on repeated routes), so the SEIF's memory
   # stops growing with the laps (bench/bench_soak.sh); off, it keeps every landmark.
-  # PR's sparsification with A = 15 and no per-observation refinement, as before issue 18: with the
-  # ESEIF default (a relocalization nearly every frame with 20 observations and max_active 20) the live
-  # demo's SEIF drifted to 0.31 m RMSE (PR: under 0.15 m). The ESEIF wins on the paper's simulation
-  # (README "Covariances and consistency"); on the visual stream it needs a larger active set, not
-  # measured yet.
-  filter_options: {pose_covariance: blanket, archiving: true, sparsification: pr, max_active: 15, refine: none}
+  # PR's sparsification (the library default) with A = 15 and no per-observation refinement (the
+  # library: 30 and coordinate) for the per-frame cost, as before issue 18. The ESEIF (a relocalization
+  # nearly every frame with 20 observations) drifted to 0.31 m RMSE in the demo (PR: 0.044 m).
+  # landmark_noise: false (the library default is true since issue 18: it is what makes the offline SEIF
+  # consistent, two laps ANEES 8.95): live, with loop closures reinserting landmarks, its fill-in made the
+  # SEIF fall behind the stream (demo: latency p50 15.3 s, 761 of 1552 poses, 147 s of CPU).
+  filter_options: {landmark_noise: false, pose_covariance: blanket, archiving: true, sparsification: pr, max_active: 15, refine: none}
   pipeline: {max_observations: 20, max_new_landmarks: 4, max_active_landmarks: 300}

@@ -13,9 +13,7 @@ estimator:
   # As the demo's SEIF (deploy/config/estimator_seif.yaml): the Markov-blanket pose covariance and the
   # archiving window keep its step at about a millisecond; the exact recovery of the library default
   # fell behind the camera live (0.5 s a frame at 1500 landmarks).
-  # PR's sparsification with A = 15 and no per-observation refinement, as before issue 18: with the
-  # ESEIF default (a relocalization nearly every frame with 20 observations and max_active 20) the live
-  # demo's SEIF drifted to 0.31 m RMSE (PR: under 0.15 m). The ESEIF wins on the paper's simulation
-  # (README "Covariances and consistency"); on the visual stream it needs a larger active set, not
-  # measured yet.
-  filter_options: {pose_covariance: blanket, archiving: true, sparsification: pr, max_active: 15, refine: none}
+  # PR's sparsification with A = 15, no per-observation refinement and no landmark drift in information
+  # form (landmark_noise), as the demo's SEIF: the library defaults (A = 30, coordinate, the drift) are
+  # for consistency, and their cost live is not affordable yet (see estimator_seif.yaml).
+  filter_options: {landmark_noise: false, pose_covariance: blanket, archiving: true, sparsification: pr, max_active: 15, refine: none}
