@@ -20,5 +20,6 @@ dvslam_library(estimation
     src/asvsf.cpp
     src/dead_reckoning.cpp
     src/filter_factory.cpp
+    src/pipeline_assembly.cpp
     src/sequence.cpp
   PUBLIC dvslam::core Eigen3::Eigen)

@@ -36,6 +36,12 @@ add_test(NAME integration.local_deployment COMMAND bash ${CMAKE_CURRENT_SOURCE_D
 set_tests_properties(integration.local_deployment PROPERTIES LABELS integration TIMEOUT 300 RUN_SERIAL TRUE
   ENVIRONMENT "DVSLAM_BINARY_DIR=${PROJECT_BINARY_DIR};DVSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 
+# issue 19: the monocular deployment (deploy/mono.yaml: the front-end in mono mode, inverse-depth
+# estimators) end to end, the same checks.
+add_test(NAME integration.mono_deployment COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_local_deployment.sh)
+set_tests_properties(integration.mono_deployment PROPERTIES LABELS integration TIMEOUT 300 RUN_SERIAL TRUE
+  ENVIRONMENT "DVSLAM_BINARY_DIR=${PROJECT_BINARY_DIR};DVSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR};DVSLAM_TEST_DEPLOYMENT=mono.yaml")
+
 # issue #9: the place service recovers its database after kill -9 and on the next launch (~30 s)
 add_test(NAME integration.place_restart COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_place_restart.sh)
 set_tests_properties(integration.place_restart PROPERTIES LABELS integration TIMEOUT 180 RUN_SERIAL TRUE

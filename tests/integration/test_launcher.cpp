@@ -128,6 +128,37 @@ TEST(Launcher, DeploymentErrorsNameFileAndKey) {
   EXPECT_NE(err("services: 3\n").find("expected a list"), std::string::npos);
 }
 
+// Issue 19: a monocular front-end with a stereo estimator (or the other way round) on the same
+// features topic is refused at start, naming the estimator's config and key; matching kinds load.
+TEST(Launcher, RefusesEstimatorsOfTheOtherObservationKindThanTheFrontEnd) {
+  const auto dir = test::scratch_dir("launcher_kinds");
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir + "/" + name) << text;
+  };
+  write("fe_mono.yaml", "feature_frontend: {mono: true}\n");
+  write("fe_stereo.yaml", "feature_frontend: {calibration: camera_info}\n");
+  write("est_stereo.yaml", "estimator: {filter: ekf}\n");
+  write("est_mono.yaml", "estimator: {filter: ekf, pipeline: {observation: mono_pixel}}\n");
+  write("est_other_topic.yaml", "estimator: {filter: ekf, features_topic: rt/dvslam/reference/features}\n");
+  auto load = [&](const std::string& fe, const std::string& est) {
+    try {
+      Deployment::load(write_deployment(dir, "services:\n  - {name: fe, program: x, config: " + fe +
+                                                 "}\n  - {name: est, program: y, config: " + est + "}\n"));
+    } catch (const core::ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const std::string a = load("fe_mono.yaml", "est_stereo.yaml");
+  EXPECT_NE(a.find("est_stereo.yaml: key 'estimator.pipeline.observation': stereo_point"), std::string::npos) << a;
+  EXPECT_NE(a.find("feature_frontend.mono: true"), std::string::npos) << a;
+  const std::string b = load("fe_stereo.yaml", "est_mono.yaml");
+  EXPECT_NE(b.find("key 'estimator.pipeline.observation': mono_pixel"), std::string::npos) << b;
+  EXPECT_EQ(load("fe_mono.yaml", "est_mono.yaml"), "");
+  EXPECT_EQ(load("fe_stereo.yaml", "est_stereo.yaml"), "");
+  EXPECT_EQ(load("fe_mono.yaml", "est_other_topic.yaml"), "");  // another topic: not this front-end's frames
+}
+
 namespace {
 /// Sets (or, with nullptr, unsets) an environment variable for the lifetime of the object.
 class ScopedEnv {

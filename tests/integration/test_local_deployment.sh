@@ -2,16 +2,18 @@
 # The local deployment end to end on a short synthetic run (deploy/local.yaml under dvslam-launch):
 # every service comes up, poses of every estimator arrive, their position RMSE against the ground
 # truth is below a bound, and everything shuts down cleanly with exit code 0 and no restart.
+# DVSLAM_TEST_DEPLOYMENT picks another deployment file of deploy/ (integration.mono_deployment: mono.yaml).
 set -euo pipefail
 SRC="${DVSLAM_SOURCE_DIR:?}"
 BIN="${DVSLAM_BINARY_DIR:?}/bin"
 DURATION="${DVSLAM_TEST_DURATION:-30}"
 BOUND="${DVSLAM_TEST_RMSE_BOUND:-0.15}"
+DEPLOYMENT="${DVSLAM_TEST_DEPLOYMENT:-local.yaml}"
 OUT="$(mktemp -d)"
 trap 'rm -rf "$OUT"' EXIT
 export DVSLAM_DOMAIN_ID="${DVSLAM_TEST_DOMAIN:-$((100 + RANDOM % 100))}"
-echo "local deployment for ${DURATION} s on domain $DVSLAM_DOMAIN_ID"
-"$BIN/dvslam-launch" "$SRC/deploy/local.yaml" --duration "$DURATION" --timeout $((DURATION + 90)) --out "$OUT" > "$OUT/launch.log" 2>&1 || {
+echo "deployment $DEPLOYMENT for ${DURATION} s on domain $DVSLAM_DOMAIN_ID"
+"$BIN/dvslam-launch" "$SRC/deploy/$DEPLOYMENT" --duration "$DURATION" --timeout $((DURATION + 90)) --out "$OUT" > "$OUT/launch.log" 2>&1 || {
   rc=$?; tail -40 "$OUT/launch.log"; echo "FAIL: dvslam-launch exited with $rc"; exit 1; }
 python3 - "$OUT/summary.json" "$BOUND" "$DURATION" <<'PY'
 import json, sys
@@ -35,5 +37,5 @@ for k in ("capture_to_features_ms_p50", "features_to_pose_ms_p50"):
     if not (isinstance(h[k], (int, float)) and 0 < h[k] <= s["latency_ms_p50"]): bad.append(f"hops.{k} = {h[k]} (end to end {s['latency_ms_p50']})")
 if bad:
     print("FAIL: " + "; ".join(bad)); sys.exit(1)
-print("PASS: local deployment")
+print("PASS: deployment")
 PY

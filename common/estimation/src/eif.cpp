@@ -268,10 +268,8 @@ bool Eif::add_landmark(const Observation& obs, std::uint64_t id) {
   // the prior P_extra of unobserved directions: N = G_z R G_zᵀ + P_extra, c = m₀ − G_r μ_r. The joint
   // information is Ω_rr += G_rᵀ N⁻¹ G_r, Ω_rm = −G_rᵀ N⁻¹, Ω_mm = N⁻¹; ξ_r −= G_rᵀ N⁻¹ c, ξ_m = N⁻¹ c
   // (the information form of the covariance augmentation of §3.1; μ stays exact).
-  MatX6 N = init->G_z * obs.R * init->G_z.transpose() + init->P_extra;
-  N = (0.5 * (N + N.transpose())).eval();
   MatX6 Ninv;
-  if (!detail::invert_spd(N, Ninv)) return false;
+  if (!detail::augmentation_information(*init, obs.R, Ninv)) return false;
   const VecX6 c = init->m - init->G_r * mu_.head<3>();
   const long n = Omega_.rows();
   Omega_.conservativeResize(n + d_, n + d_);

@@ -212,4 +212,19 @@ std::size_t convert_linear_landmarks(CovarianceSlamFilter& filter, const Inverse
   return n;
 }
 
+std::optional<Eigen::Vector3d> landmark_xyz(const LandmarkEstimate& e, Eigen::Matrix3d* covariance) {
+  if (e.kind == LandmarkKind::kPoint3 && e.mean.size() == 3) {
+    if (covariance) *covariance = e.covariance.rows() == 3 ? Eigen::Matrix3d(e.covariance) : Eigen::Matrix3d::Zero();
+    return Eigen::Vector3d(e.mean);
+  }
+  if (e.kind == LandmarkKind::kInverseDepth && e.mean.size() == 6) {
+    if (!(e.mean(5) > 1e-6)) return std::nullopt;
+    Eigen::Matrix<double, 3, 6> J;
+    const Eigen::Vector3d p = InverseDepthModel::to_point(e.mean, &J);
+    if (covariance) *covariance = e.covariance.rows() == 6 ? Eigen::Matrix3d(J * e.covariance * J.transpose()) : Eigen::Matrix3d::Zero();
+    return p;
+  }
+  return std::nullopt;
+}
+
 }  // namespace dvslam::estimation

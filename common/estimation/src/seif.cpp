@@ -1188,10 +1188,8 @@ class SeifCore final : public Seif::Impl {
   bool add_landmark(const Observation& obs, std::uint64_t id) {
     const auto init = model_.initialize(pose(), obs);
     if (!init || init->m.size() != D || !init->m.allFinite()) return false;
-    MatX6 N = init->G_z * obs.R * init->G_z.transpose() + init->P_extra;
-    N = (0.5 * (N + N.transpose())).eval();
     MatX6 Ninv;
-    if (!detail::invert_spd(N, Ninv)) return false;
+    if (!detail::augmentation_information(*init, obs.R, Ninv)) return false;
     const Eigen::Matrix<double, D, 3> G_r = init->G_r;
     const MatD Ni = Ninv;
     const VecD m0 = init->m;

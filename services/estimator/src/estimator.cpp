@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdlib>
 #include <deque>
 #include <mutex>
@@ -9,7 +10,7 @@
 
 #include "dvslam/checkpoint/writer.hpp"
 #include "dvslam/estimation/filter_factory.hpp"
-#include "dvslam/estimation/measurement_models.hpp"
+#include "dvslam/estimation/inverse_depth_model.hpp"
 #include "dvslam/transport/pubsub.hpp"
 #include "dvslam/transport/topics.hpp"
 
@@ -121,22 +122,80 @@ std::optional<std::size_t> GroundTruthStart::anchor(const std::deque<core::Odome
   return std::nullopt;
 }
 
+namespace {
+bool is_mono(const estimation::SlamPipelineOptions& p) {
+  return p.observation == estimation::SlamPipelineOptions::ObservationKind::kMonoPixel;
+}
+}  // namespace
+
+std::unique_ptr<estimation::SlamPipeline> Estimator::make_pipeline(const std::optional<estimation::MonoCamera>& camera) const {
+  auto section = core::ConfigNode::from_string(filter_yaml_, "estimator.filter_options");
+  estimation::PipelineSpec spec;
+  spec.filter = opt_.filter;
+  spec.pipeline = opt_.pipeline;
+  spec.common = opt_.common;
+  spec.filter_section = &section;
+  spec.camera = camera;
+  auto p = estimation::assemble_pipeline(spec);
+  if (!p) throw core::ConfigError("estimator", is_mono(opt_.pipeline) ? "pipeline.observation" : "filter", p.error().detail);
+  section.finish();  // keys no option read
+  return std::move(*p);
+}
+
 Estimator::Estimator(const Options& opt, core::ConfigNode& filter_section, service::Context& ctx) : opt_(opt) {
-  auto model = std::make_shared<estimation::StereoPointModel>();
-  auto make = [&] {
-    return std::make_unique<estimation::SlamPipeline>(
-        estimation::make_filter(opt_.filter, model, opt_.common, &filter_section), opt_.pipeline);
-  };
-  pipeline_ = make();
+  // The filter's options are read (and checked) here, from the section; the pipelines are built again
+  // from its text (a monocular one once the first frame brings the camera).
+  filter_yaml_ = YAML::Dump(filter_section.yaml());
+  for (const auto& k : filter_section.keys()) filter_section.consume(k);
+  // A placeholder camera for the monocular check of the options: the real one comes with the frames.
+  const std::optional<estimation::MonoCamera> probe_camera =
+      is_mono(opt_.pipeline) ? std::optional<estimation::MonoCamera>(estimation::MonoCamera{}) : std::nullopt;
+  pipeline_ = make_pipeline(probe_camera);
+  if (is_mono(opt_.pipeline)) pipeline_.reset();  // built by build_mono_pipelines()
   checkpoint_dir_ = opt_.checkpoint.dir.empty()
                         ? std::string(std::getenv("DVSLAM_STATE_DIR") ? std::getenv("DVSLAM_STATE_DIR") : "")
                         : ctx.resolve(opt_.checkpoint.dir);
-  if (!checkpoint_dir_.empty()) spare_ = make();
-  ctx.log->info("filter {} publishing as rt/dvslam/{}/...; checkpoints: {}", opt_.filter, opt_.instance,
+  if (!checkpoint_dir_.empty() && pipeline_) spare_ = make_pipeline(std::nullopt);
+  ctx.log->info("filter {} ({}) publishing as rt/dvslam/{}/...; checkpoints: {}", opt_.filter,
+                is_mono(opt_.pipeline) ? "monocular: inverse-depth landmarks, the camera of the first frame" : "stereo points",
+                opt_.instance,
                 checkpoint_dir_.empty() ? std::string("off") : checkpoint_dir_ + "/" + opt_.instance + "-<seq>.ckpt");
 }
 
+bool Estimator::build_mono_pipelines(service::Context& ctx) {
+  // The frames carry the front-end's rectified left camera and its mounting; the history of the
+  // features writer (TRANSIENT_LOCAL) delivers this first frame to the main reader again.
+  transport::Subscriber<core::FeatureFrame> probe(ctx.participant, opt_.features_topic, transport::topics::qos::kFeaturesReplay,
+                                                  nullptr);
+  ctx.log->info("monocular: waiting for the first feature frame (its camera)");
+  while (!ctx.stop.stop_requested()) {
+    auto fr = probe.wait_take(std::chrono::milliseconds(100));
+    if (!fr) continue;
+    if (auto why = estimation::observation_kind_mismatch(opt_.pipeline.observation, fr->msg); !why.empty()) {
+      ctx.counters->rejected("observation_kind");
+      ctx.log->error("frame {} refused: {}", fr->msg.frame_index, why);
+      continue;
+    }
+    camera_ = estimation::camera_of(fr->msg);
+    try {
+      pipeline_ = make_pipeline(camera_);
+      if (!checkpoint_dir_.empty()) spare_ = make_pipeline(camera_);
+    } catch (const core::ConfigError& e) {
+      ctx.counters->rejected("camera");
+      ctx.log->error("frame {}: unusable camera: {}", fr->msg.frame_index, e.what());
+      camera_.reset();
+      continue;
+    }
+    ctx.log->info("monocular: camera {}x{}, fx {:.1f}, fy {:.1f}, cx {:.1f}, cy {:.1f} from frame {}", camera_->camera.width,
+                  camera_->camera.height, camera_->camera.fx, camera_->camera.fy, camera_->camera.cx, camera_->camera.cy,
+                  fr->msg.frame_index);
+    return true;
+  }
+  return false;
+}
+
 int Estimator::run(service::Context& ctx) {
+  if (!pipeline_ && !build_mono_pipelines(ctx)) return 0;
   std::mutex m;
   std::deque<core::Odometry> odom_in;
   std::deque<core::PlaceMatch> matches_in;
@@ -280,7 +339,8 @@ int Estimator::run(service::Context& ctx) {
     d.step_time_us = r.step_time_us;
     d.pose_covariance_trace = r.P_rr.trace();
     for (const auto& psi : r.report.psi_diagonal)
-      for (int i = 0; i < 3; ++i) d.psi_diagonal.push_back(psi(i));
+      for (int i = 0; i < 3; ++i)
+        if (std::isfinite(psi(i))) d.psi_diagonal.push_back(psi(i));  // 2-D observations (mono) pad with NaN
     for (const auto& e : r.report.posterior_errors)
       for (int i = 0; i < e.size(); ++i) d.posterior_errors.push_back(e(i));
     d.capture_wall_ns = r.capture_wall_ns;
@@ -301,11 +361,11 @@ int Estimator::run(service::Context& ctx) {
       map.header = h;
       map.filter = opt_.instance;
       for (const auto& l : pipeline_->map()) {  // the filter's landmarks and the archived ones
-        if (l.mean.size() < 3) continue;
         core::Landmark out;
+        const auto xyz = estimation::landmark_xyz(l, &out.covariance);  // inverse depth converted (§4.2)
+        if (!xyz) continue;
         out.id = l.id;
-        out.position = l.mean.head<3>();
-        out.covariance = l.covariance.topLeftCorner<3, 3>();
+        out.position = *xyz;
         if (auto it = descriptors.find(l.id); it != descriptors.end()) out.descriptor = it->second;
         out.observations = l.observations;
         out.active = l.active;
@@ -318,6 +378,7 @@ int Estimator::run(service::Context& ctx) {
                     r.pose.y, r.pose.theta, pipeline_->filter().num_landmarks(), r.step_time_us);
   };
 
+  std::uint64_t refused = 0;           // frames of the wrong observation kind or camera
   std::uint64_t last_frame_index = 0;  // of the last feature frame received
   bool have_frame_index = false;
   std::deque<core::Odometry> pre_start;           // odometry received before the ground-truth start
@@ -332,6 +393,12 @@ int Estimator::run(service::Context& ctx) {
         ctx.counters->dropped("lost_in_transit", idx - last_frame_index - 1);
       last_frame_index = idx;
       have_frame_index = true;
+      // A frame this estimator cannot use: counted, logged (the first and every 100th), not processed.
+      if (const auto no = estimation::refuse_frame(opt_.pipeline.observation, camera_, fr->msg)) {
+        if (refused++ % 100 == 0) ctx.log->error("frame {} refused ({} so far): {}", idx, refused, no->why);
+        ctx.counters->rejected(no->counter);
+        fr.reset();
+      }
     }
     std::deque<core::Odometry> odo;
     std::deque<core::PlaceMatch> pms;

@@ -27,6 +27,7 @@ void Options::load(core::ConfigNode& n) {
   n.get("T_B_L_from", T_B_L_from, {"config", "camera"});
   n.get("motion_prior", motion_prior, {"auto", "odometry", "visual"});
   n.get("publish_visual_odom", publish_visual_odom);
+  n.get("mono", mono);
   auto vn = n.child("visual");
   visual.load(vn);
   if (auto why = tp::check_name(features_topic); !why.empty()) n.fail("features_topic", why);
@@ -85,10 +86,24 @@ std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> subscrib
       latched);
 }
 
+/// Monocular with camera_info: the left camera's info as its own rectified partner at a nominal 1 m
+/// baseline (the stereo calibration type needs a right camera; nothing monocular uses it).
+core::CameraInfo mono_partner(const core::CameraInfo& left) {
+  core::CameraInfo right = left;
+  right.p[3] = -right.p[0] * 1.0;
+  return right;
+}
+
 /// The front-end on one pair with the chosen prior (counted: visual_prior, no_odometry_prediction).
 core::Result<core::FeatureFrame> process_pair(vision::StereoFrontend& fe, PriorChoice prior, const cv::Mat& left, const cv::Mat& right,
                                               core::TimeNs stamp, const std::optional<core::Pose2>& prev_pose,
                                               const std::optional<core::Pose2>& cur_pose, bool has_prev, transport::ServiceCounters& counters) {
+  if (right.empty()) {  // monocular: the odometry's prediction or none
+    core::Isometry3 T_prev_curr = core::Isometry3::Identity();
+    if (prior == PriorChoice::kOdometry) T_prev_curr = core::to_isometry(core::Pose2::between(*prev_pose, *cur_pose));
+    else if (has_prev) counters.count("no_odometry_prediction");
+    return fe.process_mono(left, stamp, T_prev_curr);
+  }
   if (prior == PriorChoice::kPredicted) {
     counters.count("visual_prior");
     return fe.process_predicted(left, right, stamp);
@@ -173,15 +188,23 @@ int FeatureFrontend::run(service::Context& ctx) {
       std::lock_guard<std::mutex> lock(m);
       if (left)
         if (const auto n = left_gaps.missing(img.header.stamp_ns); n > 0) ctx.counters->dropped("lost_in_transit", n);
-      (left ? lefts : rights)[img.header.stamp_ns] =
-          Pending{std::move(img), meta.source_wall_ns, core::steady_now_ns()};
+      const core::TimeNs stamp = img.header.stamp_ns;
+      (left ? lefts : rights)[stamp] = Pending{std::move(img), meta.source_wall_ns, core::steady_now_ns()};
+      if (opt_.mono && left) {  // no partner needed: an empty placeholder completes the pair
+        Pending none;
+        none.capture_wall_ns = meta.source_wall_ns;
+        none.arrived_ns = core::steady_now_ns();
+        rights[stamp] = std::move(none);
+      }
       cv.notify_all();
     };
   };
   transport::Subscriber<core::Image> left_sub(ctx.participant, tp::kLeftImage, tp::qos::kImage, ctx.counters,
                                               on_image(true));
-  transport::Subscriber<core::Image> right_sub(ctx.participant, tp::kRightImage, tp::qos::kImage, ctx.counters,
-                                               on_image(false));
+  std::unique_ptr<transport::Subscriber<core::Image>> right_sub;
+  if (!opt_.mono)
+    right_sub = std::make_unique<transport::Subscriber<core::Image>>(ctx.participant, tp::kRightImage, tp::qos::kImage,
+                                                                     ctx.counters, on_image(false));
   transport::SubscriberOptions latched;
   latched.check_stamp_order = false;
   auto on_info = [&](std::optional<core::CameraInfo>& slot) {
@@ -209,7 +232,7 @@ int FeatureFrontend::run(service::Context& ctx) {
   if (opt_.T_B_L_from == "camera") extrinsics = subscribe_extrinsics(ctx.participant, m, cv, camera_T_B_L);
   transport::Publisher<core::FeatureFrame> pub(ctx.participant, opt_.features_topic, tp::qos::kFeatures);
   std::unique_ptr<VisualOdometryOut> visual_odom;
-  if (opt_.publish_visual_odom) visual_odom = std::make_unique<VisualOdometryOut>(ctx.participant, opt_.visual);
+  if (opt_.publish_visual_odom && !opt_.mono) visual_odom = std::make_unique<VisualOdometryOut>(ctx.participant, opt_.visual);
 
   // The calibration: from a file or a world right away, from camera_info once both arrived.
   std::unique_ptr<vision::StereoFrontend> frontend;
@@ -266,14 +289,15 @@ int FeatureFrontend::run(service::Context& ctx) {
                           std::max(lefts.at(*oldest).arrived_ns, rights.at(*oldest).arrived_ns), odom.newest(),
                           core::steady_now_ns(), wait_s);
       };
-      const bool calibration_ready = info_left && info_right && (opt_.T_B_L_from != "camera" || camera_T_B_L);
+      const bool calibration_ready = info_left && (info_right || opt_.mono) && (opt_.T_B_L_from != "camera" || camera_T_B_L);
       cv.wait_for(lock, std::chrono::milliseconds(20), [&] {
-        if (!frontend && info_left && info_right && (opt_.T_B_L_from != "camera" || camera_T_B_L)) return true;
+        if (!frontend && calibration_ready) return true;
         if (!frontend) return false;
         return oldest_pair_ready();
       });
       if (!frontend && calibration_ready) {
-        auto c = service::calibration_from_camera_infos(*info_left, *info_right, camera_T_B_L.value_or(T_B_L));
+        auto c = service::calibration_from_camera_infos(*info_left, opt_.mono ? mono_partner(*info_left) : *info_right,
+                                                        camera_T_B_L.value_or(T_B_L));
         if (!c) {
           ctx.counters->rejected("calibration");
           ctx.log->error("unusable camera_info: {}", c.error().detail);
@@ -319,7 +343,7 @@ int FeatureFrontend::run(service::Context& ctx) {
       if (prev_stamp) prev_pose = odom.at(*prev_stamp);
     }
     auto lm = vision::to_gray_mat(L.image);
-    auto rm = vision::to_gray_mat(R.image);
+    auto rm = opt_.mono ? core::Result<cv::Mat>(cv::Mat()) : vision::to_gray_mat(R.image);
     if (!lm || !rm) {
       ctx.counters->rejected(lm ? rm.error().kind : lm.error().kind);
       continue;

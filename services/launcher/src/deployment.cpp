@@ -2,9 +2,61 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <optional>
 #include <set>
 
 namespace dvslam::launcher {
+
+namespace {
+/// What a service config says about the feature frames it makes or reads (raw YAML: the service reads
+/// and checks its own config; this only compares the deployment's parts).
+struct FeatureEnd {
+  std::string topic;
+  bool frontend{false};
+  bool mono{false};
+};
+
+std::optional<FeatureEnd> feature_end(const std::string& config) {
+  YAML::Node y;
+  try {
+    y = YAML::LoadFile(config);
+  } catch (const std::exception&) {
+    return std::nullopt;  // the service reports its own config errors
+  }
+  auto text = [](const YAML::Node& n, const char* key, const std::string& def) {
+    return n && n[key] && n[key].IsScalar() ? n[key].as<std::string>() : def;
+  };
+  if (const YAML::Node fe = y["feature_frontend"]; fe && fe.IsMap()) {
+    return FeatureEnd{text(fe, "features_topic", "rt/dvslam/features"), true, text(fe, "mono", "false") == "true"};
+  }
+  if (const YAML::Node es = y["estimator"]; es && es.IsMap()) {
+    const YAML::Node pl = es["pipeline"];
+    return FeatureEnd{text(es, "features_topic", "rt/dvslam/features"), false,
+                      text(pl && pl.IsMap() ? pl : YAML::Node(), "observation", "stereo_point") == "mono_pixel"};
+  }
+  return std::nullopt;
+}
+}  // namespace
+
+void check_observation_kinds(const std::vector<ServiceSpec>& services, const std::string& file) {
+  std::vector<std::pair<const ServiceSpec*, FeatureEnd>> ends;
+  for (const auto& s : services)
+    if (!s.config.empty())
+      if (auto e = feature_end(s.config)) ends.emplace_back(&s, *e);
+  for (const auto& [fe, f] : ends) {
+    if (!f.frontend) continue;
+    for (const auto& [es, e] : ends) {
+      if (e.frontend || e.topic != f.topic || e.mono == f.mono) continue;
+      throw core::ConfigError(
+          es->config, "estimator.pipeline.observation",
+          std::string(e.mono ? "mono_pixel" : "stereo_point") + ", but front-end '" + fe->name + "' (" + fe->config +
+              ") publishes " + (f.mono ? "monocular frames (feature_frontend.mono: true)" : "stereo frames (feature_frontend.mono: false)") +
+              " on " + f.topic + " in deployment " + file +
+              (e.mono ? ": a monocular estimator needs the monocular front-end (deploy/mono.yaml)"
+                      : ": monocular frames have no stereo points; use pipeline.observation: mono_pixel"));
+    }
+  }
+}
 
 Deployment Deployment::load(const std::string& path) {
   namespace fs = std::filesystem;
@@ -65,6 +117,7 @@ Deployment Deployment::load(const std::string& path) {
     d.services.push_back(s);
   }
   root.consume("services");
+  check_observation_kinds(d.services, d.file);
   auto ev = root.child("evaluator");
   ev.get("enabled", d.evaluator.enabled);
   ev.get("estimators", d.evaluator.estimators);

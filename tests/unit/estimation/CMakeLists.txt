@@ -25,7 +25,7 @@ dvslam_gtest(test_estimation_seif_accuracy
 
 # Monocular inverse-depth models (§4.2) and the filters on pixel observations.
 dvslam_gtest(test_estimation_mono
-  SOURCES test_inverse_depth.cpp
+  SOURCES test_inverse_depth.cpp test_pipeline_assembly.cpp
   LIBS dvslam::estimation)
 
 # The visual motion prior (no wheel odometry, dropouts) and the lateral velocity of the motion model.

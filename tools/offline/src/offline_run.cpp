@@ -5,6 +5,8 @@
 // odometry covering its stamp, so no frame is extrapolated.
 #include "dvslam/offline/offline_run.hpp"
 
+#include "dvslam/estimation/pipeline_assembly.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -164,16 +166,6 @@ core::Result<Source> open_kitti(const OfflineOptions& o) {
   return s;
 }
 
-/// The XYZ position of a landmark estimate (inverse depth converted, §4.2).
-std::optional<Eigen::Vector3d> landmark_xyz(const estimation::LandmarkEstimate& e) {
-  if (e.kind == estimation::LandmarkKind::kPoint3 && e.mean.size() == 3) return Eigen::Vector3d(e.mean);
-  if (e.kind == estimation::LandmarkKind::kInverseDepth && e.mean.size() == 6) {
-    if (!(e.mean(5) > 1e-6)) return std::nullopt;
-    return Eigen::Vector3d(estimation::InverseDepthModel::to_point(e.mean));
-  }
-  return std::nullopt;
-}
-
 struct LandmarkTruth {
   Eigen::Vector3d p_W;
   int object;  ///< −1 static
@@ -327,15 +319,13 @@ void record_frame(FilterOutcome& out, const estimation::FrameResult& r, const es
 /// One pipeline per filter, with the observation kind and motion source of the run.
 core::Result<std::vector<std::unique_ptr<estimation::SlamPipeline>>> make_pipelines(const OfflineOptions& o, const core::StereoRig& rig,
                                                                                     const std::string& mode) {
-  std::shared_ptr<const estimation::MeasurementModel> model;
-  if (o.mono)
-    model = std::make_shared<estimation::InverseDepthModel>(rig.left, rig.T_B_C);
-  else
-    model = std::make_shared<estimation::StereoPointModel>();
   const auto reg = estimation::builtin_filters();
   estimation::SlamPipelineOptions popt = o.pipeline;
   popt.observation = o.mono ? estimation::SlamPipelineOptions::ObservationKind::kMonoPixel
                             : estimation::SlamPipelineOptions::ObservationKind::kStereoPoint;
+  auto mdl = estimation::observation_model(popt.observation, estimation::MonoCamera{rig.left, rig.T_B_C});
+  if (!mdl) return mdl.error();
+  const std::shared_ptr<const estimation::MeasurementModel> model = *mdl;
   using Src = estimation::SlamPipelineOptions::OdometrySource;
   popt.odometry = mode == "visual" ? Src::kVisual : mode == "none" ? Src::kNone : Src::kWheel;
   std::vector<std::unique_ptr<estimation::SlamPipeline>> pipelines;
@@ -350,10 +340,7 @@ core::Result<std::vector<std::unique_ptr<estimation::SlamPipeline>>> make_pipeli
       f = reg.create(kind, model, o.filter);
     }
     if (!f) return core::make_error("config", "offline: the filter factory returned nothing for '" + kind + "'");
-    if (o.mono) {
-      if (auto* cf = dynamic_cast<estimation::CovarianceSlamFilter*>(f.get()))
-        cf->set_model_for_kind(std::make_shared<estimation::MonoPointModel>(rig.left, rig.T_B_C));
-    }
+    estimation::prepare_filter_for(*f, *model);  // monocular: the model of converted XYZ landmarks
     pipelines.push_back(std::make_unique<estimation::SlamPipeline>(std::move(f), popt));
   }
   return pipelines;

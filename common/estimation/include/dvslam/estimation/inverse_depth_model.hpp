@@ -28,6 +28,11 @@ namespace dvslam::estimation {
 
 class CovarianceSlamFilter;
 
+/// The XYZ position in W of a landmark estimate: a 3D point as it is, an inverse-depth landmark
+/// converted (§4.2; empty when ρ ≤ 1e-6: at infinity), with its covariance J P Jᵀ when `covariance`
+/// is given. Empty for planar landmarks.
+std::optional<Eigen::Vector3d> landmark_xyz(const LandmarkEstimate& e, Eigen::Matrix3d* covariance = nullptr);
+
 struct InverseDepthOptions {
   double rho0{0.1};             ///< initial inverse depth ρ0 (1/m), §4.2 default
   double sigma_rho{0.5};        ///< its standard deviation σ_ρ (1/m), §4.2 default (covers ∞ within 2σ)

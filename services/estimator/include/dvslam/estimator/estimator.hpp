@@ -23,6 +23,7 @@
 #include "dvslam/core/messages.hpp"
 #include "dvslam/core/pose2.hpp"
 #include "dvslam/estimation/filter.hpp"
+#include "dvslam/estimation/pipeline_assembly.hpp"
 #include "dvslam/estimation/slam_pipeline.hpp"
 #include "dvslam/service/service.hpp"
 #include "dvslam/transport/topics.hpp"
@@ -117,7 +118,15 @@ class Estimator final : public service::Service {
   int run(service::Context& ctx) override;
 
  private:
+  /// A pipeline of this estimator's filter for `camera` (monocular) or none (stereo).
+  std::unique_ptr<estimation::SlamPipeline> make_pipeline(const std::optional<estimation::MonoCamera>& camera) const;
+  /// Monocular: waits for the first feature frame and builds the pipelines with its camera (the
+  /// front-end's rectified left camera and mounting); false when stopped first.
+  bool build_mono_pipelines(service::Context& ctx);
+
   Options opt_;
+  std::string filter_yaml_;  ///< the filter_options section, to build the filter again (monocular)
+  std::optional<estimation::MonoCamera> camera_;  ///< monocular: the camera of the first frame
   std::unique_ptr<estimation::SlamPipeline> pipeline_;
   std::unique_ptr<estimation::SlamPipeline> spare_;  ///< a fresh pipeline, if a resumed state proves stale
   std::string checkpoint_dir_;                       ///< resolved; empty = no checkpoints

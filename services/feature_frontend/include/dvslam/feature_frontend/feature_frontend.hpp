@@ -32,6 +32,12 @@ struct Options {
   /// "odometry" (odometry only; identity when it does not cover) or "visual" (always its own prior,
   /// never waits for odometry).
   std::string motion_prior{"auto"};
+  /// Monocular (§4.2): the left images only (the right ones are not read), features with their
+  /// rectified pixel and no stereo point (frames with baseline 0), for estimators with
+  /// `pipeline.observation: mono_pixel`. The tracking prediction is the odometry's (identity where it
+  /// does not cover: there is no visual motion without depth). With calibration: camera_info only the
+  /// left camera_info is needed. No visual odometry is published.
+  bool mono{false};
   /// Publish the frame-to-frame visual odometry on rt/dvslam/visual_odom (estimation/visual_odometry.hpp).
   bool publish_visual_odom{true};
   estimation::VisualMotionOptions visual;  ///< its motion estimation (YAML `visual: {...}`)

@@ -94,4 +94,10 @@ struct Deployment {
   std::vector<std::string> missing_security_files(bool with_evaluator) const;
 };
 
+/// Refuses (core::ConfigError naming the estimator's config and `estimator.pipeline.observation`) a
+/// deployment whose estimators read feature frames of the other kind than the front-end on their topic
+/// makes: a monocular front-end (`feature_frontend.mono: true`) with a stereo_point estimator, or a
+/// stereo front-end with a mono_pixel one. Called by Deployment::load.
+void check_observation_kinds(const std::vector<ServiceSpec>& services, const std::string& file);
+
 }  // namespace dvslam::launcher
