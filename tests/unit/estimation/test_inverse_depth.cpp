@@ -13,24 +13,13 @@
 #include "dvslam/estimation/filter_factory.hpp"
 #include "dvslam/estimation/inverse_depth_model.hpp"
 #include "dvslam/estimation/motion_model.hpp"
+#include "numeric_jacobian.hpp"
 
 using namespace dvslam;
 using namespace dvslam::estimation;
+using dvslam::test::numeric_jacobian;
 
 namespace {
-
-template <class F>
-Eigen::MatrixXd numeric_jacobian(F f, const Eigen::VectorXd& x, double h = 1e-6) {
-  const Eigen::VectorXd f0 = f(x);
-  Eigen::MatrixXd J(f0.size(), x.size());
-  for (int i = 0; i < x.size(); ++i) {
-    Eigen::VectorXd xp = x, xm = x;
-    xp(i) += h;
-    xm(i) -= h;
-    J.col(i) = (f(xp) - f(xm)) / (2 * h);
-  }
-  return J;
-}
 
 core::PinholeCamera test_camera() {
   core::PinholeCamera c;

@@ -6,25 +6,13 @@
 
 #include "dvslam/estimation/measurement_models.hpp"
 #include "dvslam/estimation/motion_model.hpp"
+#include "numeric_jacobian.hpp"
 
 using namespace dvslam;
 using namespace dvslam::estimation;
+using dvslam::test::numeric_jacobian;
 
 namespace {
-
-// Central-difference Jacobian of f: R^n → R^m at x.
-template <class F>
-Eigen::MatrixXd numeric_jacobian(F f, const Eigen::VectorXd& x, double h = 1e-6) {
-  const Eigen::VectorXd f0 = f(x);
-  Eigen::MatrixXd J(f0.size(), x.size());
-  for (int i = 0; i < x.size(); ++i) {
-    Eigen::VectorXd xp = x, xm = x;
-    xp(i) += h;
-    xm(i) -= h;
-    J.col(i) = (f(xp) - f(xm)) / (2 * h);
-  }
-  return J;
-}
 
 core::Pose2 pose_of(const Eigen::VectorXd& v) { return {v(0), v(1), v(2)}; }
 
