@@ -450,6 +450,40 @@ class SeifCore final : public Seif::Impl {
   }
 
   // ---- archiving (the pipeline's active window) ----
+  /// nbr_ / nbr_blocks_ := b's landmark neighbours (those not `gone`) and Ω_{j,b} = Ω_{b,j}ᵀ (copied:
+  /// add_link grows the rows they come from).
+  void gather_neighbours(std::uint32_t b, const std::vector<bool>* gone) {
+    nbr_.clear();
+    nbr_blocks_.clear();
+    for (std::size_t k = 0; k < info_.degree(b); ++k) {
+      const std::uint32_t j = info_.neighbor(b, k);
+      if (gone && (*gone)[j]) continue;
+      nbr_.push_back(j);
+      nbr_blocks_.push_back(info_.link(b, k).transpose());
+    }
+  }
+
+  /// The Schur update of b's neighbourhood (nbr_ and, if active, the pose) for marginalizing b with
+  /// K (Ω_bb⁻¹: removal; (Ω_bb + Q⁻¹)⁻¹: its random walk): Ω_ac −= Ω_ab K Ω_bc, ξ_a −= Ω_ab K ξ_b over
+  /// every pair of them (the neighbours become linked to each other and to the pose). b's own blocks
+  /// are the caller's.
+  void schur_onto_neighbours(std::uint32_t b, const MatD& K, const VecD& Kxi) {
+    for (std::size_t a = 0; a < nbr_.size(); ++a) {
+      const MatD T = nbr_blocks_[a] * K;  // Ω_ab K
+      const MatD Daa = T * nbr_blocks_[a].transpose();
+      info_.diag(nbr_[a]) -= 0.5 * (Daa + Daa.transpose());
+      xi_[nbr_[a]].noalias() -= nbr_blocks_[a] * Kxi;
+      for (std::size_t c = a + 1; c < nbr_.size(); ++c) info_.add_link(nbr_[a], nbr_[c], -(T * nbr_blocks_[c].transpose()));
+    }
+    if (!info_.linked_to_pose(b)) return;
+    const Mat3D Orb = info_.pose_link(info_.pose_slot(b));
+    const Mat3D T = Orb * K;
+    const Eigen::Matrix3d Drr = T * Orb.transpose();
+    info_.pose() -= 0.5 * (Drr + Drr.transpose());
+    xi_r_.noalias() -= Orb * Kxi;
+    for (std::size_t a = 0; a < nbr_.size(); ++a) info_.pose_link(info_.link_pose(nbr_[a])) -= T * nbr_blocks_[a].transpose();
+  }
+
   std::size_t remove_landmarks(const std::vector<std::uint64_t>& ids) override {
     std::vector<std::uint32_t> out;
     for (std::uint64_t id : ids) {
@@ -463,36 +497,11 @@ class SeifCore final : public Seif::Impl {
       const Eigen::LLT<MatD> llt(info_.diag(b));
       if (llt.info() != Eigen::Success) continue;  // Ω not PD there (never expected): kept
       const MatD Binv = llt.solve(MatD::Identity());
-      const VecD g = Binv * xi_[b];
-      // The neighbours still in the state and Ω_{j,b} = Ω_{b,j}ᵀ (copied: add_link below grows rows).
-      nbr_.clear();
-      nbr_blocks_.clear();
-      for (std::size_t k = 0; k < info_.degree(b); ++k) {
-        const std::uint32_t j = info_.neighbor(b, k);
-        if (gone[j]) continue;
-        nbr_.push_back(j);
-        nbr_blocks_.push_back(info_.link(b, k).transpose());
-      }
-      for (std::size_t a = 0; a < nbr_.size(); ++a) {
-        const MatD T = nbr_blocks_[a] * Binv;  // Ω_{a,b} Ω_bb⁻¹
-        const MatD Daa = T * nbr_blocks_[a].transpose();
-        info_.diag(nbr_[a]) -= 0.5 * (Daa + Daa.transpose());
-        xi_[nbr_[a]].noalias() -= nbr_blocks_[a] * g;
-        for (std::size_t c = a + 1; c < nbr_.size(); ++c)
-          info_.add_link(nbr_[a], nbr_[c], -(T * nbr_blocks_[c].transpose()));
-      }
-      if (info_.linked_to_pose(b)) {
-        // An active landmark: the pose is one more neighbour. Its neighbours become linked to the pose
-        // (active); the next update's sparsification brings the active set back to max_active.
-        const Mat3D Orb = info_.pose_link(info_.pose_slot(b));
-        const Mat3D T = Orb * Binv;
-        const Eigen::Matrix3d Drr = T * Orb.transpose();
-        info_.pose() -= 0.5 * (Drr + Drr.transpose());
-        xi_r_.noalias() -= Orb * g;
-        for (std::size_t a = 0; a < nbr_.size(); ++a)
-          info_.pose_link(info_.link_pose(nbr_[a])) -= T * nbr_blocks_[a].transpose();
-        info_.unlink_pose(b);
-      }
+      // An active landmark: the pose is one more neighbour. Its neighbours become linked to the pose
+      // (active); the next update's sparsification brings the active set back to max_active.
+      gather_neighbours(b, &gone);
+      schur_onto_neighbours(b, Binv, Binv * xi_[b]);
+      if (info_.linked_to_pose(b)) info_.unlink_pose(b);
       gone[b] = true;
       ++removed;
     }
@@ -553,32 +562,13 @@ class SeifCore final : public Seif::Impl {
     const MatD G = lu.inverse();
     if (!G.allFinite()) return false;
     const MatD F = 0.5 * (G * Q + (G * Q).transpose());  // G Q = (Ω_bb + Q⁻¹)⁻¹, symmetric
-    const VecD Fxi = F * xi_[b];
-    // b's landmark neighbours and Ω_{j,b} (copied: add_link below grows rows).
-    nbr_.clear();
-    nbr_blocks_.clear();
-    for (std::size_t k = 0; k < info_.degree(b); ++k) {
-      nbr_.push_back(info_.neighbor(b, k));
-      nbr_blocks_.push_back(info_.link(b, k).transpose());
-    }
-    for (std::size_t a = 0; a < nbr_.size(); ++a) {
-      const MatD T = nbr_blocks_[a] * F;  // Ω_ab F
-      const MatD Daa = T * nbr_blocks_[a].transpose();
-      info_.diag(nbr_[a]) -= 0.5 * (Daa + Daa.transpose());
-      xi_[nbr_[a]].noalias() -= nbr_blocks_[a] * Fxi;
-      for (std::size_t c = a + 1; c < nbr_.size(); ++c) info_.add_link(nbr_[a], nbr_[c], -(T * nbr_blocks_[c].transpose()));
-      // Ω_ab' = Ω_ab G: the (b, a) block becomes Gᵀ Ω_ba.
+    // The neighbours' part is the Schur update of marginalizing b with K = F = (Ω_bb + Q⁻¹)⁻¹; b's own
+    // links scale: Ω_ab' = Ω_ab G (the (b, a) block becomes Gᵀ Ω_ba), Ω_rb' = Ω_rb G.
+    gather_neighbours(b, nullptr);
+    schur_onto_neighbours(b, F, F * xi_[b]);
+    for (std::size_t a = 0; a < nbr_.size(); ++a)
       info_.add_link(b, nbr_[a], (G.transpose() - MatD::Identity()) * nbr_blocks_[a].transpose());
-    }
-    if (info_.linked_to_pose(b)) {
-      const Mat3D Orb = info_.pose_link(info_.pose_slot(b));
-      const Mat3D T = Orb * F;
-      const Eigen::Matrix3d Drr = T * Orb.transpose();
-      info_.pose() -= 0.5 * (Drr + Drr.transpose());
-      xi_r_.noalias() -= Orb * Fxi;
-      for (std::size_t a = 0; a < nbr_.size(); ++a) info_.pose_link(info_.link_pose(nbr_[a])) -= T * nbr_blocks_[a].transpose();
-      info_.pose_link(info_.pose_slot(b)) = Orb * G;
-    }
+    if (info_.linked_to_pose(b)) info_.pose_link(info_.pose_slot(b)) = info_.pose_link(info_.pose_slot(b)) * G;
     const MatD Dbb = info_.diag(b) * G;
     info_.diag(b) = 0.5 * (Dbb + Dbb.transpose());
     xi_[b] = G.transpose() * xi_[b];
