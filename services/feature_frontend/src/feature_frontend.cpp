@@ -289,13 +289,15 @@ int FeatureFrontend::run(service::Context& ctx) {
                           std::max(lefts.at(*oldest).arrived_ns, rights.at(*oldest).arrived_ns), odom.newest(),
                           core::steady_now_ns(), wait_s);
       };
-      const bool calibration_ready = info_left && (info_right || opt_.mono) && (opt_.T_B_L_from != "camera" || camera_T_B_L);
+      auto calibration_arrived = [&] {
+        return info_left && (info_right || opt_.mono) && (opt_.T_B_L_from != "camera" || camera_T_B_L);
+      };
       cv.wait_for(lock, std::chrono::milliseconds(20), [&] {
-        if (!frontend && calibration_ready) return true;
+        if (!frontend && calibration_arrived()) return true;
         if (!frontend) return false;
         return oldest_pair_ready();
       });
-      if (!frontend && calibration_ready) {
+      if (!frontend && calibration_arrived()) {
         auto c = service::calibration_from_camera_infos(*info_left, opt_.mono ? mono_partner(*info_left) : *info_right,
                                                         camera_T_B_L.value_or(T_B_L));
         if (!c) {
