@@ -579,6 +579,28 @@ MatX6 innovation_covariance_at(const CovarianceSlamFilter& f, const MeasurementM
   return H * st.P() * H.transpose() + R;
 }
 
+/// An EKF with landmark 7 initialized, then pulled away from its first estimate by five frames of
+/// observations that disagree with it, and predicted once more (the propagated pose = the current one).
+struct MovedLandmark {
+  std::unique_ptr<EkfSlam> f;
+  VecX6 first_estimate;
+  Observation next = stereo_obs(7, Eigen::Vector3d(2.6, -0.4, 0.35));
+};
+MovedLandmark moved_landmark(std::shared_ptr<const MeasurementModel> model, const FilterOptions& o) {
+  MovedLandmark m;
+  m.f = std::make_unique<EkfSlam>(std::move(model), o);
+  m.f->initialize({0, 0, 0}, Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
+  m.f->update({stereo_obs(7, Eigen::Vector3d(3.0, 0.5, 0.3))});
+  m.first_estimate = m.f->landmark(7)->mean;
+  Control u{0.5, 0.3, 0.1, Eigen::Vector2d(1e-3, 1e-3).asDiagonal()};
+  for (int k = 0; k < 5; ++k) {
+    m.f->predict(u);
+    m.f->update({stereo_obs(7, Eigen::Vector3d(2.9 - 0.05 * k, 0.2 - 0.1 * k, 0.35))});
+  }
+  m.f->predict(u);
+  return m;
+}
+
 }  // namespace
 
 TEST(FirstEstimateJacobians, MeasurementJacobiansAreEvaluatedAtTheFirstEstimate) {
@@ -589,18 +611,10 @@ TEST(FirstEstimateJacobians, MeasurementJacobiansAreEvaluatedAtTheFirstEstimate)
   for (const bool fej : {false, true}) {
     FilterOptions standard;
     standard.first_estimate_jacobians = false;
-    EkfSlam f(model, fej ? fej_options() : standard);
-    f.initialize({0, 0, 0}, Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
-    const Observation first = stereo_obs(7, Eigen::Vector3d(3.0, 0.5, 0.3));
-    f.update({first});
-    const VecX6 first_estimate = f.landmark(7)->mean;
-    Control u{0.5, 0.3, 0.1, Eigen::Vector2d(1e-3, 1e-3).asDiagonal()};
-    for (int k = 0; k < 5; ++k) {
-      f.predict(u);
-      f.update({stereo_obs(7, Eigen::Vector3d(2.9 - 0.05 * k, 0.2 - 0.1 * k, 0.35))});
-    }
-    f.predict(u);  // the propagated pose is now the current one
-    const Observation next = stereo_obs(7, Eigen::Vector3d(2.6, -0.4, 0.35));
+    const MovedLandmark m = moved_landmark(model, fej ? fej_options() : standard);
+    const EkfSlam& f = *m.f;
+    const VecX6& first_estimate = m.first_estimate;
+    const Observation& next = m.next;
     const auto inn = f.innovation(next, 7);
     ASSERT_TRUE(inn);
     const VecX6 latest = f.landmark(7)->mean;
@@ -623,17 +637,10 @@ TEST(FirstEstimateJacobians, ObservabilityConstrainedJacobiansAreTheLatestOnesPr
   auto model = std::make_shared<StereoPointModel>();
   FilterOptions oc = fej_options();
   oc.observability_constrained = true;
-  EkfSlam f(model, oc);
-  f.initialize({0, 0, 0}, Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
-  f.update({stereo_obs(7, Eigen::Vector3d(3.0, 0.5, 0.3))});
-  const VecX6 first_estimate = f.landmark(7)->mean;
-  Control u{0.5, 0.3, 0.1, Eigen::Vector2d(1e-3, 1e-3).asDiagonal()};
-  for (int k = 0; k < 5; ++k) {
-    f.predict(u);
-    f.update({stereo_obs(7, Eigen::Vector3d(2.9 - 0.05 * k, 0.2 - 0.1 * k, 0.35))});
-  }
-  f.predict(u);  // the propagated pose is now the current one
-  const Observation next = stereo_obs(7, Eigen::Vector3d(2.6, -0.4, 0.35));
+  const MovedLandmark m = moved_landmark(model, oc);
+  const EkfSlam& f = *m.f;
+  const VecX6& first_estimate = m.first_estimate;
+  const Observation& next = m.next;
   const auto inn = f.innovation(next, 7);
   ASSERT_TRUE(inn);
   const VecX6 latest = f.landmark(7)->mean;
