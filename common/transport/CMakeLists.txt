@@ -3,7 +3,6 @@ dvslam_embed_text(${CMAKE_CURRENT_BINARY_DIR}/builtin_qos.cpp dvslam::transport 
   ${PROJECT_SOURCE_DIR}/deploy/qos.xml)
 dvslam_library(transport
   SOURCES
-    src/counters.cpp
     src/participant.cpp
     src/pubsub.cpp
     src/status_reporter.cpp

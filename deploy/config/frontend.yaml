@@ -1,7 +1,7 @@
 # feature_frontend: calibration from the camera_info topics; the left camera's pose on the robot from
-# the world's rig (on a real robot give T_B_L: [12 numbers] instead).
+# the camera's rt/dvslam/camera/extrinsics (T_B_L_from: camera, the default; a camera that does not
+# publish it: T_B_L_from: config with T_B_L: [12 numbers]).
 service: {name: frontend}
 feature_frontend:
   calibration: camera_info
-  T_B_L_world: office_loop
   queue_depth: 2

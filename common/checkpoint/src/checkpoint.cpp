@@ -237,6 +237,10 @@ Checkpoint capture(const estimation::SlamPipeline& pipeline) {
   c.pipeline = pipeline.state();
   c.stamp_ns = c.pipeline.last_frame_stamp_ns;
   c.last_odometry_stamp_ns = pipeline.last_odometry_stamp();
+  c.has_descriptors = true;
+  const auto descriptors = pipeline.descriptors().sorted();
+  c.descriptors.reserve(descriptors.size());
+  for (const auto& [id, d] : descriptors) c.descriptors.push_back({id, {d}, 1});
   return c;
 }
 
@@ -262,6 +266,8 @@ core::Status restore(const Checkpoint& checkpoint, estimation::SlamPipeline& pip
     return core::make_error("invalid", std::string("filter refused the snapshot: ") + e.what());
   }
   pipeline.restore(checkpoint.pipeline);
+  for (const auto& d : checkpoint.descriptors)  // the first view: the one the pipeline keeps
+    if (!d.views.empty()) pipeline.descriptors().offer(d.landmark_id, d.views.front());
   return core::Ok{};
 }
 

@@ -387,6 +387,10 @@ FrameResult SlamPipeline::process(const core::FeatureFrame& f, bool extrapolate)
     if (cf && idm) r.converted = convert_linear_landmarks(*cf, *idm);
   }
   manage_window(r.report);
+  for (const auto& feat : f.features) {  // a descriptor of every landmark this frame updated or created
+    const auto id = landmark_of(feat.track_id);
+    if (feat.track_id != 0 && filter_->has_landmark(id)) descriptors_.offer(id, feat.descriptor);
+  }
   if (!wheel || opt_.visual_fallback) remember_points(f);
   if (opt_.odometry == SlamPipelineOptions::OdometrySource::kNone && last_frame_stamp_ns_ != kNoFrame) {
     // Constant velocity: the next prediction continues the estimated motion of this interval.
@@ -835,6 +839,7 @@ void SlamPipeline::restore(const State& s) {
   last_seen_ = {s.last_seen.begin(), s.last_seen.end()};
   nominal_dt_ = s.nominal_dt;
   counters_.frames = s.frames;  // last_seen is measured in frames: the clock continues
+  descriptors_.clear();         // a checkpoint brings them in its own section
   // The visual motion restarts from the next two frames (constant velocity in between).
   prev_points_.clear();
   used_tracks_.clear();

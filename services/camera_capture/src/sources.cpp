@@ -136,6 +136,8 @@ class EurocSource final : public Source {
     return frames[i_].t_ns - frames.front().t_ns;
   }
   const vision::StereoCalibration& calibration() const override { return calib_; }
+  /// The calibration's body frame (sensor.yaml T_BS: the camera in the MAV's IMU frame).
+  std::optional<core::Isometry3> mounting() const override { return calib_.T_B_L; }
 
  private:
   static datasets::EurocSequence open(const std::string& path) {

@@ -6,7 +6,6 @@
 
 #include "dvslam/estimation/visual_odometry.hpp"
 #include "dvslam/service/camera_info.hpp"
-#include "dvslam/sim/world.hpp"
 #include "dvslam/transport/pubsub.hpp"
 #include "dvslam/transport/topics.hpp"
 #include "dvslam/vision/image.hpp"
@@ -17,7 +16,8 @@ namespace tp = transport::topics;
 void Options::load(core::ConfigNode& n) {
   n.get("calibration", calibration);
   n.get("T_B_L", T_B_L);
-  n.get("T_B_L_world", T_B_L_world);
+  if (n.has("T_B_L_world"))
+    n.fail("T_B_L_world", "no longer read: the camera publishes its mounting (T_B_L_from: camera, the default), or give T_B_L");
   n.get("queue_depth", queue_depth, core::Range{1, 1000});
   n.get("pair_timeout_s", pair_timeout_s, core::Range{0.01, 60});
   n.get("odometry_history_s", odometry_history_s, core::Range{0.1, 3600});
@@ -35,25 +35,10 @@ void Options::load(core::ConfigNode& n) {
   frontend.load(f);
   if (!T_B_L.empty() && T_B_L.size() != 12)
     n.fail("T_B_L", "expected 12 numbers (row-major 3x4), got " + std::to_string(T_B_L.size()));
-}
-
-void OdometryHistory::add(core::TimeNs t, const core::Pose2& p, double keep_s) {
-  if (!poses_.empty() && t <= poses_.back().first) return;
-  poses_.emplace_back(t, p);
-  while (!poses_.empty() && core::to_seconds(t - poses_.front().first) > keep_s) poses_.pop_front();
-}
-
-PriorChoice choose_prior(const std::string& mode, bool covered, bool first) {
-  if (mode == "visual") return PriorChoice::kPredicted;
-  if (covered) return PriorChoice::kOdometry;
-  if (mode == "auto" && !first) return PriorChoice::kPredicted;
-  return PriorChoice::kIdentity;
-}
-
-bool waits_for_odometry(const std::string& mode, std::optional<core::TimeNs> newest, core::TimeNs pair_stamp, double dropout_s) {
-  if (mode == "visual") return false;
-  if (mode == "odometry") return true;
-  return newest && core::to_seconds(pair_stamp - *newest) <= dropout_s;
+  if (T_B_L_from == "config" && T_B_L.empty() && calibration == "camera_info")
+    n.fail("T_B_L", "T_B_L_from: config needs the left camera's pose on the robot (12 numbers, row-major 3x4)");
+  if (calibration.rfind("world:", 0) == 0)
+    n.fail("calibration", "'" + calibration + "': a rendered world's calibration comes from its camera (calibration: camera_info)");
 }
 
 namespace {
@@ -94,59 +79,6 @@ core::CameraInfo mono_partner(const core::CameraInfo& left) {
   return right;
 }
 
-/// The front-end on one pair with the chosen prior (counted: visual_prior, no_odometry_prediction).
-core::Result<core::FeatureFrame> process_pair(vision::StereoFrontend& fe, PriorChoice prior, const cv::Mat& left, const cv::Mat& right,
-                                              core::TimeNs stamp, const std::optional<core::Pose2>& prev_pose,
-                                              const std::optional<core::Pose2>& cur_pose, bool has_prev, transport::ServiceCounters& counters) {
-  if (right.empty()) {  // monocular: the odometry's prediction or none
-    core::Isometry3 T_prev_curr = core::Isometry3::Identity();
-    if (prior == PriorChoice::kOdometry) T_prev_curr = core::to_isometry(core::Pose2::between(*prev_pose, *cur_pose));
-    else if (has_prev) counters.count("no_odometry_prediction");
-    return fe.process_mono(left, stamp, T_prev_curr);
-  }
-  if (prior == PriorChoice::kPredicted) {
-    counters.count("visual_prior");
-    return fe.process_predicted(left, right, stamp);
-  }
-  core::Isometry3 T_prev_curr = core::Isometry3::Identity();
-  if (prior == PriorChoice::kOdometry) T_prev_curr = core::to_isometry(core::Pose2::between(*prev_pose, *cur_pose));
-  else if (has_prev) counters.count("no_odometry_prediction");
-  return fe.process(left, right, stamp, T_prev_curr);
-}
-}  // namespace
-
-bool pair_ready(std::size_t complete_pairs, int queue_depth, core::TimeNs pair_stamp, core::TimeNs arrived_ns,
-                std::optional<core::TimeNs> newest_odometry, core::TimeNs now_ns, double max_wait_s) {
-  if (complete_pairs > static_cast<std::size_t>(queue_depth)) return true;
-  if (newest_odometry && *newest_odometry >= pair_stamp) return true;
-  return core::to_seconds(now_ns - arrived_ns) >= max_wait_s;
-}
-
-std::optional<core::Pose2> OdometryHistory::at(core::TimeNs t) const {
-  if (poses_.empty() || t < poses_.front().first) return std::nullopt;
-  if (t >= poses_.back().first) {
-    // Slightly ahead of the newest sample: hold it (the prediction only needs to be close).
-    if (core::to_seconds(t - poses_.back().first) > 0.2) return std::nullopt;
-    return poses_.back().second;
-  }
-  auto it =
-      std::lower_bound(poses_.begin(), poses_.end(), t, [](const auto& a, core::TimeNs s) { return a.first < s; });
-  if (it->first == t) return it->second;  // exact stamp (also the very first sample)
-  const auto& b = *it;
-  const auto& a = *(it - 1);
-  const double f = static_cast<double>(t - a.first) / static_cast<double>(b.first - a.first);
-  return core::Pose2(a.second.x + f * (b.second.x - a.second.x), a.second.y + f * (b.second.y - a.second.y),
-                     a.second.theta + f * core::wrap_angle(b.second.theta - a.second.theta));
-}
-
-FeatureFrontend::FeatureFrontend(const Options& opt, service::Context& ctx) : opt_(opt) {
-  if (!opt_.frontend_config.empty())
-    opt_.frontend = vision::StereoFrontendOptions::from_file(ctx.resolve(opt_.frontend_config));
-  if (opt_.calibration != "camera_info" && opt_.calibration.rfind("world:", 0) != 0)
-    opt_.calibration = ctx.resolve(opt_.calibration);
-}
-
-namespace {
 core::Isometry3 matrix34(const std::vector<double>& v) {
   core::Isometry3 T = core::Isometry3::Identity();
   for (int r = 0; r < 3; ++r) {
@@ -155,218 +87,161 @@ core::Isometry3 matrix34(const std::vector<double>& v) {
   }
   return T;
 }
+
+/// The camera_info topics (and the camera's mounting), under the service's mutex.
+struct Calibration {
+  std::optional<core::CameraInfo> left, right;
+  std::optional<core::Isometry3> camera_T_B_L;  ///< from the camera's extrinsics (T_B_L_from: camera)
+};
 }  // namespace
 
-std::uint64_t StreamGapCounter::missing(core::TimeNs stamp_ns) {
-  if (!has_last_) {
-    has_last_ = true;
-    last_ = stamp_ns;
-    return 0;
-  }
-  if (stamp_ns <= last_) return 0;
-  const core::TimeNs dt = stamp_ns - last_;
-  last_ = stamp_ns;
-  if (period_ == 0 || dt < period_) period_ = dt;
-  const double n = static_cast<double>(dt) / static_cast<double>(period_);
-  return n > 1.5 ? static_cast<std::uint64_t>(std::llround(n)) - 1 : 0;
+FeatureFrontend::FeatureFrontend(const Options& opt, service::Context& ctx) : opt_(opt) {
+  if (!opt_.frontend_config.empty())
+    opt_.frontend = vision::StereoFrontendOptions::from_file(ctx.resolve(opt_.frontend_config));
+  if (opt_.calibration != "camera_info") opt_.calibration = ctx.resolve(opt_.calibration);
 }
 
-int FeatureFrontend::run(service::Context& ctx) {
+std::unique_ptr<vision::StereoFrontend> FeatureFrontend::make_frontend(const vision::StereoCalibration& c, service::Context& ctx) const {
+  auto fe = std::make_unique<vision::StereoFrontend>(opt_.frontend, c);
+  const auto& rig = fe->rig();
+  ctx.log->info("calibration from {}: {}x{}, fx {:.1f}, baseline {:.3f} m{}", c.source, rig.left.width, rig.left.height, rig.left.fx,
+                rig.baseline, c.rectified ? " (rectified)" : " (rectifying)");
+  return fe;
+}
+
+std::unique_ptr<vision::StereoFrontend> FeatureFrontend::frontend_from_file(service::Context& ctx) const {
+  if (opt_.calibration == "camera_info") return nullptr;
+  auto c = vision::load_stereo_calibration(opt_.calibration);
+  if (!c) throw std::runtime_error("calibration: " + c.error().detail);
+  return make_frontend(*c, ctx);
+}
+
+runtime::PairingPolicy FeatureFrontend::pairing_policy() const {
+  return {.mono = opt_.mono, .queue_depth = opt_.queue_depth, .pair_timeout_s = opt_.pair_timeout_s, .motion_prior = opt_.motion_prior,
+          .max_odometry_wait_s = opt_.max_odometry_wait_s};
+}
+
+namespace {
+/// What the subscribers deliver, under one mutex: images into the pairer, odometry into its history,
+/// the camera_infos and the camera's mounting; `cv` wakes the loop.
+struct Inbox {
+  Inbox(const Options& opt, const runtime::PairingPolicy& policy, service::Context& ctx) : pairer(policy) {
+    auto on_image = [this, &ctx](bool left) {
+      return [this, &ctx, left](core::Image&& img, const transport::SampleMeta& meta) {
+        std::lock_guard<std::mutex> lock(m);
+        if (const auto lost = pairer.add(left, {std::move(img), meta.source_wall_ns, core::steady_now_ns()}); lost > 0)
+          ctx.counters->dropped("lost_in_transit", lost);
+        cv.notify_all();
+      };
+    };
+    left_sub = std::make_unique<transport::Subscriber<core::Image>>(ctx.participant, tp::kLeftImage, tp::qos::kImage, ctx.counters,
+                                                                    on_image(true));
+    if (!opt.mono)
+      right_sub = std::make_unique<transport::Subscriber<core::Image>>(ctx.participant, tp::kRightImage, tp::qos::kImage, ctx.counters,
+                                                                       on_image(false));
+    transport::SubscriberOptions latched;
+    latched.check_stamp_order = false;
+    auto on_info = [this](std::optional<core::CameraInfo>& slot) {
+      return [this, target = &slot](core::CameraInfo&& c, const transport::SampleMeta&) {
+        std::lock_guard<std::mutex> lock(m);
+        *target = std::move(c);
+        cv.notify_all();
+      };
+    };
+    left_info = std::make_unique<transport::Subscriber<core::CameraInfo>>(ctx.participant, tp::kLeftCameraInfo, tp::qos::kCameraInfo,
+                                                                          nullptr, on_info(infos.left), latched);
+    right_info = std::make_unique<transport::Subscriber<core::CameraInfo>>(ctx.participant, tp::kRightCameraInfo, tp::qos::kCameraInfo,
+                                                                           nullptr, on_info(infos.right), latched);
+    // motion_prior: visual reads no odometry (a reader without writer is reported: transport.no_writer).
+    if (opt.motion_prior != "visual")
+      odom_sub = std::make_unique<transport::Subscriber<core::Odometry>>(
+          ctx.participant, tp::kOdometry, tp::qos::kOdometry, nullptr,
+          [this, keep_s = opt.odometry_history_s](core::Odometry&& o, const transport::SampleMeta&) {
+            std::lock_guard<std::mutex> lock(m);
+            odom.add(o.header.stamp_ns, o.pose2(), keep_s);
+            cv.notify_one();  // a pair may be waiting for this sample
+          });
+    if (opt.T_B_L_from == "camera") extrinsics = subscribe_extrinsics(ctx.participant, m, cv, infos.camera_T_B_L);
+  }
   std::mutex m;
   std::condition_variable cv;
-  struct Pending {
-    core::Image image;
-    core::TimeNs capture_wall_ns;
-    core::TimeNs arrived_ns;
-  };
-  std::map<core::TimeNs, Pending> lefts, rights;
-  std::optional<core::CameraInfo> info_left, info_right;
-  OdometryHistory odom;
-  StreamGapCounter left_gaps;  // left images that never arrived (counted as dropped.lost_in_transit)
-  auto on_image = [&](bool left) {
-    return [&, left](core::Image&& img, const transport::SampleMeta& meta) {
-      std::lock_guard<std::mutex> lock(m);
-      if (left)
-        if (const auto n = left_gaps.missing(img.header.stamp_ns); n > 0) ctx.counters->dropped("lost_in_transit", n);
-      const core::TimeNs stamp = img.header.stamp_ns;
-      (left ? lefts : rights)[stamp] = Pending{std::move(img), meta.source_wall_ns, core::steady_now_ns()};
-      if (opt_.mono && left) {  // no partner needed: an empty placeholder completes the pair
-        Pending none;
-        none.capture_wall_ns = meta.source_wall_ns;
-        none.arrived_ns = core::steady_now_ns();
-        rights[stamp] = std::move(none);
-      }
-      cv.notify_all();
-    };
-  };
-  transport::Subscriber<core::Image> left_sub(ctx.participant, tp::kLeftImage, tp::qos::kImage, ctx.counters,
-                                              on_image(true));
-  std::unique_ptr<transport::Subscriber<core::Image>> right_sub;
-  if (!opt_.mono)
-    right_sub = std::make_unique<transport::Subscriber<core::Image>>(ctx.participant, tp::kRightImage, tp::qos::kImage,
-                                                                     ctx.counters, on_image(false));
-  transport::SubscriberOptions latched;
-  latched.check_stamp_order = false;
-  auto on_info = [&](std::optional<core::CameraInfo>& slot) {
-    return [&m, &cv, target = &slot](core::CameraInfo&& c, const transport::SampleMeta&) {
-      std::lock_guard<std::mutex> lock(m);
-      *target = std::move(c);
-      cv.notify_all();
-    };
-  };
-  transport::Subscriber<core::CameraInfo> li(ctx.participant, tp::kLeftCameraInfo, tp::qos::kCameraInfo, nullptr,
-                                             on_info(info_left), latched);
-  transport::Subscriber<core::CameraInfo> ri(ctx.participant, tp::kRightCameraInfo, tp::qos::kCameraInfo, nullptr,
-                                             on_info(info_right), latched);
-  // motion_prior: visual reads no odometry (a reader without writer is reported: transport.no_writer).
+  runtime::StereoPairer pairer;
+  runtime::OdometryHistory odom;
+  Calibration infos;
+  std::unique_ptr<transport::Subscriber<core::Image>> left_sub, right_sub;
+  std::unique_ptr<transport::Subscriber<core::CameraInfo>> left_info, right_info;
   std::unique_ptr<transport::Subscriber<core::Odometry>> odom_sub;
-  if (opt_.motion_prior != "visual")
-    odom_sub = std::make_unique<transport::Subscriber<core::Odometry>>(
-        ctx.participant, tp::kOdometry, tp::qos::kOdometry, nullptr, [&](core::Odometry&& o, const transport::SampleMeta&) {
-          std::lock_guard<std::mutex> lock(m);
-          odom.add(o.header.stamp_ns, o.pose2(), opt_.odometry_history_s);
-          cv.notify_one();  // a pair may be waiting for this sample
-        });
-  std::optional<core::Isometry3> camera_T_B_L;  // from the camera's extrinsics (T_B_L_from: camera)
   std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> extrinsics;
-  if (opt_.T_B_L_from == "camera") extrinsics = subscribe_extrinsics(ctx.participant, m, cv, camera_T_B_L);
+};
+}  // namespace
+
+int FeatureFrontend::run(service::Context& ctx) {
+  Inbox in(opt_, pairing_policy(), ctx);
+  auto [m, cv, pairer, odom, infos] = std::tie(in.m, in.cv, in.pairer, in.odom, in.infos);
   transport::Publisher<core::FeatureFrame> pub(ctx.participant, opt_.features_topic, tp::qos::kFeatures);
   std::unique_ptr<VisualOdometryOut> visual_odom;
   if (opt_.publish_visual_odom && !opt_.mono) visual_odom = std::make_unique<VisualOdometryOut>(ctx.participant, opt_.visual);
 
-  // The calibration: from a file or a world right away, from camera_info once both arrived.
-  std::unique_ptr<vision::StereoFrontend> frontend;
-  auto make_frontend = [&](const vision::StereoCalibration& c) {
-    frontend = std::make_unique<vision::StereoFrontend>(opt_.frontend, c);
-    const auto& rig = frontend->rig();
-    ctx.log->info("calibration from {}: {}x{}, fx {:.1f}, baseline {:.3f} m{}", c.source, rig.left.width,
-                  rig.left.height, rig.left.fx, rig.baseline, c.rectified ? " (rectified)" : " (rectifying)");
-  };
-  core::Isometry3 T_B_L = core::Isometry3::Identity();
-  if (!opt_.T_B_L.empty()) {
-    T_B_L = matrix34(opt_.T_B_L);
-  } else {
-    T_B_L = sim::World::load(opt_.T_B_L_world)->rig().T_B_C;
-  }
-  if (opt_.calibration.rfind("world:", 0) == 0) {
-    const auto world = sim::World::load(opt_.calibration.substr(6));
-    vision::StereoCalibration c;
-    c.left = c.right = world->rig().left;
-    c.T_R_L = core::Isometry3::Identity();
-    c.T_R_L.translation() = Eigen::Vector3d(-world->rig().baseline, 0, 0);
-    c.T_B_L = world->rig().T_B_C;
-    c.rectified = true;
-    c.source = opt_.calibration;
-    make_frontend(c);
-  } else if (opt_.calibration != "camera_info") {
-    auto c = vision::load_stereo_calibration(opt_.calibration);
-    if (!c) throw std::runtime_error("calibration: " + c.error().detail);
-    make_frontend(*c);
-  }
-
+  // The calibration: from a file right away, from camera_info once the infos (and the mounting) arrived.
+  std::unique_ptr<vision::StereoFrontend> frontend = frontend_from_file(ctx);
+  std::optional<runtime::PairProcessor> processor;
   // Track ids must stay unique across restarts of this service: offset them by the start time (ns).
   const std::uint64_t id_base = static_cast<std::uint64_t>(core::wall_now_ns());
-  std::optional<core::TimeNs> prev_stamp;
+  if (frontend) processor.emplace(*frontend, opt_.motion_prior, opt_.mono, id_base);
+  core::RateLimitedLog refusals;
   std::uint64_t frames = 0;
+  const core::TimeNs started_ns = core::steady_now_ns();
+  bool told_waiting = false;
   while (!ctx.stop.stop_requested()) {
-    Pending L, R;
-    std::optional<core::Pose2> prev_pose, cur_pose;
+    std::optional<std::pair<runtime::ArrivedImage, runtime::ArrivedImage>> pair;
+    runtime::OdometryHistory odom_now;  // a copy: the pair is processed outside the lock
     {
       std::unique_lock<std::mutex> lock(m);
+      auto calibration_arrived = [&] {
+        return infos.left && (infos.right || opt_.mono) && (opt_.T_B_L_from != "camera" || infos.camera_T_B_L);
+      };
       // Wait only when there is nothing to do: a pair that completed while the last one was being
       // processed must not wait for a notification that already happened (that cost up to 100 ms).
-      auto oldest_pair_ready = [&] {
-        std::size_t complete = 0;
-        std::optional<core::TimeNs> oldest;
-        for (const auto& kv : lefts)
-          if (rights.count(kv.first)) {
-            if (!oldest) oldest = kv.first;
-            ++complete;
-          }
-        if (!oldest) return false;
-        const double wait_s = waits_for_odometry(opt_.motion_prior, odom.newest(), *oldest) ? opt_.max_odometry_wait_s : 0.0;
-        return pair_ready(complete, opt_.queue_depth, *oldest,
-                          std::max(lefts.at(*oldest).arrived_ns, rights.at(*oldest).arrived_ns), odom.newest(),
-                          core::steady_now_ns(), wait_s);
-      };
-      auto calibration_arrived = [&] {
-        return info_left && (info_right || opt_.mono) && (opt_.T_B_L_from != "camera" || camera_T_B_L);
-      };
-      cv.wait_for(lock, std::chrono::milliseconds(20), [&] {
-        if (!frontend && calibration_arrived()) return true;
-        if (!frontend) return false;
-        return oldest_pair_ready();
-      });
+      cv.wait_for(lock, std::chrono::milliseconds(20),
+                  [&] { return frontend ? pairer.ready(odom.newest(), core::steady_now_ns()) : calibration_arrived(); });
       if (!frontend && calibration_arrived()) {
-        auto c = service::calibration_from_camera_infos(*info_left, opt_.mono ? mono_partner(*info_left) : *info_right,
-                                                        camera_T_B_L.value_or(T_B_L));
+        const auto T_B_L = opt_.T_B_L_from == "camera" ? *infos.camera_T_B_L : matrix34(opt_.T_B_L);
+        auto c = service::calibration_from_camera_infos(*infos.left, opt_.mono ? mono_partner(*infos.left) : *infos.right, T_B_L);
         if (!c) {
           ctx.counters->rejected("calibration");
           ctx.log->error("unusable camera_info: {}", c.error().detail);
-          info_left.reset();
-          info_right.reset();
+          infos.left.reset();
+          infos.right.reset();
           continue;
         }
-        make_frontend(*c);
+        frontend = make_frontend(*c, ctx);
+        processor.emplace(*frontend, opt_.motion_prior, opt_.mono, id_base);
       }
       // Drop images whose partner never came, then take the oldest complete pair.
       const core::TimeNs now = core::steady_now_ns();
-      for (auto* side : {&lefts, &rights}) {
-        for (auto it = side->begin(); it != side->end();) {
-          const auto* other = side == &lefts ? &rights : &lefts;
-          if (!other->count(it->first) && core::to_seconds(now - it->second.arrived_ns) > opt_.pair_timeout_s) {
-            ctx.counters->dropped("unpaired");
-            it = side->erase(it);
-          } else {
-            ++it;
-          }
-        }
+      if (!frontend && !told_waiting && core::to_seconds(now - started_ns) > 5.0) {
+        told_waiting = true;
+        ctx.log->warn("no calibration after 5 s: waiting for {}{}", opt_.mono ? "the left camera_info" : "both camera_infos",
+                      opt_.T_B_L_from == "camera" ? " and the camera's mounting on rt/dvslam/camera/extrinsics (a camera that does not "
+                                                    "publish one needs T_B_L_from: config and T_B_L)"
+                                                  : "");
       }
-      std::vector<core::TimeNs> complete;
-      for (const auto& [t, p] : lefts)
-        if (rights.count(t)) complete.push_back(t);
-      if (complete.empty() || !frontend || !oldest_pair_ready()) continue;
-      while (complete.size() > static_cast<std::size_t>(opt_.queue_depth)) {
-        lefts.erase(complete.front());
-        rights.erase(complete.front());
-        complete.erase(complete.begin());
-        ctx.counters->dropped("overload");
-      }
-      const core::TimeNs t = complete.front();
-      L = std::move(lefts[t]);
-      R = std::move(rights[t]);
-      lefts.erase(t);
-      rights.erase(t);
-      // Anything older than this pair can never be completed now.
-      lefts.erase(lefts.begin(), lefts.lower_bound(t));
-      rights.erase(rights.begin(), rights.lower_bound(t));
-      if (const auto newest = odom.newest(); newest && *newest < t) ctx.counters->count("odometry_late");
-      cur_pose = odom.at(t);
-      if (prev_stamp) prev_pose = odom.at(*prev_stamp);
+      if (const auto n = pairer.drop_unpaired(now); n > 0) ctx.counters->dropped("unpaired", n);
+      if (!frontend) continue;
+      auto taken = pairer.take(odom.newest(), now);
+      if (taken.overload > 0) ctx.counters->dropped("overload", taken.overload);
+      if (!taken.pair) continue;
+      pair = std::move(taken.pair);
+      odom_now = odom;
     }
-    auto lm = vision::to_gray_mat(L.image);
-    auto rm = opt_.mono ? core::Result<cv::Mat>(cv::Mat()) : vision::to_gray_mat(R.image);
-    if (!lm || !rm) {
-      ctx.counters->rejected(lm ? rm.error().kind : lm.error().kind);
-      continue;
-    }
-    const core::TimeNs stamp = L.image.header.stamp_ns;
-    if (prev_stamp && stamp <= *prev_stamp) {
-      ctx.counters->rejected("out_of_order");
-      continue;
-    }
-    auto frame = process_pair(*frontend, choose_prior(opt_.motion_prior, prev_pose && cur_pose, !prev_stamp), *lm, *rm, stamp,
-                              prev_pose, cur_pose, prev_stamp.has_value(), *ctx.counters);
+    auto frame = processor->process(pair->first, pair->second, odom_now, *ctx.counters);
     if (!frame) {
-      ctx.counters->rejected(frame.error().kind);
-      ctx.log->warn("frame {} rejected: {}", stamp, frame.error().detail);
+      unsigned long long suppressed = 0;
+      if (refusals.should_log(frame.error().kind, core::steady_now_ns(), suppressed))
+        ctx.log->warn("pair {} refused: {} ({} more of this kind since the last report)", pair->first.image.header.stamp_ns,
+                      frame.error().detail, suppressed);
       continue;
     }
-    prev_stamp = stamp;
-    for (auto& f : frame->features)
-      if (f.track_id != 0) f.track_id += id_base;
-    frame->capture_wall_ns = L.capture_wall_ns;
-    frame->processed_wall_ns = core::wall_now_ns();
     if (visual_odom) visual_odom->add(*frame, *ctx.counters);
     if (pub.publish(*frame))
       ctx.counters->processed();
@@ -374,8 +249,7 @@ int FeatureFrontend::run(service::Context& ctx) {
       ctx.counters->dropped("publish_failed");
     ctx.counters->latency_ms(static_cast<double>(frame->processed_wall_ns - frame->capture_wall_ns) * 1e-6);
     if (++frames % 100 == 0)
-      ctx.log->info("{} frames, {} features in the last ({:.1f} ms)", frames, frame->features.size(),
-                    frontend->last_timings().total_ms);
+      ctx.log->info("{} frames, {} features in the last ({:.1f} ms)", frames, frame->features.size(), frontend->last_timings().total_ms);
   }
   return 0;
 }

@@ -6,10 +6,10 @@ int main(int argc, char** argv) {
   info.kind = "feature_frontend";
   info.description = "stereo images → SURF features, 3D points with covariance, tracks (FeatureFrame on rt/dvslam/features)";
   info.help_epilog =
-      "Config section `feature_frontend:` — calibration: camera_info | world:<name> | <file>, T_B_L (12 numbers),\n"
-      "T_B_L_world, queue_depth, pair_timeout_s, odometry_history_s, max_odometry_wait_s, features_topic,\n"
+      "Config section `feature_frontend:` — calibration: camera_info | <file>, T_B_L (12 numbers),\n"
+      "queue_depth, pair_timeout_s, odometry_history_s, max_odometry_wait_s, features_topic,\n"
       "frontend_config (file), frontend: {surf, stereo, triangulation, tracker, rectify, keep_unmatched, track,\n"
-      "camera_id, bootstrap_search_scale}, T_B_L_from: config|camera (camera: rt/dvslam/camera/extrinsics),\n"
+      "camera_id, bootstrap_search_scale}, T_B_L_from: camera|config (camera: rt/dvslam/camera/extrinsics),\n"
       "motion_prior: auto|odometry|visual (auto: odometry where it covers the pair, else the front-end's own\n"
       "constant-velocity prior), publish_visual_odom (rt/dvslam/visual_odom), visual: {min_points, max_range_m, ...}.";
   info.make = [](core::ConfigNode& section, core::ConfigNode&, service::Context& ctx) {

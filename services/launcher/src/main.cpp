@@ -65,6 +65,31 @@ void print_check(const dvslam::launcher::Deployment& dep, const std::vector<std:
               << (dep.security_dir.empty() || !s.service_args ? "" : " (identity " + s.security_identity + ")") << "\n";
   for (const auto& o : overrides) std::cout << "  " << o << "\n";
 }
+
+/// The state folder (absolute): <out>/state by default, emptied at launch unless --resume (an explicit
+/// --state-dir is never emptied).
+std::string prepare_state_dir(std::string state_dir, const std::string& out_dir, bool resume) {
+  if (state_dir.empty()) {
+    // A new run starts from nothing: the previous run's state (same default folder) is removed.
+    state_dir = out_dir + "/state";
+    if (!resume) std::filesystem::remove_all(state_dir);
+  }
+  std::filesystem::create_directories(state_dir);
+  return std::filesystem::absolute(state_dir).string();
+}
+
+/// The evaluator's participant: the deployment's transport, the "evaluator" security identity.
+dvslam::transport::ParticipantOptions evaluator_participant(const dvslam::launcher::Deployment& dep) {
+  dvslam::transport::ParticipantOptions po;
+  po.name = "launcher-evaluator";
+  po.profile = dep.transport_profile;
+  po.domain_id = dep.domain_id;
+  po.discovery_server = dep.discovery_server;
+  po.peers = dep.peers;
+  po.security_dir = dep.security_dir;
+  if (!po.security_dir.empty()) po.security_identity = "evaluator";
+  return po;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -125,31 +150,14 @@ int main(int argc, char** argv) {
 
     launcher::Supervisor::Options sopt;
     sopt.log_dir = out_dir + "/logs";
-    if (!no_state) {
-      if (state_dir.empty()) {
-        // A new run starts from nothing: the previous run's state (same default folder) is removed
-        // unless --resume. An explicit --state-dir is never emptied.
-        state_dir = out_dir + "/state";
-        if (!resume) std::filesystem::remove_all(state_dir);
-      }
-      std::filesystem::create_directories(state_dir);
-      sopt.state_dir = std::filesystem::absolute(state_dir).string();
-    }
+    if (!no_state) sopt.state_dir = prepare_state_dir(state_dir, out_dir, resume);
     sopt.only = only;
     launcher::Supervisor sup(dep, sopt);
 
     std::unique_ptr<transport::Participant> participant;
     std::unique_ptr<launcher::Evaluator> evaluator;
     if (with_evaluator) {
-      transport::ParticipantOptions po;
-      po.name = "launcher-evaluator";
-      po.profile = dep.transport_profile;
-      po.domain_id = dep.domain_id;
-      po.discovery_server = dep.discovery_server;
-      po.peers = dep.peers;
-      po.security_dir = dep.security_dir;
-      if (!po.security_dir.empty()) po.security_identity = "evaluator";
-      participant = std::make_unique<transport::Participant>(po);
+      participant = std::make_unique<transport::Participant>(evaluator_participant(dep));
       evaluator = std::make_unique<launcher::Evaluator>(*participant, dep.evaluator.estimators, dep.evaluator.camera_service,
                                                         dep.evaluator.frontend_service);
     }

@@ -15,14 +15,18 @@
 #include "dvslam/checkpoint/checkpoint.hpp"
 #include "dvslam/estimation/filter_factory.hpp"
 #include "dvslam/persist/file.hpp"
+#include "ring_scenario.hpp"
 #include "test_support.hpp"
 
 using namespace dvslam;
 using namespace dvslam::estimation;
+using dvslam::test::noise;
+using dvslam::test::RingScenario;
+using dvslam::test::drive;
+using dvslam::test::kMs;
+using dvslam::test::make_pipeline;
 
 namespace {
-
-constexpr core::TimeNs kMs = 1'000'000;
 
 std::string slurp(const std::string& p) {
   std::ifstream in(p, std::ios::binary);
@@ -31,90 +35,6 @@ std::string slurp(const std::string& p) {
 void spit(const std::string& p, const std::string& s) {
   std::ofstream out(p, std::ios::binary | std::ios::trunc);
   out << s;
-}
-
-/// Deterministic pseudo-noise in [-1, 1] (no RNG state shared between runs).
-double noise(std::uint64_t a, std::uint64_t b) {
-  std::uint64_t x = a * 0x9E3779B97F4A7C15ull ^ (b + 0x632BE59BD9B4E019ull);
-  x ^= x >> 31;
-  x *= 0xBF58476D1CE4E5B9ull;
-  x ^= x >> 29;
-  return static_cast<double>(x % 2000001) / 1e6 - 1.0;
-}
-
-/// A robot on a circle (v = 1.6 m/s, ω = 0.8 rad/s) among 40 landmarks on a ring; odometry every
-/// 20 ms, a frame every 100 ms observing the landmarks within 6 m in front of it (track id = landmark).
-struct Scenario {
-  static constexpr double kV = 1.6, kW = 0.8;  // a 2 m circle, one lap in 7.9 s
-  std::vector<Eigen::Vector3d> landmarks;
-  Scenario() {
-    for (int i = 0; i < 40; ++i) {
-      const double a = 2 * M_PI * i / 40.0;
-      const double r = (i % 2) ? 1.0 : 3.5;
-      landmarks.emplace_back(r * std::cos(a), 2.0 + r * std::sin(a), 0.3 + 0.05 * (i % 5));
-    }
-  }
-  static core::Pose2 true_pose(core::TimeNs t) {
-    const double s = core::to_seconds(t), w = kW, v = kV;
-    const double th = w * s;
-    return {v / w * std::sin(th), v / w * (1 - std::cos(th)), th};
-  }
-  core::Odometry odometry(core::TimeNs t) const {
-    // Dead-reckoned with a small deterministic scale error.
-    const core::Pose2 p = true_pose(t);
-    core::Odometry o;
-    o.header.stamp_ns = t;
-    o.position = {1.01 * p.x, 1.01 * p.y, 0};
-    o.orientation = core::yaw_quaternion(p.theta * 0.99);
-    o.linear.x() = kV;
-    o.angular.z() = kW;
-    o.twist_covariance(0, 0) = 0.02 * 0.02;
-    o.twist_covariance(5, 5) = 0.02 * 0.02;
-    return o;
-  }
-  core::FeatureFrame frame(core::TimeNs t, std::uint64_t index) const {
-    const core::Pose2 r = true_pose(t);
-    core::FeatureFrame f;
-    f.header.stamp_ns = t;
-    f.frame_index = index;
-    const double c = std::cos(r.theta), s = std::sin(r.theta);
-    for (std::size_t i = 0; i < landmarks.size(); ++i) {
-      const Eigen::Vector3d d = landmarks[i] - Eigen::Vector3d(r.x, r.y, 0);
-      const Eigen::Vector3d zb(c * d.x() + s * d.y(), -s * d.x() + c * d.y(), d.z());
-      if (zb.x() < 0.3 || zb.norm() > 6.0) continue;
-      core::Feature feat;
-      feat.has_point = true;
-      feat.point_B = zb + 0.01 * Eigen::Vector3d(noise(index, 3 * i), noise(index, 3 * i + 1), noise(index, 3 * i + 2));
-      feat.cov_B = Eigen::Matrix3d::Identity() * 1e-4;
-      feat.track_id = i + 1;
-      feat.track_length = static_cast<std::uint32_t>(index + 1);  // long enough once seen twice
-      f.features.push_back(feat);
-    }
-    return f;
-  }
-};
-
-SlamPipelineOptions pipeline_options() {
-  SlamPipelineOptions o;
-  o.min_track_length = 2;
-  o.max_active_landmarks = 8;  // small window: the archive is exercised
-  o.archive_unseen_frames = 3;
-  return o;
-}
-
-std::unique_ptr<SlamPipeline> make_pipeline(const std::string& kind) {
-  auto p = std::make_unique<SlamPipeline>(make_filter(kind, std::make_shared<StereoPointModel>()), pipeline_options());
-  return p;
-}
-
-/// Feeds frames first..last (odometry up to each frame's stamp first, so nothing stays queued).
-void drive(const Scenario& sc, SlamPipeline& p, int first, int last, std::vector<FrameResult>* out = nullptr) {
-  for (int k = first; k <= last; ++k) {
-    const core::TimeNs tf = k * 100 * kMs;
-    for (core::TimeNs t = (k - 1) * 100 * kMs + 20 * kMs; t <= tf; t += 20 * kMs) p.add_odometry(sc.odometry(t));
-    auto r = p.add_frame(sc.frame(tf, static_cast<std::uint64_t>(k)), 0);
-    if (out) out->insert(out->end(), r.begin(), r.end());
-  }
 }
 
 void expect_same_map(const SlamPipeline& a, const SlamPipeline& b) {
@@ -140,7 +60,7 @@ void expect_same_pipeline(const SlamPipeline& a, const SlamPipeline& b) {
 }
 
 checkpoint::Checkpoint sample_checkpoint(const std::string& kind = "ekf") {
-  Scenario sc;
+  RingScenario sc;
   auto p = make_pipeline(kind);
   p->initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
   drive(sc, *p, 1, 12);
@@ -166,7 +86,7 @@ class CheckpointRoundTrip : public ::testing::TestWithParam<std::string> {};
 TEST_P(CheckpointRoundTrip, SaveLoadRestoreContinuesIdentically) {
   const std::string kind = GetParam();
   const auto dir = test::scratch_dir("checkpoint-rt-" + kind);
-  Scenario sc;
+  RingScenario sc;
   auto a = make_pipeline(kind);
   a->initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
   drive(sc, *a, 1, 40);  // 4 s: half a lap, landmarks enter and leave the window
@@ -177,17 +97,27 @@ TEST_P(CheckpointRoundTrip, SaveLoadRestoreContinuesIdentically) {
   c.sequence = 3;
   c.instance = "estimator_" + kind;
   c.last_odometry_sequence = 200;
-  c.has_descriptors = true;
-  for (std::uint64_t id : {1ull, 5ull}) {
-    checkpoint::LandmarkDescriptors d;
-    d.landmark_id = id;
+  // The pipeline's descriptors are in the capture: one per landmark, from the first frame that
+  // offered it while the landmark was in the filter.
+  ASSERT_TRUE(c.has_descriptors);
+  ASSERT_GE(c.descriptors.size(), 2u);
+  EXPECT_EQ(c.descriptors.size(), a->descriptors().size());
+  EXPECT_GE(c.descriptors.size(), a->map().size()) << "every landmark of the map has its descriptor";
+  for (const auto& d : c.descriptors) {
+    ASSERT_EQ(d.views.size(), 1u);
+    EXPECT_EQ(d.views[0][0], static_cast<float>(d.landmark_id));
+    EXPECT_GE(d.views[0][1], 1.0f) << "frame 1 or later";
+  }
+  // The format holds several views: two landmarks get three each.
+  for (std::size_t k = 0; k < 2; ++k) {
+    auto& d = c.descriptors[k];
     d.observations = 4;
+    d.views.clear();
     for (int v = 0; v < 3; ++v) {
       std::array<float, 64> desc{};
-      for (int j = 0; j < 64; ++j) desc[static_cast<std::size_t>(j)] = static_cast<float>(noise(id * 10 + v, j));
+      for (int j = 0; j < 64; ++j) desc[static_cast<std::size_t>(j)] = static_cast<float>(noise(d.landmark_id * 10 + v, j));
       d.views.push_back(desc);
     }
-    c.descriptors.push_back(d);
   }
   const std::string path = checkpoint::checkpoint_path(dir, "est", c.sequence);
   ASSERT_TRUE(checkpoint::save_checkpoint(path, c));
@@ -218,8 +148,8 @@ TEST_P(CheckpointRoundTrip, SaveLoadRestoreContinuesIdentically) {
   EXPECT_EQ(back->pipeline.frames, 40u);
   EXPECT_EQ(back->pipeline.last_M, c.pipeline.last_M);
   ASSERT_TRUE(back->has_descriptors);
-  ASSERT_EQ(back->descriptors.size(), 2u);
-  EXPECT_EQ(back->descriptors[1].landmark_id, 5u);
+  ASSERT_EQ(back->descriptors.size(), c.descriptors.size());
+  EXPECT_EQ(back->descriptors[1].landmark_id, c.descriptors[1].landmark_id);
   EXPECT_EQ(back->descriptors[1].views, c.descriptors[1].views);
   if (kind != "ekf") {
     const bool any_error = std::any_of(c.filter_state.landmarks.begin(), c.filter_state.landmarks.end(),
@@ -232,6 +162,13 @@ TEST_P(CheckpointRoundTrip, SaveLoadRestoreContinuesIdentically) {
   ASSERT_TRUE(checkpoint::restore(*back, *b));
   expect_same_pipeline(*a, *b);
   EXPECT_EQ(b->last_odometry_stamp(), a->last_odometry_stamp());
+  // ... with the checkpoint's descriptors (the first view of each).
+  ASSERT_EQ(b->descriptors().size(), c.descriptors.size());
+  for (const auto& d : c.descriptors) {
+    const auto* kept = b->descriptors().find(d.landmark_id);
+    ASSERT_NE(kept, nullptr) << "landmark " << d.landmark_id;
+    EXPECT_EQ(*kept, d.views.front());
+  }
 
   // ... and continues identically on the same input (frames 41..90: the lap closes, archived
   // landmarks are re-observed and come back).
@@ -493,7 +430,7 @@ TEST(CheckpointWriter, BackgroundWritesContinueTheSequenceRotateAndKeepTheNewest
 
 TEST(CheckpointWriter, ResumeSkipsCorruptAndForeignFilesAndContinuesIdentically) {
   const auto dir = test::scratch_dir("checkpoint-resume");
-  Scenario sc;
+  RingScenario sc;
   auto ref = make_pipeline("ekf");
   ref->initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-6);
   drive(sc, *ref, 1, 12);

@@ -1,3 +1,3 @@
 dvslam_gtest(test_services_logic
-  SOURCES test_frontend_service.cpp test_estimator_service.cpp
-  LIBS dvslam::feature_frontend dvslam::service_camera dvslam::estimator)
+  SOURCES test_frontend_service.cpp
+  LIBS dvslam::feature_frontend dvslam::service_camera)

@@ -49,9 +49,9 @@ struct Checkpoint {
   std::vector<LandmarkDescriptors> descriptors;  ///< only when has_descriptors
 };
 
-/// The checkpoint of a running pipeline (filter snapshot + pipeline state; filter = its kind;
-/// stamp = last frame stamp, last odometry stamp from the pipeline). Sequence, instance, odometry
-/// sequence number and descriptors are the caller's to fill.
+/// The checkpoint of a running pipeline (filter snapshot + pipeline state + its landmark descriptors;
+/// filter = its kind; stamp = last frame stamp, last odometry stamp from the pipeline). Sequence,
+/// instance and odometry sequence number are the caller's to fill.
 Checkpoint capture(const estimation::SlamPipeline& pipeline);
 
 /// Restores filter and pipeline state from a (validated) checkpoint. The pipeline's filter must be of

@@ -32,6 +32,7 @@
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/messages.hpp"
 #include "dvslam/estimation/filter.hpp"
+#include "dvslam/estimation/landmark_descriptors.hpp"
 #include "dvslam/estimation/visual_motion.hpp"
 
 namespace dvslam::estimation {
@@ -231,12 +232,17 @@ class SlamPipeline {
   const SlamFilter& filter() const { return *filter_; }
   SlamFilter& filter() { return *filter_; }
   const PipelineCounters& counters() const { return counters_; }
+  const SlamPipelineOptions& options() const { return opt_; }
   std::size_t queued_frames() const { return frames_.size(); }
   /// Landmark id that a track's observations update (the track id itself unless aliased).
   std::uint64_t landmark_of(std::uint64_t track_id) const;
   /// The whole map: the landmarks in the filter and the archived ones (§6: never dropped).
   std::vector<LandmarkEstimate> map() const;
   std::size_t archived_landmarks() const { return archive_.size(); }
+  /// One descriptor per landmark (the first a frame offered while it was in the filter): for the map
+  /// output and the checkpoints. Not part of State (a checkpoint stores them in their own section).
+  const LandmarkDescriptors& descriptors() const { return descriptors_; }
+  LandmarkDescriptors& descriptors() { return descriptors_; }
   /// Stamp of the last odometry sample consumed (0 before any).
   core::TimeNs last_odometry_stamp() const { return odom_cursor_ ? odom_cursor_->stamp_ns : 0; }
 
@@ -316,6 +322,7 @@ class SlamPipeline {
   std::unordered_set<std::uint64_t> returned_;  ///< landmarks reinserted from the archive this frame
   std::deque<std::pair<std::uint64_t, std::size_t>> recent_returns_;  ///< (frame, reinsertions) of the last reinsert_window_frames
   PipelineCounters counters_;
+  LandmarkDescriptors descriptors_;
   // Visual motion.
   std::unordered_map<std::uint64_t, MotionPoint> prev_points_;  ///< track id → point of the last frame
   std::unordered_set<std::uint64_t> used_tracks_;  ///< tracks whose measurements a filter update used

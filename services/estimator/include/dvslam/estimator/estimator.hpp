@@ -12,8 +12,6 @@
 /// logged and counted as checkpoint.skipped.<kind>). A resumed estimator continues from the checkpoint's
 /// odometry cursor: the first odometry sample it receives carries the whole dead-reckoned motion since,
 /// so a crash loses no motion; the map (filter + archived landmarks + descriptors) is the checkpoint's.
-#include <array>
-#include <deque>
 #include <memory>
 #include <optional>
 #include <string>
@@ -25,8 +23,13 @@
 #include "dvslam/estimation/filter.hpp"
 #include "dvslam/estimation/pipeline_assembly.hpp"
 #include "dvslam/estimation/slam_pipeline.hpp"
+#include "dvslam/runtime/estimator_session.hpp"
 #include "dvslam/service/service.hpp"
 #include "dvslam/transport/topics.hpp"
+
+namespace dvslam::checkpoint {
+class AsyncWriter;
+}
 
 namespace dvslam::estimator {
 
@@ -55,62 +58,6 @@ struct Options {
   void load(core::ConfigNode& n);
 };
 
-/// Detects a checkpoint that belongs to another odometry stream (e.g. an old state directory reused
-/// after the robot's drivers restarted their clock): after a resume, odometry stamped more than
-/// `tolerance_ns` before the checkpoint's cursor is behind it; `limit` such samples, with none newer,
-/// over at least `window_ns` of the caller's clock (wall time) mean the stream restarted and the
-/// checkpoint must be abandoned. The window tells it from the replay of the odometry writer's history
-/// (the replay reader of a resumed estimator): that burst of older samples arrives within
-/// milliseconds and is followed by samples at and beyond the cursor.
-/// Mirrors the pipeline's counters (map policy, motion sources) onto the status counters as deltas.
-class PipelineCounterMirror {
- public:
-  explicit PipelineCounterMirror(const estimation::PipelineCounters& start);
-  void mirror(const estimation::PipelineCounters& now, transport::ServiceCounters& counters);
-
- private:
-  std::array<std::uint64_t, 9> seen_{};
-};
-
-class ResumeGuard {
- public:
-  ResumeGuard() = default;
-  ResumeGuard(core::TimeNs cursor_stamp_ns, int limit = 50, core::TimeNs tolerance_ns = 2'000'000'000,
-              core::TimeNs window_ns = 3'000'000'000)
-      : active_(true), cursor_(cursor_stamp_ns), limit_(limit), tolerance_(tolerance_ns), window_(window_ns) {}
-  /// Feed each odometry stamp received after the resume with the time it was received; true once the
-  /// checkpoint is judged stale.
-  bool stale(core::TimeNs odometry_stamp_ns, core::TimeNs now_ns);
-  bool active() const { return active_; }
-
- private:
-  bool active_{false};
-  core::TimeNs cursor_{0};
-  int limit_{50};
-  core::TimeNs tolerance_{0};
-  core::TimeNs window_{0};
-  int behind_{0};
-  core::TimeNs first_behind_ns_{0};
-};
-
-/// Starting at the ground truth (evaluation convention) without losing motion: the ground-truth and
-/// odometry streams start at different times, so the anchor is the first odometry sample whose stamp
-/// the ground-truth history covers; the initial pose is the ground truth interpolated at that stamp.
-class GroundTruthStart {
- public:
-  void add_ground_truth(core::TimeNs stamp_ns, const core::Pose2& pose);
-  /// Ground truth at t: interpolated between the two samples around it, or the nearest one within
-  /// `tolerance_ns`; nullopt outside the history.
-  std::optional<core::Pose2> at(core::TimeNs t, core::TimeNs tolerance_ns = 60'000'000) const;
-  /// Index of the first sample in `odometry` (stamp order) that the history covers.
-  std::optional<std::size_t> anchor(const std::deque<core::Odometry>& odometry) const;
-  /// Stamp of the oldest sample held (0 when empty).
-  core::TimeNs first_stamp() const { return history_.empty() ? 0 : history_.front().first; }
-
- private:
-  std::deque<std::pair<core::TimeNs, core::Pose2>> history_;  ///< stamp order, bounded
-};
-
 class Estimator final : public service::Service {
  public:
   /// `filter_section` is the config node of the filter's own options (child `filter_options`).
@@ -120,15 +67,15 @@ class Estimator final : public service::Service {
  private:
   /// A pipeline of this estimator's filter for `camera` (monocular) or none (stereo).
   std::unique_ptr<estimation::SlamPipeline> make_pipeline(const std::optional<estimation::MonoCamera>& camera) const;
-  /// Monocular: waits for the first feature frame and builds the pipelines with its camera (the
-  /// front-end's rectified left camera and mounting); false when stopped first.
-  bool build_mono_pipelines(service::Context& ctx);
+  /// Monocular: waits for the first feature frame and takes its camera (the front-end's rectified
+  /// left camera and mounting); false when stopped first.
+  bool wait_for_camera(service::Context& ctx);
+  runtime::SessionOptions session_options() const;
+  std::unique_ptr<checkpoint::AsyncWriter> checkpoint_writer(service::Context& ctx) const;
 
   Options opt_;
   std::string filter_yaml_;  ///< the filter_options section, to build the filter again (monocular)
   std::optional<estimation::MonoCamera> camera_;  ///< monocular: the camera of the first frame
-  std::unique_ptr<estimation::SlamPipeline> pipeline_;
-  std::unique_ptr<estimation::SlamPipeline> spare_;  ///< a fresh pipeline, if a resumed state proves stale
   std::string checkpoint_dir_;                       ///< resolved; empty = no checkpoints
 };
 

@@ -2,9 +2,9 @@
 /// feature_frontend: stereo image pairs (+ odometry for the motion prediction) → SURF features, stereo
 /// 3D points with covariance, tracks and moving-object labels → dvslam_msgs/FeatureFrame on
 /// rt/dvslam/features. Runs on the robot (ship features, not images, over a thin link) or on the
-/// backend. The calibration comes from the camera_info topics (ROS stereo convention), a file, or a
-/// synthetic world; the left camera's pose on the robot (T_B_L) from the config or the world.
-#include <deque>
+/// backend. The calibration comes from the camera_info topics (ROS stereo convention) or a file; the
+/// left camera's pose on the robot (T_B_L) from the camera (rt/dvslam/camera/extrinsics) or the
+/// config. The logic (pairing, prediction, the frame step) is runtime/frontend_session.hpp's.
 #include <memory>
 #include <optional>
 #include <string>
@@ -12,6 +12,7 @@
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/pose2.hpp"
 #include "dvslam/estimation/visual_motion.hpp"
+#include "dvslam/runtime/frontend_session.hpp"
 #include "dvslam/service/service.hpp"
 #include "dvslam/transport/topics.hpp"
 #include "dvslam/vision/frontend.hpp"
@@ -19,14 +20,14 @@
 namespace dvslam::feature_frontend {
 
 struct Options {
-  /// camera_info (from the topics) | world:<name> | a calibration file (vision::load_stereo_calibration).
+  /// camera_info (from the topics) | a calibration file (vision::load_stereo_calibration).
   std::string calibration{"camera_info"};
-  /// Left camera in the robot frame, 12 numbers row-major 3×4 (camera_info mode); empty: `T_B_L_world`.
+  /// Left camera in the robot frame, 12 numbers row-major 3×4 (camera_info mode, T_B_L_from: config).
   std::vector<double> T_B_L;
-  std::string T_B_L_world{"office_loop"};  ///< take T_B_L from this world's rig when T_B_L is empty
-  /// Where T_B_L comes from in camera_info mode: "config" (T_B_L / T_B_L_world) or "camera" (the
-  /// camera's latched rt/dvslam/camera/extrinsics: KITTI's mounting is estimated by camera_capture).
-  std::string T_B_L_from{"config"};
+  /// Where T_B_L comes from in camera_info mode: "camera" (the camera's latched
+  /// rt/dvslam/camera/extrinsics: a rendered world's rig, KITTI's mounting estimated by camera_capture)
+  /// or "config" (T_B_L).
+  std::string T_B_L_from{"camera"};
   /// The tracking prediction: "auto" (the odometry where it covers the pair, else the front-end's own
   /// constant-velocity prior of its last ego-motion: a camera without wheel odometry, or a dropout),
   /// "odometry" (odometry only; identity when it does not cover) or "visual" (always its own prior,
@@ -55,62 +56,17 @@ struct Options {
   void load(core::ConfigNode& n);
 };
 
-/// Dead-reckoned poses by stamp, interpolated (for the front-end's motion prediction).
-class OdometryHistory {
- public:
-  void add(core::TimeNs t, const core::Pose2& p, double keep_s);
-  std::optional<core::Pose2> at(core::TimeNs t) const;
-  std::size_t size() const { return poses_.size(); }
-  /// Stamp of the newest sample (nullopt when empty).
-  std::optional<core::TimeNs> newest() const {
-    return poses_.empty() ? std::nullopt : std::optional<core::TimeNs>(poses_.back().first);
-  }
-
- private:
-  std::deque<std::pair<core::TimeNs, core::Pose2>> poses_;
-};
-
-/// Which motion the tracker predicts a pair with: the odometry's relative pose, the front-end's own
-/// constant-velocity prior (StereoFrontend::process_predicted), or identity (odometry mode without
-/// odometry: counted "no_odometry_prediction").
-enum class PriorChoice { kOdometry, kPredicted, kIdentity };
-/// `mode`: Options::motion_prior; `covered`: the odometry has poses at both stamps; `first`: the first pair.
-PriorChoice choose_prior(const std::string& mode, bool covered, bool first);
-/// Whether a pair stamped `pair_stamp` should wait for odometry at all: never in "visual" mode; in
-/// "auto" mode only while the odometry is live — a sample arrived (`newest`) and it is less than
-/// `dropout_s` behind the pair (10 Hz odometry lags up to ~0.2 s) (a camera without wheel odometry, or an odometry dropout, must not pay
-/// max_odometry_wait_s a frame: the queue overflowed and pairs were dropped).
-bool waits_for_odometry(const std::string& mode, std::optional<core::TimeNs> newest, core::TimeNs pair_stamp, double dropout_s = 0.3);
-
-/// Whether the oldest complete stereo pair may be processed now: the queue overflows (more than
-/// `queue_depth` complete pairs: never wait), the odometry covers its stamp (`newest_odometry` ≥
-/// `pair_stamp`: the tracking prediction interpolates), or it has waited `max_wait_s` since its later
-/// image arrived (then the prediction holds the newest sample, counted `odometry_late`).
-bool pair_ready(std::size_t complete_pairs, int queue_depth, core::TimeNs pair_stamp, core::TimeNs arrived_ns,
-                std::optional<core::TimeNs> newest_odometry, core::TimeNs now_ns, double max_wait_s);
-
-/// Frames lost before they reached us (a lossy or partitioned link, an overloaded camera): counted
-/// from the gaps between the stamps of a periodic stream. The period is learned as the smallest
-/// interval seen (a lost frame only ever makes an interval longer).
-class StreamGapCounter {
- public:
-  /// The number of frames missing between the previous stamp and this one (0 for the first, for a
-  /// regular interval and for a stamp that is not newer).
-  std::uint64_t missing(core::TimeNs stamp_ns);
-  core::TimeNs period_ns() const { return period_; }
-
- private:
-  core::TimeNs last_{0};
-  bool has_last_{false};
-  core::TimeNs period_{0};
-};
-
 class FeatureFrontend final : public service::Service {
  public:
   FeatureFrontend(const Options& opt, service::Context& ctx);
   int run(service::Context& ctx) override;
 
  private:
+  /// The front-end of a calibration from a file (nullptr in camera_info mode: made once the infos arrived).
+  std::unique_ptr<vision::StereoFrontend> frontend_from_file(service::Context& ctx) const;
+  std::unique_ptr<vision::StereoFrontend> make_frontend(const vision::StereoCalibration& c, service::Context& ctx) const;
+  runtime::PairingPolicy pairing_policy() const;
+
   Options opt_;
 };
 

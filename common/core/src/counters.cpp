@@ -1,11 +1,11 @@
-#include "dvslam/transport/counters.hpp"
+#include "dvslam/core/counters.hpp"
 
-namespace dvslam::transport {
+namespace dvslam::core {
 
 void ServiceCounters::received(std::uint64_t n) {
   std::lock_guard<std::mutex> lock(mutex_);
   received_ += n;
-  const auto now = core::steady_now_ns();
+  const auto now = steady_now_ns();
   for (std::uint64_t i = 0; i < n; ++i) in_.tick(now);
 }
 
@@ -24,7 +24,7 @@ void ServiceCounters::dropped(const std::string& kind, std::uint64_t n) {
 void ServiceCounters::processed(std::uint64_t n) {
   std::lock_guard<std::mutex> lock(mutex_);
   processed_ += n;
-  const auto now = core::steady_now_ns();
+  const auto now = steady_now_ns();
   for (std::uint64_t i = 0; i < n; ++i) out_.tick(now);
 }
 
@@ -55,7 +55,7 @@ ServiceCounters::Snapshot ServiceCounters::snapshot() const {
   s.processed = processed_;
   s.dropped = dropped_;
   s.rejected = rejected_;
-  const auto now = core::steady_now_ns();
+  const auto now = steady_now_ns();
   s.rate_in_hz = in_.rate_hz(now);
   s.rate_out_hz = out_.rate_hz(now);
   if (latency_.size() > 0) {
@@ -66,4 +66,4 @@ ServiceCounters::Snapshot ServiceCounters::snapshot() const {
   return s;
 }
 
-}  // namespace dvslam::transport
+}  // namespace dvslam::core

@@ -1,0 +1,176 @@
+#include "dvslam/runtime/frontend_session.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "dvslam/vision/image.hpp"
+
+namespace dvslam::runtime {
+
+void OdometryHistory::add(core::TimeNs t, const core::Pose2& p, double keep_s) {
+  if (!poses_.empty() && t <= poses_.back().first) return;
+  poses_.emplace_back(t, p);
+  while (!poses_.empty() && core::to_seconds(t - poses_.front().first) > keep_s) poses_.pop_front();
+}
+
+std::optional<core::Pose2> OdometryHistory::at(core::TimeNs t) const {
+  if (poses_.empty() || t < poses_.front().first) return std::nullopt;
+  if (t >= poses_.back().first) {
+    // Slightly ahead of the newest sample: hold it (the prediction only needs to be close).
+    if (core::to_seconds(t - poses_.back().first) > 0.2) return std::nullopt;
+    return poses_.back().second;
+  }
+  auto it =
+      std::lower_bound(poses_.begin(), poses_.end(), t, [](const auto& a, core::TimeNs s) { return a.first < s; });
+  if (it->first == t) return it->second;  // exact stamp (also the very first sample)
+  const auto& b = *it;
+  const auto& a = *(it - 1);
+  const double f = static_cast<double>(t - a.first) / static_cast<double>(b.first - a.first);
+  return core::Pose2(a.second.x + f * (b.second.x - a.second.x), a.second.y + f * (b.second.y - a.second.y),
+                     a.second.theta + f * core::wrap_angle(b.second.theta - a.second.theta));
+}
+
+PriorChoice choose_prior(const std::string& mode, bool covered, bool first) {
+  if (mode == "visual") return PriorChoice::kPredicted;
+  if (covered) return PriorChoice::kOdometry;
+  if (mode == "auto" && !first) return PriorChoice::kPredicted;
+  return PriorChoice::kIdentity;
+}
+
+bool waits_for_odometry(const std::string& mode, std::optional<core::TimeNs> newest, core::TimeNs pair_stamp, double dropout_s) {
+  if (mode == "visual") return false;
+  if (mode == "odometry") return true;
+  return newest && core::to_seconds(pair_stamp - *newest) <= dropout_s;
+}
+
+bool pair_ready(std::size_t complete_pairs, int queue_depth, core::TimeNs pair_stamp, core::TimeNs arrived_ns,
+                std::optional<core::TimeNs> newest_odometry, core::TimeNs now_ns, double max_wait_s) {
+  if (complete_pairs > static_cast<std::size_t>(queue_depth)) return true;
+  if (newest_odometry && *newest_odometry >= pair_stamp) return true;
+  return core::to_seconds(now_ns - arrived_ns) >= max_wait_s;
+}
+
+std::uint64_t StreamGapCounter::missing(core::TimeNs stamp_ns) {
+  if (!has_last_) {
+    has_last_ = true;
+    last_ = stamp_ns;
+    return 0;
+  }
+  if (stamp_ns <= last_) return 0;
+  const core::TimeNs dt = stamp_ns - last_;
+  last_ = stamp_ns;
+  if (period_ == 0 || dt < period_) period_ = dt;
+  const double n = static_cast<double>(dt) / static_cast<double>(period_);
+  return n > 1.5 ? static_cast<std::uint64_t>(std::llround(n)) - 1 : 0;
+}
+
+std::uint64_t StereoPairer::add(bool left, ArrivedImage image) {
+  const core::TimeNs stamp = image.image.header.stamp_ns;
+  const std::uint64_t lost = left ? left_gaps_.missing(stamp) : 0;
+  if (policy_.mono && left) {  // no partner needed: an empty placeholder completes the pair
+    ArrivedImage none;
+    none.capture_wall_ns = image.capture_wall_ns;
+    none.arrived_ns = image.arrived_ns;
+    rights_[stamp] = std::move(none);
+  }
+  (left ? lefts_ : rights_)[stamp] = std::move(image);
+  return lost;
+}
+
+bool StereoPairer::ready(std::optional<core::TimeNs> newest_odometry, core::TimeNs now_ns) const {
+  std::size_t complete = 0;
+  std::optional<core::TimeNs> oldest;
+  for (const auto& kv : lefts_)
+    if (rights_.count(kv.first)) {
+      if (!oldest) oldest = kv.first;
+      ++complete;
+    }
+  if (!oldest) return false;
+  const double wait_s = waits_for_odometry(policy_.motion_prior, newest_odometry, *oldest) ? policy_.max_odometry_wait_s : 0.0;
+  return pair_ready(complete, policy_.queue_depth, *oldest, std::max(lefts_.at(*oldest).arrived_ns, rights_.at(*oldest).arrived_ns),
+                    newest_odometry, now_ns, wait_s);
+}
+
+std::uint64_t StereoPairer::drop_unpaired(core::TimeNs now_ns) {
+  std::uint64_t dropped = 0;
+  for (auto* side : {&lefts_, &rights_}) {
+    const auto* other = side == &lefts_ ? &rights_ : &lefts_;
+    for (auto it = side->begin(); it != side->end();) {
+      if (!other->count(it->first) && core::to_seconds(now_ns - it->second.arrived_ns) > policy_.pair_timeout_s) {
+        ++dropped;
+        it = side->erase(it);
+      } else {
+        ++it;
+      }
+    }
+  }
+  return dropped;
+}
+
+StereoPairer::Taken StereoPairer::take(std::optional<core::TimeNs> newest_odometry, core::TimeNs now_ns) {
+  Taken out;
+  std::vector<core::TimeNs> complete;
+  for (const auto& [t, p] : lefts_)
+    if (rights_.count(t)) complete.push_back(t);
+  if (complete.empty() || !ready(newest_odometry, now_ns)) return out;
+  while (complete.size() > static_cast<std::size_t>(policy_.queue_depth)) {
+    lefts_.erase(complete.front());
+    rights_.erase(complete.front());
+    complete.erase(complete.begin());
+    ++out.overload;
+  }
+  const core::TimeNs t = complete.front();
+  out.pair.emplace(std::move(lefts_[t]), std::move(rights_[t]));
+  lefts_.erase(t);
+  rights_.erase(t);
+  // Anything older than this pair can never be completed now.
+  lefts_.erase(lefts_.begin(), lefts_.lower_bound(t));
+  rights_.erase(rights_.begin(), rights_.lower_bound(t));
+  return out;
+}
+
+core::Result<core::FeatureFrame> PairProcessor::process(const ArrivedImage& left, const ArrivedImage& right, const OdometryHistory& odom,
+                                                        core::ServiceCounters& counters) {
+  const core::TimeNs stamp = left.image.header.stamp_ns;
+  if (const auto newest = odom.newest(); newest && *newest < stamp) counters.count("odometry_late");
+  const auto cur_pose = odom.at(stamp);
+  const auto prev_pose = prev_stamp_ ? odom.at(*prev_stamp_) : std::nullopt;
+  auto lm = vision::to_gray_mat(left.image);
+  auto rm = mono_ ? core::Result<cv::Mat>(cv::Mat()) : vision::to_gray_mat(right.image);
+  if (!lm || !rm) {
+    const auto& e = lm ? rm.error() : lm.error();
+    counters.rejected(e.kind);
+    return e;
+  }
+  if (prev_stamp_ && stamp <= *prev_stamp_) {
+    counters.rejected("out_of_order");
+    return core::make_error("out_of_order", "pair stamped " + std::to_string(stamp) + " ns is not after the last one");
+  }
+  const PriorChoice prior = choose_prior(motion_prior_, prev_pose && cur_pose, !prev_stamp_);
+  core::Isometry3 T_prev_curr = core::Isometry3::Identity();
+  if (prior == PriorChoice::kOdometry) T_prev_curr = core::to_isometry(core::Pose2::between(*prev_pose, *cur_pose));
+  else if (prior == PriorChoice::kIdentity && prev_stamp_) counters.count("no_odometry_prediction");
+  core::Result<core::FeatureFrame> frame = core::make_error("internal", "not processed");
+  if (mono_) {  // monocular: the odometry's prediction or none
+    if (prior == PriorChoice::kPredicted && prev_stamp_) counters.count("no_odometry_prediction");
+    frame = frontend_.process_mono(*lm, stamp, T_prev_curr);
+  } else if (prior == PriorChoice::kPredicted) {
+    counters.count("visual_prior");
+    frame = frontend_.process_predicted(*lm, *rm, stamp);
+  } else {
+    frame = frontend_.process(*lm, *rm, stamp, T_prev_curr);
+  }
+  if (!frame) {
+    counters.rejected(frame.error().kind);
+    return frame;
+  }
+  prev_stamp_ = stamp;
+  for (auto& f : frame->features)
+    if (f.track_id != 0) f.track_id += id_base_;
+  frame->capture_wall_ns = left.capture_wall_ns;
+  frame->processed_wall_ns = core::wall_now_ns();
+  return frame;
+}
+
+}  // namespace dvslam::runtime

@@ -1,0 +1,3 @@
+dvslam_gtest(test_runtime
+  SOURCES test_estimator_session.cpp test_frontend_session.cpp
+  LIBS dvslam::runtime)
