@@ -7,6 +7,10 @@ dvslam_library(estimation
     src/inverse_depth_model.cpp
     src/motion_model.cpp
     src/seif.cpp
+    src/seif_association.cpp
+    src/seif_recovery.cpp
+    src/seif_snapshot.cpp
+    src/seif_sparsification.cpp
     src/slam_pipeline.cpp
     src/odometry_integrator.cpp
     src/visual_motion.cpp

@@ -1,5 +1,5 @@
 #pragma once
-// Helpers shared by the information-form filters (eif.cpp, seif.cpp); not part of the public API.
+// Helpers shared by the information-form filters (eif.cpp, seif*.cpp); not part of the public API.
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/LU>

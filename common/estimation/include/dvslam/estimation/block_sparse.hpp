@@ -139,7 +139,7 @@ class BlockSparseInformation {
 
   /// y = Ω x over the whole state (x and y in state order, size dim(); y is resized): one pass over the
   /// stored blocks, O(nnz), no matrix formed. The product of the matrix-free conjugate gradients of the
-  /// SEIF's exact mean recovery (seif.cpp). x and y must not alias.
+  /// SEIF's exact mean recovery (seif_recovery.cpp). x and y must not alias.
   void multiply(const Eigen::VectorXd& x, Eigen::VectorXd& y) const;
 
   // ---- export / import ----

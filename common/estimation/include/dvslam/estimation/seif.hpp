@@ -242,7 +242,7 @@ class Seif final : public SlamFilter {
   SeifStats stats() const;
   const SeifOptions& options() const { return opt_; }
 
-  struct Impl;  // the block-size-templated implementation (seif.cpp)
+  struct Impl;  // the block-size-templated implementation (src/seif_impl.hpp)
 
  private:
   SeifOptions opt_;
