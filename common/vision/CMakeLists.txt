@@ -5,6 +5,8 @@ dvslam_library(vision
     src/integral_image.cpp
     src/thread_pool.cpp
     src/surf.cpp
+    src/surf_detector.cpp
+    src/surf_descriptor.cpp
     src/matching.cpp
     src/calibration.cpp
     src/stereo.cpp
