@@ -14,7 +14,6 @@ dvslam_library(vision
     src/motion.cpp
     src/image.cpp
     src/frontend.cpp
-    src/odometry_prior.cpp
     src/ground_plane.cpp
   PUBLIC dvslam::core Eigen3::Eigen ${OpenCV_LIBS}
   PRIVATE Threads::Threads)

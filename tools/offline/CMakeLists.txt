@@ -4,4 +4,4 @@ dvslam_library(offline
   SOURCES
     src/offline_run.cpp
     src/report.cpp
-  PUBLIC dvslam::vision dvslam::estimation dvslam::sim dvslam::eval dvslam::datasets nlohmann_json::nlohmann_json)
+  PUBLIC dvslam::vision dvslam::runtime dvslam::estimation dvslam::sim dvslam::eval dvslam::datasets nlohmann_json::nlohmann_json)

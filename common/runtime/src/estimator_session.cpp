@@ -54,29 +54,6 @@ bool ResumeGuard::stale(core::TimeNs odometry_stamp_ns, core::TimeNs now_ns) {
   return false;
 }
 
-void GroundTruthStart::add_ground_truth(core::TimeNs stamp_ns, const core::Pose2& pose) {
-  if (!history_.empty() && stamp_ns <= history_.back().first) return;  // out of order: ignored
-  history_.emplace_back(stamp_ns, pose);
-  while (history_.size() > 600) history_.pop_front();
-}
-
-std::optional<core::Pose2> GroundTruthStart::at(core::TimeNs t, core::TimeNs tolerance_ns) const {
-  if (history_.empty()) return std::nullopt;
-  auto it =
-      std::lower_bound(history_.begin(), history_.end(), t, [](const auto& a, core::TimeNs x) { return a.first < x; });
-  if (it != history_.end() && it->first == t) return it->second;
-  if (it != history_.end() && it != history_.begin()) {
-    const auto& [t0, p0] = *(it - 1);
-    const auto& [t1, p1] = *it;
-    const double a = static_cast<double>(t - t0) / static_cast<double>(t1 - t0);
-    return core::Pose2{p0.x + a * (p1.x - p0.x), p0.y + a * (p1.y - p0.y),
-                       core::wrap_angle(p0.theta + a * core::wrap_angle(p1.theta - p0.theta))};
-  }
-  const auto& nearest = it == history_.end() ? history_.back() : history_.front();
-  if (std::llabs(nearest.first - t) <= tolerance_ns) return nearest.second;
-  return std::nullopt;
-}
-
 std::optional<std::size_t> GroundTruthStart::anchor(const std::deque<core::Odometry>& odometry) const {
   for (std::size_t i = 0; i < odometry.size(); ++i)
     if (at(odometry[i].header.stamp_ns)) return i;

@@ -8,27 +8,11 @@
 
 namespace dvslam::runtime {
 
-void OdometryHistory::add(core::TimeNs t, const core::Pose2& p, double keep_s) {
-  if (!poses_.empty() && t <= poses_.back().first) return;
-  poses_.emplace_back(t, p);
-  while (!poses_.empty() && core::to_seconds(t - poses_.front().first) > keep_s) poses_.pop_front();
-}
-
-std::optional<core::Pose2> OdometryHistory::at(core::TimeNs t) const {
-  if (poses_.empty() || t < poses_.front().first) return std::nullopt;
-  if (t >= poses_.back().first) {
-    // Slightly ahead of the newest sample: hold it (the prediction only needs to be close).
-    if (core::to_seconds(t - poses_.back().first) > 0.2) return std::nullopt;
-    return poses_.back().second;
-  }
-  auto it =
-      std::lower_bound(poses_.begin(), poses_.end(), t, [](const auto& a, core::TimeNs s) { return a.first < s; });
-  if (it->first == t) return it->second;  // exact stamp (also the very first sample)
-  const auto& b = *it;
-  const auto& a = *(it - 1);
-  const double f = static_cast<double>(t - a.first) / static_cast<double>(b.first - a.first);
-  return core::Pose2(a.second.x + f * (b.second.x - a.second.x), a.second.y + f * (b.second.y - a.second.y),
-                     a.second.theta + f * core::wrap_angle(b.second.theta - a.second.theta));
+core::PoseHistoryOptions odometry_history_options(double keep_s) {
+  core::PoseHistoryOptions o;
+  o.keep_s = keep_s;
+  o.hold_ahead_s = 0.2;
+  return o;
 }
 
 PriorChoice choose_prior(const std::string& mode, bool covered, bool first) {
@@ -134,8 +118,6 @@ core::Result<core::FeatureFrame> PairProcessor::process(const ArrivedImage& left
                                                         core::ServiceCounters& counters) {
   const core::TimeNs stamp = left.image.header.stamp_ns;
   if (const auto newest = odom.newest(); newest && *newest < stamp) counters.count("odometry_late");
-  const auto cur_pose = odom.at(stamp);
-  const auto prev_pose = prev_stamp_ ? odom.at(*prev_stamp_) : std::nullopt;
   auto lm = vision::to_gray_mat(left.image);
   auto rm = mono_ ? core::Result<cv::Mat>(cv::Mat()) : vision::to_gray_mat(right.image);
   if (!lm || !rm) {
@@ -143,10 +125,17 @@ core::Result<core::FeatureFrame> PairProcessor::process(const ArrivedImage& left
     counters.rejected(e.kind);
     return e;
   }
+  return process(*lm, *rm, stamp, left.capture_wall_ns, odom, counters);
+}
+
+core::Result<core::FeatureFrame> PairProcessor::process(const cv::Mat& lm, const cv::Mat& rm, core::TimeNs stamp, core::TimeNs capture_wall_ns,
+                                                        const OdometryHistory& odom, core::ServiceCounters& counters) {
   if (prev_stamp_ && stamp <= *prev_stamp_) {
     counters.rejected("out_of_order");
     return core::make_error("out_of_order", "pair stamped " + std::to_string(stamp) + " ns is not after the last one");
   }
+  const auto cur_pose = odom.at(stamp);
+  const auto prev_pose = prev_stamp_ ? odom.at(*prev_stamp_) : std::nullopt;
   const PriorChoice prior = choose_prior(motion_prior_, prev_pose && cur_pose, !prev_stamp_);
   core::Isometry3 T_prev_curr = core::Isometry3::Identity();
   if (prior == PriorChoice::kOdometry) T_prev_curr = core::to_isometry(core::Pose2::between(*prev_pose, *cur_pose));
@@ -154,12 +143,12 @@ core::Result<core::FeatureFrame> PairProcessor::process(const ArrivedImage& left
   core::Result<core::FeatureFrame> frame = core::make_error("internal", "not processed");
   if (mono_) {  // monocular: the odometry's prediction or none
     if (prior == PriorChoice::kPredicted && prev_stamp_) counters.count("no_odometry_prediction");
-    frame = frontend_.process_mono(*lm, stamp, T_prev_curr);
+    frame = frontend_.process_mono(lm, stamp, T_prev_curr);
   } else if (prior == PriorChoice::kPredicted) {
     counters.count("visual_prior");
-    frame = frontend_.process_predicted(*lm, *rm, stamp);
+    frame = frontend_.process_predicted(lm, rm, stamp);
   } else {
-    frame = frontend_.process(*lm, *rm, stamp, T_prev_curr);
+    frame = frontend_.process(lm, rm, stamp, T_prev_curr);
   }
   if (!frame) {
     counters.rejected(frame.error().kind);
@@ -168,7 +157,7 @@ core::Result<core::FeatureFrame> PairProcessor::process(const ArrivedImage& left
   prev_stamp_ = stamp;
   for (auto& f : frame->features)
     if (f.track_id != 0) f.track_id += id_base_;
-  frame->capture_wall_ns = left.capture_wall_ns;
+  frame->capture_wall_ns = capture_wall_ns;
   frame->processed_wall_ns = core::wall_now_ns();
   return frame;
 }

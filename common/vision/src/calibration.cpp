@@ -361,6 +361,18 @@ core::Status write_stereo_yaml(const StereoCalibration& c, const std::string& pa
   return core::Ok{};
 }
 
+StereoCalibration rectified_calibration(const core::StereoRig& rig, const std::string& source) {
+  StereoCalibration c;
+  c.left = rig.left;
+  c.right = rig.left;
+  c.T_R_L = core::Isometry3::Identity();
+  c.T_R_L.translation() = Eigen::Vector3d(-rig.baseline, 0, 0);
+  c.T_B_L = rig.T_B_C;
+  c.rectified = true;
+  c.source = source;
+  return c;
+}
+
 core::Result<StereoCalibration> load_stereo_calibration(const std::string& path, int width, int height) {
   if (fs::is_directory(path)) return read_euroc_stereo(path);
   if (fs::path(path).filename() == "sensor.yaml") return read_euroc_stereo(path);

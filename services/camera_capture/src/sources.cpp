@@ -66,12 +66,7 @@ class SyntheticSource final : public Source {
     if (opt.seconds > 0) end = std::min(end, core::from_seconds(opt.seconds));
     times_ = sim::frame_times(0, end, world_->camera_rate_hz());
     const auto& rig = world_->rig();
-    calib_.left = calib_.right = rig.left;
-    calib_.T_R_L = core::Isometry3::Identity();
-    calib_.T_R_L.translation() = Eigen::Vector3d(-rig.baseline, 0, 0);
-    calib_.T_B_L = rig.T_B_C;
-    calib_.rectified = true;
-    calib_.source = "world:" + world_->name();
+    calib_ = vision::rectified_calibration(rig, "world:" + world_->name());
     ctx.log->info("synthetic world '{}': {} frames at {} Hz over {:.1f} s ({} laps), {}x{} stereo, baseline {} m", world_->name(),
                   times_.size(), world_->camera_rate_hz(), core::to_seconds(end), world_->trajectory().laps(), rig.left.width,
                   rig.left.height, rig.baseline);

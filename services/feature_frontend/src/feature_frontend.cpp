@@ -125,7 +125,8 @@ namespace {
 /// What the subscribers deliver, under one mutex: images into the pairer, odometry into its history,
 /// the camera_infos and the camera's mounting; `cv` wakes the loop.
 struct Inbox {
-  Inbox(const Options& opt, const runtime::PairingPolicy& policy, service::Context& ctx) : pairer(policy) {
+  Inbox(const Options& opt, const runtime::PairingPolicy& policy, service::Context& ctx)
+      : pairer(policy), odom(runtime::odometry_history_options(opt.odometry_history_s)) {
     auto on_image = [this, &ctx](bool left) {
       return [this, &ctx, left](core::Image&& img, const transport::SampleMeta& meta) {
         std::lock_guard<std::mutex> lock(m);
@@ -156,9 +157,9 @@ struct Inbox {
     if (opt.motion_prior != "visual")
       odom_sub = std::make_unique<transport::Subscriber<core::Odometry>>(
           ctx.participant, tp::kOdometry, tp::qos::kOdometry, nullptr,
-          [this, keep_s = opt.odometry_history_s](core::Odometry&& o, const transport::SampleMeta&) {
+          [this](core::Odometry&& o, const transport::SampleMeta&) {
             std::lock_guard<std::mutex> lock(m);
-            odom.add(o.header.stamp_ns, o.pose2(), keep_s);
+            odom.add(o.header.stamp_ns, o.pose2());
             cv.notify_one();  // a pair may be waiting for this sample
           });
     if (opt.T_B_L_from == "camera") extrinsics = subscribe_extrinsics(ctx.participant, m, cv, infos.camera_T_B_L);

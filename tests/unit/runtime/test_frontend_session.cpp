@@ -48,12 +48,12 @@ runtime::PairingPolicy policy(bool mono = false) {
 }  // namespace
 
 TEST(OdometryHistory, InterpolatesAndHandlesExactAndEdgeStamps) {
-  runtime::OdometryHistory h;
+  runtime::OdometryHistory h(runtime::odometry_history_options(10));
   EXPECT_FALSE(h.at(0).has_value());
-  h.add(0, {0, 0, 0}, 10);
+  h.add(0, {0, 0, 0});
   ASSERT_TRUE(h.at(0).has_value());  // a frame exactly at the first odometry stamp
-  h.add(100, {1.0, 2.0, 3.1}, 10);
-  h.add(200, {2.0, 2.0, -3.1}, 10);
+  h.add(100, {1.0, 2.0, 3.1});
+  h.add(200, {2.0, 2.0, -3.1});
   EXPECT_NEAR(h.at(50)->x, 0.5, 1e-12);
   EXPECT_NEAR(h.at(100)->y, 2.0, 1e-12);
   // Across ±π the heading is interpolated the short way.
@@ -61,7 +61,7 @@ TEST(OdometryHistory, InterpolatesAndHandlesExactAndEdgeStamps) {
   EXPECT_FALSE(h.at(-1).has_value());
   EXPECT_TRUE(h.at(250).has_value());                // just past the newest: held
   EXPECT_FALSE(h.at(1'000'000'000).has_value());     // far past: unknown
-  h.add(150, {9, 9, 9}, 10);                         // older than the newest: ignored
+  h.add(150, {9, 9, 9});                             // older than the newest: ignored
   EXPECT_EQ(h.size(), 3u);
 }
 
@@ -192,7 +192,7 @@ TEST(PairProcessor, RefusesUnreadableAndOutOfOrderPairsAndOffsetsTrackIds) {
   c.rectified = true;
   vision::StereoFrontend fe(vision::StereoFrontendOptions{}, c);
   runtime::PairProcessor proc(fe, "odometry", /*mono=*/false, 1000);
-  runtime::OdometryHistory odom;
+  runtime::OdometryHistory odom(runtime::odometry_history_options(10));
   core::ServiceCounters counters;
   auto l = textured(100 * kMs, 0), r = textured(100 * kMs, 4);
   auto f = proc.process(l, r, odom, counters);

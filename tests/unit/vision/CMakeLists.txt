@@ -18,4 +18,4 @@ dvslam_gtest(test_vision_world
 # The offline runner (tools/offline: renderer → front-end → SlamPipeline → metrics) on a few seconds.
 dvslam_gtest(test_offline_runner
   SOURCES test_offline_runner.cpp
-  LIBS dvslam::offline)
+  LIBS dvslam::offline dvslam::runtime dvslam::service_camera)

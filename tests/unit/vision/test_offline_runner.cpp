@@ -1,5 +1,6 @@
 // The offline runner (tools/offline, issue #6): renderer → front-end → SlamPipeline per filter →
-// metrics, on the first seconds of the default world; the PlaceSource hook and the frame observer.
+// metrics, on the first seconds of the default world; the PlaceSource hook and the frame observer;
+// offline = live (the live services' classes on the runner's inputs give the same frames and poses).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,8 +11,16 @@
 #include <string>
 #include <vector>
 
+#include <spdlog/sinks/null_sink.h>
+
+#include "dvslam/estimation/pipeline_assembly.hpp"
 #include "dvslam/estimation/types.hpp"
 #include "dvslam/offline/offline_run.hpp"
+#include "dvslam/runtime/estimator_session.hpp"
+#include "dvslam/runtime/frontend_session.hpp"
+#include "dvslam/service/camera_info.hpp"
+#include "dvslam/sim/world.hpp"
+#include "dvslam/vision/image.hpp"
 #include "test_support.hpp"
 
 using namespace dvslam;
@@ -194,4 +203,99 @@ TEST(OfflineRunner, PointErrorsAreTheStereoPointsAgainstTheirTrueSurfacePoints) 
   const auto at = text.find("\"1\":", text.find("\"rho\""));
   ASSERT_NE(at, std::string::npos);
   EXPECT_GT(std::stod(text.substr(at + 4)), 0.5);
+}
+
+// Offline = live: the runner's inputs (its rendered pairs and the odometry messages its pipelines
+// received) go through the live services' classes in the live order — the camera's calibration over
+// camera_info, runtime::StereoPairer and PairProcessor (the feature_frontend), runtime::EstimatorSession
+// (the estimator) — and every feature frame and every pose comes out bit for bit as the runner's.
+TEST(OfflineRunner, TheLiveFrontEndAndEstimatorGiveEveryFrameAndPoseBitForBit) {
+  offline::OfflineOptions o;
+  o.filters = {"ekf"};
+  o.seconds = 4.0;
+  offline::OfflineRunner runner(o);
+  std::vector<core::Odometry> odometry;  // as the pipelines received them
+  std::vector<std::size_t> odometry_before;
+  std::vector<std::pair<cv::Mat, cv::Mat>> images;
+  std::vector<core::FeatureFrame> frames;
+  std::vector<estimation::FrameResult> results;
+  runner.set_odometry_observer([&](const core::Odometry& m) { odometry.push_back(m); });
+  runner.set_frame_observer([&](const offline::FrameContext& c) {
+    ASSERT_NE(c.images, nullptr);
+    images.emplace_back(c.images->left.clone(), c.images->right.clone());
+    frames.push_back(c.frame);
+    results.push_back(c.results.front());
+    odometry_before.push_back(odometry.size());
+  });
+  auto res = runner.run();
+  ASSERT_TRUE(res) << res.error().detail;
+  ASSERT_GE(frames.size(), 30u);
+  ASSERT_FALSE(odometry.empty());
+
+  // The camera: the world's calibration as camera_capture publishes it and the front-end reads it.
+  const auto world = sim::World::load(o.world);
+  const auto [info_left, info_right] = service::camera_infos(vision::rectified_calibration(world->rig(), "world"));
+  auto wire = service::calibration_from_camera_infos(info_left, info_right, world->rig().T_B_C);
+  ASSERT_TRUE(wire) << wire.error().detail;
+  vision::StereoFrontend frontend(o.frontend, *wire);
+  runtime::PairingPolicy policy;
+  runtime::StereoPairer pairer(policy);
+  runtime::OdometryHistory history(runtime::odometry_history_options(10.0));
+  runtime::PairProcessor processor(frontend, policy.motion_prior, false, 0);
+  // The estimator: started where the runner starts (the truth at the first odometry sample).
+  runtime::SessionOptions so;
+  so.initial_pose = world->trajectory().pose(odometry.front().header.stamp_ns);
+  so.initial_covariance = o.P0;
+  so.map_every = 0;
+  core::ServiceCounters counters;
+  runtime::EstimatorSession session(
+      so,
+      [&]() -> std::unique_ptr<estimation::SlamPipeline> {
+        estimation::PipelineSpec spec;
+        spec.filter = "ekf";
+        spec.pipeline = o.pipeline;
+        spec.common = o.filter;
+        auto p = estimation::assemble_pipeline(spec);
+        return p ? std::move(*p) : nullptr;
+      },
+      counters, std::make_shared<spdlog::logger>("live", std::make_shared<spdlog::sinks::null_sink_mt>()), 0);
+  session.start("");
+
+  std::size_t fed = 0;
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    const core::TimeNs t = frames[k].header.stamp_ns;
+    for (; fed < odometry_before[k]; ++fed) {  // odometry first (the front-end waits for it to cover the pair)
+      history.add(odometry[fed].header.stamp_ns, odometry[fed].pose2());
+      session.add_odometry(odometry[fed]);
+    }
+    for (bool left : {true, false}) {
+      auto img = vision::to_image(left ? images[k].first : images[k].second, {t, "camera"});
+      ASSERT_TRUE(img);
+      pairer.add(left, {std::move(*img), 0, t});
+    }
+    auto taken = pairer.take(history.newest(), t);
+    ASSERT_TRUE(taken.pair) << "frame " << k << ": the odometry covers it, the pair is ready";
+    auto frame = processor.process(taken.pair->first, taken.pair->second, history, counters);
+    ASSERT_TRUE(frame) << frame.error().detail;
+    ASSERT_EQ(frame->features.size(), frames[k].features.size()) << "frame " << k;
+    for (std::size_t i = 0; i < frame->features.size(); ++i) {
+      const auto &a = frame->features[i], &b = frames[k].features[i];
+      ASSERT_EQ(a.track_id, b.track_id) << "frame " << k << " feature " << i;
+      ASSERT_EQ(a.u, b.u);
+      ASSERT_EQ(a.v, b.v);
+      ASSERT_EQ(a.point_B, b.point_B);
+      ASSERT_EQ(a.cov_B, b.cov_B);
+      ASSERT_EQ(a.descriptor, b.descriptor);
+    }
+    frame->frame_index = frames[k].frame_index;
+    const auto out = session.step(std::move(*frame), t);
+    ASSERT_EQ(out.poses.size(), 1u) << "frame " << k;
+    const auto pose = session.pipeline().filter().pose();  // (the message carries it as a quaternion)
+    EXPECT_EQ(pose.x, results[k].pose.x) << "frame " << k;
+    EXPECT_EQ(pose.y, results[k].pose.y) << "frame " << k;
+    EXPECT_EQ(pose.theta, results[k].pose.theta) << "frame " << k;
+    EXPECT_EQ(session.pipeline().filter().pose_covariance(), results[k].P_rr) << "frame " << k;
+  }
+  EXPECT_EQ(counters.get("rejected"), 0u);
+  EXPECT_EQ(session.frames(), frames.size());
 }

@@ -23,7 +23,7 @@
 #include "dvslam/estimation/measurement_models.hpp"
 #include "dvslam/sim/trajectory.hpp"
 #include "dvslam/sim/world.hpp"
-#include "dvslam/vision/odometry_prior.hpp"
+#include "dvslam/runtime/frontend_session.hpp"
 
 namespace dvslam::offline {
 namespace {
@@ -103,7 +103,6 @@ core::Result<Source> open_sequence(const OfflineOptions& o) {
   return s;
 }
 
-vision::StereoCalibration calibration_of(const core::StereoRig& rig, const std::string& source);
 
 /// The robot frame of a KITTI camera: the option, else vision::camera_mounting (the raw calibration's
 /// IMU frame with `extrinsics: calibration`, else the ground plane of frame 0).
@@ -115,7 +114,7 @@ core::Result<core::Isometry3> kitti_extrinsics(const OfflineOptions& o, const da
   }
   auto pair = seq.load_stereo(0);
   if (!pair) return pair.error();
-  auto T = vision::camera_mounting(calibration_of(rig, "kitti"), seq.T_C0_imu(), o.extrinsics == "calibration", pair->first,
+  auto T = vision::camera_mounting(vision::rectified_calibration(rig, "kitti"), seq.T_C0_imu(), o.extrinsics == "calibration", pair->first,
                                    pair->second, o.ground, &how);
   if (!T) return core::make_error(T.error().kind, "KITTI " + o.kitti + ": no robot frame: " + T.error().detail);
   how += " of frame 0";
@@ -218,17 +217,6 @@ double map_error(const estimation::SlamFilter& f, const std::unordered_map<std::
   return matched ? std::sqrt(se / matched) : std::numeric_limits<double>::quiet_NaN();
 }
 
-vision::StereoCalibration calibration_of(const core::StereoRig& rig, const std::string& source) {
-  vision::StereoCalibration c;
-  c.left = rig.left;
-  c.right = rig.left;
-  c.T_R_L = core::Isometry3::Identity();
-  c.T_R_L.translation() = Eigen::Vector3d(-rig.baseline, 0, 0);
-  c.T_B_L = rig.T_B_C;
-  c.rectified = true;
-  c.source = source;
-  return c;
-}
 
 }  // namespace
 
@@ -387,15 +375,6 @@ void skip(OfflineResult& res, const Source& src, std::size_t i, const core::Erro
   res.skipped.push_back("frame " + std::to_string(src.kitti->index(i)) + ": " + e.detail);
 }
 
-/// The front-end on one frame with the right motion prior: the odometry's where it covers the interval,
-/// else (no wheel odometry, or a dropout) the front-end's own.
-core::Result<core::FeatureFrame> run_frontend(vision::StereoFrontend& fe, bool mono, bool wheel, const cv::Mat& left, const cv::Mat& right,
-                                              core::TimeNs t, const std::optional<core::Isometry3>& T_prev_curr) {
-  if (mono) return fe.process_mono(left, t, T_prev_curr.value_or(core::Isometry3::Identity()));
-  if (wheel && T_prev_curr) return fe.process(left, right, t, *T_prev_curr);
-  return fe.process_predicted(left, right, t);
-}
-
 /// KITTI: every input frame's camera pose per filter (held over skipped frames) and the metrics.
 void kitti_outputs(OfflineResult& res, const Source& src, const std::vector<core::TimeNs>& stamps,
                    const std::vector<std::size_t>& index) {
@@ -456,7 +435,9 @@ core::Result<OfflineResult> OfflineRunner::run() {
   iopt.sigma_w = std::max(1e-4, src.odo_model.sigma_w);
   if (opt_.integrator) iopt = *opt_.integrator;
   estimation::OdometryIntegrator integrator(iopt);
-  vision::OdometryPrior prior(100000);
+  // The front-end's odometry history with the live front-end's policy (feature_frontend's default
+  // odometry_history_s): the prediction is the live one by construction.
+  runtime::OdometryHistory prior(runtime::odometry_history_options(10.0));
   std::size_t odo_next = 0;
   auto next_message = [&]() {
     const auto& s = src.odometry[odo_next++];
@@ -471,19 +452,22 @@ core::Result<OfflineResult> OfflineRunner::run() {
     // Feed odometry up to the first frame; the pipelines start at the truth of the last sample fed.
     while (odo_next < src.odometry.size() && src.odometry[odo_next].t_ns <= stamps.front()) {
       const core::Odometry m = next_message();
-      prior.add(m);
+      prior.add(m.header.stamp_ns, m.pose2());
       if (odo_next == src.odometry.size() || src.odometry[odo_next].t_ns > stamps.front()) {
         for (auto& p : pipelines) {
           p->initialize(src.truth(m.header.stamp_ns), opt_.P0);
           p->add_odometry(m);
         }
+        if (odometry_observer_) odometry_observer_(m);
       }
     }
   } else {
     for (auto& p : pipelines) p->initialize(src.truth(stamps.front()), opt_.P0);
   }
 
-  vision::StereoFrontend frontend(opt_.frontend, calibration_of(src.rig, src.name));
+  vision::StereoFrontend frontend(opt_.frontend, vision::rectified_calibration(src.rig, src.name));
+  runtime::PairProcessor processor(frontend, wheel ? "auto" : "visual", opt_.mono, 0);
+  core::ServiceCounters frontend_counters;  // what the live front-end would count (not reported offline)
 
   OfflineResult res = empty_result(opt_, src, *mode, stamps);
   std::unordered_map<std::uint64_t, LandmarkTruth> lm_truth;
@@ -502,14 +486,15 @@ core::Result<OfflineResult> OfflineRunner::run() {
     // a dropout are withheld, and none is fed from beyond one (a live estimator would not have it).
     while (wheel && odo_next < src.odometry.size() &&
            (src.odometry[odo_next].t_ns <= t ||
-            (prior.newest() < t && src.odometry[odo_next].t_ns - t <= 500'000'000))) {
+            (prior.newest().value_or(0) < t && src.odometry[odo_next].t_ns - t <= 500'000'000))) {
       if (in_dropout(opt_, src.odometry[odo_next].t_ns)) {
         ++odo_next;
         continue;
       }
       const core::Odometry m = next_message();
-      prior.add(m);
+      prior.add(m.header.stamp_ns, m.pose2());
       for (auto& p : pipelines) p->add_odometry(m);
+      if (odometry_observer_) odometry_observer_(m);
     }
     FrontendRecord fr;
     fr.t_ns = t;
@@ -522,12 +507,10 @@ core::Result<OfflineResult> OfflineRunner::run() {
       continue;
     }
     fr.render_ms = ms_since(t0);
-    // The front-end's motion prior: the odometry where it covers the interval, else its own.
-    std::optional<core::Isometry3> T_prev_curr;
-    if (t_prev < 0) T_prev_curr = core::Isometry3::Identity();
-    else if (wheel) T_prev_curr = prior.relative(t_prev, t);
+    // The front-end's motion prior: the odometry where it covers the interval, else its own (the live
+    // front-end's step, motion_prior auto; without wheel odometry: visual).
     const auto t1 = std::chrono::steady_clock::now();
-    auto frame = run_frontend(frontend, opt_.mono, wheel, lr->first, lr->second, t, T_prev_curr);
+    auto frame = processor.process(lr->first, lr->second, t, 0, prior, frontend_counters);
     fr.frontend_ms = ms_since(t1);
     if (!frame) {
       if (!src.kitti) return core::make_error("frontend", "frame at " + std::to_string(t) + " ns: " + frame.error().detail);

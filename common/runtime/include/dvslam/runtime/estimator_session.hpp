@@ -21,6 +21,7 @@
 #include "dvslam/core/counters.hpp"
 #include "dvslam/core/messages.hpp"
 #include "dvslam/core/pose2.hpp"
+#include "dvslam/core/pose_history.hpp"
 #include "dvslam/estimation/pipeline_assembly.hpp"
 #include "dvslam/estimation/slam_pipeline.hpp"
 
@@ -69,17 +70,24 @@ class ResumeGuard {
 /// the ground-truth history covers; the initial pose is the ground truth interpolated at that stamp.
 class GroundTruthStart {
  public:
-  void add_ground_truth(core::TimeNs stamp_ns, const core::Pose2& pose);
+  void add_ground_truth(core::TimeNs stamp_ns, const core::Pose2& pose) { history_.add(stamp_ns, pose); }  ///< out of order: ignored
   /// Ground truth at t: interpolated between the two samples around it, or the nearest one within
-  /// `tolerance_ns`; nullopt outside the history.
-  std::optional<core::Pose2> at(core::TimeNs t, core::TimeNs tolerance_ns = 60'000'000) const;
+  /// 60 ms; nullopt outside the history.
+  std::optional<core::Pose2> at(core::TimeNs t) const { return history_.at(t); }
   /// Index of the first sample in `odometry` (stamp order) that the history covers.
   std::optional<std::size_t> anchor(const std::deque<core::Odometry>& odometry) const;
   /// Stamp of the oldest sample held (0 when empty).
-  core::TimeNs first_stamp() const { return history_.empty() ? 0 : history_.front().first; }
+  core::TimeNs first_stamp() const { return history_.oldest().value_or(0); }
 
  private:
-  std::deque<std::pair<core::TimeNs, core::Pose2>> history_;  ///< stamp order, bounded
+  static core::PoseHistoryOptions options(core::TimeNs tolerance_ns) {
+    core::PoseHistoryOptions o;
+    o.capacity = 600;
+    o.nearest_ns = tolerance_ns;
+    o.wrap_heading = true;
+    return o;
+  }
+  core::PoseHistory history_{options(60'000'000)};  ///< interpolated, the nearest sample within 60 ms outside it
 };
 
 struct SessionOptions {

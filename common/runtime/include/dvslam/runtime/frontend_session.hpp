@@ -15,25 +15,17 @@
 #include "dvslam/core/counters.hpp"
 #include "dvslam/core/messages.hpp"
 #include "dvslam/core/pose2.hpp"
+#include "dvslam/core/pose_history.hpp"
 #include "dvslam/core/error.hpp"
 #include "dvslam/vision/frontend.hpp"
 
 namespace dvslam::runtime {
 
-/// Dead-reckoned poses by stamp, interpolated (for the front-end's motion prediction).
-class OdometryHistory {
- public:
-  void add(core::TimeNs t, const core::Pose2& p, double keep_s);
-  std::optional<core::Pose2> at(core::TimeNs t) const;
-  std::size_t size() const { return poses_.size(); }
-  /// Stamp of the newest sample (nullopt when empty).
-  std::optional<core::TimeNs> newest() const {
-    return poses_.empty() ? std::nullopt : std::optional<core::TimeNs>(poses_.back().first);
-  }
-
- private:
-  std::deque<std::pair<core::TimeNs, core::Pose2>> poses_;
-};
+/// Dead-reckoned poses by stamp, interpolated (for the front-end's motion prediction): the pose
+/// history with the live policy — `keep_s` of samples, the newest held for 0.2 s past it (the odometry
+/// lags the images by a few ms; the prediction only needs to be close).
+using OdometryHistory = core::PoseHistory;
+core::PoseHistoryOptions odometry_history_options(double keep_s);
 
 /// Which motion the tracker predicts a pair with: the odometry's relative pose, the front-end's own
 /// constant-velocity prior (StereoFrontend::process_predicted), or identity (odometry mode without
@@ -124,6 +116,9 @@ class PairProcessor {
   /// The feature frame of (left, right), or the error it was refused with (counted).
   core::Result<core::FeatureFrame> process(const ArrivedImage& left, const ArrivedImage& right, const OdometryHistory& odometry,
                                            core::ServiceCounters& counters);
+  /// The same on decoded 8-bit images (`right` unused when monocular): what the offline runner has.
+  core::Result<core::FeatureFrame> process(const cv::Mat& left, const cv::Mat& right, core::TimeNs stamp, core::TimeNs capture_wall_ns,
+                                           const OdometryHistory& odometry, core::ServiceCounters& counters);
 
  private:
   vision::StereoFrontend& frontend_;

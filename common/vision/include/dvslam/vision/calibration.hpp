@@ -67,6 +67,10 @@ core::Status write_stereo_yaml(const StereoCalibration& calib, const std::string
 /// EuRoC; `P0:` lines: KITTI calib.txt, which then needs width/height; `fx=`: pyslam; else our YAML).
 core::Result<StereoCalibration> load_stereo_calibration(const std::string& path, int width = 0, int height = 0);
 
+/// The calibration of an already rectified rig (a rendered world's, KITTI's): both cameras the left's
+/// intrinsics, the right `baseline` to the right (T_R_L = −baseline along x), T_B_L = the rig's mounting.
+StereoCalibration rectified_calibration(const core::StereoRig& rig, const std::string& source);
+
 struct RectifyOptions {
   /// cv::stereoRectify free scaling: 0 = only valid pixels (zoomed), 1 = all source pixels kept.
   double alpha{0.0};

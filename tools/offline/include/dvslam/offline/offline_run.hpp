@@ -231,6 +231,8 @@ class OfflineRunner {
 
   void set_place_source(PlaceSource source) { place_ = std::move(source); }
   void set_frame_observer(std::function<void(const FrameContext&)> observer) { observer_ = std::move(observer); }
+  /// Called with every odometry message as the pipelines receive it (the first is the one they start at).
+  void set_odometry_observer(std::function<void(const core::Odometry&)> observer) { odometry_observer_ = std::move(observer); }
   /// Called with (frames done, frames total) after every frame.
   void set_progress(std::function<void(std::size_t, std::size_t)> progress) { progress_ = std::move(progress); }
 
@@ -244,6 +246,7 @@ class OfflineRunner {
   OfflineOptions opt_;
   PlaceSource place_;
   std::function<void(const FrameContext&)> observer_;
+  std::function<void(const core::Odometry&)> odometry_observer_;
   std::function<void(std::size_t, std::size_t)> progress_;
 };
 
