@@ -76,6 +76,13 @@ void prepare_filter_for(SlamFilter& filter, const MeasurementModel& model) {
   if (auto* cf = dynamic_cast<CovarianceSlamFilter*>(&filter)) cf->set_model_for_kind(idm->point_model());
 }
 
+std::function<std::size_t(SlamFilter&)> linear_landmark_conversion(const SlamFilter& filter) {
+  if (!dynamic_cast<const CovarianceSlamFilter*>(&filter) || !dynamic_cast<const InverseDepthModel*>(&filter.model())) return {};
+  return [](SlamFilter& f) {
+    return convert_linear_landmarks(dynamic_cast<CovarianceSlamFilter&>(f), dynamic_cast<const InverseDepthModel&>(f.model()));
+  };
+}
+
 core::Result<std::unique_ptr<SlamFilter>> assemble_filter(const PipelineSpec& spec) {
   auto model = observation_model(spec.pipeline.observation, spec.camera);
   if (!model) return model.error();

@@ -6,8 +6,7 @@
 #include <cmath>
 #include <unordered_set>
 
-#include "dvslam/estimation/covariance_filter.hpp"
-#include "dvslam/estimation/inverse_depth_model.hpp"
+#include "dvslam/estimation/pipeline_assembly.hpp"
 
 namespace dvslam::estimation {
 
@@ -66,6 +65,8 @@ void SlamPipelineOptions::load(core::ConfigNode& n) {
 SlamPipeline::SlamPipeline(std::unique_ptr<SlamFilter> filter, SlamPipelineOptions options)
     : filter_(std::move(filter)), opt_(options) {
   if (!filter_) throw std::invalid_argument("SlamPipeline: null filter");
+  if (opt_.observation == SlamPipelineOptions::ObservationKind::kMonoPixel && opt_.convert_inverse_depth)
+    convert_landmarks_ = linear_landmark_conversion(*filter_);
 }
 
 void SlamPipeline::initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) {
@@ -380,12 +381,8 @@ FrameResult SlamPipeline::process(const core::FeatureFrame& f, bool extrapolate)
   if (opt_.landmark_drift > 0 || !returned_.empty()) apply_landmark_drift(obs);
   returned_.clear();
   r.report = filter_->update(obs);
-  if (opt_.observation == SlamPipelineOptions::ObservationKind::kMonoPixel && opt_.convert_inverse_depth) {
-    // §4.2: inverse-depth landmarks that have become linear enough continue as XYZ points.
-    auto* cf = dynamic_cast<CovarianceSlamFilter*>(filter_.get());
-    const auto* idm = dynamic_cast<const InverseDepthModel*>(&filter_->model());
-    if (cf && idm) r.converted = convert_linear_landmarks(*cf, *idm);
-  }
+  // §4.2: inverse-depth landmarks that have become linear enough continue as XYZ points.
+  if (convert_landmarks_) r.converted = convert_landmarks_(*filter_);
   manage_window(r.report);
   for (const auto& feat : f.features) {  // a descriptor of every landmark this frame updated or created
     const auto id = landmark_of(feat.track_id);

@@ -10,6 +10,7 @@
 ///   spec.pipeline.observation = SlamPipelineOptions::ObservationKind::kMonoPixel;
 ///   spec.camera = MonoCamera{left, T_B_C};
 ///   auto p = assemble_pipeline(spec);   // core::Result<std::unique_ptr<SlamPipeline>>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -48,6 +49,11 @@ struct FrameRefusal {
 };
 std::optional<FrameRefusal> refuse_frame(SlamPipelineOptions::ObservationKind kind, const std::optional<MonoCamera>& camera,
                                          const core::FeatureFrame& frame);
+
+/// §4.2's conversion of linear-enough inverse-depth landmarks to XYZ points for `filter` (a covariance
+/// filter with an inverse-depth model), or an empty function where it does not apply. The one place
+/// that knows the concrete classes: the pipeline only calls what it is given.
+std::function<std::size_t(SlamFilter&)> linear_landmark_conversion(const SlamFilter& filter);
 
 struct PipelineSpec {
   std::string filter{"ekf"};

@@ -21,6 +21,7 @@
 ///   uncertainty at a loop closure.
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <limits>
 #include <map>
 #include <memory>
@@ -323,6 +324,7 @@ class SlamPipeline {
   std::deque<std::pair<std::uint64_t, std::size_t>> recent_returns_;  ///< (frame, reinsertions) of the last reinsert_window_frames
   PipelineCounters counters_;
   LandmarkDescriptors descriptors_;
+  std::function<std::size_t(SlamFilter&)> convert_landmarks_;  ///< monocular: inverse depth → XYZ (§4.2), if it applies
   // Visual motion.
   std::unordered_map<std::uint64_t, MotionPoint> prev_points_;  ///< track id → point of the last frame
   std::unordered_set<std::uint64_t> used_tracks_;  ///< tracks whose measurements a filter update used
