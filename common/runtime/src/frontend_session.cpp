@@ -15,16 +15,16 @@ core::PoseHistoryOptions odometry_history_options(double keep_s) {
   return o;
 }
 
-PriorChoice choose_prior(const std::string& mode, bool covered, bool first) {
-  if (mode == "visual") return PriorChoice::kPredicted;
+PriorChoice choose_prior(MotionPrior mode, bool covered, bool first) {
+  if (mode == MotionPrior::kVisual) return PriorChoice::kPredicted;
   if (covered) return PriorChoice::kOdometry;
-  if (mode == "auto" && !first) return PriorChoice::kPredicted;
+  if (mode == MotionPrior::kAuto && !first) return PriorChoice::kPredicted;
   return PriorChoice::kIdentity;
 }
 
-bool waits_for_odometry(const std::string& mode, std::optional<core::TimeNs> newest, core::TimeNs pair_stamp, double dropout_s) {
-  if (mode == "visual") return false;
-  if (mode == "odometry") return true;
+bool waits_for_odometry(MotionPrior mode, std::optional<core::TimeNs> newest, core::TimeNs pair_stamp, double dropout_s) {
+  if (mode == MotionPrior::kVisual) return false;
+  if (mode == MotionPrior::kOdometry) return true;
   return newest && core::to_seconds(pair_stamp - *newest) <= dropout_s;
 }
 

@@ -24,8 +24,8 @@ void Options::load(core::ConfigNode& n) {
   n.get("max_odometry_wait_s", max_odometry_wait_s, core::Range{0.0, 5.0});
   n.get("frontend_config", frontend_config);
   n.get("features_topic", features_topic);
-  n.get("T_B_L_from", T_B_L_from, {"config", "camera"});
-  n.get("motion_prior", motion_prior, {"auto", "odometry", "visual"});
+  n.get_enum("T_B_L_from", T_B_L_from, {{"camera", MountingSource::kCamera}, {"config", MountingSource::kConfig}});
+  n.get_enum("motion_prior", motion_prior, runtime::kMotionPriorNames);
   n.get("publish_visual_odom", publish_visual_odom);
   n.get("mono", mono);
   auto vn = n.child("visual");
@@ -35,7 +35,7 @@ void Options::load(core::ConfigNode& n) {
   frontend.load(f);
   if (!T_B_L.empty() && T_B_L.size() != 12)
     n.fail("T_B_L", "expected 12 numbers (row-major 3x4), got " + std::to_string(T_B_L.size()));
-  if (T_B_L_from == "config" && T_B_L.empty() && calibration == "camera_info")
+  if (T_B_L_from == MountingSource::kConfig && T_B_L.empty() && calibration == "camera_info")
     n.fail("T_B_L", "T_B_L_from: config needs the left camera's pose on the robot (12 numbers, row-major 3x4)");
   if (calibration.rfind("world:", 0) == 0)
     n.fail("calibration", "'" + calibration + "': a rendered world's calibration comes from its camera (calibration: camera_info)");
@@ -154,7 +154,7 @@ struct Inbox {
     right_info = std::make_unique<transport::Subscriber<core::CameraInfo>>(ctx.participant, tp::kRightCameraInfo, tp::qos::kCameraInfo,
                                                                            nullptr, on_info(infos.right), latched);
     // motion_prior: visual reads no odometry (a reader without writer is reported: transport.no_writer).
-    if (opt.motion_prior != "visual")
+    if (opt.motion_prior != runtime::MotionPrior::kVisual)
       odom_sub = std::make_unique<transport::Subscriber<core::Odometry>>(
           ctx.participant, tp::kOdometry, tp::qos::kOdometry, nullptr,
           [this](core::Odometry&& o, const transport::SampleMeta&) {
@@ -162,7 +162,7 @@ struct Inbox {
             odom.add(o.header.stamp_ns, o.pose2());
             cv.notify_one();  // a pair may be waiting for this sample
           });
-    if (opt.T_B_L_from == "camera") extrinsics = subscribe_extrinsics(ctx.participant, m, cv, infos.camera_T_B_L);
+    if (opt.T_B_L_from == Options::MountingSource::kCamera) extrinsics = subscribe_extrinsics(ctx.participant, m, cv, infos.camera_T_B_L);
   }
   std::mutex m;
   std::condition_variable cv;
@@ -199,14 +199,14 @@ int FeatureFrontend::run(service::Context& ctx) {
     {
       std::unique_lock<std::mutex> lock(m);
       auto calibration_arrived = [&] {
-        return infos.left && (infos.right || opt_.mono) && (opt_.T_B_L_from != "camera" || infos.camera_T_B_L);
+        return infos.left && (infos.right || opt_.mono) && (opt_.T_B_L_from != Options::MountingSource::kCamera || infos.camera_T_B_L);
       };
       // Wait only when there is nothing to do: a pair that completed while the last one was being
       // processed must not wait for a notification that already happened (that cost up to 100 ms).
       cv.wait_for(lock, std::chrono::milliseconds(20),
                   [&] { return frontend ? pairer.ready(odom.newest(), core::steady_now_ns()) : calibration_arrived(); });
       if (!frontend && calibration_arrived()) {
-        const auto T_B_L = opt_.T_B_L_from == "camera" ? *infos.camera_T_B_L : matrix34(opt_.T_B_L);
+        const auto T_B_L = opt_.T_B_L_from == Options::MountingSource::kCamera ? *infos.camera_T_B_L : matrix34(opt_.T_B_L);
         auto c = service::calibration_from_camera_infos(*infos.left, opt_.mono ? mono_partner(*infos.left) : *infos.right, T_B_L);
         if (!c) {
           ctx.counters->rejected("calibration");
@@ -223,7 +223,7 @@ int FeatureFrontend::run(service::Context& ctx) {
       if (!frontend && !told_waiting && core::to_seconds(now - started_ns) > 5.0) {
         told_waiting = true;
         ctx.log->warn("no calibration after 5 s: waiting for {}{}", opt_.mono ? "the left camera_info" : "both camera_infos",
-                      opt_.T_B_L_from == "camera" ? " and the camera's mounting on rt/dvslam/camera/extrinsics (a camera that does not "
+                      opt_.T_B_L_from == Options::MountingSource::kCamera ? " and the camera's mounting on rt/dvslam/camera/extrinsics (a camera that does not "
                                                     "publish one needs T_B_L_from: config and T_B_L)"
                                                   : "");
       }

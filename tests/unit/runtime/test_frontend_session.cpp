@@ -41,7 +41,7 @@ runtime::PairingPolicy policy(bool mono = false) {
   p.mono = mono;
   p.queue_depth = 2;
   p.pair_timeout_s = 1.0;
-  p.motion_prior = "auto";
+  p.motion_prior = runtime::MotionPrior::kAuto;
   p.max_odometry_wait_s = 0.1;
   return p;
 }
@@ -104,22 +104,22 @@ TEST(FrontendService, MotionPriorFollowsTheOdometryWhereItCovers) {
   using runtime::choose_prior;
   using runtime::PriorChoice;
   // auto: odometry when it covers the pair, else the front-end's own prior (not for the very first pair).
-  EXPECT_EQ(choose_prior("auto", true, false), PriorChoice::kOdometry);
-  EXPECT_EQ(choose_prior("auto", false, false), PriorChoice::kPredicted);
-  EXPECT_EQ(choose_prior("auto", false, true), PriorChoice::kIdentity);
+  EXPECT_EQ(choose_prior(runtime::MotionPrior::kAuto, true, false), PriorChoice::kOdometry);
+  EXPECT_EQ(choose_prior(runtime::MotionPrior::kAuto, false, false), PriorChoice::kPredicted);
+  EXPECT_EQ(choose_prior(runtime::MotionPrior::kAuto, false, true), PriorChoice::kIdentity);
   // odometry: the old behaviour (identity without it); visual: always its own.
-  EXPECT_EQ(choose_prior("odometry", false, false), PriorChoice::kIdentity);
-  EXPECT_EQ(choose_prior("odometry", true, false), PriorChoice::kOdometry);
-  EXPECT_EQ(choose_prior("visual", true, false), PriorChoice::kPredicted);
+  EXPECT_EQ(choose_prior(runtime::MotionPrior::kOdometry, false, false), PriorChoice::kIdentity);
+  EXPECT_EQ(choose_prior(runtime::MotionPrior::kOdometry, true, false), PriorChoice::kOdometry);
+  EXPECT_EQ(choose_prior(runtime::MotionPrior::kVisual, true, false), PriorChoice::kPredicted);
   // A camera without wheel odometry never waits for it (auto before any sample or in a dropout, visual
   // always); odometry mode always does.
   using runtime::waits_for_odometry;
   const core::TimeNs s = 1'000'000'000;
-  EXPECT_FALSE(waits_for_odometry("auto", std::nullopt, 10 * s));
-  EXPECT_TRUE(waits_for_odometry("auto", 10 * s - s / 10, 10 * s));  // 0.1 s behind: live, wait
-  EXPECT_FALSE(waits_for_odometry("auto", 9 * s, 10 * s));           // 1 s behind: a dropout
-  EXPECT_FALSE(waits_for_odometry("visual", 10 * s, 10 * s));
-  EXPECT_TRUE(waits_for_odometry("odometry", std::nullopt, 10 * s));
+  EXPECT_FALSE(waits_for_odometry(runtime::MotionPrior::kAuto, std::nullopt, 10 * s));
+  EXPECT_TRUE(waits_for_odometry(runtime::MotionPrior::kAuto, 10 * s - s / 10, 10 * s));  // 0.1 s behind: live, wait
+  EXPECT_FALSE(waits_for_odometry(runtime::MotionPrior::kAuto, 9 * s, 10 * s));           // 1 s behind: a dropout
+  EXPECT_FALSE(waits_for_odometry(runtime::MotionPrior::kVisual, 10 * s, 10 * s));
+  EXPECT_TRUE(waits_for_odometry(runtime::MotionPrior::kOdometry, std::nullopt, 10 * s));
 }
 
 TEST(StereoPairer, PairsByStampAndDropsImagesWithoutPartner) {
@@ -191,7 +191,7 @@ TEST(PairProcessor, RefusesUnreadableAndOutOfOrderPairsAndOffsetsTrackIds) {
   c.T_R_L.translation() = Eigen::Vector3d(-0.1, 0, 0);
   c.rectified = true;
   vision::StereoFrontend fe(vision::StereoFrontendOptions{}, c);
-  runtime::PairProcessor proc(fe, "odometry", /*mono=*/false, 1000);
+  runtime::PairProcessor proc(fe, runtime::MotionPrior::kOdometry, /*mono=*/false, 1000);
   runtime::OdometryHistory odom(runtime::odometry_history_options(10));
   core::ServiceCounters counters;
   auto l = textured(100 * kMs, 0), r = textured(100 * kMs, 4);

@@ -54,15 +54,15 @@ TEST(FrontendService, OptionsRejectUnknownPriorsAndExtrinsicSources) {
     return o;
   };
   const auto o = load("T_B_L_from: camera\nmotion_prior: visual\npublish_visual_odom: false\nvisual: {min_points: 20}\n");
-  EXPECT_EQ(o.T_B_L_from, "camera");
-  EXPECT_EQ(o.motion_prior, "visual");
+  EXPECT_EQ(o.T_B_L_from, feature_frontend::Options::MountingSource::kCamera);
+  EXPECT_EQ(o.motion_prior, runtime::MotionPrior::kVisual);
   EXPECT_FALSE(o.publish_visual_odom);
   EXPECT_EQ(o.visual.min_points, 20u);
   EXPECT_THROW(load("motion_prior: gps\n"), core::ConfigError);
   EXPECT_THROW(load("T_B_L_from: tf\n"), core::ConfigError);
   // The mounting comes from the camera by default; the config form needs the numbers; the removed
   // world keys are refused by name (the front-end does not load worlds).
-  EXPECT_EQ(load("{}").T_B_L_from, "camera");
+  EXPECT_EQ(load("{}").T_B_L_from, feature_frontend::Options::MountingSource::kCamera);
   EXPECT_NO_THROW(load("T_B_L_from: config\nT_B_L: [0, 0, 1, 0.1, -1, 0, 0, 0, 0, -1, 0, 0.3]\n"));
   for (const char* bad : {"T_B_L_from: config\n", "T_B_L_world: office_loop\n", "calibration: 'world:office_loop'\n"}) {
     try {

@@ -466,7 +466,7 @@ core::Result<OfflineResult> OfflineRunner::run() {
   }
 
   vision::StereoFrontend frontend(opt_.frontend, vision::rectified_calibration(src.rig, src.name));
-  runtime::PairProcessor processor(frontend, wheel ? "auto" : "visual", opt_.mono, 0);
+  runtime::PairProcessor processor(frontend, wheel ? runtime::MotionPrior::kAuto : runtime::MotionPrior::kVisual, opt_.mono, 0);
   core::ServiceCounters frontend_counters;  // what the live front-end would count (not reported offline)
 
   OfflineResult res = empty_result(opt_, src, *mode, stamps);

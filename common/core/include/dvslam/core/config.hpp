@@ -58,6 +58,10 @@ class ConfigNode {
   bool get(const std::string& key, T& out, const Range& range);
   /// Strings restricted to a set of choices.
   bool get(const std::string& key, std::string& out, const std::set<std::string>& choices);
+  /// An enumeration by name: `names` maps each accepted string to its value (a wrong one is refused
+  /// with the list, like the choices above). The options hold the enum, not the string.
+  template <class E>
+  bool get_enum(const std::string& key, E& out, const std::vector<std::pair<std::string, E>>& names);
   /// Like get, but a missing key is an error.
   template <class T>
   void require(const std::string& key, T& out);
@@ -105,6 +109,20 @@ inline void config_check(bool ok, const std::string& file, const std::string& ke
 }
 
 // ---- template implementation ----
+template <class E>
+bool ConfigNode::get_enum(const std::string& key, E& out, const std::vector<std::pair<std::string, E>>& names) {
+  std::string name;
+  std::set<std::string> choices;
+  for (const auto& [n, v] : names) {
+    choices.insert(n);
+    if (v == out && name.empty()) name = n;
+  }
+  if (!get(key, name, choices)) return false;
+  for (const auto& [n, v] : names)
+    if (n == name) out = v;
+  return true;
+}
+
 template <class T>
 T ConfigNode::convert(const std::string& key, const YAML::Node& v) const {
   try {

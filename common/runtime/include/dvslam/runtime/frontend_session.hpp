@@ -10,6 +10,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <vector>
 #include <utility>
 
 #include "dvslam/core/counters.hpp"
@@ -31,14 +32,20 @@ core::PoseHistoryOptions odometry_history_options(double keep_s);
 /// constant-velocity prior (StereoFrontend::process_predicted), or identity (odometry mode without
 /// odometry: counted "no_odometry_prediction").
 enum class PriorChoice { kOdometry, kPredicted, kIdentity };
-/// `mode`: the motion_prior option; `covered`: the odometry has poses at both stamps; `first`: the first pair.
-PriorChoice choose_prior(const std::string& mode, bool covered, bool first);
+/// The motion_prior option: "auto" (the odometry where it covers the pair, else the front-end's own
+/// constant-velocity prior), "odometry" (identity where it does not cover), "visual" (always its own).
+enum class MotionPrior { kAuto, kOdometry, kVisual };
+/// Its YAML names.
+inline const std::vector<std::pair<std::string, MotionPrior>> kMotionPriorNames{
+    {"auto", MotionPrior::kAuto}, {"odometry", MotionPrior::kOdometry}, {"visual", MotionPrior::kVisual}};
+/// `covered`: the odometry has poses at both stamps; `first`: the first pair.
+PriorChoice choose_prior(MotionPrior mode, bool covered, bool first);
 /// Whether a pair stamped `pair_stamp` should wait for odometry at all: never in "visual" mode; in
 /// "auto" mode only while the odometry is live — a sample arrived (`newest`) and it is less than
 /// `dropout_s` behind the pair (10 Hz odometry lags up to ~0.2 s) (a camera without wheel odometry,
 /// or an odometry dropout, must not pay max_odometry_wait_s a frame: the queue overflowed and pairs
 /// were dropped).
-bool waits_for_odometry(const std::string& mode, std::optional<core::TimeNs> newest, core::TimeNs pair_stamp, double dropout_s = 0.3);
+bool waits_for_odometry(MotionPrior mode, std::optional<core::TimeNs> newest, core::TimeNs pair_stamp, double dropout_s = 0.3);
 
 /// Whether the oldest complete stereo pair may be processed now: the queue overflows (more than
 /// `queue_depth` complete pairs: never wait), the odometry covers its stamp (`newest_odometry` ≥
@@ -67,7 +74,7 @@ struct PairingPolicy {
   bool mono{false};                     ///< a left image completes its pair (no right images)
   int queue_depth{2};                   ///< complete pairs beyond this are dropped (overload)
   double pair_timeout_s{1.0};           ///< an image without its partner after this is dropped (unpaired)
-  std::string motion_prior{"auto"};     ///< auto | odometry | visual (waits_for_odometry)
+  MotionPrior motion_prior{MotionPrior::kAuto};  ///< waits_for_odometry
   double max_odometry_wait_s{0.1};      ///< pair_ready
 };
 
@@ -111,8 +118,8 @@ class PairProcessor {
  public:
   /// `id_base` is added to every track id (unique across restarts of the service: its start time);
   /// `mono`: the left images only (the right of each pair is not read).
-  PairProcessor(vision::StereoFrontend& frontend, std::string motion_prior, bool mono, std::uint64_t id_base)
-      : frontend_(frontend), motion_prior_(std::move(motion_prior)), mono_(mono), id_base_(id_base) {}
+  PairProcessor(vision::StereoFrontend& frontend, MotionPrior motion_prior, bool mono, std::uint64_t id_base)
+      : frontend_(frontend), motion_prior_(motion_prior), mono_(mono), id_base_(id_base) {}
   /// The feature frame of (left, right), or the error it was refused with (counted).
   core::Result<core::FeatureFrame> process(const ArrivedImage& left, const ArrivedImage& right, const OdometryHistory& odometry,
                                            core::ServiceCounters& counters);
@@ -122,7 +129,7 @@ class PairProcessor {
 
  private:
   vision::StereoFrontend& frontend_;
-  std::string motion_prior_;
+  MotionPrior motion_prior_;
   bool mono_;
   std::uint64_t id_base_;
   std::optional<core::TimeNs> prev_stamp_;

@@ -27,12 +27,13 @@ struct Options {
   /// Where T_B_L comes from in camera_info mode: "camera" (the camera's latched
   /// rt/dvslam/camera/extrinsics: a rendered world's rig, KITTI's mounting estimated by camera_capture)
   /// or "config" (T_B_L).
-  std::string T_B_L_from{"camera"};
+  enum class MountingSource { kCamera, kConfig };
+  MountingSource T_B_L_from{MountingSource::kCamera};
   /// The tracking prediction: "auto" (the odometry where it covers the pair, else the front-end's own
   /// constant-velocity prior of its last ego-motion: a camera without wheel odometry, or a dropout),
   /// "odometry" (odometry only; identity when it does not cover) or "visual" (always its own prior,
   /// never waits for odometry).
-  std::string motion_prior{"auto"};
+  runtime::MotionPrior motion_prior{runtime::MotionPrior::kAuto};
   /// Monocular (§4.2): the left images only (the right ones are not read), features with their
   /// rectified pixel and no stereo point (frames with baseline 0), for estimators with
   /// `pipeline.observation: mono_pixel`. The tracking prediction is the odometry's (identity where it
