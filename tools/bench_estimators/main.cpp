@@ -209,16 +209,7 @@ json run_isolated(const BenchOptions& opt, const std::string& kind, int n) {
                                             });
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  BenchOptions opt;
-  CLI::App app{
-      "dvslam-bench-estimators: per filter and map size N, the median and p99 step time (predict + update, µs),\n"
-      "peak RSS (MB) and position RMSE (m) on a large synthetic world (N landmarks at constant density, a\n"
-      "lawnmower route mapping it, then --steps timed steps re-observing the complete map, ~15 observations per\n"
-      "step). Each (filter, N) runs in its own process. Writes a JSON array to --out.",
-      "dvslam-bench-estimators"};
+void add_options(CLI::App& app, BenchOptions& opt) {
   app.add_option("--landmarks", opt.landmarks, "map sizes N (comma-separated)")
       ->delimiter(',')
       ->check(CLI::Range(1, 10000000));
@@ -246,107 +237,145 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   app.add_option("--density", opt.density, "landmarks per m²")->check(CLI::PositiveNumber);
   app.add_flag("--no-fork", opt.no_fork, "run everything in this process (RSS is then cumulative)");
+}
+
+/// --max-landmarks as filter kind → bound.
+std::map<std::string, int> landmark_bounds(const BenchOptions& opt) {
+  std::map<std::string, int> bound;
+  for (const auto& b : opt.max_landmarks) {
+    const auto eq = b.find('=');
+    if (eq == std::string::npos) throw std::invalid_argument("--max-landmarks expects filter=N, got '" + b + "'");
+    bound[b.substr(0, eq)] = std::stoi(b.substr(eq + 1));
+  }
+  return bound;
+}
+
+/// Throws on an unknown filter or bad inline options, and on a bad --config, before any run.
+void validate_filters(const BenchOptions& opt, const dvslam::estimation::FilterRegistry& reg) {
+  for (const auto& f : opt.filters) {
+    const FilterSpec spec = parse_spec(f);
+    if (!reg.contains(spec.kind)) throw std::invalid_argument("unknown filter '" + spec.kind + "'");
+    if (!spec.inline_yaml.empty()) {  // validate inline options now
+      auto sec = dvslam::core::ConfigNode::from_string(spec.inline_yaml, "--filters " + f);
+      reg.create(spec.kind, std::make_shared<dvslam::estimation::StereoPointModel>(), {}, &sec);
+      sec.finish();
+    }
+  }
+  if (!opt.config.empty()) {
+    // Validate the whole config once (unknown keys, bad values) before any run.
+    auto root = dvslam::core::ConfigNode::load_file(opt.config);
+    if (root.has("filter")) {
+      auto c = root.child("filter");
+      dvslam::estimation::FilterOptions common;
+      dvslam::estimation::load_filter_options(c, common);
+    }
+    for (const auto& k : reg.kinds()) {
+      if (!root.has(k)) continue;
+      auto sec = root.child(k);
+      reg.create(k, std::make_shared<dvslam::estimation::StereoPointModel>(), {}, &sec);
+    }
+    root.finish();
+  }
+}
+
+/// Every (filter, N) run (N ascending), or its "skipped" row above the filter's bound.
+json run_all(BenchOptions& opt, const std::map<std::string, int>& bound) {
+  json rows = json::array();
+  std::sort(opt.landmarks.begin(), opt.landmarks.end());
+  for (int n : opt.landmarks) {
+    for (const auto& f : opt.filters) {
+      const auto b = bound.find(parse_spec(f).kind);
+      if (b != bound.end() && n > b->second) {
+        rows.push_back({{"filter", f},
+                        {"landmarks", n},
+                        {"skipped", true},
+                        {"reason", "N above the --max-landmarks bound " + f + "=" + std::to_string(b->second)},
+                        {"step_us_median", nullptr},
+                        {"step_us_p99", nullptr},
+                        {"rss_mb", nullptr},
+                        {"rmse_position", nullptr}});
+        std::fprintf(stderr, "[bench-estimators] %s N=%d: skipped (bound %d)\n", f.c_str(), n, b->second);
+        continue;
+      }
+      std::fprintf(stderr, "[bench-estimators] %s N=%d ...\n", f.c_str(), n);
+      json row = run_isolated(opt, f, n);
+      if (row.contains("error"))
+        std::fprintf(stderr, "[bench-estimators] %s N=%d failed: %s\n", f.c_str(), n,
+                     row["error"].get<std::string>().c_str());
+      rows.push_back(std::move(row));
+      // Write what we have after every run, so a long benchmark can be inspected (and survives a kill).
+      std::ofstream(opt.out) << rows.dump(2) << "\n";
+    }
+  }
+  return rows;
+}
+
+// Ratios in the same run: against the EKF at the same N, and against the filter's own smallest N.
+void add_ratios(json& rows) {
+  for (auto& r : rows) {
+    if (!r.contains("step_us_median") || !r["step_us_median"].is_number()) continue;
+    const double med = r["step_us_median"].get<double>();
+    for (const auto& o : rows) {
+      if (!o.contains("step_us_median") || !o["step_us_median"].is_number()) continue;
+      if (o["filter"] == "ekf" && o["landmarks"] == r["landmarks"]) {
+        r["ekf_over_this_median"] = o["step_us_median"].get<double>() / med;
+        r["ekf_over_this_cpu_median"] = o["step_cpu_us_median"].get<double>() / r["step_cpu_us_median"].get<double>();
+      }
+    }
+    for (const auto& o : rows) {
+      if (o["filter"] != r["filter"] || !o.contains("step_us_median") || !o["step_us_median"].is_number()) continue;
+      r["median_over_smallest_n"] = med / o["step_us_median"].get<double>();
+      r["cpu_median_over_smallest_n"] = r["step_cpu_us_median"].get<double>() / o["step_cpu_us_median"].get<double>();
+      r["smallest_n"] = o["landmarks"];
+      break;
+    }
+  }
+}
+
+/// The table of the runs on stderr.
+void print_table(const json& rows) {
+  std::fprintf(stderr, "%-8s %8s %12s %12s %12s %9s %10s %10s %10s\n", "filter", "N", "median_us", "p99_us",
+               "cpu_med_us", "rss_mb", "rmse_m", "ekf/this", "vs_min_N");
+  for (const auto& r : rows) {
+    if (r.value("skipped", false) || r.contains("error")) {
+      std::fprintf(stderr, "%-8s %8d %12s\n", r["filter"].get<std::string>().c_str(), r["landmarks"].get<int>(),
+                   r.contains("error") ? "error" : "skipped");
+      continue;
+    }
+    std::fprintf(
+        stderr, "%-8s %8d %12.1f %12.1f %12.1f %9.1f %10.4f %10s %10.2f\n", r["filter"].get<std::string>().c_str(),
+        r["landmarks"].get<int>(), r["step_us_median"].get<double>(), r["step_us_p99"].get<double>(),
+        r["step_cpu_us_median"].get<double>(), r["rss_mb"].get<double>(), r["rmse_position"].get<double>(),
+        r.contains("ekf_over_this_median") ? std::to_string(r["ekf_over_this_median"].get<double>()).c_str() : "-",
+        r.value("median_over_smallest_n", 1.0));
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  BenchOptions opt;
+  CLI::App app{
+      "dvslam-bench-estimators: per filter and map size N, the median and p99 step time (predict + update, µs),\n"
+      "peak RSS (MB) and position RMSE (m) on a large synthetic world (N landmarks at constant density, a\n"
+      "lawnmower route mapping it, then --steps timed steps re-observing the complete map, ~15 observations per\n"
+      "step). Each (filter, N) runs in its own process. Writes a JSON array to --out.",
+      "dvslam-bench-estimators"};
+  add_options(app, opt);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
   try {
-    std::map<std::string, int> bound;
-    for (const auto& b : opt.max_landmarks) {
-      const auto eq = b.find('=');
-      if (eq == std::string::npos) throw std::invalid_argument("--max-landmarks expects filter=N, got '" + b + "'");
-      bound[b.substr(0, eq)] = std::stoi(b.substr(eq + 1));
-    }
-    const auto reg = dvslam::estimation::builtin_filters();
-    for (const auto& f : opt.filters) {
-      const FilterSpec spec = parse_spec(f);
-      if (!reg.contains(spec.kind)) throw std::invalid_argument("unknown filter '" + spec.kind + "'");
-      if (!spec.inline_yaml.empty()) {  // validate inline options now
-        auto sec = dvslam::core::ConfigNode::from_string(spec.inline_yaml, "--filters " + f);
-        reg.create(spec.kind, std::make_shared<dvslam::estimation::StereoPointModel>(), {}, &sec);
-        sec.finish();
-      }
-    }
-    if (!opt.config.empty()) {
-      // Validate the whole config once (unknown keys, bad values) before any run.
-      auto root = dvslam::core::ConfigNode::load_file(opt.config);
-      if (root.has("filter")) {
-        auto c = root.child("filter");
-        dvslam::estimation::FilterOptions common;
-        dvslam::estimation::load_filter_options(c, common);
-      }
-      for (const auto& k : reg.kinds()) {
-        if (!root.has(k)) continue;
-        auto sec = root.child(k);
-        reg.create(k, std::make_shared<dvslam::estimation::StereoPointModel>(), {}, &sec);
-      }
-      root.finish();
-    }
-    json rows = json::array();
-    std::sort(opt.landmarks.begin(), opt.landmarks.end());
-    for (int n : opt.landmarks) {
-      for (const auto& f : opt.filters) {
-        const auto b = bound.find(parse_spec(f).kind);
-        if (b != bound.end() && n > b->second) {
-          rows.push_back({{"filter", f},
-                          {"landmarks", n},
-                          {"skipped", true},
-                          {"reason", "N above the --max-landmarks bound " + f + "=" + std::to_string(b->second)},
-                          {"step_us_median", nullptr},
-                          {"step_us_p99", nullptr},
-                          {"rss_mb", nullptr},
-                          {"rmse_position", nullptr}});
-          std::fprintf(stderr, "[bench-estimators] %s N=%d: skipped (bound %d)\n", f.c_str(), n, b->second);
-          continue;
-        }
-        std::fprintf(stderr, "[bench-estimators] %s N=%d ...\n", f.c_str(), n);
-        json row = run_isolated(opt, f, n);
-        if (row.contains("error"))
-          std::fprintf(stderr, "[bench-estimators] %s N=%d failed: %s\n", f.c_str(), n,
-                       row["error"].get<std::string>().c_str());
-        rows.push_back(std::move(row));
-        // Write what we have after every run, so a long benchmark can be inspected (and survives a kill).
-        std::ofstream(opt.out) << rows.dump(2) << "\n";
-      }
-    }
-    // Ratios in the same run: against the EKF at the same N, and against the filter's own smallest N.
-    for (auto& r : rows) {
-      if (!r.contains("step_us_median") || !r["step_us_median"].is_number()) continue;
-      const double med = r["step_us_median"].get<double>();
-      for (const auto& o : rows) {
-        if (!o.contains("step_us_median") || !o["step_us_median"].is_number()) continue;
-        if (o["filter"] == "ekf" && o["landmarks"] == r["landmarks"]) {
-          r["ekf_over_this_median"] = o["step_us_median"].get<double>() / med;
-          r["ekf_over_this_cpu_median"] = o["step_cpu_us_median"].get<double>() / r["step_cpu_us_median"].get<double>();
-        }
-      }
-      for (const auto& o : rows) {
-        if (o["filter"] != r["filter"] || !o.contains("step_us_median") || !o["step_us_median"].is_number()) continue;
-        r["median_over_smallest_n"] = med / o["step_us_median"].get<double>();
-        r["cpu_median_over_smallest_n"] = r["step_cpu_us_median"].get<double>() / o["step_cpu_us_median"].get<double>();
-        r["smallest_n"] = o["landmarks"];
-        break;
-      }
-    }
+    const std::map<std::string, int> bound = landmark_bounds(opt);
+    validate_filters(opt, dvslam::estimation::builtin_filters());
+    json rows = run_all(opt, bound);
+    add_ratios(rows);
     std::ofstream os(opt.out);
     if (!os) throw std::runtime_error("cannot write '" + opt.out + "'");
     os << rows.dump(2) << "\n";
-    std::fprintf(stderr, "%-8s %8s %12s %12s %12s %9s %10s %10s %10s\n", "filter", "N", "median_us", "p99_us",
-                 "cpu_med_us", "rss_mb", "rmse_m", "ekf/this", "vs_min_N");
-    for (const auto& r : rows) {
-      if (r.value("skipped", false) || r.contains("error")) {
-        std::fprintf(stderr, "%-8s %8d %12s\n", r["filter"].get<std::string>().c_str(), r["landmarks"].get<int>(),
-                     r.contains("error") ? "error" : "skipped");
-        continue;
-      }
-      std::fprintf(
-          stderr, "%-8s %8d %12.1f %12.1f %12.1f %9.1f %10.4f %10s %10.2f\n", r["filter"].get<std::string>().c_str(),
-          r["landmarks"].get<int>(), r["step_us_median"].get<double>(), r["step_us_p99"].get<double>(),
-          r["step_cpu_us_median"].get<double>(), r["rss_mb"].get<double>(), r["rmse_position"].get<double>(),
-          r.contains("ekf_over_this_median") ? std::to_string(r["ekf_over_this_median"].get<double>()).c_str() : "-",
-          r.value("median_over_smallest_n", 1.0));
-    }
+    print_table(rows);
     std::fprintf(stderr, "[bench-estimators] wrote %s\n", opt.out.c_str());
     return 0;
   } catch (const std::exception& e) {

@@ -129,9 +129,7 @@ void count_inliers(const std::vector<cv::Point2f>& pl, const std::vector<cv::Poi
   }
 }
 
-}  // namespace
-
-int run_bench(const BenchArgs& a) {
+std::vector<Detector> make_detectors() {
   std::vector<Detector> dets;
   dets.push_back(make_ours("surf", false));
   dets.push_back(make_ours("usurf", true));
@@ -140,7 +138,133 @@ int run_bench(const BenchArgs& a) {
   dets.push_back(make_cv("sift", cv::SIFT::create(), false));
   dets.push_back(make_cv("orb", cv::ORB::create(), true));
   dets.push_back(make_cv("akaze", cv::AKAZE::create(), true));
+  return dets;
+}
 
+std::vector<cv::Mat> read_images(const ImageSet& set) {
+  std::vector<cv::Mat> images;
+  for (const auto& f : set.images) {
+    cv::Mat im = cv::imread(f, cv::IMREAD_GRAYSCALE);
+    if (im.empty()) throw std::runtime_error("cannot read " + f);
+    images.push_back(im);
+  }
+  return images;
+}
+
+/// The detector's row: median wall and CPU time and keypoints over the images (`repeats` timed runs
+/// each, after a warm-up).
+nlohmann::json time_detector(const Detector& det, const ImageSet& set, const std::vector<cv::Mat>& images,
+                             int repeats) {
+  std::vector<double> times, cpu, counts;
+  std::vector<cv::Point2f> pts;
+  for (const auto& im : images) {
+    det.run(im, pts, nullptr, nullptr);  // warm-up (allocations, lazy initialization)
+    for (int r = 0; r < repeats; ++r) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const double c0 = thread_cpu_ms();
+      det.run(im, pts, nullptr, nullptr);
+      cpu.push_back(thread_cpu_ms() - c0);
+      times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    }
+    counts.push_back(static_cast<double>(pts.size()));
+  }
+  nlohmann::json row;
+  row["detector"] = det.name;
+  row["image_set"] = set.name;
+  row["ms_median"] = core::median(times);
+  row["cpu_ms_median"] = core::median(cpu);
+  row["keypoints"] = core::median(counts);
+  row["images"] = images.size();
+  row["width"] = images.front().cols;
+  row["height"] = images.front().rows;
+  row["threads"] = 1;
+  return row;
+}
+
+// Stereo inlier ratio on the set's rectified pairs.
+void add_stereo_inliers(const Detector& det, const ImageSet& set, double ratio, nlohmann::json& row) {
+  if (set.pairs.empty()) {
+    row["stereo_inlier_ratio"] = nullptr;
+    return;
+  }
+  Inliers acc, acc_nosign;
+  for (const auto& [lf, rf] : set.pairs) {
+    const cv::Mat L = cv::imread(lf, cv::IMREAD_GRAYSCALE), R = cv::imread(rf, cv::IMREAD_GRAYSCALE);
+    std::vector<cv::Point2f> pl, pr;
+    vision::FeatureSet fl, fr;
+    cv::Mat dl, dr;
+    det.run(L, pl, &fl, &dl);
+    det.run(R, pr, &fr, &dr);
+    std::vector<std::pair<int, int>> m;
+    if (is_ours(det.name)) {
+      // SURF matching as specified: L2 + ratio + Laplacian-sign rejection (also reported without the sign test).
+      vision::MatchOptions mo;
+      mo.ratio = ratio;
+      for (const auto& x : vision::match_brute_force(fl, fr, mo)) m.emplace_back(x.query, x.train);
+      count_inliers(pl, pr, m, acc);
+      m.clear();
+      mo.check_laplacian = false;
+      for (const auto& x : vision::match_brute_force(fl, fr, mo)) m.emplace_back(x.query, x.train);
+      count_inliers(pl, pr, m, acc_nosign);
+    } else if (!dl.empty() && !dr.empty()) {
+      cv::BFMatcher bf(det.binary ? cv::NORM_HAMMING : cv::NORM_L2);
+      std::vector<std::vector<cv::DMatch>> knn;
+      bf.knnMatch(dl, dr, knn, 2);
+      for (const auto& k : knn)
+        if (k.size() == 2 && k[0].distance < ratio * k[1].distance)
+          m.emplace_back(k[0].queryIdx, k[0].trainIdx);
+      count_inliers(pl, pr, m, acc);
+    }
+  }
+  row["stereo_pairs"] = set.pairs.size();
+  row["stereo_matches"] = acc.matches;
+  row["stereo_inlier_ratio"] =
+      acc.matches ? static_cast<double>(acc.inliers) / static_cast<double>(acc.matches) : 0.0;
+  if (is_ours(det.name))
+    row["stereo_inlier_ratio_without_sign_test"] =
+        acc_nosign.matches ? static_cast<double>(acc_nosign.inliers) / static_cast<double>(acc_nosign.matches)
+                           : 0.0;
+}
+
+/// Every detector on one image set, appended to `out`.
+void bench_set(const std::vector<Detector>& dets, const ImageSet& set, const BenchArgs& a, nlohmann::json& out) {
+  const std::vector<cv::Mat> images = read_images(set);
+  std::map<std::string, double> ms_of;
+  std::vector<nlohmann::json> rows;
+  for (const auto& det : dets) {
+    std::cerr << "[features] " << set.name << ": " << det.name << " on " << images.size() << " images x " << a.repeats
+              << " ...\n";
+    nlohmann::json row = time_detector(det, set, images, a.repeats);
+    ms_of[det.name] = row["ms_median"].get<double>();
+    ms_of[det.name + ":cpu"] = row["cpu_ms_median"].get<double>();
+    add_stereo_inliers(det, set, a.ratio, row);
+    rows.push_back(row);
+  }
+  // Ratios against the baseline measured in the same run.
+  for (auto& row : rows) {
+    const double sift = ms_of.count("sift") ? ms_of["sift"] : 0.0;
+    row["speedup_vs_sift"] = sift > 0 ? sift / row["ms_median"].get<double>() : 0.0;
+    const double sift_cpu = ms_of.count("sift:cpu") ? ms_of["sift:cpu"] : 0.0;
+    row["cpu_speedup_vs_sift"] = sift_cpu > 0 ? sift_cpu / row["cpu_ms_median"].get<double>() : 0.0;
+    out.push_back(row);
+    std::cerr << "[features]   " << row.dump() << "\n";
+  }
+  // SURF's stereo inlier ratio relative to SIFT's.
+  if (!set.pairs.empty()) {
+    double sift_ratio = 0;
+    for (const auto& row : out)
+      if (row["image_set"] == set.name && row["detector"] == "sift")
+        sift_ratio = row["stereo_inlier_ratio"].get<double>();
+    for (auto& row : out)
+      if (row["image_set"] == set.name && sift_ratio > 0)
+        row["stereo_inlier_ratio_vs_sift"] = row["stereo_inlier_ratio"].get<double>() / sift_ratio;
+  }
+}
+
+}  // namespace
+
+int run_bench(const BenchArgs& a) {
+  const std::vector<Detector> dets = make_detectors();
   nlohmann::json out = nlohmann::json::array();
   for (const auto& dir : a.image_dirs) {
     const ImageSet set = scan(dir, a.max_images);
@@ -148,105 +272,7 @@ int run_bench(const BenchArgs& a) {
       std::cerr << "[features] " << dir << ": no grayscale .png images, skipped\n";
       continue;
     }
-    std::vector<cv::Mat> images;
-    for (const auto& f : set.images) {
-      cv::Mat im = cv::imread(f, cv::IMREAD_GRAYSCALE);
-      if (im.empty()) throw std::runtime_error("cannot read " + f);
-      images.push_back(im);
-    }
-    std::map<std::string, double> ms_of;
-    std::vector<nlohmann::json> rows;
-    for (auto& det : dets) {
-      std::cerr << "[features] " << set.name << ": " << det.name << " on " << images.size() << " images x " << a.repeats
-                << " ...\n";
-      std::vector<double> times, cpu, counts;
-      std::vector<cv::Point2f> pts;
-      for (const auto& im : images) {
-        det.run(im, pts, nullptr, nullptr);  // warm-up (allocations, lazy initialization)
-        for (int r = 0; r < a.repeats; ++r) {
-          const auto t0 = std::chrono::steady_clock::now();
-          const double c0 = thread_cpu_ms();
-          det.run(im, pts, nullptr, nullptr);
-          cpu.push_back(thread_cpu_ms() - c0);
-          times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-        }
-        counts.push_back(static_cast<double>(pts.size()));
-      }
-      nlohmann::json row;
-      row["detector"] = det.name;
-      row["image_set"] = set.name;
-      row["ms_median"] = core::median(times);
-      row["cpu_ms_median"] = core::median(cpu);
-      row["keypoints"] = core::median(counts);
-      row["images"] = images.size();
-      row["width"] = images.front().cols;
-      row["height"] = images.front().rows;
-      row["threads"] = 1;
-      ms_of[det.name] = core::median(times);
-      ms_of[det.name + ":cpu"] = core::median(cpu);
-      // Stereo inlier ratio on the set's rectified pairs.
-      if (set.pairs.empty()) {
-        row["stereo_inlier_ratio"] = nullptr;
-      } else {
-        Inliers acc, acc_nosign;
-        for (const auto& [lf, rf] : set.pairs) {
-          const cv::Mat L = cv::imread(lf, cv::IMREAD_GRAYSCALE), R = cv::imread(rf, cv::IMREAD_GRAYSCALE);
-          std::vector<cv::Point2f> pl, pr;
-          vision::FeatureSet fl, fr;
-          cv::Mat dl, dr;
-          det.run(L, pl, &fl, &dl);
-          det.run(R, pr, &fr, &dr);
-          std::vector<std::pair<int, int>> m;
-          if (is_ours(det.name)) {
-            // SURF matching as specified: L2 + ratio + Laplacian-sign rejection (also reported without the sign test).
-            vision::MatchOptions mo;
-            mo.ratio = a.ratio;
-            for (const auto& x : vision::match_brute_force(fl, fr, mo)) m.emplace_back(x.query, x.train);
-            count_inliers(pl, pr, m, acc);
-            m.clear();
-            mo.check_laplacian = false;
-            for (const auto& x : vision::match_brute_force(fl, fr, mo)) m.emplace_back(x.query, x.train);
-            count_inliers(pl, pr, m, acc_nosign);
-          } else if (!dl.empty() && !dr.empty()) {
-            cv::BFMatcher bf(det.binary ? cv::NORM_HAMMING : cv::NORM_L2);
-            std::vector<std::vector<cv::DMatch>> knn;
-            bf.knnMatch(dl, dr, knn, 2);
-            for (const auto& k : knn)
-              if (k.size() == 2 && k[0].distance < a.ratio * k[1].distance)
-                m.emplace_back(k[0].queryIdx, k[0].trainIdx);
-            count_inliers(pl, pr, m, acc);
-          }
-        }
-        row["stereo_pairs"] = set.pairs.size();
-        row["stereo_matches"] = acc.matches;
-        row["stereo_inlier_ratio"] =
-            acc.matches ? static_cast<double>(acc.inliers) / static_cast<double>(acc.matches) : 0.0;
-        if (is_ours(det.name))
-          row["stereo_inlier_ratio_without_sign_test"] =
-              acc_nosign.matches ? static_cast<double>(acc_nosign.inliers) / static_cast<double>(acc_nosign.matches)
-                                 : 0.0;
-      }
-      rows.push_back(row);
-    }
-    // Ratios against the baseline measured in the same run.
-    for (auto& row : rows) {
-      const double sift = ms_of.count("sift") ? ms_of["sift"] : 0.0;
-      row["speedup_vs_sift"] = sift > 0 ? sift / row["ms_median"].get<double>() : 0.0;
-      const double sift_cpu = ms_of.count("sift:cpu") ? ms_of["sift:cpu"] : 0.0;
-      row["cpu_speedup_vs_sift"] = sift_cpu > 0 ? sift_cpu / row["cpu_ms_median"].get<double>() : 0.0;
-      out.push_back(row);
-      std::cerr << "[features]   " << row.dump() << "\n";
-    }
-    // SURF's stereo inlier ratio relative to SIFT's.
-    if (!set.pairs.empty()) {
-      double sift_ratio = 0;
-      for (const auto& row : out)
-        if (row["image_set"] == set.name && row["detector"] == "sift")
-          sift_ratio = row["stereo_inlier_ratio"].get<double>();
-      for (auto& row : out)
-        if (row["image_set"] == set.name && sift_ratio > 0)
-          row["stereo_inlier_ratio_vs_sift"] = row["stereo_inlier_ratio"].get<double>() / sift_ratio;
-    }
+    bench_set(dets, set, a, out);
   }
   const fs::path p(a.out);
   if (p.has_parent_path()) fs::create_directories(p.parent_path());

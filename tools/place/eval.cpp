@@ -277,7 +277,10 @@ PlaceDatabaseOptions eval_database_options() {
   return o;
 }
 
-core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
+namespace {
+
+/// The vocabulary of --vocab; it must hold the front-end's descriptors (surf64).
+core::Result<std::shared_ptr<const Vocabulary>> load_eval_vocabulary(const EvalOptions& o) {
   auto v = Vocabulary::load(o.vocabulary);
   if (!v) return v.error();
   auto vocab = std::make_shared<const Vocabulary>(std::move(v).value());
@@ -285,6 +288,11 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
     return core::make_error("descriptor_type",
                             o.vocabulary + " holds " + vocab->descriptor_type() +
                                 " descriptors; the front-end gives surf64 (train with --detector surf)");
+  return vocab;
+}
+
+/// eval_database_options() with --config applied.
+core::Result<PlaceDatabaseOptions> eval_database_options_of(const EvalOptions& o) {
   PlaceDatabaseOptions dbo = eval_database_options();
   if (!o.config.empty()) {
     try {
@@ -295,9 +303,11 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
       return core::make_error("config", e.what());
     }
   }
-  PlaceEvaluator ev(vocab, dbo, o.keyframe_every, o.revisit, o.skip_revisit_keyframes);
-  std::shared_ptr<const sim::World> world;
-  std::unique_ptr<LoopClosureComparison> slam;
+  return dbo;
+}
+
+/// o.frames, with the odometry noise scaled by o.odometry_noise_scale.
+core::Result<WorldFrameOptions> eval_frame_options(const EvalOptions& o) {
   WorldFrameOptions fo = o.frames;
   if (o.odometry_noise_scale != 1.0) {
     // the world's odometry model, noisier (the tracker prior and the SLAM runs both see these samples)
@@ -312,11 +322,24 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
       return core::make_error("config", e.what());
     }
   }
-  core::Status slam_status = core::Ok{};
+  return fo;
+}
+
+/// What the frame loop leaves besides the evaluator's records: the world, the SLAM runs (with
+/// o.slam), and per-frame timings and feature counts.
+struct EvalRun {
+  std::shared_ptr<const sim::World> world;
+  std::unique_ptr<LoopClosureComparison> slam;
   std::vector<double> render_ms, frontend_ms;
   std::vector<double> features;
+};
+
+/// Every rendered frame through the evaluator (and the SLAM runs).
+core::Status run_eval_frames(const EvalOptions& o, const WorldFrameOptions& fo, PlaceEvaluator& ev, EvalRun& run) {
+  core::Status slam_status = core::Ok{};
   std::size_t n_frames = 0;
-  const auto t_start = Clock::now();
+  auto& world = run.world;
+  auto& slam = run.slam;
   auto st = for_each_world_frame(
       fo,
       [&](WorldFrame& wf) {
@@ -334,9 +357,9 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
           slam_status = slam->on_frame(wf.odometry_samples, wf.frame, wf.truth, wf.lap);
           if (!slam_status) return false;
         }
-        render_ms.push_back(wf.render_ms);
-        frontend_ms.push_back(wf.frontend_ms);
-        features.push_back(static_cast<double>(wf.frame.features.size()));
+        run.render_ms.push_back(wf.render_ms);
+        run.frontend_ms.push_back(wf.frontend_ms);
+        run.features.push_back(static_cast<double>(wf.frame.features.size()));
         auto match = ev.on_frame(wf.frame, wf.truth, wf.odometry);
         if (match && slam) slam->on_place_match(*match);
         const auto& r = ev.records().back();
@@ -349,22 +372,84 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
       &world);
   if (!st) return st.error();
   if (!slam_status) return slam_status.error();
+  return core::Ok{};
+}
+
+nlohmann::json eval_frames_json(const EvalOptions& o, const PlaceEvaluator& ev, const EvalRun& run,
+                                Clock::time_point t_start) {
+  return {{"count", ev.records().size()},
+          {"rate_hz", o.frames.rate_hz > 0 ? o.frames.rate_hz : run.world->camera_rate_hz()},
+          {"keyframe_every", o.keyframe_every},
+          {"skip_revisit_keyframes", o.skip_revisit_keyframes},
+          {"keyframes", ev.database().size()},
+          {"keyframes_skipped_revisit", ev.database().skipped_keyframes()},
+          {"features_per_frame_p50", core::median(run.features)},
+          {"render_ms_p50", core::median(run.render_ms)},
+          {"frontend_ms_p50", core::median(run.frontend_ms)},
+          {"wall_s", ms_since(t_start) / 1000}};
+}
+
+nlohmann::json database_options_json(const PlaceDatabaseOptions& d) {
+  return {{"min_keyframe_gap", d.min_keyframe_gap},
+          {"min_time_gap_s", d.min_time_gap_s},
+          {"min_travel_m", d.min_travel_m},
+          {"max_match_distance_m", d.max_match_distance_m},
+          {"max_match_yaw_deg", d.max_match_yaw_rad * 180 / M_PI},
+          {"temporal_consistency", d.temporal_consistency},
+          {"min_normalized_score", d.min_normalized_score},
+          {"verification_min_inliers", d.verification.min_inliers},
+          {"verification_threshold", d.verification.threshold}};
+}
+
+/// The PNG figures into o.figures_dir, listed in j["figures"].
+core::Status write_eval_figures(const EvalOptions& o, const sim::World& world, const PlaceEvaluator& ev,
+                                const LoopClosureComparison* slam, nlohmann::json& j) {
+  std::filesystem::create_directories(o.figures_dir);
+  const auto& p = j["place"];
+  char title[256];
+  std::snprintf(title, sizeof title, "%s: place recognition, precision %.3f, recall %.3f (%d/%d revisits)",
+                world.name().c_str(), p["precision"].get<double>(), p["recall"].get<double>(),
+                p["recalled_revisits"].get<int>(), p["revisits"].get<int>());
+  if (auto s = plot_matches(o.figures_dir + "/place_matches.png", ev.records(), title); !s) return s.error();
+  if (auto s = plot_query_time(o.figures_dir + "/place_query_time.png", ev.records(),
+                               world.name() + ": query time against the database size");
+      !s)
+    return s.error();
+  j["figures"] = {o.figures_dir + "/place_matches.png", o.figures_dir + "/place_query_time.png"};
+  if (slam) {
+    if (auto s = slam->plot(o.figures_dir + "/loop_closure.png",
+                            world.name() + ": SLAM pipeline with and without loop closure");
+        !s)
+      return s.error();
+    j["figures"].push_back(o.figures_dir + "/loop_closure.png");
+  }
+  return core::Ok{};
+}
+
+}  // namespace
+
+core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
+  auto vocab_or = load_eval_vocabulary(o);
+  if (!vocab_or) return vocab_or.error();
+  const std::shared_ptr<const Vocabulary> vocab = *vocab_or;
+  auto dbo = eval_database_options_of(o);
+  if (!dbo) return dbo.error();
+  PlaceEvaluator ev(vocab, *dbo, o.keyframe_every, o.revisit, o.skip_revisit_keyframes);
+  auto fo_or = eval_frame_options(o);
+  if (!fo_or) return fo_or.error();
+  const WorldFrameOptions& fo = *fo_or;
+  EvalRun run;
+  const auto t_start = Clock::now();
+  if (auto st = run_eval_frames(o, fo, ev, run); !st) return st.error();
+  const sim::World& world = *run.world;
+  const auto& slam = run.slam;
   nlohmann::json j;
-  j["world"] = {{"name", world->name()},
-                {"laps", world->trajectory().laps()},
-                {"duration_s", world->trajectory().duration_s()},
-                {"lap_length_m", world->trajectory().lap_length()},
-                {"moving_objects", world->moving_objects_enabled()}};
-  j["frames"] = {{"count", ev.records().size()},
-                 {"rate_hz", o.frames.rate_hz > 0 ? o.frames.rate_hz : world->camera_rate_hz()},
-                 {"keyframe_every", o.keyframe_every},
-                 {"skip_revisit_keyframes", o.skip_revisit_keyframes},
-                 {"keyframes", ev.database().size()},
-                 {"keyframes_skipped_revisit", ev.database().skipped_keyframes()},
-                 {"features_per_frame_p50", core::median(features)},
-                 {"render_ms_p50", core::median(render_ms)},
-                 {"frontend_ms_p50", core::median(frontend_ms)},
-                 {"wall_s", ms_since(t_start) / 1000}};
+  j["world"] = {{"name", world.name()},
+                {"laps", world.trajectory().laps()},
+                {"duration_s", world.trajectory().duration_s()},
+                {"lap_length_m", world.trajectory().lap_length()},
+                {"moving_objects", world.moving_objects_enabled()}};
+  j["frames"] = eval_frames_json(o, ev, run, t_start);
   j["vocabulary"] = {{"file", o.vocabulary},
                      {"words", vocab->num_words()},
                      {"branching", vocab->branching()},
@@ -372,47 +457,19 @@ core::Result<nlohmann::json> run_place_eval(const EvalOptions& o) {
                      {"training_images", vocab->training_images()},
                      {"descriptor_type", vocab->descriptor_type()}};
   j["place"] = ev.summary();
-  const auto& d = ev.database().options();
-  j["database_options"] = {{"min_keyframe_gap", d.min_keyframe_gap},
-                           {"min_time_gap_s", d.min_time_gap_s},
-                           {"min_travel_m", d.min_travel_m},
-                           {"max_match_distance_m", d.max_match_distance_m},
-                           {"max_match_yaw_deg", d.max_match_yaw_rad * 180 / M_PI},
-                           {"temporal_consistency", d.temporal_consistency},
-                           {"min_normalized_score", d.min_normalized_score},
-                           {"verification_min_inliers", d.verification.min_inliers},
-                           {"verification_threshold", d.verification.threshold}};
+  j["database_options"] = database_options_json(ev.database().options());
   if (slam) {
     j["slam"] = slam->summary();
     j["slam"]["odometry"] = {{"noise_scale", o.odometry_noise_scale},
-                             {"sigma_v", fo.odometry ? fo.odometry->sigma_v : world->odometry_options().sigma_v},
-                             {"sigma_w", fo.odometry ? fo.odometry->sigma_w : world->odometry_options().sigma_w}};
+                             {"sigma_v", fo.odometry ? fo.odometry->sigma_v : world.odometry_options().sigma_v},
+                             {"sigma_w", fo.odometry ? fo.odometry->sigma_w : world.odometry_options().sigma_w}};
     if (!o.slam_csv.empty())
       if (auto s = slam->write_csv(o.slam_csv); !s) return s.error();
   }
   if (!o.records_csv.empty())
     if (auto s = write_records_csv(o.records_csv, ev.records()); !s) return s.error();
-  if (!o.figures_dir.empty()) {
-    std::filesystem::create_directories(o.figures_dir);
-    const auto& p = j["place"];
-    char title[256];
-    std::snprintf(title, sizeof title, "%s: place recognition, precision %.3f, recall %.3f (%d/%d revisits)",
-                  world->name().c_str(), p["precision"].get<double>(), p["recall"].get<double>(),
-                  p["recalled_revisits"].get<int>(), p["revisits"].get<int>());
-    if (auto s = plot_matches(o.figures_dir + "/place_matches.png", ev.records(), title); !s) return s.error();
-    if (auto s = plot_query_time(o.figures_dir + "/place_query_time.png", ev.records(),
-                                 world->name() + ": query time against the database size");
-        !s)
-      return s.error();
-    j["figures"] = {o.figures_dir + "/place_matches.png", o.figures_dir + "/place_query_time.png"};
-    if (slam) {
-      if (auto s = slam->plot(o.figures_dir + "/loop_closure.png",
-                              world->name() + ": SLAM pipeline with and without loop closure");
-          !s)
-        return s.error();
-      j["figures"].push_back(o.figures_dir + "/loop_closure.png");
-    }
-  }
+  if (!o.figures_dir.empty())
+    if (auto s = write_eval_figures(o, world, ev, slam.get(), j); !s) return s.error();
   return j;
 }
 

@@ -268,15 +268,8 @@ int cmd_query(const QueryArgs& a) {
       "-");
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{
-      "dvslam-place: train, inspect, query and benchmark the place-recognition vocabulary and database "
-      "(ALGORITHMS.md §9). Descriptors: our 64-D U-SURF (common/vision) by default."};
-  app.require_subcommand(1);
-
-  TrainArgs ta;
+/// The sub-commands' options. Each add_* returns its sub-command.
+CLI::App* add_train(CLI::App& app, TrainArgs& ta) {
   auto* train = app.add_subcommand("train", "train a vocabulary tree (hierarchical k-means) on images");
   train->add_option("--images", ta.images, "image directories (searched recursively) or files");
   train->add_option("--world", ta.world,
@@ -308,13 +301,17 @@ int main(int argc, char** argv) {
       ->add_option("--max-images", ta.max_images,
                    "use at most this many images, evenly spread (--world: the first ones; 0 = all)")
       ->capture_default_str();
+  return train;
+}
 
-  std::string info_path, info_vocab;
+CLI::App* add_info(CLI::App& app, std::string& info_path, std::string& info_vocab) {
   auto* info = app.add_subcommand("info", "describe a vocabulary, place database or landmark store file (verifies it)");
   info->add_option("file", info_path, "the file")->required();
   info->add_option("--vocab", info_vocab, "vocabulary to validate a database against");
+  return info;
+}
 
-  QueryArgs qa;
+CLI::App* add_query(CLI::App& app, QueryArgs& qa) {
   auto* query = app.add_subcommand("query", "image retrieval over a sequence: each image against the earlier ones");
   query->add_option("--vocab", qa.vocab, "vocabulary file")->required();
   query->add_option("--images", qa.images, "image directories or files, in sequence order")->required();
@@ -325,12 +322,22 @@ int main(int argc, char** argv) {
   query->add_option("--top", qa.top, "results per image")->capture_default_str();
   query->add_option("--gap", qa.gap, "the last N images are never reported")->capture_default_str();
   query->add_option("--save-db", qa.save_db, "save the database built from the images");
+  return query;
+}
 
+/// eval's options: EvalOptions and the command-line forms that cmd_eval turns into EvalOptions.
+struct EvalArgs {
   place::tool::EvalOptions eo;
-  std::string eval_out;
-  double eval_yaw_deg = 30.0;
-  bool eval_no_objects = false;
-  int eval_laps = 0;
+  std::string out;
+  double yaw_deg = 30.0;
+  bool no_objects = false;
+  int laps = 0;
+  std::string filters = "ekf";
+  bool no_slam = false;
+};
+
+CLI::App* add_eval(CLI::App& app, EvalArgs& ea) {
+  place::tool::EvalOptions& eo = ea.eo;
   auto* evalc = app.add_subcommand(
       "eval",
       "render a world, run the stereo front-end, query the place database with every frame and judge the answers "
@@ -342,8 +349,8 @@ int main(int argc, char** argv) {
   evalc->add_option("--rate", eo.frames.rate_hz, "frames per second (0 = the world's camera rate)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 100.0));
-  evalc->add_option("--laps", eval_laps, "laps (0 = the world's)")->capture_default_str()->check(CLI::Range(0, 100));
-  evalc->add_flag("--no-moving-objects", eval_no_objects, "render without the moving objects");
+  evalc->add_option("--laps", ea.laps, "laps (0 = the world's)")->capture_default_str()->check(CLI::Range(0, 100));
+  evalc->add_flag("--no-moving-objects", ea.no_objects, "render without the moving objects");
   evalc->add_option("--keyframe-every", eo.keyframe_every, "every n-th frame becomes a keyframe")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000));
@@ -351,20 +358,18 @@ int main(int argc, char** argv) {
                   "the place service's policy: no keyframe where a query since the previous one verified a match");
   evalc->add_option("--revisit-distance", eo.revisit.distance_m, "revisit: within this distance (m)")
       ->capture_default_str();
-  evalc->add_option("--revisit-yaw", eval_yaw_deg, "revisit: and this heading difference (deg)")->capture_default_str();
+  evalc->add_option("--revisit-yaw", ea.yaw_deg, "revisit: and this heading difference (deg)")->capture_default_str();
   evalc->add_option("--max-frames", eo.frames.max_frames, "stop after this many frames (0 = all)")
       ->capture_default_str();
   evalc->add_option("--noise", eo.frames.noise_sigma, "render pixel noise (gray levels)")->capture_default_str();
   evalc->add_option("--figures", eo.figures_dir, "write PNG figures into this directory");
   evalc->add_option("--records", eo.records_csv, "write the per-query records (CSV)");
-  evalc->add_option("--out", eval_out, "JSON output file (default: stdout)");
-  std::string eval_filters = "ekf";
-  bool eval_no_slam = false;
+  evalc->add_option("--out", ea.out, "JSON output file (default: stdout)");
   evalc
-      ->add_option("--filters", eval_filters,
+      ->add_option("--filters", ea.filters,
                    "comma-separated filters run with and without loop closure (ekf, svsf, asvsf, ...)")
       ->capture_default_str();
-  evalc->add_flag("--no-slam", eval_no_slam, "place recognition only (no SLAM runs)");
+  evalc->add_flag("--no-slam", ea.no_slam, "place recognition only (no SLAM runs)");
   evalc
       ->add_option("--odometry-noise-scale", eo.odometry_noise_scale,
                    "multiply the world's odometry noise (sigma_v, sigma_w)")
@@ -384,15 +389,39 @@ int main(int argc, char** argv) {
                    "estimator service YAML (e.g. deploy/config/estimator_asvsf.yaml): its common, pipeline and "
                    "filter_options sections apply to the SLAM runs (default: library defaults)")
       ->check(CLI::ExistingFile);
+  return evalc;
+}
 
+int cmd_eval(EvalArgs& ea) {
+  place::tool::EvalOptions& eo = ea.eo;
+  eo.revisit.yaw_rad = ea.yaw_deg * M_PI / 180.0;
+  eo.slam = !ea.no_slam;
+  eo.loop_closure.filters.clear();
+  for (std::size_t a = 0; a <= ea.filters.size();) {
+    const std::size_t b = std::min(ea.filters.find(',', a), ea.filters.size());
+    if (b > a) eo.loop_closure.filters.push_back(ea.filters.substr(a, b - a));
+    a = b + 1;
+  }
+  if (ea.laps > 0) eo.frames.laps = ea.laps;
+  if (ea.no_objects) eo.frames.moving_objects = false;
+  auto r = place::tool::run_place_eval(eo);
+  if (!r) return fail(r.error());
+  return emit(*r, ea.out);
+}
+
+struct BenchArgs {
   place::tool::BenchOptions bo;
-  std::string bench_out;
+  std::string out;
+};
+
+CLI::App* add_bench(CLI::App& app, BenchArgs& ba) {
+  place::tool::BenchOptions& bo = ba.bo;
   bo.work_dir =
       (std::filesystem::temp_directory_path() / ("dvslam-place-bench-" + std::to_string(::getpid()))).string();
   auto* bench =
       app.add_subcommand("bench", "benchmark: query time with N keyframes, vocabulary load time, against baselines");
   bench->add_option("--images", bo.images, "real image directories (descriptor source)")->required();
-  bench->add_option("--out", bench_out, "JSON output file (default: stdout)");
+  bench->add_option("--out", ba.out, "JSON output file (default: stdout)");
   bench->add_option("--detector", bo.detector, "descriptor source")
       ->capture_default_str()
       ->check(CLI::IsMember(place::extractor_names()));
@@ -413,34 +442,42 @@ int main(int argc, char** argv) {
                    "also time loading a full k^L tree trained on this many synthetic descriptors (0 = skip)")
       ->capture_default_str();
   bench->add_option("--work-dir", bo.work_dir, "directory for the temporary files")->capture_default_str();
+  return bench;
+}
+
+int cmd_bench(const BenchArgs& ba) {
+  auto r = place::tool::run_bench(ba.bo);
+  std::error_code ec;
+  std::filesystem::remove_all(ba.bo.work_dir, ec);
+  if (!r) return fail(r.error());
+  return emit(*r, ba.out);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "dvslam-place: train, inspect, query and benchmark the place-recognition vocabulary and database "
+      "(ALGORITHMS.md §9). Descriptors: our 64-D U-SURF (common/vision) by default."};
+  app.require_subcommand(1);
+  TrainArgs ta;
+  auto* train = add_train(app, ta);
+  std::string info_path, info_vocab;
+  auto* info = add_info(app, info_path, info_vocab);
+  QueryArgs qa;
+  auto* query = add_query(app, qa);
+  EvalArgs ea;
+  auto* evalc = add_eval(app, ea);
+  BenchArgs ba;
+  auto* bench = add_bench(app, ba);
 
   CLI11_PARSE(app, argc, argv);
   try {
     if (*train) return cmd_train(ta);
     if (*info) return cmd_info(info_path, info_vocab);
     if (*query) return cmd_query(qa);
-    if (*evalc) {
-      eo.revisit.yaw_rad = eval_yaw_deg * M_PI / 180.0;
-      eo.slam = !eval_no_slam;
-      eo.loop_closure.filters.clear();
-      for (std::size_t a = 0; a <= eval_filters.size();) {
-        const std::size_t b = std::min(eval_filters.find(',', a), eval_filters.size());
-        if (b > a) eo.loop_closure.filters.push_back(eval_filters.substr(a, b - a));
-        a = b + 1;
-      }
-      if (eval_laps > 0) eo.frames.laps = eval_laps;
-      if (eval_no_objects) eo.frames.moving_objects = false;
-      auto r = place::tool::run_place_eval(eo);
-      if (!r) return fail(r.error());
-      return emit(*r, eval_out);
-    }
-    if (*bench) {
-      auto r = place::tool::run_bench(bo);
-      std::error_code ec;
-      std::filesystem::remove_all(bo.work_dir, ec);
-      if (!r) return fail(r.error());
-      return emit(*r, bench_out);
-    }
+    if (*evalc) return cmd_eval(ea);
+    if (*bench) return cmd_bench(ba);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "dvslam-place: error: %s\n", e.what());
     return 1;

@@ -180,26 +180,15 @@ struct RenderArgs {
   bool quiet{false};
 };
 
-int cmd_render(const WorldArgs& wa, const RenderArgs& ra) {
-  const auto world = wa.load(ra.rate);
-  const sim::Trajectory& traj = world->trajectory();
-  const double rate = world->camera_rate_hz();
-  const core::TimeNs t_begin = core::from_seconds(ra.start);
-  const core::TimeNs t_end = ra.seconds > 0 ? std::min(traj.duration_ns(), core::from_seconds(ra.start + ra.seconds)) : traj.duration_ns();
-  if (t_begin > t_end) {
-    std::fprintf(stderr, "dvslam-world: --start %.3f is after the end of the trajectory (%.3f s)\n", ra.start, traj.duration_s());
-    return 2;
-  }
-  const std::vector<core::TimeNs> stamps = sim::frame_times(t_begin, t_end, rate);
-  std::error_code ec;
-  fs::create_directories(ra.out, ec);
-  if (ec) {
-    std::fprintf(stderr, "dvslam-world: cannot create %s: %s\n", ra.out.c_str(), ec.message().c_str());
-    return 1;
-  }
-  const auto& rig = world->rig();
+/// render's sequence writer: EuRoC or KITTI (--format).
+struct SequenceWriter {
   std::optional<datasets::EurocWriter> euroc;
   std::optional<datasets::KittiWriter> kitti;
+};
+
+/// Creates the writer of ra.format in ra.out; false (after the message) when it cannot.
+bool open_writer(const sim::World& world, const RenderArgs& ra, double rate, SequenceWriter& out) {
+  const auto& rig = world.rig();
   if (ra.format == "euroc") {
     datasets::EurocCamera c0, c1;
     c0.name = "cam0";
@@ -207,59 +196,62 @@ int cmd_render(const WorldArgs& wa, const RenderArgs& ra) {
     c0.camera = c1.camera = rig.left;
     c0.rate_hz = c1.rate_hz = rate;
     c0.T_B_S = rig.T_B_C;
-    c1.T_B_S = world->T_B_C_right();
-    c0.comment = "dvslam synthetic left camera (world " + world->name() + ")";
-    c1.comment = "dvslam synthetic right camera (world " + world->name() + ")";
+    c1.T_B_S = world.T_B_C_right();
+    c0.comment = "dvslam synthetic left camera (world " + world.name() + ")";
+    c1.comment = "dvslam synthetic right camera (world " + world.name() + ")";
     auto w = datasets::EurocWriter::create(ra.out, c0, c1);
     if (!w) {
       std::fprintf(stderr, "dvslam-world: %s\n", w.error().detail.c_str());
-      return 1;
+      return false;
     }
-    euroc.emplace(std::move(*w));
+    out.euroc.emplace(std::move(*w));
   } else {
     auto w = datasets::KittiWriter::create(ra.out, rig);
     if (!w) {
       std::fprintf(stderr, "dvslam-world: %s\n", w.error().detail.c_str());
-      return 1;
+      return false;
     }
-    kitti.emplace(std::move(*w));
+    out.kitti.emplace(std::move(*w));
   }
-  sim::StereoRenderer renderer(world);
-  sim::RenderOptions o;
-  o.depth = ra.depth;
-  o.object_ids = ra.object_ids;
-  o.noise_sigma = ra.noise;
-  o.exposure_s = ra.blur;
-  std::fprintf(stderr, "dvslam-world: rendering %zu stereo frames of '%s' (%.1f-%.1f s at %.1f Hz) into %s (%s)\n", stamps.size(),
-               world->name().c_str(), core::to_seconds(t_begin), core::to_seconds(t_end), rate, ra.out.c_str(), ra.format.c_str());
-  std::vector<double> times_ms;
-  const auto t_all = std::chrono::steady_clock::now();
+  return true;
+}
+
+/// Frame `i` with its depth and object-id maps when asked.
+core::Status write_frame(SequenceWriter& out, const sim::StereoFrame& f, std::size_t i, const RenderArgs& ra) {
+  core::Status st = core::Ok{};
+  if (out.euroc) {
+    st = out.euroc->add_stereo(f.t_ns, f.left, f.right);
+    if (st && ra.depth) st = out.euroc->add_extra("depth0", f.t_ns, depth_mm(f.depth_left));
+    if (st && ra.object_ids) st = out.euroc->add_extra("objects0", f.t_ns, f.objects_left);
+  } else {
+    st = out.kitti->add_stereo(f.t_ns, f.left, f.right, f.T_W_CL);
+    char name[32];
+    std::snprintf(name, sizeof name, "%06zu.png", i);
+    if (st && ra.depth) {
+      fs::create_directories(fs::path(ra.out) / "depth_0");
+      if (!cv::imwrite((fs::path(ra.out) / "depth_0" / name).string(), depth_mm(f.depth_left))) st = core::make_error("io", "depth");
+    }
+    if (st && ra.object_ids) {
+      fs::create_directories(fs::path(ra.out) / "objects_0");
+      if (!cv::imwrite((fs::path(ra.out) / "objects_0" / name).string(), f.objects_left)) st = core::make_error("io", "objects");
+    }
+  }
+  return st;
+}
+
+/// Renders and writes a frame per stamp; `times_ms` receives the render times. False (after the
+/// message) on a write error.
+bool render_frames(sim::StereoRenderer& renderer, const sim::RenderOptions& o, const std::vector<core::TimeNs>& stamps,
+                   const RenderArgs& ra, SequenceWriter& out, std::vector<double>& times_ms) {
   std::size_t next_report = 0;
   for (std::size_t i = 0; i < stamps.size(); ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     const sim::StereoFrame f = renderer.render(stamps[i], o);
     times_ms.push_back(ms_since(t0));
-    core::Status st = core::Ok{};
-    if (euroc) {
-      st = euroc->add_stereo(f.t_ns, f.left, f.right);
-      if (st && ra.depth) st = euroc->add_extra("depth0", f.t_ns, depth_mm(f.depth_left));
-      if (st && ra.object_ids) st = euroc->add_extra("objects0", f.t_ns, f.objects_left);
-    } else {
-      st = kitti->add_stereo(f.t_ns, f.left, f.right, f.T_W_CL);
-      char name[32];
-      std::snprintf(name, sizeof name, "%06zu.png", i);
-      if (st && ra.depth) {
-        fs::create_directories(fs::path(ra.out) / "depth_0");
-        if (!cv::imwrite((fs::path(ra.out) / "depth_0" / name).string(), depth_mm(f.depth_left))) st = core::make_error("io", "depth");
-      }
-      if (st && ra.object_ids) {
-        fs::create_directories(fs::path(ra.out) / "objects_0");
-        if (!cv::imwrite((fs::path(ra.out) / "objects_0" / name).string(), f.objects_left)) st = core::make_error("io", "objects");
-      }
-    }
+    const core::Status st = write_frame(out, f, i, ra);
     if (!st) {
       std::fprintf(stderr, "dvslam-world: %s\n", st.error().detail.c_str());
-      return 1;
+      return false;
     }
     if (!ra.quiet && (i >= next_report || i + 1 == stamps.size())) {
       std::fprintf(stderr, "dvslam-world: frame %zu/%zu t=%.1f s (%.1f ms/frame)\n", i + 1, stamps.size(), core::to_seconds(stamps[i]),
@@ -267,33 +259,127 @@ int cmd_render(const WorldArgs& wa, const RenderArgs& ra) {
       next_report = i + std::max<std::size_t>(1, stamps.size() / 10);
     }
   }
+  return true;
+}
+
+/// The odometry of a rendered sequence and the ground truth at every odometry and image stamp.
+struct SequenceTruth {
+  sim::OdometryOptions oo;
+  std::size_t samples{0};
+  std::vector<datasets::OdometryRecord> odom;
+  std::vector<datasets::Pose2Record> gt2;
+  std::vector<datasets::EurocGroundTruth> gt3;
+};
+
+SequenceTruth simulate_truth(const sim::World& world, const RenderArgs& ra, const std::vector<core::TimeNs>& stamps,
+                             core::TimeNs t_begin, core::TimeNs t_end) {
+  const sim::Trajectory& traj = world.trajectory();
+  SequenceTruth truth;
   // Odometry and ground truth at every odometry and image stamp.
-  sim::OdometryOptions oo = world->odometry_options();
+  sim::OdometryOptions& oo = truth.oo;
+  oo = world.odometry_options();
   if (ra.odom_rate > 0) oo.rate_hz = ra.odom_rate;
   if (ra.odom_noise_free) oo = sim::OdometryOptions::noise_free(oo.rate_hz);
   sim::OdometrySimulator odo(traj, oo, t_begin, t_end);
   const auto samples = odo.generate_all();
-  std::vector<datasets::OdometryRecord> odom;
+  truth.samples = samples.size();
   std::set<core::TimeNs> gt_stamps(stamps.begin(), stamps.end());
   for (const auto& s : samples) {
-    odom.push_back({s.t_ns, s.v, s.w});
+    truth.odom.push_back({s.t_ns, s.v, s.w});
     gt_stamps.insert(s.t_ns);
   }
-  std::vector<datasets::Pose2Record> gt2;
-  std::vector<datasets::EurocGroundTruth> gt3;
   for (core::TimeNs t : gt_stamps) {
     const sim::TrajectoryState st = traj.state(t);
-    gt2.push_back({t, st.pose, st.v, st.w});
+    truth.gt2.push_back({t, st.pose, st.v, st.w});
     datasets::EurocGroundTruth g;
     g.t_ns = t;
     g.T_W_B = core::to_isometry(st.pose);
     g.v_W = Eigen::Vector3d(st.v * std::cos(st.pose.theta), st.v * std::sin(st.pose.theta), 0.0);
-    gt3.push_back(g);
+    truth.gt3.push_back(g);
   }
-  core::Status st = datasets::write_odometry_csv((fs::path(ra.out) / "odometry.csv").string(), odom);
-  if (st) st = datasets::write_pose2_csv((fs::path(ra.out) / "groundtruth.csv").string(), gt2);
-  if (st) st = euroc ? euroc->finish(gt3) : kitti->finish();
-  if (!st) {
+  return truth;
+}
+
+/// odometry.csv, groundtruth.csv, then the writer's own files.
+core::Status write_truth(SequenceWriter& out, const RenderArgs& ra, const SequenceTruth& truth) {
+  core::Status st = datasets::write_odometry_csv((fs::path(ra.out) / "odometry.csv").string(), truth.odom);
+  if (st) st = datasets::write_pose2_csv((fs::path(ra.out) / "groundtruth.csv").string(), truth.gt2);
+  if (st) st = out.euroc ? out.euroc->finish(truth.gt3) : out.kitti->finish();
+  return st;
+}
+
+/// A rendered sequence's stamps: the first and last ones and every frame's.
+struct SequenceSpan {
+  core::TimeNs t_begin{0}, t_end{0};
+  std::vector<core::TimeNs> stamps;
+};
+
+/// render.json: what was rendered, with which camera and odometry, and the render times.
+json render_meta(const sim::World& world, const RenderArgs& ra, const SequenceSpan& span, const SequenceTruth& truth,
+                 const std::vector<double>& times_ms, std::chrono::steady_clock::time_point t_all,
+                 const SequenceWriter& out) {
+  const sim::OdometryOptions& oo = truth.oo;
+  json meta = {{"tool", "dvslam-world render"},
+               {"world", world.name()},
+               {"world_source", world.source()},
+               {"seed", world.seed()},
+               {"format", ra.format},
+               {"frames", span.stamps.size()},
+               {"start_s", core::to_seconds(span.t_begin)},
+               {"end_s", core::to_seconds(span.t_end)},
+               {"camera", rig_json(world)},
+               {"odometry", {{"rate_hz", oo.rate_hz}, {"sigma_v", oo.sigma_v}, {"sigma_w", oo.sigma_w}, {"bias_v", oo.bias_v},
+                             {"bias_w", oo.bias_w}, {"seed", oo.seed}, {"samples", truth.samples}}},
+               {"moving_objects", world.moving_objects_enabled() ? world.moving_objects().size() : 0},
+               {"noise_sigma", ra.noise},
+               {"exposure_s", ra.blur},
+               {"render_ms", stats_json(times_ms)},
+               {"total_s", ms_since(t_all) / 1000.0}};
+  if (out.kitti) {
+    const core::Isometry3& T0 = out.kitti->first_camera_pose();
+    json Tj = json::array();
+    for (int i = 0; i < 4; ++i) Tj.push_back({T0(i, 0), T0(i, 1), T0(i, 2), T0(i, 3)});
+    meta["T_W_C0_first"] = Tj;  // poses.txt is relative to this camera pose
+  }
+  return meta;
+}
+
+int cmd_render(const WorldArgs& wa, const RenderArgs& ra) {
+  const auto world = wa.load(ra.rate);
+  const sim::Trajectory& traj = world->trajectory();
+  const double rate = world->camera_rate_hz();
+  SequenceSpan span;
+  span.t_begin = core::from_seconds(ra.start);
+  span.t_end =
+      ra.seconds > 0 ? std::min(traj.duration_ns(), core::from_seconds(ra.start + ra.seconds)) : traj.duration_ns();
+  if (span.t_begin > span.t_end) {
+    std::fprintf(stderr, "dvslam-world: --start %.3f is after the end of the trajectory (%.3f s)\n", ra.start, traj.duration_s());
+    return 2;
+  }
+  span.stamps = sim::frame_times(span.t_begin, span.t_end, rate);
+  const std::vector<core::TimeNs>& stamps = span.stamps;
+  std::error_code ec;
+  fs::create_directories(ra.out, ec);
+  if (ec) {
+    std::fprintf(stderr, "dvslam-world: cannot create %s: %s\n", ra.out.c_str(), ec.message().c_str());
+    return 1;
+  }
+  SequenceWriter out;
+  if (!open_writer(*world, ra, rate, out)) return 1;
+  sim::StereoRenderer renderer(world);
+  sim::RenderOptions o;
+  o.depth = ra.depth;
+  o.object_ids = ra.object_ids;
+  o.noise_sigma = ra.noise;
+  o.exposure_s = ra.blur;
+  std::fprintf(stderr, "dvslam-world: rendering %zu stereo frames of '%s' (%.1f-%.1f s at %.1f Hz) into %s (%s)\n",
+               stamps.size(), world->name().c_str(), core::to_seconds(span.t_begin), core::to_seconds(span.t_end), rate,
+               ra.out.c_str(), ra.format.c_str());
+  std::vector<double> times_ms;
+  const auto t_all = std::chrono::steady_clock::now();
+  if (!render_frames(renderer, o, stamps, ra, out, times_ms)) return 1;
+  const SequenceTruth truth = simulate_truth(*world, ra, stamps, span.t_begin, span.t_end);
+  if (const core::Status st = write_truth(out, ra, truth); !st) {
     std::fprintf(stderr, "dvslam-world: %s\n", st.error().detail.c_str());
     return 1;
   }
@@ -301,31 +387,10 @@ int cmd_render(const WorldArgs& wa, const RenderArgs& ra) {
     std::ofstream y(fs::path(ra.out) / "world.yaml");
     y << world->yaml_text();
   }
-  json meta = {{"tool", "dvslam-world render"},
-               {"world", world->name()},
-               {"world_source", world->source()},
-               {"seed", world->seed()},
-               {"format", ra.format},
-               {"frames", stamps.size()},
-               {"start_s", core::to_seconds(t_begin)},
-               {"end_s", core::to_seconds(t_end)},
-               {"camera", rig_json(*world)},
-               {"odometry", {{"rate_hz", oo.rate_hz}, {"sigma_v", oo.sigma_v}, {"sigma_w", oo.sigma_w}, {"bias_v", oo.bias_v},
-                             {"bias_w", oo.bias_w}, {"seed", oo.seed}, {"samples", samples.size()}}},
-               {"moving_objects", world->moving_objects_enabled() ? world->moving_objects().size() : 0},
-               {"noise_sigma", ra.noise},
-               {"exposure_s", ra.blur},
-               {"render_ms", stats_json(times_ms)},
-               {"total_s", ms_since(t_all) / 1000.0}};
-  if (kitti) {
-    const core::Isometry3& T0 = kitti->first_camera_pose();
-    json Tj = json::array();
-    for (int i = 0; i < 4; ++i) Tj.push_back({T0(i, 0), T0(i, 1), T0(i, 2), T0(i, 3)});
-    meta["T_W_C0_first"] = Tj;  // poses.txt is relative to this camera pose
-  }
+  const json meta = render_meta(*world, ra, span, truth, times_ms, t_all, out);
   std::ofstream(fs::path(ra.out) / "render.json") << meta.dump(2) << "\n";
   std::fprintf(stderr, "dvslam-world: wrote %zu frames, %zu odometry samples, %zu ground-truth poses in %.1f s (median %.1f ms/frame)\n",
-               stamps.size(), odom.size(), gt2.size(), ms_since(t_all) / 1000.0, core::median(times_ms));
+               stamps.size(), truth.odom.size(), truth.gt2.size(), ms_since(t_all) / 1000.0, core::median(times_ms));
   return 0;
 }
 

@@ -64,27 +64,43 @@ std::vector<double> nice_ticks(double lo, double hi, int target) {
   return t;
 }
 
-cv::Mat render_axes(const Axes& ax, cv::Size size) {
-  cv::Mat img(size, CV_8UC3, cv::Scalar(255, 255, 255));
-  const int left = 70, right = 15, top = 30, bottom = 45;
-  cv::Rect plot(left, top, std::max(10, size.width - left - right), std::max(10, size.height - top - bottom));
-  auto ty = [&](double y) { return ax.log_y ? (y > 0 ? std::log10(y) : std::numeric_limits<double>::quiet_NaN()) : y; };
+namespace {
+
+const cv::Scalar kGridColor(225, 225, 225), kForeground(40, 40, 40);
+
+/// The plot area and the data range it shows (y in decades when the axes are log_y).
+struct PlotFrame {
+  cv::Rect plot;
+  bool log_y{false};
+  double x0{0}, x1{1}, y0{0}, y1{1};
+
+  double ty(double y) const { return log_y ? (y > 0 ? std::log10(y) : std::numeric_limits<double>::quiet_NaN()) : y; }
+  double px(double x) const { return plot.x + (x - x0) / (x1 - x0) * plot.width; }
+  double py(double y) const { return plot.y + plot.height - (y - y0) / (y1 - y0) * plot.height; }
+  cv::Point pt(double x, double y) const {
+    return cv::Point(static_cast<int>(std::lround(px(x))), static_cast<int>(std::lround(py(y))));
+  }
+};
+
+/// Sets the frame's range: the finite data and reference lines (or the axes' limits), padded.
+void fit_range(PlotFrame& f, const Axes& ax) {
+  const cv::Rect& plot = f.plot;
   // Data range.
   double x0 = std::numeric_limits<double>::infinity(), x1 = -x0, y0 = x0, y1 = -x0;
   for (const auto& s : ax.series)
     for (std::size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i) {
-      const double yy = ty(s.y[i]);
+      const double yy = f.ty(s.y[i]);
       if (!std::isfinite(s.x[i]) || !std::isfinite(yy)) continue;
       x0 = std::min(x0, s.x[i]), x1 = std::max(x1, s.x[i]), y0 = std::min(y0, yy), y1 = std::max(y1, yy);
     }
   for (const auto& h : ax.hlines) {
-    const double yy = ty(h.y);
+    const double yy = f.ty(h.y);
     if (std::isfinite(yy)) y0 = std::min(y0, yy), y1 = std::max(y1, yy);
   }
   if (!std::isfinite(x0)) x0 = 0, x1 = 1;
   if (!std::isfinite(y0)) y0 = 0, y1 = 1;
   if (ax.xlim) x0 = ax.xlim->first, x1 = ax.xlim->second;
-  if (ax.ylim) y0 = ty(ax.ylim->first), y1 = ty(ax.ylim->second);
+  if (ax.ylim) y0 = f.ty(ax.ylim->first), y1 = f.ty(ax.ylim->second);
   if (x1 - x0 < 1e-12) x0 -= 0.5, x1 += 0.5;
   if (y1 - y0 < 1e-12) y0 -= 0.5, y1 += 0.5;
   if (!ax.ylim) {
@@ -106,23 +122,26 @@ cv::Mat render_axes(const Axes& ax, cv::Size size) {
       x0 = c - h, x1 = c + h;
     }
   }
-  auto px = [&](double x) { return plot.x + (x - x0) / (x1 - x0) * plot.width; };
-  auto py = [&](double y) { return plot.y + plot.height - (y - y0) / (y1 - y0) * plot.height; };
-  auto pt = [&](double x, double y) { return cv::Point(static_cast<int>(std::lround(px(x))), static_cast<int>(std::lround(py(y)))); };
+  f.x0 = x0, f.x1 = x1, f.y0 = y0, f.y1 = y1;
+}
 
-  // Grid and ticks.
-  const cv::Scalar grid(225, 225, 225), fg(40, 40, 40);
-  const auto xt = nice_ticks(x0, x1, std::max(3, plot.width / 90));
+void draw_x_ticks(cv::Mat& img, const PlotFrame& f) {
+  const cv::Rect& plot = f.plot;
+  const auto xt = nice_ticks(f.x0, f.x1, std::max(3, plot.width / 90));
   for (double v : xt) {
-    const int X = static_cast<int>(std::lround(px(v)));
-    cv::line(img, {X, plot.y}, {X, plot.y + plot.height}, grid, 1);
+    const int X = static_cast<int>(std::lround(f.px(v)));
+    cv::line(img, {X, plot.y}, {X, plot.y + plot.height}, kGridColor, 1);
     const std::string s = tick_label(v, xt.size() > 1 ? xt[1] - xt[0] : 1.0);
     int base = 0;
     const auto ts = cv::getTextSize(s, kFont, 0.4, 1, &base);
-    cv::putText(img, s, {X - ts.width / 2, plot.y + plot.height + 16}, kFont, 0.4, fg, 1, cv::LINE_AA);
+    cv::putText(img, s, {X - ts.width / 2, plot.y + plot.height + 16}, kFont, 0.4, kForeground, 1, cv::LINE_AA);
   }
+}
+
+std::vector<double> y_ticks(const PlotFrame& f) {
+  const double y0 = f.y0, y1 = f.y1;
   std::vector<double> yt;
-  if (ax.log_y) {
+  if (f.log_y) {
     // Decades, plus 2 and 5 × 10^k when fewer than three decades are shown.
     const bool fine = y1 - y0 < 3.0;
     for (double e = std::floor(y0); e <= std::ceil(y1); e += 1.0)
@@ -138,13 +157,19 @@ cv::Mat render_axes(const Axes& ax, cv::Size size) {
         if (v > 0) yt.push_back(std::log10(v));
     }
   } else {
-    yt = nice_ticks(y0, y1, std::max(3, plot.height / 50));
+    yt = nice_ticks(y0, y1, std::max(3, f.plot.height / 50));
   }
+  return yt;
+}
+
+void draw_y_ticks(cv::Mat& img, const PlotFrame& f) {
+  const cv::Rect& plot = f.plot;
+  const std::vector<double> yt = y_ticks(f);
   for (double v : yt) {
-    const int Y = static_cast<int>(std::lround(py(v)));
-    cv::line(img, {plot.x, Y}, {plot.x + plot.width, Y}, grid, 1);
+    const int Y = static_cast<int>(std::lround(f.py(v)));
+    cv::line(img, {plot.x, Y}, {plot.x + plot.width, Y}, kGridColor, 1);
     std::string s;
-    if (ax.log_y) {
+    if (f.log_y) {
       char buf[32];
       std::snprintf(buf, sizeof buf, "%.3g", std::pow(10.0, v));
       s = buf;
@@ -153,17 +178,18 @@ cv::Mat render_axes(const Axes& ax, cv::Size size) {
     }
     int base = 0;
     const auto ts = cv::getTextSize(s, kFont, 0.4, 1, &base);
-    cv::putText(img, s, {plot.x - ts.width - 5, Y + 4}, kFont, 0.4, fg, 1, cv::LINE_AA);
+    cv::putText(img, s, {plot.x - ts.width - 5, Y + 4}, kFont, 0.4, kForeground, 1, cv::LINE_AA);
   }
-  cv::rectangle(img, plot, fg, 1);
+}
 
-  // Reference lines, then the series, clipped to the plot area.
-  cv::Mat roi = img(plot);
-  const cv::Point off(-plot.x, -plot.y);
+// Reference lines, then the series, clipped to the plot area.
+void draw_data(cv::Mat& img, const Axes& ax, const PlotFrame& f) {
+  cv::Mat roi = img(f.plot);
+  const cv::Point off(-f.plot.x, -f.plot.y);
   for (const auto& h : ax.hlines) {
-    const double yy = ty(h.y);
+    const double yy = f.ty(h.y);
     if (!std::isfinite(yy)) continue;
-    const cv::Point a = pt(x0, yy) + off, b = pt(x1, yy) + off;
+    const cv::Point a = f.pt(f.x0, yy) + off, b = f.pt(f.x1, yy) + off;
     if (h.dashed) dashed_line(roi, a, b, h.color, 1);
     else cv::line(roi, a, b, h.color, 1, cv::LINE_AA);
   }
@@ -176,12 +202,12 @@ cv::Mat render_axes(const Axes& ax, cv::Size size) {
       poly.clear();
     };
     for (std::size_t i = 0; i < n; ++i) {
-      const double yy = ty(s.y[i]);
+      const double yy = f.ty(s.y[i]);
       if (!std::isfinite(s.x[i]) || !std::isfinite(yy)) {
         flush();
         continue;
       }
-      const cv::Point p = pt(s.x[i], yy) + off;
+      const cv::Point p = f.pt(s.x[i], yy) + off;
       if (line) {
         if (poly.empty() || poly.back() != p) poly.push_back(p);
       }
@@ -189,25 +215,33 @@ cv::Mat render_axes(const Axes& ax, cv::Size size) {
     }
     flush();
   }
+}
 
-  // Labels, title, legend.
-  cv::putText(img, ax.title, {plot.x, 20}, kFont, 0.5, fg, 1, cv::LINE_AA);
+/// The title, the x label and the y label (rotated), around the plot area.
+void draw_labels(cv::Mat& img, const Axes& ax, const cv::Rect& plot, cv::Size size) {
+  cv::putText(img, ax.title, {plot.x, 20}, kFont, 0.5, kForeground, 1, cv::LINE_AA);
   if (!ax.xlabel.empty()) {
     int base = 0;
     const auto ts = cv::getTextSize(ax.xlabel, kFont, 0.45, 1, &base);
-    cv::putText(img, ax.xlabel, {plot.x + (plot.width - ts.width) / 2, size.height - 8}, kFont, 0.45, fg, 1, cv::LINE_AA);
+    cv::putText(img, ax.xlabel, {plot.x + (plot.width - ts.width) / 2, size.height - 8}, kFont, 0.45, kForeground, 1,
+                cv::LINE_AA);
   }
   if (!ax.ylabel.empty()) {
     // Rotated text: draw into a strip and rotate it.
     int base = 0;
     const auto ts = cv::getTextSize(ax.ylabel, kFont, 0.45, 1, &base);
     cv::Mat strip(ts.height + base + 4, ts.width + 4, CV_8UC3, cv::Scalar(255, 255, 255));
-    cv::putText(strip, ax.ylabel, {2, ts.height + 1}, kFont, 0.45, fg, 1, cv::LINE_AA);
+    cv::putText(strip, ax.ylabel, {2, ts.height + 1}, kFont, 0.45, kForeground, 1, cv::LINE_AA);
     cv::Mat rot;
     cv::rotate(strip, rot, cv::ROTATE_90_COUNTERCLOCKWISE);
     const int yy = std::max(0, plot.y + (plot.height - rot.rows) / 2);
     if (rot.rows <= size.height - yy && rot.cols + 2 <= size.width) rot.copyTo(img(cv::Rect(2, yy, rot.cols, rot.rows)));
   }
+}
+
+/// A legend row for every labelled series and reference line.
+void draw_legend(cv::Mat& img, const Axes& ax, const PlotFrame& f) {
+  const cv::Rect& plot = f.plot;
   int lw = 0, rows = 0;
   for (const auto& s : ax.series)
     if (!s.label.empty()) {
@@ -233,8 +267,8 @@ cv::Mat render_axes(const Axes& ax, cv::Size size) {
     long hits = 0;
     for (const auto& s : ax.series)
       for (std::size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i) {
-        const double yy = ty(s.y[i]);
-        if (std::isfinite(s.x[i]) && std::isfinite(yy) && corners[c].contains(pt(s.x[i], yy))) ++hits;
+        const double yy = f.ty(s.y[i]);
+        if (std::isfinite(s.x[i]) && std::isfinite(yy) && corners[c].contains(f.pt(s.x[i], yy))) ++hits;
       }
     if (best_hits < 0 || hits < best_hits) best = c, best_hits = hits;
   }
@@ -245,13 +279,35 @@ cv::Mat render_axes(const Axes& ax, cv::Size size) {
     if (marker) cv::drawMarker(img, {lx + 12, ly + 1}, c, mk, 7, 1, cv::LINE_AA);
     else if (dashed) dashed_line(img, {lx, ly + 1}, {lx + 24, ly + 1}, c, 1);
     else cv::line(img, {lx, ly + 1}, {lx + 24, ly + 1}, c, 2, cv::LINE_AA);
-    cv::putText(img, text, {lx + 30, ly + 5}, kFont, 0.4, fg, 1, cv::LINE_AA);
+    cv::putText(img, text, {lx + 30, ly + 5}, kFont, 0.4, kForeground, 1, cv::LINE_AA);
     ly += 15;
   };
   for (const auto& s : ax.series)
     if (!s.label.empty()) legend_row(s.label, s.color, s.style == Series::Style::kMarkers, s.marker, false);
   for (const auto& h : ax.hlines)
     if (!h.label.empty()) legend_row(h.label, h.color, false, 0, h.dashed);
+}
+
+}  // namespace
+
+cv::Mat render_axes(const Axes& ax, cv::Size size) {
+  cv::Mat img(size, CV_8UC3, cv::Scalar(255, 255, 255));
+  const int left = 70, right = 15, top = 30, bottom = 45;
+  PlotFrame f;
+  f.plot = cv::Rect(left, top, std::max(10, size.width - left - right), std::max(10, size.height - top - bottom));
+  f.log_y = ax.log_y;
+  fit_range(f, ax);
+
+  // Grid and ticks.
+  draw_x_ticks(img, f);
+  draw_y_ticks(img, f);
+  cv::rectangle(img, f.plot, kForeground, 1);
+
+  draw_data(img, ax, f);
+
+  // Labels, title, legend.
+  draw_labels(img, ax, f.plot, size);
+  draw_legend(img, ax, f);
   return img;
 }
 

@@ -218,7 +218,198 @@ pb::PlaceStoreRecord header_record(const char* kind, const PlaceDatabase& db, st
 
 bool is_refusal(const core::Error& e) { return e.kind == "vocabulary_mismatch" || e.kind == "version"; }
 
+// Another vocabulary or a newer schema is a configuration / version mismatch, not corruption: refuse
+// to start rather than start over and bury a valid map.
+core::Error refusal(const core::Error& e, const std::string& dir) {
+  return core::make_error(e.kind, e.detail + "; refusing to start over in " + dir +
+                                      " (configure the matching vocabulary or another state folder)");
+}
+
+/// open()'s arguments: an error when the options or the vocabulary are unusable.
+std::optional<core::Error> check_open_arguments(const PlaceStoreOptions& opt, const Vocabulary* vocabulary) {
+  if (opt.dir.empty()) return core::make_error("invalid", "place store: no state folder given");
+  if (opt.prefix.empty() || opt.prefix.find('/') != std::string::npos || opt.prefix.find('-') != std::string::npos)
+    return core::make_error("invalid", "place store: bad file prefix '" + opt.prefix + "' (no '/' or '-')");
+  if (opt.keep_snapshots < 1) return core::make_error("invalid", "place store: keep_snapshots must be ≥ 1");
+  if (opt.compact_every < 0 || !(opt.compact_growth >= 0))
+    return core::make_error("invalid", "place store: compact_every and compact_growth must be ≥ 0");
+  if (!vocabulary) return core::make_error("invalid", "place store: no vocabulary");
+  return std::nullopt;
+}
+
+/// Removes the temporaries of an interrupted snapshot or journal creation; returns how many.
+std::size_t remove_stale_temporaries(const PlaceStoreOptions& opt) {
+  std::size_t removed = 0;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(opt.dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind(opt.prefix + "-", 0) == 0 && name.find(".tmp.") != std::string::npos) {
+      std::error_code ec2;
+      if (fs::remove(e.path(), ec2)) ++removed;
+    }
+  }
+  return removed;
+}
+
+/// The last journal read by open().
+struct JournalTail {
+  std::uint64_t seq{0};
+  std::uint64_t valid_bytes{0};
+  std::size_t records{0};
+  bool usable{false};  // header ok, replay not stopped by a gap or an invalid record
+  bool present{false};
+};
+
 }  // namespace
+
+/// open()'s recovery of the database from the state folder, step by step (a member of PlaceStore, so
+/// that it may replay journal records into the database).
+struct PlaceStore::Recovery {
+  Recovery(const PlaceStoreOptions& o, std::shared_ptr<const Vocabulary> v, const PlaceDatabaseOptions& d)
+      : opt(o), vocabulary(std::move(v)), db_options(d) {}
+
+  const PlaceStoreOptions& opt;
+  std::shared_ptr<const Vocabulary> vocabulary;
+  const PlaceDatabaseOptions& db_options;
+  RecoveryReport report;
+  std::optional<PlaceDatabase> db;
+  JournalTail last;  // the last journal read (a plain struct: std::optional here trips g++'s maybe-uninitialized)
+
+  /// 1. The newest snapshot that loads (an empty database without one). Error: a refusal.
+  std::optional<core::Error> load_newest_snapshot(const std::vector<SeqFile>& snapshots) {
+    for (auto it = snapshots.rbegin(); it != snapshots.rend(); ++it) {
+      auto loaded = load_snapshot(it->path, vocabulary, db_options);
+      if (loaded) {
+        db.emplace(std::move(loaded).value());
+        report.snapshot = it->path;
+        report.snapshot_sequence = it->seq;
+        report.snapshot_keyframes = db->size();
+        break;
+      }
+      if (is_refusal(loaded.error())) return refusal(loaded.error(), opt.dir);
+      report.skipped_snapshots.push_back({it->path, loaded.error()});
+    }
+    if (!db) db.emplace(vocabulary, db_options);
+    return std::nullopt;
+  }
+
+  /// 2. Replay the journals from the snapshot's sequence on (all of them without a snapshot). Error: a refusal.
+  std::optional<core::Error> replay_journals(const std::vector<SeqFile>& journals) {
+    for (const auto& j : journals) {
+      if (report.gap) break;
+      if (!report.snapshot.empty() && j.seq < report.snapshot_sequence) continue;
+      LogReader in(j.path, kJournalMagic);
+      pb::PlaceStoreRecord r;
+      std::optional<core::Error> header_error = in.open_error();
+      if (!header_error) {
+        const auto n = in.next(r);
+        if (n != LogReader::Next::kRecord)
+          header_error = n == LogReader::Next::kBad ? in.bad() : core::make_error("truncated", j.path + ": no header");
+        else
+          header_error = check_header(r, kJournalKind, j.seq, *vocabulary, j.path);
+      }
+      if (header_error && is_refusal(*header_error)) return refusal(*header_error, opt.dir);
+      if (header_error) {
+        report.skipped_journals.push_back({j.path, *header_error});
+        last = JournalTail{};
+        continue;
+      }
+      ++report.journals_read;
+      replay_records(in, j, r);
+    }
+    return std::nullopt;
+  }
+
+  /// The keyframe records of journal `j`, read by `in` after its header (in `r`, reused for the records).
+  void replay_records(LogReader& in, const SeqFile& j, pb::PlaceStoreRecord& r) {
+    const std::uint32_t level = r.header().direct_index_level();
+    const std::uint64_t base = r.header().base_keyframes();
+    std::uint64_t valid = in.offset();
+    std::size_t records = 0;
+    bool stopped = false, torn = false;
+    for (;;) {
+      const auto n = in.next(r);
+      if (n == LogReader::Next::kEnd) break;
+      if (n == LogReader::Next::kBad) {
+        torn = true;
+        break;
+      }
+      if (!r.has_keyframe()) {  // a header or trailer inside a journal: corrupt
+        torn = true;
+        break;
+      }
+      const auto& k = r.keyframe();
+      if (k.entry() > db->size()) {
+        report.gap = true;
+        stopped = true;
+        break;
+      }
+      if (k.entry() < db->size()) {
+        ++report.duplicates;
+      } else {
+        if (!db->insert_from_pb(k.keyframe(), level, j.path + ": record " + std::to_string(records))) {
+          ++report.rejected;
+          stopped = true;
+          break;
+        }
+        // An inconsistent consistency state only forgets the temporal-consistency history.
+        if (!db->consistency_from_pb(k.consistency(), k.queries(), j.path)) db->reset_consistency();
+        ++report.replayed;
+      }
+      ++records;
+      valid = in.offset();
+    }
+    if (records == 0 && !stopped && !torn && base > db->size()) {
+      report.gap = true;  // an empty journal that continues beyond what we have
+      stopped = true;
+    }
+    if (torn || stopped) report.discarded_bytes += in.size() - valid;
+    if (torn) ++report.torn;
+    last = JournalTail{j.seq, valid, records, !stopped, true};
+  }
+
+  /// 3. Continue the newest journal, or start afresh above every sequence number on disk.
+  core::Status continue_or_compact(PlaceStore& store, const std::vector<SeqFile>& journals, std::uint64_t max_seq) {
+    const bool newest_loaded = !report.snapshot.empty() && report.skipped_snapshots.empty() &&
+                               report.snapshot_sequence == max_seq && report.skipped_journals.empty();
+    store.snapshot_keyframes_ = report.snapshot_keyframes;
+    if (newest_loaded && last.present && last.usable && last.seq == max_seq && !report.gap && report.rejected == 0) {
+      const std::string path = store.journal_path(last.seq);
+      store.journal_fd_ = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
+      if (store.journal_fd_ < 0) return io_error("cannot open", path);
+      std::error_code ec2;
+      if (fs::file_size(path, ec2) != last.valid_bytes) {  // drop the torn tail before appending
+        if (::ftruncate(store.journal_fd_, static_cast<off_t>(last.valid_bytes)) != 0 ||
+            ::fsync(store.journal_fd_) != 0)
+          return io_error("cannot truncate", path);
+      }
+      if (::lseek(store.journal_fd_, 0, SEEK_END) < 0) return io_error("cannot seek", path);
+      store.sequence_ = last.seq;
+      store.journal_size_ = last.valid_bytes;
+      store.stored_ = db->size();
+      store.journal_records_ = last.records;
+    } else if (newest_loaded && std::none_of(journals.begin(), journals.end(), [&](const SeqFile& j) {
+                 return j.seq >= report.snapshot_sequence;
+               })) {
+      // Killed between a compaction's snapshot and its journal: the snapshot holds everything; add the journal.
+      if (auto st = store.start_journal(report.snapshot_sequence, *db); !st) return st.error();
+    } else {
+      // Set aside the files we moved past, so that rotation never keeps a broken one as the fallback.
+      for (const auto& f : report.skipped_snapshots) {
+        std::error_code ec2;
+        fs::rename(f.path, f.path + ".rejected", ec2);
+      }
+      for (const auto& f : report.skipped_journals) {
+        std::error_code ec2;
+        fs::rename(f.path, f.path + ".rejected", ec2);
+      }
+      store.sequence_ = max_seq;
+      if (auto st = store.compact(*db); !st) return st.error();
+      report.compacted = true;
+    }
+    return core::Ok{};
+  }
+};
 
 std::string RecoveryReport::summary() const {
   std::string out = snapshot.empty() ? std::string("no snapshot")
@@ -325,13 +516,7 @@ core::Result<PlaceDatabase> PlaceStore::load_snapshot(const std::string& path, s
 
 core::Result<StoreRecovery> PlaceStore::open(const PlaceStoreOptions& opt, std::shared_ptr<const Vocabulary> vocabulary,
                                              const PlaceDatabaseOptions& db_options) {
-  if (opt.dir.empty()) return core::make_error("invalid", "place store: no state folder given");
-  if (opt.prefix.empty() || opt.prefix.find('/') != std::string::npos || opt.prefix.find('-') != std::string::npos)
-    return core::make_error("invalid", "place store: bad file prefix '" + opt.prefix + "' (no '/' or '-')");
-  if (opt.keep_snapshots < 1) return core::make_error("invalid", "place store: keep_snapshots must be ≥ 1");
-  if (opt.compact_every < 0 || !(opt.compact_growth >= 0))
-    return core::make_error("invalid", "place store: compact_every and compact_growth must be ≥ 0");
-  if (!vocabulary) return core::make_error("invalid", "place store: no vocabulary");
+  if (auto e = check_open_arguments(opt, vocabulary.get())) return *e;
   PlaceStore store;
   store.opt_ = opt;
   std::error_code ec;
@@ -343,158 +528,21 @@ core::Result<StoreRecovery> PlaceStore::open(const PlaceStoreOptions& opt, std::
   if (::flock(store.lock_fd_, LOCK_EX | LOCK_NB) != 0)
     return core::make_error("locked", opt.dir + ": another process holds " + lock_path);
 
-  RecoveryReport report;
+  Recovery rec(opt, vocabulary, db_options);
   // Temporaries of an interrupted snapshot or journal creation (we hold the lock: nobody is writing them).
-  for (const auto& e : fs::directory_iterator(opt.dir, ec)) {
-    const std::string name = e.path().filename().string();
-    if (name.rfind(opt.prefix + "-", 0) == 0 && name.find(".tmp.") != std::string::npos) {
-      std::error_code ec2;
-      if (fs::remove(e.path(), ec2)) ++report.stale_temporaries;
-    }
-  }
+  rec.report.stale_temporaries = remove_stale_temporaries(opt);
   const auto snapshots = list_seq(opt.dir, opt.prefix, kSnapshotExt);
   const auto journals = list_seq(opt.dir, opt.prefix, kJournalExt);
   std::uint64_t max_seq = 0;
   for (const auto& f : snapshots) max_seq = std::max(max_seq, f.seq);
   for (const auto& f : journals) max_seq = std::max(max_seq, f.seq);
 
-  // Another vocabulary or a newer schema is a configuration / version mismatch, not corruption: refuse
-  // to start rather than start over and bury a valid map.
-  auto refuse = [&](const core::Error& e) {
-    return core::make_error(e.kind, e.detail + "; refusing to start over in " + opt.dir +
-                                        " (configure the matching vocabulary or another state folder)");
-  };
-  // 1. The newest snapshot that loads.
-  std::optional<PlaceDatabase> db;
-  for (auto it = snapshots.rbegin(); it != snapshots.rend(); ++it) {
-    auto loaded = load_snapshot(it->path, vocabulary, db_options);
-    if (loaded) {
-      db.emplace(std::move(loaded).value());
-      report.snapshot = it->path;
-      report.snapshot_sequence = it->seq;
-      report.snapshot_keyframes = db->size();
-      break;
-    }
-    if (is_refusal(loaded.error())) return refuse(loaded.error());
-    report.skipped_snapshots.push_back({it->path, loaded.error()});
-  }
-  if (!db) db.emplace(vocabulary, db_options);
-
-  // 2. Replay the journals from the snapshot's sequence on (all of them without a snapshot).
-  struct Tail {
-    std::uint64_t seq{0};
-    std::uint64_t valid_bytes{0};
-    std::size_t records{0};
-    bool usable{false};  // header ok, replay not stopped by a gap or an invalid record
-    bool present{false};
-  };
-  Tail last;  // the last journal read (a plain struct: std::optional here trips g++'s maybe-uninitialized)
-  for (const auto& j : journals) {
-    if (report.gap) break;
-    if (!report.snapshot.empty() && j.seq < report.snapshot_sequence) continue;
-    LogReader in(j.path, kJournalMagic);
-    pb::PlaceStoreRecord r;
-    std::optional<core::Error> header_error = in.open_error();
-    if (!header_error) {
-      const auto n = in.next(r);
-      if (n != LogReader::Next::kRecord)
-        header_error = n == LogReader::Next::kBad ? in.bad() : core::make_error("truncated", j.path + ": no header");
-      else
-        header_error = check_header(r, kJournalKind, j.seq, *vocabulary, j.path);
-    }
-    if (header_error && is_refusal(*header_error)) return refuse(*header_error);
-    if (header_error) {
-      report.skipped_journals.push_back({j.path, *header_error});
-      last = Tail{};
-      continue;
-    }
-    ++report.journals_read;
-    const std::uint32_t level = r.header().direct_index_level();
-    const std::uint64_t base = r.header().base_keyframes();
-    std::uint64_t valid = in.offset();
-    std::size_t records = 0;
-    bool stopped = false, torn = false;
-    for (;;) {
-      const auto n = in.next(r);
-      if (n == LogReader::Next::kEnd) break;
-      if (n == LogReader::Next::kBad) {
-        torn = true;
-        break;
-      }
-      if (!r.has_keyframe()) {  // a header or trailer inside a journal: corrupt
-        torn = true;
-        break;
-      }
-      const auto& k = r.keyframe();
-      if (k.entry() > db->size()) {
-        report.gap = true;
-        stopped = true;
-        break;
-      }
-      if (k.entry() < db->size()) {
-        ++report.duplicates;
-      } else {
-        if (!db->insert_from_pb(k.keyframe(), level, j.path + ": record " + std::to_string(records))) {
-          ++report.rejected;
-          stopped = true;
-          break;
-        }
-        // An inconsistent consistency state only forgets the temporal-consistency history.
-        if (!db->consistency_from_pb(k.consistency(), k.queries(), j.path)) db->reset_consistency();
-        ++report.replayed;
-      }
-      ++records;
-      valid = in.offset();
-    }
-    if (records == 0 && !stopped && !torn && base > db->size()) {
-      report.gap = true;  // an empty journal that continues beyond what we have
-      stopped = true;
-    }
-    if (torn || stopped) report.discarded_bytes += in.size() - valid;
-    if (torn) ++report.torn;
-    last = Tail{j.seq, valid, records, !stopped, true};
-  }
-  report.keyframes = db->size();
-
-  // 3. Continue the newest journal, or start afresh above every sequence number on disk.
-  const bool newest_loaded = !report.snapshot.empty() && report.skipped_snapshots.empty() &&
-                             report.snapshot_sequence == max_seq && report.skipped_journals.empty();
-  store.snapshot_keyframes_ = report.snapshot_keyframes;
-  if (newest_loaded && last.present && last.usable && last.seq == max_seq && !report.gap && report.rejected == 0) {
-    const std::string path = store.journal_path(last.seq);
-    store.journal_fd_ = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
-    if (store.journal_fd_ < 0) return io_error("cannot open", path);
-    std::error_code ec2;
-    if (fs::file_size(path, ec2) != last.valid_bytes) {  // drop the torn tail before appending
-      if (::ftruncate(store.journal_fd_, static_cast<off_t>(last.valid_bytes)) != 0 || ::fsync(store.journal_fd_) != 0)
-        return io_error("cannot truncate", path);
-    }
-    if (::lseek(store.journal_fd_, 0, SEEK_END) < 0) return io_error("cannot seek", path);
-    store.sequence_ = last.seq;
-    store.journal_size_ = last.valid_bytes;
-    store.stored_ = db->size();
-    store.journal_records_ = last.records;
-  } else if (newest_loaded && std::none_of(journals.begin(), journals.end(), [&](const SeqFile& j) {
-               return j.seq >= report.snapshot_sequence;
-             })) {
-    // Killed between a compaction's snapshot and its journal: the snapshot holds everything; add the journal.
-    if (auto st = store.start_journal(report.snapshot_sequence, *db); !st) return st.error();
-  } else {
-    // Set aside the files we moved past, so that rotation never keeps a broken one as the fallback.
-    for (const auto& f : report.skipped_snapshots) {
-      std::error_code ec2;
-      fs::rename(f.path, f.path + ".rejected", ec2);
-    }
-    for (const auto& f : report.skipped_journals) {
-      std::error_code ec2;
-      fs::rename(f.path, f.path + ".rejected", ec2);
-    }
-    store.sequence_ = max_seq;
-    if (auto st = store.compact(*db); !st) return st.error();
-    report.compacted = true;
-  }
+  if (auto e = rec.load_newest_snapshot(snapshots)) return *e;
+  if (auto e = rec.replay_journals(journals)) return *e;
+  rec.report.keyframes = rec.db->size();
+  if (auto st = rec.continue_or_compact(store, journals, max_seq); !st) return st.error();
   store.prune();
-  return StoreRecovery{std::move(*db), std::move(store), std::move(report)};
+  return StoreRecovery{std::move(*rec.db), std::move(store), std::move(rec.report)};
 }
 
 core::Status PlaceStore::start_journal(std::uint64_t seq, const PlaceDatabase& db) {

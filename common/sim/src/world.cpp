@@ -119,6 +119,109 @@ struct Strip {
   bool posters{true};
 };
 
+using Blocks = std::vector<std::pair<std::string, Polygon2>>;  // named polygons
+
+/// A polygon of at least 3 points with a non-zero area, made counter-clockwise.
+Polygon2 read_ccw_polygon(core::ConfigNode& n, const std::string& key) {
+  Polygon2 poly = read_points(n, key, 3);
+  if (std::abs(signed_area(poly)) < 1e-6) n.fail(key, "polygon has zero area");
+  if (signed_area(poly) < 0) std::reverse(poly.begin(), poly.end());
+  return poly;
+}
+
+Blocks read_blocks(core::ConfigNode& root) {
+  Blocks blocks;
+  for (auto& bn : root.sequence("blocks")) {
+    std::string bname = "block" + std::to_string(blocks.size());
+    bn.get("name", bname);
+    blocks.emplace_back(bname, read_ccw_polygon(bn, "polygon"));
+  }
+  return blocks;
+}
+
+std::vector<PillarSpec> read_pillars(core::ConfigNode& root) {
+  std::vector<PillarSpec> pillars;
+  for (auto& pn : root.sequence("pillars")) {
+    PillarSpec p;
+    p.at = read_point(pn, "at");
+    pn.get("shape", p.shape, {"box", "cylinder"});
+    if (p.shape == "box") {
+      std::vector<double> sz{p.size.x(), p.size.y()};
+      if (pn.get("size", sz) && (sz.size() != 2 || !(sz[0] > 0) || !(sz[1] > 0)))
+        pn.fail("size", "must be [x, y] with positive lengths (m)");
+      p.size = Vec2(sz[0], sz[1]);
+      pn.get("yaw_deg", p.yaw_deg, core::Range{-360.0, 360.0});
+    } else {
+      pn.get("radius", p.radius, core::Range{0.01, 10.0});
+      pn.get("facets", p.facets, core::Range{6, 64});
+    }
+    pillars.push_back(p);
+  }
+  return pillars;
+}
+
+/// The posters section: automatic placement along the walls (spacing, sizes, style) and an explicit list.
+struct PosterConfig {
+  double spacing{2.0}, min_face{1.0};
+  std::pair<double, double> width, height, bottom;
+  std::string auto_style{"random"};
+  std::vector<PosterSpec> explicit_posters;
+};
+
+/// `ceiling`: the world's height (no poster may reach above it).
+PosterConfig read_posters(core::ConfigNode& root, double ceiling) {
+  // Posters (auto placement and an explicit list).
+  core::ConfigNode pc = root.child("posters");
+  PosterConfig c;
+  pc.get("spacing", c.spacing, core::Range{0.0, 1000.0});
+  pc.get("min_face", c.min_face, core::Range{0.0, 1000.0});
+  c.width = read_range(pc, "width", {0.5, 0.9}, 0.05, 10.0);
+  c.height = read_range(pc, "height", {0.4, 0.7}, 0.05, 10.0);
+  c.bottom = read_range(pc, "bottom", {0.35, 0.8}, 0.0, 50.0);
+  pc.get("style", c.auto_style, {"random", "dot"});
+  for (auto& en : pc.sequence("list")) {
+    PosterSpec p;
+    p.at = read_point(en, "at");
+    en.get("width", p.width, core::Range{0.02, 20.0});
+    en.get("height", p.height, core::Range{0.02, 20.0});
+    en.get("bottom", p.bottom, core::Range{0.0, 50.0});
+    en.get("style", p.style, {"random", "dot"});
+    en.get("dot_radius", p.dot_radius, core::Range{0.001, 10.0});
+    if (p.bottom + p.height > ceiling) en.fail("height", "poster reaches above the ceiling");
+    c.explicit_posters.push_back(p);
+  }
+  return c;
+}
+
+/// One entry of moving_objects.objects; `index` names it when it has no name.
+MovingObject read_moving_object(core::ConfigNode& on, std::size_t index) {
+  MovingObject obj;
+  obj.name = "object" + std::to_string(index);
+  on.get("name", obj.name);
+  on.require("shape", obj.shape);
+  if (obj.shape != "box" && obj.shape != "cylinder") on.fail("shape", "invalid value '" + obj.shape + "' (expected one of: box, cylinder)");
+  if (obj.shape == "box") {
+    std::vector<double> sz{0.5, 0.5, 1.5};
+    if (on.get("size", sz) && (sz.size() != 3 || !(sz[0] > 0) || !(sz[1] > 0) || !(sz[2] > 0)))
+      on.fail("size", "must be [length, width, height] with positive values (m)");
+    obj.size = Vec3(sz[0], sz[1], sz[2]);
+  } else {
+    double r = 0.25, h = 1.7;
+    on.get("radius", r, core::Range{0.01, 10.0});
+    on.get("height", h, core::Range{0.01, 50.0});
+    obj.size = Vec3(2 * r, 2 * r, h);
+  }
+  obj.path = read_points(on, "path", 2);
+  on.get("closed", obj.closed);
+  on.get("speed", obj.speed, core::Range{0.0, 20.0});
+  on.get("phase", obj.phase, core::Range{0.0, 1e6});
+  if (obj.path_length() <= 1e-6) on.fail("path", "path has zero length");
+  return obj;
+}
+
+/// The key a route error is reported under: the trajectory's waypoints or corners.
+const char* route_key(const core::ConfigNode& trn) { return trn.has("waypoints") ? "waypoints" : "corners"; }
+
 }  // namespace
 
 /// Parses the YAML description and builds the geometry, textures and trajectory of a World.
@@ -144,58 +247,32 @@ class WorldBuilder {
     if (ov.seed) w_.seed_ = *ov.seed;
     root.get("height", w_.height_, core::Range{0.5, 50.0});
 
-    Polygon2 boundary = read_points(root, "boundary", 3);
-    if (std::abs(signed_area(boundary)) < 1e-6) root.fail("boundary", "polygon has zero area");
-    if (signed_area(boundary) < 0) std::reverse(boundary.begin(), boundary.end());
-    std::vector<std::pair<std::string, Polygon2>> blocks;
-    for (auto& bn : root.sequence("blocks")) {
-      std::string bname = "block" + std::to_string(blocks.size());
-      bn.get("name", bname);
-      Polygon2 poly = read_points(bn, "polygon", 3);
-      if (std::abs(signed_area(poly)) < 1e-6) bn.fail("polygon", "polygon has zero area");
-      if (signed_area(poly) < 0) std::reverse(poly.begin(), poly.end());
-      blocks.emplace_back(bname, poly);
-    }
-    std::vector<PillarSpec> pillars;
-    for (auto& pn : root.sequence("pillars")) {
-      PillarSpec p;
-      p.at = read_point(pn, "at");
-      pn.get("shape", p.shape, {"box", "cylinder"});
-      if (p.shape == "box") {
-        std::vector<double> sz{p.size.x(), p.size.y()};
-        if (pn.get("size", sz) && (sz.size() != 2 || !(sz[0] > 0) || !(sz[1] > 0)))
-          pn.fail("size", "must be [x, y] with positive lengths (m)");
-        p.size = Vec2(sz[0], sz[1]);
-        pn.get("yaw_deg", p.yaw_deg, core::Range{-360.0, 360.0});
-      } else {
-        pn.get("radius", p.radius, core::Range{0.01, 10.0});
-        pn.get("facets", p.facets, core::Range{6, 64});
-      }
-      pillars.push_back(p);
-    }
-    // Posters (auto placement and an explicit list).
-    core::ConfigNode pc = root.child("posters");
-    double spacing = 2.0, min_face = 1.0;
-    pc.get("spacing", spacing, core::Range{0.0, 1000.0});
-    pc.get("min_face", min_face, core::Range{0.0, 1000.0});
-    const auto pw = read_range(pc, "width", {0.5, 0.9}, 0.05, 10.0);
-    const auto ph = read_range(pc, "height", {0.4, 0.7}, 0.05, 10.0);
-    const auto pb = read_range(pc, "bottom", {0.35, 0.8}, 0.0, 50.0);
-    std::string auto_style = "random";
-    pc.get("style", auto_style, {"random", "dot"});
-    std::vector<PosterSpec> explicit_posters;
-    for (auto& en : pc.sequence("list")) {
-      PosterSpec p;
-      p.at = read_point(en, "at");
-      en.get("width", p.width, core::Range{0.02, 20.0});
-      en.get("height", p.height, core::Range{0.02, 20.0});
-      en.get("bottom", p.bottom, core::Range{0.0, 50.0});
-      en.get("style", p.style, {"random", "dot"});
-      en.get("dot_radius", p.dot_radius, core::Range{0.001, 10.0});
-      if (p.bottom + p.height > w_.height_) en.fail("height", "poster reaches above the ceiling");
-      explicit_posters.push_back(p);
-    }
-    // Textures.
+    const Polygon2 boundary = read_ccw_polygon(root, "boundary");
+    const Blocks blocks = read_blocks(root);
+    const std::vector<PillarSpec> pillars = read_pillars(root);
+    const PosterConfig posters = read_posters(root, w_.height_);
+    read_textures(root);
+    read_moving_objects(root, ov);
+    read_camera(root, ov);
+    // Odometry defaults.
+    core::ConfigNode odn = root.child("odometry");
+    w_.odometry_.load(odn);
+    core::ConfigNode trn = root.child("trajectory");
+    const double min_clear = read_trajectory(trn, ov);
+    root.finish();
+
+    // ---- geometry ----
+    build_static(boundary, blocks, pillars);
+    place_posters(posters.spacing, posters.min_face, posters.width, posters.height, posters.bottom, posters.auto_style,
+                  posters.explicit_posters);
+    build_objects();
+    build_textures();
+    build_landmarks();
+    check_route(trn, boundary, blocks, min_clear);
+  }
+
+  /// Textures: one style per surface kind (floor and ceiling with their own defaults).
+  void read_textures(core::ConfigNode& root) {
     core::ConfigNode tn = root.child("textures");
     for (const char* k : {"wall", "floor", "ceiling", "pillar", "object"}) {
       TextureStyle st;
@@ -205,35 +282,18 @@ class WorldBuilder {
       st.load(c);
       styles_[k] = st;
     }
-    // Moving objects.
+  }
+
+  /// Moving objects (and whether they are enabled).
+  void read_moving_objects(core::ConfigNode& root, const WorldOverrides& ov) {
     core::ConfigNode mo = root.child("moving_objects");
     mo.get("enabled", w_.objects_enabled_);
     if (ov.moving_objects) w_.objects_enabled_ = *ov.moving_objects;
-    for (auto& on : mo.sequence("objects")) {
-      MovingObject obj;
-      obj.name = "object" + std::to_string(w_.objects_.size());
-      on.get("name", obj.name);
-      on.require("shape", obj.shape);
-      if (obj.shape != "box" && obj.shape != "cylinder") on.fail("shape", "invalid value '" + obj.shape + "' (expected one of: box, cylinder)");
-      if (obj.shape == "box") {
-        std::vector<double> sz{0.5, 0.5, 1.5};
-        if (on.get("size", sz) && (sz.size() != 3 || !(sz[0] > 0) || !(sz[1] > 0) || !(sz[2] > 0)))
-          on.fail("size", "must be [length, width, height] with positive values (m)");
-        obj.size = Vec3(sz[0], sz[1], sz[2]);
-      } else {
-        double r = 0.25, h = 1.7;
-        on.get("radius", r, core::Range{0.01, 10.0});
-        on.get("height", h, core::Range{0.01, 50.0});
-        obj.size = Vec3(2 * r, 2 * r, h);
-      }
-      obj.path = read_points(on, "path", 2);
-      on.get("closed", obj.closed);
-      on.get("speed", obj.speed, core::Range{0.0, 20.0});
-      on.get("phase", obj.phase, core::Range{0.0, 1e6});
-      if (obj.path_length() <= 1e-6) on.fail("path", "path has zero length");
-      w_.objects_.push_back(std::move(obj));
-    }
-    // Camera.
+    for (auto& on : mo.sequence("objects")) w_.objects_.push_back(read_moving_object(on, w_.objects_.size()));
+  }
+
+  /// Camera: intrinsics, stereo baseline, mounting on the robot and frame rate.
+  void read_camera(core::ConfigNode& root, const WorldOverrides& ov) {
     core::ConfigNode cn = root.child("camera");
     core::PinholeCamera cam;
     cn.get("width", cam.width, core::Range{16, 8192});
@@ -272,11 +332,10 @@ class WorldBuilder {
     T.translation() = Vec3(mount_fwd, mount_lat, mount_h) - R * Vec3(0.5 * baseline, 0, 0);
     w_.rig_.T_B_C = T;
     w_.rig_.validate();
-    // Odometry defaults.
-    core::ConfigNode odn = root.child("odometry");
-    w_.odometry_.load(odn);
-    // Trajectory.
-    core::ConfigNode trn = root.child("trajectory");
+  }
+
+  /// Trajectory: waypoints, or corners rounded with corner_radius. Returns its min_clearance.
+  double read_trajectory(core::ConfigNode& trn, const WorldOverrides& ov) {
     TrajectoryOptions to;
     trn.get("laps", to.laps, core::Range{1, 1000});
     if (ov.laps) to.laps = *ov.laps;
@@ -302,17 +361,14 @@ class WorldBuilder {
     try {
       w_.trajectory_ = std::make_unique<Trajectory>(knots, to);
     } catch (const std::invalid_argument& e) {
-      trn.fail(trn.has("waypoints") ? "waypoints" : "corners", e.what());
+      trn.fail(route_key(trn), e.what());
     }
-    root.finish();
+    return min_clear;
+  }
 
-    // ---- geometry ----
-    build_static(boundary, blocks, pillars);
-    place_posters(spacing, min_face, pw, ph, pb, auto_style, explicit_posters);
-    build_objects();
-    build_textures();
-    build_landmarks();
-    // Route clearance (the robot must not scrape walls or pillars).
+  /// Route clearance (the robot must not scrape walls or pillars).
+  void check_route(const core::ConfigNode& trn, const Polygon2& boundary, const Blocks& blocks,
+                   double min_clear) const {
     const auto pts = w_.trajectory_->polyline(0.05);
     for (const auto& p : pts) {
       const double c = w_.clearance(p);
@@ -321,12 +377,12 @@ class WorldBuilder {
         os.precision(3);
         os << "the route passes " << c << " m from a wall or pillar at (" << p.x() << ", " << p.y()
            << "); min_clearance is " << min_clear << " m";
-        trn.fail(trn.has("waypoints") ? "waypoints" : "corners", os.str());
+        trn.fail(route_key(trn), os.str());
       }
       bool inside = convex_or_simple_contains(boundary, p);
       for (const auto& blk : blocks) inside = inside && !convex_or_simple_contains(blk.second, p);
       for (const auto& pil : pillar_polys_) inside = inside && !convex_or_simple_contains(pil, p);
-      if (!inside) trn.fail(trn.has("waypoints") ? "waypoints" : "corners", "the route leaves the free space");
+      if (!inside) trn.fail(route_key(trn), "the route leaves the free space");
     }
   }
 

@@ -144,6 +144,7 @@ class PlaceStore {
 
  private:
   PlaceStore() = default;
+  struct Recovery;  // open()'s steps (store.cpp)
   core::Status start_journal(std::uint64_t seq, const PlaceDatabase& db);
   core::Status finish_compaction(const PlaceDatabase& db);
   void close_journal();
