@@ -98,3 +98,24 @@ TEST(Config, EffectiveValuesListDefaultsAndFileValues) {
   EXPECT_NE(eff.find("filter.max_active: 15  (default)\n"), std::string::npos) << eff;
   EXPECT_NE(eff.find("filter.psi: [0.1, 0.1, 0.1]  (default)\n"), std::string::npos) << eff;
 }
+
+TEST(Config, EnumsByName) {
+  enum class Mode { kA, kB, kC };
+  const std::vector<std::pair<std::string, Mode>> names{{"a", Mode::kA}, {"b", Mode::kB}, {"c", Mode::kC}};
+  auto root = ConfigNode::from_string("mode: c\nother: b\nbad: d\n", "e.yaml");
+  Mode m = Mode::kA, kept = Mode::kB, wrong = Mode::kA;
+  EXPECT_TRUE(root.get_enum("mode", m, names));
+  EXPECT_EQ(m, Mode::kC);
+  EXPECT_FALSE(root.get_enum("absent", kept, names));
+  EXPECT_EQ(kept, Mode::kB) << "a missing key keeps the default";
+  try {
+    root.get_enum("bad", wrong, names);
+    ADD_FAILURE() << "'d' was accepted";
+  } catch (const ConfigError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("bad"), std::string::npos) << what;
+    EXPECT_NE(what.find("a, b, c"), std::string::npos) << "the accepted names are listed: " << what;
+  }
+  EXPECT_EQ(wrong, Mode::kA);
+  EXPECT_NE(root.effective().find("mode: c"), std::string::npos) << root.effective();
+}

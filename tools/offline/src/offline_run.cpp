@@ -392,33 +392,98 @@ void kitti_outputs(OfflineResult& res, const Source& src, const std::vector<core
   }
 }
 
-}  // namespace
-
-core::Result<OfflineResult> OfflineRunner::run() {
-  const auto wall0 = std::chrono::steady_clock::now();
-  Source src;
-  if (!opt_.kitti.empty()) {
-    auto s = open_kitti(opt_);
-    if (!s) return s.error();
-    src = std::move(*s);
-  } else if (opt_.sequence.empty()) {
-    src = open_world(opt_);
-  } else {
-    auto s = open_sequence(opt_);
-    if (!s) return s.error();
-    src = std::move(*s);
+/// The front-end's counts of a frame: features, stereo points, tracked, dynamic.
+void count_features(const core::FeatureFrame& frame, FrontendRecord& fr) {
+  for (const auto& f : frame.features) {
+    fr.features++;
+    fr.points += f.has_point;
+    fr.tracked += f.track_length > 1;
+    fr.dynamic += f.dynamic;
   }
-  if (src.stamps.empty()) return core::make_error("layout", src.name + ": no frames");
-  auto mode = resolve_odometry(opt_, src);
-  if (!mode) return mode.error();
-  const bool wheel = *mode == "wheel" || *mode == "oxts";
+}
 
-  // The frames to process (wheel runs: inside the odometry, so that none is extrapolated).
-  const core::TimeNs t_begin = core::from_seconds(opt_.start_seconds);
-  const core::TimeNs t_end =
-      opt_.seconds > 0 ? t_begin + core::from_seconds(opt_.seconds) : std::numeric_limits<core::TimeNs>::max();
+/// Landmark truth: the true surface point behind each new track's first pixel (world runs).
+void add_landmark_truth(const sim::StereoRenderer& renderer, const core::FeatureFrame& frame,
+                        std::unordered_map<std::uint64_t, LandmarkTruth>& lm_truth) {
+  for (const auto& f : frame.features) {
+    if (f.track_id == 0 || lm_truth.count(f.track_id)) continue;
+    if (auto hit = renderer.surface_point(frame.header.stamp_ns, sim::Eye::kLeft, f.u, f.v)) lm_truth[f.track_id] = {hit->point_W, hit->object};
+  }
+}
+
+/// The visual motion's consistency: its planar increment against the truth's over the interval (`dt`).
+double motion_nees(const estimation::FrameResult& r, const core::Pose2& dt) {
+  const core::Pose2& dv = *r.motion_delta;
+  const Eigen::Vector3d e(dv.x - dt.x, dv.y - dt.y, core::wrap_angle(dv.theta - dt.theta));
+  return e.dot(r.motion_covariance.ldlt().solve(e));
+}
+
+/// Odometry messages as odometry_bridge publishes them, to the pipelines and to the front-end's
+/// odometry history (the live front-end's policy, feature_frontend's default odometry_history_s: the
+/// prediction is the live one by construction).
+struct OdometryFeed {
+  OdometryFeed(const OfflineOptions& o, const Source& src, const std::function<void(const core::Odometry&)>& observer)
+      : opt(o), src(src), observer(observer), integrator(integrator_options(o, src)), history(runtime::odometry_history_options(10.0)) {}
+  static estimation::OdometryIntegratorOptions integrator_options(const OfflineOptions& o, const Source& src) {
+    estimation::OdometryIntegratorOptions iopt;
+    iopt.sigma_v = std::max(1e-4, src.odo_model.sigma_v);
+    iopt.sigma_w = std::max(1e-4, src.odo_model.sigma_w);
+    if (o.integrator) iopt = *o.integrator;
+    return iopt;
+  }
+  core::Odometry next_message() {
+    const auto& s = src.odometry[next++];
+    core::Odometry m = integrator.add(s.t_ns, s.v, s.w);
+    history.add(m.header.stamp_ns, m.pose2());
+    return m;
+  }
+  /// Up to the first frame; the pipelines start at the truth of the last sample fed.
+  void start(std::vector<std::unique_ptr<estimation::SlamPipeline>>& pipelines, core::TimeNs first_frame, const Eigen::Matrix3d& P0) {
+    while (next < src.odometry.size() && src.odometry[next].t_ns <= first_frame) {
+      const core::Odometry m = next_message();
+      if (next == src.odometry.size() || src.odometry[next].t_ns > first_frame) {
+        for (auto& p : pipelines) {
+          p->initialize(src.truth(m.header.stamp_ns), P0);
+          p->add_odometry(m);
+        }
+        if (observer) observer(m);
+      }
+    }
+  }
+  /// Odometry covering the frame's stamp (the first sample at or after it included); samples inside
+  /// a dropout are withheld, and none is fed from beyond one (a live estimator would not have it).
+  void feed(std::vector<std::unique_ptr<estimation::SlamPipeline>>& pipelines, core::TimeNs t) {
+    while (next < src.odometry.size() &&
+           (src.odometry[next].t_ns <= t || (history.newest().value_or(0) < t && src.odometry[next].t_ns - t <= 500'000'000))) {
+      if (in_dropout(opt, src.odometry[next].t_ns)) {
+        ++next;
+        continue;
+      }
+      const core::Odometry m = next_message();
+      for (auto& p : pipelines) p->add_odometry(m);
+      if (observer) observer(m);
+    }
+  }
+  const OfflineOptions& opt;
+  const Source& src;
+  const std::function<void(const core::Odometry&)>& observer;
+  estimation::OdometryIntegrator integrator;
+  runtime::OdometryHistory history;
+  std::size_t next{0};
+};
+
+core::Result<Source> open_source(const OfflineOptions& o) {
+  if (!o.kitti.empty()) return open_kitti(o);
+  if (o.sequence.empty()) return open_world(o);
+  return open_sequence(o);
+}
+
+/// The frames to process, and the source frame of each (wheel runs: inside the odometry, so that none
+/// is extrapolated).
+std::vector<core::TimeNs> frames_to_process(const OfflineOptions& o, const Source& src, bool wheel, std::vector<std::size_t>& index) {
+  const core::TimeNs t_begin = core::from_seconds(o.start_seconds);
+  const core::TimeNs t_end = o.seconds > 0 ? t_begin + core::from_seconds(o.seconds) : std::numeric_limits<core::TimeNs>::max();
   std::vector<core::TimeNs> stamps;
-  std::vector<std::size_t> index;  // source frame of each stamp
   for (std::size_t i = 0; i < src.stamps.size(); ++i) {
     const core::TimeNs t = src.stamps[i];
     if (t < t_begin || t > t_end) continue;
@@ -427,43 +492,57 @@ core::Result<OfflineResult> OfflineRunner::run() {
     stamps.push_back(t);
     index.push_back(src.index.empty() ? i : src.index[i]);
   }
-  if (stamps.empty()) return core::make_error("layout", src.name + ": no frame inside the odometry and the time window");
+  return stamps;
+}
 
-  // Odometry messages as odometry_bridge publishes them.
-  estimation::OdometryIntegratorOptions iopt;
-  iopt.sigma_v = std::max(1e-4, src.odo_model.sigma_v);
-  iopt.sigma_w = std::max(1e-4, src.odo_model.sigma_w);
-  if (opt_.integrator) iopt = *opt_.integrator;
-  estimation::OdometryIntegrator integrator(iopt);
-  // The front-end's odometry history with the live front-end's policy (feature_frontend's default
-  // odometry_history_s): the prediction is the live one by construction.
-  runtime::OdometryHistory prior(runtime::odometry_history_options(10.0));
-  std::size_t odo_next = 0;
-  auto next_message = [&]() {
-    const auto& s = src.odometry[odo_next++];
-    return integrator.add(s.t_ns, s.v, s.w);
-  };
+/// Final maps, landmark truth in eval's terms, metrics.
+void final_maps_and_metrics(const OfflineOptions& o, const Source& src, const std::vector<std::unique_ptr<estimation::SlamPipeline>>& pipelines,
+                            const std::unordered_map<std::uint64_t, LandmarkTruth>& lm_truth, OfflineResult& res) {
+  std::map<std::uint64_t, Eigen::Vector3d> truth_points;
+  for (std::size_t i = 0; i < pipelines.size(); ++i) {
+    auto& out = res.filters[i];
+    out.final_map = pipelines[i]->filter().landmarks();
+    out.run.final_map = out.final_map;
+    out.counters = pipelines[i]->counters();
+    if (o.landmark_truth && src.renderer) {
+      int matched = 0;
+      map_error(pipelines[i]->filter(), lm_truth, matched, &out.landmarks_on_moving_objects);
+    }
+    for (const auto& e : out.final_map) {
+      const auto it = lm_truth.find(e.id);
+      if (it != lm_truth.end() && it->second.object < 0) truth_points[e.id] = it->second.p_W;
+    }
+  }
+  for (const auto& [id, p] : truth_points) res.truth.landmarks.push_back({id, p});
+  for (auto& out : res.filters) {
+    out.errors = eval::error_series(res.truth, out.run);
+    out.metrics = eval::run_metrics(res.truth, out.run, out.errors);
+  }
+}
+
+}  // namespace
+
+core::Result<OfflineResult> OfflineRunner::run() {
+  const auto wall0 = std::chrono::steady_clock::now();
+  auto opened = open_source(opt_);
+  if (!opened) return opened.error();
+  Source src = std::move(*opened);
+  if (src.stamps.empty()) return core::make_error("layout", src.name + ": no frames");
+  auto mode = resolve_odometry(opt_, src);
+  if (!mode) return mode.error();
+  const bool wheel = *mode == "wheel" || *mode == "oxts";
+  std::vector<std::size_t> index;  // source frame of each stamp
+  const std::vector<core::TimeNs> stamps = frames_to_process(opt_, src, wheel, index);
+  if (stamps.empty()) return core::make_error("layout", src.name + ": no frame inside the odometry and the time window");
 
   auto made = make_pipelines(opt_, src.rig, *mode);
   if (!made) return made.error();
   auto pipelines = std::move(*made);
-
-  if (wheel) {
-    // Feed odometry up to the first frame; the pipelines start at the truth of the last sample fed.
-    while (odo_next < src.odometry.size() && src.odometry[odo_next].t_ns <= stamps.front()) {
-      const core::Odometry m = next_message();
-      prior.add(m.header.stamp_ns, m.pose2());
-      if (odo_next == src.odometry.size() || src.odometry[odo_next].t_ns > stamps.front()) {
-        for (auto& p : pipelines) {
-          p->initialize(src.truth(m.header.stamp_ns), opt_.P0);
-          p->add_odometry(m);
-        }
-        if (odometry_observer_) odometry_observer_(m);
-      }
-    }
-  } else {
+  OdometryFeed odometry(opt_, src, odometry_observer_);
+  if (wheel) odometry.start(pipelines, stamps.front(), opt_.P0);
+  else
     for (auto& p : pipelines) p->initialize(src.truth(stamps.front()), opt_.P0);
-  }
+  const runtime::OdometryHistory& prior = odometry.history;
 
   vision::StereoFrontend frontend(opt_.frontend, vision::rectified_calibration(src.rig, src.name));
   runtime::PairProcessor processor(frontend, wheel ? runtime::MotionPrior::kAuto : runtime::MotionPrior::kVisual, opt_.mono, 0);
@@ -482,20 +561,7 @@ core::Result<OfflineResult> OfflineRunner::run() {
     return core::make_error("io", "cannot write " + opt_.point_errors_csv);
   for (std::size_t k = 0; k < stamps.size(); ++k) {
     const core::TimeNs t = stamps[k];
-    // Odometry covering the frame's stamp (the first sample at or after it included); samples inside
-    // a dropout are withheld, and none is fed from beyond one (a live estimator would not have it).
-    while (wheel && odo_next < src.odometry.size() &&
-           (src.odometry[odo_next].t_ns <= t ||
-            (prior.newest().value_or(0) < t && src.odometry[odo_next].t_ns - t <= 500'000'000))) {
-      if (in_dropout(opt_, src.odometry[odo_next].t_ns)) {
-        ++odo_next;
-        continue;
-      }
-      const core::Odometry m = next_message();
-      prior.add(m.header.stamp_ns, m.pose2());
-      for (auto& p : pipelines) p->add_odometry(m);
-      if (odometry_observer_) odometry_observer_(m);
-    }
+    if (wheel) odometry.feed(pipelines, t);
     FrontendRecord fr;
     fr.t_ns = t;
     const auto t0 = std::chrono::steady_clock::now();
@@ -518,20 +584,10 @@ core::Result<OfflineResult> OfflineRunner::run() {
       continue;
     }
     fr.timings = frontend.last_timings();
-    for (const auto& f : frame->features) {
-      fr.features++;
-      fr.points += f.has_point;
-      fr.tracked += f.track_length > 1;
-      fr.dynamic += f.dynamic;
-    }
+    count_features(*frame, fr);
     const core::Pose2 truth = src.truth(t);
-    // Landmark truth: the true surface point behind each new track's first pixel (world runs).
     if (src.renderer && opt_.landmark_truth) {
-      for (const auto& f : frame->features) {
-        if (f.track_id == 0 || lm_truth.count(f.track_id)) continue;
-        if (auto hit = src.renderer->surface_point(t, sim::Eye::kLeft, f.u, f.v))
-          lm_truth[f.track_id] = {hit->point_W, hit->object};
-      }
+      add_landmark_truth(*src.renderer, *frame, lm_truth);
       if (point_errors.is_open()) write_point_errors(point_errors, *frame, truth, lm_truth);
     }
     // Every pipeline processes the frame (odometry covers it, so it is processed now).
@@ -558,13 +614,8 @@ core::Result<OfflineResult> OfflineRunner::run() {
       int matched = 0;
       const double map_rmse = eval_map ? map_error(pipelines[i]->filter(), lm_truth, matched) : std::numeric_limits<double>::quiet_NaN();
       record_frame(res.filters[i], results[i], *pipelines[i], t, truth, map_rmse, matched);
-      if (results[i].motion_delta && t_prev >= 0 && src.has_truth) {
-        // The visual motion's consistency: its planar increment against the truth's over the interval.
-        const core::Pose2 dt = core::Pose2::between(src.truth(t_prev), truth);
-        const core::Pose2& dv = *results[i].motion_delta;
-        const Eigen::Vector3d e(dv.x - dt.x, dv.y - dt.y, core::wrap_angle(dv.theta - dt.theta));
-        res.filters[i].frames.back().motion_nees = e.dot(results[i].motion_covariance.ldlt().solve(e));
-      }
+      if (results[i].motion_delta && t_prev >= 0 && src.has_truth)
+        res.filters[i].frames.back().motion_nees = motion_nees(results[i], core::Pose2::between(src.truth(t_prev), truth));
     }
     res.truth.ground_truth.push_back({t, truth});
     res.frontend.push_back(fr);
@@ -574,27 +625,7 @@ core::Result<OfflineResult> OfflineRunner::run() {
   }
   if (res.frontend.empty()) return core::make_error("layout", src.name + ": no frame could be processed");
 
-  // Final maps, landmark truth in eval's terms, metrics.
-  std::map<std::uint64_t, Eigen::Vector3d> truth_points;
-  for (std::size_t i = 0; i < pipelines.size(); ++i) {
-    auto& out = res.filters[i];
-    out.final_map = pipelines[i]->filter().landmarks();
-    out.run.final_map = out.final_map;
-    out.counters = pipelines[i]->counters();
-    if (opt_.landmark_truth && src.renderer) {
-      int matched = 0;
-      map_error(pipelines[i]->filter(), lm_truth, matched, &out.landmarks_on_moving_objects);
-    }
-    for (const auto& e : out.final_map) {
-      const auto it = lm_truth.find(e.id);
-      if (it != lm_truth.end() && it->second.object < 0) truth_points[e.id] = it->second.p_W;
-    }
-  }
-  for (const auto& [id, p] : truth_points) res.truth.landmarks.push_back({id, p});
-  for (auto& out : res.filters) {
-    out.errors = eval::error_series(res.truth, out.run);
-    out.metrics = eval::run_metrics(res.truth, out.run, out.errors);
-  }
+  final_maps_and_metrics(opt_, src, pipelines, lm_truth, res);
   if (src.kitti) kitti_outputs(res, src, stamps, index);
   res.wall_s = ms_since(wall0) * 1e-3;
   return res;
