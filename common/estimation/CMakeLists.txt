@@ -12,6 +12,8 @@ dvslam_library(estimation
     src/seif_snapshot.cpp
     src/seif_sparsification.cpp
     src/slam_pipeline.cpp
+    src/odometry_controls.cpp
+    src/landmark_map.cpp
     src/odometry_integrator.cpp
     src/visual_motion.cpp
     src/visual_odometry.cpp
