@@ -151,6 +151,33 @@ std::optional<core::PlaceMatch> PlaceDatabase::query(const core::FeatureFrame& f
   return query_detailed(frame, T_W_B).match;
 }
 
+namespace {
+/// Islands of neighbouring keyframes (entries at most `island_gap` apart): the first and last entry of
+/// the one with the largest summed score (ties: the larger best score).
+std::pair<std::size_t, std::size_t> best_island(std::vector<PlaceCandidate> by_entry, std::size_t island_gap) {
+  std::sort(by_entry.begin(), by_entry.end(), [](const auto& a, const auto& b) { return a.entry < b.entry; });
+  std::size_t best_first = 0, best_last = 0;
+  double best_sum = -1, best_top = -1;
+  for (std::size_t i = 0; i < by_entry.size();) {
+    std::size_t j = i;
+    double sum = by_entry[i].score, top = by_entry[i].score;
+    while (j + 1 < by_entry.size() && by_entry[j + 1].entry - by_entry[j].entry <= island_gap) {
+      ++j;
+      sum += by_entry[j].score;
+      top = std::max(top, by_entry[j].score);
+    }
+    if (sum > best_sum || (sum == best_sum && top > best_top)) {
+      best_sum = sum;
+      best_top = top;
+      best_first = by_entry[i].entry;
+      best_last = by_entry[j].entry;
+    }
+    i = j + 1;
+  }
+  return {best_first, best_last};
+}
+}  // namespace
+
 QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const std::optional<core::Pose2>& T_W_B) {
   ++queries_;
   last_query_valid_ = false;
@@ -207,28 +234,7 @@ QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const
   }
   if (r.candidates.empty()) return fail("no_candidate");
 
-  // Islands of neighbouring keyframes; the best island has the largest summed score.
-  std::vector<PlaceCandidate> by_entry = r.candidates;
-  std::sort(by_entry.begin(), by_entry.end(), [](const auto& a, const auto& b) { return a.entry < b.entry; });
-  std::size_t best_first = 0, best_last = 0;
-  double best_sum = -1, best_top = -1;
-  for (std::size_t i = 0; i < by_entry.size();) {
-    std::size_t j = i;
-    double sum = by_entry[i].score, top = by_entry[i].score;
-    while (j + 1 < by_entry.size() &&
-           by_entry[j + 1].entry - by_entry[j].entry <= static_cast<std::size_t>(options_.island_gap)) {
-      ++j;
-      sum += by_entry[j].score;
-      top = std::max(top, by_entry[j].score);
-    }
-    if (sum > best_sum || (sum == best_sum && top > best_top)) {
-      best_sum = sum;
-      best_top = top;
-      best_first = by_entry[i].entry;
-      best_last = by_entry[j].entry;
-    }
-    i = j + 1;
-  }
+  const auto [best_first, best_last] = best_island(r.candidates, static_cast<std::size_t>(options_.island_gap));
   r.island_first = best_first;
   r.island_last = best_last;
 
