@@ -126,30 +126,24 @@ int PlaceRecognition::run(service::Context& ctx) {
                                              });
   transport::Publisher<core::PlaceMatch> matches(ctx.participant, tp::kPlaceMatch, tp::qos::kPlaceMatch);
   if (!opt_.state_dir.empty()) recover(ctx);
-  std::uint64_t frames_seen = 0;
-  std::optional<core::Pose2> last_kf_pose;
-  bool revisit = false;  // a verified match since the previous keyframe candidate
+  runtime::KeyframePolicy policy({opt_.keyframe_every, opt_.keyframe_travel_m, opt_.skip_revisit_keyframes});
   while (!ctx.stop.stop_requested()) {
     compaction_work(ctx, false);  // a few keyframes of a running snapshot per iteration, busy or idle
     auto r = frames.wait_take(std::chrono::milliseconds(100));
     if (!r) continue;
     const auto& frame = r->msg;
-    ++frames_seen;
     std::optional<core::Pose2> pose;
     {
       std::lock_guard<std::mutex> lock(odom_mutex);
       pose = odom_pose;
     }
-    bool keyframe = frames_seen % static_cast<std::uint64_t>(opt_.keyframe_every) == 1 || opt_.keyframe_every == 1;
-    if (opt_.keyframe_travel_m > 0 && pose && last_kf_pose &&
-        std::hypot(pose->x - last_kf_pose->x, pose->y - last_kf_pose->y) >= opt_.keyframe_travel_m)
-      keyframe = true;
+    const bool keyframe = policy.candidate(pose);
     if (opt_.query_every_frame || keyframe) {
       const auto t0 = std::chrono::steady_clock::now();
       auto q = db_->query_detailed(frame, pose);
       ctx.counters->count("query." + q.outcome);
       if (q.match) {
-        revisit = true;
+        policy.matched();
         q.match->header.stamp_ns = frame.header.stamp_ns;
         if (matches.publish(*q.match)) {
           ctx.log->info("loop: frame {} matches keyframe {} ({} inliers, score {:.3f})", frame.frame_index,
@@ -158,19 +152,17 @@ int PlaceRecognition::run(service::Context& ctx) {
       }
       ctx.counters->latency_ms(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     }
-    if (keyframe && opt_.skip_revisit_keyframes && revisit && db_->skip_keyframe(frame)) {
+    if (keyframe && policy.skip_revisit() && db_->skip_keyframe(frame)) {
       // A known place: the database keeps its keyframes of it (see Options::skip_revisit_keyframes).
-      last_kf_pose = pose;
-      revisit = false;
+      policy.skipped(pose);
       ctx.counters->count("keyframes.skipped_revisit");
       if (db_->skipped_keyframes() % 50 == 0)
         ctx.log->info("database: {} keyframes, {:.1f} MB in memory; {} revisit keyframes skipped", db_->size(),
                       static_cast<double>(db_->memory_bytes()) / 1048576.0, db_->skipped_keyframes());
     } else if (keyframe) {
-      revisit = false;
       auto added = db_->add_keyframe(frame, pose);
+      policy.offered(pose, added.ok());
       if (added) {
-        last_kf_pose = pose;
         ctx.counters->count("keyframes");
         if (db_->size() % 50 == 0)
           ctx.log->info("database: {} keyframes, {:.1f} MB in memory", db_->size(), static_cast<double>(db_->memory_bytes()) / 1048576.0);

@@ -1,3 +1,3 @@
 dvslam_gtest(test_runtime
-  SOURCES test_estimator_session.cpp test_frontend_session.cpp
+  SOURCES test_estimator_session.cpp test_frontend_session.cpp test_keyframe_policy.cpp
   LIBS dvslam::runtime)

@@ -20,6 +20,7 @@
 #include "dvslam/core/config.hpp"
 #include "dvslam/place/database.hpp"
 #include "dvslam/place/store.hpp"
+#include "dvslam/runtime/keyframe_policy.hpp"
 #include "dvslam/service/service.hpp"
 
 namespace dvslam::place_recognition {
