@@ -26,13 +26,17 @@ std::string camera_mismatch(const MonoCamera& camera, const core::FeatureFrame& 
   const MonoCamera f = camera_of(frame);
   const auto& a = camera.camera;
   const auto& b = f.camera;
-  std::ostringstream why;
-  if (a.width != b.width || a.height != b.height) why << "image " << b.width << "x" << b.height << " vs " << a.width << "x" << a.height << "; ";
+  const bool size = a.width != b.width || a.height != b.height;
   const double dk = std::abs(a.fx - b.fx) + std::abs(a.fy - b.fy) + std::abs(a.cx - b.cx) + std::abs(a.cy - b.cy);
-  if (!(dk <= 1e-9)) why << "intrinsics (fx " << b.fx << ", cx " << b.cx << ") vs (fx " << a.fx << ", cx " << a.cx << "); ";
-  if (!(((f.T_B_C.matrix() - camera.T_B_C.matrix()).cwiseAbs().maxCoeff()) <= 1e-9)) why << "T_B_C; ";
+  const bool intrinsics = !(dk <= 1e-9);
+  const bool mounting = !(((f.T_B_C.matrix() - camera.T_B_C.matrix()).cwiseAbs().maxCoeff()) <= 1e-9);
+  if (!size && !intrinsics && !mounting) return {};  // every frame: no message built
+  std::ostringstream why;
+  if (size) why << "image " << b.width << "x" << b.height << " vs " << a.width << "x" << a.height << "; ";
+  if (intrinsics) why << "intrinsics (fx " << b.fx << ", cx " << b.cx << ") vs (fx " << a.fx << ", cx " << a.cx << "); ";
+  if (mounting) why << "T_B_C; ";
   std::string s = why.str();
-  if (s.size() >= 2) s.resize(s.size() - 2);
+  s.resize(s.size() - 2);
   return s;
 }
 

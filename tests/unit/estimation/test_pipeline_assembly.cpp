@@ -129,3 +129,20 @@ TEST(PipelineAssembly, InformationFiltersTakeMonocularLandmarks) {
     EXPECT_GT(P.trace(), 0.0);
   }
 }
+
+TEST(PipelineAssembly, TheInverseDepthConversionHookIsGivenOnlyToCovarianceFiltersWithTheInverseDepthModel) {
+  PipelineSpec mono;
+  mono.pipeline.observation = Kind::kMonoPixel;
+  mono.camera = test_camera();
+  auto ekf = assemble_filter(mono);
+  ASSERT_TRUE(ekf);
+  EXPECT_TRUE(linear_landmark_conversion(**ekf)) << "EKF + inverse depth: converts (§4.2)";
+  mono.filter = "seif";
+  auto seif = assemble_filter(mono);
+  ASSERT_TRUE(seif);
+  EXPECT_FALSE(linear_landmark_conversion(**seif)) << "an information filter keeps its inverse-depth landmarks";
+  PipelineSpec stereo;
+  auto s = assemble_filter(stereo);
+  ASSERT_TRUE(s);
+  EXPECT_FALSE(linear_landmark_conversion(**s)) << "stereo points: nothing to convert";
+}

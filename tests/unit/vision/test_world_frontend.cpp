@@ -9,12 +9,12 @@
 #include <cstdio>
 #include <map>
 
+#include "dvslam/core/pose_history.hpp"
 #include "dvslam/core/stats.hpp"
 #include "dvslam/sim/odometry.hpp"
 #include "dvslam/sim/renderer.hpp"
 #include "dvslam/sim/world.hpp"
 #include "dvslam/vision/frontend.hpp"
-#include "dvslam/vision/odometry_prior.hpp"
 
 using namespace dvslam;
 
@@ -100,7 +100,7 @@ void run_window(const std::shared_ptr<const sim::World>& world, double t0, doubl
   sim::OdometrySimulator odo(world->trajectory(), world->odometry_options());
   const auto samples = odo.generate_all();
   const auto dr = sim::dead_reckon(samples, core::Pose2());
-  vision::OdometryPrior prior(samples.size() + 1);
+  core::PoseHistory prior;
   for (std::size_t i = 0; i < samples.size(); ++i) prior.add(samples[i].t_ns, dr[i]);
   const auto& rig = world->rig();
   const double dt = 1.0 / world->camera_rate_hz();
