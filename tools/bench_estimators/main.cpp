@@ -115,7 +115,10 @@ json run_one(const BenchOptions& opt, const std::string& name, int n) {
   else
     model = std::make_shared<dvslam::estimation::RangeBearingModel>();
 
+  // Oracle ids and Gaussian noise, as the paper's simulation: every observation is used (the library
+  // gates known ids, which costs the SEIF a blanket marginal per observation); `filter:` decides.
   dvslam::estimation::FilterOptions common;
+  common.gate_known_ids = false;
   auto root = opt.config.empty() ? dvslam::core::ConfigNode::empty() : dvslam::core::ConfigNode::load_file(opt.config);
   if (root.has("filter")) {
     auto c = root.child("filter");

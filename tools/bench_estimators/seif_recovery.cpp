@@ -69,7 +69,7 @@ json run_method(const checkpoint::Checkpoint& ck, const std::string& method, int
   o.exact_cg_min_dim = method == "cg" ? 1 : 0;
   o.exact_cg_tolerance = tolerance;
   auto model = std::make_shared<estimation::StereoPointModel>();
-  auto seif = std::make_unique<estimation::Seif>(o, model);
+  auto seif = std::make_unique<estimation::Seif>(model, estimation::FilterOptions{}, o);
   seif->restore(snap);
   json r = {{"method", method}};
   if (method == "checkpoint") {
@@ -116,7 +116,7 @@ json run_method(const checkpoint::Checkpoint& ck, const std::string& method, int
   std::vector<double> rwall, rcpu;
   bool ok = true;
   for (int k = 0; k < repeat; ++k) {
-    seif = std::make_unique<estimation::Seif>(o, model);
+    seif = std::make_unique<estimation::Seif>(model, estimation::FilterOptions{}, o);
     seif->restore(snap);
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = thread_cpu_ms();
@@ -177,7 +177,7 @@ int main(int argc, char** argv) {
   std::fprintf(stderr, "dvslam-bench-seif-recovery: %zu landmarks, n = %ld, %zu stored entries of Ω\n",
                snap.landmarks.size(), static_cast<long>(snap.mean.size()), snap.sparse_triplets.size());
   if (stats_only) {
-    estimation::Seif seif(estimation::SeifOptions{}, std::make_shared<estimation::StereoPointModel>());
+    estimation::Seif seif(std::make_shared<estimation::StereoPointModel>());
     seif.restore(snap);
     const estimation::SeifStats st = seif.stats();
     result["frames"] = c->pipeline.frames;

@@ -224,7 +224,7 @@ PlaceDatabaseOptions bench_database_options() {
   PlaceDatabaseOptions dbo;
   // The previous keyframe of a shuffled benchmark database is unrelated to the query, so normalize
   // by nothing; verify every query (worst case: no temporal consistency delay).
-  dbo.normalization = "none";
+  dbo.normalization = place::PlaceDatabaseOptions::Normalization::kNone;
   dbo.min_normalized_score = 0.02;
   dbo.temporal_consistency = 1;
   dbo.min_keyframe_gap = 1;

@@ -398,7 +398,7 @@ nlohmann::json database_options_json(const PlaceDatabaseOptions& d) {
           {"temporal_consistency", d.temporal_consistency},
           {"min_normalized_score", d.min_normalized_score},
           {"verification_min_inliers", d.verification.min_inliers},
-          {"verification_threshold", d.verification.threshold}};
+          {"verification_threshold", core::enum_name(place::VerificationOptions::kThresholdNames, d.verification.threshold)}};
 }
 
 /// The PNG figures into o.figures_dir, listed in j["figures"].

@@ -9,6 +9,8 @@
 #include <memory>
 #include <stdexcept>
 
+#include <yaml-cpp/yaml.h>
+
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/log.hpp"
 #include "dvslam/core/stats.hpp"
@@ -64,17 +66,37 @@ std::vector<std::string> resolve_filters(const std::vector<std::string>& request
   return out;
 }
 
+/// Which defaults a filter gets where its config section is silent.
+enum class FilterDefaults {
+  kLibrary,  ///< the library's (what the deployments run): --world, --sequence
+  /// The paper's (§V) and MRCLAM's runs, as the paper ran its filters: SVSF / ASVSF with the
+  /// Moore–Penrose pseudo-inverse H⁺ (the library defaults to the covariance-weighted H⁺_P).
+  kPaper,
+};
+
 /// A filter of `kind` with its options from the config section of the same name.
 std::unique_ptr<estimation::SlamFilter> create_filter(Config& cfg, const FilterRegistry& reg, const std::string& kind,
                                                       std::shared_ptr<const estimation::MeasurementModel> model,
-                                                      const estimation::FilterOptions& common) {
+                                                      const estimation::FilterOptions& common,
+                                                      FilterDefaults defaults = FilterDefaults::kLibrary) {
   core::ConfigNode section = cfg.root.child(kind);
+  const bool svsf = kind == "svsf" || kind == "asvsf";
+  if (defaults == FilterDefaults::kPaper && svsf && !section.has("pinv")) {
+    YAML::Node y = YAML::Clone(section.yaml());
+    y["pinv"] = "basic";
+    core::ConfigNode paper =
+        core::ConfigNode::from_string(YAML::Dump(y), cfg.root.has(kind) ? cfg.root.file() : "<paper defaults>");
+    return reg.create(kind, std::move(model), common, &paper);
+  }
   return reg.create(kind, std::move(model), common, &section);
 }
 
 Config load_config(const SimAppOptions& opt, const FilterRegistry& reg) {
   Config c;
   c.scenario = sim::PaperScenarioOptions::named(opt.scenario);
+  // The paper's simulation has oracle ids: every observation is used, as in the paper (the library,
+  // like every deployment, gates known ids: `filter: gate_known_ids` decides here).
+  c.common.gate_known_ids = false;
   // MRCLAM: known ids are gated by default (false ids / outliers exist in the real data).
   c.common_mrclam.gate_known_ids = true;
   if (opt.config.empty()) return c;
@@ -134,7 +156,7 @@ void run_filters_on(Evaluation& ev, Config& cfg, const FilterRegistry& reg, cons
                     std::shared_ptr<const estimation::MeasurementModel> model, const estimation::FilterOptions& common,
                     bool keep, const eval::ErrorOptions& eopt, bool progress_inside) {
   for (const auto& kind : ev.filters) {
-    auto f = create_filter(cfg, reg, kind, model, common);
+    auto f = create_filter(cfg, reg, kind, model, common, FilterDefaults::kPaper);
     estimation::RunOptions ropt;
     ropt.keep_diagnostics = keep;
     if (progress_inside) {
@@ -347,14 +369,9 @@ int run_world(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg) 
   }
   o.filter = cfg.common;
   if (cfg.world_gate_known_ids) o.filter.gate_known_ids = true;
+  // SVSF / ASVSF run the library's covariance-weighted pseudo-inverse here: with the Moore–Penrose H⁺
+  // a measurement corrects pose and landmark alike, and the runs drift (ASVSF: 10 m RMSE on office_loop).
   o.make_filter = [&](const std::string& kind, std::shared_ptr<const estimation::MeasurementModel> model) {
-    // SVSF / ASVSF default to the covariance-weighted pseudo-inverse on visual runs (a config section
-    // of the filter's name replaces the default): with the Moore–Penrose H⁺ a measurement corrects
-    // pose and landmark alike, and the runs drift (ASVSF: 10 m RMSE on office_loop).
-    if ((kind == "svsf" || kind == "asvsf") && !cfg.root.has(kind)) {
-      core::ConfigNode section = core::ConfigNode::from_string("pinv: covariance\n", "<visual default>");
-      return reg.create(kind, std::move(model), o.filter, &section);
-    }
     return create_filter(cfg, reg, kind, std::move(model), o.filter);
   };
   offline::OfflineRunner runner(o);

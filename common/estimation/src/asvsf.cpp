@@ -4,32 +4,6 @@
 #include <limits>
 
 namespace dvslam::estimation {
-namespace {
-
-[[noreturn]] void fail(const std::string& key, const std::string& reason) { throw core::ConfigError("<asvsf options>", key, reason); }
-
-}  // namespace
-
-void AsvsfOptions::load(core::ConfigNode& n) {
-  n.get("gamma", gamma, core::Range{0.0, 1.0, true});
-  n.get("psi_min", psi_min, core::Range{0.0, 1e12});
-  n.get("psi_max", psi_max, core::Range{0.0, 1e12, false, true});
-  n.get("epsilon", epsilon, core::Range{0.0, 1.0, false, true});
-  std::string p = to_string(pinv);
-  if (n.get("pinv", p, {"basic", "covariance"})) pinv = parse_pseudo_inverse(p);
-  std::string gf = gain_form == GainForm::kDiagonal ? "diagonal" : "matrix";
-  if (n.get("gain", gf, {"diagonal", "matrix"})) gain_form = gf == "diagonal" ? GainForm::kDiagonal : GainForm::kMatrix;
-  n.get("reacquire_after_s", reacquire_after_s, core::Range{0.0, 1e12});
-  validate();
-}
-
-void AsvsfOptions::validate() const {
-  if (!(gamma >= 0.0 && gamma < 1.0)) fail("gamma", "must be in [0, 1)");
-  if (!(psi_min >= 0.0)) fail("psi_min", "must be >= 0");
-  if (!(psi_max > 0.0 && psi_max >= psi_min) || !std::isfinite(psi_max)) fail("psi_max", "must be finite, > 0 and >= psi_min");
-  if (!(epsilon > 0.0)) fail("epsilon", "must be > 0");
-  if (!(reacquire_after_s >= 0.0)) fail("reacquire_after_s", "must be >= 0");
-}
 
 AsvsfSlam::AsvsfSlam(std::shared_ptr<const MeasurementModel> model, FilterOptions common, AsvsfOptions options)
     : CovarianceSlamFilter(std::move(model), common), asvsf_(options) {

@@ -19,8 +19,7 @@ bool valid_observation(const Observation& obs, int m) {
 CovarianceSlamFilter::CovarianceSlamFilter(std::shared_ptr<const MeasurementModel> model, FilterOptions options)
     : model_(std::move(model)), opt_(options), motion_(options.motion), next_auto_id_(options.auto_id_base) {
   if (!model_) throw std::invalid_argument("CovarianceSlamFilter: no measurement model");
-  if (!(opt_.association_gate_probability > 0.0 && opt_.association_gate_probability < 1.0))
-    throw std::invalid_argument("CovarianceSlamFilter: association_gate_probability must be in (0, 1)");
+  validate_filter_options(opt_, "filter");
   models_by_kind_[static_cast<std::size_t>(model_->landmark_kind())] = model_;
   for (int m = 1; m <= 6; ++m) gate_[static_cast<std::size_t>(m)] = chi2_quantile(opt_.association_gate_probability, m);
   state_.reset(core::Pose2(), Eigen::Matrix3d::Zero());

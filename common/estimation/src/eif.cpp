@@ -12,25 +12,18 @@
 
 namespace dvslam::estimation {
 
-void validate_filter_options(const FilterOptions& o, const std::string& where) {
-  core::config_check(o.association_gate_probability > 0.0 && o.association_gate_probability < 1.0, where,
-                     "association_gate_probability", "must be in (0, 1)");
-  core::config_check(o.motion.q_floor_xy >= 0.0 && o.motion.q_floor_theta >= 0.0, where, "motion.q_floor_*",
-                     "must be >= 0");
-  core::config_check(o.auto_id_base > 0, where, "auto_id_base", "must be > 0 (0 means 'unknown id')");
-}
-
-Eif::Eif(const EifOptions& options, std::shared_ptr<const MeasurementModel> model)
-    : opt_(options),
+Eif::Eif(std::shared_ptr<const MeasurementModel> model, FilterOptions common, EifOptions options)
+    : common_(std::move(common)),
+      opt_(options),
       model_(std::move(model)),
-      motion_(options.filter.motion),
+      motion_(common_.motion),
       d_(0),
       gate_(0.0),
-      next_auto_id_(options.filter.auto_id_base) {
+      next_auto_id_(common_.auto_id_base) {
   if (!model_) throw std::invalid_argument("Eif: null measurement model");
-  opt_.validate();
+  validate_filter_options(common_, "eif");
   d_ = model_->landmark_dim();
-  gate_ = chi2_quantile(opt_.filter.association_gate_probability, model_->z_dim());
+  gate_ = chi2_quantile(common_.association_gate_probability, model_->z_dim());
   initialize(core::Pose2{}, Eigen::Matrix3d::Identity() * 1e-6);
 }
 
@@ -44,7 +37,7 @@ void Eif::initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) {
   xi_ = Omega_ * mu_;
   slots_.clear();
   index_.clear();
-  next_auto_id_ = opt_.filter.auto_id_base;
+  next_auto_id_ = common_.auto_id_base;
   changed();
 }
 
@@ -308,7 +301,7 @@ UpdateReport Eif::update(const std::vector<Observation>& observations) {
     }
   }
   if (!unknown.empty() && !slots_.empty()) {
-    const auto assoc = associate_nearest_neighbour(*this, unknown, opt_.filter.association_gate_probability);
+    const auto assoc = associate_nearest_neighbour(*this, unknown, common_.association_gate_probability);
     for (std::size_t u = 0; u < assoc.size(); ++u) ids[unknown_index[u]] = assoc[u].landmark_id;
   }
   for (std::size_t k = 0; k < observations.size(); ++k) {
@@ -335,7 +328,7 @@ UpdateReport Eif::update(const std::vector<Observation>& observations) {
     MatX3 H_r;
     MatX6 H_m;
     const auto inn = innovation_at(obs, i, &H_r, &H_m, true);
-    if (!inn || (obs.landmark_id != 0 && opt_.filter.gate_known_ids && inn->mahalanobis2 >= gate_)) {
+    if (!inn || (obs.landmark_id != 0 && common_.gate_known_ids && inn->mahalanobis2 >= gate_)) {
       ++rep.rejected;
       continue;
     }
@@ -366,7 +359,7 @@ FilterSnapshot Eif::snapshot() const {
     o.active = true;
     s.landmarks.push_back(o);
   }
-  s.extra = {static_cast<double>(next_auto_id_ - opt_.filter.auto_id_base)};
+  s.extra = {static_cast<double>(next_auto_id_ - common_.auto_id_base)};
   return s;
 }
 
@@ -392,10 +385,10 @@ void Eif::restore(const FilterSnapshot& s) {
   mu_ = s.mean;
   slots_ = std::move(slots);
   index_ = std::move(index);
-  next_auto_id_ = opt_.filter.auto_id_base;
+  next_auto_id_ = common_.auto_id_base;
   if (!s.extra.empty() && s.extra[0] >= 0) next_auto_id_ += static_cast<std::uint64_t>(s.extra[0]);
   for (const auto& sl : slots_)
-    if (sl.id >= opt_.filter.auto_id_base) next_auto_id_ = std::max(next_auto_id_, sl.id + 1);
+    if (sl.id >= common_.auto_id_base) next_auto_id_ = std::max(next_auto_id_, sl.id + 1);
   changed();
 }
 

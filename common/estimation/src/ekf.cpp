@@ -4,12 +4,8 @@
 
 namespace dvslam::estimation {
 
-void EkfOptions::load(core::ConfigNode& n) { n.get("joseph", joseph); }
-
 EkfSlam::EkfSlam(std::shared_ptr<const MeasurementModel> model, FilterOptions common, EkfOptions options)
-    : CovarianceSlamFilter(std::move(model), common), ekf_(options) {
-  ekf_.validate();
-}
+    : CovarianceSlamFilter(std::move(model), common), ekf_(options) {}
 
 bool EkfSlam::correct(const Observation& /*obs*/, Linearization& lin, UpdateReport& /*report*/) {
   // §5.1: K = P Hᵀ S⁻¹ (S symmetric positive definite, checked by linearize()).

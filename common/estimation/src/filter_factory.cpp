@@ -11,19 +11,7 @@
 
 namespace dvslam::estimation {
 
-void load_filter_options(core::ConfigNode& n, FilterOptions& o) {
-  n.get("association_gate_probability", o.association_gate_probability, core::Range{0.0, 1.0, true, true});
-  n.get("gate_known_ids", o.gate_known_ids);
-  n.get("auto_id_base", o.auto_id_base);
-  n.get("first_estimate_jacobians", o.first_estimate_jacobians);
-  n.get("observability_constrained", o.observability_constrained);
-  if (n.has("motion")) {
-    core::ConfigNode m = n.child("motion");
-    m.get("exact_arc", o.motion.exact_arc);
-    m.get("q_floor_xy", o.motion.q_floor_xy, core::Range{0.0, 1.0});
-    m.get("q_floor_theta", o.motion.q_floor_theta, core::Range{0.0, 1.0});
-  }
-}
+void load_filter_options(core::ConfigNode& n, FilterOptions& o) { core::load_options(n, o); }
 
 void FilterRegistry::add(const std::string& kind, const std::string& description, FilterMaker make) {
   for (auto& e : entries_) {
@@ -95,16 +83,14 @@ FilterRegistry builtin_filters() {
   r.add("eif", "EIF, exact information filter: dense reference (§5.4)",
         [](std::shared_ptr<const MeasurementModel> m, const FilterOptions& c, core::ConfigNode& n) {
           EifOptions o;
-          o.filter = c;
           o.load(n);
-          return std::make_unique<Eif>(o, std::move(m));
+          return std::make_unique<Eif>(std::move(m), c, o);
         });
   r.add("seif", "SEIF, sparse extended information filter, constant time (§5.4)",
         [](std::shared_ptr<const MeasurementModel> m, const FilterOptions& c, core::ConfigNode& n) {
           SeifOptions o;
-          o.filter = c;
           o.load(n);
-          return std::make_unique<Seif>(o, std::move(m));
+          return std::make_unique<Seif>(std::move(m), c, o);
         });
   return r;
 }

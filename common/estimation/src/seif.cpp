@@ -19,77 +19,22 @@ namespace dvslam::estimation {
 // ---------------------------------------------------------------------------------------------------
 // Options
 // ---------------------------------------------------------------------------------------------------
-void SeifOptions::load(core::ConfigNode& n) {
-  n.get("max_active", max_active, core::Range{1, 1e6});
-  n.get("sparsify", sparsify);
-  n.get("sparsification", sparsification, {"pr", "eseif"});
-  n.get("relocation_landmarks", relocation_landmarks, core::Range{2, 1e6});
-  n.get("mean_recovery", mean_recovery, {"amortized", "exact"});
-  n.get("recovery_batch", recovery_batch, core::Range{0, 1e6});
-  n.get("recovery_block", recovery_block, {"joint", "coordinate"});
-  n.get("recovery_sweeps", recovery_sweeps, core::Range{0, 100});
-  n.get("refine", refine, {"none", "coordinate", "joint"});
-  n.get("deactivation", deactivation, {"recency", "weakest"});
-  n.get("blanket_max", blanket_max, core::Range{0, 1000});
-  n.get("nis", nis);
-  n.get("pose_covariance", pose_covariance, {"exact", "blanket"});
-  n.get("exact_map_covariance_max", exact_map_covariance_max, core::Range{0, 1e9});
-  n.get("exact_cg_min_dim", exact_cg_min_dim, core::Range{0, 1e9});
-  n.get("exact_cg_tolerance", exact_cg_tolerance, core::Range{0.0, 1.0, true, true});
-  n.get("exact_cg_max_iterations", exact_cg_max_iterations, core::Range{0, 1e9});
-  n.get("association_cell", association_cell, core::Range{0.0, 1e6, false, true});
-  n.get("association_radius", association_radius, core::Range{0.0, 1e6});
-  n.get("archiving", archiving);
-  n.get("landmark_noise", landmark_noise);
-}
-
-void SeifOptions::validate() const {
-  validate_filter_options(filter, "seif");
-  core::config_check(max_active >= 1, "seif", "max_active", "must be >= 1");
-  core::config_check(sparsification == "pr" || sparsification == "eseif", "seif", "sparsification",
-                     "must be 'pr' or 'eseif'");
-  core::config_check(relocation_landmarks >= 2, "seif", "relocation_landmarks", "must be >= 2");
-  core::config_check(mean_recovery == "amortized" || mean_recovery == "exact", "seif", "mean_recovery",
-                     "must be 'amortized' or 'exact'");
-  core::config_check(recovery_batch >= 0, "seif", "recovery_batch", "must be >= 0");
-  core::config_check(recovery_sweeps >= 0, "seif", "recovery_sweeps", "must be >= 0");
-  core::config_check(recovery_block == "joint" || recovery_block == "coordinate", "seif", "recovery_block",
-                     "must be 'joint' or 'coordinate'");
-  core::config_check(deactivation == "recency" || deactivation == "weakest", "seif", "deactivation",
-                     "must be 'recency' or 'weakest'");
-  core::config_check(refine == "none" || refine == "coordinate" || refine == "joint", "seif", "refine",
-                     "must be 'none', 'coordinate' or 'joint'");
-  core::config_check(blanket_max >= 0, "seif", "blanket_max", "must be >= 0");
-  core::config_check(pose_covariance == "exact" || pose_covariance == "blanket", "seif", "pose_covariance",
-                     "must be 'exact' or 'blanket'");
-  core::config_check(exact_map_covariance_max >= 0, "seif", "exact_map_covariance_max", "must be >= 0");
-  core::config_check(exact_cg_min_dim >= 0, "seif", "exact_cg_min_dim", "must be >= 0");
-  core::config_check(exact_cg_tolerance > 0.0 && exact_cg_tolerance < 1.0, "seif", "exact_cg_tolerance",
-                     "must be in (0, 1)");
-  core::config_check(exact_cg_max_iterations >= 0, "seif", "exact_cg_max_iterations", "must be >= 0");
-  core::config_check(association_cell > 0.0 && std::isfinite(association_cell), "seif", "association_cell",
-                     "must be > 0");
-  core::config_check(association_radius >= 0.0 && std::isfinite(association_radius), "seif", "association_radius",
-                     "must be >= 0");
-}
-
 // ---------------------------------------------------------------------------------------------------
 // The filter: lifecycle, motion and measurement updates, augmentation, archiving (seif_impl.hpp).
 // ---------------------------------------------------------------------------------------------------
 namespace seif_detail {
 
 template <int D>
-SeifCore<D>::SeifCore(const SeifOptions& opt, const MeasurementModel& model)
-    : opt_(opt),
+SeifCore<D>::SeifCore(const FilterOptions& common, const SeifOptions& opt, const MeasurementModel& model)
+    : common_(common),
+      opt_(opt),
       model_(model),
-      motion_(opt.filter.motion),
-      gate_(chi2_quantile(opt.filter.association_gate_probability, model.z_dim())),
-      exact_(opt.mean_recovery == "exact"),
-      joint_(opt.recovery_block == "joint"),
-      eseif_(opt.sparsification == "eseif"),
-      refine_(opt.refine == "joint"        ? Refine::kJoint
-              : opt.refine == "coordinate" ? Refine::kCoordinate
-                                           : Refine::kNone) {
+      motion_(common.motion),
+      gate_(chi2_quantile(common.association_gate_probability, model.z_dim())),
+      exact_(opt.mean_recovery == SeifOptions::MeanRecovery::kExact),
+      joint_(opt.recovery_block == SeifOptions::RecoveryBlock::kJoint),
+      eseif_(opt.sparsification == SeifOptions::Sparsification::kEseif),
+      refine_(opt.refine) {
   initialize(core::Pose2{}, Eigen::Matrix3d::Identity() * 1e-6);
 }
 
@@ -110,7 +55,7 @@ void SeifCore<D>::initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) {
   index_.clear();
   grid_.clear();
   scratch_pos_.clear();
-  next_auto_id_ = opt_.filter.auto_id_base;
+  next_auto_id_ = common_.auto_id_base;
   step_ = 0;
   cursor_ = 0;
   sparsifications_ = 0;
@@ -297,9 +242,9 @@ std::uint64_t SeifCore<D>::observe_impl(const Observation& obs, const Assigned& 
   }
   double d2 = assigned.mahalanobis2;
   const bool known = obs.landmark_id != 0;
-  if (known && (opt_.nis || opt_.filter.gate_known_ids)) {
+  if (known && (opt_.nis || common_.gate_known_ids)) {
     const auto inn = innovation_from(obs, i, H_r, H_m, e);
-    if (!inn || (opt_.filter.gate_known_ids && inn->mahalanobis2 >= gate_)) {
+    if (!inn || (common_.gate_known_ids && inn->mahalanobis2 >= gate_)) {
       ++rep->rejected;
       return 0;
     }
@@ -469,19 +414,20 @@ using seif_detail::SeifCore;
 // ---------------------------------------------------------------------------------------------------
 // Seif: dispatch to the block size of the model.
 // ---------------------------------------------------------------------------------------------------
-Seif::Seif(const SeifOptions& options, std::shared_ptr<const MeasurementModel> model)
-    : opt_(options), model_(std::move(model)) {
+Seif::Seif(std::shared_ptr<const MeasurementModel> model, FilterOptions common, SeifOptions options)
+    : common_(std::move(common)), opt_(options), model_(std::move(model)) {
   if (!model_) throw std::invalid_argument("Seif: null measurement model");
+  validate_filter_options(common_, "seif");
   opt_.validate();
   switch (model_->landmark_dim()) {
     case 2:
-      impl_ = std::make_unique<SeifCore<2>>(opt_, *model_);
+      impl_ = std::make_unique<SeifCore<2>>(common_, opt_, *model_);
       break;
     case 3:
-      impl_ = std::make_unique<SeifCore<3>>(opt_, *model_);
+      impl_ = std::make_unique<SeifCore<3>>(common_, opt_, *model_);
       break;
     case 6:
-      impl_ = std::make_unique<SeifCore<6>>(opt_, *model_);
+      impl_ = std::make_unique<SeifCore<6>>(common_, opt_, *model_);
       break;
     default:
       throw std::invalid_argument("Seif: unsupported landmark dimension " + std::to_string(model_->landmark_dim()));

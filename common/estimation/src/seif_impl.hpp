@@ -76,7 +76,7 @@ class SeifCore final : public Seif::Impl {
     double mahalanobis2{std::numeric_limits<double>::quiet_NaN()};
   };
 
-  SeifCore(const SeifOptions& opt, const MeasurementModel& model);
+  SeifCore(const FilterOptions& common, const SeifOptions& opt, const MeasurementModel& model);
 
   // ---- the filter (seif.cpp) ----
   void initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) override;
@@ -163,6 +163,7 @@ class SeifCore final : public Seif::Impl {
   Eigen::VectorXd full_xi() const;
   LandmarkEstimate estimate_base(std::uint32_t i) const;
 
+  const FilterOptions& common_;
   const SeifOptions& opt_;
   const MeasurementModel& model_;
   UnicycleModel motion_;
@@ -170,7 +171,8 @@ class SeifCore final : public Seif::Impl {
   bool exact_;
   bool joint_;
   bool eseif_;
-  enum class Refine { kNone, kCoordinate, kJoint } refine_;
+  using Refine = SeifOptions::Refine;
+  Refine refine_;
 
   Info info_;
   Eigen::Vector3d mu_r_{Eigen::Vector3d::Zero()};

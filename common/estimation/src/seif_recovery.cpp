@@ -263,7 +263,7 @@ template <int D>
 Eigen::Matrix3d SeifCore<D>::pose_covariance() const {
   if (cov_version_ == version_) return pose_cov_cache_;
   Eigen::Matrix3d P;
-  if (opt_.pose_covariance == "exact") {
+  if (opt_.pose_covariance == SeifOptions::PoseCovariance::kExact) {
     const Eigen::SparseMatrix<double> S = info_.to_sparse_lower();
     SparseLLT llt(S);
     Eigen::MatrixXd E = Eigen::MatrixXd::Zero(S.rows(), 3);

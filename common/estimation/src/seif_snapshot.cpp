@@ -40,7 +40,7 @@ FilterSnapshot SeifCore<D>::snapshot() const {
   }
   s.extra = {static_cast<double>(kSnapshotFormat),  static_cast<double>(D),
              static_cast<double>(cursor_),          static_cast<double>(step_),
-             static_cast<double>(sparsifications_), static_cast<double>(next_auto_id_ - opt_.filter.auto_id_base),
+             static_cast<double>(sparsifications_), static_cast<double>(next_auto_id_ - common_.auto_id_base),
              static_cast<double>(meta_.size())};
   for (const auto& m : meta_) s.extra.push_back(static_cast<double>(m.last_seen));
   return s;
@@ -89,9 +89,9 @@ void SeifCore<D>::restore(const FilterSnapshot& s) {
   cursor_ = static_cast<std::size_t>(s.extra[2]);
   step_ = static_cast<std::int64_t>(s.extra[3]);
   sparsifications_ = static_cast<std::uint64_t>(s.extra[4]);
-  next_auto_id_ = opt_.filter.auto_id_base + static_cast<std::uint64_t>(std::max(0.0, s.extra[5]));
+  next_auto_id_ = common_.auto_id_base + static_cast<std::uint64_t>(std::max(0.0, s.extra[5]));
   for (const auto& m : meta_)
-    if (m.id >= opt_.filter.auto_id_base) next_auto_id_ = std::max(next_auto_id_, m.id + 1);
+    if (m.id >= common_.auto_id_base) next_auto_id_ = std::max(next_auto_id_, m.id + 1);
   rebuild_scratch_and_grid();
   touch();
 }

@@ -47,7 +47,7 @@ void SeifCore<D>::sparsify_pr() {
   }
   order_.resize(na);
   std::iota(order_.begin(), order_.end(), 0u);
-  const bool weakest_only = opt_.deactivation == "weakest";
+  const bool weakest_only = opt_.deactivation == SeifOptions::Deactivation::kWeakest;
   std::stable_sort(order_.begin(), order_.end(), [&](std::uint32_t a, std::uint32_t b) {
     const auto la = meta_[info_.pose_link_landmark(a)].last_seen, lb = meta_[info_.pose_link_landmark(b)].last_seen;
     if (weakest_only || la == lb) return strength_[a] < strength_[b];
@@ -178,9 +178,9 @@ void SeifCore<D>::relocate(const std::vector<Observation>& observations, const s
       ++rep->rejected;
       continue;
     }
-    if (obs.landmark_id != 0 && (opt_.nis || opt_.filter.gate_known_ids)) {
+    if (obs.landmark_id != 0 && (opt_.nis || common_.gate_known_ids)) {
       const auto inn = innovation_from(obs, u.i, u.H_r, u.H_m, u.e);
-      if (!inn || (opt_.filter.gate_known_ids && inn->mahalanobis2 >= gate_)) {
+      if (!inn || (common_.gate_known_ids && inn->mahalanobis2 >= gate_)) {
         ++rep->rejected;
         continue;
       }

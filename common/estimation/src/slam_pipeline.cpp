@@ -10,61 +10,10 @@
 
 namespace dvslam::estimation {
 
-void SlamPipelineOptions::load(core::ConfigNode& n) {
-  // The waits are read in seconds and kept in ns, rounded (truncating made 0.3 s 299999999 ns, so a
-  // config that only named other keys still changed the waits by 1 ns).
-  double wait_s = static_cast<double>(max_odometry_wait_ns) * 1e-9;
-  n.get("max_odometry_wait_s", wait_s, core::Range{0, 60});
-  max_odometry_wait_ns = core::from_seconds(wait_s);
-  double extrapolation_s = static_cast<double>(max_extrapolation_ns) * 1e-9;
-  n.get("max_extrapolation_s", extrapolation_s, core::Range{0, 60});
-  max_extrapolation_ns = core::from_seconds(extrapolation_s);
-  double frame_wait_s = static_cast<double>(max_frame_wait_ns) * 1e-9;
-  n.get("max_frame_wait_s", frame_wait_s, core::Range{0, 600});
-  max_frame_wait_ns = core::from_seconds(frame_wait_s);
-  n.get("min_sigma_v", min_sigma_v, core::Range{0, 10});
-  n.get("min_sigma_w", min_sigma_w, core::Range{0, 10});
-  n.get("odometry_noise_scale", odometry_noise_scale, core::Range{0.01, 1000});
-  n.get("min_track_length", min_track_length, core::Range{1, 1000});
-  n.get("max_observations", max_observations, core::Range{1, 100000});
-  n.get("max_new_landmarks", max_new_landmarks, core::Range{0, 100000});
-  n.get("skip_dynamic", skip_dynamic);
-  n.get("max_range_m", max_range_m, core::Range{0, 1e6, false, true});
-  n.get("measurement_cov_scale", measurement_cov_scale, core::Range{0.01, 1e6});
-  n.get("measurement_cov_floor", measurement_cov_floor, core::Range{0, 100});
-  n.get("landmark_drift", landmark_drift, core::Range{0.0, 100.0});
-  n.get("reinsert_inflation", reinsert_inflation, core::Range{0.0, 1e6});
-  n.get("reinsert_intersection", reinsert_intersection);
-  n.get("reinsert_window_frames", reinsert_window_frames, core::Range{1, 1e9});
-  n.get("tilt_sigma_rad", tilt_sigma_rad, core::Range{0, 0.5});
-  std::string obs = observation == ObservationKind::kMonoPixel ? "mono_pixel" : "stereo_point";
-  n.get("observation", obs, {"stereo_point", "mono_pixel"});
-  observation = obs == "mono_pixel" ? ObservationKind::kMonoPixel : ObservationKind::kStereoPoint;
-  n.get("pixel_sigma", pixel_sigma, core::Range{0, 1000, true});
-  n.get("convert_inverse_depth", convert_inverse_depth);
-  n.get("max_active_landmarks", max_active_landmarks, core::Range{0, 1e7});
-  n.get("archive_unseen_frames", archive_unseen_frames, core::Range{1, 1e6});
-  n.get("merge_radius_m", merge_radius_m, core::Range{0, 100});
-  n.get("merge_chi2", merge_chi2, core::Range{0, 1e6});
-  n.get("alias_unseen_frames", alias_unseen_frames, core::Range{1, 1e6});
-  n.get("archive_min_observations", archive_min_observations, core::Range{0, 1e6});
-  std::string ret = same_track_return == SameTrackReturn::kRestart ? "restart" : "reinsert";
-  n.get("same_track_return", ret, {"restart", "reinsert"});
-  same_track_return = ret == "restart" ? SameTrackReturn::kRestart : SameTrackReturn::kReinsert;
-  std::string odo = odometry == OdometrySource::kVisual ? "visual" : odometry == OdometrySource::kNone ? "none" : "wheel";
-  n.get("odometry", odo, {"wheel", "visual", "none"});
-  odometry = odo == "visual" ? OdometrySource::kVisual : odo == "none" ? OdometrySource::kNone : OdometrySource::kWheel;
-  n.get("visual_fallback", visual_fallback);
-  auto v = n.child("visual");
-  visual.load(v);
-  n.get("constant_velocity_sigma_v", constant_velocity_sigma_v, core::Range{0, 100, true});
-  n.get("constant_velocity_sigma_w", constant_velocity_sigma_w, core::Range{0, 100, true});
-  n.get("visual_substeps", visual_substeps, core::Range{1, 1000});
-}
-
 SlamPipeline::SlamPipeline(std::unique_ptr<SlamFilter> filter, SlamPipelineOptions options)
     : filter_(std::move(filter)), opt_(options), odometry_(opt_), map_(opt_) {
   if (!filter_) throw std::invalid_argument("SlamPipeline: null filter");
+  opt_.validate();
   if (opt_.observation == SlamPipelineOptions::ObservationKind::kMonoPixel && opt_.convert_inverse_depth)
     convert_landmarks_ = linear_landmark_conversion(*filter_);
 }

@@ -3,29 +3,6 @@
 #include <cmath>
 
 namespace dvslam::estimation {
-namespace {
-
-[[noreturn]] void fail(const std::string& key, const std::string& reason) { throw core::ConfigError("<svsf options>", key, reason); }
-
-}  // namespace
-
-void SvsfOptions::load(core::ConfigNode& n) {
-  n.get("gamma", gamma, core::Range{0.0, 1.0, true});
-  n.get("psi", psi);
-  n.get("psi_sigma_multiple", psi_sigma_multiple, core::Range{0.0, 1e6, false, true});
-  std::string p = to_string(pinv);
-  if (n.get("pinv", p, {"basic", "covariance"})) pinv = parse_pseudo_inverse(p);
-  n.get("reacquire_after_s", reacquire_after_s, core::Range{0.0, 1e12});
-  validate();
-}
-
-void SvsfOptions::validate() const {
-  if (!(gamma >= 0.0 && gamma < 1.0)) fail("gamma", "must be in [0, 1)");
-  for (double p : psi)
-    if (!(p > 0.0) || !std::isfinite(p)) fail("psi", "every element must be > 0");
-  if (!(psi_sigma_multiple > 0.0)) fail("psi_sigma_multiple", "must be > 0");
-  if (!(reacquire_after_s >= 0.0)) fail("reacquire_after_s", "must be >= 0");
-}
 
 SvsfSlam::SvsfSlam(std::shared_ptr<const MeasurementModel> model, FilterOptions common, SvsfOptions options)
     : CovarianceSlamFilter(std::move(model), common), svsf_(std::move(options)) {

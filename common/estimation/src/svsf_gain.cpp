@@ -9,12 +9,12 @@
 namespace dvslam::estimation {
 
 PseudoInverse parse_pseudo_inverse(const std::string& s) {
-  if (s == "basic") return PseudoInverse::kBasic;
-  if (s == "covariance") return PseudoInverse::kCovariance;
+  for (const auto& [name, value] : kPseudoInverseNames)
+    if (name == s) return value;
   throw std::invalid_argument("pseudo-inverse must be 'basic' or 'covariance', got '" + s + "'");
 }
 
-std::string to_string(PseudoInverse p) { return p == PseudoInverse::kBasic ? "basic" : "covariance"; }
+std::string to_string(PseudoInverse p) { return core::enum_name(kPseudoInverseNames, p); }
 
 MatX6 pseudo_inverse(const MatX6& A) {
   if (A.size() == 0) return MatX6(A.cols(), A.rows());

@@ -10,20 +10,6 @@
 
 namespace dvslam::estimation {
 
-void VisualMotionOptions::load(core::ConfigNode& n) {
-  n.get("min_points", min_points, core::Range{6, 1e6});
-  n.get("max_range_m", max_range_m, core::Range{0, 1e6, true});
-  n.get("iterations", iterations, core::Range{1, 100});
-  n.get("gate_chi2", gate_chi2, core::Range{0, 1e6, true});
-  n.get("pixel_sigma", pixel_sigma, core::Range{0, 100, true});
-  n.get("covariance_scale", covariance_scale, core::Range{0, 1e6, true});
-  n.get("scale_by_fit", scale_by_fit);
-  n.get("ransac_iterations", ransac_iterations, core::Range{0, 1e6});
-  n.get("ransac_px", ransac_px, core::Range{0, 1e3, true});
-  n.get("ransac_seed", ransac_seed);
-  n.get("inlier_iterations", inlier_iterations, core::Range{0, 100});
-}
-
 namespace {
 
 using Mat36 = Eigen::Matrix<double, 3, 6>;

@@ -11,26 +11,6 @@
 
 namespace dvslam::place {
 
-void PlaceDatabaseOptions::load(core::ConfigNode& n) {
-  n.get("direct_index_level", direct_index_level, core::Range{0, 16});
-  n.get("max_candidates", max_candidates, core::Range{1, 1e6});
-  n.get("min_score", min_score, core::Range{0.0, 1.0});
-  n.get("normalization", normalization, {"previous", "none"});
-  n.get("min_normalized_score", min_normalized_score, core::Range{0.0, 1e6});
-  n.get("min_previous_score", min_previous_score, core::Range{0.0, 1.0});
-  n.get("min_keyframe_gap", min_keyframe_gap, core::Range{1, 1e9});
-  n.get("min_time_gap_s", min_time_gap_s, core::Range{0.0, 1e9});
-  n.get("min_travel_m", min_travel_m, core::Range{0.0, 1e9});
-  n.get("island_gap", island_gap, core::Range{0, 1e6});
-  n.get("temporal_consistency", temporal_consistency, core::Range{1, 1000});
-  n.get("consistency_gap", consistency_gap, core::Range{0, 1e6});
-  n.get("verify_candidates", verify_candidates, core::Range{1, 1000});
-  n.get("max_match_distance_m", max_match_distance_m, core::Range{0.0, 1e6});
-  n.get("max_match_yaw_rad", max_match_yaw_rad, core::Range{0.0, 3.2});
-  auto v = n.child("verification");
-  verification.load(v);
-}
-
 PlaceDatabase::PlaceDatabase(std::shared_ptr<const Vocabulary> vocabulary, PlaceDatabaseOptions options)
     : vocabulary_(std::move(vocabulary)), options_(std::move(options)) {
   if (!vocabulary_) throw std::invalid_argument("PlaceDatabase: null vocabulary");
@@ -209,7 +189,7 @@ QueryResult PlaceDatabase::query_detailed(const core::FeatureFrame& frame, const
   last_query_valid_ = true;
   if (v.empty()) return fail("uninformative");
   r.previous_score = score_l1(v, reference_ ? *reference_ : entries_.back().bow);
-  const bool normalize = options_.normalization == "previous";
+  const bool normalize = options_.normalization == PlaceDatabaseOptions::Normalization::kPrevious;
   if (normalize && r.previous_score < options_.min_previous_score) return fail("uninformative");
 
   // Gaps (§9): a candidate must be old enough in keyframes, in time and, optionally, in travelled distance.

@@ -11,29 +11,6 @@
 
 namespace dvslam::place {
 
-void VerificationOptions::load(core::ConfigNode& n) {
-  n.get("mode", mode, {"auto", "3d3d", "pnp"});
-  n.get("ratio", ratio, core::Range{0.0, 1.0, false, true});
-  n.get("max_descriptor_distance", max_descriptor_distance, core::Range{0.0, 2.0, false, true});
-  n.get("check_laplacian", check_laplacian);
-  n.get("min_matches", min_matches, core::Range{3, 1e6});
-  n.get("min_inliers", min_inliers, core::Range{3, 1e6});
-  n.get("min_inlier_ratio", min_inlier_ratio, core::Range{0.0, 1.0});
-  n.get("threshold", threshold, {"mahalanobis", "fixed"});
-  n.get("chi2", chi2, core::Range{0.0, 1e3, false, true});
-  n.get("sigma_floor_m", sigma_floor_m, core::Range{0.0, 10.0});
-  n.get("inlier_threshold_m", inlier_threshold_m, core::Range{0.0, 100.0, false, true});
-  n.get("pnp_reprojection_px", pnp_reprojection_px, core::Range{0.0, 1e3, false, true});
-  n.get("max_iterations", max_iterations, core::Range{1, 1e6});
-  n.get("confidence", confidence, core::Range{0.0, 1.0, true, true});
-  n.get("seed", seed);
-  n.get("planar_check", planar_check);
-  n.get("max_tilt_rad", max_tilt_rad, core::Range{0.0, 3.2});
-  n.get("max_dz_m", max_dz_m, core::Range{0.0, 1e3});
-  if (threshold == "mahalanobis" && sigma_floor_m <= 0)
-    n.fail("sigma_floor_m", "must be > 0 with threshold: mahalanobis (zero covariances would give a zero gate)");
-}
-
 std::vector<FeatureMatch> match_features(const FeatureSet& query, const std::vector<NodeId>& query_nodes,
                                          const FeatureSet& kf, const DirectIndex& kf_index,
                                          const VerificationOptions& options) {
@@ -95,7 +72,7 @@ struct InlierTest {
     for (std::size_t i = 0; i < src.size(); ++i)
       trace[i] = 3 * f2 + (cov_src.empty() ? 0.0 : cov_src[i].trace()) + (cov_dst.empty() ? 0.0 : cov_dst[i].trace());
   }
-  bool mahalanobis() const { return o.threshold == "mahalanobis"; }
+  bool mahalanobis() const { return o.threshold == VerificationOptions::Threshold::kMahalanobis; }
 
   /// Weight of a pair in the refit: inverse mean variance.
   double weight(std::size_t i) const { return mahalanobis() ? 3.0 / trace[i] : 1.0; }
@@ -269,8 +246,11 @@ VerificationResult verify_matches(const FeatureSet& query, const FeatureSet& kf,
     if (!kf.has_point[m.k]) continue;
     (query.has_point[m.q] ? pairs3 : pairs2).push_back(m);
   }
-  std::string method = options.mode;
-  if (method == "auto") method = static_cast<int>(pairs3.size()) >= options.min_matches ? "3d3d" : "pnp";
+  using Mode = VerificationOptions::Mode;
+  const Mode mode = options.mode != Mode::kAuto ? options.mode
+                    : static_cast<int>(pairs3.size()) >= options.min_matches ? Mode::k3d3d
+                                                                            : Mode::kPnp;
+  const std::string method = core::enum_name(VerificationOptions::kModeNames, mode);
   r.method = method;
   std::vector<FeatureMatch> used;
   std::optional<RansacResult> fit;

@@ -13,39 +13,8 @@
 
 namespace dvslam::vision {
 
-void SurfOptions::load(core::ConfigNode& n) {
-  n.get("hessian_threshold", hessian_threshold, core::Range{0.0, 1e9});
-  n.get("octaves", octaves, core::Range{1, 6});
-  n.get("intervals", intervals, core::Range{3, 8});
-  n.get("initial_step", initial_step, core::Range{1, 8});
-  n.get("max_features", max_features, core::Range{0, 1e7});
-  n.get("grid_cols", grid_cols, core::Range{1, 256});
-  n.get("grid_rows", grid_rows, core::Range{1, 256});
-  n.get("upright", upright);
-  n.get("threads", threads, core::Range{1, 256});
-  n.get("fine_layer", fine_layer);
-  std::string layout = descriptor == Layout::kModified ? "msurf" : "bay";
-  n.get("descriptor", layout, {"msurf", "bay"});
-  descriptor = layout == "msurf" ? Layout::kModified : Layout::kBay;
-  n.get("subpixel_descriptor", subpixel_descriptor);
-  n.get("interpolation_moves", interpolation_moves, core::Range{0, 5});
-  n.get("extended", extended);
-  n.get("max_peak_width", max_peak_width, core::Range{0.0, 1e6});
-  n.get("upsample", upsample, core::Range{1.0, 4.0});
-}
-
 Surf::Surf(SurfOptions options) : options_(options), ws_(std::make_unique<Workspace>()) {
-  auto bad = [](const std::string& key, const std::string& why) { throw core::ConfigError("<SurfOptions>", key, why); };
-  if (!(options_.hessian_threshold >= 0)) bad("hessian_threshold", "must be ≥ 0");
-  if (options_.octaves < 1 || options_.octaves > 6) bad("octaves", "must be in [1, 6]");
-  if (options_.intervals < 3 || options_.intervals > 8) bad("intervals", "must be in [3, 8]");
-  if (options_.initial_step < 1 || options_.initial_step > 8) bad("initial_step", "must be in [1, 8]");
-  if (options_.max_features < 0) bad("max_features", "must be ≥ 0");
-  if (options_.grid_cols < 1 || options_.grid_rows < 1) bad("grid_cols", "grid must be at least 1×1");
-  if (options_.threads < 1) bad("threads", "must be ≥ 1");
-  if (options_.interpolation_moves < 0 || options_.interpolation_moves > 5) bad("interpolation_moves", "must be in [0, 5]");
-  if (!(options_.max_peak_width >= 0)) bad("max_peak_width", "must be ≥ 0");
-  if (!(options_.upsample >= 1.0 && options_.upsample <= 4.0)) bad("upsample", "must be in [1, 4]");
+  core::check_options(options_, "surf");
   if (options_.threads > 1) pool_ = std::make_unique<ThreadPool>(options_.threads);
 }
 

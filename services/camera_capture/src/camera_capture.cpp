@@ -13,7 +13,7 @@ namespace tp = transport::topics;
 
 CameraCapture::CameraCapture(const Options& opt, service::Context& ctx) : opt_(opt) {
   // One deployment file for any sequence folder (./dvslam demo --sequence kitti:DIR sets it).
-  if (const char* dir = std::getenv("DVSLAM_SEQUENCE_DIR"); dir && *dir && opt_.source == "kitti") opt_.path = dir;
+  if (const char* dir = std::getenv("DVSLAM_SEQUENCE_DIR"); dir && *dir && opt_.source == Options::Source::kKitti) opt_.path = dir;
   opt_.path = ctx.resolve(opt_.path);
   opt_.right_path = ctx.resolve(opt_.right_path);
   opt_.calibration = ctx.resolve(opt_.calibration);
@@ -48,7 +48,7 @@ int CameraCapture::run(service::Context& ctx) {
   std::condition_variable cv;
   core::TimeNs last_feature_stamp = -1;
   std::unique_ptr<transport::Subscriber<core::FeatureFrame>> features;
-  if (opt_.pace == "consumer") {
+  if (opt_.pace == Options::Pace::kConsumer) {
     transport::SubscriberOptions so;
     so.check_stamp_order = false;
     features = std::make_unique<transport::Subscriber<core::FeatureFrame>>(
@@ -65,7 +65,7 @@ int CameraCapture::run(service::Context& ctx) {
   core::TimeNs last_stamp = -1;
   const core::TimeNs skip_late_ns = 1'000'000'000;  // a restarted source resumes at the current time
   while (!ctx.stop.stop_requested()) {
-    if (opt_.pace == "realtime") {
+    if (opt_.pace == Options::Pace::kRealtime) {
       if (auto rel = source->next_relative_time()) {
         const core::TimeNs due = clock.epoch_wall_ns() + static_cast<core::TimeNs>(static_cast<double>(*rel) / opt_.rate);
         if (core::wall_now_ns() - due > skip_late_ns) {

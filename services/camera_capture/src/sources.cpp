@@ -17,7 +17,7 @@ namespace dvslam::camera_capture {
 namespace fs = std::filesystem;
 
 void Options::load(core::ConfigNode& n) {
-  n.get("source", source, {"synthetic", "euroc", "kitti", "folder", "video", "v4l2"});
+  n.get_enum("source", source, kSourceNames);
   n.get("world", world);
   n.get("laps", laps, core::Range{0, 1000});
   n.get("seconds", seconds, core::Range{0, 1e7});
@@ -28,17 +28,18 @@ void Options::load(core::ConfigNode& n) {
   n.get("right_path", right_path);
   n.get("calibration", calibration);
   n.get("device", device, core::Range{0, 255});
-  n.get("layout", layout, {"mono", "side_by_side"});
+  n.get_enum("layout", layout, {{"mono", Layout::kMono}, {"side_by_side", Layout::kSideBySide}});
   n.get("rate", rate, core::Range{0.01, 1000});
-  n.get("pace", pace, {"realtime", "consumer"});
+  n.get_enum("pace", pace, {{"realtime", Pace::kRealtime}, {"consumer", Pace::kConsumer}});
   n.get("start_delay_s", start_delay_s, core::Range{0, 3600});
   n.get("consumer_timeout_s", consumer_timeout_s, core::Range{0.01, 600});
   n.get("publish_ground_truth", publish_ground_truth);
-  n.get("extrinsics", extrinsics, {"ground", "calibration"});
-  const bool needs_path = source == "euroc" || source == "kitti" || source == "folder" || source == "video";
-  if (needs_path && path.empty()) n.fail("path", "source '" + source + "' needs a path");
-  if ((source == "folder" || source == "video" || source == "v4l2") && calibration.empty())
-    n.fail("calibration", "source '" + source + "' needs a calibration file");
+  n.get_enum("extrinsics", extrinsics, {{"ground", Extrinsics::kGround}, {"calibration", Extrinsics::kCalibration}});
+  const std::string name = core::enum_name(kSourceNames, source);
+  const bool needs_path = source == Source::kEuroc || source == Source::kKitti || source == Source::kFolder || source == Source::kVideo;
+  if (needs_path && path.empty()) n.fail("path", "source '" + name + "' needs a path");
+  if ((source == Source::kFolder || source == Source::kVideo || source == Source::kV4l2) && calibration.empty())
+    n.fail("calibration", "source '" + name + "' needs a calibration file");
 }
 
 namespace {
@@ -168,7 +169,7 @@ class KittiSource final : public Source {
       calib_.source = opt.path;
     }
     std::string how;
-    auto T = vision::camera_mounting(calib_, seq_.T_C0_imu(), opt.extrinsics == "calibration", first->first, first->second,
+    auto T = vision::camera_mounting(calib_, seq_.T_C0_imu(), opt.extrinsics == Options::Extrinsics::kCalibration, first->first, first->second,
                                      vision::GroundPlaneOptions{}, &how);
     if (!T) throw std::runtime_error("kitti " + opt.path + ": no robot frame: " + T.error().detail);
     T_B_C_ = *T;
@@ -287,7 +288,7 @@ class FolderSource final : public Source {
 /// A video file or a V4L2 device through OpenCV: mono, or a side-by-side stereo frame split in two.
 class VideoSource final : public Source {
  public:
-  VideoSource(const Options& opt, service::Context& ctx) : live_(opt.source == "v4l2"), side_by_side_(opt.layout == "side_by_side") {
+  VideoSource(const Options& opt, service::Context& ctx) : live_(opt.source == Options::Source::kV4l2), side_by_side_(opt.layout == Options::Layout::kSideBySide) {
     if (live_) {
       cap_.open(opt.device, cv::CAP_V4L2);
       if (!cap_.isOpened()) throw std::runtime_error("cannot open V4L2 device " + std::to_string(opt.device));
@@ -340,10 +341,10 @@ class VideoSource final : public Source {
 }  // namespace
 
 std::unique_ptr<Source> make_source(const Options& opt, service::Context& ctx) {
-  if (opt.source == "synthetic") return std::make_unique<SyntheticSource>(opt, ctx);
-  if (opt.source == "euroc") return std::make_unique<EurocSource>(opt, ctx);
-  if (opt.source == "kitti") return std::make_unique<KittiSource>(opt, ctx);
-  if (opt.source == "folder") return std::make_unique<FolderSource>(opt, ctx);
+  if (opt.source == Options::Source::kSynthetic) return std::make_unique<SyntheticSource>(opt, ctx);
+  if (opt.source == Options::Source::kEuroc) return std::make_unique<EurocSource>(opt, ctx);
+  if (opt.source == Options::Source::kKitti) return std::make_unique<KittiSource>(opt, ctx);
+  if (opt.source == Options::Source::kFolder) return std::make_unique<FolderSource>(opt, ctx);
   return std::make_unique<VideoSource>(opt, ctx);
 }
 

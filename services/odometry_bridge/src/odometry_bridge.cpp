@@ -22,7 +22,7 @@
 namespace dvslam::odometry_bridge {
 
 void Options::load(core::ConfigNode& n) {
-  n.get("source", source, {"synthetic", "csv", "mrclam", "udp", "kitti_oxts"});
+  n.get_enum("source", source, kSourceNames);
   n.get("file", file);
   n.get("world", world);
   n.get("seconds", seconds, core::Range{0, 1e7});
@@ -44,8 +44,9 @@ void Options::load(core::ConfigNode& n) {
   if (dropout_s.size() % 2 != 0) n.fail("dropout_s", "expected pairs [begin, end, ...] (s)");
   for (std::size_t i = 0; i + 1 < dropout_s.size(); i += 2)
     if (!(dropout_s[i + 1] > dropout_s[i])) n.fail("dropout_s", "each interval's end must exceed its begin");
-  if ((source == "csv" || source == "mrclam" || source == "kitti_oxts") && file.empty())
-    n.fail("file", "source '" + source + "' needs a file" + std::string(source == "kitti_oxts" ? " (the KITTI raw drive folder)" : ""));
+  if ((source == Source::kCsv || source == Source::kMrclam || source == Source::kKittiOxts) && file.empty())
+    n.fail("file", "source '" + core::enum_name(kSourceNames, source) + "' needs a file" +
+                       std::string(source == Source::kKittiOxts ? " (the KITTI raw drive folder)" : ""));
 }
 
 // ---------------------------------------------------------------- parsing
@@ -261,18 +262,18 @@ class SyntheticSource final : public VelocitySource {
 }  // namespace
 
 std::unique_ptr<VelocitySource> make_source(const Options& opt, transport::ServiceCounters& counters) {
-  if (opt.source == "csv") return std::make_unique<FileSource>(read_csv(opt.file, counters), opt);
-  if (opt.source == "mrclam") return std::make_unique<FileSource>(read_mrclam(opt.file, counters), opt);
-  if (opt.source == "udp") return std::make_unique<UdpSource>(opt, counters);
-  if (opt.source == "kitti_oxts") return std::make_unique<FileSource>(read_kitti_oxts(opt), opt);
+  if (opt.source == Options::Source::kCsv) return std::make_unique<FileSource>(read_csv(opt.file, counters), opt);
+  if (opt.source == Options::Source::kMrclam) return std::make_unique<FileSource>(read_mrclam(opt.file, counters), opt);
+  if (opt.source == Options::Source::kUdp) return std::make_unique<UdpSource>(opt, counters);
+  if (opt.source == Options::Source::kKittiOxts) return std::make_unique<FileSource>(read_kitti_oxts(opt), opt);
   return std::make_unique<SyntheticSource>(opt);
 }
 
 // ---------------------------------------------------------------- service
 OdometryBridge::OdometryBridge(const Options& opt, service::Context& ctx) : opt_(opt) {
   // One deployment file for any KITTI raw drive (./dvslam demo --sequence kitti:DIR --odometry oxts).
-  if (const char* dir = std::getenv("DVSLAM_SEQUENCE_DIR"); dir && *dir && opt_.source == "kitti_oxts") opt_.file = dir;
-  if (opt_.source == "kitti_oxts") opt_.file = ctx.resolve(opt_.file);
+  if (const char* dir = std::getenv("DVSLAM_SEQUENCE_DIR"); dir && *dir && opt_.source == Options::Source::kKittiOxts) opt_.file = dir;
+  if (opt_.source == Options::Source::kKittiOxts) opt_.file = ctx.resolve(opt_.file);
 }
 
 int OdometryBridge::run(service::Context& ctx) {
@@ -282,7 +283,7 @@ int OdometryBridge::run(service::Context& ctx) {
   std::optional<core::TimeNs> last;
   std::uint64_t published = 0;
   while (auto s = source->next(ctx.stop)) {
-    if (opt_.source != "udp") ctx.counters->received();
+    if (opt_.source != Options::Source::kUdp) ctx.counters->received();
     bool withheld = false;
     for (std::size_t i = 0; i + 1 < opt_.dropout_s.size(); i += 2)
       withheld = withheld || (core::to_seconds(s->t_ns) >= opt_.dropout_s[i] && core::to_seconds(s->t_ns) < opt_.dropout_s[i + 1]);

@@ -3,7 +3,7 @@ dvslam_gtest(test_estimation_models
   LIBS dvslam::estimation)
 
 dvslam_gtest(test_estimation_filters
-  SOURCES test_slam_state.cpp test_svsf_gain.cpp test_filters.cpp
+  SOURCES test_slam_state.cpp test_svsf_gain.cpp test_filters.cpp test_options.cpp
   LIBS dvslam::estimation dvslam::sim_paper)
 
 dvslam_gtest(test_estimation_information

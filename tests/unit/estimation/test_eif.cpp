@@ -18,7 +18,7 @@ std::shared_ptr<const MeasurementModel> range_bearing() { return std::make_share
 // The EIF is the EKF in information form: same sequential updates, same linearization points.
 void expect_eif_equals_dense_ekf(std::shared_ptr<const MeasurementModel> model, unsigned seed) {
   const SimProblem p = make_problem(*model, 8, 80, seed);
-  Eif eif(EifOptions{}, model);
+  Eif eif(model);
   DenseEkf ekf(*model);
   eif.initialize(p.r0, p.P0);
   ekf.initialize(p.r0, p.P0);
@@ -56,7 +56,7 @@ TEST(Eif, EqualsDenseEkfRangeBearingAcrossHeadingWrap) {
 TEST(Eif, LandmarkMarginalsAndInnovation) {
   auto model = stereo();
   const SimProblem p = make_problem(*model, 6, 40, 3);
-  Eif eif(EifOptions{}, model);
+  Eif eif(model);
   eif.initialize(p.r0, p.P0);
   for (const auto& st : p.steps) {
     eif.predict(st.u);
@@ -92,7 +92,7 @@ TEST(Eif, LandmarkMarginalsAndInnovation) {
 TEST(Eif, AssociatesIdLessObservations) {
   auto model = stereo();
   const SimProblem p = make_problem(*model, 8, 80, 4);
-  Eif with_ids(EifOptions{}, model), without(EifOptions{}, model);
+  Eif with_ids(model), without(model);
   with_ids.initialize(p.r0, p.P0);
   without.initialize(p.r0, p.P0);
   std::unordered_map<std::uint64_t, std::uint64_t> assigned;  // true id → auto id
@@ -121,7 +121,7 @@ TEST(Eif, AssociatesIdLessObservations) {
 TEST(Eif, SnapshotRestoreReproducesTheFilter) {
   auto model = range_bearing();
   const SimProblem p = make_problem(*model, 6, 60, 5);
-  Eif a(EifOptions{}, model);
+  Eif a(model);
   a.initialize(p.r0, p.P0);
   for (int k = 0; k < 30; ++k) {
     a.predict(p.steps[k].u);
@@ -129,7 +129,7 @@ TEST(Eif, SnapshotRestoreReproducesTheFilter) {
   }
   const FilterSnapshot s = a.snapshot();
   EXPECT_EQ(s.filter, "eif");
-  Eif b(EifOptions{}, model);
+  Eif b(model);
   b.restore(s);
   for (int k = 30; k < 60; ++k) {
     a.predict(p.steps[k].u);
@@ -157,7 +157,7 @@ TEST(Eif, SnapshotRestoreReproducesTheFilter) {
 
 TEST(Eif, RejectsMalformedObservations) {
   auto model = stereo();
-  Eif eif(EifOptions{}, model);
+  Eif eif(model);
   eif.initialize(core::Pose2{}, Eigen::Matrix3d::Identity() * 1e-4);
   Observation bad;
   bad.landmark_id = 5;
@@ -182,16 +182,18 @@ TEST(EifOptions, LoadsAndValidates) {
   EifOptions o;
   o.load(n);
   EXPECT_THROW(n.finish(), core::ConfigError);
-  auto c = core::ConfigNode::from_string("association_gate_probability: 0.99\ngate_known_ids: true\n");
-  load_filter_options(c, o.filter);
+  auto c = core::ConfigNode::from_string("association_gate_probability: 0.99\ngate_known_ids: false\n");
+  FilterOptions common;
+  load_filter_options(c, common);
   c.finish();
-  EXPECT_DOUBLE_EQ(o.filter.association_gate_probability, 0.99);
-  EXPECT_TRUE(o.filter.gate_known_ids);
-  o.validate();
-  o.filter.association_gate_probability = 1.0;
-  EXPECT_THROW(o.validate(), core::ConfigError);
-  EXPECT_THROW(Eif(o, stereo()), core::ConfigError);
-  EXPECT_THROW(Eif(EifOptions{}, nullptr), std::invalid_argument);
+  EXPECT_DOUBLE_EQ(common.association_gate_probability, 0.99);
+  EXPECT_FALSE(common.gate_known_ids);
+  Eif ok(stereo(), common, o);
+  EXPECT_DOUBLE_EQ(ok.common_options().association_gate_probability, 0.99);
+  common.association_gate_probability = 1.0;
+  EXPECT_THROW(validate_filter_options(common, "eif"), core::ConfigError);
+  EXPECT_THROW(Eif(stereo(), common, o), core::ConfigError);
+  EXPECT_THROW(Eif(nullptr), std::invalid_argument);
 }
 
 TEST(EifFactory, BuildsEifAndSeifByName) {
@@ -201,7 +203,7 @@ TEST(EifFactory, BuildsEifAndSeifByName) {
   EXPECT_EQ(make_filter("eif", stereo())->kind(), "eif");
   auto node = core::ConfigNode::from_string("max_active: 7\nsparsify: false\n");
   FilterOptions common;
-  common.gate_known_ids = true;
+  common.gate_known_ids = false;
   auto f = make_filter("seif", range_bearing(), common, &node);
   node.finish();
   ASSERT_EQ(f->kind(), "seif");
@@ -209,7 +211,7 @@ TEST(EifFactory, BuildsEifAndSeifByName) {
   ASSERT_NE(s, nullptr);
   EXPECT_EQ(s->options().max_active, 7);
   EXPECT_FALSE(s->options().sparsify);
-  EXPECT_TRUE(s->options().filter.gate_known_ids);
+  EXPECT_FALSE(s->common_options().gate_known_ids);
   auto bad = core::ConfigNode::from_string("max_active: -1\n");
   EXPECT_THROW(make_filter("seif", stereo(), {}, &bad), core::ConfigError);
 }

@@ -74,6 +74,7 @@ TEST(EkfSlam, EqualsALinearKalmanFilterOnALinearGaussianProblem) {
   FilterOptions fo;
   fo.motion.q_floor_xy = 0;
   fo.motion.q_floor_theta = 0;
+  fo.gate_known_ids = false;  // random measurements: the linear Kalman filter uses every one
   EkfSlam ekf(model, fo);
   const double th0 = 0.4;
   Eigen::Matrix3d P0 = Eigen::Matrix3d::Zero();
@@ -552,6 +553,7 @@ namespace {
 
 FilterOptions fej_options() {
   FilterOptions o;
+  o.gate_known_ids = false;  // the observations are pulled away on purpose
   o.first_estimate_jacobians = true;
   return o;
 }
@@ -610,6 +612,7 @@ TEST(FirstEstimateJacobians, MeasurementJacobiansAreEvaluatedAtTheFirstEstimate)
   auto model = std::make_shared<StereoPointModel>();
   for (const bool fej : {false, true}) {
     FilterOptions standard;
+    standard.gate_known_ids = false;
     standard.first_estimate_jacobians = false;
     const MovedLandmark m = moved_landmark(model, fej ? fej_options() : standard);
     const EkfSlam& f = *m.f;

@@ -107,8 +107,8 @@ TEST(PipelineAssembly, InformationFiltersTakeMonocularLandmarks) {
   // augmentation's noise N has no variance there. Without the anchor variance both filters refused
   // every monocular landmark (and ran as dead reckoning).
   auto model = std::make_shared<InverseDepthModel>(test_camera().camera, test_camera().T_B_C);
-  Seif seif(SeifOptions{}, model);
-  Eif eif(EifOptions{}, model);
+  Seif seif(model);
+  Eif eif(model);
   for (SlamFilter* f : {static_cast<SlamFilter*>(&seif), static_cast<SlamFilter*>(&eif)}) {
     f->initialize({1, 2, 0.3}, Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
     const auto rep = f->update({pixel(300, 200)});

@@ -27,7 +27,7 @@ SeifOptions reference_options() {
   SeifOptions o;
   o.max_active = 1000;
   o.sparsify = false;
-  o.mean_recovery = "exact";
+  o.mean_recovery = SeifOptions::MeanRecovery::kExact;
   return o;
 }
 
@@ -49,8 +49,8 @@ long index_of(const SlamFilter& f, std::uint64_t id) {
 // ---------------------------------------------------------------------------------------------------
 void expect_seif_equals_eif(std::shared_ptr<const MeasurementModel> model, unsigned seed) {
   const SimProblem p = make_problem(*model, 8, 80, seed);
-  Seif seif(reference_options(), model);
-  Eif eif(EifOptions{}, model);
+  Seif seif(model, {}, reference_options());
+  Eif eif(model);
   seif.initialize(p.r0, p.P0);
   eif.initialize(p.r0, p.P0);
   double worst_mu = 0, worst_Om = 0, worst_xi = 0;
@@ -102,7 +102,13 @@ struct TwoLandmarks {
   std::shared_ptr<const MeasurementModel> model = stereo();
   Seif seif;
   Observation o1, o2;
-  explicit TwoLandmarks(SeifOptions opt) : seif(opt, model) {
+  /// Known ids ungated unless asked (the library gates them).
+  static FilterOptions ungated() {
+    FilterOptions c;
+    c.gate_known_ids = false;
+    return c;
+  }
+  explicit TwoLandmarks(SeifOptions opt, FilterOptions common = ungated()) : seif(model, common, opt) {
     seif.initialize(core::Pose2(1.0, 2.0, 0.3), Eigen::Vector3d(0.01, 0.02, 0.003).asDiagonal());
     o1.landmark_id = 1;
     o1.z = Eigen::Vector3d(2.0, 0.5, 0.7);
@@ -117,8 +123,8 @@ struct TwoLandmarks {
 
 SeifOptions step_options() {
   SeifOptions o;
-  o.refine = "none";  // isolate each step
-  o.recovery_block = "coordinate";
+  o.refine = SeifOptions::Refine::kNone;  // isolate each step
+  o.recovery_block = SeifOptions::RecoveryBlock::kCoordinate;
   o.recovery_sweeps = 0;
   o.recovery_batch = 0;
   return o;
@@ -339,9 +345,9 @@ TEST(Seif, AmortizedRecoveryIsExactWhenEveryLandmarkIsActive) {
   SeifOptions opt;
   opt.max_active = 100;
   opt.sparsify = false;
-  opt.refine = "joint";
-  Seif seif(opt, model);
-  Eif eif(EifOptions{}, model);
+  opt.refine = SeifOptions::Refine::kJoint;
+  Seif seif(model, {}, opt);
+  Eif eif(model);
   seif.initialize(p.r0, p.P0);
   eif.initialize(p.r0, p.P0);
   double worst = 0;
@@ -394,10 +400,10 @@ TEST(Seif, SparsificationNeverMakesOmegaIndefinite) {
   for (auto model : {stereo(), range_bearing()}) {
     for (int A : {1, 2, 4}) {
       SeifOptions opt;
-      opt.sparsification = "pr";  // a hard bound on the active set (ESEIF: the test below)
+      opt.sparsification = SeifOptions::Sparsification::kPr;  // a hard bound on the active set (ESEIF: the test below)
       opt.max_active = A;
       const SimProblem p = make_problem(*model, 12, 150, 20 + A);
-      Seif seif(opt, model);
+      Seif seif(model, {}, opt);
       seif.initialize(p.r0, p.P0);
       for (const auto& st : p.steps) {
         seif.predict(st.u);
@@ -425,9 +431,9 @@ SparsifiedRun run_sparsified(const std::string& sparsification) {
     const SimProblem p = make_problem(*model, 14, 120, 100 + seed);
     SeifOptions opt;
     opt.max_active = 6;
-    opt.sparsification = sparsification;
-    Seif seif(opt, model);
-    Eif eif(EifOptions{}, model);
+    opt.sparsification = sparsification == "eseif" ? SeifOptions::Sparsification::kEseif : SeifOptions::Sparsification::kPr;
+    Seif seif(model, {}, opt);
+    Eif eif(model);
     seif.initialize(p.r0, p.P0);
     eif.initialize(p.r0, p.P0);
     for (const auto& st : p.steps) {
@@ -482,10 +488,10 @@ TEST(Seif, EseifIsConservativeAgainstTheEif) {
       opt.sparsify = true;
       opt.max_active = 4;
       opt.relocation_landmarks = 3;
-      opt.sparsification = kind;
+      opt.sparsification = std::string(kind) == "eseif" ? SeifOptions::Sparsification::kEseif : SeifOptions::Sparsification::kPr;
       const SimProblem p = make_problem(*model, 12, 150, 77);
-      Seif seif(opt, model);
-      Eif eif(EifOptions{}, model);
+      Seif seif(model, {}, opt);
+      Eif eif(model);
       seif.initialize(p.r0, p.P0);
       eif.initialize(p.r0, p.P0);
       double worst = 0;
@@ -531,7 +537,7 @@ TEST(Seif, MapOutputUsesExactRecoveryAndMarginals) {
   const SimProblem p = make_problem(*model, 10, 100, 31);
   SeifOptions opt;
   opt.max_active = 3;
-  Seif seif(opt, model);
+  Seif seif(model, {}, opt);
   seif.initialize(p.r0, p.P0);
   run(seif, p, 0, 100);
   const Eigen::MatrixXd Om = dense(seif);
@@ -554,8 +560,8 @@ TEST(Seif, MapOutputUsesExactRecoveryAndMarginals) {
   // Blanket covariances for the map above the threshold; blanket pose covariance is overconfident.
   SeifOptions ob = opt;
   ob.exact_map_covariance_max = 0;
-  ob.pose_covariance = "blanket";
-  Seif s2(ob, model);
+  ob.pose_covariance = SeifOptions::PoseCovariance::kBlanket;
+  Seif s2(model, {}, ob);
   s2.restore(seif.snapshot());
   const auto map2 = s2.landmarks();
   for (std::size_t i = 0; i < map2.size(); ++i)
@@ -582,7 +588,7 @@ struct CgFixture {
     const SimProblem p = make_problem(*model, 20, 320, 71);
     SeifOptions o;
     o.max_active = 4;
-    Seif s(o, model);
+    Seif s(model, {}, o);
     s.initialize(p.r0, p.P0);
     run(s, p, 0, 320);
     state = s.snapshot();
@@ -596,7 +602,7 @@ struct CgFixture {
     o.exact_map_covariance_max = 0;
     o.exact_cg_min_dim = cg_min_dim;
     o.exact_cg_max_iterations = cg_max_iterations;
-    auto s = std::make_unique<Seif>(o, model);
+    auto s = std::make_unique<Seif>(model, FilterOptions{}, o);
     s->restore(state);
     return s;
   }
@@ -682,7 +688,7 @@ std::unique_ptr<Seif> archiving_seif(const CgFixture& f, bool archiving = true) 
   SeifOptions o;
   o.max_active = 4;
   o.archiving = archiving;
-  auto s = std::make_unique<Seif>(o, f.model);
+  auto s = std::make_unique<Seif>(f.model, FilterOptions{}, o);
   s->restore(f.state);
   return s;
 }
@@ -845,7 +851,7 @@ TEST(SeifExactCg, IndefiniteOmegaIsRejectedByBothSolvers) {
     o.max_active = 4;
     o.exact_map_covariance_max = 0;
     o.exact_cg_min_dim = cg_min_dim;
-    auto s = std::make_unique<Seif>(o, f.model);
+    auto s = std::make_unique<Seif>(f.model, FilterOptions{}, o);
     s->restore(bad);
     return s;
   };
@@ -867,7 +873,7 @@ TEST(Seif, AssociatesIdLessObservationsThroughTheGrid) {
   const SimProblem p = make_problem(*model, 10, 100, 41);
   SeifOptions opt;
   opt.max_active = 4;
-  Seif seif(opt, model);
+  Seif seif(model, {}, opt);
   seif.initialize(p.r0, p.P0);
   std::unordered_map<std::uint64_t, std::uint64_t> assigned;
   int wrong = 0, total = 0;
@@ -893,8 +899,9 @@ TEST(Seif, AssociatesIdLessObservationsThroughTheGrid) {
 TEST(Seif, GatesKnownIdsWhenAsked) {
   auto model = stereo();
   SeifOptions opt = step_options();
-  opt.filter.gate_known_ids = true;
-  TwoLandmarks t(opt);
+  FilterOptions gated;
+  gated.gate_known_ids = true;
+  TwoLandmarks t(opt, gated);
   Observation far = t.o1;
   far.z(0) += 5.0;  // 5 m off with σ = 0.1 m
   EXPECT_EQ(t.seif.observe(far), 0u);
@@ -910,14 +917,14 @@ TEST(Seif, SnapshotRestoreReproducesTheFilterBitForBit) {
     SeifOptions opt;
     opt.max_active = 3;
     opt.recovery_batch = 2;
-    Seif a(opt, model);
+    Seif a(model, {}, opt);
     a.initialize(p.r0, p.P0);
     run(a, p, 0, 60);
     const FilterSnapshot s = a.snapshot();
     EXPECT_EQ(s.filter, "seif");
     EXPECT_TRUE(s.dense.size() == 0);
     EXPECT_FALSE(s.sparse_triplets.empty());
-    Seif b(opt, model);
+    Seif b(model, {}, opt);
     b.restore(s);
     EXPECT_EQ(b.mean_vector(), a.mean_vector());
     EXPECT_EQ(b.active_ids(), a.active_ids());
@@ -936,11 +943,11 @@ TEST(Seif, RestoreRejectsInconsistentSnapshots) {
   const SimProblem p = make_problem(*model, 8, 60, 61);
   SeifOptions opt;
   opt.max_active = 2;
-  Seif a(opt, model);
+  Seif a(model, {}, opt);
   a.initialize(p.r0, p.P0);
   run(a, p, 0, 60);
   const FilterSnapshot s = a.snapshot();
-  Seif b(opt, model);
+  Seif b(model, {}, opt);
   auto expect_reject = [&](FilterSnapshot bad, const char* what) {
     EXPECT_THROW(b.restore(bad), std::invalid_argument) << what;
   };
@@ -987,15 +994,15 @@ TEST(SeifOptions, LoadsAndValidates) {
   o.validate();
   EXPECT_EQ(o.max_active, 7);
   EXPECT_FALSE(o.sparsify);
-  EXPECT_EQ(o.mean_recovery, "exact");
+  EXPECT_EQ(o.mean_recovery, SeifOptions::MeanRecovery::kExact);
   EXPECT_EQ(o.recovery_batch, 5);
   EXPECT_EQ(o.recovery_sweeps, 3);
-  EXPECT_EQ(o.recovery_block, "coordinate");
-  EXPECT_EQ(o.refine, "joint");
-  EXPECT_EQ(o.deactivation, "weakest");
+  EXPECT_EQ(o.recovery_block, SeifOptions::RecoveryBlock::kCoordinate);
+  EXPECT_EQ(o.refine, SeifOptions::Refine::kJoint);
+  EXPECT_EQ(o.deactivation, SeifOptions::Deactivation::kWeakest);
   EXPECT_EQ(o.blanket_max, 4);
   EXPECT_TRUE(o.nis);
-  EXPECT_EQ(o.pose_covariance, "blanket");
+  EXPECT_EQ(o.pose_covariance, SeifOptions::PoseCovariance::kBlanket);
   EXPECT_EQ(o.exact_map_covariance_max, 10);
   EXPECT_DOUBLE_EQ(o.association_cell, 1.5);
   EXPECT_DOUBLE_EQ(o.association_radius, 2.5);
@@ -1014,8 +1021,8 @@ TEST(SeifOptions, LoadsAndValidates) {
   SeifOptions invalid;
   invalid.max_active = 0;
   EXPECT_THROW(invalid.validate(), core::ConfigError);
-  EXPECT_THROW(Seif(invalid, stereo()), core::ConfigError);
-  EXPECT_THROW(Seif(SeifOptions{}, nullptr), std::invalid_argument);
+  EXPECT_THROW(Seif(stereo(), {}, invalid), core::ConfigError);
+  EXPECT_THROW(Seif(nullptr), std::invalid_argument);
 }
 
 // The landmark random walk (the pipeline's landmark_drift) in information form equals Σ_bb += Q on the
@@ -1024,11 +1031,11 @@ TEST(Seif, LandmarkNoiseAddsQToTheCovarianceAndKeepsTheMeans) {
   auto model = stereo();
   SeifOptions opt = reference_options();
   opt.sparsify = true;
-  opt.sparsification = "pr";  // leaves passive landmarks with landmark–landmark links
+  opt.sparsification = SeifOptions::Sparsification::kPr;  // leaves passive landmarks with landmark–landmark links
   opt.max_active = 3;
   opt.landmark_noise = true;
   const SimProblem p = make_problem(*model, 10, 60, 5);
-  Seif seif(opt, model);
+  Seif seif(model, {}, opt);
   seif.initialize(p.r0, p.P0);
   run(seif, p, 0, 60);
   const auto active = seif.active_ids();
@@ -1055,7 +1062,7 @@ TEST(Seif, LandmarkNoiseAddsQToTheCovarianceAndKeepsTheMeans) {
   }
   EXPECT_FALSE(seif.add_landmark_noise(987654321u, Q));
   opt.landmark_noise = false;  // the default: refused, nothing changed
-  Seif off(opt, model);
+  Seif off(model, {}, opt);
   off.initialize(p.r0, p.P0);
   run(off, p, 0, 60);
   const Eigen::MatrixXd before = dense(off);

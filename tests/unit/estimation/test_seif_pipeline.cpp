@@ -82,11 +82,11 @@ TEST(SeifPipeline, InformationFiltersKeepEveryLandmarkAndSeifEqualsEifThroughThe
   SeifOptions so;
   so.max_active = 1000;
   so.sparsify = false;
-  so.refine = "joint";  // re-linearize after each observation, like the EIF's sequential updates
+  so.refine = SeifOptions::Refine::kJoint;  // re-linearize after each observation, like the EIF's sequential updates
   so.landmark_noise = true;  // the pipeline's landmark drift, as the EIF applies it (the default)
   so.archiving = false;      // keep every landmark, as the EIF does (the default archives)
-  SlamPipeline seif = make_pipeline(std::make_unique<Seif>(so, model));
-  SlamPipeline eif = make_pipeline(std::make_unique<Eif>(EifOptions{}, model));
+  SlamPipeline seif = make_pipeline(std::make_unique<Seif>(model, FilterOptions{}, so));
+  SlamPipeline eif = make_pipeline(std::make_unique<Eif>(model));
   SlamPipeline seif_default = make_pipeline(make_filter("seif", model));
   SlamPipeline ekf = make_pipeline(make_filter("ekf", model));
   for (SlamPipeline* p : {&seif, &eif, &seif_default, &ekf}) drive(*p, 24);
@@ -130,15 +130,15 @@ TEST(SeifPipeline, ArchivingSeifBoundsItsMapAndMarginalizesExactly) {
   SeifOptions so;
   so.max_active = 1000;
   so.sparsify = false;
-  so.refine = "joint";
+  so.refine = SeifOptions::Refine::kJoint;
   so.archiving = false;
   SeifOptions sa = so;
   sa.archiving = true;
-  SlamPipeline keep = make_pipeline(std::make_unique<Seif>(so, model));
-  SlamPipeline arch = make_pipeline(std::make_unique<Seif>(sa, model));
+  SlamPipeline keep = make_pipeline(std::make_unique<Seif>(model, FilterOptions{}, so));
+  SlamPipeline arch = make_pipeline(std::make_unique<Seif>(model, FilterOptions{}, sa));
   SeifOptions sd;  // the defaults (sparsified: PR, A = 30; archiving; landmark drift)
   sd.max_active = 5;  // fewer than the window: the sparsification is at work
-  SlamPipeline arch_default = make_pipeline(std::make_unique<Seif>(sd, model));
+  SlamPipeline arch_default = make_pipeline(std::make_unique<Seif>(model, FilterOptions{}, sd));
   SlamPipeline ekf = make_pipeline(make_filter("ekf", model));
   for (SlamPipeline* p : {&keep, &arch, &arch_default, &ekf}) drive(*p, 40);
 

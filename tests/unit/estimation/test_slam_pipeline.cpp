@@ -14,6 +14,13 @@ using namespace dvslam::estimation;
 
 namespace {
 
+/// Known ids ungated (the library gates them): these tests move landmarks and poses on purpose.
+FilterOptions ungated() {
+  FilterOptions o;
+  o.gate_known_ids = false;
+  return o;
+}
+
 /// Integrates the controls exactly as the odometry bridge does; records updates.
 class RecordingFilter final : public SlamFilter {
  public:
@@ -285,7 +292,7 @@ TEST(SlamPipeline, TrackLengthLimitsAndPlaceMatchAliases) {
 }
 
 TEST(SlamPipeline, ActiveWindowArchivesUnseenLandmarksExactlyAndReactivatesThem) {
-  auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
+  auto filt = make_filter("ekf", std::make_shared<StereoPointModel>(), ungated());
   const SlamFilter* f = filt.get();
   SlamPipelineOptions opt;
   opt.same_track_return = SlamPipelineOptions::SameTrackReturn::kReinsert;  // the reinsertion path (loop closures use it)
@@ -351,7 +358,7 @@ TEST(SlamPipeline, TheActiveWindowStaysBoundedWhenAFrameSeesManyArchivedLandmark
   // uses come back (before, every one seen was reactivated and then counted as seen, and the demo's
   // EKF held 4x its window on the second lap); and a window overflowing 1.5x the bound is trimmed
   // even of landmarks seen a few frames ago.
-  auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
+  auto filt = make_filter("ekf", std::make_shared<StereoPointModel>(), ungated());
   const SlamFilter* f = filt.get();
   SlamPipelineOptions opt;
   opt.min_track_length = 1;
@@ -393,7 +400,7 @@ TEST(SlamPipeline, TheActiveWindowStaysBoundedWhenAFrameSeesManyArchivedLandmark
 
 TEST(SlamPipeline, ArchivingIsExactMarginalizationOfTheCovarianceState) {
   // Removing landmarks from a covariance filter keeps the rest of the joint covariance unchanged.
-  auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
+  auto filt = make_filter("ekf", std::make_shared<StereoPointModel>(), ungated());
   filt->initialize({0, 0, 0}, Eigen::Matrix3d::Identity() * 1e-4);
   std::vector<Observation> obs;
   for (std::uint64_t id = 1; id <= 4; ++id) {
@@ -486,7 +493,7 @@ TEST(SlamPipeline, ADuplicateOfAnArchivedLandmarkIsFusedIntoItWhenItLeavesTheWin
   // A revisit: new tracks (21-24) of points the map already holds as archived landmarks (1-4). When
   // they leave the window they are fused into the older ids, so the map does not grow with the laps;
   // aliases to them follow. Distinct points (11-18, 31-38) are never fused.
-  auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
+  auto filt = make_filter("ekf", std::make_shared<StereoPointModel>(), ungated());
   SlamPipelineOptions opt;
   opt.min_track_length = 1;
   opt.max_active_landmarks = 6;
@@ -565,7 +572,7 @@ TEST(SlamPipeline, AnArchivedLandmarkSeenAgainByItsOwnTrackRestartsInsteadOfCoun
   // covariance after the return is then that of one new landmark, larger than with the reinsertion.
   auto run = [](SlamPipelineOptions::SameTrackReturn mode, PipelineCounters& counters, Eigen::Matrix3d& P_after,
                 std::optional<LandmarkEstimate>& back, LandmarkEstimate& archived) {
-    auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
+    auto filt = make_filter("ekf", std::make_shared<StereoPointModel>(), ungated());
     const SlamFilter* f = filt.get();
     SlamPipelineOptions opt;
     opt.same_track_return = mode;
@@ -666,7 +673,7 @@ TEST(SlamPipeline, ReinsertedLandmarksComeBackWithInflatedCovariances) {
   // reinsert_intersection multiplies the archived covariance of the N landmarks coming back in one
   // frame by N: the landmark after its returning update is then less certain than with neither.
   auto run = [](double inflation, bool intersection, std::uint32_t window = 1, double* later = nullptr) {
-    auto filt = make_filter("ekf", std::make_shared<StereoPointModel>());
+    auto filt = make_filter("ekf", std::make_shared<StereoPointModel>(), ungated());
     const SlamFilter* f = filt.get();
     SlamPipelineOptions opt;
     opt.same_track_return = SlamPipelineOptions::SameTrackReturn::kReinsert;

@@ -300,7 +300,7 @@ TEST(PlaceDatabase, RejectsBadFramesAndOptions) {
   y.load(n);
   n.finish();
   EXPECT_EQ(y.min_keyframe_gap, 30);
-  EXPECT_EQ(y.normalization, "none");
+  EXPECT_EQ(y.normalization, PlaceDatabaseOptions::Normalization::kNone);
   EXPECT_EQ(y.verification.min_inliers, 15);
   auto bad = core::ConfigNode::from_string("normalization: max\n");
   EXPECT_THROW(y.load(bad), core::ConfigError);

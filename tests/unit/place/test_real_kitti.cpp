@@ -110,7 +110,7 @@ TEST(PlaceRealKitti, StereoKeyframeMonocularQueryPnpMatchesGroundTruth) {
   o.min_keyframe_gap = 1;
   o.min_time_gap_s = 0;
   o.temporal_consistency = 1;
-  o.normalization = "none";
+  o.normalization = PlaceDatabaseOptions::Normalization::kNone;
   o.min_normalized_score = 0.0;
   o.direct_index_level = 1;
   PlaceDatabase db(vp, o);

@@ -128,7 +128,7 @@ TEST(RansacRigid, MahalanobisKeepsFarInliersThatAFixedThresholdDrops) {
   const core::Isometry3 T = planar_pose(1.0, -0.5, 0.4);
   const Cloud c = make_cloud(T, 300, 0.3, rng, 20);
   VerificationOptions maha, fixed;
-  fixed.threshold = "fixed";
+  fixed.threshold = VerificationOptions::Threshold::kFixed;
   fixed.inlier_threshold_m = 0.10;
   const auto rm = ransac_rigid(c.src, c.dst, c.cs, c.cd, maha);
   const auto rf = ransac_rigid(c.src, c.dst, c.cs, c.cd, fixed);
@@ -292,7 +292,7 @@ TEST(VerifyMatches, AcceptsPlanarMotionRejectsTiltAndFewMatches) {
     EXPECT_LT((v.T_kf_query.matrix() - T.matrix()).norm(), 0.02);
     // the same pairs through PnP (query pixels vs keyframe points)
     VerificationOptions p = o;
-    p.mode = "pnp";
+    p.mode = VerificationOptions::Mode::kPnp;
     const auto vp = verify_matches(q, kf, m, p);
     ASSERT_TRUE(vp.ok) << vp.reason;
     EXPECT_EQ(vp.method, "pnp");
@@ -327,9 +327,9 @@ TEST(VerificationOptions, FromYaml) {
   VerificationOptions o;
   o.load(n);
   n.finish();
-  EXPECT_EQ(o.mode, "pnp");
+  EXPECT_EQ(o.mode, VerificationOptions::Mode::kPnp);
   EXPECT_DOUBLE_EQ(o.ratio, 0.7);
-  EXPECT_EQ(o.threshold, "fixed");
+  EXPECT_EQ(o.threshold, VerificationOptions::Threshold::kFixed);
   EXPECT_EQ(o.min_inliers, 20);
   auto bad = core::ConfigNode::from_string("mode: lidar\n");
   EXPECT_THROW(o.load(bad), core::ConfigError);

@@ -319,14 +319,7 @@ core::Result<std::vector<std::unique_ptr<estimation::SlamPipeline>>> make_pipeli
   std::vector<std::unique_ptr<estimation::SlamPipeline>> pipelines;
   for (const auto& kind : o.filters) {
     std::unique_ptr<estimation::SlamFilter> f;
-    if (o.make_filter) {
-      f = o.make_filter(kind, model);
-    } else if (kind == "svsf" || kind == "asvsf") {
-      core::ConfigNode section = core::ConfigNode::from_string("pinv: covariance\n", "<offline default>");
-      f = reg.create(kind, model, o.filter, &section);
-    } else {
-      f = reg.create(kind, model, o.filter);
-    }
+    f = o.make_filter ? o.make_filter(kind, model) : reg.create(kind, model, o.filter);
     if (!f) return core::make_error("config", "offline: the filter factory returned nothing for '" + kind + "'");
     estimation::prepare_filter_for(*f, *model);  // monocular: the model of converted XYZ landmarks
     pipelines.push_back(std::make_unique<estimation::SlamPipeline>(std::move(f), popt));

@@ -21,7 +21,7 @@ struct AsvsfOptions {
   double psi_max{30.0};
   /// Floor of Ā's diagonal, and the |e_i| below which the gain takes its limit a_i (Ψ⁻¹)_ii.
   double epsilon{1e-9};
-  PseudoInverse pinv{PseudoInverse::kBasic};
+  PseudoInverse pinv{PseudoInverse::kCovariance};
   /// The gain used in the covariance update (the state correction K e = H⁺(a ∘ sat(Ψ⁻¹e)) is the same):
   /// kMatrix [choice, default]: K = H⁺ G, G = diag(a_i / max(1, |w_i|)) Ψ⁻¹ — no division by e; inside
   ///   the layer (unclamped) Ā Ψ⁻¹ = H P Hᵀ S⁻¹, i.e. the linear map actually applied to e, which is
@@ -31,13 +31,26 @@ struct AsvsfOptions {
   ///   covariance then jumps, and rounding differences grow exponentially from step to step (the
   ///   rotated-world test diverges by 5e-4 rad in 60 steps), which is why it is not the default.
   enum class GainForm { kDiagonal, kMatrix } gain_form{GainForm::kMatrix};
+  static inline const core::EnumNames<GainForm> kGainFormNames{{"diagonal", GainForm::kDiagonal},
+                                                               {"matrix", GainForm::kMatrix}};
   /// A landmark not updated for longer than this (filter time, s) is "re-acquired": ē_j ← 0.
   double reacquire_after_s{1.0};
 
   /// Keys: gamma, psi_min, psi_max, epsilon, pinv (basic|covariance), gain (diagonal|matrix),
   /// reacquire_after_s.
-  void load(core::ConfigNode& n);
-  void validate() const;
+  template <class V>
+  void fields(V& v) {
+    v("gamma", gamma, core::Range{0.0, 1.0, true});
+    v("psi_min", psi_min, core::Range{0.0, 1e12});
+    v("psi_max", psi_max, core::Range{0.0, 1e12, false, true});
+    v.require(psi_max >= psi_min, "psi_max", "must be >= psi_min");
+    v("epsilon", epsilon, core::Range{0.0, 1.0, false, true});
+    v("pinv", pinv, kPseudoInverseNames);
+    v("gain", gain_form, kGainFormNames);
+    v("reacquire_after_s", reacquire_after_s, core::Range{0.0, 1e12});
+  }
+  void load(core::ConfigNode& n) { core::load_options(n, *this); }
+  void validate() const { core::check_options(*this, "asvsf"); }
   AdaptiveGainOptions gain_options() const { return {psi_min, psi_max, epsilon}; }
 };
 

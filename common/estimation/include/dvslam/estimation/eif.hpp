@@ -22,21 +22,18 @@
 
 namespace dvslam::estimation {
 
-/// Throws core::ConfigError (key named) when a FilterOptions value is invalid.
-void validate_filter_options(const FilterOptions& o, const std::string& where = "<options>");
-
+/// The EIF has no options of its own (the common FilterOptions are the constructor's): load() reads no
+/// key, so any key is reported by finish().
 struct EifOptions {
-  /// The common options (read by load_filter_options, filter_factory.hpp).
-  FilterOptions filter;
-  /// The EIF has no options of its own: load() reads no key (so any key is reported by finish()).
+  template <class V>
+  void fields(V& /*v*/) {}
   void load(core::ConfigNode& /*n*/) {}
-  void validate() const { validate_filter_options(filter, "eif"); }
 };
 
 class Eif final : public SlamFilter {
  public:
   /// Throws std::invalid_argument when `model` is null, core::ConfigError when options are invalid.
-  Eif(const EifOptions& options, std::shared_ptr<const MeasurementModel> model);
+  Eif(std::shared_ptr<const MeasurementModel> model, FilterOptions common = {}, EifOptions options = {});
 
   std::string kind() const override { return "eif"; }
   void initialize(const core::Pose2& r0, const Eigen::Matrix3d& P0) override;
@@ -65,6 +62,7 @@ class Eif final : public SlamFilter {
   /// The full covariance P = Ω⁻¹ (O(n³) once per state change, then cached).
   const Eigen::MatrixXd& covariance() const;
   const EifOptions& options() const { return opt_; }
+  const FilterOptions& common_options() const { return common_; }
 
  private:
   struct Slot {
@@ -91,6 +89,7 @@ class Eif final : public SlamFilter {
   bool update_landmark(const Observation& obs, std::size_t i, const MatX3& H_r, const MatX6& H_m, const VecX6& e);
   bool add_landmark(const Observation& obs, std::uint64_t id);
 
+  FilterOptions common_;
   EifOptions opt_;
   std::shared_ptr<const MeasurementModel> model_;
   UnicycleModel motion_;

@@ -1,6 +1,7 @@
 #pragma once
 /// EKF-SLAM (ALGORITHMS.md §5.1; PR table 10.1): the baseline covariance filter.
 #include "dvslam/core/config.hpp"
+#include "dvslam/core/options.hpp"
 #include "dvslam/estimation/covariance_filter.hpp"
 
 namespace dvslam::estimation {
@@ -8,8 +9,11 @@ namespace dvslam::estimation {
 struct EkfOptions {
   /// true: Joseph form P ← (I−KH)P(I−KH)ᵀ + KRKᵀ (default, §5.1); false: P ← P − K S Kᵀ.
   bool joseph{true};
-  void load(core::ConfigNode& n);
-  void validate() const {}
+  template <class V>
+  void fields(V& v) {
+    v("joseph", joseph);
+  }
+  void load(core::ConfigNode& n) { core::load_options(n, *this); }
 };
 
 class EkfSlam final : public CovarianceSlamFilter {

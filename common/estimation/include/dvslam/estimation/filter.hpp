@@ -26,9 +26,11 @@ struct FilterOptions {
   MotionModelOptions motion;
   /// χ² probability of the association gate for id-less observations (§5.1: 0.999).
   double association_gate_probability{0.999};
-  /// Gate known-id updates too (reject an observation whose innovation is beyond the gate). Off by
-  /// default: with known ids (oracle / tracks) every observation is used, as in the paper.
-  bool gate_known_ids{false};
+  /// Gate known-id updates too (reject an observation whose innovation is beyond the gate). On by
+  /// default (issue 19: what every deployment, dvslam-sim on worlds and sequences and MRCLAM run: tracks
+  /// from a real front-end and real data contain wrong associations). The paper's oracle-id simulation
+  /// turns it off (sim::paper_filter_options): there every observation is used, as in the paper.
+  bool gate_known_ids{true};
   /// First id given to landmarks created from id-less observations.
   std::uint64_t auto_id_base{1ull << 62};
   /// First-estimate Jacobians (FEJ-EKF, Huang, Mourikis & Roumeliotis 2008/2010; covariance filters):
@@ -51,7 +53,24 @@ struct FilterOptions {
   /// while the pose was poorly known keeps for good; OC takes it at the best estimate. The motion
   /// Jacobian stays FEJ's. Off by default (measured in issue 18: see README "Covariances").
   bool observability_constrained{false};
+
+  /// YAML keys: association_gate_probability, gate_known_ids, auto_id_base, first_estimate_jacobians,
+  /// observability_constrained, motion: {exact_arc, q_floor_xy, q_floor_theta}.
+  template <class V>
+  void fields(V& v) {
+    v("association_gate_probability", association_gate_probability, core::Range{0.0, 1.0, true, true});
+    v("gate_known_ids", gate_known_ids);
+    v("auto_id_base", auto_id_base, core::Range{1.0, 1.9e19});
+    v("first_estimate_jacobians", first_estimate_jacobians);
+    v("observability_constrained", observability_constrained);
+    v.child("motion", motion);
+  }
 };
+
+/// Throws core::ConfigError ("<where>", key) when a FilterOptions value is out of range.
+inline void validate_filter_options(const FilterOptions& o, const std::string& where = "<options>") {
+  core::check_options(o, where);
+}
 
 /// The predicted measurement of an observation if it were of a given landmark.
 struct Innovation {

@@ -13,6 +13,7 @@
 #include <utility>
 #include <vector>
 
+#include "dvslam/core/options.hpp"
 #include "dvslam/core/messages.hpp"
 #include "dvslam/estimation/filter.hpp"
 #include "dvslam/estimation/landmark_descriptors.hpp"
@@ -97,6 +98,25 @@ struct LandmarkMapOptions {
   /// this many frames: the front-end does not resume a lost track, so the table stays at the size of
   /// the live tracks instead of every track ever matched.
   std::uint32_t alias_unseen_frames{30};
+  static inline const core::EnumNames<SameTrackReturn> kSameTrackReturnNames{{"restart", SameTrackReturn::kRestart},
+                                                                             {"reinsert", SameTrackReturn::kReinsert}};
+  template <class V>
+  void fields(V& v) {
+    v("min_track_length", min_track_length, core::Range{1, 1000});
+    v("max_observations", max_observations, core::Range{1, 100000});
+    v("max_new_landmarks", max_new_landmarks, core::Range{0, 100000});
+    v("landmark_drift", landmark_drift, core::Range{0.0, 100.0});
+    v("reinsert_inflation", reinsert_inflation, core::Range{0.0, 1e6});
+    v("reinsert_intersection", reinsert_intersection);
+    v("reinsert_window_frames", reinsert_window_frames, core::Range{1, 1e9});
+    v("max_active_landmarks", max_active_landmarks, core::Range{0, 1e7});
+    v("archive_unseen_frames", archive_unseen_frames, core::Range{1, 1e6});
+    v("merge_radius_m", merge_radius_m, core::Range{0, 100});
+    v("merge_chi2", merge_chi2, core::Range{0, 1e6});
+    v("alias_unseen_frames", alias_unseen_frames, core::Range{1, 1e6});
+    v("archive_min_observations", archive_min_observations, core::Range{0, 1e6});
+    v("same_track_return", same_track_return, kSameTrackReturnNames);
+  }
 };
 
 class LandmarkMap {

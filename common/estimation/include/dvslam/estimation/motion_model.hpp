@@ -1,5 +1,6 @@
 #pragma once
 /// Unicycle motion model of a planar robot (ALGORITHMS.md §2, the paper's eq. 8).
+#include "dvslam/core/options.hpp"
 #include <Eigen/Core>
 
 #include "dvslam/core/pose2.hpp"
@@ -13,6 +14,13 @@ struct MotionModelOptions {
   /// Diagonal floor added to Q (m², m², rad²) so that a standing robot keeps a non-singular Q.
   double q_floor_xy{1e-10};
   double q_floor_theta{1e-10};
+  /// YAML keys (the `motion:` section of the common filter options): exact_arc, q_floor_xy, q_floor_theta.
+  template <class V>
+  void fields(V& v) {
+    v("exact_arc", exact_arc);
+    v("q_floor_xy", q_floor_xy, core::Range{0.0, 1.0});
+    v("q_floor_theta", q_floor_theta, core::Range{0.0, 1.0});
+  }
 };
 
 class UnicycleModel {

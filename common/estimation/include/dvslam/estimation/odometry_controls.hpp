@@ -13,6 +13,7 @@
 #include <optional>
 #include <vector>
 
+#include "dvslam/core/options.hpp"
 #include "dvslam/core/messages.hpp"
 #include "dvslam/estimation/pipeline_counters.hpp"
 #include "dvslam/estimation/types.hpp"
@@ -25,6 +26,12 @@ struct OdometryControlOptions {
   double min_sigma_w{0.01};
   /// Scale applied to the odometry twist covariance (≥ 1 makes the filter trust odometry less).
   double odometry_noise_scale{1.0};
+  template <class V>
+  void fields(V& v) {
+    v("min_sigma_v", min_sigma_v, core::Range{0, 10});
+    v("min_sigma_w", min_sigma_w, core::Range{0, 10});
+    v("odometry_noise_scale", odometry_noise_scale, core::Range{0.01, 1000});
+  }
 };
 
 /// One control of the prediction, applied `n` times in a row (the sub-steps of an interval).

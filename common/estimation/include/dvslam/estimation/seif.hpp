@@ -31,13 +31,31 @@
 #include <vector>
 
 #include "dvslam/core/config.hpp"
+#include "dvslam/core/options.hpp"
 #include "dvslam/estimation/filter.hpp"
 
 namespace dvslam::estimation {
 
 struct SeifOptions {
-  /// The common options (association gate, motion model, ...).
-  FilterOptions filter;
+  enum class Deactivation { kRecency, kWeakest };
+  enum class Sparsification { kPr, kEseif };
+  enum class MeanRecovery { kAmortized, kExact };
+  enum class RecoveryBlock { kJoint, kCoordinate };
+  enum class Refine { kNone, kCoordinate, kJoint };
+  enum class PoseCovariance { kExact, kBlanket };
+  static inline const core::EnumNames<Deactivation> kDeactivationNames{{"recency", Deactivation::kRecency},
+                                                                       {"weakest", Deactivation::kWeakest}};
+  static inline const core::EnumNames<Sparsification> kSparsificationNames{{"pr", Sparsification::kPr},
+                                                                           {"eseif", Sparsification::kEseif}};
+  static inline const core::EnumNames<MeanRecovery> kMeanRecoveryNames{{"amortized", MeanRecovery::kAmortized},
+                                                                       {"exact", MeanRecovery::kExact}};
+  static inline const core::EnumNames<RecoveryBlock> kRecoveryBlockNames{{"joint", RecoveryBlock::kJoint},
+                                                                         {"coordinate", RecoveryBlock::kCoordinate}};
+  static inline const core::EnumNames<Refine> kRefineNames{
+      {"none", Refine::kNone}, {"coordinate", Refine::kCoordinate}, {"joint", Refine::kJoint}};
+  static inline const core::EnumNames<PoseCovariance> kPoseCovarianceNames{{"exact", PoseCovariance::kExact},
+                                                                           {"blanket", PoseCovariance::kBlanket}};
+
   /// A: active landmarks kept linked to the pose after each update (§5.4: 10..20; 30 by default, issue
   /// 18: with PR's sparsification, 15 made the SEIF overconfident (paper ANEES 4.2 per dof), 25 and 30
   /// do not (0.85 / 0.81, 20 runs); two laps of office_loop: 30 → pose ANEES 8.95, RMSE 0.049 m, 72 ms
@@ -47,7 +65,7 @@ struct SeifOptions {
   /// Which active landmarks a sparsification deactivates: "recency" (the least recently observed, PR;
   /// among those last observed in the same step the most weakly linked to the pose, by the normalized
   /// link ‖L_r⁻¹ Ω_ri L_i⁻ᵀ‖_F²) or "weakest" (the most weakly linked, whenever observed).
-  std::string deactivation{"recency"};
+  Deactivation deactivation{Deactivation::kRecency};
   /// Sparsify (PR table 12.4). Off: nothing is ever deactivated (the SEIF is then an EIF in sparse
   /// storage, the test reference), and max_active is ignored.
   bool sparsify{true};
@@ -66,7 +84,7 @@ struct SeifOptions {
   /// consistent: two laps of office_loop, max_active 20 or 40: pose ANEES 42, RMSE 0.36 m (PR, 30:
   /// 8.95, 0.049 m); 60 s with exact means: 15.9, 0.14 m. Why the relocalized pose is overconfident
   /// there is not understood yet.
-  std::string sparsification{"pr"};
+  Sparsification sparsification{Sparsification::kPr};
   /// ESEIF: observations held out to relocalize the pose (of landmarks already in the map, the most
   /// often observed first; at most max_active). At least 2 (a 3-dof pose from point or range-bearing
   /// observations); a step with fewer such observations, or whose held-out ones do not determine the
@@ -81,12 +99,12 @@ struct SeifOptions {
   int relocation_landmarks{8};
   /// "amortized" (constant time: coordinate descent on pose + active + batch per update) or "exact"
   /// (sparse Cholesky μ = Ω⁻¹ ξ after every observation: O(fill), a reference mode).
-  std::string mean_recovery{"amortized"};
+  MeanRecovery mean_recovery{MeanRecovery::kAmortized};
   /// How the amortized recovery treats the pose and the active landmarks: "joint" solves them together
   /// given the passive means (one dense (3 + A·d)² Cholesky: block coordinate descent with the pose and
   /// its Markov blanket as one block, exact when every landmark is active) or "coordinate" (one block
   /// at a time, `recovery_sweeps` sweeps: PR table 12.5).
-  std::string recovery_block{"joint"};
+  RecoveryBlock recovery_block{RecoveryBlock::kJoint};
   /// K: passive landmarks refreshed per update() by coordinate descent, round-robin over the map.
   int recovery_batch{20};
   /// Coordinate-descent sweeps over (pose, active landmarks) per update() ("coordinate" only).
@@ -97,7 +115,7 @@ struct SeifOptions {
   /// joint pose + active solve again; O(A³) per observation). Linearizing a whole step at one mean is
   /// inconsistent when many landmarks are observed at once (paper, 10 runs, no sparsification: ANEES
   /// 1.31 with "none", 0.72 = the EKF's with "coordinate" or "joint").
-  std::string refine{"coordinate"};
+  Refine refine{Refine::kCoordinate};
   /// Landmarks besides the observed one in a Markov blanket (PR §12.6) for approximate marginals.
   int blanket_max{12};
   /// Compute S and the NIS for every update (costs one blanket marginal per observation); otherwise
@@ -105,7 +123,7 @@ struct SeifOptions {
   bool nis{false};
   /// pose_covariance(): "exact" (sparse Cholesky of Ω, O(fill), cached until the state changes) or
   /// "blanket" (inverse of Ω over the pose and the active landmarks: constant time, overconfident).
-  std::string pose_covariance{"exact"};
+  PoseCovariance pose_covariance{PoseCovariance::kExact};
   /// landmarks(): exact marginal covariances (one sparse solve per landmark) up to this many
   /// landmarks; Markov-blanket approximations above it.
   int exact_map_covariance_max{500};
@@ -148,10 +166,34 @@ struct SeifOptions {
   /// YAML keys: max_active, deactivation, sparsify, sparsification, relocation_landmarks, mean_recovery, recovery_block, recovery_batch, recovery_sweeps,
   /// refine, blanket_max, nis, pose_covariance, exact_map_covariance_max, exact_cg_min_dim,
   /// exact_cg_tolerance, exact_cg_max_iterations, association_cell, association_radius, archiving, landmark_noise. The common
-  /// FilterOptions are read by load_filter_options (filter_factory.hpp) into `filter`.
-  void load(core::ConfigNode& n);
+  /// FilterOptions are the constructor's (load_filter_options, filter_factory.hpp).
+  template <class V>
+  void fields(V& v) {
+    v("max_active", max_active, core::Range{1, 1e6});
+    v("deactivation", deactivation, kDeactivationNames);
+    v("sparsify", sparsify);
+    v("sparsification", sparsification, kSparsificationNames);
+    v("relocation_landmarks", relocation_landmarks, core::Range{2, 1e6});
+    v("mean_recovery", mean_recovery, kMeanRecoveryNames);
+    v("recovery_block", recovery_block, kRecoveryBlockNames);
+    v("recovery_batch", recovery_batch, core::Range{0, 1e6});
+    v("recovery_sweeps", recovery_sweeps, core::Range{0, 100});
+    v("refine", refine, kRefineNames);
+    v("blanket_max", blanket_max, core::Range{0, 1000});
+    v("nis", nis);
+    v("pose_covariance", pose_covariance, kPoseCovarianceNames);
+    v("exact_map_covariance_max", exact_map_covariance_max, core::Range{0, 1e9});
+    v("exact_cg_min_dim", exact_cg_min_dim, core::Range{0, 1e9});
+    v("exact_cg_tolerance", exact_cg_tolerance, core::Range{0.0, 1.0, true, true});
+    v("exact_cg_max_iterations", exact_cg_max_iterations, core::Range{0, 1e9});
+    v("association_cell", association_cell, core::Range{0.0, 1e6, false, true});
+    v("association_radius", association_radius, core::Range{0.0, 1e6});
+    v("archiving", archiving);
+    v("landmark_noise", landmark_noise);
+  }
+  void load(core::ConfigNode& n) { core::load_options(n, *this); }
   /// Throws core::ConfigError naming the key.
-  void validate() const;
+  void validate() const { core::check_options(*this, "seif"); }
 };
 
 /// Counters of the SEIF's sparse structure (diagnostics, benchmarks).
@@ -175,7 +217,7 @@ class Seif final : public SlamFilter {
  public:
   /// Throws std::invalid_argument for a null model or an unsupported landmark dimension (2, 3, 6 are
   /// supported), core::ConfigError for invalid options.
-  Seif(const SeifOptions& options, std::shared_ptr<const MeasurementModel> model);
+  Seif(std::shared_ptr<const MeasurementModel> model, FilterOptions common = {}, SeifOptions options = {});
   ~Seif() override;
   Seif(const Seif&) = delete;
   Seif& operator=(const Seif&) = delete;
@@ -241,10 +283,12 @@ class Seif final : public SlamFilter {
   Eigen::VectorXd mean_vector() const;
   SeifStats stats() const;
   const SeifOptions& options() const { return opt_; }
+  const FilterOptions& common_options() const { return common_; }
 
   struct Impl;  // the block-size-templated implementation (src/seif_impl.hpp)
 
  private:
+  FilterOptions common_;
   SeifOptions opt_;
   std::shared_ptr<const MeasurementModel> model_;
   std::unique_ptr<Impl> impl_;

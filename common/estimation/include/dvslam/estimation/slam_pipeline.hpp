@@ -93,7 +93,35 @@ struct SlamPipelineOptions : OdometryControlOptions, LandmarkMapOptions {
   /// follows the arc; the control covariance is scaled so that the interval's total stays the same).
   int visual_substeps{8};
 
-  void load(core::ConfigNode& n);
+  static inline const core::EnumNames<ObservationKind> kObservationNames{{"stereo_point", ObservationKind::kStereoPoint},
+                                                                         {"mono_pixel", ObservationKind::kMonoPixel}};
+  static inline const core::EnumNames<OdometrySource> kOdometryNames{
+      {"wheel", OdometrySource::kWheel}, {"visual", OdometrySource::kVisual}, {"none", OdometrySource::kNone}};
+  /// One YAML section: the pipeline's own keys, the odometry controls' and the landmark map's.
+  template <class V>
+  void fields(V& v) {
+    v.seconds("max_odometry_wait_s", max_odometry_wait_ns, core::Range{0, 60});
+    v.seconds("max_extrapolation_s", max_extrapolation_ns, core::Range{0, 60});
+    v.seconds("max_frame_wait_s", max_frame_wait_ns, core::Range{0, 600});
+    OdometryControlOptions::fields(v);
+    LandmarkMapOptions::fields(v);
+    v("skip_dynamic", skip_dynamic);
+    v("max_range_m", max_range_m, core::Range{0, 1e6, false, true});
+    v("measurement_cov_scale", measurement_cov_scale, core::Range{0.01, 1e6});
+    v("measurement_cov_floor", measurement_cov_floor, core::Range{0, 100});
+    v("tilt_sigma_rad", tilt_sigma_rad, core::Range{0, 0.5});
+    v("observation", observation, kObservationNames);
+    v("pixel_sigma", pixel_sigma, core::Range{0, 1000, true});
+    v("convert_inverse_depth", convert_inverse_depth);
+    v("odometry", odometry, kOdometryNames);
+    v("visual_fallback", visual_fallback);
+    v.child("visual", visual);
+    v("constant_velocity_sigma_v", constant_velocity_sigma_v, core::Range{0, 100, true});
+    v("constant_velocity_sigma_w", constant_velocity_sigma_w, core::Range{0, 100, true});
+    v("visual_substeps", visual_substeps, core::Range{1, 1000});
+  }
+  void load(core::ConfigNode& n) { core::load_options(n, *this); }
+  void validate() const { core::check_options(*this, "pipeline"); }
 };
 
 /// What processing one frame produced.

@@ -4,6 +4,7 @@
 /// The state-space gain is K = H⁺ diag(g); both are computed without dividing by the innovation e.
 #include <string>
 
+#include "dvslam/core/options.hpp"
 #include "dvslam/estimation/types.hpp"
 
 namespace dvslam::estimation {
@@ -11,7 +12,11 @@ namespace dvslam::estimation {
 /// Which pseudo-inverse maps the measurement-space correction to the state (§5.2):
 /// kBasic: Moore–Penrose H⁺ = Hᵀ (H Hᵀ)⁻¹ (only the pose and landmark-j columns of H are non-zero);
 /// kCovariance: H⁺_P = P Hᵀ (H P Hᵀ)⁻¹.
+/// The library default is kCovariance (issue 19: what every deployment and the visual runs use; with
+/// H⁺ a live run drifts, see estimator_asvsf.yaml); the paper's reproduction and MRCLAM pin kBasic.
 enum class PseudoInverse { kBasic, kCovariance };
+inline const core::EnumNames<PseudoInverse> kPseudoInverseNames{{"basic", PseudoInverse::kBasic},
+                                                                {"covariance", PseudoInverse::kCovariance}};
 PseudoInverse parse_pseudo_inverse(const std::string& s);  ///< "basic" | "covariance"; throws otherwise
 std::string to_string(PseudoInverse p);
 

@@ -29,6 +29,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "dvslam/core/options.hpp"
 #include "dvslam/core/camera.hpp"
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/error.hpp"
@@ -63,7 +64,21 @@ struct VisualMotionOptions {
 
   /// Keys: min_points, max_range_m, iterations, gate_chi2, pixel_sigma, covariance_scale, scale_by_fit,
   /// ransac_iterations, ransac_px, ransac_seed, inlier_iterations.
-  void load(core::ConfigNode& n);
+  template <class V>
+  void fields(V& v) {
+    v("min_points", min_points, core::Range{6, 1e6});
+    v("max_range_m", max_range_m, core::Range{0, 1e6, true});
+    v("iterations", iterations, core::Range{1, 100});
+    v("gate_chi2", gate_chi2, core::Range{0, 1e6, true});
+    v("pixel_sigma", pixel_sigma, core::Range{0, 100, true});
+    v("covariance_scale", covariance_scale, core::Range{0, 1e6, true});
+    v("scale_by_fit", scale_by_fit);
+    v("ransac_iterations", ransac_iterations, core::Range{0, 1e6});
+    v("ransac_px", ransac_px, core::Range{0, 1e3, true});
+    v("ransac_seed", ransac_seed);
+    v("inlier_iterations", inlier_iterations, core::Range{0, 100});
+  }
+  void load(core::ConfigNode& n) { core::load_options(n, *this); }
 };
 
 /// One tracked feature: its point in the previous robot frame and its current observation.

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "dvslam/core/options.hpp"
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/error.hpp"
 #include "dvslam/core/messages.hpp"
@@ -33,7 +34,11 @@ struct PlaceDatabaseOptions {
   int direct_index_level{2};              ///< tree level of the direct index (0 = root: brute-force matching)
   int max_candidates{10};                 ///< best-scoring keyframes kept from the inverted file
   double min_score{0.005};                ///< raw L1 score below which a keyframe is no candidate
-  std::string normalization{"previous"};  ///< "previous": η = s(q, c) / s(q, newest keyframe) (DBoW2); "none": η = s
+  /// kPrevious ("previous"): η = s(q, c) / s(q, newest keyframe) (DBoW2); kNone ("none"): η = s
+  enum class Normalization { kPrevious, kNone };
+  static inline const core::EnumNames<Normalization> kNormalizationNames{{"previous", Normalization::kPrevious},
+                                                                         {"none", Normalization::kNone}};
+  Normalization normalization{Normalization::kPrevious};
   double min_normalized_score{0.3};       ///< α: candidates need η ≥ α
   double min_previous_score{0.005};       ///< "previous": a query scoring below this against the newest
                                           ///< keyframe is uninformative (no loop reported)
@@ -52,7 +57,26 @@ struct PlaceDatabaseOptions {
   VerificationOptions verification;  ///< child "verification"
 
   /// Keys as the member names (+ child "verification"). Throws core::ConfigError.
-  void load(core::ConfigNode& n);
+  template <class V>
+  void fields(V& v) {
+    v("direct_index_level", direct_index_level, core::Range{0, 16});
+    v("max_candidates", max_candidates, core::Range{1, 1e6});
+    v("min_score", min_score, core::Range{0.0, 1.0});
+    v("normalization", normalization, kNormalizationNames);
+    v("min_normalized_score", min_normalized_score, core::Range{0.0, 1e6});
+    v("min_previous_score", min_previous_score, core::Range{0.0, 1.0});
+    v("min_keyframe_gap", min_keyframe_gap, core::Range{1, 1e9});
+    v("min_time_gap_s", min_time_gap_s, core::Range{0.0, 1e9});
+    v("min_travel_m", min_travel_m, core::Range{0.0, 1e9});
+    v("island_gap", island_gap, core::Range{0, 1e6});
+    v("temporal_consistency", temporal_consistency, core::Range{1, 1000});
+    v("consistency_gap", consistency_gap, core::Range{0, 1e6});
+    v("verify_candidates", verify_candidates, core::Range{1, 1000});
+    v("max_match_distance_m", max_match_distance_m, core::Range{0.0, 1e6});
+    v("max_match_yaw_rad", max_match_yaw_rad, core::Range{0.0, 3.2});
+    v.child("verification", verification);
+  }
+  void load(core::ConfigNode& n) { core::load_options(n, *this); }
 };
 
 /// A keyframe scored by the inverted file.

@@ -20,6 +20,7 @@
 #include <utility>
 #include <vector>
 
+#include "dvslam/core/options.hpp"
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/rigid_fit.hpp"
 #include "dvslam/core/messages.hpp"
@@ -28,14 +29,20 @@
 namespace dvslam::place {
 
 struct VerificationOptions {
-  std::string mode{"auto"};              ///< "auto" (3D-3D if enough point pairs, else PnP), "3d3d", "pnp"
+  /// kAuto (3D-3D if enough point pairs, else PnP), k3d3d, kPnp (YAML "auto", "3d3d", "pnp").
+  enum class Mode { kAuto, k3d3d, kPnp };
+  static inline const core::EnumNames<Mode> kModeNames{{"auto", Mode::kAuto}, {"3d3d", Mode::k3d3d}, {"pnp", Mode::kPnp}};
+  Mode mode{Mode::kAuto};
   double ratio{0.8};                     ///< Lowe ratio: best / second-best descriptor distance below this
   double max_descriptor_distance{0.6};   ///< L2 distance of unit descriptors above which no match is made
   bool check_laplacian{true};            ///< reject pairs whose Laplacian signs differ (SURF)
   int min_matches{12};                   ///< putative matches needed to try RANSAC
   int min_inliers{12};                   ///< inliers needed to accept
   double min_inlier_ratio{0.25};         ///< inliers / putative matches needed to accept
-  std::string threshold{"mahalanobis"};  ///< "mahalanobis" or "fixed"
+  enum class Threshold { kMahalanobis, kFixed };  ///< YAML "mahalanobis" or "fixed"
+  static inline const core::EnumNames<Threshold> kThresholdNames{{"mahalanobis", Threshold::kMahalanobis},
+                                                                 {"fixed", Threshold::kFixed}};
+  Threshold threshold{Threshold::kMahalanobis};
   double chi2{11.34};                    ///< χ²₃ gate for the Mahalanobis test (99 %)
   double sigma_floor_m{0.02};            ///< m, isotropic noise added to every residual covariance
   double inlier_threshold_m{0.10};       ///< m, fixed mode
@@ -48,7 +55,30 @@ struct VerificationOptions {
   double max_dz_m{0.5};                  ///< m, max |z| of T_kf_query's translation
 
   /// Keys as the member names. Throws core::ConfigError.
-  void load(core::ConfigNode& n);
+  template <class V>
+  void fields(V& v) {
+    v("mode", mode, kModeNames);
+    v("ratio", ratio, core::Range{0.0, 1.0, false, true});
+    v("max_descriptor_distance", max_descriptor_distance, core::Range{0.0, 2.0, false, true});
+    v("check_laplacian", check_laplacian);
+    v("min_matches", min_matches, core::Range{3, 1e6});
+    v("min_inliers", min_inliers, core::Range{3, 1e6});
+    v("min_inlier_ratio", min_inlier_ratio, core::Range{0.0, 1.0});
+    v("threshold", threshold, kThresholdNames);
+    v("chi2", chi2, core::Range{0.0, 1e3, false, true});
+    v("sigma_floor_m", sigma_floor_m, core::Range{0.0, 10.0});
+    v.require(threshold != Threshold::kMahalanobis || sigma_floor_m > 0, "sigma_floor_m",
+              "must be > 0 with threshold: mahalanobis (zero covariances would give a zero gate)");
+    v("inlier_threshold_m", inlier_threshold_m, core::Range{0.0, 100.0, false, true});
+    v("pnp_reprojection_px", pnp_reprojection_px, core::Range{0.0, 1e3, false, true});
+    v("max_iterations", max_iterations, core::Range{1, 1e6});
+    v("confidence", confidence, core::Range{0.0, 1.0, true, true});
+    v("seed", seed);
+    v("planar_check", planar_check);
+    v("max_tilt_rad", max_tilt_rad, core::Range{0.0, 3.2});
+    v("max_dz_m", max_dz_m, core::Range{0.0, 1e3});
+  }
+  void load(core::ConfigNode& n) { core::load_options(n, *this); }
 };
 
 /// A putative match: feature `q` of the query set ↔ feature `k` of the keyframe set.

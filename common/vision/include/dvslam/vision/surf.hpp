@@ -52,6 +52,7 @@
 #include <memory>
 #include <vector>
 
+#include "dvslam/core/options.hpp"
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/error.hpp"
 #include "dvslam/core/messages.hpp"
@@ -110,7 +111,27 @@ struct SurfOptions {
   int threads{1};  ///< 1 = single-threaded; > 1 owns a thread pool of that size
 
   /// Reads the keys above (snake_case names); throws core::ConfigError for bad values.
-  void load(core::ConfigNode& n);
+  static inline const core::EnumNames<Layout> kLayoutNames{{"msurf", Layout::kModified}, {"bay", Layout::kBay}};
+  template <class V>
+  void fields(V& v) {
+    v("hessian_threshold", hessian_threshold, core::Range{0.0, 1e9});
+    v("octaves", octaves, core::Range{1, 6});
+    v("intervals", intervals, core::Range{3, 8});
+    v("initial_step", initial_step, core::Range{1, 8});
+    v("max_features", max_features, core::Range{0, 1e7});
+    v("grid_cols", grid_cols, core::Range{1, 256});
+    v("grid_rows", grid_rows, core::Range{1, 256});
+    v("upright", upright);
+    v("threads", threads, core::Range{1, 256});
+    v("fine_layer", fine_layer);
+    v("descriptor", descriptor, kLayoutNames);
+    v("subpixel_descriptor", subpixel_descriptor);
+    v("interpolation_moves", interpolation_moves, core::Range{0, 5});
+    v("extended", extended);
+    v("max_peak_width", max_peak_width, core::Range{0.0, 1e6});
+    v("upsample", upsample, core::Range{1.0, 4.0});
+  }
+  void load(core::ConfigNode& n) { core::load_options(n, *this); }
 };
 
 /// A SURF interest point.

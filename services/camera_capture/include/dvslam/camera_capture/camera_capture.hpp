@@ -14,6 +14,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "dvslam/core/options.hpp"
 #include "dvslam/core/config.hpp"
 #include "dvslam/core/messages.hpp"
 #include "dvslam/service/service.hpp"
@@ -23,7 +24,14 @@
 namespace dvslam::camera_capture {
 
 struct Options {
-  std::string source{"synthetic"};  ///< synthetic | euroc | kitti | folder | video | v4l2
+  enum class Source { kSynthetic, kEuroc, kKitti, kFolder, kVideo, kV4l2 };
+  static inline const core::EnumNames<Source> kSourceNames{{"synthetic", Source::kSynthetic}, {"euroc", Source::kEuroc},
+                                                           {"kitti", Source::kKitti},         {"folder", Source::kFolder},
+                                                           {"video", Source::kVideo},         {"v4l2", Source::kV4l2}};
+  enum class Extrinsics { kGround, kCalibration };
+  enum class Layout { kMono, kSideBySide };
+  enum class Pace { kRealtime, kConsumer };
+  Source source{Source::kSynthetic};  ///< synthetic | euroc | kitti | folder | video | v4l2
   std::string world{"office_loop"}; ///< synthetic: world name or YAML
   int laps{0};                      ///< synthetic: laps (0: the world's default)
   double seconds{0};                ///< stop after this much source time (0: the whole source)
@@ -36,11 +44,11 @@ struct Options {
   /// kitti: the camera's mounting published on rt/dvslam/camera/extrinsics (the front-end's
   /// `T_B_L_from: camera`, the evaluator's camera poses): "ground" (the road plane of the first pair) or
   /// "calibration" (the raw layout's OXTS/IMU frame; the ground plane without it).
-  std::string extrinsics{"ground"};
+  Extrinsics extrinsics{Extrinsics::kGround};
   int device{0};                    ///< v4l2: device index
-  std::string layout{"mono"};       ///< video/v4l2: mono | side_by_side
+  Layout layout{Layout::kMono};     ///< video/v4l2: mono | side_by_side
   double rate{1.0};                 ///< replay speed (1 = real time)
-  std::string pace{"realtime"};     ///< realtime | consumer
+  Pace pace{Pace::kRealtime};       ///< realtime | consumer
   double start_delay_s{0};
   double consumer_timeout_s{2.0};   ///< consumer pacing: give up waiting for the front-end after this
   bool publish_ground_truth{true};

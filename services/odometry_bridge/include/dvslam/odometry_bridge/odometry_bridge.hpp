@@ -12,6 +12,7 @@
 #include <optional>
 #include <string>
 
+#include "dvslam/core/options.hpp"
 #include "dvslam/core/config.hpp"
 #include "dvslam/datasets/kitti_raw.hpp"
 #include "dvslam/core/messages.hpp"
@@ -21,7 +22,11 @@
 namespace dvslam::odometry_bridge {
 
 struct Options {
-  std::string source{"synthetic"};  ///< synthetic | csv | mrclam | udp | kitti_oxts
+  enum class Source { kSynthetic, kCsv, kMrclam, kUdp, kKittiOxts };
+  static inline const core::EnumNames<Source> kSourceNames{{"synthetic", Source::kSynthetic}, {"csv", Source::kCsv},
+                                                           {"mrclam", Source::kMrclam},       {"udp", Source::kUdp},
+                                                           {"kitti_oxts", Source::kKittiOxts}};
+  Source source{Source::kSynthetic};  ///< synthetic | csv | mrclam | udp | kitti_oxts
   std::string file;                 ///< csv / mrclam: the file; kitti_oxts: the KITTI raw drive folder
   /// kitti_oxts: the GPS/INS speed vf and yaw rate wu as wheel odometry, with the errors of a car's
   /// odometry added (datasets::OxtsOdometryOptions: 2 % scale, 0.3°/s yaw-rate bias, white noise).

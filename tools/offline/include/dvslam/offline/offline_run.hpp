@@ -108,8 +108,8 @@ struct OfflineOptions {
   estimation::SlamPipelineOptions pipeline;
   /// Default: known ids (track ids) gated (front-end tracks carry a few wrong associations).
   estimation::FilterOptions filter = default_filter_options();
-  /// Empty: estimation::builtin_filters(), SVSF / ASVSF with `pinv: covariance` (the covariance-weighted
-  /// pseudo-inverse: with the Moore–Penrose H⁺ their visual runs drift).
+  /// Empty: estimation::builtin_filters() with the library's options (SVSF / ASVSF: the covariance-weighted
+  /// pseudo-inverse, the library default: with the Moore–Penrose H⁺ their visual runs drift).
   FilterFactory make_filter;
   /// Initial pose covariance (the pose itself is the ground truth at the first frame).
   Eigen::Matrix3d P0{Eigen::Vector3d(1e-6, 1e-6, 1e-8).asDiagonal()};
@@ -138,11 +138,8 @@ struct OfflineOptions {
     p.landmark_drift = 1.0;
     return p;
   }
-  static estimation::FilterOptions default_filter_options() {
-    estimation::FilterOptions f;
-    f.gate_known_ids = true;
-    return f;
-  }
+  /// The library's (known ids gated: the library default since issue 19).
+  static estimation::FilterOptions default_filter_options() { return {}; }
 };
 
 /// What one filter did at one frame.
