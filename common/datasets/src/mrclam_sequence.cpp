@@ -3,13 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include "dvslam/core/options.hpp"
+
 namespace dvslam::datasets {
-namespace {
-
-[[noreturn]] void fail(const std::string& key, const std::string& reason) { throw core::ConfigError("<mrclam options>", key, reason); }
-
-}  // namespace
-
 void MrclamSequenceOptions::load(core::ConfigNode& n) {
   const core::Range nonneg{0.0, 1e6};
   n.get("sigma_v", sigma_v, nonneg);
@@ -23,13 +19,13 @@ void MrclamSequenceOptions::load(core::ConfigNode& n) {
   n.get("max_init_range", max_init_range, core::Range{0.0, 1e9});
   n.get("start_sigma_xy", start_sigma_xy, nonneg);
   n.get("start_sigma_theta", start_sigma_theta, nonneg);
-  validate();
+  core::validate_loaded(n, *this);
 }
 
 void MrclamSequenceOptions::validate() const {
-  if (!(sigma_v > 0.0 && sigma_w > 0.0)) fail("sigma_v", "sigma_v and sigma_w must be > 0");
-  if (!(sigma_range > 0.0 && sigma_bearing > 0.0)) fail("sigma_range", "sigma_range and sigma_bearing must be > 0");
-  if (!(start_sigma_xy > 0.0 && start_sigma_theta > 0.0)) fail("start_sigma_xy", "start sigmas must be > 0");
+  core::config_check(sigma_v > 0.0 && sigma_w > 0.0, "<mrclam options>", "sigma_v", "sigma_v and sigma_w must be > 0");
+  core::config_check(sigma_range > 0.0 && sigma_bearing > 0.0, "<mrclam options>", "sigma_range", "sigma_range and sigma_bearing must be > 0");
+  core::config_check(start_sigma_xy > 0.0 && start_sigma_theta > 0.0, "<mrclam options>", "start_sigma_xy", "start sigmas must be > 0");
 }
 
 core::Result<estimation::Sequence> mrclam_sequence(const MrclamDataset& d, const MrclamRobotData& r, const MrclamSequenceOptions& o) {

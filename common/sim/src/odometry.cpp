@@ -36,12 +36,13 @@ void OdometryOptions::load(core::ConfigNode& n) {
 }
 
 void OdometryOptions::validate() const {
-  auto bad = [](const std::string& what) { throw std::invalid_argument("odometry: " + what); };
-  if (!(rate_hz > 0) || !std::isfinite(rate_hz)) bad("rate_hz must be > 0");
+  const std::string where = "<odometry options>";
+  core::config_check(rate_hz > 0 && std::isfinite(rate_hz), where, "rate_hz", "must be > 0");
   for (double s : {sigma_v, sigma_w, sigma_v_rel, sigma_w_rel, bias_walk_v, bias_walk_w, slip_rate_hz, slip_duration_s})
-    if (!(s >= 0) || !std::isfinite(s)) bad("noise parameters must be ≥ 0 and finite");
-  if (!std::isfinite(bias_v + bias_w + scale_v + scale_w + slip_factor)) bad("bias / scale / slip must be finite");
-  if (!(track_width > 0)) bad("track_width must be > 0");
+    core::config_check(s >= 0 && std::isfinite(s), where, "sigma_*", "noise parameters must be >= 0 and finite");
+  core::config_check(std::isfinite(bias_v + bias_w + scale_v + scale_w + slip_factor), where, "bias_*",
+                     "bias / scale / slip must be finite");
+  core::config_check(track_width > 0, where, "track_width", "must be > 0");
 }
 
 OdometrySimulator::OdometrySimulator(const Trajectory& trajectory, OdometryOptions options, core::TimeNs t0_ns,

@@ -6,15 +6,9 @@
 #include <random>
 #include <stdexcept>
 
+#include "dvslam/core/options.hpp"
+
 namespace dvslam::sim {
-namespace {
-
-[[noreturn]] void fail(const std::string& key, const std::string& reason) {
-  throw core::ConfigError("<paper scenario>", key, reason);
-}
-
-}  // namespace
-
 PaperScenarioOptions PaperScenarioOptions::paper() { return {}; }
 
 PaperScenarioOptions PaperScenarioOptions::paper_mismatch() {
@@ -63,16 +57,17 @@ void PaperScenarioOptions::load(core::ConfigNode& n) {
     c.get("student_t_dof", mismatch.student_t_dof, core::Range{2.0, 1e6, true});
     c.get("outlier_probability", mismatch.outlier_probability, core::Range{0.0, 1.0});
   }
-  validate();
+  core::validate_loaded(n, *this);
 }
 
 void PaperScenarioOptions::validate() const {
-  if (!(landmark_z_max >= landmark_z_min)) fail("landmark_z_max", "must be >= landmark_z_min");
-  if (!(2.0 * path_margin < std::min(width, height))) fail("path_margin", "leaves no room for the path");
-  if (!(min_range < max_range)) fail("min_range", "must be < max_range");
-  if (!(noise.sigma_z.array() > 0.0).all()) fail("noise.sigma_z", "must be > 0");
-  if (!(noise.sigma_v > 0.0 && noise.sigma_w > 0.0)) fail("noise.sigma_v", "sigma_v and sigma_w must be > 0");
-  if (mismatch.enabled && !(mismatch.student_t_dof > 2.0)) fail("mismatch.student_t_dof", "must be > 2 (finite variance)");
+  core::config_check(landmark_z_max >= landmark_z_min, "<paper scenario>", "landmark_z_max", "must be >= landmark_z_min");
+  core::config_check(2.0 * path_margin < std::min(width, height), "<paper scenario>", "path_margin", "leaves no room for the path");
+  core::config_check(min_range < max_range, "<paper scenario>", "min_range", "must be < max_range");
+  core::config_check((noise.sigma_z.array() > 0.0).all(), "<paper scenario>", "noise.sigma_z", "must be > 0");
+  core::config_check(noise.sigma_v > 0.0 && noise.sigma_w > 0.0, "<paper scenario>", "noise.sigma_v", "sigma_v and sigma_w must be > 0");
+  core::config_check(!mismatch.enabled || mismatch.student_t_dof > 2.0, "<paper scenario>", "mismatch.student_t_dof",
+                     "must be > 2 (finite variance)");
 }
 
 PaperRun generate_paper_run(const PaperScenarioOptions& o, std::uint64_t seed) {

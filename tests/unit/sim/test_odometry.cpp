@@ -149,8 +149,8 @@ TEST(Odometry, RejectsBadOptions) {
   const auto& traj = world().trajectory();
   sim::OdometryOptions o;
   o.rate_hz = 0;
-  EXPECT_THROW(sim::OdometrySimulator(traj, o), std::invalid_argument);
+  EXPECT_THROW(sim::OdometrySimulator(traj, o), core::ConfigError);
   o = {};
   o.sigma_v = -1;
-  EXPECT_THROW(sim::OdometrySimulator(traj, o), std::invalid_argument);
+  EXPECT_THROW(sim::OdometrySimulator(traj, o), core::ConfigError);
 }

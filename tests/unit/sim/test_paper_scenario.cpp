@@ -77,6 +77,19 @@ TEST(PaperScenario, MismatchDepartsFromTheModel) {
   auto node = core::ConfigNode::from_string("num_landmarks: 10\nnoise:\n  sigma_z: [0.1, 0.2]\n");
   PaperScenarioOptions p;
   EXPECT_THROW(p.load(node), core::ConfigError);
+  // A relation between fields, read from a file: the error names the file and the key.
+  auto rel = core::ConfigNode::from_string("landmark_z_min: 3\nlandmark_z_max: 1\n", "scenario.yaml");
+  PaperScenarioOptions q;
+  try {
+    q.load(rel);
+    ADD_FAILURE() << "landmark_z_max < landmark_z_min accepted";
+  } catch (const core::ConfigError& e) {
+    EXPECT_EQ(e.file(), "scenario.yaml");
+    EXPECT_EQ(e.key(), "landmark_z_max");
+  }
+  PaperScenarioOptions built;
+  built.min_range = 100.0;
+  EXPECT_THROW(built.validate(), core::ConfigError);
 }
 
 TEST(PaperIo, RoundTripIsExact) {

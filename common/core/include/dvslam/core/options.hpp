@@ -124,6 +124,17 @@ void load_options(ConfigNode& n, O& o) {
   o.fields(l);
 }
 
+/// Runs `o.validate()` (relations between fields, for options that keep a validate() of their own) on
+/// options just read from `n`, so that its errors name the file and the dotted key like the loader's.
+template <class O>
+void validate_loaded(const ConfigNode& n, const O& o) {
+  try {
+    o.validate();
+  } catch (const ConfigError& e) {
+    n.fail(e.key(), e.reason());
+  }
+}
+
 /// Throws ConfigError("<where>", key, reason) unless every field of `o` is in its range, every enum is
 /// one of its names and every relation holds. (fields() is not const, as it also serves the loader; the
 /// checker only reads.)
