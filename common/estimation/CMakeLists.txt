@@ -27,5 +27,4 @@ dvslam_library(estimation
     src/dead_reckoning.cpp
     src/filter_factory.cpp
     src/pipeline_assembly.cpp
-    src/sequence.cpp
   PUBLIC dvslam::core Eigen3::Eigen)

@@ -1,6 +1,9 @@
-# common/eval — metrics (RMSE, ATE, NEES), reports (JSON, Markdown, CSV) and plots (OpenCV PNG).
+# common/eval — running a filter over a sequence, the map error, metrics (RMSE, ATE, NEES), reports
+# (JSON, Markdown, CSV) and plots (OpenCV PNG).
 dvslam_library(eval
   SOURCES
+    src/run_sequence.cpp
+    src/map_error.cpp
     src/metrics.cpp
     src/report.cpp
     src/plot.cpp

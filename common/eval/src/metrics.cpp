@@ -8,6 +8,7 @@
 
 #include "dvslam/core/stats.hpp"
 #include "dvslam/estimation/chi2.hpp"
+#include "dvslam/eval/run_sequence.hpp"
 
 namespace dvslam::eval {
 namespace {
@@ -168,7 +169,7 @@ FilterRun run_and_evaluate(estimation::SlamFilter& filter, const estimation::Seq
                            const estimation::RunOptions& run_options) {
   FilterRun r;
   r.filter = filter.kind();
-  r.result = estimation::run_sequence(filter, seq, run_options);
+  r.result = run_sequence(filter, seq, run_options);
   r.errors = error_series(seq, r.result, error_options);
   r.metrics = run_metrics(seq, r.result, r.errors);
   return r;

@@ -466,23 +466,6 @@ TEST(FilterFactory, KindsOptionsAndErrors) {
   EXPECT_TRUE(fo.motion.exact_arc);
 }
 
-TEST(RunSequence, DrivesAFilterAndRecordsEveryStamp) {
-  const Sequence seq = short_paper_sequence(2);
-  auto f = make_filter("ekf", std::make_shared<StereoPointModel>());
-  RunOptions ro;
-  int calls = 0;
-  ro.progress = [&](double) { ++calls; };
-  const RunResult r = run_sequence(*f, seq, ro);
-  // The control at t_0 only sets the velocities; the frame of t_k+1 shares its stamp with the control of
-  // t_k+1: one step per interval.
-  EXPECT_EQ(r.steps.size(), seq.controls.size());
-  EXPECT_EQ(r.steps.back().t_ns, seq.end_ns);
-  EXPECT_GT(calls, 10);
-  EXPECT_EQ(r.total_new_landmarks, static_cast<std::int64_t>(f->num_landmarks()));
-  EXPECT_LT(r.steps.back().map_rmse, 0.5);
-  EXPECT_GT(r.steps.back().map_matched, 10);
-}
-
 namespace {
 
 /// Applies one fixed local gain through the local and the dense Joseph forms (test access).

@@ -19,8 +19,8 @@
 #include "dvslam/datasets/kitti.hpp"
 #include "dvslam/estimation/covariance_filter.hpp"
 #include "dvslam/estimation/filter_factory.hpp"
-#include "dvslam/estimation/inverse_depth_model.hpp"
 #include "dvslam/estimation/measurement_models.hpp"
+#include "dvslam/eval/map_error.hpp"
 #include "dvslam/sim/trajectory.hpp"
 #include "dvslam/sim/world.hpp"
 #include "dvslam/runtime/frontend_session.hpp"
@@ -170,7 +170,6 @@ struct LandmarkTruth {
   int object;  ///< −1 static
 };
 
-/// RMS error of the filter's map against the landmarks' true points (static ones only).
 bool open_point_errors(std::ofstream& out, const std::string& path) {
   out.open(path);
   if (!out) return false;
@@ -197,24 +196,15 @@ void write_point_errors(std::ofstream& out, const core::FeatureFrame& frame, con
   }
 }
 
-double map_error(const estimation::SlamFilter& f, const std::unordered_map<std::uint64_t, LandmarkTruth>& truth,
-                 int& matched, std::size_t* on_objects = nullptr) {
-  double se = 0;
-  matched = 0;
-  if (on_objects) *on_objects = 0;
-  for (const auto& e : f.landmarks()) {
-    const auto it = truth.find(e.id);
-    if (it == truth.end()) continue;
-    if (it->second.object >= 0) {
-      if (on_objects) ++*on_objects;
-      continue;
-    }
-    const auto p = landmark_xyz(e);
-    if (!p) continue;
-    se += (*p - it->second.p_W).squaredNorm();
-    ++matched;
-  }
-  return matched ? std::sqrt(se / matched) : std::numeric_limits<double>::quiet_NaN();
+/// RMS error of the filter's map against the landmarks' true points (static ones only; those on moving
+/// objects are counted): eval::map_error by estimate, inverse depth converted (MapPoints::kXyz).
+eval::MapError map_error(const estimation::SlamFilter& f, const std::unordered_map<std::uint64_t, LandmarkTruth>& truth) {
+  const auto lookup = [&truth](std::uint64_t id) -> std::optional<eval::MapTruthPoint> {
+    const auto it = truth.find(id);
+    if (it == truth.end()) return std::nullopt;
+    return eval::MapTruthPoint{it->second.p_W, it->second.object >= 0};
+  };
+  return eval::map_error(f.landmarks(), lookup, eval::MapPoints::kXyz);
 }
 
 
@@ -498,8 +488,7 @@ void final_maps_and_metrics(const OfflineOptions& o, const Source& src, const st
     out.run.final_map = out.final_map;
     out.counters = pipelines[i]->counters();
     if (o.landmark_truth && src.renderer) {
-      int matched = 0;
-      map_error(pipelines[i]->filter(), lm_truth, matched, &out.landmarks_on_moving_objects);
+      out.landmarks_on_moving_objects = map_error(pipelines[i]->filter(), lm_truth).on_moving_objects;
     }
     for (const auto& e : out.final_map) {
       const auto it = lm_truth.find(e.id);
@@ -604,9 +593,8 @@ core::Result<OfflineResult> OfflineRunner::run() {
     const bool eval_map = opt_.landmark_truth && src.renderer && opt_.map_error_every > 0 &&
                           (k % static_cast<std::size_t>(opt_.map_error_every) == 0 || k + 1 == stamps.size());
     for (std::size_t i = 0; i < pipelines.size(); ++i) {
-      int matched = 0;
-      const double map_rmse = eval_map ? map_error(pipelines[i]->filter(), lm_truth, matched) : std::numeric_limits<double>::quiet_NaN();
-      record_frame(res.filters[i], results[i], *pipelines[i], t, truth, map_rmse, matched);
+      const eval::MapError map = eval_map ? map_error(pipelines[i]->filter(), lm_truth) : eval::MapError{};
+      record_frame(res.filters[i], results[i], *pipelines[i], t, truth, map.rmse, map.matched);
       if (results[i].motion_delta && t_prev >= 0 && src.has_truth)
         res.filters[i].frames.back().motion_nees = motion_nees(results[i], core::Pose2::between(src.truth(t_prev), truth));
     }

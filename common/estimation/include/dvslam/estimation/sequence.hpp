@@ -1,8 +1,8 @@
 #pragma once
 /// An offline input sequence (timed odometry controls and observation frames, with optional ground
-/// truth) and the loop that drives any SlamFilter over it. The paper's simulation (common/sim), the
-/// MRCLAM reader (common/datasets) and the CSV export all produce a Sequence, so every filter runs on
-/// identical input.
+/// truth) and the record of a run over it. The paper's simulation (common/sim), the MRCLAM reader
+/// (common/datasets) and the CSV export all produce a Sequence, so every filter runs on identical input;
+/// the loop that drives a SlamFilter over it is eval::run_sequence (common/eval/run_sequence.hpp).
 #include <Eigen/Core>
 #include <cstdint>
 #include <functional>
@@ -65,7 +65,8 @@ struct RunStep {
   bool had_frame{false};
   /// Wall time of the predict + update calls at this stamp (ns).
   std::int64_t step_ns{0};
-  /// RMS landmark position error against Sequence::landmarks (m; NaN when not evaluated / no match).
+  /// RMS landmark position error against Sequence::landmarks (m; NaN when not evaluated / no match;
+  /// eval::map_rmse).
   double map_rmse{0.0};
   int map_matched{0};
   std::vector<Eigen::Vector3d> psi_diagonal;  ///< ASVSF diag Ψ of this step's updates
@@ -88,14 +89,5 @@ struct RunOptions {
   /// Called with the fraction done (0..1), about every 1 %.
   std::function<void(double)> progress;
 };
-
-/// Initializes `filter` at the sequence's start and processes every event in time order: predict to
-/// the event time with the current control, then update with the frame; a control becomes current at
-/// its time stamp. Records one RunStep per distinct time stamp.
-RunResult run_sequence(SlamFilter& filter, const Sequence& seq, const RunOptions& options = {});
-
-/// RMS landmark position error (m) of the filter's map against `truth` (matched by id; planar
-/// landmarks compare x, y only); `matched` receives the number of matches (NaN error when none).
-double map_rmse(const SlamFilter& filter, const std::vector<TruthLandmark>& truth, int* matched = nullptr);
 
 }  // namespace dvslam::estimation

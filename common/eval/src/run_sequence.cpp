@@ -1,30 +1,20 @@
-#include "dvslam/estimation/sequence.hpp"
+#include "dvslam/eval/run_sequence.hpp"
 
-#include <cmath>
+#include <algorithm>
 #include <limits>
 
-namespace dvslam::estimation {
+#include "dvslam/eval/map_error.hpp"
 
-double map_rmse(const SlamFilter& filter, const std::vector<TruthLandmark>& truth, int* matched) {
-  double sum = 0.0;
-  int n = 0;
-  for (const auto& t : truth) {
-    const auto est = filter.landmark(t.id);
-    if (!est) continue;
-    double e2 = 0.0;
-    if (est->kind == LandmarkKind::kPoint2 && est->mean.size() == 2) {
-      e2 = (est->mean - t.position.head<2>()).squaredNorm();
-    } else if (est->kind == LandmarkKind::kPoint3 && est->mean.size() == 3) {
-      e2 = (est->mean - t.position).squaredNorm();
-    } else {
-      continue;  // inverse depth: not a point yet
-    }
-    sum += e2;
-    ++n;
-  }
-  if (matched) *matched = n;
-  return n > 0 ? std::sqrt(sum / n) : std::numeric_limits<double>::quiet_NaN();
-}
+namespace dvslam::eval {
+
+using estimation::Control;
+using estimation::ControlSample;
+using estimation::RunOptions;
+using estimation::RunResult;
+using estimation::RunStep;
+using estimation::Sequence;
+using estimation::SlamFilter;
+using estimation::UpdateReport;
 
 RunResult run_sequence(SlamFilter& filter, const Sequence& seq, const RunOptions& options) {
   RunResult out;
@@ -103,4 +93,4 @@ RunResult run_sequence(SlamFilter& filter, const Sequence& seq, const RunOptions
   return out;
 }
 
-}  // namespace dvslam::estimation
+}  // namespace dvslam::eval
