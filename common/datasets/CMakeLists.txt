@@ -1,5 +1,6 @@
 # common/datasets — readers (and writers) of public dataset layouts: EuRoC MAV, KITTI odometry, TUM
-# trajectories, plus the odometry CSV the simulator writes. One library, a plain source list.
+# trajectories, plus the odometry CSV the simulator writes, and their stereo calibration files (into
+# vision::StereoCalibration, so datasets depends on vision). One library, a plain source list.
 dvslam_library(datasets
   SOURCES
     src/text_io.cpp
@@ -8,7 +9,8 @@ dvslam_library(datasets
     src/kitti.cpp
     src/kitti_raw.cpp
     src/odometry_csv.cpp
-  PUBLIC dvslam::core Eigen3::Eigen opencv_core
+    src/stereo_calibration.cpp
+  PUBLIC dvslam::core dvslam::vision Eigen3::Eigen opencv_core
   PRIVATE opencv_imgcodecs opencv_imgproc yaml-cpp)
 
 # MRCLAM (issue #3): its own target, it converts to estimation sequences.

@@ -11,6 +11,7 @@
 
 #include "dvslam/core/stats.hpp"
 #include "dvslam/datasets/kitti.hpp"
+#include "dvslam/datasets/stereo_calibration.hpp"
 #include "dvslam/vision/calibration.hpp"
 #include "dvslam/sim/renderer.hpp"
 #include "dvslam/sim/world.hpp"
@@ -133,7 +134,7 @@ int run_frontend(const FrontendArgs& a) {
   nlohmann::json out = nlohmann::json::array();
   if (!a.left.empty()) {
     Source s;
-    auto c = vision::load_stereo_calibration(a.calib);
+    auto c = datasets::load_stereo_calibration(a.calib);
     if (!c) throw std::runtime_error(c.error().detail);
     s.calib = *c;
     s.name = fs::path(a.left).filename().string() + " + " + fs::path(a.right).filename().string();
@@ -152,7 +153,7 @@ int run_frontend(const FrontendArgs& a) {
   }
   if (!a.euroc.empty()) {
     Source s;
-    auto c = vision::read_euroc_stereo(a.euroc);
+    auto c = datasets::read_euroc_stereo(a.euroc);
     if (!c) throw std::runtime_error(c.error().detail);
     s.calib = *c;
     s.name =

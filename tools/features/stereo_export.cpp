@@ -10,7 +10,7 @@
 #include <iostream>
 
 #include "dvslam/core/stats.hpp"
-#include "dvslam/vision/calibration.hpp"
+#include "dvslam/datasets/stereo_calibration.hpp"
 #include "dvslam/vision/frontend.hpp"
 #include "tool.hpp"
 
@@ -18,7 +18,7 @@ namespace dvslam::tools::features {
 namespace fs = std::filesystem;
 
 int run_stereo(const StereoArgs& a) {
-  auto calib = vision::load_stereo_calibration(a.calib, a.width, a.height);
+  auto calib = datasets::load_stereo_calibration(a.calib, a.width, a.height);
   if (!calib) {
     std::cerr << "dvslam-features stereo: " << calib.error().detail << "\n";
     return 1;

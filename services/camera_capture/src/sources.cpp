@@ -8,6 +8,7 @@
 #include "dvslam/camera_capture/camera_capture.hpp"
 #include "dvslam/datasets/euroc.hpp"
 #include "dvslam/datasets/kitti.hpp"
+#include "dvslam/datasets/stereo_calibration.hpp"
 #include "dvslam/sim/renderer.hpp"
 #include "dvslam/sim/trajectory.hpp"
 #include "dvslam/sim/world.hpp"
@@ -100,7 +101,7 @@ class SyntheticSource final : public Source {
 class EurocSource final : public Source {
  public:
   EurocSource(const Options& opt, service::Context& ctx) : seq_(open(opt.path)) {
-    auto c = vision::read_euroc_stereo(opt.calibration.empty() ? opt.path : opt.calibration);
+    auto c = datasets::read_euroc_stereo(opt.calibration.empty() ? opt.path : opt.calibration);
     if (!c) throw std::runtime_error("euroc calibration: " + c.error().detail);
     calib_ = *c;
     gt_ = seq_.ground_truth_poses();
@@ -157,7 +158,7 @@ class KittiSource final : public Source {
     auto first = seq_.load_stereo(0);
     if (!first) throw std::runtime_error("kitti: " + first.error().detail);
     if (!opt.calibration.empty()) {
-      auto c = vision::load_stereo_calibration(opt.calibration, first->first.cols, first->first.rows);
+      auto c = datasets::load_stereo_calibration(opt.calibration, first->first.cols, first->first.rows);
       if (!c) throw std::runtime_error("kitti calibration: " + c.error().detail);
       calib_ = *c;
     } else {
@@ -249,7 +250,7 @@ class FolderSource final : public Source {
     if (left_.empty()) throw std::runtime_error("folder '" + opt.path + "' holds no images");
     if (!right_.empty() && right_.size() != left_.size())
       throw std::runtime_error("left and right folders hold different numbers of images");
-    auto c = vision::load_stereo_calibration(opt.calibration);
+    auto c = datasets::load_stereo_calibration(opt.calibration);
     if (!c) throw std::runtime_error("calibration: " + c.error().detail);
     calib_ = *c;
     period_ns_ = core::from_seconds(1.0 / (opt.frame_rate > 0 ? opt.frame_rate : 10.0));
@@ -296,7 +297,7 @@ class VideoSource final : public Source {
       cap_.open(opt.path);
       if (!cap_.isOpened()) throw std::runtime_error("cannot open video '" + opt.path + "'");
     }
-    auto c = vision::load_stereo_calibration(opt.calibration);
+    auto c = datasets::load_stereo_calibration(opt.calibration);
     if (!c) throw std::runtime_error("calibration: " + c.error().detail);
     calib_ = *c;
     const double fps = opt.frame_rate > 0 ? opt.frame_rate : (cap_.get(cv::CAP_PROP_FPS) > 0 ? cap_.get(cv::CAP_PROP_FPS) : 30.0);

@@ -4,6 +4,7 @@
 #include <map>
 #include <mutex>
 
+#include "dvslam/datasets/stereo_calibration.hpp"
 #include "dvslam/estimation/visual_odometry.hpp"
 #include "dvslam/service/camera_info.hpp"
 #include "dvslam/transport/pubsub.hpp"
@@ -111,7 +112,7 @@ std::unique_ptr<vision::StereoFrontend> FeatureFrontend::make_frontend(const vis
 
 std::unique_ptr<vision::StereoFrontend> FeatureFrontend::frontend_from_file(service::Context& ctx) const {
   if (opt_.calibration == "camera_info") return nullptr;
-  auto c = vision::load_stereo_calibration(opt_.calibration);
+  auto c = datasets::load_stereo_calibration(opt_.calibration);
   if (!c) throw std::runtime_error("calibration: " + c.error().detail);
   return make_frontend(*c, ctx);
 }

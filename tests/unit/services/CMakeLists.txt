@@ -1,3 +1,3 @@
 dvslam_gtest(test_services_logic
   SOURCES test_frontend_service.cpp
-  LIBS dvslam::feature_frontend dvslam::service_camera)
+  LIBS dvslam::feature_frontend dvslam::service_camera dvslam::datasets)

@@ -2,6 +2,7 @@
 // tested without DDS in tests/unit/runtime/test_frontend_session.cpp).
 #include <gtest/gtest.h>
 
+#include "dvslam/datasets/stereo_calibration.hpp"
 #include "dvslam/feature_frontend/feature_frontend.hpp"
 #include "dvslam/service/camera_info.hpp"
 #include "test_support.hpp"
@@ -9,7 +10,7 @@
 using namespace dvslam;
 
 TEST(CameraInfo, RoundTripsARawStereoCalibration) {
-  auto calib = vision::load_stereo_calibration(test::data_path("euroc_v101_micro/mav0"));
+  auto calib = datasets::load_stereo_calibration(test::data_path("euroc_v101_micro/mav0"));
   ASSERT_TRUE(calib) << calib.error().detail;
   const auto [left, right] = service::camera_infos(*calib);
   EXPECT_EQ(left.width, 752u);

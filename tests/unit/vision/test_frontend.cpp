@@ -5,6 +5,7 @@
 #include <fstream>
 #include <set>
 
+#include "dvslam/datasets/stereo_calibration.hpp"
 #include "dvslam/vision/frontend.hpp"
 #include "dvslam/vision/image.hpp"
 #include "vision_test_util.hpp"
@@ -15,7 +16,7 @@ using namespace dvslam::vision::testing;
 
 namespace {
 StereoCalibration euroc_calib() {
-  auto c = read_euroc_stereo(dvslam::test::data_path("euroc_v101_micro/mav0"));
+  auto c = datasets::read_euroc_stereo(dvslam::test::data_path("euroc_v101_micro/mav0"));
   EXPECT_TRUE(c.ok());
   return *c;
 }

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "dvslam/datasets/stereo_calibration.hpp"
 #include "dvslam/vision/calibration.hpp"
 #include "dvslam/vision/matching.hpp"
 #include "dvslam/vision/motion.hpp"
@@ -42,7 +43,7 @@ std::vector<core::Isometry3> read_kitti_poses(const std::string& path) {
 }  // namespace
 
 TEST(KittiRelativePose, StereoPnpTranslationWithinFivePercentOfGroundTruth) {
-  auto calib = read_kitti_pyslam(kitti("seq06_pyslam/calib_from_pyslam_KITTI04-12.txt"));
+  auto calib = datasets::read_kitti_pyslam(kitti("seq06_pyslam/calib_from_pyslam_KITTI04-12.txt"));
   ASSERT_TRUE(calib.ok()) << calib.error().detail;
   const StereoRectifier rect(*calib);  // KITTI images are rectified: identity
   const core::StereoRig& rig = rect.rig();

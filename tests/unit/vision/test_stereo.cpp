@@ -7,6 +7,7 @@
 #include <random>
 
 #include "dvslam/core/stats.hpp"
+#include "dvslam/datasets/stereo_calibration.hpp"
 #include "dvslam/vision/calibration.hpp"
 #include "dvslam/vision/stereo.hpp"
 #include "dvslam/vision/surf.hpp"
@@ -203,7 +204,7 @@ TEST(StereoMatching, KittiDisparitiesAgreeWithTheProvidedDisparityImage) {
   EXPECT_LT(core::median(err), 0.5);
   EXPECT_GT(within1, 0.8);
   // Depths from the calibration: positive, and beyond the car's bonnet.
-  auto calib = read_kitti_pyslam(kitti("seq00_slambook2/calib_from_pyslam_KITTI00-02.txt"));
+  auto calib = datasets::read_kitti_pyslam(kitti("seq00_slambook2/calib_from_pyslam_KITTI00-02.txt"));
   ASSERT_TRUE(calib.ok());
   const StereoRectifier rect(*calib);
   TriangulationOptions to;
@@ -217,7 +218,7 @@ TEST(StereoMatching, KittiDisparitiesAgreeWithTheProvidedDisparityImage) {
 }
 
 TEST(StereoMatching, EurocRectifiedPairGivesPlausibleRoomDepths) {
-  auto calib = read_euroc_stereo(dvslam::test::data_path("euroc_v101_micro/mav0"));
+  auto calib = datasets::read_euroc_stereo(dvslam::test::data_path("euroc_v101_micro/mav0"));
   ASSERT_TRUE(calib.ok());
   const StereoRectifier rect(*calib);
   cv::Mat L, R;

@@ -9,6 +9,7 @@
 #include <set>
 
 #include "dvslam/core/stats.hpp"
+#include "dvslam/datasets/stereo_calibration.hpp"
 #include "dvslam/vision/calibration.hpp"
 #include "dvslam/vision/stereo.hpp"
 #include "dvslam/vision/surf.hpp"
@@ -71,7 +72,7 @@ core::Isometry3 planar_motion(double dx, double dy, double dyaw) {
 }  // namespace
 
 TEST(Tracking, NearlyStaticEurocSequenceKeepsStableTracks) {
-  auto calib = read_euroc_stereo(dvslam::test::data_path("euroc_v101_micro/mav0"));
+  auto calib = datasets::read_euroc_stereo(dvslam::test::data_path("euroc_v101_micro/mav0"));
   ASSERT_TRUE(calib.ok());
   const StereoRectifier rect(*calib);
   Tracker tracker(TrackerOptions{}, rect.rig());

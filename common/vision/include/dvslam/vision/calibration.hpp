@@ -3,13 +3,14 @@
 ///
 /// Frames: L / R = the raw left / right camera frames (z forward, x right, y down); B = the robot (body)
 /// frame; the rectified left camera frame is what core::StereoRig::T_B_C refers to.
-/// Readers: EuRoC `sensor.yaml` (cam0 + cam1, T_BS), the KITTI `calib_from_pyslam_*.txt` one-liner
-/// (fx= fy= cx= cy= width= height= bf=), the standard KITTI odometry `calib.txt` (P0..P3 3×4 projection
-/// matrices, already rectified), and the project's own YAML (see write_stereo_yaml).
+/// Files: the project's own YAML (read_stereo_yaml / write_stereo_yaml). The public datasets' files
+/// (EuRoC sensor.yaml, KITTI calib.txt and the pyslam one-liner) and the reader that picks the format
+/// (load_stereo_calibration) are in common/datasets: dvslam/datasets/stereo_calibration.hpp.
 #include <opencv2/core.hpp>
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "dvslam/core/camera.hpp"
 #include "dvslam/core/config.hpp"
@@ -35,21 +36,6 @@ struct StereoCalibration {
   core::Status check() const;
 };
 
-/// EuRoC: `path` is the `mav0` directory (reads cam0/sensor.yaml and cam1/sensor.yaml) or a cam0
-/// sensor.yaml (cam1 is its sibling directory). T_B_L = T_BS of cam0 (B = the MAV body/IMU frame),
-/// T_R_L = T_BS(cam1)⁻¹ T_BS(cam0).
-core::Result<StereoCalibration> read_euroc_stereo(const std::string& path);
-
-/// KITTI as stored by pyslam/slambook: one line `fx=… fy=… cx=… cy=… width=… height=… bf=…` (comments
-/// start with #). Rectified; baseline = bf / fx. KITTI has no robot frame: T_B_L = core::R_B_C_forward()
-/// at the origin (override with the YAML format).
-core::Result<StereoCalibration> read_kitti_pyslam(const std::string& path);
-
-/// The standard KITTI odometry calib.txt: lines `P0: 12 numbers` … `P3:` (row-major 3×4). Uses P0 (left
-/// gray) and P1 (right gray): baseline = −P1(0,3) / P1(0,0). The image size is not in the file: pass it
-/// (KITTI odometry: 1241×376 for seq 00-02, 1226×370 for 04-12).
-core::Result<StereoCalibration> read_kitti_calib(const std::string& path, int width, int height);
-
 /// The project's YAML:
 ///   dvslam_stereo_calibration: 1
 ///   width: 752            # px
@@ -63,9 +49,11 @@ core::Result<StereoCalibration> read_kitti_calib(const std::string& path, int wi
 core::Result<StereoCalibration> read_stereo_yaml(const std::string& path);
 core::Status write_stereo_yaml(const StereoCalibration& calib, const std::string& path);
 
-/// Any of the formats above, chosen from the path and the content (a directory or a sensor.yaml:
-/// EuRoC; `P0:` lines: KITTI calib.txt, which then needs width/height; `fx=`: pyslam; else our YAML).
-core::Result<StereoCalibration> load_stereo_calibration(const std::string& path, int width = 0, int height = 0);
+/// Helpers of the calibration readers (here and in common/datasets):
+/// 12 numbers (3×4, row-major) or 16 (4×4, last row 0 0 0 1) → Isometry3; empty if malformed or not finite.
+std::optional<core::Isometry3> isometry_from_row_major(const std::vector<double>& v);
+/// Re-orthonormalize a rotation read with limited printed precision (nearest rotation by SVD).
+Eigen::Matrix3d nearest_rotation(const Eigen::Matrix3d& R);
 
 /// The calibration of an already rectified rig (a rendered world's, KITTI's): both cameras the left's
 /// intrinsics, the right `baseline` to the right (T_R_L = −baseline along x), T_B_L = the rig's mounting.
