@@ -60,6 +60,12 @@ add_subdirectory(common/transport)
 
 add_subdirectory(services)
 add_subdirectory(tools)
+# Benchmark binaries that are built with the tools, whatever DVSLAM_BUILD_BENCHMARKS says: the tools'
+# old subcommands run them (dvslam-place bench, dvslam-features bench|frontend) and the estimation
+# tests build on the estimator benchmarks' world.
+add_subdirectory(bench/estimators)
+add_subdirectory(bench/place)
+add_subdirectory(bench/features)
 
 if(DVSLAM_BUILD_TESTS)
   add_subdirectory(tests)

@@ -17,12 +17,12 @@ HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 BUILD_DIR="${DVSLAM_BUILD_DIR:-$HERE/../build}"
 OUT_DIR="${DVSLAM_OUT_DIR:-$HERE/../out}"
 DATA="${DVSLAM_DATA_DIR:-$HERE/../../shared/data}"
-BIN="$BUILD_DIR/bin/dvslam-features"
+BIN="$BUILD_DIR/bin/dvslam-bench-features"
 [[ -x "$BIN" ]] || { echo "bench_features: $BIN not built" >&2; exit 1; }
 [[ -d "$DATA/kitti_snippets" && -d "$DATA/euroc_v101_micro" ]] || { echo "bench_features: shared data not found under $DATA" >&2; exit 1; }
 mkdir -p "$OUT_DIR/bench"
 
-"$BIN" bench \
+"$BIN" detectors \
   --images "$DATA/euroc_v101_micro/mav0/cam0/data" "$DATA/kitti_snippets/seq00_slambook2" "$DATA/kitti_snippets/seq06_pyslam" \
   --max-images "${DVSLAM_FEATURES_MAX_IMAGES:-20}" --repeats "${DVSLAM_FEATURES_REPEATS:-3}" \
   --out "$OUT_DIR/bench/features.json"

@@ -11,17 +11,17 @@ HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 BUILD="${DVSLAM_BUILD_DIR:-$HERE/../build}"
 OUT="${DVSLAM_OUT_DIR:-$HERE/../out}/bench"
 DATA="${DVSLAM_DATA_DIR:-$HERE/../../shared/data}"
-BIN="$BUILD/bin/dvslam-place"
+BIN="$BUILD/bin/dvslam-bench-place"
 [[ -x "$BIN" ]] || { echo "bench_place: $BIN not built (run ./dvslam build)" >&2; exit 1; }
 for d in "$DATA/euroc_v101_micro/mav0/cam0/data" "$DATA/kitti_snippets"; do
   [[ -d "$d" ]] || { echo "bench_place: missing data directory $d (set DVSLAM_DATA_DIR)" >&2; exit 1; }
 done
 mkdir -p "$OUT"
-"$BIN" bench \
+"$BIN" \
   --images "$DATA/euroc_v101_micro/mav0/cam0/data" "$DATA/euroc_v101_micro/mav0/cam1/data" "$DATA/kitti_snippets" \
   --detector surf --max-features 1000 --keyframes 1000 --features 400 --queries 200 --k 10 --levels 5 \
   --full-tree-descriptors 1000000 --out "$OUT/place.json"
-"$BIN" bench \
+"$BIN" \
   --images "$DATA/euroc_v101_micro/mav0/cam0/data" "$DATA/euroc_v101_micro/mav0/cam1/data" "$DATA/kitti_snippets" \
   --detector surf --max-features 1000 --keyframes 1000 --features 1000 --queries 200 --k 10 --levels 5 \
   --out "$OUT/place_1000f.json"

@@ -3,9 +3,8 @@
 //   info   FILE [--vocab vocab.pb]
 //   query  --vocab vocab.pb --images DIR... [--top 5 --gap 20]     (image retrieval, unverified: no depth)
 //   eval   --world NAME --vocab vocab.pb [--out eval.json]         (precision/recall/timing + loop closure)
-//   bench  --images DIR... --out place.json [--keyframes 1000 --features 400]
+//   bench  --images DIR... --out place.json [--keyframes 1000 --features 400]   (runs dvslam-bench-place)
 // JSON results on stdout (or --out), progress on stderr.
-#include <unistd.h>
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cstdio>
@@ -15,7 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "bench.hpp"
+#include "bench_alias.hpp"
 #include "dvslam/core/stats.hpp"
 #include "dvslam/persist/file.hpp"
 #include "dvslam/place/database.hpp"
@@ -409,50 +408,6 @@ int cmd_eval(EvalArgs& ea) {
   return emit(*r, ea.out);
 }
 
-struct BenchArgs {
-  place::tool::BenchOptions bo;
-  std::string out;
-};
-
-CLI::App* add_bench(CLI::App& app, BenchArgs& ba) {
-  place::tool::BenchOptions& bo = ba.bo;
-  bo.work_dir =
-      (std::filesystem::temp_directory_path() / ("dvslam-place-bench-" + std::to_string(::getpid()))).string();
-  auto* bench =
-      app.add_subcommand("bench", "benchmark: query time with N keyframes, vocabulary load time, against baselines");
-  bench->add_option("--images", bo.images, "real image directories (descriptor source)")->required();
-  bench->add_option("--out", ba.out, "JSON output file (default: stdout)");
-  bench->add_option("--detector", bo.detector, "descriptor source")
-      ->capture_default_str()
-      ->check(CLI::IsMember(place::extractor_names()));
-  bench->add_option("--max-features", bo.max_features, "strongest features extracted per image")
-      ->capture_default_str()
-      ->check(CLI::Range(10, 100000));
-  bench->add_option("--keyframes", bo.keyframes, "keyframes in the database")
-      ->capture_default_str()
-      ->check(CLI::Range(1, 1000000));
-  bench->add_option("--features", bo.features_per_keyframe, "features per keyframe")
-      ->capture_default_str()
-      ->check(CLI::Range(10, 100000));
-  bench->add_option("--queries", bo.queries, "timed queries")->capture_default_str()->check(CLI::Range(1, 1000000));
-  bench->add_option("--k", bo.branching, "vocabulary branching")->capture_default_str()->check(CLI::Range(2, 255));
-  bench->add_option("--levels", bo.levels, "vocabulary depth")->capture_default_str()->check(CLI::Range(1, 16));
-  bench
-      ->add_option("--full-tree-descriptors", bo.full_tree_descriptors,
-                   "also time loading a full k^L tree trained on this many synthetic descriptors (0 = skip)")
-      ->capture_default_str();
-  bench->add_option("--work-dir", bo.work_dir, "directory for the temporary files")->capture_default_str();
-  return bench;
-}
-
-int cmd_bench(const BenchArgs& ba) {
-  auto r = place::tool::run_bench(ba.bo);
-  std::error_code ec;
-  std::filesystem::remove_all(ba.bo.work_dir, ec);
-  if (!r) return fail(r.error());
-  return emit(*r, ba.out);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -460,6 +415,9 @@ int main(int argc, char** argv) {
       "dvslam-place: train, inspect, query and benchmark the place-recognition vocabulary and database "
       "(ALGORITHMS.md §9). Descriptors: our 64-D U-SURF (common/vision) by default."};
   app.require_subcommand(1);
+  // The benchmark is bench/place's dvslam-bench-place; `bench` stays as its alias, same options.
+  if (argc >= 2 && std::string(argv[1]) == "bench")
+    return dvslam::tools::exec_sibling("dvslam-place", "dvslam-bench-place", {argv + 2, argv + argc});
   TrainArgs ta;
   auto* train = add_train(app, ta);
   std::string info_path, info_vocab;
@@ -468,8 +426,9 @@ int main(int argc, char** argv) {
   auto* query = add_query(app, qa);
   EvalArgs ea;
   auto* evalc = add_eval(app, ea);
-  BenchArgs ba;
-  auto* bench = add_bench(app, ba);
+  app.add_subcommand("bench",
+                     "benchmark: query time with N keyframes, vocabulary load time, against baselines "
+                     "(runs dvslam-bench-place with the same options)");
 
   CLI11_PARSE(app, argc, argv);
   try {
@@ -477,7 +436,6 @@ int main(int argc, char** argv) {
     if (*info) return cmd_info(info_path, info_vocab);
     if (*query) return cmd_query(qa);
     if (*evalc) return cmd_eval(ea);
-    if (*bench) return cmd_bench(ba);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "dvslam-place: error: %s\n", e.what());
     return 1;

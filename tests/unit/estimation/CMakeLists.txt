@@ -10,11 +10,11 @@ dvslam_gtest(test_estimation_information
   SOURCES test_eif.cpp test_seif.cpp test_seif_block_sparse.cpp test_seif_pipeline.cpp
   LIBS dvslam::estimation)
 
-# The benchmark world of tools/bench_estimators and the tool itself.
+# The benchmark world of bench/estimators and the tool itself.
 dvslam_gtest(test_estimation_seif_bench
-  SOURCES test_seif_scale_world.cpp ${PROJECT_SOURCE_DIR}/tools/bench_estimators/scale_world.cpp
+  SOURCES test_seif_scale_world.cpp ${PROJECT_SOURCE_DIR}/bench/estimators/scale_world.cpp
   LIBS dvslam::estimation nlohmann_json::nlohmann_json)
-target_include_directories(test_estimation_seif_bench PRIVATE ${PROJECT_SOURCE_DIR}/tools/bench_estimators)
+target_include_directories(test_estimation_seif_bench PRIVATE ${PROJECT_SOURCE_DIR}/bench/estimators)
 add_dependencies(test_estimation_seif_bench dvslam_bench_estimators)
 
 # EIF / SEIF accuracy on the paper scenario and MRCLAM (long: label accuracy).

@@ -1,4 +1,4 @@
-// The benchmark world of dvslam-bench-estimators (tools/bench_estimators): its spatial-grid sensor must
+// The benchmark world of dvslam-bench-estimators (bench/estimators): its spatial-grid sensor must
 // see exactly what a brute-force scan sees, about the requested number of landmarks per step, and its
 // mapping pass must cover the whole map. Also runs the tool itself on a tiny problem.
 #include <gtest/gtest.h>

@@ -5,7 +5,7 @@ dvslam_gtest(test_place_database SOURCES test_database.cpp LIBS dvslam::place dv
 dvslam_gtest(test_place_store SOURCES test_store.cpp LIBS dvslam::place)
 dvslam_gtest(test_place_landmark_store SOURCES test_landmark_store.cpp LIBS dvslam::place)
 dvslam_gtest(test_place_tool SOURCES test_tool.cpp LIBS nlohmann_json::nlohmann_json)
-add_dependencies(test_place_tool dvslam_place_tool)
+add_dependencies(test_place_tool dvslam_place_tool dvslam_bench_place)
 dvslam_gtest(test_place_real_kitti SOURCES test_real_kitti.cpp LIBS dvslam::place opencv_imgcodecs)
 dvslam_gtest(test_place_loop_closure SOURCES test_loop_closure.cpp LIBS dvslam::place dvslam::estimation)
 # issue #7 acceptance on the default world's two laps (several minutes): label accuracy

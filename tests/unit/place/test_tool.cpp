@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
 #include "test_support.hpp"
 
@@ -16,8 +18,8 @@ struct ToolRun {
   std::string out;
 };
 
-ToolRun run(const std::string& args) {
-  const std::string cmd = dvslam::test::bin("dvslam-place") + " " + args + " 2>/dev/null";
+ToolRun run_bin(const std::string& binary, const std::string& args) {
+  const std::string cmd = dvslam::test::bin(binary) + " " + args + " 2>/dev/null";
   ToolRun r;
   FILE* p = ::popen(cmd.c_str(), "r");
   if (!p) return {-1, ""};
@@ -28,6 +30,8 @@ ToolRun run(const std::string& args) {
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;
 }
+
+ToolRun run(const std::string& args) { return run_bin("dvslam-place", args); }
 
 TEST(PlaceTool, TrainInfoQueryAndErrors) {
   const std::string dir = dvslam::test::scratch_dir("place_tool");
@@ -139,3 +143,24 @@ TEST(PlaceTool, TrainAndEvalOnARenderedWorld) {
 }
 
 }  // namespace
+
+// `dvslam-place bench` is an alias of dvslam-bench-place (bench/place): same options, same JSON.
+TEST(PlaceTool, BenchRunsDvslamBenchPlace) {
+  const std::string img = dvslam::test::data_path("kitti_snippets/seq00_slambook2");
+  const std::string args =
+      "--images " + img + " --keyframes 5 --features 20 --queries 2 --k 3 --levels 2 --max-features 50";
+  const ToolRun alias = run("bench " + args);
+  ASSERT_EQ(alias.code, 0) << alias.out;
+  const ToolRun direct = run_bin("dvslam-bench-place", args);
+  ASSERT_EQ(direct.code, 0) << direct.out;
+  const auto a = nlohmann::json::parse(alias.out), d = nlohmann::json::parse(direct.out);
+  std::vector<std::string> keys_a, keys_d;
+  for (const auto& [k, v] : a.items()) keys_a.push_back(k);
+  for (const auto& [k, v] : d.items()) keys_d.push_back(k);
+  EXPECT_EQ(keys_a, keys_d);
+  EXPECT_EQ(a["descriptors"], d["descriptors"]);
+  EXPECT_EQ(a["database"]["keyframes"], 5);
+  EXPECT_EQ(a["database"]["keyframes"], d["database"]["keyframes"]);
+  EXPECT_NE(run("bench " + args + " --keyframes 0").code, 0);  // the options are the benchmark's
+  EXPECT_EQ(run("bench --help").code, 0);
+}

@@ -4,11 +4,11 @@ dvslam_gtest(test_vision
           test_ground_plane.cpp
   LIBS dvslam::vision dvslam::datasets)
 
-# Runs the dvslam-features binary (so it must be built first).
+# Runs the dvslam-features binary and dvslam-bench-features (so they must be built first).
 dvslam_gtest(test_features_tool
   SOURCES test_features_tool.cpp
   LIBS nlohmann_json::nlohmann_json ${OpenCV_LIBS})
-add_dependencies(test_features_tool dvslam_features_tool)
+add_dependencies(test_features_tool dvslam_features_tool dvslam_bench_features)
 
 # The front-end on rendered frames of the synthetic world (common/sim ground truth).
 dvslam_gtest(test_vision_world

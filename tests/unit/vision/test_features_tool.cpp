@@ -13,11 +13,12 @@
 using namespace dvslam::vision::testing;
 
 namespace {
-int run(const std::string& args) {
-  const std::string cmd = dvslam::test::bin("dvslam-features") + " " + args + " 2>/dev/null";
+int run_bin(const std::string& binary, const std::string& args) {
+  const std::string cmd = dvslam::test::bin(binary) + " " + args + " 2>/dev/null";
   const int rc = std::system(cmd.c_str());
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
+int run(const std::string& args) { return run_bin("dvslam-features", args); }
 nlohmann::json read_json(const std::string& path) {
   std::ifstream in(path);
   EXPECT_TRUE(in.good()) << path;
@@ -90,4 +91,21 @@ TEST(FeaturesTool, BenchAndFrontendJsonHaveTheDocumentedFields) {
   EXPECT_EQ(f[0]["height"], 480);
   EXPECT_GT(f[0]["stereo_points_median"].get<double>(), 100.0);
   EXPECT_NE(run("frontend --frames 3 --out " + out + "/x.json"), 0);  // no input
+}
+
+// `dvslam-features bench` and `frontend` are aliases of dvslam-bench-features detectors / frontend
+// (bench/features): the same JSON from the benchmark binary itself.
+TEST(FeaturesTool, BenchAndFrontendAreAliasesOfDvslamBenchFeatures) {
+  const auto out = dvslam::test::scratch_dir("features-bench-alias");
+  const std::string args = "--images " + kitti("seq06_pyslam") + " --max-images 1 --repeats 1 --out ";
+  ASSERT_EQ(run("bench " + args + out + "/alias.json"), 0);
+  ASSERT_EQ(run_bin("dvslam-bench-features", "detectors " + args + out + "/direct.json"), 0);
+  const auto a = read_json(out + "/alias.json"), d = read_json(out + "/direct.json");
+  ASSERT_EQ(a.size(), d.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i]["detector"], d[i]["detector"]);
+    EXPECT_EQ(a[i]["keypoints"], d[i]["keypoints"]);
+  }
+  EXPECT_NE(run_bin("dvslam-bench-features", "frontend --frames 3 --out " + out + "/x.json"), 0);  // no input
+  EXPECT_EQ(run("frontend --help"), 0);
 }

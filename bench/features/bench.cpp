@@ -1,4 +1,5 @@
-// dvslam-features bench: surf / usurf (ours) vs OpenCV sift / orb / akaze on the same real images.
+// dvslam-bench-features detectors (dvslam-features bench): surf / usurf (ours) vs OpenCV sift / orb /
+// akaze on the same real images.
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -15,7 +16,7 @@
 #include "dvslam/core/stats.hpp"
 #include "dvslam/vision/matching.hpp"
 #include "dvslam/vision/surf.hpp"
-#include "tool.hpp"
+#include "bench.hpp"
 
 namespace dvslam::tools::features {
 namespace fs = std::filesystem;

@@ -1,5 +1,5 @@
 #pragma once
-// One measurement in a forked child (the benchmarks of tools/bench_estimators): its peak RSS and its
+// One measurement in a forked child (the benchmarks of bench/estimators): its peak RSS and its
 // allocator state are its own, and a crash does not take the benchmark down. The child runs `work`
 // and writes its JSON to a pipe; an exception becomes error_row(what). A child that dies without
 // writing anything gives error_row("child process died (status N)").

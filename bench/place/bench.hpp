@@ -1,6 +1,6 @@
 #pragma once
-// The benchmark of dvslam-place (bench/bench_place.sh): query time with N keyframes in the
-// database, vocabulary load time, each against a baseline measured in the same run.
+// The benchmark of dvslam-bench-place (bench/bench_place.sh, `dvslam-place bench`): query time with N
+// keyframes in the database, vocabulary load time, each against a baseline measured in the same run.
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>

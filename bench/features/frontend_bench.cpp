@@ -1,4 +1,5 @@
-// dvslam-features frontend: per-frame cost of the whole stereo front-end on one core.
+// dvslam-bench-features frontend (dvslam-features frontend): per-frame cost of the whole stereo
+// front-end on one core.
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -16,7 +17,7 @@
 #include "dvslam/sim/renderer.hpp"
 #include "dvslam/sim/world.hpp"
 #include "dvslam/vision/frontend.hpp"
-#include "tool.hpp"
+#include "bench.hpp"
 
 namespace dvslam::tools::features {
 namespace fs = std::filesystem;
