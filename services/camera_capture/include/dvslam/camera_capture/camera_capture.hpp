@@ -40,7 +40,7 @@ struct Options {
   double frame_rate{0};             ///< Hz; 0: the source's own (world camera rate, dataset stamps, video fps)
   std::string path;                 ///< euroc: mav0 folder; kitti: sequence folder; folder: left folder; video: file
   std::string right_path;           ///< folder: right image folder (empty: mono)
-  std::string calibration;          ///< folder/video/v4l2/kitti: calibration file (vision::load_stereo_calibration)
+  std::string calibration;          ///< folder/video/v4l2/kitti: calibration file (datasets::load_stereo_calibration)
   /// kitti: the camera's mounting published on rt/dvslam/camera/extrinsics (the front-end's
   /// `T_B_L_from: camera`, the evaluator's camera poses): "ground" (the road plane of the first pair) or
   /// "calibration" (the raw layout's OXTS/IMU frame; the ground plane without it).

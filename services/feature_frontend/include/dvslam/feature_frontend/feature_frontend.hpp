@@ -20,7 +20,7 @@
 namespace dvslam::feature_frontend {
 
 struct Options {
-  /// camera_info (from the topics) | a calibration file (vision::load_stereo_calibration).
+  /// camera_info (from the topics) | a calibration file (datasets::load_stereo_calibration).
   std::string calibration{"camera_info"};
   /// Left camera in the robot frame, 12 numbers row-major 3×4 (camera_info mode, T_B_L_from: config).
   std::vector<double> T_B_L;
