@@ -1,11 +1,17 @@
 #pragma once
 /// Helpers shared by the test suites: locating the repository, the build and the shared real data.
-#include <cstdlib>
-#include <filesystem>
-#include <string>
 #include <fcntl.h>
 #include <sys/file.h>
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
 
 namespace dvslam::test {
 
@@ -45,6 +51,35 @@ inline std::string scratch_dir(const std::string& name) {
   std::filesystem::remove_all(p);
   std::filesystem::create_directories(p);
   return p.string();
+}
+
+/// A file's bytes ("" when it cannot be read).
+inline std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), {}};
+}
+/// Writes `bytes` to `path`, replacing it (for corrupt-file tests).
+inline void spit(const std::string& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out << bytes;
+}
+
+/// One run of a built program: its exit code and stdout (stderr discarded).
+struct ToolRun {
+  int code{0};
+  std::string out;
+};
+inline ToolRun run_bin(const std::string& binary, const std::string& args) {
+  const std::string cmd = bin(binary) + " " + args + " 2>/dev/null";
+  ToolRun r;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return {-1, ""};
+  std::array<char, 4096> buf{};
+  std::size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+  const int status = ::pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
 }
 
 }  // namespace dvslam::test

@@ -8,13 +8,11 @@
 #include <set>
 
 #include "checkpoint.pb.h"
+#include "pb_codec.hpp"
 #include "dvslam/persist/file.hpp"
 
 namespace dvslam::checkpoint {
-namespace {
-
-namespace pb = dvslam::checkpoint::pb;
-using estimation::LandmarkKind;
+namespace detail {
 
 /// Landmark kinds a checkpoint may hold (estimation::LandmarkKind).
 bool known_kind(std::uint32_t k) {
@@ -26,6 +24,61 @@ core::Error invalid(const std::string& what, const std::string& field, const std
   return core::make_error("invalid", what + ": " + field + ": " + reason);
 }
 
+void to_pb(const estimation::LandmarkEstimate& in, pb::LandmarkEstimate& out) {
+  out.set_id(in.id);
+  out.set_kind(static_cast<std::uint32_t>(in.kind));
+  put(out.mutable_mean(), in.mean);
+  put(out.mutable_covariance(), in.covariance);  // column-major storage
+  out.set_observations(in.observations);
+  out.set_active(in.active);
+}
+
+core::Status from_pb(const pb::LandmarkEstimate& in, estimation::LandmarkEstimate& out, const std::string& what,
+                     const std::string& field) {
+  if (!known_kind(in.kind())) return invalid(what, field, "unknown landmark kind " + std::to_string(in.kind()));
+  out.id = in.id();
+  out.kind = static_cast<LandmarkKind>(in.kind());
+  const int d = estimation::landmark_dim(out.kind);
+  if (in.mean_size() != d)
+    return invalid(what, field + ".mean", "has " + std::to_string(in.mean_size()) + " values, kind needs " + std::to_string(d));
+  if (in.covariance_size() != d * d)
+    return invalid(what, field + ".covariance",
+                   "has " + std::to_string(in.covariance_size()) + " values, kind needs " + std::to_string(d * d));
+  out.mean.resize(d);
+  std::copy(in.mean().begin(), in.mean().end(), out.mean.data());
+  out.covariance.resize(d, d);
+  std::copy(in.covariance().begin(), in.covariance().end(), out.covariance.data());
+  out.observations = in.observations();
+  out.active = in.active();
+  return core::Ok{};
+}
+
+void put_floats(std::string& out, const float* p, std::size_t n) {
+  static_assert(sizeof(float) == 4);
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint32_t u;
+    std::memcpy(&u, p + i, 4);
+    for (int b = 0; b < 4; ++b) out.push_back(static_cast<char>((u >> (8 * b)) & 0xff));
+  }
+}
+float get_float(const char* p) {
+  std::uint32_t u = 0;
+  for (int b = 0; b < 4; ++b) u |= static_cast<std::uint32_t>(static_cast<unsigned char>(p[b])) << (8 * b);
+  float f;
+  std::memcpy(&f, &u, 4);
+  return f;
+}
+
+}  // namespace detail
+
+namespace {
+
+using namespace detail;
+using detail::from_pb;  // overloaded below for the filter and pipeline state
+using detail::to_pb;
+
+
+
 template <class Derived>
 bool all_finite(const Eigen::DenseBase<Derived>& m) {
   return m.allFinite();
@@ -35,20 +88,7 @@ bool all_finite(const std::vector<double>& v) {
 }
 
 // ---- struct → proto ----
-template <class Vec>
-void put(google::protobuf::RepeatedField<double>* out, const Vec& v) {
-  out->Reserve(static_cast<int>(v.size()));
-  for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(v.size()); ++i) out->Add(v.data()[i]);
-}
 
-void to_pb(const estimation::LandmarkEstimate& in, pb::LandmarkEstimate& out) {
-  out.set_id(in.id);
-  out.set_kind(static_cast<std::uint32_t>(in.kind));
-  put(out.mutable_mean(), in.mean);
-  put(out.mutable_covariance(), in.covariance);  // column-major storage
-  out.set_observations(in.observations);
-  out.set_active(in.active);
-}
 
 void to_pb(const estimation::FilterSnapshot& in, pb::FilterSnapshot& out) {
   out.set_filter(in.filter);
@@ -102,25 +142,6 @@ void to_pb(const estimation::SlamPipeline::State& in, pb::PipelineState& out) {
 }
 
 // ---- proto → struct (sizes checked here, before anything is sized from the data) ----
-core::Status from_pb(const pb::LandmarkEstimate& in, estimation::LandmarkEstimate& out, const std::string& what,
-                     const std::string& field) {
-  if (!known_kind(in.kind())) return invalid(what, field, "unknown landmark kind " + std::to_string(in.kind()));
-  out.id = in.id();
-  out.kind = static_cast<LandmarkKind>(in.kind());
-  const int d = estimation::landmark_dim(out.kind);
-  if (in.mean_size() != d)
-    return invalid(what, field + ".mean", "has " + std::to_string(in.mean_size()) + " values, kind needs " + std::to_string(d));
-  if (in.covariance_size() != d * d)
-    return invalid(what, field + ".covariance",
-                   "has " + std::to_string(in.covariance_size()) + " values, kind needs " + std::to_string(d * d));
-  out.mean.resize(d);
-  std::copy(in.mean().begin(), in.mean().end(), out.mean.data());
-  out.covariance.resize(d, d);
-  std::copy(in.covariance().begin(), in.covariance().end(), out.covariance.data());
-  out.observations = in.observations();
-  out.active = in.active();
-  return core::Ok{};
-}
 
 core::Status from_pb(const pb::FilterSnapshot& in, estimation::FilterSnapshot& out, const std::string& what) {
   out.filter = in.filter();
@@ -196,21 +217,6 @@ core::Status from_pb(const pb::PipelineState& in, estimation::SlamPipeline::Stat
   return core::Ok{};
 }
 
-void put_floats(std::string& out, const float* p, std::size_t n) {
-  static_assert(sizeof(float) == 4);
-  for (std::size_t i = 0; i < n; ++i) {
-    std::uint32_t u;
-    std::memcpy(&u, p + i, 4);
-    for (int b = 0; b < 4; ++b) out.push_back(static_cast<char>((u >> (8 * b)) & 0xff));
-  }
-}
-float get_float(const char* p) {
-  std::uint32_t u = 0;
-  for (int b = 0; b < 4; ++b) u |= static_cast<std::uint32_t>(static_cast<unsigned char>(p[b])) << (8 * b);
-  float f;
-  std::memcpy(&f, &u, 4);
-  return f;
-}
 
 /// Parses `<prefix>-<digits>.ckpt`; false for anything else.
 bool parse_name(const std::string& name, const std::string& prefix, std::uint64_t& seq) {

@@ -28,14 +28,8 @@ using dvslam::test::make_pipeline;
 
 namespace {
 
-std::string slurp(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), {}};
-}
-void spit(const std::string& p, const std::string& s) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << s;
-}
+using dvslam::test::slurp;
+using dvslam::test::spit;
 
 void expect_same_map(const SlamPipeline& a, const SlamPipeline& b) {
   const auto ma = a.map(), mb = b.map();

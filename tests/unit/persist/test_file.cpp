@@ -9,14 +9,8 @@
 using namespace dvslam;
 
 namespace {
-std::string slurp(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), {}};
-}
-void spit(const std::string& p, const std::string& s) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << s;
-}
+using dvslam::test::slurp;
+using dvslam::test::spit;
 }  // namespace
 
 TEST(Crc32c, KnownVector) {

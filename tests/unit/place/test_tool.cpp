@@ -13,23 +13,8 @@
 
 namespace {
 
-struct ToolRun {
-  int code{0};
-  std::string out;
-};
-
-ToolRun run_bin(const std::string& binary, const std::string& args) {
-  const std::string cmd = dvslam::test::bin(binary) + " " + args + " 2>/dev/null";
-  ToolRun r;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (!p) return {-1, ""};
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int status = ::pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using dvslam::test::run_bin;
+using dvslam::test::ToolRun;
 
 ToolRun run(const std::string& args) { return run_bin("dvslam-place", args); }
 
