@@ -12,3 +12,5 @@ estimator:
   # and drifts (1.4 m RMSE over 100 s in our runs); the covariance-weighted H⁺_P (ALGORITHMS.md §5.2
   # [choice]) with a longer error memory γ tracks like the EKF (0.05-0.08 m).
   filter_options: {pinv: covariance, gamma: 0.8}
+  # The map at shutdown, beside the checkpoints: <state dir>/<instance>.map (dvslam-map info FILE).
+  map: {save_on_exit: true}

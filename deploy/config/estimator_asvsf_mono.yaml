@@ -15,3 +15,5 @@ estimator:
   # [choice]) with a longer error memory γ tracks like the EKF (0.05-0.08 m).
   filter_options: {pinv: covariance, gamma: 0.8}
   pipeline: {observation: mono_pixel}
+  # The map at shutdown, beside the checkpoints: <state dir>/<instance>.map (dvslam-map info FILE).
+  map: {save_on_exit: true}

@@ -8,3 +8,5 @@ estimator:
   # Tracks from a real front-end contain wrong associations: gate known-id updates with the χ² test
   # (the paper's oracle-id simulation does not need it).
   common: {gate_known_ids: true}
+  # The map at shutdown, beside the checkpoints: <state dir>/<instance>.map (dvslam-map info FILE).
+  map: {save_on_exit: true}

@@ -11,3 +11,5 @@ estimator:
   # (the paper's oracle-id simulation does not need it).
   common: {gate_known_ids: true}
   pipeline: {observation: mono_pixel}
+  # The map at shutdown, beside the checkpoints: <state dir>/<instance>.map (dvslam-map info FILE).
+  map: {save_on_exit: true}

@@ -23,3 +23,5 @@ estimator:
   # SEIF fall behind the stream (demo: latency p50 15.3 s, 761 of 1552 poses, 147 s of CPU).
   filter_options: {landmark_noise: false, pose_covariance: blanket, archiving: true, sparsification: pr, max_active: 15, refine: none}
   pipeline: {max_observations: 20, max_new_landmarks: 4, max_active_landmarks: 300}
+  # The map at shutdown, beside the checkpoints: <state dir>/<instance>.map (dvslam-map info FILE).
+  map: {save_on_exit: true}

@@ -28,3 +28,5 @@ estimator:
   # and refine: none (dvslam-sim --world office_loop --mono --filter seif).
   filter_options: {landmark_noise: false, pose_covariance: blanket, archiving: true}
   pipeline: {observation: mono_pixel, max_observations: 20, max_new_landmarks: 4, max_active_landmarks: 300}
+  # The map at shutdown, beside the checkpoints: <state dir>/<instance>.map (dvslam-map info FILE).
+  map: {save_on_exit: true}

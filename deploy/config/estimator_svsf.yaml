@@ -9,3 +9,5 @@ estimator:
   # (the paper's oracle-id simulation does not need it).
   common: {gate_known_ids: true}
   filter_options: {pinv: covariance, gamma: 0.8}
+  # The map at shutdown, beside the checkpoints: <state dir>/<instance>.map (dvslam-map info FILE).
+  map: {save_on_exit: true}

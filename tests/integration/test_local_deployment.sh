@@ -39,3 +39,17 @@ if bad:
     print("FAIL: " + "; ".join(bad)); sys.exit(1)
 print("PASS: deployment")
 PY
+# Each estimator wrote its map at shutdown beside its checkpoints (map.save_on_exit), and it loads.
+for inst in $(python3 -c "import json,sys; print(' '.join(e['filter'] for e in json.load(open(sys.argv[1]))['estimators']))" "$OUT/summary.json"); do
+  map="$OUT/state/$inst.map"
+  [[ -f "$map" ]] || { ls -la "$OUT/state" || true; echo "FAIL: no map $map"; exit 1; }
+  "$BIN/dvslam-map" info "$map" > "$OUT/$inst.map.json" || { echo "FAIL: dvslam-map info $map"; exit 1; }
+  python3 - "$OUT/$inst.map.json" "$inst" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+print(f"  map {sys.argv[2]}: {j['landmarks']} landmarks, {j['with_descriptor']} with descriptors, {j['file_bytes']} bytes")
+if j["landmarks"] < 50 or j["source_instance"] != sys.argv[2]:
+    print("FAIL: map " + sys.argv[2] + ": " + json.dumps(j)); sys.exit(1)
+PY
+done
+echo "PASS: maps"

@@ -4,6 +4,7 @@
 #include <deque>
 #include <mutex>
 
+#include "dvslam/checkpoint/map_file.hpp"
 #include "dvslam/checkpoint/writer.hpp"
 #include "dvslam/estimation/filter_factory.hpp"
 #include "dvslam/transport/pubsub.hpp"
@@ -17,6 +18,13 @@ void CheckpointOptions::load(core::ConfigNode& n) {
   n.get("every_s", every_s, core::Range{0.05, 86400.0});
   n.get("keep", keep, core::Range{1, 1000});
   n.get("resume", resume);
+}
+
+void MapSaveOptions::load(core::ConfigNode& n) {
+  n.get("save_on_exit", save_on_exit);
+  n.get("file", file);
+  n.get("frame_id", frame_id);
+  if (frame_id.empty()) n.fail("frame_id", "must not be empty");
 }
 
 void Options::load(core::ConfigNode& n) {
@@ -37,6 +45,8 @@ void Options::load(core::ConfigNode& n) {
   pipeline.load(p);
   auto ck = n.child("checkpoint");
   checkpoint.load(ck);
+  auto mp = n.child("map");
+  map.load(mp);
   if (initial_pose.size() != 3) n.fail("initial_pose", "expected [x, y, theta]");
   if (initial_sigma.size() != 3) n.fail("initial_sigma", "expected [sigma_x, sigma_y, sigma_theta]");
   for (char ch : instance)
@@ -200,8 +210,35 @@ int Estimator::run(service::Context& ctx) {
     if (!w.error) ctx.log->info("final checkpoint {} ({:.1f} ms)", w.path, w.write_ms);
     if (writer->superseded() > 0) ctx.log->info("{} background checkpoints superseded by newer ones (slow disk)", writer->superseded());
   }
+  save_map_on_exit(session.pipeline(), ctx);
   session.log_summary();
   return 0;
+}
+
+void Estimator::save_map_on_exit(const estimation::SlamPipeline& pipeline, service::Context& ctx) const {
+  if (!opt_.map.save_on_exit) return;
+  const std::string path = !opt_.map.file.empty()          ? ctx.resolve(opt_.map.file)
+                           : !checkpoint_dir_.empty()      ? checkpoint_dir_ + "/" + opt_.instance + ".map"
+                                                           : std::string();
+  if (path.empty()) {
+    ctx.log->warn("map.save_on_exit: no map.file and no checkpoint folder ($DVSLAM_STATE_DIR): the map is not written");
+    ctx.counters->count("map.failed.no_path");
+    return;
+  }
+  if (!pipeline.initialized()) {
+    ctx.log->info("map.save_on_exit: the estimator never started: no map written");
+    return;
+  }
+  auto map = checkpoint::map_of(pipeline, opt_.map.frame_id);
+  map.source_instance = opt_.instance;
+  if (auto ok = checkpoint::save_map(path, map); !ok) {
+    ctx.counters->count("map.failed." + ok.error().kind);
+    ctx.log->error("map {} not written ({}: {})", path, ok.error().kind, ok.error().detail);
+    return;
+  }
+  ctx.counters->count("map.written");
+  ctx.log->info("map {}: {} landmarks, {} with descriptors (frame '{}')", path, map.landmarks.size(), map.descriptors.size(),
+                opt_.map.frame_id);
 }
 
 std::unique_ptr<checkpoint::AsyncWriter> Estimator::checkpoint_writer(service::Context& ctx) const {

@@ -12,7 +12,9 @@ int main(int argc, char** argv) {
       "common: {association_gate_probability, gate_known_ids, motion: {...}}, pipeline: {...}, filter_options: {...}.\n"
       "pipeline.odometry: wheel|visual|none — wheel: rt/dvslam/odom; visual: the frames' own visual motion from the\n"
       "tracks the filter does not update with (no wheel odometry needed); none: constant velocity;\n"
-      "pipeline.visual_fallback: frames the wheel odometry does not cover (a dropout) use the visual motion.";
+      "pipeline.visual_fallback: frames the wheel odometry does not cover (a dropout) use the visual motion.\n"
+      "checkpoint: {dir, every_s, keep, resume}; map: {save_on_exit, file, frame_id} — the map file written at shutdown\n"
+      "(default <checkpoint folder>/<instance>.map; dvslam-map info FILE says what is in it).";
   info.make = [](core::ConfigNode& section, core::ConfigNode&, service::Context& ctx) {
     estimator::Options opt;
     opt.load(section);

@@ -41,6 +41,14 @@ struct CheckpointOptions {
   void load(core::ConfigNode& n);
 };
 
+/// The map file written at shutdown (checkpoint/map_file.hpp; `dvslam-map info` reads it).
+struct MapSaveOptions {
+  bool save_on_exit{false};     ///< write the map when the estimator stops
+  std::string file;             ///< "" = <checkpoint folder>/<instance>.map (no folder: not written, said so)
+  std::string frame_id{"map"};  ///< the name of the frame the landmarks are in
+  void load(core::ConfigNode& n);
+};
+
 struct Options {
   std::string filter{"ekf"};
   std::string instance;                       ///< topic name part (default: the filter kind)
@@ -54,6 +62,7 @@ struct Options {
   estimation::FilterOptions common;          ///< child `common`
   estimation::SlamPipelineOptions pipeline;  ///< child `pipeline`
   CheckpointOptions checkpoint;              ///< child `checkpoint`
+  MapSaveOptions map;                        ///< child `map`
 
   void load(core::ConfigNode& n);
 };
@@ -72,6 +81,7 @@ class Estimator final : public service::Service {
   bool wait_for_camera(service::Context& ctx);
   runtime::SessionOptions session_options() const;
   std::unique_ptr<checkpoint::AsyncWriter> checkpoint_writer(service::Context& ctx) const;
+  void save_map_on_exit(const estimation::SlamPipeline& pipeline, service::Context& ctx) const;
 
   Options opt_;
   std::string filter_yaml_;  ///< the filter_options section, to build the filter again (monocular)
