@@ -8,6 +8,7 @@
 #include <map>
 #include <random>
 
+#include "dvslam/vision/calibration.hpp"
 #include "text_io.hpp"
 
 namespace fs = std::filesystem;
@@ -72,17 +73,6 @@ core::Result<std::vector<double>> entry(const CalibEntries& e, const std::string
     return core::make_error("calib", path + ": '" + key + ":' has " + std::to_string(it->second.size()) +
                                          " numbers, expected " + std::to_string(n));
   return it->second;
-}
-
-Eigen::Matrix3d orthonormal(const Eigen::Matrix3d& R) {
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d out = svd.matrixU() * svd.matrixV().transpose();
-  if (out.determinant() < 0) {
-    Eigen::Matrix3d U = svd.matrixU();
-    U.col(2) *= -1;
-    out = U * svd.matrixV().transpose();
-  }
-  return out;
 }
 
 /// The first of `names` that exists in `dir` or its parent (KITTI ships a day's calibration beside the drives).
@@ -236,7 +226,7 @@ core::Result<KittiCamToCam> read_kitti_cam_to_cam(const std::string& path) {
   }
   if (auto r = entry(*e, "R_rect_00", 9, path)) {
     for (int k = 0; k < 9; ++k) c.R_rect_00(k / 3, k % 3) = (*r)[static_cast<std::size_t>(k)];
-    c.R_rect_00 = orthonormal(c.R_rect_00);
+    c.R_rect_00 = vision::nearest_rotation(c.R_rect_00);
   }
   if (auto s = entry(*e, "S_rect_00", 2, path)) {
     c.width = static_cast<int>((*s)[0]);
@@ -257,7 +247,7 @@ core::Result<core::Isometry3> read_kitti_rigid(const std::string& path) {
   if ((M.transpose() * M - Eigen::Matrix3d::Identity()).norm() > 1e-3)
     return core::make_error("calib", path + ": R is not a rotation");
   core::Isometry3 out = core::Isometry3::Identity();
-  out.linear() = orthonormal(M);
+  out.linear() = vision::nearest_rotation(M);
   out.translation() = Eigen::Vector3d((*T)[0], (*T)[1], (*T)[2]);
   return out;
 }

@@ -8,14 +8,6 @@
 
 namespace dvslam::estimation {
 
-PseudoInverse parse_pseudo_inverse(const std::string& s) {
-  for (const auto& [name, value] : kPseudoInverseNames)
-    if (name == s) return value;
-  throw std::invalid_argument("pseudo-inverse must be 'basic' or 'covariance', got '" + s + "'");
-}
-
-std::string to_string(PseudoInverse p) { return core::enum_name(kPseudoInverseNames, p); }
-
 MatX6 pseudo_inverse(const MatX6& A) {
   if (A.size() == 0) return MatX6(A.cols(), A.rows());
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(Eigen::MatrixXd(A), Eigen::ComputeThinU | Eigen::ComputeThinV);

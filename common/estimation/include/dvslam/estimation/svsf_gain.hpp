@@ -17,8 +17,6 @@ namespace dvslam::estimation {
 enum class PseudoInverse { kBasic, kCovariance };
 inline const core::EnumNames<PseudoInverse> kPseudoInverseNames{{"basic", PseudoInverse::kBasic},
                                                                 {"covariance", PseudoInverse::kCovariance}};
-PseudoInverse parse_pseudo_inverse(const std::string& s);  ///< "basic" | "covariance"; throws otherwise
-std::string to_string(PseudoInverse p);
 
 /// sat(w) = w if |w| ≤ 1 else sign(w).
 inline double saturate(double w) { return w > 1.0 ? 1.0 : (w < -1.0 ? -1.0 : w); }

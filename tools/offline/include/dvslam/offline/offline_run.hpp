@@ -107,7 +107,7 @@ struct OfflineOptions {
   vision::StereoFrontendOptions frontend = default_frontend_options();
   estimation::SlamPipelineOptions pipeline;
   /// Default: known ids (track ids) gated (front-end tracks carry a few wrong associations).
-  estimation::FilterOptions filter = default_filter_options();
+  estimation::FilterOptions filter;
   /// Empty: estimation::builtin_filters() with the library's options (SVSF / ASVSF: the covariance-weighted
   /// pseudo-inverse, the library default: with the Moore–Penrose H⁺ their visual runs drift).
   FilterFactory make_filter;
@@ -138,8 +138,6 @@ struct OfflineOptions {
     p.landmark_drift = 1.0;
     return p;
   }
-  /// The library's (known ids gated: the library default since issue 19).
-  static estimation::FilterOptions default_filter_options() { return {}; }
 };
 
 /// What one filter did at one frame.
