@@ -145,7 +145,7 @@ bool EstimatorSession::accept(const core::FeatureFrame& frame) {
   return true;
 }
 
-void EstimatorSession::start_at_ground_truth(std::deque<core::Odometry>& odo, const std::optional<core::FeatureFrame>& fr) {
+void EstimatorSession::start_at_ground_truth(std::deque<core::Odometry>& odo, const core::FeatureFrame* fr) {
   // Before the start: keep the odometry (bounded) until the ground truth covers one of its stamps.
   for (auto& o : odo) pre_start_.push_back(std::move(o));
   odo.clear();
@@ -194,6 +194,34 @@ bool EstimatorSession::abandon_if_stale(std::deque<core::Odometry>& odo, core::T
   return true;
 }
 
+void EstimatorSession::hold_before_start(core::FeatureFrame frame) {
+  // The writer's history is 15 s (150 frames): a ground truth later than that is a start later than
+  // the frames; what falls out is counted.
+  constexpr std::size_t kMaxHeld = 150;
+  held_.push_back(std::move(frame));
+  while (held_.size() > kMaxHeld) {
+    held_.pop_front();
+    counters_.dropped("before_start");
+  }
+}
+
+std::deque<core::FeatureFrame> EstimatorSession::frames_to_process(std::optional<core::FeatureFrame> fr) {
+  std::deque<core::FeatureFrame> frames;
+  frames.swap(held_);
+  if (fr) frames.push_back(std::move(*fr));
+  std::deque<core::FeatureFrame> keep;
+  for (auto& f : frames) {
+    if (resumed_ && f.header.stamp_ns <= start_stamp_) {  // replayed, processed before the crash
+      counters_.count("replay.already_processed");
+    } else if (f.header.stamp_ns < start_stamp_) {  // before the start: nothing to predict from
+      counters_.dropped("before_start");
+    } else {
+      keep.push_back(std::move(f));
+    }
+  }
+  return keep;
+}
+
 SessionOutput EstimatorSession::step(std::optional<core::FeatureFrame> fr, core::TimeNs now) {
   SessionOutput out;
   if (fr && !accept(*fr)) fr.reset();
@@ -201,15 +229,14 @@ SessionOutput EstimatorSession::step(std::optional<core::FeatureFrame> fr, core:
   std::deque<core::PlaceMatch> pms;
   odo.swap(odometry_in_);
   pms.swap(matches_in_);
-  if (!pipeline_->initialized()) start_at_ground_truth(odo, fr);
-  if (!pipeline_->initialized()) return out;
-  if (fr && resumed_ && fr->header.stamp_ns <= start_stamp_) {  // replayed, processed before the crash
-    counters_.count("replay.already_processed");
-    fr.reset();
-  } else if (fr && fr->header.stamp_ns < start_stamp_) {  // before the start: nothing to predict from
-    counters_.dropped("before_start");
-    fr.reset();
+  if (!pipeline_->initialized()) start_at_ground_truth(odo, !held_.empty() ? &held_.front() : (fr ? &*fr : nullptr));
+  if (!pipeline_->initialized()) {
+    // Not started yet (the ground truth has not arrived): the frame waits for the start, so a late
+    // ground truth costs no frame that its history covers.
+    if (fr) hold_before_start(std::move(*fr));
+    return out;
   }
+  auto frames = frames_to_process(std::move(fr));
   if (abandon_if_stale(odo, now)) return out;
   if (resumed_ && odometry_received_at_resume_ == odometry_received_ && !odo.empty())
     log_->info("first odometry after the resume: t = {:.3f} s (checkpoint cursor {:.3f} s); {} samples",
@@ -221,8 +248,12 @@ SessionOutput EstimatorSession::step(std::optional<core::FeatureFrame> fr, core:
     counters_.count("place_matches");
     if (n > 0) log_->info("place match: {} tracks re-associated with old landmarks", n);
   }
-  const auto results = fr ? pipeline_->add_frame(std::move(*fr), now) : pipeline_->poll(now);
-  for (const auto& r : results) emit(r, out);
+  if (frames.empty()) {
+    for (const auto& r : pipeline_->poll(now)) emit(r, out);
+  } else {
+    for (auto& f : frames)
+      for (const auto& r : pipeline_->add_frame(std::move(f), now)) emit(r, out);
+  }
   if (const auto d = pipeline_->counters().frames_dropped_no_odometry; d > dropped_no_odometry_) {
     counters_.dropped("no_odometry", d - dropped_no_odometry_);
     dropped_no_odometry_ = d;
@@ -239,6 +270,10 @@ SessionOutput EstimatorSession::step(std::optional<core::FeatureFrame> fr, core:
 
 SessionOutput EstimatorSession::finish() {
   SessionOutput out;
+  if (!held_.empty()) {  // the stream ended before the start
+    counters_.dropped("before_start", held_.size());
+    held_.clear();
+  }
   for (const auto& r : pipeline_->flush()) emit(r, out);
   return out;
 }

@@ -190,7 +190,7 @@ TEST(EstimatorSession, StartsAtTheGroundTruthOfTheFirstOdometrySampleItCovers) {
   SessionRun run(o);
   run.session.start("");
   EXPECT_FALSE(run.session.pipeline().initialized());
-  run.frames(1, 3);  // no ground truth yet: odometry held, frames not processed
+  EXPECT_TRUE(run.frames(1, 3).poses.empty());  // no ground truth yet: odometry and frames held
   EXPECT_FALSE(run.session.pipeline().initialized());
   // The ground truth of a world frame 5 m east and 3 m south of the odometry's origin, from t = 0.
   auto shifted = [](core::TimeNs t) {
@@ -198,8 +198,12 @@ TEST(EstimatorSession, StartsAtTheGroundTruthOfTheFirstOdometrySampleItCovers) {
     return core::Pose2{p.x + 5.0, p.y - 3.0, p.theta};
   };
   for (core::TimeNs t = 0; t <= 400 * test::kMs; t += 30 * test::kMs) run.session.add_ground_truth(t, shifted(t));
-  run.session.step(std::nullopt, 400 * test::kMs);
+  const auto held = run.session.step(std::nullopt, 400 * test::kMs);
   ASSERT_TRUE(run.session.pipeline().initialized());
+  // The frames that waited for the start are processed at it, in order: none is lost.
+  ASSERT_EQ(held.poses.size(), 3u);
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_EQ(held.poses[i].header.stamp_ns, static_cast<core::TimeNs>(i + 1) * 100 * test::kMs);
+  EXPECT_EQ(run.counters.get("dropped.before_start"), 0u);
   // The anchor is the first odometry sample (20 ms, interpolated between the ground truth at 0 and
   // 30 ms); the held odometry since moves it on: no motion is lost.
   const auto out = run.frames(4, 6);
@@ -210,6 +214,45 @@ TEST(EstimatorSession, StartsAtTheGroundTruthOfTheFirstOdometrySampleItCovers) {
   auto early = run.sc.frame(10 * test::kMs, 7);  // stamped before the start
   run.session.step(early, 700 * test::kMs);
   EXPECT_EQ(run.counters.get("dropped.before_start"), 1u);
+}
+
+TEST(EstimatorSession, AGroundTruthThatArrivesLateGivesTheSamePosesAsOneThatWasThereFirst) {
+  // Across a lossy link the ground truth (TRANSIENT_LOCAL, from t = 0) can reach the estimator seconds
+  // after the first frames: the frames wait for it, so the run is the one that had it from the start.
+  auto o = session_options();
+  o.initial_pose_from_ground_truth = true;
+  auto ground_truth = [](SessionRun& r) {
+    for (core::TimeNs t = 0; t <= 3000 * test::kMs; t += 30 * test::kMs) r.session.add_ground_truth(t, test::RingScenario::true_pose(t));
+  };
+  SessionRun early(o), late(o);
+  early.session.start("");
+  late.session.start("");
+  ground_truth(early);
+  auto a = early.frames(1, 25);
+  auto b = late.frames(1, 12);  // 1.2 s of frames before the ground truth
+  EXPECT_TRUE(b.poses.empty());
+  ground_truth(late);
+  const auto rest = late.frames(13, 25);
+  b.poses.insert(b.poses.end(), rest.poses.begin(), rest.poses.end());
+  ASSERT_EQ(a.poses.size(), 25u);
+  ASSERT_EQ(b.poses.size(), 25u);
+  for (std::size_t i = 0; i < a.poses.size(); ++i) {
+    EXPECT_EQ(a.poses[i].header.stamp_ns, b.poses[i].header.stamp_ns);
+    EXPECT_EQ(a.poses[i].position, b.poses[i].position) << "frame " << i + 1;
+    EXPECT_EQ(a.poses[i].covariance, b.poses[i].covariance) << "frame " << i + 1;
+  }
+  EXPECT_EQ(late.counters.get("processed"), 25u);
+}
+
+TEST(EstimatorSession, FramesHeldBeforeTheStartAreBoundedAndTheOverflowIsCounted) {
+  auto o = session_options();
+  o.initial_pose_from_ground_truth = true;
+  SessionRun run(o);
+  run.session.start("");
+  run.frames(1, 160);  // never started: 150 held, 10 fell out
+  EXPECT_EQ(run.counters.get("dropped.before_start"), 10u);
+  run.session.finish();  // the stream ended before the start: the held ones are counted too
+  EXPECT_EQ(run.counters.get("dropped.before_start"), 160u);
 }
 
 TEST(EstimatorSession, ResumesFromItsCheckpointAndContinuesBitIdentically) {

@@ -147,7 +147,12 @@ class EstimatorSession {
   bool accept(const core::FeatureFrame& frame);
   /// Before the start: holds the odometry until the ground truth covers one of its stamps (or, without
   /// wheel odometry, starts at the ground truth of the frame).
-  void start_at_ground_truth(std::deque<core::Odometry>& odometry, const std::optional<core::FeatureFrame>& frame);
+  void start_at_ground_truth(std::deque<core::Odometry>& odometry, const core::FeatureFrame* frame);
+  /// Before the start: the frame is held (bounded; what falls out is counted dropped.before_start).
+  void hold_before_start(core::FeatureFrame frame);
+  /// The held frames and `frame`, less those before the start (counted) or already processed before a
+  /// resume (counted replay.already_processed).
+  std::deque<core::FeatureFrame> frames_to_process(std::optional<core::FeatureFrame> frame);
   /// After a resume: true (and the state started over) when the odometry restarted behind the checkpoint.
   bool abandon_if_stale(std::deque<core::Odometry>& odometry, core::TimeNs now_ns);
   void emit(const estimation::FrameResult& r, SessionOutput& out);
@@ -165,6 +170,7 @@ class EstimatorSession {
   std::deque<core::Odometry> odometry_in_;
   std::deque<core::PlaceMatch> matches_in_;
   std::deque<core::Odometry> pre_start_;  ///< odometry received before the ground-truth start
+  std::deque<core::FeatureFrame> held_;    ///< frames received before the ground-truth start
   std::uint64_t frames_{0};
   std::uint64_t odometry_received_{0};
   std::uint64_t odometry_received_at_resume_{0};
