@@ -54,6 +54,7 @@ add_subdirectory(common/checkpoint)
 add_subdirectory(common/sim)
 add_subdirectory(common/vision)
 add_subdirectory(common/place)
+add_subdirectory(common/localization)
 add_subdirectory(common/runtime)
 # The only library that sees DDS types.
 add_subdirectory(common/transport)

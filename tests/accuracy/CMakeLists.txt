@@ -14,3 +14,9 @@ dvslam_gtest(test_kitti_accuracy
   SOURCES test_kitti_accuracy.cpp
   LIBS dvslam::offline
   LABELS accuracy TIMEOUT 600)
+# Map, save, come back, relocalize (issue 20): dvslam-sim --relocalize-trials on the default world.
+dvslam_gtest(test_relocalization_accuracy
+  SOURCES test_relocalization_accuracy.cpp
+  LIBS dvslam::checkpoint
+  LABELS accuracy TIMEOUT 600)
+add_dependencies(test_relocalization_accuracy dvslam_sim_tool)

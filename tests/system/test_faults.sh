@@ -322,6 +322,9 @@ if "netem" in faults:
     sent = {d: lost[d] + after[d]["forwarded"] - before[d]["forwarded"] for d in ("a_to_b", "b_to_a")}
     print(f"  [netem] link: robot->backend {lost['a_to_b']} of {sent['a_to_b']} packets dropped, backend->robot {lost['b_to_a']} of {sent['b_to_a']}")
     if lost["a_to_b"] < 0.05 * sent["a_to_b"]: bad.append("[netem] the link did not drop ~10 % of the packets")
+    # When the estimator started (the ground truth crosses the lossy link too): frames before it wait.
+    for line in open(f"{out}/netem-backend.log", errors="replace"):
+        if "estimator-ekf" in line and "initialized at" in line: print("  [netem] " + line.split("[info] ", 1)[-1].strip()[:160])
 
 if bad:
     print("FAIL: " + "; ".join(bad)); sys.exit(1)

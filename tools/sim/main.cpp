@@ -51,6 +51,11 @@ int main(int argc, char** argv) {
   app.add_option("--laps", opt.laps, "--world: laps of the trajectory (0: the world's)")->check(CLI::Range(0, 1000));
   app.add_flag("--mono", opt.mono, "--world/--sequence: monocular (left image, inverse-depth landmarks, pixel observations)");
   app.add_option("--seconds", opt.seconds, "--world/--sequence: process only the first S seconds (0: all)")->check(CLI::NonNegativeNumber);
+  app.add_option("--relocalize-trials", opt.relocalize_trials,
+                 "--world: map two laps, save the map (OUT/map.dvslam), then N sessions without an initial pose at places "
+                 "spread over the next lap: time and error of relocalization, localize RMSE over the next two laps, a "
+                 "kidnap (OUT/metrics.json relocalization)")
+      ->check(CLI::Range(1, 1000));
   app.add_flag("--no-moving-objects", opt.no_moving_objects, "--world: disable the world's moving objects");
   app.add_flag("--no-plots", opt.no_plots, "skip the PNG plots");
   app.add_option("--point-errors", opt.point_errors,

@@ -23,6 +23,7 @@
 #include "dvslam/offline/offline_run.hpp"
 #include "dvslam/sim/paper_io.hpp"
 #include "dvslam/sim/paper_scenario.hpp"
+#include "relocalize_trials.hpp"
 
 namespace dvslam::tools {
 namespace {
@@ -328,7 +329,9 @@ int run_mrclam(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg)
   return 0;
 }
 
-int run_world(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg) {
+/// The offline run of --world / --sequence as the options and the config say (make_filter refers to
+/// cfg and reg: they must outlive the run).
+offline::OfflineOptions world_options(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg) {
   offline::OfflineOptions o;
   o.world = opt.world.empty() ? sim::World::default_name() : opt.world;
   if (opt.sequence.rfind("kitti:", 0) == 0) o.kitti = opt.sequence.substr(6);
@@ -371,9 +374,15 @@ int run_world(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg) 
   if (cfg.world_gate_known_ids) o.filter.gate_known_ids = true;
   // SVSF / ASVSF run the library's covariance-weighted pseudo-inverse here: with the Moore–Penrose H⁺
   // a measurement corrects pose and landmark alike, and the runs drift (ASVSF: 10 m RMSE on office_loop).
-  o.make_filter = [&](const std::string& kind, std::shared_ptr<const estimation::MeasurementModel> model) {
-    return create_filter(cfg, reg, kind, std::move(model), o.filter);
+  o.make_filter = [&cfg, &reg, filter = o.filter](const std::string& kind, std::shared_ptr<const estimation::MeasurementModel> model) {
+    return create_filter(cfg, reg, kind, std::move(model), filter);
   };
+  return o;
+}
+
+int run_world(const SimAppOptions& opt, Config& cfg, const FilterRegistry& reg) {
+  const offline::OfflineOptions o = world_options(opt, cfg, reg);
+  if (opt.relocalize_trials > 0) return run_relocalize_trials(opt, o);
   offline::OfflineRunner runner(o);
   const std::string what = opt.sequence.empty() ? "world " + o.world : "sequence " + opt.sequence;
   std::size_t last_pct = 101;
@@ -410,6 +419,8 @@ int run_sim_app(const SimAppOptions& opt) {
   const int modes = !opt.export_dir.empty() + !opt.from_dir.empty() + !opt.dataset.empty() + !opt.world.empty() +
                     !opt.sequence.empty();
   if (modes > 1) throw std::invalid_argument("--export, --from, --dataset, --world and --sequence are exclusive");
+  if (opt.relocalize_trials > 0 && opt.world.empty())
+    throw std::invalid_argument("--relocalize-trials needs --world (a rendered world: map, save, come back)");
   if (!opt.world.empty() || !opt.sequence.empty()) return run_world(opt, cfg, reg);
   if (opt.mono || opt.laps || opt.seconds > 0 || opt.no_moving_objects)
     throw std::invalid_argument("--mono, --laps, --seconds and --no-moving-objects need --world or --sequence");

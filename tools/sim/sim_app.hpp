@@ -30,6 +30,9 @@ struct SimAppOptions {
   bool mono{false};
   double seconds{0};     ///< 0: everything
   bool no_moving_objects{false};
+  /// --world: map (two laps, the first filter), save the map, then start this many sessions without an
+  /// initial pose at places spread over a third lap (relocalize_trials.hpp). 0: off.
+  int relocalize_trials{0};
 };
 
 /// Returns the process exit code (0 on success); throws on configuration errors.

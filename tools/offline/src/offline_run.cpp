@@ -607,6 +607,7 @@ core::Result<OfflineResult> OfflineRunner::run() {
   if (res.frontend.empty()) return core::make_error("layout", src.name + ": no frame could be processed");
 
   final_maps_and_metrics(opt_, src, pipelines, lm_truth, res);
+  if (finish_observer_) finish_observer_(pipelines);
   if (src.kitti) kitti_outputs(res, src, stamps, index);
   res.wall_s = ms_since(wall0) * 1e-3;
   return res;

@@ -226,6 +226,10 @@ class OfflineRunner {
 
   void set_place_source(PlaceSource source) { place_ = std::move(source); }
   void set_frame_observer(std::function<void(const FrameContext&)> observer) { observer_ = std::move(observer); }
+  /// Called once at the end with the pipelines as they finished (e.g. to save the map of a filter).
+  void set_finish_observer(std::function<void(const std::vector<std::unique_ptr<estimation::SlamPipeline>>&)> observer) {
+    finish_observer_ = std::move(observer);
+  }
   /// Called with every odometry message as the pipelines receive it (the first is the one they start at).
   void set_odometry_observer(std::function<void(const core::Odometry&)> observer) { odometry_observer_ = std::move(observer); }
   /// Called with (frames done, frames total) after every frame.
@@ -242,6 +246,7 @@ class OfflineRunner {
   PlaceSource place_;
   std::function<void(const FrameContext&)> observer_;
   std::function<void(const core::Odometry&)> odometry_observer_;
+  std::function<void(const std::vector<std::unique_ptr<estimation::SlamPipeline>>&)> finish_observer_;
   std::function<void(std::size_t, std::size_t)> progress_;
 };
 

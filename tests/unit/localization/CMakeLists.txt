@@ -1,0 +1,3 @@
+dvslam_gtest(test_localization
+  SOURCES test_localizer.cpp
+  LIBS dvslam::localization)

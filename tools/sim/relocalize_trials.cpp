@@ -1,0 +1,358 @@
+#include "relocalize_trials.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
+#include <stdexcept>
+
+#include <Eigen/Eigenvalues>
+#include <nlohmann/json.hpp>
+
+#include "dvslam/checkpoint/map_file.hpp"
+#include "dvslam/core/stats.hpp"
+#include "dvslam/eval/report.hpp"
+#include "dvslam/localization/localizer.hpp"
+#include "dvslam/sim/world.hpp"
+
+namespace dvslam::tools {
+namespace {
+
+namespace fs = std::filesystem;
+using localization::Localizer;
+using localization::LocalizerOptions;
+using localization::LocalizationMap;
+using localization::TrackingState;
+
+/// One frame of session 2: its stereo features, the truth, the wheel odometry dead-reckoned.
+struct LapFrame {
+  core::FeatureFrame frame;
+  core::Pose2 truth;
+  core::Pose2 odometry;
+  Eigen::Matrix3d odometry_covariance{Eigen::Matrix3d::Zero()};
+};
+
+struct Increment {
+  core::Pose2 d;
+  Eigen::Matrix3d Q{Eigen::Matrix3d::Zero()};
+};
+
+/// The odometry increment a → b in a's robot frame, and its covariance: the dead-reckoned covariance
+/// grows as P_b = F P_a Fᵀ + G Q Gᵀ (F the composition's Jacobian, G = diag(R(θ_a), 1)), so
+/// Q = G⁻¹ (P_b − F P_a Fᵀ) G⁻ᵀ, made positive semi-definite.
+Increment increment(const LapFrame& a, const LapFrame& b) {
+  Increment out;
+  out.d = core::Pose2::between(a.odometry, b.odometry);
+  Eigen::Matrix3d F = Eigen::Matrix3d::Identity();
+  F(0, 2) = -(b.odometry.y - a.odometry.y);
+  F(1, 2) = b.odometry.x - a.odometry.x;
+  Eigen::Matrix3d Gi = Eigen::Matrix3d::Identity();
+  Gi.topLeftCorner<2, 2>() = a.odometry.rotation().transpose();
+  Eigen::Matrix3d Q = Gi * (b.odometry_covariance - F * a.odometry_covariance * F.transpose()) * Gi.transpose();
+  Q = 0.5 * (Q + Q.transpose());
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(Q);
+  const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(Eigen::Vector3d(1e-8, 1e-8, 1e-10));
+  out.Q = es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
+  return out;
+}
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// Session 1: the map of the first filter after `laps` laps, saved to `path` and read back.
+struct Mapping {
+  checkpoint::SlamMap map;
+  std::uintmax_t bytes{0};
+  double rmse{0}, filter_ms_median{0}, filter_ms_mean{0};
+  std::size_t frames{0};
+};
+
+Mapping map_session(offline::OfflineOptions o, const std::string& out_dir) {
+  Mapping m;
+  std::optional<checkpoint::SlamMap> saved;
+  offline::OfflineRunner runner(o);
+  runner.set_finish_observer([&](const std::vector<std::unique_ptr<estimation::SlamPipeline>>& p) { saved = checkpoint::map_of(*p.front(), "map"); });
+  std::size_t last = 101;
+  runner.set_progress([&](std::size_t done, std::size_t total) {
+    const std::size_t pct = 100 * done / std::max<std::size_t>(1, total);
+    if (pct == last || (pct % 10 != 0 && done != total)) return;
+    last = pct;
+    std::fprintf(stderr, "[dvslam-sim] session 1 (mapping, %s): frame %zu/%zu\n", o.filters.front().c_str(), done, total);
+  });
+  auto res = runner.run();
+  if (!res) throw std::runtime_error("session 1: " + res.error().kind + ": " + res.error().detail);
+  offline::ReportOptions ro;
+  ro.plots = false;
+  if (auto st = offline::write_report(*res, out_dir + "/mapping", ro); !st) throw std::runtime_error(st.error().detail);
+  const auto& f = res->filters.front();
+  m.rmse = f.metrics.rmse_position;
+  std::vector<double> ms;
+  for (const auto& r : f.frames) ms.push_back(r.filter_ms);
+  m.frames = ms.size();
+  m.filter_ms_median = core::median(ms);
+  m.filter_ms_mean = ms.empty() ? 0.0 : std::accumulate(ms.begin(), ms.end(), 0.0) / static_cast<double>(ms.size());
+  if (!saved) throw std::runtime_error("session 1: no map");
+  const std::string path = out_dir + "/map.dvslam";
+  if (auto st = checkpoint::save_map(path, *saved); !st) throw std::runtime_error(path + ": " + st.error().detail);
+  auto loaded = checkpoint::load_map(path);
+  if (!loaded) throw std::runtime_error(path + ": " + loaded.error().kind + ": " + loaded.error().detail);
+  m.map = std::move(*loaded);
+  m.bytes = fs::file_size(path);
+  return m;
+}
+
+/// Session 2: the next laps' feature frames (a fresh front-end) with the truth and the dead-reckoned
+/// wheel odometry.
+std::vector<LapFrame> next_laps(offline::OfflineOptions o, int mapped_laps, int laps) {
+  sim::WorldOverrides ov;
+  ov.laps = mapped_laps + laps;
+  const auto world = sim::World::load(o.world, ov);
+  o.laps = mapped_laps + laps;
+  o.start_seconds = core::to_seconds(world->trajectory().duration_ns()) * mapped_laps / (mapped_laps + laps);
+  o.filters = {"odometry"};
+  o.render.noise_seed = 20;  // other pixel noise than session 1
+  o.landmark_truth = false;
+  o.map_error_every = 0;
+  std::vector<LapFrame> lap;
+  offline::OfflineRunner runner(o);
+  runner.set_frame_observer([&](const offline::FrameContext& c) {
+    LapFrame f;
+    f.frame = c.frame;
+    f.frame.features.clear();
+    for (const auto& x : c.frame.features)
+      if (x.has_point) f.frame.features.push_back(x);
+    f.truth = c.truth;
+    f.odometry = c.results.front().pose;
+    f.odometry_covariance = c.results.front().P_rr;
+    lap.push_back(std::move(f));
+  });
+  std::size_t last = 101;
+  runner.set_progress([&](std::size_t done, std::size_t total) {
+    const std::size_t pct = 100 * done / std::max<std::size_t>(1, total);
+    if (pct == last || (pct % 10 != 0 && done != total)) return;
+    last = pct;
+    std::fprintf(stderr, "[dvslam-sim] session 2 (the next two laps): frame %zu/%zu\n", done, total);
+  });
+  auto res = runner.run();
+  if (!res) throw std::runtime_error("session 2: " + res.error().kind + ": " + res.error().detail);
+  return lap;
+}
+
+double position_error(const localization::LocalizerStep& s, const LapFrame& f) {
+  return (s.pose.translation() - f.truth.translation()).norm();
+}
+
+struct Trial {
+  std::size_t start{0};
+  bool ok{false};
+  double time_s{0}, error_m{0}, wall_ms{0};
+  std::size_t frames{0};
+  std::string reason;
+};
+
+/// A session started at lap[start] without a pose: until relocalized (or `give_up_s` of data).
+Trial trial(const std::vector<LapFrame>& lap, std::size_t start, const std::shared_ptr<const LocalizationMap>& map,
+            const LocalizerOptions& lo, double give_up_s) {
+  Trial t;
+  t.start = start;
+  Localizer loc(map, lo);
+  const double t0 = core::to_seconds(lap[start].frame.header.stamp_ns);
+  for (std::size_t k = start; k < lap.size(); ++k) {
+    const double dt = core::to_seconds(lap[k].frame.header.stamp_ns) - t0;
+    if (dt > give_up_s) break;
+    const auto inc = k > start ? std::optional(increment(lap[k - 1], lap[k])) : std::nullopt;
+    const auto w0 = std::chrono::steady_clock::now();
+    const auto step = loc.add_frame(lap[k].frame, inc ? std::optional(inc->d) : std::nullopt, inc ? inc->Q : Eigen::Matrix3d::Zero());
+    t.wall_ms += ms_since(w0);
+    ++t.frames;
+    t.reason = step.reason;
+    if (step.relocalized) {
+      t.ok = true;
+      t.time_s = dt;
+      t.error_m = position_error(step, lap[k]);
+      break;
+    }
+  }
+  return t;
+}
+
+/// One Localizer over the frames `order` (indices into lap; a jump is a kidnap: the wheels report the
+/// ordinary step `jump_step` across it).
+struct LapRun {
+  std::vector<localization::LocalizerStep> steps;
+  std::vector<double> wall_ms;
+};
+
+LapRun run_lap(const std::vector<LapFrame>& lap, const std::vector<std::size_t>& order, const std::shared_ptr<const LocalizationMap>& map,
+               const LocalizerOptions& lo) {
+  LapRun r;
+  Localizer loc(map, lo);
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    std::optional<Increment> inc;
+    if (i > 0) {
+      const std::size_t a = order[i - 1], b = order[i];
+      inc = b == a + 1 ? increment(lap[a], lap[b]) : increment(lap[b - 1], lap[b]);  // carried: an ordinary wheel step
+    }
+    const auto w0 = std::chrono::steady_clock::now();
+    r.steps.push_back(loc.add_frame(lap[order[i]].frame, inc ? std::optional(inc->d) : std::nullopt, inc ? inc->Q : Eigen::Matrix3d::Zero()));
+    r.wall_ms.push_back(ms_since(w0));
+  }
+  return r;
+}
+
+nlohmann::json localize_lap(const std::vector<LapFrame>& lap, const std::shared_ptr<const LocalizationMap>& map, const LocalizerOptions& lo,
+                            const std::string& csv_path) {
+  std::vector<std::size_t> all(lap.size());
+  for (std::size_t i = 0; i < lap.size(); ++i) all[i] = i;
+  const auto run = run_lap(lap, all, map, lo);
+  std::ofstream csv(csv_path);
+  csv << "t_s,x_true,y_true,theta_true,x,y,theta,sigma_x,sigma_y,sigma_theta,state,inliers,associated,wall_ms\n";
+  double se = 0, nees = 0;
+  std::size_t n = 0, lost = 0, in95 = 0;
+  std::vector<double> track_ms;
+  for (std::size_t i = 0; i < lap.size(); ++i) {
+    const auto& s = run.steps[i];
+    const auto& t = lap[i].truth;
+    csv << core::to_seconds(lap[i].frame.header.stamp_ns) << ',' << t.x << ',' << t.y << ',' << t.theta << ',' << s.pose.x << ','
+        << s.pose.y << ',' << s.pose.theta << ',' << std::sqrt(s.covariance(0, 0)) << ',' << std::sqrt(s.covariance(1, 1)) << ','
+        << std::sqrt(s.covariance(2, 2)) << ',' << localization::to_string(s.state) << ',' << s.inliers << ',' << s.associated << ','
+        << run.wall_ms[i] << '\n';
+    if (s.state == TrackingState::kLost) ++lost;
+    if (!s.has_pose) continue;
+    se += (s.pose.translation() - t.translation()).squaredNorm();
+    const Eigen::Vector3d e(s.pose.x - t.x, s.pose.y - t.y, core::wrap_angle(s.pose.theta - t.theta));
+    const double q = e.dot(s.covariance.inverse() * e);
+    nees += q;
+    in95 += q <= 7.815;
+    ++n;
+    if (s.state == TrackingState::kTracking) track_ms.push_back(run.wall_ms[i]);
+  }
+  nlohmann::json j;
+  j["frames"] = lap.size();
+  j["frames_with_pose"] = n;
+  j["localize_rmse_m"] = n ? std::sqrt(se / static_cast<double>(n)) : std::nan("");
+  j["anees_pose"] = n ? nees / static_cast<double>(n) / 3.0 : std::nan("");
+  j["nees_in_95"] = n ? static_cast<double>(in95) / static_cast<double>(n) : std::nan("");
+  j["false_lost_frames"] = lost;
+  j["localize_ms_per_frame_median"] = core::median(track_ms);
+  j["localize_ms_per_frame_p90"] = core::percentile(track_ms, 0.9);
+  return j;
+}
+
+/// The kidnap: frames [0, K) then [K + J, end), K a third of the frames, J a third.
+nlohmann::json kidnap(const std::vector<LapFrame>& lap, const std::shared_ptr<const LocalizationMap>& map, const LocalizerOptions& lo) {
+  const std::size_t K = lap.size() / 3, J = lap.size() / 3;
+  std::vector<std::size_t> order;
+  for (std::size_t i = 0; i < K; ++i) order.push_back(i);
+  for (std::size_t i = K + J; i < lap.size(); ++i) order.push_back(i);
+  const auto run = run_lap(lap, order, map, lo);
+  nlohmann::json j;
+  const double jump_m = (lap[K + J].truth.translation() - lap[K - 1].truth.translation()).norm();
+  j["carried_m"] = jump_m;
+  j["at_s"] = core::to_seconds(lap[K - 1].frame.header.stamp_ns - lap[0].frame.header.stamp_ns);
+  std::size_t lost_before = 0;
+  for (std::size_t i = 0; i < K; ++i) lost_before += run.steps[i].state == TrackingState::kLost;
+  j["lost_before_the_jump_frames"] = lost_before;
+  const double period = core::to_seconds(lap[1].frame.header.stamp_ns - lap[0].frame.header.stamp_ns);
+  std::optional<std::size_t> lost_at, reloc_at;
+  for (std::size_t i = K; i < order.size(); ++i) {
+    if (!lost_at && run.steps[i].state == TrackingState::kLost) lost_at = i;
+    if (lost_at && run.steps[i].relocalized) {
+      reloc_at = i;
+      break;
+    }
+  }
+  // Data time since the jump: the first frame after it is 1 frame period of data.
+  j["lost_after_s"] = lost_at ? (static_cast<double>(*lost_at - K) + 1) * period : std::nan("");
+  j["relocalized_after_s"] = reloc_at ? (static_cast<double>(*reloc_at - K) + 1) * period : std::nan("");
+  j["relocalized_error_m"] = reloc_at ? position_error(run.steps[*reloc_at], lap[order[*reloc_at]]) : std::nan("");
+  j["detected"] = lost_at.has_value();
+  j["recovered"] = reloc_at.has_value();
+  return j;
+}
+
+}  // namespace
+
+int run_relocalize_trials(const SimAppOptions& opt, const offline::OfflineOptions& world) {
+  if (!world.sequence.empty() || !world.kitti.empty() || world.mono)
+    throw std::invalid_argument("--relocalize-trials: a stereo --world run (not --sequence, not --mono)");
+  fs::create_directories(opt.out);
+  const auto wall0 = std::chrono::steady_clock::now();
+  offline::OfflineOptions o1 = world;
+  const int laps = world.laps > 0 ? world.laps : 2;
+  o1.laps = laps;
+  o1.filters = {world.filters.front() == "odometry" && world.filters.size() > 1 ? world.filters[1] : world.filters.front()};
+  const Mapping mapping = map_session(o1, opt.out);
+  const auto summary = checkpoint::summarize(mapping.map);
+  auto map = std::make_shared<const LocalizationMap>(LocalizationMap::from_landmarks(mapping.map.landmarks, mapping.map.descriptors));
+  std::fprintf(stderr, "[dvslam-sim] map: %zu landmarks (%zu with descriptors usable), %.2f MB, mapping RMSE %.4f m\n", summary.landmarks,
+               map->size(), static_cast<double>(mapping.bytes) / 1e6, mapping.rmse);
+
+  const auto lap = next_laps(world, laps, 2);
+  if (lap.size() < 60) throw std::runtime_error("session 2: too few frames");
+  const LocalizerOptions lo;
+  const int n = opt.relocalize_trials;
+  std::vector<Trial> trials;
+  std::ofstream csv(opt.out + "/relocalization.csv");
+  csv << "trial,start_s,x_true,y_true,relocalized,time_s,error_m,frames,wall_ms,reason\n";
+  for (int i = 0; i < n; ++i) {
+    const std::size_t start = static_cast<std::size_t>(i) * (lap.size() / 2) / static_cast<std::size_t>(n);
+    trials.push_back(trial(lap, start, map, lo, 5.0));
+    const auto& t = trials.back();
+    std::fprintf(stderr, "[dvslam-sim] trial %d at t = %.1f s (%.2f, %.2f): %s in %.1f s, error %.3f m (%s)\n", i,
+                 core::to_seconds(lap[start].frame.header.stamp_ns), lap[start].truth.x, lap[start].truth.y,
+                 t.ok ? "relocalized" : "FAILED", t.time_s, t.error_m, t.reason.c_str());
+    csv << i << ',' << core::to_seconds(lap[start].frame.header.stamp_ns) << ',' << lap[start].truth.x << ',' << lap[start].truth.y << ','
+        << t.ok << ',' << t.time_s << ',' << t.error_m << ',' << t.frames << ',' << t.wall_ms << ",\"" << t.reason << "\"\n";
+  }
+  std::vector<double> times;
+  double max_err = 0;
+  int ok = 0, within = 0;
+  for (const auto& t : trials) {
+    if (!t.ok) continue;
+    ++ok;
+    times.push_back(t.time_s);
+    max_err = std::max(max_err, t.error_m);
+    within += t.time_s <= 2.0 && t.error_m <= 0.10;
+  }
+  nlohmann::json rel;
+  rel["trials"] = n;
+  rel["succeeded"] = ok;
+  rel["within_2s_and_0.10m"] = within;
+  rel["median_time_s"] = times.empty() ? std::nan("") : core::median(times);
+  rel["max_time_s"] = times.empty() ? std::nan("") : *std::max_element(times.begin(), times.end());
+  rel["max_error_m"] = ok ? max_err : std::nan("");
+  std::vector<double> attempt_ms;
+  for (const auto& t : trials) attempt_ms.push_back(t.wall_ms / static_cast<double>(std::max<std::size_t>(1, t.frames)));
+  rel["relocalization_ms_per_frame_median"] = core::median(attempt_ms);
+  auto lapj = localize_lap(lap, map, lo, opt.out + "/localize.csv");
+  rel["localize_rmse_m"] = lapj["localize_rmse_m"];
+  rel["localize"] = lapj;
+  rel["localize"]["mapping_ms_per_frame_median"] = mapping.filter_ms_median;
+  rel["kidnap"] = kidnap(lap, map, lo);
+  nlohmann::json all;
+  all["scenario"] = "world-" + world.world + "-relocalization";
+  all["relocalization"] = rel;
+  all["mapping"] = {{"filter", o1.filters.front()}, {"laps", laps}, {"rmse_position", mapping.rmse}, {"frames", mapping.frames},
+                    {"filter_ms_per_frame_median", mapping.filter_ms_median}, {"filter_ms_per_frame_mean", mapping.filter_ms_mean},
+                    {"map_file", opt.out + "/map.dvslam"}, {"map_bytes", mapping.bytes}, {"map_landmarks", summary.landmarks},
+                    {"map_landmarks_matchable", map->size()}};
+  all["session2_frames"] = lap.size();
+  all["wall_s"] = ms_since(wall0) * 1e-3;
+  if (auto st = eval::write_json(opt.out + "/metrics.json", all); !st) throw std::runtime_error(st.error().detail);
+  std::fprintf(stderr,
+               "[dvslam-sim] relocalized %d of %d (%d within 2 s and 0.10 m), median %.2f s, max error %.3f m; localize RMSE %.4f m, "
+               "%zu frames lost, %.2f ms/frame (mapping %.2f); kidnap: lost after %.1f s, relocalized after %.1f s, error %.3f m\n",
+               ok, n, within, rel["median_time_s"].get<double>(), max_err, lapj["localize_rmse_m"].get<double>(),
+               lapj["false_lost_frames"].get<std::size_t>(), lapj["localize_ms_per_frame_median"].get<double>(), mapping.filter_ms_median,
+               rel["kidnap"]["lost_after_s"].get<double>(), rel["kidnap"]["relocalized_after_s"].get<double>(),
+               rel["kidnap"]["relocalized_error_m"].get<double>());
+  std::fprintf(stderr, "[dvslam-sim] wrote %s/{metrics.json,relocalization.csv,localize.csv,map.dvslam,mapping/}\n", opt.out.c_str());
+  return 0;
+}
+
+}  // namespace dvslam::tools
