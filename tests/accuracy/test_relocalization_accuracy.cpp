@@ -61,3 +61,24 @@ TEST(RelocalizationAccuracy, RefusesWhatItCannotDo) {
   EXPECT_NE(std::system((test::bin("dvslam-sim") + " --scenario paper --relocalize-trials 2 --out " + out + " > /dev/null 2>&1").c_str()), 0);
   std::filesystem::remove_all(out);
 }
+
+// Real images (KITTI 06, the first 51 frames): a map of frames 0-40, sessions started without a pose at
+// frames 41..50. Today only the first frames after the mapped stretch relocalize (the EKF's map of 41
+// frames keeps ~240 landmarks, and from frame 43 on fewer than 12 of them are matched and verified in a
+// frame): this test holds what works, the note says what does not yet.
+TEST(RelocalizationAccuracy, KittiFramesRightAfterTheMappedStretchRelocalize) {
+  const auto seq = test::data_path("kitti_odometry_06_first51");
+  ASSERT_TRUE(std::filesystem::exists(seq + "/times.txt")) << seq;
+  const auto out = test::scratch_dir("relocalize-kitti");
+  const std::string cmd = test::bin("dvslam-sim") + " --sequence kitti:" + seq + " --filter ekf --map-frames 41 --relocalize-trials 10 --out " +
+                          out + " > " + out + "/log.txt 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  const auto j = nlohmann::json::parse(std::ifstream(out + "/metrics.json"));
+  const auto& r = j.at("relocalization");
+  EXPECT_EQ(r["trials"], 10);
+  EXPECT_EQ(j["mapping"]["map_frames"], 41);
+  EXPECT_EQ(j["session2_frames"], 10);
+  EXPECT_GE(r["succeeded"].get<int>(), 2);
+  EXPECT_LE(r["max_error_m"].get<double>(), 0.5) << "within the mapping's own drift (RMSE ~0.18 m)";
+  std::filesystem::remove_all(out);
+}

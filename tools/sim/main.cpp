@@ -56,6 +56,9 @@ int main(int argc, char** argv) {
                  "spread over the next lap: time and error of relocalization, localize RMSE over the next two laps, a "
                  "kidnap (OUT/metrics.json relocalization)")
       ->check(CLI::Range(1, 1000));
+  app.add_option("--map-frames", opt.map_frames,
+                 "--sequence kitti:DIR --relocalize-trials: map frames [0, M), relocalize the ones after (trials start at each)")
+      ->check(CLI::Range(2, 1000000));
   app.add_flag("--no-moving-objects", opt.no_moving_objects, "--world: disable the world's moving objects");
   app.add_flag("--no-plots", opt.no_plots, "skip the PNG plots");
   app.add_option("--point-errors", opt.point_errors,

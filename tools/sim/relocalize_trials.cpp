@@ -14,6 +14,7 @@
 
 #include "dvslam/checkpoint/map_file.hpp"
 #include "dvslam/core/stats.hpp"
+#include "dvslam/datasets/kitti.hpp"
 #include "dvslam/eval/report.hpp"
 #include "dvslam/localization/localizer.hpp"
 #include "dvslam/sim/world.hpp"
@@ -107,14 +108,8 @@ Mapping map_session(offline::OfflineOptions o, const std::string& out_dir) {
 
 /// Session 2: the next laps' feature frames (a fresh front-end) with the truth and the dead-reckoned
 /// wheel odometry.
-std::vector<LapFrame> next_laps(offline::OfflineOptions o, int mapped_laps, int laps) {
-  sim::WorldOverrides ov;
-  ov.laps = mapped_laps + laps;
-  const auto world = sim::World::load(o.world, ov);
-  o.laps = mapped_laps + laps;
-  o.start_seconds = core::to_seconds(world->trajectory().duration_ns()) * mapped_laps / (mapped_laps + laps);
+std::vector<LapFrame> session_frames(offline::OfflineOptions o) {
   o.filters = {"odometry"};
-  o.render.noise_seed = 20;  // other pixel noise than session 1
   o.landmark_truth = false;
   o.map_error_every = 0;
   std::vector<LapFrame> lap;
@@ -135,11 +130,22 @@ std::vector<LapFrame> next_laps(offline::OfflineOptions o, int mapped_laps, int 
     const std::size_t pct = 100 * done / std::max<std::size_t>(1, total);
     if (pct == last || (pct % 10 != 0 && done != total)) return;
     last = pct;
-    std::fprintf(stderr, "[dvslam-sim] session 2 (the next two laps): frame %zu/%zu\n", done, total);
+    std::fprintf(stderr, "[dvslam-sim] session 2: frame %zu/%zu\n", done, total);
   });
   auto res = runner.run();
   if (!res) throw std::runtime_error("session 2: " + res.error().kind + ": " + res.error().detail);
   return lap;
+}
+
+/// A world's session 2: the `laps` laps after the `mapped_laps` ones.
+std::vector<LapFrame> next_laps(offline::OfflineOptions o, int mapped_laps, int laps) {
+  sim::WorldOverrides ov;
+  ov.laps = mapped_laps + laps;
+  const auto world = sim::World::load(o.world, ov);
+  o.laps = mapped_laps + laps;
+  o.start_seconds = core::to_seconds(world->trajectory().duration_ns()) * mapped_laps / (mapped_laps + laps);
+  o.render.noise_seed = 20;  // other pixel noise than session 1
+  return session_frames(o);
 }
 
 double position_error(const localization::LocalizerStep& s, const LapFrame& f) {
@@ -277,42 +283,76 @@ nlohmann::json kidnap(const std::vector<LapFrame>& lap, const std::shared_ptr<co
 
 }  // namespace
 
-int run_relocalize_trials(const SimAppOptions& opt, const offline::OfflineOptions& world) {
-  if (!world.sequence.empty() || !world.kitti.empty() || world.mono)
-    throw std::invalid_argument("--relocalize-trials: a stereo --world run (not --sequence, not --mono)");
-  fs::create_directories(opt.out);
-  const auto wall0 = std::chrono::steady_clock::now();
-  offline::OfflineOptions o1 = world;
-  const int laps = world.laps > 0 ? world.laps : 2;
-  o1.laps = laps;
-  o1.filters = {world.filters.front() == "odometry" && world.filters.size() > 1 ? world.filters[1] : world.filters.front()};
-  const Mapping mapping = map_session(o1, opt.out);
-  const auto summary = checkpoint::summarize(mapping.map);
-  auto map = std::make_shared<const LocalizationMap>(LocalizationMap::from_landmarks(mapping.map.landmarks, mapping.map.descriptors));
-  std::fprintf(stderr, "[dvslam-sim] map: %zu landmarks (%zu with descriptors usable), %.2f MB, mapping RMSE %.4f m\n", summary.landmarks,
-               map->size(), static_cast<double>(mapping.bytes) / 1e6, mapping.rmse);
+namespace {
 
-  const auto lap = next_laps(world, laps, 2);
-  if (lap.size() < 60) throw std::runtime_error("session 2: too few frames");
-  const LocalizerOptions lo;
-  const int n = opt.relocalize_trials;
-  std::vector<Trial> trials;
-  std::ofstream csv(opt.out + "/relocalization.csv");
-  csv << "trial,start_s,x_true,y_true,relocalized,time_s,error_m,frames,wall_ms,reason\n";
-  for (int i = 0; i < n; ++i) {
-    const std::size_t start = static_cast<std::size_t>(i) * (lap.size() / 2) / static_cast<std::size_t>(n);
-    trials.push_back(trial(lap, start, map, lo, 5.0));
-    const auto& t = trials.back();
-    std::fprintf(stderr, "[dvslam-sim] trial %d at t = %.1f s (%.2f, %.2f): %s in %.1f s, error %.3f m (%s)\n", i,
-                 core::to_seconds(lap[start].frame.header.stamp_ns), lap[start].truth.x, lap[start].truth.y,
-                 t.ok ? "relocalized" : "FAILED", t.time_s, t.error_m, t.reason.c_str());
-    csv << i << ',' << core::to_seconds(lap[start].frame.header.stamp_ns) << ',' << lap[start].truth.x << ',' << lap[start].truth.y << ','
-        << t.ok << ',' << t.time_s << ',' << t.error_m << ',' << t.frames << ',' << t.wall_ms << ",\"" << t.reason << "\"\n";
-  }
-  std::vector<double> times;
+/// The two sessions and where the trials start.
+struct Sessions {
+  std::string scenario;
+  std::string filter;
+  int mapped_laps{0};           ///< world runs
+  std::size_t mapped_frames{0};  ///< KITTI runs: frames [0, M)
+  Mapping mapping;
+  std::vector<LapFrame> lap;  ///< session 2
+  std::vector<std::size_t> starts;
+  double give_up_s{5.0};
+  bool with_kidnap{true};
+};
+
+std::string mapping_filter(const offline::OfflineOptions& o) {
+  return o.filters.front() == "odometry" && o.filters.size() > 1 ? o.filters[1] : o.filters.front();
+}
+
+/// World: session 1 maps the first laps, session 2 is the next two; the trials spread over its first lap.
+Sessions world_sessions(const SimAppOptions& opt, const offline::OfflineOptions& world) {
+  Sessions s;
+  s.scenario = "world-" + world.world + "-relocalization";
+  s.filter = mapping_filter(world);
+  s.mapped_laps = world.laps > 0 ? world.laps : 2;
+  offline::OfflineOptions o1 = world;
+  o1.laps = s.mapped_laps;
+  o1.filters = {s.filter};
+  s.mapping = map_session(o1, opt.out);
+  s.lap = next_laps(world, s.mapped_laps, 2);
+  if (s.lap.size() < 60) throw std::runtime_error("session 2: too few frames");
+  const auto n = static_cast<std::size_t>(opt.relocalize_trials);
+  for (std::size_t i = 0; i < n; ++i) s.starts.push_back(i * (s.lap.size() / 2) / n);
+  return s;
+}
+
+/// KITTI: session 1 maps frames [0, M), session 2 is the rest; a trial starts at each of its first N
+/// frames (and may use the frames up to the end).
+Sessions kitti_sessions(const SimAppOptions& opt, const offline::OfflineOptions& seq) {
+  Sessions s;
+  s.filter = mapping_filter(seq);
+  s.scenario = "kitti-relocalization";
+  s.mapped_frames = static_cast<std::size_t>(opt.map_frames);
+  s.with_kidnap = false;
+  auto kitti = datasets::KittiSequence::open(seq.kitti);
+  if (!kitti) throw std::runtime_error(seq.kitti + ": " + kitti.error().detail);
+  if (kitti->size() <= s.mapped_frames + 1)
+    throw std::invalid_argument("--map-frames " + std::to_string(s.mapped_frames) + ": the sequence has " + std::to_string(kitti->size()) +
+                                " frames");
+  // The boundary between frame M − 1 and frame M (the time windows are in seconds).
+  const double cut = 0.5 * core::to_seconds(kitti->time(s.mapped_frames - 1) + kitti->time(s.mapped_frames));
+  offline::OfflineOptions o1 = seq;
+  o1.filters = {s.filter};
+  o1.seconds = cut;
+  s.mapping = map_session(o1, opt.out);
+  offline::OfflineOptions o2 = seq;
+  o2.start_seconds = cut;
+  s.lap = session_frames(o2);
+  if (s.lap.size() < 2) throw std::runtime_error("session 2: too few frames");
+  for (std::size_t i = 0; i < std::min<std::size_t>(static_cast<std::size_t>(opt.relocalize_trials), s.lap.size()); ++i) s.starts.push_back(i);
+  s.give_up_s = 1e9;
+  return s;
+}
+
+nlohmann::json trial_summary(const std::vector<Trial>& trials) {
+  std::vector<double> times, attempt_ms;
   double max_err = 0;
   int ok = 0, within = 0;
   for (const auto& t : trials) {
+    attempt_ms.push_back(t.wall_ms / static_cast<double>(std::max<std::size_t>(1, t.frames)));
     if (!t.ok) continue;
     ++ok;
     times.push_back(t.time_s);
@@ -320,37 +360,71 @@ int run_relocalize_trials(const SimAppOptions& opt, const offline::OfflineOption
     within += t.time_s <= 2.0 && t.error_m <= 0.10;
   }
   nlohmann::json rel;
-  rel["trials"] = n;
+  rel["trials"] = trials.size();
   rel["succeeded"] = ok;
   rel["within_2s_and_0.10m"] = within;
   rel["median_time_s"] = times.empty() ? std::nan("") : core::median(times);
   rel["max_time_s"] = times.empty() ? std::nan("") : *std::max_element(times.begin(), times.end());
   rel["max_error_m"] = ok ? max_err : std::nan("");
-  std::vector<double> attempt_ms;
-  for (const auto& t : trials) attempt_ms.push_back(t.wall_ms / static_cast<double>(std::max<std::size_t>(1, t.frames)));
   rel["relocalization_ms_per_frame_median"] = core::median(attempt_ms);
-  auto lapj = localize_lap(lap, map, lo, opt.out + "/localize.csv");
+  return rel;
+}
+
+}  // namespace
+
+int run_relocalize_trials(const SimAppOptions& opt, const offline::OfflineOptions& source) {
+  if (!source.sequence.empty() || source.mono)
+    throw std::invalid_argument("--relocalize-trials: a stereo --world or --sequence kitti:DIR run (not a rendered sequence, not --mono)");
+  fs::create_directories(opt.out);
+  const auto wall0 = std::chrono::steady_clock::now();
+  Sessions s = source.kitti.empty() ? world_sessions(opt, source) : kitti_sessions(opt, source);
+  const auto summary = checkpoint::summarize(s.mapping.map);
+  auto map = std::make_shared<const LocalizationMap>(LocalizationMap::from_landmarks(s.mapping.map.landmarks, s.mapping.map.descriptors));
+  std::fprintf(stderr, "[dvslam-sim] map: %zu landmarks (%zu matchable), %.2f MB, mapping RMSE %.4f m\n", summary.landmarks, map->size(),
+               static_cast<double>(s.mapping.bytes) / 1e6, s.mapping.rmse);
+  const LocalizerOptions lo;
+  std::vector<Trial> trials;
+  std::ofstream csv(opt.out + "/relocalization.csv");
+  csv << "trial,start_s,x_true,y_true,relocalized,time_s,error_m,frames,wall_ms,reason\n";
+  for (std::size_t i = 0; i < s.starts.size(); ++i) {
+    const std::size_t start = s.starts[i];
+    trials.push_back(trial(s.lap, start, map, lo, s.give_up_s));
+    const auto& t = trials.back();
+    const auto& f = s.lap[start];
+    std::fprintf(stderr, "[dvslam-sim] trial %zu at t = %.1f s (%.2f, %.2f): %s in %.1f s, error %.3f m (%s)\n", i,
+                 core::to_seconds(f.frame.header.stamp_ns), f.truth.x, f.truth.y, t.ok ? "relocalized" : "FAILED", t.time_s, t.error_m,
+                 t.reason.c_str());
+    csv << i << ',' << core::to_seconds(f.frame.header.stamp_ns) << ',' << f.truth.x << ',' << f.truth.y << ',' << t.ok << ',' << t.time_s
+        << ',' << t.error_m << ',' << t.frames << ',' << t.wall_ms << ",\"" << t.reason << "\"\n";
+  }
+  auto rel = trial_summary(trials);
+  auto lapj = localize_lap(s.lap, map, lo, opt.out + "/localize.csv");
   rel["localize_rmse_m"] = lapj["localize_rmse_m"];
   rel["localize"] = lapj;
-  rel["localize"]["mapping_ms_per_frame_median"] = mapping.filter_ms_median;
-  rel["kidnap"] = kidnap(lap, map, lo);
+  rel["localize"]["mapping_ms_per_frame_median"] = s.mapping.filter_ms_median;
+  if (s.with_kidnap) rel["kidnap"] = kidnap(s.lap, map, lo);
   nlohmann::json all;
-  all["scenario"] = "world-" + world.world + "-relocalization";
+  all["scenario"] = s.scenario;
   all["relocalization"] = rel;
-  all["mapping"] = {{"filter", o1.filters.front()}, {"laps", laps}, {"rmse_position", mapping.rmse}, {"frames", mapping.frames},
-                    {"filter_ms_per_frame_median", mapping.filter_ms_median}, {"filter_ms_per_frame_mean", mapping.filter_ms_mean},
-                    {"map_file", opt.out + "/map.dvslam"}, {"map_bytes", mapping.bytes}, {"map_landmarks", summary.landmarks},
+  all["mapping"] = {{"filter", s.filter}, {"rmse_position", s.mapping.rmse}, {"frames", s.mapping.frames},
+                    {"filter_ms_per_frame_median", s.mapping.filter_ms_median}, {"filter_ms_per_frame_mean", s.mapping.filter_ms_mean},
+                    {"map_file", opt.out + "/map.dvslam"}, {"map_bytes", s.mapping.bytes}, {"map_landmarks", summary.landmarks},
                     {"map_landmarks_matchable", map->size()}};
-  all["session2_frames"] = lap.size();
+  if (s.mapped_laps) all["mapping"]["laps"] = s.mapped_laps;
+  if (s.mapped_frames) all["mapping"]["map_frames"] = s.mapped_frames;
+  all["session2_frames"] = s.lap.size();
   all["wall_s"] = ms_since(wall0) * 1e-3;
   if (auto st = eval::write_json(opt.out + "/metrics.json", all); !st) throw std::runtime_error(st.error().detail);
   std::fprintf(stderr,
-               "[dvslam-sim] relocalized %d of %d (%d within 2 s and 0.10 m), median %.2f s, max error %.3f m; localize RMSE %.4f m, "
-               "%zu frames lost, %.2f ms/frame (mapping %.2f); kidnap: lost after %.1f s, relocalized after %.1f s, error %.3f m\n",
-               ok, n, within, rel["median_time_s"].get<double>(), max_err, lapj["localize_rmse_m"].get<double>(),
-               lapj["false_lost_frames"].get<std::size_t>(), lapj["localize_ms_per_frame_median"].get<double>(), mapping.filter_ms_median,
-               rel["kidnap"]["lost_after_s"].get<double>(), rel["kidnap"]["relocalized_after_s"].get<double>(),
-               rel["kidnap"]["relocalized_error_m"].get<double>());
+               "[dvslam-sim] relocalized %d of %zu (%d within 2 s and 0.10 m), max error %.3f m; localize RMSE %.4f m, %zu frames lost, "
+               "%.2f ms/frame (mapping %.2f)\n",
+               rel["succeeded"].get<int>(), trials.size(), rel["within_2s_and_0.10m"].get<int>(), rel["max_error_m"].get<double>(),
+               lapj["localize_rmse_m"].get<double>(), lapj["false_lost_frames"].get<std::size_t>(),
+               lapj["localize_ms_per_frame_median"].get<double>(), s.mapping.filter_ms_median);
+  if (s.with_kidnap)
+    std::fprintf(stderr, "[dvslam-sim] kidnap (carried %.1f m): lost after %.1f s, relocalized after %.1f s, error %.3f m\n",
+                 rel["kidnap"]["carried_m"].get<double>(), rel["kidnap"]["lost_after_s"].get<double>(),
+                 rel["kidnap"]["relocalized_after_s"].get<double>(), rel["kidnap"]["relocalized_error_m"].get<double>());
   std::fprintf(stderr, "[dvslam-sim] wrote %s/{metrics.json,relocalization.csv,localize.csv,map.dvslam,mapping/}\n", opt.out.c_str());
   return 0;
 }

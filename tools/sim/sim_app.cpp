@@ -419,8 +419,8 @@ int run_sim_app(const SimAppOptions& opt) {
   const int modes = !opt.export_dir.empty() + !opt.from_dir.empty() + !opt.dataset.empty() + !opt.world.empty() +
                     !opt.sequence.empty();
   if (modes > 1) throw std::invalid_argument("--export, --from, --dataset, --world and --sequence are exclusive");
-  if (opt.relocalize_trials > 0 && opt.world.empty())
-    throw std::invalid_argument("--relocalize-trials needs --world (a rendered world: map, save, come back)");
+  if (opt.relocalize_trials > 0 && opt.world.empty() && opt.sequence.rfind("kitti:", 0) != 0)
+    throw std::invalid_argument("--relocalize-trials needs --world W or --sequence kitti:DIR (map, save, come back)");
   if (!opt.world.empty() || !opt.sequence.empty()) return run_world(opt, cfg, reg);
   if (opt.mono || opt.laps || opt.seconds > 0 || opt.no_moving_objects)
     throw std::invalid_argument("--mono, --laps, --seconds and --no-moving-objects need --world or --sequence");

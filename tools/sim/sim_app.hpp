@@ -33,6 +33,8 @@ struct SimAppOptions {
   /// --world: map (two laps, the first filter), save the map, then start this many sessions without an
   /// initial pose at places spread over a third lap (relocalize_trials.hpp). 0: off.
   int relocalize_trials{0};
+  /// --sequence kitti:DIR --relocalize-trials: session 1 maps frames [0, M), session 2 is the rest.
+  int map_frames{41};
 };
 
 /// Returns the process exit code (0 on success); throws on configuration errors.

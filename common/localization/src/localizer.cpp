@@ -167,7 +167,8 @@ core::Result<Relocalization> relocalize(const core::FeatureFrame& frame, const L
   }
   auto pnp = estimation::estimate_visual_motion(pts, estimation::rig_of(frame), core::Isometry3::Identity(), options.pnp);
   if (!pnp)
-    return core::make_error("not_verified", std::to_string(matches.size()) + " matches: " + pnp.error().detail);
+    return core::make_error("not_verified", std::to_string(matches.size()) + " matches of " + std::to_string(query.size()) +
+                                                " stereo features: " + pnp.error().detail);
   const double ratio = static_cast<double>(pnp->inliers) / static_cast<double>(matches.size());
   if (pnp->inliers < options.min_inliers || ratio < options.min_inlier_ratio)
     return core::make_error("not_verified", std::to_string(pnp->inliers) + " of " + std::to_string(matches.size()) +

@@ -92,7 +92,7 @@ class LocalizationMap {
 
 struct RelocalizerOptions {
   vision::MatchOptions match = default_match();
-  std::size_t min_inliers{25};      ///< PnP inliers needed
+  std::size_t min_inliers{12};      ///< PnP inliers needed
   double min_inlier_ratio{0.25};    ///< of the descriptor matches
   /// The stereo PnP (estimate_visual_motion with W as the previous frame): no range limit (W's origin
   /// is anywhere), more RANSAC hypotheses than frame-to-frame motion needs (the inlier ratio of
@@ -108,7 +108,7 @@ struct RelocalizerOptions {
     estimation::VisualMotionOptions p;
     p.max_range_m = 1e9;
     p.ransac_iterations = 400;
-    p.ransac_px = 3.0;
+    p.ransac_px = 8.0;
     p.covariance_scale = 1.0;
     p.min_points = 12;
     return p;
