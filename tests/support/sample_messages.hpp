@@ -189,6 +189,8 @@ class SampleFactory {
     for (int i = 0; i < 9; ++i) m.posterior_errors.push_back(real(-1, 1));
     m.capture_wall_ns = stamp();
     m.features_wall_ns = stamp();
+    m.tracking_state = "relocalized";
+    m.tracking_reason = "relocalized: 40 of 52 matches fit";
     return m;
   }
 
@@ -339,6 +341,7 @@ inline std::string diff(const core::EstimatorDiagnostics& a, const core::Estimat
   DVSLAM_CMP(a.posterior_errors == b.posterior_errors, "posterior_errors");
   DVSLAM_CMP(a.capture_wall_ns == b.capture_wall_ns, "capture_wall_ns");
   DVSLAM_CMP(a.features_wall_ns == b.features_wall_ns, "features_wall_ns");
+  DVSLAM_CMP(a.tracking_state == b.tracking_state && a.tracking_reason == b.tracking_reason, "tracking");
   return "";
 }
 #undef DVSLAM_CMP

@@ -9,7 +9,6 @@
 #include <numeric>
 #include <stdexcept>
 
-#include <Eigen/Eigenvalues>
 #include <nlohmann/json.hpp>
 
 #include "dvslam/checkpoint/map_file.hpp"
@@ -41,23 +40,9 @@ struct Increment {
   Eigen::Matrix3d Q{Eigen::Matrix3d::Zero()};
 };
 
-/// The odometry increment a → b in a's robot frame, and its covariance: the dead-reckoned covariance
-/// grows as P_b = F P_a Fᵀ + G Q Gᵀ (F the composition's Jacobian, G = diag(R(θ_a), 1)), so
-/// Q = G⁻¹ (P_b − F P_a Fᵀ) G⁻ᵀ, made positive semi-definite.
 Increment increment(const LapFrame& a, const LapFrame& b) {
-  Increment out;
-  out.d = core::Pose2::between(a.odometry, b.odometry);
-  Eigen::Matrix3d F = Eigen::Matrix3d::Identity();
-  F(0, 2) = -(b.odometry.y - a.odometry.y);
-  F(1, 2) = b.odometry.x - a.odometry.x;
-  Eigen::Matrix3d Gi = Eigen::Matrix3d::Identity();
-  Gi.topLeftCorner<2, 2>() = a.odometry.rotation().transpose();
-  Eigen::Matrix3d Q = Gi * (b.odometry_covariance - F * a.odometry_covariance * F.transpose()) * Gi.transpose();
-  Q = 0.5 * (Q + Q.transpose());
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(Q);
-  const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(Eigen::Vector3d(1e-8, 1e-8, 1e-10));
-  out.Q = es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
-  return out;
+  const auto inc = localization::odometry_increment(a.odometry, a.odometry_covariance, b.odometry, b.odometry_covariance);
+  return {inc.delta, inc.covariance};
 }
 
 double ms_since(std::chrono::steady_clock::time_point t0) {

@@ -1,6 +1,7 @@
 #include "dvslam/localization/localizer.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -185,6 +186,22 @@ core::Result<Relocalization> relocalize(const core::FeatureFrame& frame, const L
     const auto r = point_residual(out.pose, f, p);
     if (mahalanobis(r.e, r.R_noise) <= 11.34) out.associations.emplace_back(f.track_id, p.id);
   }
+  return out;
+}
+
+OdometryIncrement odometry_increment(const core::Pose2& a, const Eigen::Matrix3d& P_a, const core::Pose2& b, const Eigen::Matrix3d& P_b) {
+  OdometryIncrement out;
+  out.delta = core::Pose2::between(a, b);
+  Eigen::Matrix3d F = Eigen::Matrix3d::Identity();
+  F(0, 2) = -(b.y - a.y);
+  F(1, 2) = b.x - a.x;
+  Eigen::Matrix3d Gi = Eigen::Matrix3d::Identity();
+  Gi.topLeftCorner<2, 2>() = a.rotation().transpose();
+  Eigen::Matrix3d Q = Gi * (P_b - F * P_a * F.transpose()) * Gi.transpose();
+  Q = 0.5 * (Q + Q.transpose());
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(Q);
+  const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(Eigen::Vector3d(1e-8, 1e-8, 1e-10));
+  out.covariance = es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
   return out;
 }
 

@@ -303,10 +303,31 @@ core::LandmarkArray EstimatorSession::map_message(const core::Header& h) const {
   return map;
 }
 
+void EstimatorSession::track_status(const estimation::FrameResult& r, core::EstimatorDiagnostics& d) {
+  // Mapping: a frame that neither updates nor adds a landmark leaves the pose to the odometry alone; a
+  // run of them (a covered or blind camera, a front-end that lost everything) is `lost`. A kidnap while
+  // mapping looks like a new place and is not detected here (the localize mode detects it).
+  constexpr int kLostAfter = 5;
+  const bool blind = r.report.updates == 0 && r.report.new_landmarks == 0;
+  blind_frames_ = blind ? blind_frames_ + 1 : 0;
+  const bool lost = blind_frames_ >= kLostAfter;
+  d.tracking_state = lost ? "lost" : "tracking";
+  d.tracking_reason = lost ? std::to_string(blind_frames_) + " frames without a usable observation (odometry alone)"
+                           : std::to_string(r.report.updates) + " updates, " + std::to_string(r.report.new_landmarks) + " new landmarks";
+  if (lost != was_lost_) {
+    counters_.count(lost ? "tracking.lost" : "tracking.recovered");
+    if (lost) log_->warn("tracking lost: {}", d.tracking_reason);
+    else log_->info("tracking again after {} frames without observations", blind_run_);
+  }
+  blind_run_ = blind_frames_ > 0 ? blind_frames_ : blind_run_;
+  was_lost_ = lost;
+}
+
 void EstimatorSession::emit(const estimation::FrameResult& r, SessionOutput& out) {
   const core::Header h{r.stamp_ns, "map"};
   out.poses.push_back(core::PoseWithCovarianceStamped::from_pose2(h, r.pose, r.P_rr));
   out.diagnostics.push_back(diagnostics_message(r, opt_.instance, pipeline_->filter().num_landmarks()));
+  track_status(r, out.diagnostics.back());
   ++frames_;
   counters_.processed();
   if (r.extrapolated) counters_.count("extrapolated");

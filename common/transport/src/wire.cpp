@@ -645,6 +645,8 @@ Wire<core::EstimatorDiagnostics>::Type Wire<core::EstimatorDiagnostics>::to_wire
   w.posterior_errors(m.posterior_errors);
   w.capture_wall_ns(m.capture_wall_ns);
   w.features_wall_ns(m.features_wall_ns);
+  w.tracking_state(m.tracking_state);
+  w.tracking_reason(m.tracking_reason);
   return w;
 }
 
@@ -652,6 +654,8 @@ core::Result<core::EstimatorDiagnostics> Wire<core::EstimatorDiagnostics>::from_
   auto h = header_from_wire(w.header(), lim);
   if (!h) return h.error();
   if (w.filter().size() > lim.max_string) return make_error("too_large", "filter name too long");
+  if (w.tracking_state().size() > lim.max_string || w.tracking_reason().size() > lim.max_string)
+    return make_error("too_large", "tracking state or reason too long");
   if (w.psi_diagonal().size() > lim.max_diagnostic_values || w.posterior_errors().size() > lim.max_diagnostic_values)
     return make_error("too_large", "too many diagnostic values");
   for (double x : {w.nis(), w.step_time_us(), w.pose_covariance_trace()})
@@ -676,6 +680,8 @@ core::Result<core::EstimatorDiagnostics> Wire<core::EstimatorDiagnostics>::from_
   m.posterior_errors = w.posterior_errors();
   m.capture_wall_ns = w.capture_wall_ns();
   m.features_wall_ns = w.features_wall_ns();
+  m.tracking_state = w.tracking_state();
+  m.tracking_reason = w.tracking_reason();
   return m;
 }
 

@@ -13,3 +13,6 @@ float64 pose_covariance_trace   # trace of the 3x3 pose covariance (m^2 + rad^2)
 float64[] psi_diagonal          # ASVSF: diag of the boundary layer matrix per update (3 per update)
 float64[] posterior_errors      # SVSF/ASVSF: a posteriori errors (3 per update)
 int64 capture_wall_ns           # wall clock the frame was captured (latency accounting)
+int64 features_wall_ns          # when the front-end published the frame (0: unknown)
+string tracking_state           # initializing | tracking | lost | relocalized
+string tracking_reason          # why (e.g. "4 frames with fewer than 12 features fitting the map")

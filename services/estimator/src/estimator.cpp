@@ -20,11 +20,15 @@ void CheckpointOptions::load(core::ConfigNode& n) {
   n.get("resume", resume);
 }
 
-void MapSaveOptions::load(core::ConfigNode& n) {
+void MapSaveOptions::load_options(core::ConfigNode& n) {
   n.get("save_on_exit", save_on_exit);
   n.get("file", file);
   n.get("frame_id", frame_id);
   if (frame_id.empty()) n.fail("frame_id", "must not be empty");
+  n.get("load", load);
+  n.get("mode", mode, std::set<std::string>{"localize", "extend"});
+  if (mode == "extend")
+    n.fail("mode", "extend (adding to a loaded map) is not implemented yet: use localize, or no map.load to map from scratch");
 }
 
 void Options::load(core::ConfigNode& n) {
@@ -46,7 +50,7 @@ void Options::load(core::ConfigNode& n) {
   auto ck = n.child("checkpoint");
   checkpoint.load(ck);
   auto mp = n.child("map");
-  map.load(mp);
+  map.load_options(mp);
   if (initial_pose.size() != 3) n.fail("initial_pose", "expected [x, y, theta]");
   if (initial_sigma.size() != 3) n.fail("initial_sigma", "expected [sigma_x, sigma_y, sigma_theta]");
   for (char ch : instance)
@@ -138,7 +142,84 @@ runtime::SessionOptions Estimator::session_options() const {
   return so;
 }
 
+std::shared_ptr<const localization::LocalizationMap> Estimator::load_map(service::Context& ctx) const {
+  if (opt_.map.load.empty()) return nullptr;
+  const std::string path = ctx.resolve(opt_.map.load);
+  auto m = checkpoint::load_map(path);
+  if (!m) {
+    ctx.counters->count("map.load_failed." + m.error().kind);
+    ctx.log->error("map.load {}: {} ({}): mapping from scratch instead", path, m.error().kind, m.error().detail);
+    return nullptr;
+  }
+  auto map = std::make_shared<const localization::LocalizationMap>(localization::LocalizationMap::from_landmarks(m->landmarks, m->descriptors));
+  if (map->empty()) {
+    ctx.counters->count("map.load_failed.empty");
+    ctx.log->error("map.load {}: no landmark with a descriptor to localize against: mapping from scratch instead", path);
+    return nullptr;
+  }
+  ctx.counters->count("map.loaded");
+  ctx.log->info("map.load {}: {} landmarks ({} matchable) in frame '{}', built by {} ({}); mode {}", path, m->landmarks.size(), map->size(),
+                m->frame_id, m->source_filter, m->source_instance, opt_.map.mode);
+  return map;
+}
+
+int Estimator::run_localize(service::Context& ctx, std::shared_ptr<const localization::LocalizationMap> map) {
+  runtime::LocalizationSessionOptions lo;
+  lo.instance = opt_.instance;
+  lo.frame_id = opt_.map.frame_id;
+  lo.map_every = opt_.map_every;
+  runtime::LocalizationSession session(lo, std::move(map), *ctx.counters, ctx.log);
+  std::mutex m;
+  std::deque<core::Odometry> odom_in;
+  std::unique_ptr<transport::Subscriber<core::Odometry>> odom;
+  if (opt_.pipeline.odometry == estimation::SlamPipelineOptions::OdometrySource::kWheel)
+    odom = std::make_unique<transport::Subscriber<core::Odometry>>(ctx.participant, tp::kOdometry, tp::qos::kOdometry, ctx.counters,
+                                                                   [&](core::Odometry&& o, const transport::SampleMeta&) {
+                                                                     std::lock_guard<std::mutex> lock(m);
+                                                                     odom_in.push_back(std::move(o));
+                                                                   });
+  transport::Subscriber<core::FeatureFrame> features(ctx.participant, opt_.features_topic, tp::qos::kFeatures, ctx.counters);
+  transport::Publisher<core::PoseWithCovarianceStamped> pose_pub(ctx.participant, tp::estimator_pose(opt_.instance), tp::qos::kPose);
+  transport::Publisher<core::LandmarkArray> map_pub(ctx.participant, tp::estimator_map(opt_.instance), tp::qos::kMap);
+  transport::Publisher<core::EstimatorDiagnostics> diag_pub(ctx.participant, tp::estimator_diagnostics(opt_.instance),
+                                                            tp::qos::kDiagnostics);
+  auto state = localization::TrackingState::kInitializing;
+  ctx.status.set_state(core::ServiceStatus::State::kRunning, "localize: initializing (no pose yet)");
+  auto publish = [&](runtime::LocalizationOutput&& out) {
+    for (const auto& p : out.poses) pose_pub.publish(p);
+    for (const auto& d : out.diagnostics) diag_pub.publish(d);
+    for (const auto& mp : out.maps) map_pub.publish(mp);
+    if (session.state() != state) {
+      state = session.state();
+      const auto& d = out.diagnostics.back();
+      ctx.status.set_state(state == localization::TrackingState::kLost ? core::ServiceStatus::State::kDegraded
+                                                                        : core::ServiceStatus::State::kRunning,
+                           "localize: " + d.tracking_state + ": " + d.tracking_reason);
+    }
+  };
+  while (!ctx.stop.stop_requested()) {
+    auto fr = features.wait_take(std::chrono::milliseconds(20));
+    {
+      std::lock_guard<std::mutex> lock(m);
+      for (const auto& o : odom_in) session.add_odometry(o);
+      odom_in.clear();
+    }
+    publish(session.step(fr ? std::optional<core::FeatureFrame>(std::move(fr->msg)) : std::nullopt, core::steady_now_ns()));
+  }
+  publish(session.finish());
+  ctx.log->info("localize: {} frames, final state {}", session.frames(), localization::to_string(session.state()));
+  return 0;
+}
+
 int Estimator::run(service::Context& ctx) {
+  if (auto map = load_map(ctx)) {
+    if (is_mono(opt_.pipeline)) {
+      ctx.log->error("map.load: localizing needs stereo features (pipeline.observation: stereo_point): mapping from scratch instead");
+      ctx.counters->count("map.load_failed.mono");
+    } else {
+      return run_localize(ctx, std::move(map));
+    }
+  }
   if (is_mono(opt_.pipeline) && !camera_ && !wait_for_camera(ctx)) return 0;
   runtime::EstimatorSession session(session_options(), [this] { return make_pipeline(camera_); }, *ctx.counters, ctx.log,
                                     core::steady_now_ns());

@@ -183,6 +183,10 @@ struct EstimatorDiagnostics {
   std::vector<double> posterior_errors;
   TimeNs capture_wall_ns{0};
   TimeNs features_wall_ns{0};  ///< the frame's processed_wall_ns: when the front-end published it
+  /// Tracking status (issue 20): "initializing" (no pose yet), "tracking", "lost" (the frames no longer
+  /// fit: a kidnap, or nothing of the map in view), "relocalized" (this frame found the pose in the map).
+  std::string tracking_state{"tracking"};
+  std::string tracking_reason;
 };
 
 }  // namespace dvslam::core

@@ -128,6 +128,16 @@ struct Relocalization {
 core::Result<Relocalization> relocalize(const core::FeatureFrame& frame, const LocalizationMap& map,
                                         const RelocalizerOptions& options = {});
 
+/// A planar odometry increment (Δx, Δy, Δθ in the earlier robot frame) and its covariance.
+struct OdometryIncrement {
+  core::Pose2 delta;
+  Eigen::Matrix3d covariance{Eigen::Matrix3d::Zero()};
+};
+/// The increment between two dead-reckoned odometry poses a → b with covariances P_a, P_b (the
+/// covariance of a dead-reckoned pose grows as P_b = F P_a Fᵀ + G Q Gᵀ, F the composition's Jacobian,
+/// G = diag(R(θ_a), 1), so Q = G⁻¹ (P_b − F P_a Fᵀ) G⁻ᵀ), made positive definite.
+OdometryIncrement odometry_increment(const core::Pose2& a, const Eigen::Matrix3d& P_a, const core::Pose2& b, const Eigen::Matrix3d& P_b);
+
 enum class TrackingState { kInitializing, kTracking, kLost, kRelocalized };
 const char* to_string(TrackingState s);
 

@@ -156,6 +156,8 @@ class EstimatorSession {
   /// After a resume: true (and the state started over) when the odometry restarted behind the checkpoint.
   bool abandon_if_stale(std::deque<core::Odometry>& odometry, core::TimeNs now_ns);
   void emit(const estimation::FrameResult& r, SessionOutput& out);
+  /// The diagnostics' tracking state of a mapping session (tracking / lost; counted on a change).
+  void track_status(const estimation::FrameResult& r, core::EstimatorDiagnostics& d);
   core::LandmarkArray map_message(const core::Header& h) const;
 
   SessionOptions opt_;
@@ -180,6 +182,8 @@ class EstimatorSession {
   std::optional<std::uint64_t> last_frame_index_;
   core::TimeNs last_checkpoint_ns_{0};
   std::uint64_t frames_at_checkpoint_{0};
+  int blind_frames_{0}, blind_run_{0};  ///< consecutive frames without a usable observation
+  bool was_lost_{false};
 };
 
 /// The diagnostics message of one result (NaN padding of 2-D observations' Ψ dropped).

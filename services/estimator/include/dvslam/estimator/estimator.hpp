@@ -24,6 +24,7 @@
 #include "dvslam/estimation/pipeline_assembly.hpp"
 #include "dvslam/estimation/slam_pipeline.hpp"
 #include "dvslam/runtime/estimator_session.hpp"
+#include "dvslam/runtime/localization_session.hpp"
 #include "dvslam/service/service.hpp"
 #include "dvslam/transport/topics.hpp"
 
@@ -41,12 +42,21 @@ struct CheckpointOptions {
   void load(core::ConfigNode& n);
 };
 
-/// The map file written at shutdown (checkpoint/map_file.hpp; `dvslam-map info` reads it).
+/// The map file: written at shutdown (checkpoint/map_file.hpp; `dvslam-map info` reads it), or loaded
+/// at start to localize in it.
 struct MapSaveOptions {
   bool save_on_exit{false};     ///< write the map when the estimator stops
   std::string file;             ///< "" = <checkpoint folder>/<instance>.map (no folder: not written, said so)
   std::string frame_id{"map"};  ///< the name of the frame the landmarks are in
-  void load(core::ConfigNode& n);
+  /// A map file to start in (issue 20): the estimator begins without an initial pose, relocalizes in
+  /// the map (descriptor matching + stereo PnP) and tracks in its frame. A file that cannot be read
+  /// (missing, corrupt, truncated, foreign, newer version) is logged with the reason and counted
+  /// (map.load_failed.<kind>), and the estimator maps from scratch instead.
+  std::string load;
+  /// `localize`: the map is held fixed (a pose-only filter: bounded cost, no growth; no checkpoints, no
+  /// map written). `extend` (adding to the map) is not implemented yet and refused at start.
+  std::string mode{"localize"};
+  void load_options(core::ConfigNode& n);
 };
 
 struct Options {
@@ -82,6 +92,10 @@ class Estimator final : public service::Service {
   runtime::SessionOptions session_options() const;
   std::unique_ptr<checkpoint::AsyncWriter> checkpoint_writer(service::Context& ctx) const;
   void save_map_on_exit(const estimation::SlamPipeline& pipeline, service::Context& ctx) const;
+  /// `map.load`: the map to localize in, or nullptr (not set, or unreadable: said and counted).
+  std::shared_ptr<const localization::LocalizationMap> load_map(service::Context& ctx) const;
+  /// `map: {load, mode: localize}`: the localization loop.
+  int run_localize(service::Context& ctx, std::shared_ptr<const localization::LocalizationMap> map);
 
   Options opt_;
   std::string filter_yaml_;  ///< the filter_options section, to build the filter again (monocular)

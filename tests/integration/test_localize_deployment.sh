@@ -1,0 +1,78 @@
+#!/usr/bin/env bash
+# Issue 20, live: an estimator started in a saved map without a pose (deploy/localize.yaml).
+#   1. mapping: the drivers, the front-end and the EKF for DURATION s; the EKF writes its map at shutdown.
+#   2. localize: the same drivers and front-end, the estimator of config/estimator_localize.yaml loading
+#      that map (a derived config naming it): it relocalizes, tracks in the map's frame, says so on its
+#      diagnostics and status (tracking.relocalized, no tracking.lost), no checkpoint, no map growth.
+#   3. a corrupt map: the estimator says why, counts map.load_failed.<kind> and maps from scratch.
+# (Both sessions drive the same route from the same start: the offline dvslam-sim --relocalize-trials
+# test covers other laps, other noise and a kidnap.)
+set -euo pipefail
+SRC="${DVSLAM_SOURCE_DIR:?}"
+BIN="${DVSLAM_BINARY_DIR:?}/bin"
+DURATION="${DVSLAM_TEST_DURATION:-25}"
+OUT="$(mktemp -d)"
+trap 'rm -rf "$OUT"' EXIT
+export DVSLAM_DOMAIN_ID="${DVSLAM_TEST_DOMAIN:-$((100 + RANDOM % 100))}"
+mkdir -p "$OUT/cfg"
+deployment() {  # <file> <estimator config> <instance>
+  cat > "$1" <<YAML
+deployment: {name: localize-test, transport: {profile: dvslam_local}, startup_delay_s: 3, stop_timeout_s: 10}
+services:
+  - {name: estimator-$3, program: dvslam-estimator, config: $2, restart: on-failure}
+  - {name: frontend, program: dvslam-feature-frontend, config: $SRC/deploy/config/frontend.yaml, restart: on-failure}
+  - {name: odometry, program: dvslam-odometry-bridge, config: $SRC/deploy/config/odometry_synthetic.yaml, role: source}
+  - {name: camera, program: dvslam-camera-capture, config: $SRC/deploy/config/camera_synthetic.yaml, role: source}
+evaluator: {enabled: true, estimators: [$3], camera_service: camera, frontend_service: frontend, drain_s: 3, progress_period_s: 10}
+YAML
+}
+launch() {  # <label> <deployment>
+  "$BIN/dvslam-launch" "$2" --duration "$DURATION" --timeout $((DURATION + 90)) --out "$OUT/$1" > "$OUT/$1.log" 2>&1 || {
+    rc=$?; tail -40 "$OUT/$1.log"; echo "FAIL [$1]: dvslam-launch exited with $rc"; exit 1; }
+}
+deployment "$OUT/map.yaml" "$SRC/deploy/config/estimator_ekf.yaml" ekf
+launch mapping "$OUT/map.yaml"
+MAP="$OUT/mapping/state/ekf.map"
+[[ -f "$MAP" ]] || { echo "FAIL [mapping]: no map $MAP"; exit 1; }
+echo "mapping: $("$BIN/dvslam-map" info "$MAP" | python3 -c 'import json,sys; j=json.load(sys.stdin); print(j["landmarks"], "landmarks,", j["file_bytes"], "bytes")')"
+sed -e "s|load: [^,}]*|load: $MAP|" "$SRC/deploy/config/estimator_localize.yaml" > "$OUT/cfg/localize.yaml"
+grep -q "load: $MAP" "$OUT/cfg/localize.yaml" || { echo "FAIL: cannot derive the localize config"; exit 1; }
+deployment "$OUT/loc.yaml" "$OUT/cfg/localize.yaml" loc
+launch localize "$OUT/loc.yaml"
+printf 'DVSLAM01 this is not a map\n' > "$OUT/corrupt.map"
+sed -e "s|load: [^,}]*|load: $OUT/corrupt.map|" "$SRC/deploy/config/estimator_localize.yaml" > "$OUT/cfg/corrupt.yaml"
+deployment "$OUT/corrupt.yaml" "$OUT/cfg/corrupt.yaml" loc
+launch corrupt "$OUT/corrupt.yaml"
+python3 - "$OUT" "$DURATION" <<'PY'
+import json, os, sys
+out, duration = sys.argv[1], float(sys.argv[2])
+bad = []
+def summary(label): return json.load(open(f"{out}/{label}/summary.json"))
+def status(s, name): return s.get("status", {}).get(name, {})
+for label in ("mapping", "localize", "corrupt"):
+    for svc in summary(label)["services"]:
+        if svc["exit_code"] != 0 or svc["restarts"] != 0: bad.append(f"[{label}] {svc['name']} exit {svc['exit_code']} restarts {svc['restarts']}")
+m = summary("mapping")["estimators"][0]
+s = summary("localize"); e = s["estimators"][0]
+c = status(s, "estimator-loc").get("counters", {})
+print(f"  [mapping] ekf: {m['poses']} poses, rmse {m['rmse_position']:.4f} m")
+print(f"  [localize] loc: {e['poses']} poses, rmse {e['rmse_position']:.4f} m; counters {c}; status '{status(s, 'estimator-loc').get('message', '')}'")
+min_poses = int(0.5 * 10 * duration)
+if e["poses"] < min_poses: bad.append(f"[localize] {e['poses']} poses < {min_poses}")
+if not e["rmse_position"] <= 0.10: bad.append(f"[localize] rmse {e['rmse_position']} > 0.10")
+if c.get("map.loaded") != 1: bad.append("[localize] map.loaded != 1")
+if c.get("tracking.relocalized", 0) < 1: bad.append("[localize] never relocalized")
+if c.get("tracking.lost", 0) != 0: bad.append(f"[localize] lost {c.get('tracking.lost')} times on a normal run")
+if any(k.startswith("checkpoint.written") for k in c): bad.append("[localize] wrote checkpoints")
+if os.path.exists(f"{out}/localize/state/loc.map"): bad.append("[localize] wrote a map")
+cs = summary("corrupt"); ce = cs["estimators"][0]
+cc = status(cs, "estimator-loc").get("counters", {})
+failed = {k: v for k, v in cc.items() if k.startswith("map.load_failed.")}
+print(f"  [corrupt] loc: {ce['poses']} poses, rmse {ce['rmse_position']:.4f} m (mapping from scratch); {failed}")
+if not failed: bad.append("[corrupt] no map.load_failed.<kind> counted")
+if ce["poses"] < min_poses or not ce["rmse_position"] <= 0.15: bad.append(f"[corrupt] did not map from scratch: {ce['poses']} poses, rmse {ce['rmse_position']}")
+log = open(f"{out}/corrupt.log", errors="replace").read()
+if "mapping from scratch instead" not in log: bad.append("[corrupt] the log does not say it maps from scratch")
+if bad: print("FAIL: " + "; ".join(bad)); sys.exit(1)
+print("PASS: localize deployment")
+PY
