@@ -3,6 +3,9 @@
 //       the map of an estimator checkpoint (every landmark of the filter and the archive, with its
 //       marginal covariance and descriptor) as a map file; DIR: the newest usable checkpoint of P
 //   dvslam-map info MAP [--ids]   what a map file holds, as JSON on stdout (exit 1 if it does not load)
+//   dvslam-map merge A B --out C [--align auto|none]
+//       B registered into A's frame (descriptor matches + planar RANSAC; none: the same frame already)
+//       and fused into one map (localization/map_merge.hpp); the report as JSON on stdout
 #include <CLI/CLI.hpp>
 #include <filesystem>
 #include <iostream>
@@ -13,6 +16,7 @@
 #include "dvslam/checkpoint/map_file.hpp"
 #include "dvslam/estimation/filter_factory.hpp"
 #include "dvslam/estimation/measurement_models.hpp"
+#include "dvslam/localization/map_merge.hpp"
 
 using namespace dvslam;
 using nlohmann::json;
@@ -91,6 +95,44 @@ int save(const std::string& from, const std::string& prefix, const std::string& 
   return 0;
 }
 
+int merge(const std::string& a_path, const std::string& b_path, const std::string& out, const std::string& align) {
+  auto a = checkpoint::load_map(a_path);
+  if (!a) {
+    std::cerr << "dvslam-map: " << a_path << ": " << a.error().kind << ": " << a.error().detail << "\n";
+    return 1;
+  }
+  auto b = checkpoint::load_map(b_path);
+  if (!b) {
+    std::cerr << "dvslam-map: " << b_path << ": " << b.error().kind << ": " << b.error().detail << "\n";
+    return 1;
+  }
+  localization::MergeOptions o;
+  o.align = align == "none" ? localization::MergeOptions::Align::kNone : localization::MergeOptions::Align::kAuto;
+  localization::MergeReport r;
+  auto m = localization::merge_maps(*a, *b, o, &r);
+  if (!m) {
+    std::cerr << "dvslam-map: merge " << a_path << " + " << b_path << ": " << m.error().kind << ": " << m.error().detail << "\n";
+    return 1;
+  }
+  if (auto ok = checkpoint::save_map(out, *m); !ok) {
+    std::cerr << "dvslam-map: " << out << ": " << ok.error().kind << ": " << ok.error().detail << "\n";
+    return 1;
+  }
+  json j;
+  j["a_landmarks"] = r.a_landmarks;
+  j["b_landmarks"] = r.b_landmarks;
+  j["descriptor_matches"] = r.matches;
+  j["inliers"] = r.inliers;
+  j["T_A_B"] = {r.T_A_B.x, r.T_A_B.y, r.T_A_B.theta};
+  j["inlier_rmse_m"] = r.inlier_rmse_m;
+  j["fused"] = r.fused;
+  j["added"] = r.added;
+  j["renumbered"] = r.renumbered;
+  j["merged"] = summary_json(*m, std::filesystem::file_size(out), false);
+  std::cout << j.dump(2) << "\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -106,8 +148,17 @@ int main(int argc, char** argv) {
   auto* i = app.add_subcommand("info", "what a map file holds, as JSON (exit 1 if it does not load)");
   i->add_option("map", path, "map file")->required();
   i->add_flag("--ids", ids, "also list the landmark ids");
+  std::string a_path, b_path, align = "auto";
+  auto* g = app.add_subcommand("merge", "register map B into map A's frame and fuse them into one map (the report as JSON)");
+  g->add_option("a", a_path, "map A (its frame is the merged map's)")->required();
+  g->add_option("b", b_path, "map B")->required();
+  g->add_option("--out", out, "merged map file to write (atomically)")->required();
+  g->add_option("--align", align, "auto: register B by descriptor matches + RANSAC; none: B is in A's frame already")
+      ->check(CLI::IsMember({"auto", "none"}))
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   if (s->parsed()) return save(from, prefix, out, frame_id);
+  if (g->parsed()) return merge(a_path, b_path, out, align);
   auto m = checkpoint::load_map(path);
   if (!m) {
     std::cerr << "dvslam-map: " << path << ": " << m.error().kind << ": " << m.error().detail << "\n";
