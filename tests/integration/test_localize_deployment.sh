@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Issue 20, live: an estimator started in a saved map without a pose (deploy/localize.yaml).
-#   1. mapping: the drivers, the front-end and the EKF for DURATION s; the EKF writes its map at shutdown.
+#   1. mapping: the drivers, the front-end and the EKF for DURATION s; SIGUSR2 halfway asks for the map
+#      (written on request), and the EKF writes it again at shutdown.
 #   2. localize: the same drivers and front-end, the estimator of config/estimator_localize.yaml loading
 #      that map (a derived config naming it): it relocalizes, tracks in the map's frame, says so on its
 #      diagnostics and status (tracking.relocalized, no tracking.lost), no checkpoint, no map growth.
@@ -30,8 +31,12 @@ launch() {  # <label> <deployment>
   "$BIN/dvslam-launch" "$2" --duration "$DURATION" --timeout $((DURATION + 90)) --out "$OUT/$1" > "$OUT/$1.log" 2>&1 || {
     rc=$?; tail -40 "$OUT/$1.log"; echo "FAIL [$1]: dvslam-launch exited with $rc"; exit 1; }
 }
-deployment "$OUT/map.yaml" "$SRC/deploy/config/estimator_ekf.yaml" ekf
+cp "$SRC/deploy/config/estimator_ekf.yaml" "$OUT/cfg/ekf.yaml"
+deployment "$OUT/map.yaml" "$OUT/cfg/ekf.yaml" ekf
+# Halfway, SIGUSR2 asks the estimator for its map now (it writes it again at shutdown).
+( sleep $((DURATION / 2 + 4)); pkill -USR2 -f -- "--config $OUT/cfg/ekf.yaml" || echo "no estimator to signal" ) &
 launch mapping "$OUT/map.yaml"
+wait
 MAP="$OUT/mapping/state/ekf.map"
 [[ -f "$MAP" ]] || { echo "FAIL [mapping]: no map $MAP"; exit 1; }
 echo "mapping: $("$BIN/dvslam-map" info "$MAP" | python3 -c 'import json,sys; j=json.load(sys.stdin); print(j["landmarks"], "landmarks,", j["file_bytes"], "bytes")')"
@@ -53,6 +58,9 @@ for label in ("mapping", "localize", "corrupt"):
     for svc in summary(label)["services"]:
         if svc["exit_code"] != 0 or svc["restarts"] != 0: bad.append(f"[{label}] {svc['name']} exit {svc['exit_code']} restarts {svc['restarts']}")
 m = summary("mapping")["estimators"][0]
+mc = status(summary("mapping"), "estimator-ekf").get("counters", {})
+if mc.get("map.written") != 2: bad.append(f"[mapping] map.written {mc.get('map.written')} (1 on request + 1 at shutdown expected)")
+if "map on request" not in open(f"{out}/mapping.log", errors="replace").read(): bad.append("[mapping] no map written on request")
 s = summary("localize"); e = s["estimators"][0]
 c = status(s, "estimator-loc").get("counters", {})
 print(f"  [mapping] ekf: {m['poses']} poses, rmse {m['rmse_position']:.4f} m")

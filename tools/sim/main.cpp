@@ -59,6 +59,10 @@ int main(int argc, char** argv) {
   app.add_option("--map-frames", opt.map_frames,
                  "--sequence kitti:DIR --relocalize-trials: map frames [0, M), relocalize the ones after (trials start at each)")
       ->check(CLI::Range(2, 1000000));
+  app.add_option("--map-from", opt.map_from,
+                 "--sequence kitti:DIR --relocalize-trials: the first mapped frame F (frames [F, F+M) mapped; F > 0: the "
+                 "frames before F are relocalized, driving towards the mapped stretch)")
+      ->check(CLI::Range(0, 1000000));
   app.add_flag("--no-moving-objects", opt.no_moving_objects, "--world: disable the world's moving objects");
   app.add_flag("--no-plots", opt.no_plots, "skip the PNG plots");
   app.add_option("--point-errors", opt.point_errors,

@@ -304,8 +304,9 @@ Sessions world_sessions(const SimAppOptions& opt, const offline::OfflineOptions&
   return s;
 }
 
-/// KITTI: session 1 maps frames [0, M), session 2 is the rest; a trial starts at each of its first N
-/// frames (and may use the frames up to the end).
+/// KITTI: session 1 maps frames [F, F + M), session 2 is the frames after them (F = 0) or before them
+/// (F > 0: the car drives towards what was mapped); a trial starts at each of its first N frames (and
+/// may use the frames up to the end of session 2).
 Sessions kitti_sessions(const SimAppOptions& opt, const offline::OfflineOptions& seq) {
   Sessions s;
   s.filter = mapping_filter(seq);
@@ -314,17 +315,25 @@ Sessions kitti_sessions(const SimAppOptions& opt, const offline::OfflineOptions&
   s.with_kidnap = false;
   auto kitti = datasets::KittiSequence::open(seq.kitti);
   if (!kitti) throw std::runtime_error(seq.kitti + ": " + kitti.error().detail);
-  if (kitti->size() <= s.mapped_frames + 1)
-    throw std::invalid_argument("--map-frames " + std::to_string(s.mapped_frames) + ": the sequence has " + std::to_string(kitti->size()) +
-                                " frames");
-  // The boundary between frame M − 1 and frame M (the time windows are in seconds).
-  const double cut = 0.5 * core::to_seconds(kitti->time(s.mapped_frames - 1) + kitti->time(s.mapped_frames));
+  const auto from = static_cast<std::size_t>(opt.map_from), to = from + s.mapped_frames;
+  if (to > kitti->size() || (from == 0 && to + 1 >= kitti->size()))
+    throw std::invalid_argument("--map-from " + std::to_string(from) + " --map-frames " + std::to_string(s.mapped_frames) +
+                                ": the sequence has " + std::to_string(kitti->size()) + " frames and some must be left to relocalize");
+  // Boundaries between frames (the time windows are in seconds).
+  auto between = [&](std::size_t k) { return 0.5 * core::to_seconds(kitti->time(k - 1) + kitti->time(k)); };
+  const double t0 = from > 0 ? between(from) : 0.0;
+  const double t1 = to < kitti->size() ? between(to) : core::to_seconds(kitti->time(kitti->size() - 1)) + 1.0;
   offline::OfflineOptions o1 = seq;
   o1.filters = {s.filter};
-  o1.seconds = cut;
+  o1.start_seconds = t0;
+  o1.seconds = t1 - t0;
   s.mapping = map_session(o1, opt.out);
   offline::OfflineOptions o2 = seq;
-  o2.start_seconds = cut;
+  if (from > 0) {
+    o2.seconds = t0;
+  } else {
+    o2.start_seconds = t1;
+  }
   s.lap = session_frames(o2);
   if (s.lap.size() < 2) throw std::runtime_error("session 2: too few frames");
   for (std::size_t i = 0; i < std::min<std::size_t>(static_cast<std::size_t>(opt.relocalize_trials), s.lap.size()); ++i) s.starts.push_back(i);
@@ -396,7 +405,10 @@ int run_relocalize_trials(const SimAppOptions& opt, const offline::OfflineOption
                     {"map_file", opt.out + "/map.dvslam"}, {"map_bytes", s.mapping.bytes}, {"map_landmarks", summary.landmarks},
                     {"map_landmarks_matchable", map->size()}};
   if (s.mapped_laps) all["mapping"]["laps"] = s.mapped_laps;
-  if (s.mapped_frames) all["mapping"]["map_frames"] = s.mapped_frames;
+  if (s.mapped_frames) {
+    all["mapping"]["map_frames"] = s.mapped_frames;
+    all["mapping"]["map_from"] = opt.map_from;
+  }
   all["session2_frames"] = s.lap.size();
   all["wall_s"] = ms_since(wall0) * 1e-3;
   if (auto st = eval::write_json(opt.out + "/metrics.json", all); !st) throw std::runtime_error(st.error().detail);

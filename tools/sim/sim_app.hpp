@@ -35,6 +35,7 @@ struct SimAppOptions {
   int relocalize_trials{0};
   /// --sequence kitti:DIR --relocalize-trials: session 1 maps frames [0, M), session 2 is the rest.
   int map_frames{41};
+  int map_from{0};  ///< the first mapped frame (> 0: session 2 is the frames before it)
 };
 
 /// Returns the process exit code (0 on success); throws on configuration errors.

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <random>
 
 #include "dvslam/core/se3.hpp"
 #include "dvslam/estimation/inverse_depth_model.hpp"
@@ -131,6 +132,40 @@ bool usable(const core::Feature& f) {
   return f.has_point && !f.dynamic && f.disparity > 0 && f.point_B.allFinite() && f.cov_B.allFinite();
 }
 
+/// The planar pose (x, y, θ) of B in W from 2-pair hypotheses over the matched points (q in B, p in W),
+/// the one most pairs agree with within χ²(3) of Σ_p + R Σ_q Rᵀ; nullopt when no hypothesis has 3.
+std::optional<core::Pose2> planar_guess(const std::vector<estimation::MotionPoint>& pts, const std::vector<Eigen::Matrix3d>& Cq,
+                                        const RelocalizerOptions& o) {
+  if (pts.size() < 3) return std::nullopt;
+  auto agrees = [&](std::size_t k, const core::Pose2& T, const Eigen::Matrix3d& R) {
+    const auto& m = pts[k];
+    const Eigen::Vector3d e = m.p - (R * m.q + Eigen::Vector3d(T.x, T.y, 0.0));
+    return mahalanobis(e, m.C + R * Cq[k] * R.transpose()) <= 11.34;
+  };
+  std::mt19937_64 rng(o.pnp.ransac_seed);
+  std::uniform_int_distribution<std::size_t> pick(0, pts.size() - 1);
+  std::optional<core::Pose2> best;
+  std::size_t best_n = 2;
+  for (int it = 0; it < o.planar_ransac_iterations; ++it) {
+    const std::size_t i = pick(rng), j = pick(rng);
+    if (i == j) continue;
+    const Eigen::Vector2d dp = pts[j].p.head<2>() - pts[i].p.head<2>(), dq = pts[j].q.head<2>() - pts[i].q.head<2>();
+    if (dq.norm() < 0.3) continue;
+    const double th = std::atan2(dq.x() * dp.y() - dq.y() * dp.x(), dq.dot(dp));
+    const Eigen::Vector2d t = pts[i].p.head<2>() - Eigen::Rotation2Dd(th) * pts[i].q.head<2>();
+    const core::Pose2 T{t.x(), t.y(), th};
+    Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+    R.topLeftCorner<2, 2>() = T.rotation();
+    std::size_t n = 0;
+    for (std::size_t k = 0; k < pts.size(); ++k) n += agrees(k, T, R);
+    if (n > best_n) {
+      best_n = n;
+      best = T;
+    }
+  }
+  return best;
+}
+
 }  // namespace
 
 core::Result<Relocalization> relocalize(const core::FeatureFrame& frame, const LocalizationMap& map,
@@ -154,6 +189,7 @@ core::Result<Relocalization> relocalize(const core::FeatureFrame& frame, const L
                                                    std::to_string(query.size()) + " stereo features (" +
                                                    std::to_string(options.min_inliers) + " needed)");
   std::vector<estimation::MotionPoint> pts;
+  std::vector<Eigen::Matrix3d> Cq;
   pts.reserve(matches.size());
   for (const auto& m : matches) {
     const auto& f = frame.features[feature_of[static_cast<std::size_t>(m.query)]];
@@ -165,8 +201,14 @@ core::Result<Relocalization> relocalize(const core::FeatureFrame& frame, const L
     mp.disparity = f.disparity;
     mp.q = f.point_B;
     pts.push_back(mp);
+    Cq.push_back(f.cov_B);
   }
-  auto pnp = estimation::estimate_visual_motion(pts, estimation::rig_of(frame), core::Isometry3::Identity(), options.pnp);
+  // The start of the PnP: a planar RANSAC on the 3D points (a ground robot: both frames on the floor)
+  // gated by the points' covariances, which knows how uncertain a far stereo point or landmark is;
+  // the PnP's own RANSAC scores in pixels and misses it when the matched points are far and few.
+  const auto guess = planar_guess(pts, Cq, options);
+  auto pnp = estimation::estimate_visual_motion(pts, estimation::rig_of(frame), guess ? core::to_isometry(*guess) : core::Isometry3::Identity(),
+                                                options.pnp);
   if (!pnp)
     return core::make_error("not_verified", std::to_string(matches.size()) + " matches of " + std::to_string(query.size()) +
                                                 " stereo features: " + pnp.error().detail);

@@ -60,12 +60,18 @@ class SignalWatcher {
     sigaddset(&set_, SIGINT);
     sigaddset(&set_, SIGTERM);
     sigaddset(&set_, SIGUSR1);  // used to wake the watcher at shutdown
+    sigaddset(&set_, SIGUSR2);  // a request to the service (StopToken::user_requests)
     pthread_sigmask(SIG_BLOCK, &set_, nullptr);
     thread_ = std::thread([this] {
       for (;;) {
         int sig = 0;
         if (sigwait(&set_, &sig) != 0) continue;
         if (sig == SIGUSR1 && done_) return;
+        if (sig == SIGUSR2) {
+          core::logger("service")->info("received SIGUSR2: a request to the service");
+          stop_.note_user_request();
+          continue;
+        }
         if (sig == SIGINT || sig == SIGTERM) {
           core::logger("service")->info("received {}, stopping", sig == SIGINT ? "SIGINT" : "SIGTERM");
           stop_.request_stop();

@@ -272,7 +272,12 @@ int Estimator::run(service::Context& ctx) {
     for (const auto& map : out.maps) map_pub.publish(map);
     if (writer && out.checkpoint) writer->submit(std::move(*out.checkpoint));
   };
+  std::uint64_t save_requests = ctx.stop.user_requests();
   while (!ctx.stop.stop_requested()) {
+    if (const auto r = ctx.stop.user_requests(); r != save_requests) {  // SIGUSR2: the map now
+      save_requests = r;
+      save_map(session.pipeline(), ctx, "on request");
+    }
     auto fr = features.wait_take(std::chrono::milliseconds(20));
     {
       std::lock_guard<std::mutex> lock(m);
@@ -291,23 +296,22 @@ int Estimator::run(service::Context& ctx) {
     if (!w.error) ctx.log->info("final checkpoint {} ({:.1f} ms)", w.path, w.write_ms);
     if (writer->superseded() > 0) ctx.log->info("{} background checkpoints superseded by newer ones (slow disk)", writer->superseded());
   }
-  save_map_on_exit(session.pipeline(), ctx);
+  if (opt_.map.save_on_exit) save_map(session.pipeline(), ctx, "at shutdown");
   session.log_summary();
   return 0;
 }
 
-void Estimator::save_map_on_exit(const estimation::SlamPipeline& pipeline, service::Context& ctx) const {
-  if (!opt_.map.save_on_exit) return;
+void Estimator::save_map(const estimation::SlamPipeline& pipeline, service::Context& ctx, const char* when) const {
   const std::string path = !opt_.map.file.empty()          ? ctx.resolve(opt_.map.file)
                            : !checkpoint_dir_.empty()      ? checkpoint_dir_ + "/" + opt_.instance + ".map"
                                                            : std::string();
   if (path.empty()) {
-    ctx.log->warn("map.save_on_exit: no map.file and no checkpoint folder ($DVSLAM_STATE_DIR): the map is not written");
+    ctx.log->warn("map {}: no map.file and no checkpoint folder ($DVSLAM_STATE_DIR): the map is not written", when);
     ctx.counters->count("map.failed.no_path");
     return;
   }
   if (!pipeline.initialized()) {
-    ctx.log->info("map.save_on_exit: the estimator never started: no map written");
+    ctx.log->info("map {}: the estimator has not started: no map written", when);
     return;
   }
   auto map = checkpoint::map_of(pipeline, opt_.map.frame_id);
@@ -318,7 +322,7 @@ void Estimator::save_map_on_exit(const estimation::SlamPipeline& pipeline, servi
     return;
   }
   ctx.counters->count("map.written");
-  ctx.log->info("map {}: {} landmarks, {} with descriptors (frame '{}')", path, map.landmarks.size(), map.descriptors.size(),
+  ctx.log->info("map {} {}: {} landmarks, {} with descriptors (frame '{}')", when, path, map.landmarks.size(), map.descriptors.size(),
                 opt_.map.frame_id);
 }
 

@@ -94,6 +94,7 @@ struct RelocalizerOptions {
   vision::MatchOptions match = default_match();
   std::size_t min_inliers{12};      ///< PnP inliers needed
   double min_inlier_ratio{0.25};    ///< of the descriptor matches
+  int planar_ransac_iterations{500};  ///< the PnP's start: planar 2-pair hypotheses on the 3D points
   /// The stereo PnP (estimate_visual_motion with W as the previous frame): no range limit (W's origin
   /// is anywhere), more RANSAC hypotheses than frame-to-frame motion needs (the inlier ratio of
   /// whole-map matching is lower), covariance as the fit says (rendered or rectified images).

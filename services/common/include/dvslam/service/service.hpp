@@ -25,6 +25,9 @@ namespace dvslam::service {
 class StopToken {
  public:
   bool stop_requested() const { return stop_.load(); }
+  /// SIGUSR2 received so far: a service-specific request (the estimator writes its map now).
+  std::uint64_t user_requests() const { return user_.load(); }
+  void note_user_request() { ++user_; }
   void request_stop() {
     stop_ = true;
     std::lock_guard<std::mutex> lock(m_);
@@ -39,6 +42,7 @@ class StopToken {
 
  private:
   std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> user_{0};
   std::mutex m_;
   std::condition_variable cv_;
 };

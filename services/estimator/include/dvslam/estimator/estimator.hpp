@@ -42,8 +42,8 @@ struct CheckpointOptions {
   void load(core::ConfigNode& n);
 };
 
-/// The map file: written at shutdown (checkpoint/map_file.hpp; `dvslam-map info` reads it), or loaded
-/// at start to localize in it.
+/// The map file: written at shutdown and on request (SIGUSR2 to the estimator: `kill -USR2 <pid>`;
+/// checkpoint/map_file.hpp; `dvslam-map info` reads it), or loaded at start to localize in it.
 struct MapSaveOptions {
   bool save_on_exit{false};     ///< write the map when the estimator stops
   std::string file;             ///< "" = <checkpoint folder>/<instance>.map (no folder: not written, said so)
@@ -91,7 +91,8 @@ class Estimator final : public service::Service {
   bool wait_for_camera(service::Context& ctx);
   runtime::SessionOptions session_options() const;
   std::unique_ptr<checkpoint::AsyncWriter> checkpoint_writer(service::Context& ctx) const;
-  void save_map_on_exit(const estimation::SlamPipeline& pipeline, service::Context& ctx) const;
+  /// Writes the map to map.file or <state dir>/<instance>.map (`when`: "at shutdown", "on request").
+  void save_map(const estimation::SlamPipeline& pipeline, service::Context& ctx, const char* when) const;
   /// `map.load`: the map to localize in, or nullptr (not set, or unreadable: said and counted).
   std::shared_ptr<const localization::LocalizationMap> load_map(service::Context& ctx) const;
   /// `map: {load, mode: localize}`: the localization loop.
