@@ -5,7 +5,8 @@
 # the same (degraded while lost) and counts tracking.relocalized / tracking.lost.
 # The map: the demo's EKF map (`./dvslam demo` writes out/demo/state/ekf.map); relative paths are
 # resolved against this file's folder. A map that cannot be read is reported (map.load_failed.<kind>)
-# and the estimator maps from scratch instead.
+# and the estimator maps from scratch instead. `mode: extend` makes it a mapping session that starts in
+# the map and adds to it (with map.save_on_exit: the next session's map).
 service: {name: estimator-loc}
 estimator:
   filter: ekf          # the filter used if the map cannot be loaded (mapping from scratch)

@@ -54,7 +54,7 @@ set_tests_properties(integration.secure_deployment PROPERTIES LABELS integration
   ENVIRONMENT "DVSLAM_BINARY_DIR=${PROJECT_BINARY_DIR};DVSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 
 # issue 20: an estimator started in a saved map without a pose (deploy/localize.yaml): mapping, then
-# localize in its map, then a corrupt map (~3 x 25 s).
+# localize in its map, extend it, then a corrupt map (~4 x 25 s).
 add_test(NAME integration.localize_deployment COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_localize_deployment.sh)
-set_tests_properties(integration.localize_deployment PROPERTIES LABELS integration TIMEOUT 400 RUN_SERIAL TRUE
+set_tests_properties(integration.localize_deployment PROPERTIES LABELS integration TIMEOUT 500 RUN_SERIAL TRUE
   ENVIRONMENT "DVSLAM_BINARY_DIR=${PROJECT_BINARY_DIR};DVSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")

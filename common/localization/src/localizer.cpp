@@ -307,13 +307,14 @@ LocalizerStep Localizer::try_relocalize(const core::FeatureFrame& frame, const s
   return step;
 }
 
-std::optional<std::size_t> Localizer::associate(const core::Feature& f) {
-  // The feature's position in W at the predicted pose, and the landmarks around it.
-  const Eigen::Vector2d xy = pose_.transform(f.point_B.head<2>());
+std::optional<std::size_t> associate(const LocalizationMap& map, const core::Feature& f, const core::Pose2& pose,
+                                     const LocalizerOptions& opt_) {
+  // The feature's position in W at the pose, and the landmarks around it.
+  const Eigen::Vector2d xy = pose.transform(f.point_B.head<2>());
   double best = std::numeric_limits<double>::infinity(), second = best;
   std::optional<std::size_t> pick;
-  for (const auto i : map_->near(xy, opt_.search_radius_m)) {
-    const auto& p = map_->points()[i];
+  for (const auto i : map.near(xy, opt_.search_radius_m)) {
+    const auto& p = map.points()[i];
     if (std::abs(p.p_W.z() - f.point_B.z()) > opt_.search_radius_m) continue;
     const double d = std::sqrt(vision::descriptor_distance_sq(f.descriptor, p.descriptor));
     if (d < best) {
@@ -337,7 +338,7 @@ LocalizerStep Localizer::track(const core::FeatureFrame& frame) {
     auto it = tracks_.find(f.track_id);
     std::optional<std::size_t> point;
     if (it != tracks_.end()) point = it->second.point;
-    else point = associate(f);
+    else point = associate(*map_, f, pose_, opt_);
     if (!point) continue;
     ++step.associated;
     const auto r = point_residual(pose_, f, map_->points()[*point]);

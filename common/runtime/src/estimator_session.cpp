@@ -1,5 +1,7 @@
 #include "dvslam/runtime/estimator_session.hpp"
 
+#include "dvslam/runtime/map_extension.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -88,7 +90,9 @@ EstimatorSession::EstimatorSession(SessionOptions opt, PipelineFactory make, cor
       last_checkpoint_ns_(now_ns) {}
 
 void EstimatorSession::start_fresh() {
-  if (!opt_.initial_pose_from_ground_truth)
+  if (opt_.extend)
+    log_->info("map mode extend: relocalizing in the map ({} landmarks) before starting", opt_.extend->landmarks());
+  else if (!opt_.initial_pose_from_ground_truth)
     pipeline_->initialize(opt_.initial_pose, opt_.initial_covariance);
   else
     log_->info("waiting for the first ground-truth pose to initialize");
@@ -222,6 +226,32 @@ std::deque<core::FeatureFrame> EstimatorSession::frames_to_process(std::optional
   return keep;
 }
 
+bool EstimatorSession::start_in_map(std::deque<core::Odometry>& odo, const std::optional<core::FeatureFrame>& fr) {
+  for (auto& o : odo) pre_start_.push_back(std::move(o));
+  odo.clear();
+  while (pre_start_.size() > 5000) pre_start_.pop_front();
+  if (!fr) return false;
+  const auto r = opt_.extend->relocalize(*fr);
+  if (!r) {
+    if (relocalize_failures_++ % 50 == 0)
+      log_->info("extend: frame {} not relocalized yet ({}: {})", fr->frame_index, r.error().kind, r.error().detail);
+    counters_.dropped("before_start");
+    return false;
+  }
+  pipeline_->initialize(r->pose, r->covariance * opt_.extend_inflation);
+  opt_.extend->install(*pipeline_);
+  start_stamp_ = fr->header.stamp_ns;
+  // The odometry from the last sample at or before the frame: its cursor starts there.
+  std::size_t i = 0;
+  while (i + 1 < pre_start_.size() && pre_start_[i + 1].header.stamp_ns <= start_stamp_) ++i;
+  odo.assign(pre_start_.begin() + static_cast<std::ptrdiff_t>(std::min(i, pre_start_.size())), pre_start_.end());
+  pre_start_.clear();
+  counters_.count("tracking.relocalized");
+  log_->info("extend: relocalized at frame {} ({:.3f}, {:.3f}, {:.3f}; {} of {} matches fit): mapping on from there in the map",
+             fr->frame_index, r->pose.x, r->pose.y, r->pose.theta, r->inliers, r->matches);
+  return true;
+}
+
 SessionOutput EstimatorSession::step(std::optional<core::FeatureFrame> fr, core::TimeNs now) {
   SessionOutput out;
   if (fr && !accept(*fr)) fr.reset();
@@ -229,6 +259,9 @@ SessionOutput EstimatorSession::step(std::optional<core::FeatureFrame> fr, core:
   std::deque<core::PlaceMatch> pms;
   odo.swap(odometry_in_);
   pms.swap(matches_in_);
+  if (!pipeline_->initialized() && opt_.extend) {
+    if (!start_in_map(odo, fr)) return out;
+  }
   if (!pipeline_->initialized()) start_at_ground_truth(odo, !held_.empty() ? &held_.front() : (fr ? &*fr : nullptr));
   if (!pipeline_->initialized()) {
     // Not started yet (the ground truth has not arrived): the frame waits for the start, so a late
@@ -251,8 +284,15 @@ SessionOutput EstimatorSession::step(std::optional<core::FeatureFrame> fr, core:
   if (frames.empty()) {
     for (const auto& r : pipeline_->poll(now)) emit(r, out);
   } else {
-    for (auto& f : frames)
+    for (auto& f : frames) {
+      if (opt_.extend) {  // the frame's tracks that see map landmarks update those, not new ones
+        if (const auto pm = opt_.extend->associate(f, *pipeline_)) {
+          pipeline_->add_place_match(*pm);
+          counters_.count("extend.associations", pm->correspondences.size());
+        }
+      }
       for (const auto& r : pipeline_->add_frame(std::move(f), now)) emit(r, out);
+    }
   }
   if (const auto d = pipeline_->counters().frames_dropped_no_odometry; d > dropped_no_odometry_) {
     counters_.dropped("no_odometry", d - dropped_no_odometry_);

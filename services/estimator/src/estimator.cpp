@@ -27,8 +27,6 @@ void MapSaveOptions::load_options(core::ConfigNode& n) {
   if (frame_id.empty()) n.fail("frame_id", "must not be empty");
   n.get("load", load);
   n.get("mode", mode, std::set<std::string>{"localize", "extend"});
-  if (mode == "extend")
-    n.fail("mode", "extend (adding to a loaded map) is not implemented yet: use localize, or no map.load to map from scratch");
 }
 
 void Options::load(core::ConfigNode& n) {
@@ -142,25 +140,30 @@ runtime::SessionOptions Estimator::session_options() const {
   return so;
 }
 
-std::shared_ptr<const localization::LocalizationMap> Estimator::load_map(service::Context& ctx) const {
-  if (opt_.map.load.empty()) return nullptr;
+std::optional<checkpoint::SlamMap> Estimator::load_map(service::Context& ctx) const {
+  if (opt_.map.load.empty()) return std::nullopt;
   const std::string path = ctx.resolve(opt_.map.load);
   auto m = checkpoint::load_map(path);
   if (!m) {
     ctx.counters->count("map.load_failed." + m.error().kind);
     ctx.log->error("map.load {}: {} ({}): mapping from scratch instead", path, m.error().kind, m.error().detail);
-    return nullptr;
+    return std::nullopt;
   }
-  auto map = std::make_shared<const localization::LocalizationMap>(localization::LocalizationMap::from_landmarks(m->landmarks, m->descriptors));
-  if (map->empty()) {
+  if (is_mono(opt_.pipeline)) {
+    ctx.counters->count("map.load_failed.mono");
+    ctx.log->error("map.load {}: starting in a map needs stereo features (pipeline.observation: stereo_point): mapping from scratch instead",
+                   path);
+    return std::nullopt;
+  }
+  if (m->descriptors.empty()) {
     ctx.counters->count("map.load_failed.empty");
-    ctx.log->error("map.load {}: no landmark with a descriptor to localize against: mapping from scratch instead", path);
-    return nullptr;
+    ctx.log->error("map.load {}: no landmark with a descriptor to relocalize against: mapping from scratch instead", path);
+    return std::nullopt;
   }
   ctx.counters->count("map.loaded");
-  ctx.log->info("map.load {}: {} landmarks ({} matchable) in frame '{}', built by {} ({}); mode {}", path, m->landmarks.size(), map->size(),
-                m->frame_id, m->source_filter, m->source_instance, opt_.map.mode);
-  return map;
+  ctx.log->info("map.load {}: {} landmarks ({} with descriptors) in frame '{}', built by {} ({}); mode {}", path, m->landmarks.size(),
+                m->descriptors.size(), m->frame_id, m->source_filter, m->source_instance, opt_.map.mode);
+  return std::move(*m);
 }
 
 int Estimator::run_localize(service::Context& ctx, std::shared_ptr<const localization::LocalizationMap> map) {
@@ -212,17 +215,24 @@ int Estimator::run_localize(service::Context& ctx, std::shared_ptr<const localiz
 }
 
 int Estimator::run(service::Context& ctx) {
+  std::shared_ptr<runtime::MapExtension> extend;
   if (auto map = load_map(ctx)) {
-    if (is_mono(opt_.pipeline)) {
-      ctx.log->error("map.load: localizing needs stereo features (pipeline.observation: stereo_point): mapping from scratch instead");
-      ctx.counters->count("map.load_failed.mono");
+    if (opt_.map.mode == "localize") {
+      auto loc = std::make_shared<const localization::LocalizationMap>(localization::LocalizationMap::from_landmarks(map->landmarks, map->descriptors));
+      if (!loc->empty()) return run_localize(ctx, std::move(loc));
+      ctx.counters->count("map.load_failed.empty");
+      ctx.log->error("map.load: no point landmark with a descriptor: mapping from scratch instead");
+    } else if (auto x = runtime::MapExtension::create(*map); x) {
+      extend = std::move(*x);
     } else {
-      return run_localize(ctx, std::move(map));
+      ctx.counters->count("map.load_failed." + x.error().kind);
+      ctx.log->error("map.load: {}: mapping from scratch instead", x.error().detail);
     }
   }
   if (is_mono(opt_.pipeline) && !camera_ && !wait_for_camera(ctx)) return 0;
-  runtime::EstimatorSession session(session_options(), [this] { return make_pipeline(camera_); }, *ctx.counters, ctx.log,
-                                    core::steady_now_ns());
+  auto session_opt = session_options();
+  session_opt.extend = extend;
+  runtime::EstimatorSession session(session_opt, [this] { return make_pipeline(camera_); }, *ctx.counters, ctx.log, core::steady_now_ns());
   const bool resumed = session.start(opt_.checkpoint.resume ? checkpoint_dir_ : std::string());
   // The subscribers' callbacks queue; the loop below hands the queues to the session.
   std::mutex m;

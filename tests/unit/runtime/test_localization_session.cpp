@@ -6,7 +6,11 @@
 #include <spdlog/sinks/null_sink.h>
 #include <spdlog/spdlog.h>
 
+#include "dvslam/runtime/estimator_session.hpp"
 #include "dvslam/runtime/localization_session.hpp"
+#include "dvslam/runtime/map_extension.hpp"
+#include "dvslam/estimation/filter_factory.hpp"
+#include "dvslam/estimation/measurement_models.hpp"
 #include "room_scenario.hpp"
 
 using namespace dvslam;
@@ -148,4 +152,67 @@ TEST(LocalizationSession, AFrameWaitsForTheOdometryThenGoesOnWithoutIt) {
   f.header.stamp_ns = 350 * kMs;
   EXPECT_TRUE(run.session.step(f, 800 * kMs).diagnostics.empty());
   EXPECT_EQ(run.counters.get("rejected.out_of_order"), 1u);
+}
+
+// map mode extend: a mapping session that starts in the map without a pose, brings the map's landmarks
+// back as it sees them, and keeps the whole map.
+TEST(ExtendSession, StartsInTheMapWithoutAPoseAndUpdatesItsLandmarks) {
+  test::Room room;
+  checkpoint::SlamMap map;
+  map.source_filter = "ekf";
+  for (const auto& p : room.points) {
+    estimation::LandmarkEstimate l;
+    l.id = p.id;
+    l.kind = estimation::LandmarkKind::kPoint3;
+    l.mean = p.p_W;
+    l.covariance = p.cov_W;
+    l.observations = 5;
+    map.landmarks.push_back(l);
+    map.descriptors.emplace_back(p.id, p.descriptor);
+  }
+  auto x = MapExtension::create(map);
+  ASSERT_TRUE(x) << x.error().detail;
+  SessionOptions so;
+  so.instance = "ext";
+  so.map_every = 0;
+  so.extend = *x;
+  core::ServiceCounters counters;
+  EstimatorSession session(so, [] { return std::make_unique<estimation::SlamPipeline>(estimation::make_filter("ekf", std::make_shared<estimation::StereoPointModel>()), estimation::SlamPipelineOptions{}); }, counters,
+                           std::make_shared<spdlog::logger>("ext-test", std::make_shared<spdlog::sinks::null_sink_mt>()), 0);
+  session.start("");
+  EXPECT_FALSE(session.pipeline().initialized()) << "no pose before the map says where";
+  Wheels wheels;
+  double worst = 0;
+  std::size_t poses = 0;
+  for (int k = 1; k <= 40; ++k) {
+    const core::TimeNs tf = k * 100 * kMs;
+    for (core::TimeNs t = wheels.t + 20 * kMs; t <= tf; t += 20 * kMs) session.add_odometry(wheels.step_to(t));
+    auto f = room.frame(truth_at(tf), 10, 50'000'000);
+    f.header.stamp_ns = tf;
+    f.frame_index = static_cast<std::uint64_t>(k);
+    const auto out = session.step(f, tf);
+    for (const auto& p : out.poses) {
+      worst = std::max(worst, (p.pose2().translation() - truth_at(p.header.stamp_ns).translation()).norm());
+      ++poses;
+    }
+  }
+  ASSERT_TRUE(session.pipeline().initialized());
+  EXPECT_EQ(counters.get("tracking.relocalized"), 1u);
+  EXPECT_GE(poses, 38u);
+  EXPECT_LT(worst, 0.06) << "in the map's frame although the odometry starts elsewhere";
+  EXPECT_GT(counters.get("extend.associations"), 100u);
+  // The map's landmarks are in the session's map (the filter's or the archive), under their new ids,
+  // and those in view came back into the filter.
+  std::size_t from_map = 0, in_filter = 0;
+  for (const auto& l : session.pipeline().map()) {
+    if (l.id < MapExtension::kMapIdBase) continue;
+    ++from_map;
+    in_filter += session.pipeline().filter().has_landmark(l.id);
+  }
+  EXPECT_EQ(from_map, room.points.size());
+  EXPECT_GT(in_filter, 20u);
+  // Saved again, the ids stay: the next extend session loads it without collisions.
+  const auto again = MapExtension::create(checkpoint::map_of(session.pipeline()));
+  ASSERT_TRUE(again);
+  EXPECT_GE((*again)->landmarks(), room.points.size());
 }

@@ -159,6 +159,12 @@ struct LocalizerOptions {
   double map_error_correlation{1.0};
 };
 
+/// The map landmark a stereo feature sees from `pose` (r = T_W_B): among the landmarks whose (x, y) is
+/// within search_radius_m of the feature's (and z too), the nearest descriptor if it is within
+/// max_descriptor_distance and below descriptor_ratio × the second nearest. Index into map.points().
+std::optional<std::size_t> associate(const LocalizationMap& map, const core::Feature& feature, const core::Pose2& pose,
+                                     const LocalizerOptions& options);
+
 /// What one frame did.
 struct LocalizerStep {
   TrackingState state{TrackingState::kInitializing};
@@ -188,7 +194,6 @@ class Localizer {
   void predict(const core::Pose2& d, const Eigen::Matrix3d& Q);
   LocalizerStep try_relocalize(const core::FeatureFrame& frame, const std::string& why);
   LocalizerStep track(const core::FeatureFrame& frame);
-  std::optional<std::size_t> associate(const core::Feature& f);
 
   std::shared_ptr<const LocalizationMap> map_;
   LocalizerOptions opt_;

@@ -90,6 +90,8 @@ class GroundTruthStart {
   core::PoseHistory history_{options(60'000'000)};  ///< interpolated, the nearest sample within 60 ms outside it
 };
 
+class MapExtension;
+
 struct SessionOptions {
   std::string instance{"ekf"};  ///< names the messages (filter field) and the checkpoints
   core::Pose2 initial_pose;
@@ -101,6 +103,10 @@ struct SessionOptions {
   double checkpoint_every_s{0.0};
   estimation::SlamPipelineOptions::ObservationKind observation{estimation::SlamPipelineOptions::ObservationKind::kStereoPoint};
   std::optional<estimation::MonoCamera> camera;  ///< monocular: the camera frames must come from
+  /// map mode extend: start without a pose in this map and add to it (map_extension.hpp); a resumed
+  /// checkpoint (the same session restarted) carries the map already and continues.
+  std::shared_ptr<MapExtension> extend;
+  double extend_inflation{4.0};  ///< the relocalized pose's covariance is multiplied by this
 };
 
 /// What a step asks the service to publish (poses and diagnostics pairwise, in order) and to write.
@@ -148,6 +154,9 @@ class EstimatorSession {
   /// Before the start: holds the odometry until the ground truth covers one of its stamps (or, without
   /// wheel odometry, starts at the ground truth of the frame).
   void start_at_ground_truth(std::deque<core::Odometry>& odometry, const core::FeatureFrame* frame);
+  /// map mode extend, before the start: holds the odometry (bounded) and starts at the first frame that
+  /// relocalizes in the map (with the map in the archive); false while not started.
+  bool start_in_map(std::deque<core::Odometry>& odometry, const std::optional<core::FeatureFrame>& frame);
   /// Before the start: the frame is held (bounded; what falls out is counted dropped.before_start).
   void hold_before_start(core::FeatureFrame frame);
   /// The held frames and `frame`, less those before the start (counted) or already processed before a
@@ -179,6 +188,7 @@ class EstimatorSession {
   core::TimeNs start_stamp_{0};
   std::uint64_t dropped_no_odometry_{0};
   std::uint64_t refused_{0};  ///< frames of the wrong observation kind or camera
+  std::uint64_t relocalize_failures_{0};
   std::optional<std::uint64_t> last_frame_index_;
   core::TimeNs last_checkpoint_ns_{0};
   std::uint64_t frames_at_checkpoint_{0};

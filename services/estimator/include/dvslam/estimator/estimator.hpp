@@ -25,6 +25,7 @@
 #include "dvslam/estimation/slam_pipeline.hpp"
 #include "dvslam/runtime/estimator_session.hpp"
 #include "dvslam/runtime/localization_session.hpp"
+#include "dvslam/runtime/map_extension.hpp"
 #include "dvslam/service/service.hpp"
 #include "dvslam/transport/topics.hpp"
 
@@ -54,7 +55,9 @@ struct MapSaveOptions {
   /// (map.load_failed.<kind>), and the estimator maps from scratch instead.
   std::string load;
   /// `localize`: the map is held fixed (a pose-only filter: bounded cost, no growth; no checkpoints, no
-  /// map written). `extend` (adding to the map) is not implemented yet and refused at start.
+  /// map written). `extend`: a mapping session that starts in the map (relocalized, the map in its
+  /// archive, its landmarks re-associated as they come into view: runtime/map_extension.hpp) and adds
+  /// to it; the map it writes (save_on_exit, on request) is the next session's.
   std::string mode{"localize"};
   void load_options(core::ConfigNode& n);
 };
@@ -93,8 +96,8 @@ class Estimator final : public service::Service {
   std::unique_ptr<checkpoint::AsyncWriter> checkpoint_writer(service::Context& ctx) const;
   /// Writes the map to map.file or <state dir>/<instance>.map (`when`: "at shutdown", "on request").
   void save_map(const estimation::SlamPipeline& pipeline, service::Context& ctx, const char* when) const;
-  /// `map.load`: the map to localize in, or nullptr (not set, or unreadable: said and counted).
-  std::shared_ptr<const localization::LocalizationMap> load_map(service::Context& ctx) const;
+  /// `map.load`: the map to start in, or nullopt (not set, or unusable: said and counted).
+  std::optional<checkpoint::SlamMap> load_map(service::Context& ctx) const;
   /// `map: {load, mode: localize}`: the localization loop.
   int run_localize(service::Context& ctx, std::shared_ptr<const localization::LocalizationMap> map);
 
