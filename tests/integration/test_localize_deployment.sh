@@ -82,6 +82,11 @@ if not e["rmse_position"] <= 0.10: bad.append(f"[localize] rmse {e['rmse_positio
 if c.get("map.loaded") != 1: bad.append("[localize] map.loaded != 1")
 if c.get("tracking.relocalized", 0) < 1: bad.append("[localize] never relocalized")
 if c.get("tracking.lost", 0) != 0: bad.append(f"[localize] lost {c.get('tracking.lost')} times on a normal run")
+tr = e["tracking"]  # the evaluator's view of the diagnostics' tracking state
+print(f"  [localize] evaluator: relocalized {tr['relocalizations']}x, after {tr['time_to_relocalize_s']} s of frames, error {tr['error_at_relocalization_m']} m, lost {tr['lost']}x")
+if tr["relocalizations"] != 1 or tr["lost"] != 0: bad.append(f"[localize] evaluator tracking {tr}")
+if not (tr["time_to_relocalize_s"] is not None and tr["time_to_relocalize_s"] <= 2.0): bad.append(f"[localize] time to relocalize {tr['time_to_relocalize_s']}")
+if not (tr["error_at_relocalization_m"] is not None and tr["error_at_relocalization_m"] <= 0.10): bad.append(f"[localize] error at relocalization {tr['error_at_relocalization_m']}")
 if any(k.startswith("checkpoint.written") for k in c): bad.append("[localize] wrote checkpoints")
 if os.path.exists(f"{out}/localize/state/loc.map"): bad.append("[localize] wrote a map")
 xs = summary("extend"); xe = xs["estimators"][0]
@@ -94,6 +99,10 @@ print(f"  [extend] loc: {xe['poses']} poses, rmse {xe['rmse_position']:.4f} m; r
       f"reactivated {xc.get('map.reactivated', 0)})")
 if xe["poses"] < min_poses or not xe["rmse_position"] <= 0.10: bad.append(f"[extend] {xe['poses']} poses, rmse {xe['rmse_position']}")
 if xc.get("tracking.relocalized") != 1: bad.append(f"[extend] relocalized {xc.get('tracking.relocalized')} (1 expected)")
+xt = xe["tracking"]
+print(f"  [extend] evaluator: relocalized {xt['relocalizations']}x after {xt['time_to_relocalize_s']} s, error {xt['error_at_relocalization_m']} m")
+if xt["relocalizations"] != 1 or not (xt["error_at_relocalization_m"] is not None and xt["error_at_relocalization_m"] <= 0.10):
+    bad.append(f"[extend] evaluator tracking {xt}")
 if xc.get("extend.associations", 0) < 100: bad.append(f"[extend] only {xc.get('extend.associations', 0)} tracks associated with the map")
 # The map policy fuses duplicates and culls what stayed unconfirmed (map.merged, map.culled) in the
 # loaded landmarks too once they are back in the filter: most of the map stays, under its ids.

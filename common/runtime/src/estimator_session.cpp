@@ -247,6 +247,7 @@ bool EstimatorSession::start_in_map(std::deque<core::Odometry>& odo, const std::
   odo.assign(pre_start_.begin() + static_cast<std::ptrdiff_t>(std::min(i, pre_start_.size())), pre_start_.end());
   pre_start_.clear();
   counters_.count("tracking.relocalized");
+  relocalized_reason_ = "relocalized in the map: " + std::to_string(r->inliers) + " of " + std::to_string(r->matches) + " matches fit";
   log_->info("extend: relocalized at frame {} ({:.3f}, {:.3f}, {:.3f}; {} of {} matches fit): mapping on from there in the map",
              fr->frame_index, r->pose.x, r->pose.y, r->pose.theta, r->inliers, r->matches);
   return true;
@@ -354,6 +355,11 @@ void EstimatorSession::track_status(const estimation::FrameResult& r, core::Esti
   d.tracking_state = lost ? "lost" : "tracking";
   d.tracking_reason = lost ? std::to_string(blind_frames_) + " frames without a usable observation (odometry alone)"
                            : std::to_string(r.report.updates) + " updates, " + std::to_string(r.report.new_landmarks) + " new landmarks";
+  if (!relocalized_reason_.empty() && !lost) {  // extend: the first frame after the start in the map
+    d.tracking_state = "relocalized";
+    d.tracking_reason = std::move(relocalized_reason_);
+    relocalized_reason_.clear();
+  }
   if (lost != was_lost_) {
     counters_.count(lost ? "tracking.lost" : "tracking.recovered");
     if (lost) log_->warn("tracking lost: {}", d.tracking_reason);

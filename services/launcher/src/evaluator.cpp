@@ -87,6 +87,10 @@ Evaluator::Evaluator(transport::Participant& participant, std::vector<std::strin
         [this, fp](core::EstimatorDiagnostics&& m, const transport::SampleMeta&) {
           std::lock_guard<std::mutex> lock(mutex_);
           if (m.capture_wall_ns > 0) fp->capture_wall.emplace_back(m.header.stamp_ns, m.capture_wall_ns);
+          if (!fp->first_diagnostics) fp->first_diagnostics = m.header.stamp_ns;
+          if (m.tracking_state == "relocalized") fp->relocalized.push_back(m.header.stamp_ns);
+          if (m.tracking_state == "lost" && fp->last_state != "lost") ++fp->lost;
+          fp->last_state = m.tracking_state;
           if (m.updates > 0 && std::isfinite(m.nis)) {
             fp->nis_sum += m.nis * m.updates;
             fp->updates += m.updates;
@@ -144,6 +148,16 @@ EstimatorResult Evaluator::evaluate(const std::string& name, const PerFilter& f)
     }
   }
   const double nan = std::nan("");
+  r.relocalizations = f.relocalized.size();
+  r.lost = f.lost;
+  r.time_to_relocalize_s = r.error_at_relocalization_m = nan;
+  if (!f.relocalized.empty() && f.first_diagnostics) {
+    const core::TimeNs t = f.relocalized.front();
+    r.time_to_relocalize_s = core::to_seconds(t - *f.first_diagnostics);
+    const auto p = latest.find(t);
+    const auto g = gt_.find(t);
+    if (p != latest.end() && g != gt_.end()) r.error_at_relocalization_m = std::hypot(p->second->x - g->second.x, p->second->y - g->second.y);
+  }
   r.anees_pose = nees_n ? nees_sum / static_cast<double>(nees_n) : nan;
   r.nees_in_95 = nees_n ? static_cast<double>(nees_in) / static_cast<double>(nees_n) : nan;
   r.anis = f.updates && f.nis_sum > 0 ? f.nis_sum / static_cast<double>(f.updates) : nan;  // 0: no NIS computed

@@ -32,7 +32,12 @@ std::string summary_json(const RunSummary& s, const std::vector<ServiceReport>& 
                                {"latency_ms_p99", num(e.latency_ms_p99)},
                                {"anees_pose", num(e.anees_pose)},
                                {"nees_in_95", num(e.nees_in_95)},
-                               {"anis", num(e.anis)}});
+                               {"anis", num(e.anis)},
+                               {"tracking",
+                                {{"relocalizations", e.relocalizations},
+                                 {"lost", e.lost},
+                                 {"time_to_relocalize_s", num(e.time_to_relocalize_s)},
+                                 {"error_at_relocalization_m", num(e.error_at_relocalization_m)}}}});
     if (e.has_trajectory_metrics) {
       // The camera trajectory's metrics under the offline runner's names (metrics.json of dvslam-sim);
       // ms_per_frame_p50 is here the capture → pose latency (the estimator and front-end run in

@@ -2,6 +2,7 @@
 // no pose, fed odometry messages and feature frames as the service feeds them.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <numbers>
 #include <spdlog/sinks/null_sink.h>
 #include <spdlog/spdlog.h>
@@ -184,6 +185,7 @@ TEST(ExtendSession, StartsInTheMapWithoutAPoseAndUpdatesItsLandmarks) {
   Wheels wheels;
   double worst = 0;
   std::size_t poses = 0;
+  std::vector<std::string> states;
   for (int k = 1; k <= 40; ++k) {
     const core::TimeNs tf = k * 100 * kMs;
     for (core::TimeNs t = wheels.t + 20 * kMs; t <= tf; t += 20 * kMs) session.add_odometry(wheels.step_to(t));
@@ -191,6 +193,7 @@ TEST(ExtendSession, StartsInTheMapWithoutAPoseAndUpdatesItsLandmarks) {
     f.header.stamp_ns = tf;
     f.frame_index = static_cast<std::uint64_t>(k);
     const auto out = session.step(f, tf);
+    for (const auto& d : out.diagnostics) states.push_back(d.tracking_state);
     for (const auto& p : out.poses) {
       worst = std::max(worst, (p.pose2().translation() - truth_at(p.header.stamp_ns).translation()).norm());
       ++poses;
@@ -199,6 +202,9 @@ TEST(ExtendSession, StartsInTheMapWithoutAPoseAndUpdatesItsLandmarks) {
   ASSERT_TRUE(session.pipeline().initialized());
   EXPECT_EQ(counters.get("tracking.relocalized"), 1u);
   EXPECT_GE(poses, 38u);
+  ASSERT_FALSE(states.empty());
+  EXPECT_EQ(states.front(), "relocalized");
+  EXPECT_EQ(std::count(states.begin(), states.end(), "relocalized"), 1);
   EXPECT_LT(worst, 0.06) << "in the map's frame although the odometry starts elsewhere";
   EXPECT_GT(counters.get("extend.associations"), 100u);
   // The map's landmarks are in the session's map (the filter's or the archive), under their new ids,

@@ -189,6 +189,7 @@ class EstimatorSession {
   std::uint64_t dropped_no_odometry_{0};
   std::uint64_t refused_{0};  ///< frames of the wrong observation kind or camera
   std::uint64_t relocalize_failures_{0};
+  std::string relocalized_reason_;  ///< extend: set at the start in the map, reported by the next diagnostics
   std::optional<std::uint64_t> last_frame_index_;
   core::TimeNs last_checkpoint_ns_{0};
   std::uint64_t frames_at_checkpoint_{0};

@@ -35,6 +35,11 @@ struct EstimatorResult {
   /// χ²(3)'s 95 % interval [0.216, 9.35], and the mean NIS of the updates (from the diagnostics; its
   /// expectation is the measurement dimension, 3 for stereo points).
   double anees_pose{0}, nees_in_95{0}, anis{0};
+  /// Tracking status (the diagnostics' tracking_state, issue 20): how often the estimator relocalized
+  /// and was lost, the data time from its first diagnostics to its first relocalization, and the
+  /// position error of the pose it published there (NaN: never relocalized / no ground truth there).
+  std::size_t relocalizations{0}, lost{0};
+  double time_to_relocalize_s{0}, error_at_relocalization_m{0};
 };
 
 struct RunSummary {
@@ -91,6 +96,10 @@ class Evaluator {
     std::vector<PoseRecord> poses;  // in reception order (a restarted estimator may repeat a stamp)
     std::vector<std::pair<core::TimeNs, core::TimeNs>> capture_wall;  // (stamp, capture wall time), diagnostics
     double nis_sum{0};        // Σ (mean NIS × updates) over the diagnostics
+    std::optional<core::TimeNs> first_diagnostics;  // stamp of the first diagnostics
+    std::vector<core::TimeNs> relocalized;          // stamps of the frames that relocalized
+    std::size_t lost{0};                            // entries into `lost`
+    std::string last_state;
     std::uint64_t updates{0};  // Σ updates
     std::vector<MapRecord> map;  // the newest map
     std::unique_ptr<transport::Subscriber<core::PoseWithCovarianceStamped>> pose_sub;
