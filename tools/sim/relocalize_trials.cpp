@@ -35,14 +35,8 @@ struct LapFrame {
   Eigen::Matrix3d odometry_covariance{Eigen::Matrix3d::Zero()};
 };
 
-struct Increment {
-  core::Pose2 d;
-  Eigen::Matrix3d Q{Eigen::Matrix3d::Zero()};
-};
-
-Increment increment(const LapFrame& a, const LapFrame& b) {
-  const auto inc = localization::odometry_increment(a.odometry, a.odometry_covariance, b.odometry, b.odometry_covariance);
-  return {inc.delta, inc.covariance};
+localization::OdometryIncrement increment(const LapFrame& a, const LapFrame& b) {
+  return localization::odometry_increment(a.odometry, a.odometry_covariance, b.odometry, b.odometry_covariance);
 }
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
@@ -157,7 +151,7 @@ Trial trial(const std::vector<LapFrame>& lap, std::size_t start, const std::shar
     if (dt > give_up_s) break;
     const auto inc = k > start ? std::optional(increment(lap[k - 1], lap[k])) : std::nullopt;
     const auto w0 = std::chrono::steady_clock::now();
-    const auto step = loc.add_frame(lap[k].frame, inc ? std::optional(inc->d) : std::nullopt, inc ? inc->Q : Eigen::Matrix3d::Zero());
+    const auto step = loc.add_frame(lap[k].frame, inc ? std::optional(inc->delta) : std::nullopt, inc ? inc->covariance : Eigen::Matrix3d::Zero());
     t.wall_ms += ms_since(w0);
     ++t.frames;
     t.reason = step.reason;
@@ -183,13 +177,14 @@ LapRun run_lap(const std::vector<LapFrame>& lap, const std::vector<std::size_t>&
   LapRun r;
   Localizer loc(map, lo);
   for (std::size_t i = 0; i < order.size(); ++i) {
-    std::optional<Increment> inc;
+    std::optional<localization::OdometryIncrement> inc;
     if (i > 0) {
       const std::size_t a = order[i - 1], b = order[i];
       inc = b == a + 1 ? increment(lap[a], lap[b]) : increment(lap[b - 1], lap[b]);  // carried: an ordinary wheel step
     }
     const auto w0 = std::chrono::steady_clock::now();
-    r.steps.push_back(loc.add_frame(lap[order[i]].frame, inc ? std::optional(inc->d) : std::nullopt, inc ? inc->Q : Eigen::Matrix3d::Zero()));
+    r.steps.push_back(
+        loc.add_frame(lap[order[i]].frame, inc ? std::optional(inc->delta) : std::nullopt, inc ? inc->covariance : Eigen::Matrix3d::Zero()));
     r.wall_ms.push_back(ms_since(w0));
   }
   return r;

@@ -70,6 +70,9 @@ std::vector<std::size_t> LocalizationMap::near(const Eigen::Vector2d& xy, double
 
 namespace {
 
+/// χ²(3) 99 %: a 3D point residual against its covariance (PnP inliers' associations, the planar start).
+constexpr double kChi2Point = 11.34;
+
 /// Residual of a stereo feature against a map point at pose r: e = q_B − R(θ)ᵀ (p_W − t), with its
 /// covariance S (without the pose part) and the Jacobian of h with respect to (x, y, θ).
 struct PointResidual {
@@ -140,7 +143,7 @@ std::optional<core::Pose2> planar_guess(const std::vector<estimation::MotionPoin
   auto agrees = [&](std::size_t k, const core::Pose2& T, const Eigen::Matrix3d& R) {
     const auto& m = pts[k];
     const Eigen::Vector3d e = m.p - (R * m.q + Eigen::Vector3d(T.x, T.y, 0.0));
-    return mahalanobis(e, m.C + R * Cq[k] * R.transpose()) <= 11.34;
+    return mahalanobis(e, m.C + R * Cq[k] * R.transpose()) <= kChi2Point;
   };
   std::mt19937_64 rng(o.pnp.ransac_seed);
   std::uniform_int_distribution<std::size_t> pick(0, pts.size() - 1);
@@ -226,7 +229,7 @@ core::Result<Relocalization> relocalize(const core::FeatureFrame& frame, const L
     const auto& f = frame.features[feature_of[static_cast<std::size_t>(m.query)]];
     const auto& p = map.points()[static_cast<std::size_t>(m.train)];
     const auto r = point_residual(out.pose, f, p);
-    if (mahalanobis(r.e, r.R_noise) <= 11.34) out.associations.emplace_back(f.track_id, p.id);
+    if (mahalanobis(r.e, r.R_noise) <= kChi2Point) out.associations.emplace_back(f.track_id, p.id);
   }
   return out;
 }

@@ -1,5 +1,6 @@
 #include "dvslam/runtime/localization_session.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace dvslam::runtime {
@@ -11,27 +12,21 @@ LocalizationSession::LocalizationSession(LocalizationSessionOptions options, std
     : opt_(std::move(options)), map_(std::move(map)), counters_(counters), log_(std::move(log)), localizer_(map_, opt_.localizer) {}
 
 void LocalizationSession::add_odometry(const core::Odometry& o) {
-  if (!odometry_.empty() && o.header.stamp_ns <= odometry_.back().t) return;  // the subscriber orders; a replay repeats
-  OdometrySample s{o.header.stamp_ns, o.pose2(), Eigen::Matrix3d::Zero()};
+  // Not newer than the newest: ignored (the subscriber orders; a replay repeats).
+  if (!odometry_.add(o.header.stamp_ns, o.pose2())) return;
+  Eigen::Matrix3d P;
   constexpr int idx[3] = {0, 1, 5};
   for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) s.P(i, j) = o.pose_covariance(idx[i], idx[j]);
-  odometry_.push_back(s);
-  while (odometry_.size() > 2000) odometry_.pop_front();  // 20 s at 100 Hz
+    for (int j = 0; j < 3; ++j) P(i, j) = o.pose_covariance(idx[i], idx[j]);
+  covariances_.emplace_back(o.header.stamp_ns, P);
+  while (covariances_.size() > odometry_.size()) covariances_.pop_front();
 }
 
 std::optional<LocalizationSession::OdometrySample> LocalizationSession::odometry_at(core::TimeNs t) const {
-  if (odometry_.empty() || t > odometry_.back().t || t < odometry_.front().t) return std::nullopt;
-  for (std::size_t i = 1; i < odometry_.size(); ++i) {
-    const auto& a = odometry_[i - 1];
-    const auto& b = odometry_[i];
-    if (t > b.t) continue;
-    const double s = b.t == a.t ? 1.0 : static_cast<double>(t - a.t) / static_cast<double>(b.t - a.t);
-    const auto d = core::Pose2::between(a.pose, b.pose);
-    OdometrySample out{t, a.pose * core::Pose2{s * d.x, s * d.y, s * d.theta}, (1 - s) * a.P + s * b.P};
-    return out;
-  }
-  return odometry_.front();  // t == front
+  const auto pose = odometry_.at(t);
+  if (!pose) return std::nullopt;
+  const auto it = std::lower_bound(covariances_.begin(), covariances_.end(), t, [](const auto& c, core::TimeNs x) { return c.first < x; });
+  return OdometrySample{*pose, it == covariances_.end() ? covariances_.back().second : it->second};
 }
 
 core::LandmarkArray LocalizationSession::map_message(const core::Header& h) const {
@@ -110,7 +105,7 @@ LocalizationOutput LocalizationSession::step(std::optional<core::FeatureFrame> f
   }
   while (!queue_.empty()) {
     const auto& q = queue_.front();
-    const bool covered = !odometry_.empty() && odometry_.back().t >= q.frame.header.stamp_ns;
+    const bool covered = odometry_.newest() && *odometry_.newest() >= q.frame.header.stamp_ns;
     if (!covered && now - q.arrived < opt_.odometry_wait_ns) break;
     process(q.frame, out);
     queue_.pop_front();

@@ -61,7 +61,6 @@ std::optional<core::PlaceMatch> MapExtension::associate(const core::FeatureFrame
     linked_[f.track_id] = id;
   }
   if (pm.correspondences.empty()) return std::nullopt;
-  associations_ += pm.correspondences.size();
   pm.inliers = static_cast<std::uint32_t>(pm.correspondences.size());
   return pm;
 }

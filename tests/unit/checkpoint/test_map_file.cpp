@@ -164,6 +164,18 @@ TEST(MapTool, SavesTheMapOfACheckpointAndSaysWhatIsInIt) {
   EXPECT_EQ(j["landmark_ids"].size(), p->map().size());
   EXPECT_GT(j["file_bytes"].get<std::uint64_t>(), 0u);
   EXPECT_EQ(run_map_tool("info " + dir + "/c.ckpt").code, 1);  // a checkpoint is not a map
+  // merge: a map with itself registers at the identity and fuses every landmark with a descriptor;
+  // with a map of another place the merge is refused and nothing is written.
+  const test::ToolRun g = run_map_tool("merge " + dir + "/m.map " + dir + "/m.map --out " + dir + "/mm.map");
+  ASSERT_EQ(g.code, 0) << g.out;
+  const auto r = nlohmann::json::parse(g.out);
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(r["T_A_B"][k].get<double>(), 0.0, 1e-6);
+  EXPECT_EQ(r["fused"].get<std::size_t>(), j["with_descriptor"].get<std::size_t>());
+  EXPECT_EQ(r["merged"]["landmarks"].get<std::size_t>(), p->map().size() + r["added"].get<std::size_t>());
+  EXPECT_EQ(run_map_tool("info " + dir + "/mm.map").code, 0);
+  ASSERT_TRUE(checkpoint::save_map(dir + "/small.map", small_map()));
+  EXPECT_EQ(run_map_tool("merge " + dir + "/m.map " + dir + "/small.map --out " + dir + "/no.map").code, 1);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/no.map"));
   EXPECT_EQ(run_map_tool("save --checkpoint " + dir + "/none.ckpt --out " + dir + "/x.map").code, 1);
 }
 

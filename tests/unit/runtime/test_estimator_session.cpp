@@ -255,6 +255,33 @@ TEST(EstimatorSession, FramesHeldBeforeTheStartAreBoundedAndTheOverflowIsCounted
   EXPECT_EQ(run.counters.get("dropped.before_start"), 160u);
 }
 
+TEST(EstimatorSession, AMappingSessionIsLostAfterFiveBlindFramesAndSaysSo) {
+  SessionRun run;
+  run.session.start("");
+  auto states = [&](int first, int last, bool blind) {
+    std::vector<std::string> out;
+    for (int k = first; k <= last; ++k) {
+      const core::TimeNs tf = k * 100 * test::kMs;
+      for (core::TimeNs t = (k - 1) * 100 * test::kMs + 20 * test::kMs; t <= tf; t += 20 * test::kMs) run.session.add_odometry(run.sc.odometry(t));
+      auto f = run.sc.frame(tf, static_cast<std::uint64_t>(k));
+      if (blind) f.features.clear();  // a covered camera
+      for (const auto& d : run.session.step(f, tf).diagnostics) out.push_back(d.tracking_state + ": " + d.tracking_reason);
+    }
+    return out;
+  };
+  for (const auto& s : states(1, 10, false)) EXPECT_EQ(s.rfind("tracking: ", 0), 0u) << s;
+  const auto blind = states(11, 16, true);
+  ASSERT_EQ(blind.size(), 6u);
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_EQ(blind[i].rfind("tracking: ", 0), 0u) << i << ": " << blind[i];
+  EXPECT_EQ(blind[4], "lost: 5 frames without a usable observation (odometry alone)");
+  EXPECT_EQ(blind[5].rfind("lost: 6 frames", 0), 0u);
+  EXPECT_EQ(run.counters.get("tracking.lost"), 1u);
+  const auto back = states(17, 18, false);
+  ASSERT_FALSE(back.empty());
+  EXPECT_EQ(back.front().rfind("tracking: ", 0), 0u) << back.front();
+  EXPECT_EQ(run.counters.get("tracking.recovered"), 1u);
+}
+
 TEST(EstimatorSession, ResumesFromItsCheckpointAndContinuesBitIdentically) {
   const auto dir = test::scratch_dir("session-resume");
   auto o = session_options();

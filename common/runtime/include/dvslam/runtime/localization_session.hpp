@@ -19,6 +19,7 @@
 
 #include "dvslam/core/counters.hpp"
 #include "dvslam/core/messages.hpp"
+#include "dvslam/core/pose_history.hpp"
 #include "dvslam/core/time.hpp"
 #include "dvslam/localization/localizer.hpp"
 
@@ -54,10 +55,11 @@ class LocalizationSession {
 
  private:
   struct OdometrySample {
-    core::TimeNs t;
     core::Pose2 pose;
     Eigen::Matrix3d P;
   };
+  /// The dead-reckoned pose at t (core::PoseHistory: interpolated) with the covariance of the first
+  /// sample at or after t; nullopt outside the odometry held.
   std::optional<OdometrySample> odometry_at(core::TimeNs t) const;
   void process(const core::FeatureFrame& frame, LocalizationOutput& out);
   core::LandmarkArray map_message(const core::Header& h) const;
@@ -67,7 +69,15 @@ class LocalizationSession {
   core::ServiceCounters& counters_;
   std::shared_ptr<spdlog::logger> log_;
   localization::Localizer localizer_;
-  std::deque<OdometrySample> odometry_;
+  core::PoseHistory odometry_{history_options()};
+  std::deque<std::pair<core::TimeNs, Eigen::Matrix3d>> covariances_;  ///< of the same samples
+  static core::PoseHistoryOptions history_options() {
+    core::PoseHistoryOptions o;
+    o.capacity = 2000;  // 20 s at 100 Hz
+    o.wrap_heading = true;
+    o.reject_nonfinite = true;
+    return o;
+  }
   struct Queued {
     core::FeatureFrame frame;
     core::TimeNs arrived;

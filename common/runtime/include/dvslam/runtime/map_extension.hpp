@@ -43,7 +43,6 @@ class MapExtension {
   std::optional<core::PlaceMatch> associate(const core::FeatureFrame& frame, const estimation::SlamPipeline& pipeline);
 
   std::size_t landmarks() const { return landmarks_.size(); }
-  std::uint64_t associations() const { return associations_; }
 
  private:
   MapExtension() = default;
@@ -52,7 +51,6 @@ class MapExtension {
   std::shared_ptr<localization::LocalizationMap> map_;  ///< the same points, for matching
   localization::LocalizerOptions opt_;
   std::unordered_map<std::uint64_t, std::uint64_t> linked_;  ///< track id → map landmark id (handed over)
-  std::uint64_t associations_{0};
 };
 
 }  // namespace dvslam::runtime
